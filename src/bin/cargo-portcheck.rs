@@ -1,0 +1,4 @@
+fn main() {
+    eprintln!("cargo-portcheck: not yet wired");
+    std::process::exit(2);
+}

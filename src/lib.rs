@@ -1,0 +1,12 @@
+//! portcheck: prove that one adaptive-cruise controller stays safe on every
+//! vehicle hardware configuration (VHC) it is shipped to.
+//!
+//! Data flows one way: configuration ([`vhc`]) -> model ([`model`]) -> safe
+//! set ([`rcis`], stored by [`safeset`]) -> harness -> verdict -> report.
+
+pub mod lp;
+pub mod model;
+pub mod polytope;
+pub mod rcis;
+pub mod safeset;
+pub mod vhc;

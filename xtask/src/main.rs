@@ -1,0 +1,4 @@
+fn main() {
+    eprintln!("xtask: not yet wired");
+    std::process::exit(2);
+}
