@@ -4,6 +4,7 @@
 //! Data flows one way: configuration ([`vhc`]) -> model ([`model`]) -> safe
 //! set ([`rcis`], stored by [`safeset`]) -> harness -> verdict -> report.
 
+pub mod admissible;
 pub mod lp;
 pub mod model;
 pub mod polytope;
