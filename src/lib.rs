@@ -5,9 +5,11 @@
 //! set ([`rcis`], stored by [`safeset`]) -> harness -> verdict -> report.
 
 pub mod admissible;
+pub mod controller;
 pub mod lp;
 pub mod model;
 pub mod polytope;
 pub mod rcis;
 pub mod safeset;
+pub mod verdict;
 pub mod vhc;
