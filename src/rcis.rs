@@ -19,6 +19,17 @@
 //! proportional to the rows that changed. The iteration stops when an
 //! iteration adds nothing: then `S_j ⊆ Pre(S_j)`.
 //!
+//! # Convexity and the shape row
+//! The maximal invariant set is not convex: the lead's braking distance
+//! `(v_T^2 - v_Tmin^2)/2|a_Tmin|` is convex in `v_T`, so the gap it allows
+//! is a concave function of `v_T`. A polytope must credit the lead's braking
+//! linearly, and the band merge above, left alone, keeps re-deriving the
+//! free band's rows at the band edges (a lead that "brakes below v_Tmin")
+//! and drifts. The optional ODD key `safe_set_t_rel_s` adds the shape row
+//! `h - h_min >= t_rel (v - v_T)` to the initial set, which fixes how the
+//! lead's speed is credited; with it the iteration converges. It only
+//! shrinks the set, so invariance and the certificate are unaffected.
+//!
 //! # Certificate
 //! [`verify`] re-checks a set from its file alone, independent of how it was
 //! computed: on every band, *every* Fourier-Motzkin combination of the
@@ -141,6 +152,15 @@ pub fn compute(vhc: &Vhc, opts: &RcisOptions) -> Result<SafeSet, RcisError> {
         work.poly.push(&sc.to_scaled(r), *b, 0.0);
         work.born.push(0);
     }
+    if let Some(t) = vhc.t_rel {
+        // Shape row h - h_min >= t_rel (v - v_T): see the module docs.
+        let mut row = vec![0.0; n];
+        row[crate::model::V] = t;
+        row[VT] = -t;
+        row[crate::model::H] = -1.0;
+        work.poly.push(&sc.to_scaled(&row), -vhc.h_min, 0.0);
+        work.born.push(0);
+    }
     if work.poly.chebyshev().is_none() {
         return Err(empty("the ODD itself is empty".into()));
     }
@@ -223,6 +243,13 @@ pub fn compute(vhc: &Vhc, opts: &RcisOptions) -> Result<SafeSet, RcisError> {
                 lp::FALLBACKS.load(std::sync::atomic::Ordering::Relaxed),
                 start.elapsed().as_secs_f64()
             );
+        }
+        if trace() {
+            if let Some((lo, hi)) = r.poly.bounding_box() {
+                let b: Vec<String> =
+                    lo.iter().zip(&hi).zip(&sc.s).map(|((l, h), s)| format!("[{:.3}, {:.3}]", l * s, h * s)).collect();
+                eprintln!("   box: {}", b.join(" "));
+            }
         }
         if added == 0 {
             break;

@@ -89,12 +89,16 @@ pub struct Vhc {
     pub h_min: f64,
     pub h_max: f64,
     pub t_hmin: f64,
+    /// Shape of the safe set: relative time gap of the row
+    /// `h - h_min >= t_rel (v - v_T)` added before the iteration (see [`crate::rcis`]).
+    #[serde(default)]
+    pub t_rel: Option<f64>,
 }
 
 impl Vhc {
     /// Every model and ODD value, by name, in SI units: the `params` of a safe-set file.
     pub fn params(&self) -> BTreeMap<&'static str, f64> {
-        BTreeMap::from([
+        let mut p = BTreeMap::from([
             ("t_s", self.t_s),
             ("k", self.k as f64),
             ("c1", self.c1),
@@ -112,7 +116,11 @@ impl Vhc {
             ("h_min", self.h_min),
             ("h_max", self.h_max),
             ("t_hmin", self.t_hmin),
-        ])
+        ]);
+        if let Some(t) = self.t_rel {
+            p.insert("safe_set_t_rel", t);
+        }
+        p
     }
 
     /// Names of the state coordinates, in the order of DESIGN.md section 1.
@@ -192,6 +200,8 @@ struct RawOdd {
     a_t_max_mps2: Spanned<f64>,
     #[serde(default)]
     lead_model: Option<LeadModel>,
+    #[serde(default)]
+    safe_set_t_rel_s: Option<Spanned<f64>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -491,6 +501,16 @@ fn build<'s>(
         ));
     }
     let lead_model = raw.lead_model.or(odd.lead_model).unwrap_or_default();
+    let t_rel = match &odd.safe_set_t_rel_s {
+        Some(t) => {
+            let t = Located::new(odd_src, "safe_set_t_rel_s", t, 1.0).finite()?;
+            if t.value < 0.0 {
+                return t.fail("the relative time gap of the safe-set shape row must be >= 0 s");
+            }
+            Some(t.value)
+        }
+        None => None,
+    };
     Ok(Vhc {
         name: name.to_string(),
         class,
@@ -512,6 +532,7 @@ fn build<'s>(
         h_min: h_min.value,
         h_max: h_max.value,
         t_hmin: t_hmin.value,
+        t_rel,
     })
 }
 
