@@ -4,12 +4,17 @@
 //! Data flows one way: configuration ([`vhc`]) -> model ([`model`]) -> safe
 //! set ([`rcis`], stored by [`safeset`]) -> harness -> verdict -> report.
 
+pub mod adapter;
 pub mod admissible;
 pub mod controller;
+pub mod jobs;
 pub mod lp;
+pub mod metadata;
 pub mod model;
 pub mod polytope;
+pub mod prototype;
 pub mod rcis;
+pub mod report;
 pub mod safeset;
 pub mod verdict;
 pub mod vhc;

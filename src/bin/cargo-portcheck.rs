@@ -1,4 +1,349 @@
-fn main() {
-    eprintln!("cargo-portcheck: not yet wired");
-    std::process::exit(2);
+//! `cargo portcheck`: prove that a controller stays in the safe set of every VHC it ships to.
+//!
+//! Exit status (DESIGN.md section 4): 0 all SAFE, 10 some UNSAFE, 20 some
+//! INCONCLUSIVE and none UNSAFE, 1 an error before any verdict, 2 usage.
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use portcheck::jobs::{self, Engine, Filter, Progress};
+use portcheck::metadata::{self, Selection};
+use portcheck::report::Results;
+use portcheck::verdict::exit;
+use portcheck::vhc::ObjectClass;
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "cargo-portcheck",
+    bin_name = "cargo portcheck",
+    version,
+    about = "Prove that one ACC controller keeps the closed loop in the safe set of every VHC it ships to",
+    args_conflicts_with_subcommands = true,
+    after_help = "Exit status: 0 all SAFE, 10 some UNSAFE, 20 some INCONCLUSIVE (none UNSAFE), 1 error, 2 usage."
+)]
+struct Cli {
+    #[command(flatten)]
+    global: Global,
+    #[command(subcommand)]
+    cmd: Option<Cmd>,
+    /// `check` options when no subcommand is given.
+    #[command(flatten)]
+    check: CheckArgs,
+}
+
+#[derive(Args, Debug, Clone)]
+struct Global {
+    /// Path to Cargo.toml of the controller crate or workspace.
+    #[arg(long, value_name = "PATH", global = true)]
+    manifest_path: Option<PathBuf>,
+    /// Package(s) to check (default: the current package, or every member with a portcheck table).
+    #[arg(short = 'p', long = "package", value_name = "SPEC", global = true)]
+    package: Vec<String>,
+    /// Check every workspace member that has a portcheck table.
+    #[arg(long, global = true)]
+    workspace: bool,
+    /// Coloring of the output.
+    #[arg(long, value_enum, value_name = "WHEN", global = true, env = "CARGO_TERM_COLOR", default_value_t = Color::Auto)]
+    color: Color,
+    /// More output (every engine message); repeat for more.
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    verbose: u8,
+    /// No progress output.
+    #[arg(short, long, global = true, conflicts_with = "verbose")]
+    quiet: bool,
+}
+
+#[derive(ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+enum Color {
+    Auto,
+    Always,
+    Never,
+}
+
+#[derive(ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+enum Format {
+    Human,
+    Json,
+}
+
+#[derive(Subcommand, Debug)]
+enum Cmd {
+    /// Check the controller against every configured VHC (the default).
+    Check(CheckArgs),
+    /// Compute safe sets of VHC files, or verify one.
+    Rcis(RcisArgs),
+    /// Report the tools portcheck needs (CBMC, libclang, a C compiler).
+    Doctor,
+}
+
+#[derive(Args, Debug, Clone, Default)]
+struct CheckArgs {
+    /// Jobs to run at once (default: the number of cores).
+    #[arg(short = 'j', long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
+    jobs: Option<u16>,
+    /// Timeout per CBMC run in seconds (default: `timeout-s` of the table, else 300).
+    #[arg(long, value_name = "SECONDS", value_parser = parse_seconds)]
+    timeout: Option<f64>,
+    /// Output format.
+    #[arg(long, value_enum, default_value_t = Format::Human)]
+    format: Format,
+    /// Write the report to FILE instead of stdout.
+    #[arg(long, value_name = "FILE")]
+    output: Option<PathBuf>,
+    /// Only this VHC (by name); repeatable.
+    #[arg(long, value_name = "NAME")]
+    vhc: Vec<String>,
+    /// Only this object class.
+    #[arg(long, value_parser = parse_class)]
+    class: Option<ObjectClass>,
+    /// Loop unwinding bound of CBMC (with unwinding assertions).
+    #[arg(long, value_name = "N", default_value_t = 64)]
+    unwind: u32,
+    /// External SAT solver for CBMC (e.g. `cadical`, `kissat`).
+    #[arg(long, value_name = "NAME")]
+    solver: Option<String>,
+    /// Random states of the native falsification pass.
+    #[arg(long, value_name = "N", default_value_t = 2000)]
+    falsify_samples: usize,
+}
+
+#[derive(Args, Debug, Clone)]
+struct RcisArgs {
+    /// VHC files (default: the VHC files of the selected controllers).
+    #[arg(value_name = "VHC")]
+    vhc: Vec<PathBuf>,
+    /// Directory to write `<vhc>.<class>.safeset.json` into (default: beside each VHC file).
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Verify this safe-set file against its VHC instead of computing.
+    #[arg(long, value_name = "FILE")]
+    verify: Option<PathBuf>,
+}
+
+fn parse_seconds(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
+        _ => Err(format!("{s:?} is not a positive number of seconds")),
+    }
+}
+
+fn parse_class(s: &str) -> Result<ObjectClass, String> {
+    ObjectClass::parse(s).ok_or_else(|| format!("{s:?} is not an object class (car, pedestrian)"))
+}
+
+fn main() -> ExitCode {
+    let mut args: Vec<std::ffi::OsString> = std::env::args_os().collect();
+    // `cargo portcheck ...` runs us as `cargo-portcheck portcheck ...`.
+    if args.get(1).is_some_and(|a| a == "portcheck") {
+        args.remove(1);
+    }
+    let cli = match Cli::try_parse_from(args) {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.print();
+            return ExitCode::from(if e.use_stderr() { exit::USAGE as u8 } else { 0 });
+        }
+    };
+    match run(cli) {
+        Ok(code) => ExitCode::from(code as u8),
+        Err(e) => {
+            // One paragraph: the context chain on one line.
+            eprintln!("error: {e:#}");
+            ExitCode::from(exit::ERROR as u8)
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<i32> {
+    let g = cli.global;
+    match cli.cmd {
+        Some(Cmd::Doctor) => doctor(),
+        Some(Cmd::Rcis(a)) => rcis(&g, a),
+        Some(Cmd::Check(a)) => check(&g, a),
+        None => check(&g, cli.check),
+    }
+}
+
+fn selection(g: &Global) -> Selection {
+    Selection {
+        manifest_path: g.manifest_path.clone(),
+        packages: g.package.clone(),
+        workspace: g.workspace,
+    }
+}
+
+fn check(g: &Global, a: CheckArgs) -> Result<i32> {
+    let controllers = metadata::discover(&selection(g))?;
+    let filter = Filter {
+        vhc: a.vhc.clone(),
+        class: a.class,
+    };
+    let planned = jobs::plan(&controllers, &filter)?;
+    let cores = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    let parallel = a
+        .jobs
+        .map(usize::from)
+        .unwrap_or(cores)
+        .min(planned.len())
+        .max(1);
+    let threads = (cores / parallel).max(1);
+    let engine = engine::make(&a, threads)?;
+    let progress = if g.quiet {
+        Progress::Quiet
+    } else if g.verbose > 0 {
+        Progress::Verbose
+    } else {
+        Progress::Normal {
+            tty: std::io::stderr().is_terminal(),
+        }
+    };
+    if !g.quiet {
+        eprintln!(
+            "portcheck: {} job(s) on {} ({} at a time)",
+            planned.len(),
+            engine.version_line(),
+            parallel
+        );
+    }
+    let records = jobs::run(&planned, &engine, parallel, progress);
+    let results = Results::new(records, Some(engine.version()));
+    let to_stdout_tty = a.output.is_none() && std::io::stdout().is_terminal();
+    let color = match g.color {
+        Color::Always => true,
+        Color::Never => false,
+        Color::Auto => to_stdout_tty && std::env::var_os("NO_COLOR").is_none(),
+    };
+    let text = match a.format {
+        Format::Human => results.to_human(color && a.output.is_none()),
+        Format::Json => results.to_json(),
+    };
+    match &a.output {
+        Some(path) => {
+            std::fs::write(path, &text)
+                .with_context(|| format!("cannot write the report to {}", path.display()))?;
+            if !g.quiet {
+                print!(
+                    "{}",
+                    results.to_human(color && std::io::stdout().is_terminal())
+                );
+            }
+        }
+        None => print!("{text}"),
+    }
+    Ok(results.exit_code)
+}
+
+fn rcis(g: &Global, a: RcisArgs) -> Result<i32> {
+    let files = if a.vhc.is_empty() {
+        let mut v: Vec<PathBuf> = Vec::new();
+        for c in metadata::discover(&selection(g))? {
+            for f in c.vhc {
+                if !v.contains(&f) {
+                    v.push(f);
+                }
+            }
+        }
+        v
+    } else {
+        a.vhc.clone()
+    };
+    engine::rcis(&files, a.out.as_deref(), a.verify.as_deref(), g.quiet)
+}
+
+fn doctor() -> Result<i32> {
+    let mut ok = true;
+    let (cbmc_ok, line) = engine::doctor_cbmc();
+    ok &= cbmc_ok;
+    println!("cbmc:     {line}");
+    let dir = tempfile_dir()?;
+    match portcheck::prototype::libclang_works(&dir) {
+        Ok(()) => println!("libclang: ok (bindgen reads C headers)"),
+        Err(e) => {
+            ok = false;
+            println!(
+                "libclang: NOT usable ({e}); install it with `apt-get install libclang-dev` or point LIBCLANG_PATH \
+                 at the directory holding libclang.so"
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    let cc = portcheck::adapter::c_compiler();
+    match std::process::Command::new(&cc).arg("--version").output() {
+        Ok(o) if o.status.success() => {
+            let first = String::from_utf8_lossy(&o.stdout)
+                .lines()
+                .next()
+                .unwrap_or("")
+                .to_string();
+            println!("cc:       ok: {} ({first})", cc.to_string_lossy());
+        }
+        _ => {
+            ok = false;
+            println!(
+                "cc:       NOT found: {:?}; install a C compiler (`apt-get install gcc`) or set CC",
+                cc
+            );
+        }
+    }
+    println!(
+        "{}",
+        if ok {
+            "everything portcheck needs is in place"
+        } else {
+            "some tools are missing: see above"
+        }
+    );
+    Ok(if ok { exit::SAFE } else { exit::ERROR })
+}
+
+fn tempfile_dir() -> Result<PathBuf> {
+    let d = std::env::temp_dir().join(format!("portcheck-doctor-{}", std::process::id()));
+    std::fs::create_dir_all(&d).with_context(|| format!("cannot create {}", d.display()))?;
+    Ok(d)
+}
+
+/// The engines behind the front end: the CBMC checker and the safe-set computation.
+mod engine {
+    use super::*;
+    use portcheck::jobs::{Outcome, Planned};
+
+    pub struct Checker {
+        version: String,
+    }
+
+    impl Checker {
+        pub fn version_line(&self) -> String {
+            format!("cbmc {}", self.version)
+        }
+    }
+
+    impl Engine for Checker {
+        fn version(&self) -> String {
+            self.version.clone()
+        }
+        fn run(&self, _job: &Planned, _progress: &(dyn Fn(&str) + Sync)) -> Outcome {
+            unreachable!("make() does not build a checker before the engine is merged")
+        }
+    }
+
+    pub fn make(_a: &CheckArgs, _threads: usize) -> Result<Checker> {
+        bail!("the CBMC checker is not part of this build yet (branch `cli` without `check`)")
+    }
+
+    pub fn doctor_cbmc() -> (bool, String) {
+        (false, "not probed in this build".into())
+    }
+
+    pub fn rcis(
+        _files: &[PathBuf],
+        _out: Option<&std::path::Path>,
+        _verify: Option<&std::path::Path>,
+        _quiet: bool,
+    ) -> Result<i32> {
+        bail!("the safe-set computation is not part of this build yet")
+    }
 }

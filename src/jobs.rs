@@ -1,0 +1,292 @@
+//! Orchestration: every (controller x VHC file x class x parameter
+//! combination) becomes one job with its safe set, model and generated
+//! adapter; jobs run in parallel on an [`Engine`] with a progress line, and
+//! come back as report records.
+//!
+//! Everything that can be wrong with the input is found in [`plan`], before
+//! the first check starts (exit 1, DESIGN.md section 4).
+
+use crate::controller::{CUnit, Params};
+use crate::metadata::Controller;
+use crate::model::Model;
+use crate::report::Record;
+use crate::safeset::{self, SafeSet};
+use crate::verdict::Verdict;
+use crate::vhc::{self, ObjectClass, Vhc};
+use crate::{adapter, prototype};
+use rayon::prelude::*;
+use std::io::Write;
+use std::path::PathBuf;
+use std::sync::Mutex;
+use std::time::Instant;
+
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct PlanError(pub String);
+
+impl PlanError {
+    fn from(e: impl std::fmt::Display) -> PlanError {
+        PlanError(e.to_string())
+    }
+}
+
+/// One job, ready for an engine.
+#[derive(Debug, Clone)]
+pub struct Planned {
+    pub controller: String,
+    pub package: String,
+    pub entry: String,
+    pub vhc: Vhc,
+    pub vhc_file: PathBuf,
+    pub set_path: PathBuf,
+    pub set: SafeSet,
+    pub model: Model,
+    pub params: Params,
+    pub unit: CUnit,
+    /// Per-job tolerance and timeout from the table, if given.
+    pub tolerance: Option<f64>,
+    pub timeout_s: Option<f64>,
+    /// Where the engine may write its files (under the workspace's `target/`).
+    pub work_dir: PathBuf,
+    pub notes: Vec<String>,
+}
+
+impl Planned {
+    pub fn label(&self) -> String {
+        format!(
+            "{} {} {} [{}]",
+            self.controller,
+            self.vhc.name,
+            self.vhc.class,
+            adapter::params_label(&self.params)
+        )
+    }
+}
+
+/// What an engine says about one job.
+#[derive(Debug, Clone)]
+pub struct Outcome {
+    pub verdict: Verdict,
+    pub seconds: f64,
+    pub cbmc_runs: usize,
+    pub cells: usize,
+    pub notes: Vec<String>,
+}
+
+/// A checking engine (the CBMC-based checker in production).
+pub trait Engine: Sync {
+    /// Version of the underlying tool, for the report.
+    fn version(&self) -> String;
+    fn run(&self, job: &Planned, progress: &(dyn Fn(&str) + Sync)) -> Outcome;
+}
+
+/// Which jobs to build.
+#[derive(Debug, Clone, Default)]
+pub struct Filter {
+    /// Only these VHC names (all if empty).
+    pub vhc: Vec<String>,
+    pub class: Option<ObjectClass>,
+}
+
+/// Where the safe set of (VHC, class) is looked up: beside its VHC file.
+pub fn safe_set_path(vhc_file: &std::path::Path, vhc: &Vhc) -> PathBuf {
+    vhc_file
+        .parent()
+        .unwrap_or(std::path::Path::new("."))
+        .join(safeset::file_name(&vhc.name, vhc.class))
+}
+
+/// Build every job of the controllers, checking all inputs first.
+pub fn plan(controllers: &[Controller], filter: &Filter) -> Result<Vec<Planned>, PlanError> {
+    let mut jobs = Vec::new();
+    for c in controllers {
+        let binding = prototype::load(c).map_err(PlanError::from)?;
+        let work = c.target_dir.join("portcheck").join(&c.name);
+        let mut first = true;
+        let mut notes = Vec::new();
+        if !binding.zeroed.is_empty() {
+            notes.push(format!(
+                "not mapped, zero-initialised outputs: {}",
+                binding.zeroed.join(", ")
+            ));
+        }
+        for vhc_path in &c.vhc {
+            let file = vhc::load(vhc_path).map_err(PlanError::from)?;
+            if !filter.vhc.is_empty() && !filter.vhc.contains(&file.name) {
+                continue;
+            }
+            for &class in &c.classes {
+                if filter.class.is_some_and(|f| f != class) {
+                    continue;
+                }
+                let Some(v) = file.class(class) else {
+                    return Err(PlanError(format!(
+                        "{}: VHC {} defines no `{class}` class, but {} lists it under `classes`; add a [class.{class}] \
+                         table to the VHC file or remove the class from the controller's table",
+                        vhc_path.display(),
+                        file.name,
+                        c.manifest.display()
+                    )));
+                };
+                let set_path = safe_set_path(vhc_path, v);
+                if !set_path.exists() {
+                    return Err(PlanError(format!(
+                        "no safe set for ({}, {class}): {} does not exist; compute it with `cargo portcheck rcis {}`",
+                        v.name,
+                        set_path.display(),
+                        vhc_path.display()
+                    )));
+                }
+                let set = SafeSet::load_for(&set_path, v).map_err(PlanError::from)?;
+                let model = Model::new(v);
+                for params in c.combinations(class) {
+                    let unit = adapter::generate(c, &binding, &params, v.k, &v.name)
+                        .map_err(PlanError::from)?;
+                    if first {
+                        // The sources must agree with the header the adapter was generated from.
+                        adapter::preflight(&unit, &c.header, &work).map_err(PlanError::from)?;
+                        first = false;
+                    }
+                    jobs.push(Planned {
+                        controller: c.name.clone(),
+                        package: c.package.clone(),
+                        entry: c.entry.clone(),
+                        vhc: v.clone(),
+                        vhc_file: vhc_path.clone(),
+                        set_path: set_path.clone(),
+                        set: set.clone(),
+                        model: model.clone(),
+                        params,
+                        unit,
+                        tolerance: c.tolerance,
+                        timeout_s: c.timeout_s,
+                        work_dir: work.join(format!("{}-{}-{}", v.name, class, jobs.len())),
+                        notes: notes.clone(),
+                    });
+                }
+            }
+        }
+    }
+    if jobs.is_empty() {
+        return Err(PlanError(
+            "no job to run: the --vhc/--class filters exclude every VHC and class of the selected controllers".into(),
+        ));
+    }
+    Ok(jobs)
+}
+
+/// How much to print on stderr while jobs run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Progress {
+    Quiet,
+    /// A line per finished job (non-TTY) or one live line (TTY).
+    Normal {
+        tty: bool,
+    },
+    /// Every engine message on its own line.
+    Verbose,
+}
+
+struct Live {
+    done: usize,
+    total: usize,
+}
+
+/// Run jobs in parallel (`parallel` at a time) and collect their records in job order.
+pub fn run(
+    jobs: &[Planned],
+    engine: &dyn Engine,
+    parallel: usize,
+    progress: Progress,
+) -> Vec<Record> {
+    let live = Mutex::new(Live {
+        done: 0,
+        total: jobs.len(),
+    });
+    let print = |line: &str, finished: bool| {
+        let mut l = live.lock().unwrap_or_else(|e| e.into_inner());
+        if finished {
+            l.done += 1;
+        }
+        let head = format!("[{}/{}]", l.done, l.total);
+        let mut err = std::io::stderr().lock();
+        match progress {
+            Progress::Quiet => {}
+            Progress::Verbose => {
+                let _ = writeln!(err, "{head} {line}");
+            }
+            Progress::Normal { tty: false } => {
+                if finished {
+                    let _ = writeln!(err, "{head} {line}");
+                }
+            }
+            Progress::Normal { tty: true } => {
+                let mut text = format!("{head} {line}");
+                text = text
+                    .chars()
+                    .take(terminal_width().saturating_sub(1))
+                    .collect();
+                let _ = write!(err, "\r\x1b[2K{text}");
+                if finished && l.done == l.total {
+                    let _ = writeln!(err);
+                }
+                let _ = err.flush();
+            }
+        }
+    };
+    let version = engine.version();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(parallel.max(1))
+        .build()
+        .expect("thread pool");
+    pool.install(|| {
+        jobs.par_iter()
+            .map(|job| {
+                let label = job.label();
+                print(&format!("{label}: started"), false);
+                let start = Instant::now();
+                let on_progress = |m: &str| print(&format!("{label}: {m}"), false);
+                let out = engine.run(job, &on_progress);
+                let seconds = if out.seconds > 0.0 {
+                    out.seconds
+                } else {
+                    start.elapsed().as_secs_f64()
+                };
+                print(
+                    &format!("{label}: {} ({seconds:.1} s)", out.verdict.label()),
+                    true,
+                );
+                let mut notes = job.notes.clone();
+                notes.extend(out.notes);
+                let mut r = Record {
+                    controller: job.controller.clone(),
+                    package: job.package.clone(),
+                    entry: job.entry.clone(),
+                    vhc: job.vhc.name.clone(),
+                    vhc_file: job.vhc_file.clone(),
+                    safe_set: job.set_path.clone(),
+                    class: job.vhc.class,
+                    params: job.params.clone(),
+                    verdict: String::new(),
+                    reason: None,
+                    counterexample: None,
+                    seconds,
+                    cbmc_runs: out.cbmc_runs,
+                    cells: out.cells,
+                    notes,
+                    cbmc_version: version.clone(),
+                };
+                r.set_verdict(&out.verdict);
+                r
+            })
+            .collect()
+    })
+}
+
+fn terminal_width() -> usize {
+    std::env::var("COLUMNS")
+        .ok()
+        .and_then(|c| c.parse().ok())
+        .filter(|&w: &usize| w >= 20)
+        .unwrap_or(100)
+}
