@@ -78,7 +78,7 @@ enum Cmd {
     Doctor,
 }
 
-#[derive(Args, Debug, Clone, Default)]
+#[derive(Args, Debug, Clone)]
 struct CheckArgs {
     /// Jobs to run at once (default: the number of cores).
     #[arg(short = 'j', long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..))]
