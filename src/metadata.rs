@@ -269,8 +269,9 @@ pub fn discover(sel: &Selection) -> Result<Vec<Controller>, MetadataError> {
             }
         }
         v
-    } else if let (Some(root), false) = (meta.root_package(), sel.workspace) {
-        vec![root]
+    } else if let (Some(current), false) = (current_package(sel, &members), sel.workspace) {
+        // Like cargo: in a member's directory (or with its manifest), that member.
+        vec![current]
     } else {
         let v: Vec<_> = members
             .iter()
@@ -295,6 +296,30 @@ pub fn discover(sel: &Selection) -> Result<Vec<Controller>, MetadataError> {
             Ok(c)
         })
         .collect()
+}
+
+/// The member whose manifest is the one cargo would use here: `--manifest-path`,
+/// else the nearest `Cargo.toml` above the current directory.
+fn current_package<'a>(
+    sel: &Selection,
+    members: &[&'a cargo_metadata::Package],
+) -> Option<&'a cargo_metadata::Package> {
+    let manifest = match &sel.manifest_path {
+        Some(m) => m.clone(),
+        None => {
+            let cwd = std::env::current_dir().ok()?;
+            cwd.ancestors()
+                .map(|d| d.join("Cargo.toml"))
+                .find(|m| m.is_file())?
+        }
+    };
+    let manifest = manifest.canonicalize().ok()?;
+    members.iter().copied().find(|p| {
+        p.manifest_path
+            .as_std_path()
+            .canonicalize()
+            .is_ok_and(|m| m == manifest)
+    })
 }
 
 /// Byte offset to line number.

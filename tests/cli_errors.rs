@@ -341,3 +341,93 @@ fn doctor_reports_the_tools() {
     assert!(text.contains("libclang: ok"), "{text}");
     assert!(text.contains("cc:       ok"), "{text}");
 }
+
+/// A virtual workspace with two controller members and one plain crate.
+fn workspace() -> tempfile::TempDir {
+    let root = tempfile::tempdir().unwrap();
+    for (member, fixture) in [("ctrl-a", "acc-scalar"), ("ctrl-b", "acc-struct")] {
+        let c = Crate::new(fixture);
+        let dst = root.path().join(member);
+        std::fs::create_dir_all(&dst).unwrap();
+        copy(c.dir.path(), &dst);
+        let m = dst.join("Cargo.toml");
+        let text = std::fs::read_to_string(&m).unwrap();
+        std::fs::write(
+            &m,
+            text.replace("[workspace]\n", "").replace(
+                &format!("name = \"{fixture}\""),
+                &format!("name = \"{member}\""),
+            ),
+        )
+        .unwrap();
+    }
+    let plain = root.path().join("plain");
+    std::fs::create_dir_all(&plain).unwrap();
+    std::fs::write(plain.join("Cargo.toml"), "[package]\nname = \"plain\"\nversion = \"0.1.0\"\nedition = \"2021\"\n[lib]\npath = \"lib.rs\"\n").unwrap();
+    std::fs::write(plain.join("lib.rs"), "").unwrap();
+    std::fs::write(
+        root.path().join("Cargo.toml"),
+        "[workspace]\nmembers = [\"ctrl-a\", \"ctrl-b\", \"plain\"]\nresolver = \"2\"\n",
+    )
+    .unwrap();
+    root
+}
+
+fn list(dir: &Path, args: &[&str]) -> (Option<i32>, String, String) {
+    let out = Command::new(BIN)
+        .arg("portcheck")
+        .arg("check")
+        .arg("--list")
+        .args(args)
+        .arg("--manifest-path")
+        .arg(dir.join("Cargo.toml"))
+        .env("CARGO_TARGET_DIR", dir.join("target"))
+        .output()
+        .unwrap();
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout).into(),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
+}
+
+#[test]
+fn workspace_members_with_a_table_are_selected() {
+    let ws = workspace();
+    let (code, out, err) = list(ws.path(), &[]);
+    assert_eq!(code, Some(0), "{err}");
+    // ctrl-a: 1 VHC x 1 class x 1 combination; ctrl-b: 1 VHC x 2 classes x 2 values of v_d.
+    assert_eq!(
+        out.lines().filter(|l| l.starts_with("ctrl_a ")).count(),
+        1,
+        "{out}"
+    );
+    assert_eq!(
+        out.lines().filter(|l| l.starts_with("ctrl_b ")).count(),
+        4,
+        "{out}"
+    );
+    assert!(
+        out.contains("ctrl_b vhc1 pedestrian [v_d=27.7778 m/s"),
+        "{out}"
+    );
+    let (code, out, _) = list(ws.path(), &["-p", "ctrl-b", "--class", "car"]);
+    assert_eq!(code, Some(0));
+    assert_eq!(out.lines().count(), 2, "{out}");
+    let (code, _, err) = list(ws.path(), &["-p", "plain"]);
+    assert_eq!(code, Some(1));
+    assert!(
+        err.contains("package `plain` has no [package.metadata.portcheck] table"),
+        "{err}"
+    );
+    let (code, _, err) = list(ws.path(), &["-p", "nope"]);
+    assert_eq!(code, Some(1));
+    assert!(
+        err.contains("`nope` is not a member") && err.contains("ctrl-a"),
+        "{err}"
+    );
+    // From inside a member, `cargo portcheck` checks that member only.
+    let (code, out, _) = list(&ws.path().join("ctrl-a"), &[]);
+    assert_eq!(code, Some(0));
+    assert_eq!(out.lines().count(), 1, "{out}");
+}

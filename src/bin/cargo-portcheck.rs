@@ -107,6 +107,9 @@ struct CheckArgs {
     /// Random states of the native falsification pass.
     #[arg(long, value_name = "N", default_value_t = 2000)]
     falsify_samples: usize,
+    /// Validate everything and list the jobs without running them.
+    #[arg(long)]
+    list: bool,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -181,6 +184,12 @@ fn check(g: &Global, a: CheckArgs) -> Result<i32> {
         class: a.class,
     };
     let planned = jobs::plan(&controllers, &filter)?;
+    if a.list {
+        for j in &planned {
+            println!("{}\t{}", j.label(), j.set_path.display());
+        }
+        return Ok(exit::SAFE);
+    }
     let cores = std::thread::available_parallelism()
         .map(|n| n.get())
         .unwrap_or(1);
