@@ -63,6 +63,15 @@ impl Record {
     }
 }
 
+/// A number for a person: 6 decimals, or 3 significant digits when tiny.
+fn num(x: f64) -> String {
+    if x != 0.0 && x.abs() < 1e-3 {
+        format!("{x:.3e}")
+    } else {
+        format!("{x:.6}")
+    }
+}
+
 /// One line on what a counterexample violates.
 pub fn describe(c: &Counterexample) -> String {
     let what = match &c.violated {
@@ -75,13 +84,13 @@ pub fn describe(c: &Counterexample) -> String {
             description,
         } => format!("run-time error {property}: {description}"),
     };
-    let z: Vec<String> = c.state.iter().map(|x| format!("{x:.6}")).collect();
+    let z: Vec<String> = c.state.iter().map(|&x| num(x)).collect();
     format!(
-        "{what} at z=[{}], a_T={:.6}, w={:.6}, command={:.6}{}",
+        "{what} at z=[{}], a_T={}, w={}, command={}{}",
         z.join(", "),
-        c.a_t,
-        c.w,
-        c.command,
+        num(c.a_t),
+        num(c.w),
+        num(c.command),
         if c.replayed {
             " (replayed natively)"
         } else {

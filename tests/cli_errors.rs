@@ -1,144 +1,10 @@
 //! The binary on bad input: every case exits 1 (2 for usage) with one
 //! paragraph that names the file or field and says what to do.
 
-use portcheck::safeset::{self, Certificate, SafeSet, Stats};
-use portcheck::vhc::{self, ObjectClass};
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
 
-const BIN: &str = env!("CARGO_BIN_EXE_cargo-portcheck");
-
-/// A copy of a fixture crate in a temporary directory, with its safe sets.
-struct Crate {
-    dir: tempfile::TempDir,
-}
-
-impl Crate {
-    fn new(name: &str) -> Crate {
-        let src = Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("tests/fixtures")
-            .join(name);
-        let dir = tempfile::tempdir().unwrap();
-        copy(&src, dir.path());
-        let c = Crate { dir };
-        c.write_safe_sets(None);
-        c
-    }
-    fn path(&self, rel: &str) -> PathBuf {
-        self.dir.path().join(rel)
-    }
-    fn edit(&self, rel: &str, from: &str, to: &str) {
-        let p = self.path(rel);
-        let text = std::fs::read_to_string(&p).unwrap();
-        assert!(text.contains(from), "{rel} does not contain {from:?}");
-        std::fs::write(&p, text.replace(from, to)).unwrap();
-    }
-    /// Box-shaped sets over the ODD, consistent with the VHC file (a test
-    /// stand-in: only the front end reads them here, nothing is checked against them).
-    fn write_safe_sets(&self, source_hash: Option<&str>) {
-        let file = vhc::load(&self.path("vhc/vhc1.toml")).unwrap();
-        for class in ObjectClass::ALL {
-            let v = file.class(class).unwrap();
-            let n = 3 + v.k;
-            let (lo, hi) = ([v.v_min, v.v_t_min, v.h_min], [v.v_max, v.v_t_max, v.h_max]);
-            let mut a = Vec::new();
-            let mut b = Vec::new();
-            for i in 0..n {
-                let (l, h) = if i < 3 {
-                    (lo[i], hi[i])
-                } else {
-                    (v.a_min, v.a_max)
-                };
-                let mut row = vec![0.0; n];
-                row[i] = 1.0;
-                a.push(row.clone());
-                b.push(h);
-                row[i] = -1.0;
-                a.push(row);
-                b.push(-l);
-            }
-            let set = SafeSet {
-                schema: safeset::SCHEMA.into(),
-                vhc: v.name.clone(),
-                class,
-                lead_model: v.lead_model,
-                state: v.state_names(),
-                certificate: Certificate {
-                    checked: true,
-                    margin: 0.0,
-                    worst_slack: 0.0,
-                    method: "test fixture".into(),
-                    set_hash: safeset::set_hash(&a, &b),
-                },
-                a,
-                b,
-                params: v
-                    .params()
-                    .into_iter()
-                    .map(|(k, x)| (k.to_string(), x))
-                    .collect(),
-                source_hash: source_hash
-                    .map(str::to_string)
-                    .unwrap_or_else(|| v.source_hash()),
-                stats: Stats {
-                    iterations: 0,
-                    seconds: 0.0,
-                    inequalities: 2 * n,
-                },
-            };
-            set.write(&self.path(&format!("vhc/{}", safeset::file_name(&v.name, class))))
-                .unwrap();
-        }
-    }
-    fn run(&self, args: &[&str], env: &[(&str, &str)]) -> Output {
-        let mut cmd = Command::new(BIN);
-        cmd.arg("portcheck")
-            .args(args)
-            .arg("--manifest-path")
-            .arg(self.path("Cargo.toml"));
-        cmd.env("CARGO_TARGET_DIR", self.path("target"));
-        for (k, v) in env {
-            cmd.env(k, v);
-        }
-        cmd.output().unwrap()
-    }
-}
-
-fn copy(from: &Path, to: &Path) {
-    for e in std::fs::read_dir(from).unwrap() {
-        let e = e.unwrap();
-        let t = to.join(e.file_name());
-        if e.file_type().unwrap().is_dir() {
-            if e.file_name() == "target" {
-                continue;
-            }
-            std::fs::create_dir_all(&t).unwrap();
-            copy(&e.path(), &t);
-        } else {
-            std::fs::copy(e.path(), t).unwrap();
-        }
-    }
-}
-
-/// Exit code 1 and a single-paragraph error containing every `needle`.
-fn assert_error(out: &Output, needles: &[&str]) -> String {
-    let err = String::from_utf8_lossy(&out.stderr).to_string();
-    assert_eq!(
-        out.status.code(),
-        Some(1),
-        "stderr: {err}\nstdout: {}",
-        String::from_utf8_lossy(&out.stdout)
-    );
-    let line = err
-        .lines()
-        .find(|l| l.starts_with("error: "))
-        .unwrap_or_else(|| panic!("no `error:` line in {err}"));
-    assert!(!line.contains("\n\n"));
-    for n in needles {
-        assert!(line.contains(n), "error does not mention {n:?}: {line}");
-    }
-    line.to_string()
-}
+mod common;
+use common::*;
 
 #[test]
 fn missing_metadata_table() {
@@ -283,6 +149,7 @@ fn missing_safe_set() {
 }
 
 #[test]
+#[ignore = "needs the CBMC engine (`cbmc` module of branch checker)"]
 fn missing_cbmc() {
     let c = Crate::new("acc-scalar");
     let out = c.run(&["check"], &[("PORTCHECK_CBMC", "/nonexistent/cbmc")]);
@@ -290,6 +157,7 @@ fn missing_cbmc() {
 }
 
 #[test]
+#[ignore = "needs the CBMC engine (`cbmc` module of branch checker)"]
 fn too_old_cbmc() {
     let c = Crate::new("acc-scalar");
     let fake = c.path("old-cbmc");
@@ -326,6 +194,7 @@ fn usage_errors_exit_2() {
 }
 
 #[test]
+#[ignore = "needs the CBMC engine (`cbmc` module of branch checker)"]
 fn doctor_reports_the_tools() {
     let out = Command::new(BIN)
         .args(["portcheck", "doctor"])
@@ -340,55 +209,6 @@ fn doctor_reports_the_tools() {
     );
     assert!(text.contains("libclang: ok"), "{text}");
     assert!(text.contains("cc:       ok"), "{text}");
-}
-
-/// A virtual workspace with two controller members and one plain crate.
-fn workspace() -> tempfile::TempDir {
-    let root = tempfile::tempdir().unwrap();
-    for (member, fixture) in [("ctrl-a", "acc-scalar"), ("ctrl-b", "acc-struct")] {
-        let c = Crate::new(fixture);
-        let dst = root.path().join(member);
-        std::fs::create_dir_all(&dst).unwrap();
-        copy(c.dir.path(), &dst);
-        let m = dst.join("Cargo.toml");
-        let text = std::fs::read_to_string(&m).unwrap();
-        std::fs::write(
-            &m,
-            text.replace("[workspace]\n", "").replace(
-                &format!("name = \"{fixture}\""),
-                &format!("name = \"{member}\""),
-            ),
-        )
-        .unwrap();
-    }
-    let plain = root.path().join("plain");
-    std::fs::create_dir_all(&plain).unwrap();
-    std::fs::write(plain.join("Cargo.toml"), "[package]\nname = \"plain\"\nversion = \"0.1.0\"\nedition = \"2021\"\n[lib]\npath = \"lib.rs\"\n").unwrap();
-    std::fs::write(plain.join("lib.rs"), "").unwrap();
-    std::fs::write(
-        root.path().join("Cargo.toml"),
-        "[workspace]\nmembers = [\"ctrl-a\", \"ctrl-b\", \"plain\"]\nresolver = \"2\"\n",
-    )
-    .unwrap();
-    root
-}
-
-fn list(dir: &Path, args: &[&str]) -> (Option<i32>, String, String) {
-    let out = Command::new(BIN)
-        .arg("portcheck")
-        .arg("check")
-        .arg("--list")
-        .args(args)
-        .arg("--manifest-path")
-        .arg(dir.join("Cargo.toml"))
-        .env("CARGO_TARGET_DIR", dir.join("target"))
-        .output()
-        .unwrap();
-    (
-        out.status.code(),
-        String::from_utf8_lossy(&out.stdout).into(),
-        String::from_utf8_lossy(&out.stderr).into(),
-    )
 }
 
 #[test]

@@ -123,6 +123,9 @@ struct RcisArgs {
     /// Verify this safe-set file against its VHC instead of computing.
     #[arg(long, value_name = "FILE")]
     verify: Option<PathBuf>,
+    /// Give up (no file written) after this many iterations.
+    #[arg(long, value_name = "N")]
+    max_iterations: Option<usize>,
 }
 
 fn parse_seconds(s: &str) -> Result<f64, String> {
@@ -260,7 +263,13 @@ fn rcis(g: &Global, a: RcisArgs) -> Result<i32> {
     } else {
         a.vhc.clone()
     };
-    engine::rcis(&files, a.out.as_deref(), a.verify.as_deref(), g.quiet)
+    engine::rcis(
+        &files,
+        a.out.as_deref(),
+        a.verify.as_deref(),
+        a.max_iterations,
+        g.quiet,
+    )
 }
 
 fn doctor() -> Result<i32> {
@@ -351,6 +360,7 @@ mod engine {
         _files: &[PathBuf],
         _out: Option<&std::path::Path>,
         _verify: Option<&std::path::Path>,
+        _max_iterations: Option<usize>,
         _quiet: bool,
     ) -> Result<i32> {
         bail!("the safe-set computation is not part of this build yet")
