@@ -246,7 +246,28 @@ pub fn run(
                 print(&format!("{label}: started"), false);
                 let start = Instant::now();
                 let on_progress = |m: &str| print(&format!("{label}: {m}"), false);
-                let out = engine.run(job, &on_progress);
+                // A crashing engine must not take the other jobs down, nor pass for SAFE.
+                let out = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                    engine.run(job, &on_progress)
+                }))
+                .unwrap_or_else(|panic| {
+                    let msg = panic
+                        .downcast_ref::<String>()
+                        .cloned()
+                        .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+                        .unwrap_or_else(|| "unknown panic".into());
+                    Outcome {
+                        verdict: Verdict::Inconclusive {
+                            reason: format!(
+                                "the checking engine crashed (a portcheck defect): {msg}"
+                            ),
+                        },
+                        seconds: start.elapsed().as_secs_f64(),
+                        cbmc_runs: 0,
+                        cells: 0,
+                        notes: Vec::new(),
+                    }
+                });
                 let seconds = if out.seconds > 0.0 {
                     out.seconds
                 } else {
@@ -289,4 +310,105 @@ fn terminal_width() -> usize {
         .and_then(|c| c.parse().ok())
         .filter(|&w: &usize| w >= 20)
         .unwrap_or(100)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::vhc::ObjectClass;
+    use std::collections::BTreeMap;
+
+    struct Panics;
+    impl Engine for Panics {
+        fn version(&self) -> String {
+            "0.0.0".into()
+        }
+        fn run(&self, job: &Planned, _: &(dyn Fn(&str) + Sync)) -> Outcome {
+            if job.params.v_d > 1.0 {
+                panic!("boom");
+            }
+            Outcome {
+                verdict: Verdict::Safe,
+                seconds: 0.5,
+                cbmc_runs: 1,
+                cells: 1,
+                notes: vec![],
+            }
+        }
+    }
+
+    fn job(v_d: f64) -> Planned {
+        let file = crate::vhc::load(
+            &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("vhc/vhc1.toml"),
+        )
+        .unwrap();
+        let v = file.class(ObjectClass::Car).unwrap().clone();
+        let n = 3 + v.k;
+        let a: Vec<Vec<f64>> = (0..n)
+            .map(|i| (0..n).map(|j| if i == j { 1.0 } else { 0.0 }).collect())
+            .collect();
+        let b = vec![1.0; n];
+        Planned {
+            controller: "c".into(),
+            package: "c".into(),
+            entry: "f".into(),
+            model: Model::new(&v),
+            set: SafeSet {
+                schema: safeset::SCHEMA.into(),
+                vhc: v.name.clone(),
+                class: v.class,
+                lead_model: v.lead_model,
+                state: v.state_names(),
+                certificate: safeset::Certificate {
+                    checked: true,
+                    margin: 0.0,
+                    worst_slack: 0.0,
+                    method: String::new(),
+                    set_hash: safeset::set_hash(&a, &b),
+                },
+                a,
+                b,
+                params: BTreeMap::new(),
+                source_hash: v.source_hash(),
+                stats: safeset::Stats {
+                    iterations: 0,
+                    seconds: 0.0,
+                    inequalities: n,
+                },
+            },
+            vhc_file: "vhc1.toml".into(),
+            set_path: "vhc1.car.safeset.json".into(),
+            vhc: v,
+            params: Params {
+                v_d,
+                t_hd: 1.8,
+                class: ObjectClass::Car,
+                extra: BTreeMap::new(),
+            },
+            unit: CUnit {
+                name: "c".into(),
+                sources: vec![],
+                include_dirs: vec![],
+                defines: vec![],
+                adapter: String::new(),
+                reads_previous: false,
+            },
+            tolerance: None,
+            timeout_s: None,
+            work_dir: "target/x".into(),
+            notes: vec![],
+        }
+    }
+
+    #[test]
+    fn a_crashing_engine_gives_inconclusive_not_safe_and_keeps_order() {
+        let jobs = vec![job(0.5), job(30.0), job(0.7)];
+        let records = run(&jobs, &Panics, 2, Progress::Quiet);
+        let labels: Vec<&str> = records.iter().map(|r| r.verdict.as_str()).collect();
+        assert_eq!(labels, ["SAFE", "INCONCLUSIVE", "SAFE"]);
+        assert!(records[1].reason.as_deref().unwrap().contains("crashed"));
+        assert_eq!(records[0].params.v_d, 0.5);
+        let verdicts: Vec<Verdict> = records.iter().map(Record::to_verdict).collect();
+        assert_eq!(crate::verdict::exit_code(&verdicts), 20);
+    }
 }

@@ -762,6 +762,30 @@ onnx = "net.onnx"
         assert!(e.contains("t_hd_s = [1.8]"), "{e}");
     }
 
+    proptest::proptest! {
+        // Whatever is written in the role and entry fields, the table is either
+        // rejected or every name that reaches generated C is an identifier.
+        #[test]
+        fn names_reaching_c_are_identifiers(entry in "\\PC{0,12}", role in "\\PC{0,16}", key in "[a-zA-Z_.]{1,8}") {
+            let d = tempfile::tempdir().unwrap();
+            let table = TABLE
+                .replace("entry = \"acc_step\"", &format!("entry = {}", toml::Value::String(entry)))
+                .replace("h = \"gap\"", &format!("h = {}", toml::Value::String(role.clone())))
+                .replace("a_1 = \"prev\"", &format!("{} = \"prev\"", toml::Value::String(key)));
+            let m = manifest(d.path(), &table);
+            if let Ok(c) = read("acc-demo", &m) {
+                proptest::prop_assert!(is_identifier(&c.entry));
+                for r in &c.roles {
+                    match &r.target {
+                        Target::Return => {}
+                        Target::Arg(a) => proptest::prop_assert!(is_identifier(a)),
+                        Target::Field(a, f) => proptest::prop_assert!(is_identifier(a) && is_identifier(f)),
+                    }
+                }
+            }
+        }
+    }
+
     #[test]
     fn parameter_units() {
         assert_eq!(param_name("v_d_kmh").0, "v_d");
