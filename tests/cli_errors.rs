@@ -185,6 +185,14 @@ fn usage_errors_exit_2() {
             String::from_utf8_lossy(&out.stderr)
         );
     }
+    // Run directly (not through cargo) the first argument is not stripped.
+    let out = Command::new(BIN)
+        .args(["check", "--format", "xml"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let out = Command::new(BIN).args(["--version"]).output().unwrap();
+    assert_eq!(out.status.code(), Some(0));
     let out = Command::new(BIN)
         .args(["portcheck", "--help"])
         .output()
