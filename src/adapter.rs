@@ -232,7 +232,7 @@ pub fn preflight(unit: &CUnit, header: &Path, work: &Path) -> Result<(), Adapter
     let cc = c_compiler();
     let mut inputs = vec![(adapter.clone(), false)];
     inputs.extend(unit.sources.iter().map(|s| (s.clone(), true)));
-    for (src, force) in inputs {
+    let compile = |src: &Path, force: bool| -> Result<(bool, String), AdapterError> {
         let mut cmd = Command::new(&cc);
         cmd.args([
             "-fsyntax-only",
@@ -244,28 +244,40 @@ pub fn preflight(unit: &CUnit, header: &Path, work: &Path) -> Result<(), Adapter
         if force {
             cmd.arg("-include").arg(header);
         }
-        cmd.arg(&src);
+        cmd.arg(src);
         let out = cmd.output().map_err(|e| {
             AdapterError::Compile(format!(
                 "cannot run the C compiler {:?}: {e}; install one (`apt-get install gcc`) or set CC",
                 cc
             ))
         })?;
-        if !out.status.success() {
-            let msg = String::from_utf8_lossy(&out.stderr);
-            let first: Vec<&str> = msg
-                .lines()
-                .filter(|l| l.contains("error"))
-                .take(3)
-                .collect();
-            return Err(AdapterError::Compile(format!(
-                "{} does not compile against header {} ({}); make the header's prototype of the entry point and its \
-                 definition agree (types, float vs double), or fix include-dirs/defines",
-                src.display(),
-                header.display(),
-                first.join(" | ")
-            )));
+        let msg = String::from_utf8_lossy(&out.stderr);
+        let first: Vec<&str> = msg
+            .lines()
+            .filter(|l| l.contains("error"))
+            .take(3)
+            .collect();
+        Ok((out.status.success(), first.join(" | ")))
+    };
+    for (src, force) in inputs {
+        let (ok, errors) = compile(&src, force)?;
+        if ok {
+            continue;
         }
+        // A header without include guards fails when forced in twice; only a
+        // contradiction of the prototype is an error then.
+        if force && !errors.contains("conflicting types") {
+            let (ok, _) = compile(&src, false)?;
+            if ok {
+                continue;
+            }
+        }
+        return Err(AdapterError::Compile(format!(
+            "{} does not compile against header {} ({errors}); make the header's prototype of the entry point and its \
+             definition agree (types, float vs double), or fix include-dirs/defines",
+            src.display(),
+            header.display(),
+        )));
     }
     Ok(())
 }

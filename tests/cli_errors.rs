@@ -259,3 +259,18 @@ fn workspace_members_with_a_table_are_selected() {
     assert_eq!(code, Some(0));
     assert_eq!(out.lines().count(), 1, "{out}");
 }
+
+#[test]
+fn header_without_include_guards_is_accepted() {
+    let c = Crate::new("acc-struct");
+    c.edit("c/acc.h", "#ifndef ACC_H\n#define ACC_H\n", "");
+    c.edit("c/acc.h", "#endif\n", "");
+    let out = c.run(&["check", "--list"], &[]);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(String::from_utf8_lossy(&out.stdout).lines().count(), 4);
+}
