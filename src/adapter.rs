@@ -232,7 +232,8 @@ pub fn preflight(unit: &CUnit, header: &Path, work: &Path) -> Result<(), Adapter
     let cc = c_compiler();
     let mut inputs = vec![(adapter.clone(), false)];
     inputs.extend(unit.sources.iter().map(|s| (s.clone(), true)));
-    let compile = |src: &Path, force: bool| -> Result<(bool, String), AdapterError> {
+    // (success, every `error:` line)
+    let compile = |src: &Path, force: bool| -> Result<(bool, Vec<String>), AdapterError> {
         let mut cmd = Command::new(&cc);
         cmd.args([
             "-fsyntax-only",
@@ -252,31 +253,35 @@ pub fn preflight(unit: &CUnit, header: &Path, work: &Path) -> Result<(), Adapter
             ))
         })?;
         let msg = String::from_utf8_lossy(&out.stderr);
-        let first: Vec<&str> = msg
+        let errors = msg
             .lines()
-            .filter(|l| l.contains("error"))
-            .take(3)
+            .filter(|l| l.contains("error:"))
+            .map(str::to_string)
             .collect();
-        Ok((out.status.success(), first.join(" | ")))
+        Ok((out.status.success(), errors))
     };
     for (src, force) in inputs {
         let (ok, errors) = compile(&src, force)?;
         if ok {
             continue;
         }
-        // A header without include guards fails when forced in twice; only a
-        // contradiction of the prototype is an error then.
-        if force && !errors.contains("conflicting types") {
+        // A header without include guards fails when forced in twice (errors in
+        // the header); a contradicted prototype shows as an error in the source.
+        let in_source = errors
+            .iter()
+            .any(|l| l.starts_with(&*src.to_string_lossy()));
+        if force && !in_source {
             let (ok, _) = compile(&src, false)?;
             if ok {
                 continue;
             }
         }
         return Err(AdapterError::Compile(format!(
-            "{} does not compile against header {} ({errors}); make the header's prototype of the entry point and its \
+            "{} does not compile against header {} ({}); make the header's prototype of the entry point and its \
              definition agree (types, float vs double), or fix include-dirs/defines",
             src.display(),
             header.display(),
+            errors.iter().take(3).cloned().collect::<Vec<_>>().join(" | "),
         )));
     }
     Ok(())
