@@ -261,20 +261,12 @@ pub fn preflight(unit: &CUnit, header: &Path, work: &Path) -> Result<(), Adapter
         Ok((out.status.success(), errors))
     };
     for (src, force) in inputs {
+        // A source that includes the header itself is checked against it by the
+        // compiler; forcing it in again would break headers without guards.
+        let force = force && !includes(&cc, unit, &src, header);
         let (ok, errors) = compile(&src, force)?;
         if ok {
             continue;
-        }
-        // A header without include guards fails when forced in twice (errors in
-        // the header); a contradicted prototype shows as an error in the source.
-        let in_source = errors
-            .iter()
-            .any(|l| l.starts_with(&*src.to_string_lossy()));
-        if force && !in_source {
-            let (ok, _) = compile(&src, false)?;
-            if ok {
-                continue;
-            }
         }
         return Err(AdapterError::Compile(format!(
             "{} does not compile against header {} ({}); make the header's prototype of the entry point and its \
@@ -285,6 +277,25 @@ pub fn preflight(unit: &CUnit, header: &Path, work: &Path) -> Result<(), Adapter
         )));
     }
     Ok(())
+}
+
+/// Whether `src` includes `header` (from the preprocessor's dependency list).
+fn includes(cc: &std::ffi::OsStr, unit: &CUnit, src: &Path, header: &Path) -> bool {
+    let Ok(out) = Command::new(cc)
+        .arg("-M")
+        .args(flags(unit))
+        .arg(src)
+        .output()
+    else {
+        return false;
+    };
+    let want = header
+        .canonicalize()
+        .unwrap_or_else(|_| header.to_path_buf());
+    String::from_utf8_lossy(&out.stdout)
+        .split_whitespace()
+        .filter(|t| *t != "\\")
+        .any(|t| Path::new(t).canonicalize().is_ok_and(|p| p == want))
 }
 
 #[cfg(test)]
