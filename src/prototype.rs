@@ -152,6 +152,9 @@ pub fn read(spec: &HeaderSpec, entry: &str) -> Result<Prototype, PrototypeError>
             e.to_string().trim().replace('\n', " ")
         ))
     })?;
+    if std::env::var_os("PORTCHECK_DEBUG_BINDGEN").is_some() {
+        eprintln!("{}", bindings);
+    }
     parse_bindings(&bindings.to_string(), entry).ok_or_else(|| {
         PrototypeError::Header(format!(
             "function `{entry}` is not declared in header {} (after preprocessing with the given include-dirs and \
@@ -214,6 +217,21 @@ pub fn parse_bindings(rust: &str, entry: &str) -> Option<Prototype> {
         match item {
             syn::Item::Type(t) => {
                 aliases.insert(t.ident.to_string(), (*t.ty).clone());
+            }
+            // `pub use self::enum_x as x;`: a typedef name for a tagged type.
+            syn::Item::Use(u) => {
+                let mut tree = &u.tree;
+                while let syn::UseTree::Path(p) = tree {
+                    tree = &p.tree;
+                }
+                if let syn::UseTree::Rename(r) = tree {
+                    let target: syn::Type = syn::Type::Path(syn::TypePath {
+                        attrs: Vec::new(),
+                        qself: None,
+                        path: r.ident.clone().into(),
+                    });
+                    aliases.insert(r.rename.to_string(), target);
+                }
             }
             syn::Item::Struct(s) => {
                 let fields = match &s.fields {
@@ -881,6 +899,28 @@ mod tests {
                 spelling: "int32_t".into()
             }
         );
+    }
+
+    #[test]
+    fn enums_are_integers_with_their_c_spelling() {
+        let p = proto(
+            "enum obj { CAR, PED };\ntypedef enum { A, B } mode_t2;\ndouble f(enum obj c, mode_t2 m, double *out);\n",
+            "f",
+        )
+        .unwrap();
+        let spell = |i: usize| match &p.args[i].ty {
+            CType::Scalar {
+                kind: Scalar::Int,
+                spelling,
+            } => spelling.clone(),
+            t => panic!("{t:?}"),
+        };
+        assert_eq!(spell(0), "enum obj");
+        assert_eq!(spell(1), "mode_t2");
+        assert!(matches!(
+            &p.args[2].ty,
+            CType::Pointer { writable: true, .. }
+        ));
     }
 
     #[test]
