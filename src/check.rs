@@ -1,0 +1,1048 @@
+//! The proof that one controller keeps one VHC's safe set invariant for one
+//! parameter combination: falsification first, then cells.
+//!
+//! # Code separated from geometry
+//!
+//! A monolithic harness (the whole step of DESIGN.md section 1 with every
+//! row of `S` assumed and asserted, [`harness::step`]) makes CBMC bit-blast
+//! hundreds of double multiplications: on a 91-row set it does not finish in
+//! 10 minutes. Instead the safe set is covered by *cells*: a box intersected
+//! with `S` and one band of lead speeds. For a cell, LPs on the lifted rows of
+//! [`Admissible`] give the range of saturated commands `[lo_req, hi_req]`
+//! that is admissible at *every* state of the cell
+//! (`lo_req = max` over the cell of every lower-bound row,
+//! `hi_req = min` over the cell of every upper-bound row, each bounded
+//! rigorously with [`lp::upper_bound`]). CBMC then answers a question about
+//! the code only: on the box (with the rows of `S` that cut it as
+//! assumptions) the saturated command is finite and within `[lo_req,
+//! hi_req]`, with every run-time check on. If the LPs give `lo_req > hi_req`,
+//! or CBMC refutes at a point that is not a real violation, the cell is
+//! bisected along its widest scaled dimension; a refuting point that replays
+//! natively as a real violation is a counterexample.
+//!
+//! Rows of `S` whose lifted command coefficient is zero constrain the next
+//! state independently of the controller: they hold for every `z` in `S`
+//! because `S` is robust controlled invariant (the safe set's certificate,
+//! DESIGN.md section 3), so they are not checked here.
+//!
+//! # Why the cells cover `S`
+//!
+//! Every LP here ranges over `S` intersected with the ODD box, which is `S`
+//! (DESIGN.md section 3: `S` is a subset of the ODD). The initial box is the
+//! ODD box tightened by rigorous LP bounds on each coordinate, so it contains
+//! `S`. It is cut at the band borders of the lead speed into one closed box
+//! per band; the bands cover `[v_Tmin, v_Tmax]` without gaps. Bisection
+//! splits a closed box into two closed halves that share the cut face. So
+//! the union of the cells is always the whole of `S`. A cell is *proved*
+//! only when (a) a rigorous LP bound shows it contains no point of `S`, or
+//! (b) CBMC proved every property of its harness; a harness assumes a
+//! superset of the cell (loosened rows, see [`harness`]) and asserts a range
+//! that the rigorous LP bounds place inside every state's admissible
+//! interval. At a band border both adjacent bands' rows are exact (the lead
+//! interval is continuous). Any cell that times out, fails, or reaches the
+//! minimum size undecided makes the job INCONCLUSIVE, never SAFE.
+//!
+//! Controllers that do not read their previous commands
+//! (`CUnit::reads_previous == false`) are split over `(v, v_T, h)` only; the
+//! buffered commands keep their full range in every cell (the LPs still
+//! range over the full state).
+
+use crate::admissible::Admissible;
+use crate::cbmc::{self, Cbmc, Property, RunOptions};
+use crate::controller::{CUnit, Params};
+use crate::harness::{self, Meta, Row, StepState};
+use crate::lp;
+use crate::model::{Model, VT};
+use crate::replay::{judge, Judgement, Replay, Stop};
+use crate::safeset::SafeSet;
+use crate::verdict::{Counterexample, Verdict, Violated};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Mutex, OnceLock};
+use std::time::{Duration, Instant};
+
+#[derive(Debug, Clone)]
+pub struct CheckOptions {
+    pub cbmc: Cbmc,
+    /// Per CBMC run.
+    pub timeout: Duration,
+    pub threads: usize,
+    pub unwind: u32,
+    pub solver: Option<String>,
+    /// A violation larger than this (in the units of the safe-set rows) is
+    /// real; a smaller one is numerically undecided (INCONCLUSIVE).
+    pub tol: f64,
+    pub falsify_samples: usize,
+    /// Generated files go here (under `target/`).
+    pub work_dir: PathBuf,
+}
+
+/// One (controller, VHC and class, parameter combination).
+#[derive(Debug, Clone)]
+pub struct Job {
+    pub unit: CUnit,
+    pub model: Model,
+    pub set: SafeSet,
+    pub params: Params,
+}
+
+#[derive(Debug, Clone)]
+pub struct JobResult {
+    pub verdict: Verdict,
+    pub seconds: f64,
+    pub cbmc_runs: usize,
+    pub cells: usize,
+    /// Statistics and remarks for a human (and the benchmark).
+    pub notes: Vec<String>,
+}
+
+/// Smallest cell width, relative to the ODD magnitude of each coordinate.
+const MIN_WIDTH: f64 = 1e-4;
+/// Give up (INCONCLUSIVE) beyond this many cells.
+const MAX_CELLS: usize = 20_000;
+/// Relative bound on the rounding of the lifted rows (each entry is a sum of
+/// at most `2n + 4` double products of model and set coefficients, an error
+/// below `(2n + 6) u` relative to the row's magnitude, i.e. < 1e-14 for
+/// `n <= 11`); 1e-12 leaves a wide margin.
+const ROW_REL: f64 = 1e-12;
+
+pub fn check(job: &Job, opts: &CheckOptions, progress: &(dyn Fn(&str) + Sync)) -> JobResult {
+    let started = Instant::now();
+    let engine = match Engine::new(job, opts, progress) {
+        Ok(e) => e,
+        Err(reason) => {
+            return JobResult {
+                verdict: Verdict::Inconclusive { reason },
+                seconds: started.elapsed().as_secs_f64(),
+                cbmc_runs: 0,
+                cells: 0,
+                notes: vec![],
+            }
+        }
+    };
+    let verdict = engine.run();
+    let mut notes = engine.notes.into_inner().unwrap_or_default();
+    let st = &engine.stats;
+    let seconds = started.elapsed().as_secs_f64();
+    notes.push(format!(
+        "stats: seconds={seconds:.2} falsify_states={} falsify_seconds={:.2} cells={} cells_cbmc={} cells_empty={} cells_split={} \
+         cbmc_runs={} cbmc_seconds={:.2} lps={}",
+        st.falsify_states.load(Ordering::Relaxed),
+        *st.falsify_seconds.lock().unwrap(),
+        st.cells.load(Ordering::Relaxed),
+        st.cells_cbmc.load(Ordering::Relaxed),
+        st.cells_empty.load(Ordering::Relaxed),
+        st.cells_split.load(Ordering::Relaxed),
+        st.cbmc_runs.load(Ordering::Relaxed),
+        *st.cbmc_seconds.lock().unwrap(),
+        st.lps.load(Ordering::Relaxed),
+    ));
+    JobResult {
+        verdict,
+        seconds,
+        cbmc_runs: st.cbmc_runs.load(Ordering::Relaxed),
+        cells: st.cells.load(Ordering::Relaxed),
+        notes,
+    }
+}
+
+#[derive(Default)]
+struct Stats {
+    falsify_states: AtomicUsize,
+    falsify_seconds: Mutex<f64>,
+    cells: AtomicUsize,
+    cells_cbmc: AtomicUsize,
+    cells_empty: AtomicUsize,
+    cells_split: AtomicUsize,
+    cbmc_runs: AtomicUsize,
+    cbmc_seconds: Mutex<f64>,
+    lps: AtomicUsize,
+}
+
+/// The outcome of a cell (or of the whole proof).
+#[derive(Debug, Clone)]
+enum Outcome {
+    Proved,
+    Unsafe(Box<Counterexample>),
+    Undecided(String),
+    /// Not looked at because another cell already decided the job.
+    Stopped,
+}
+
+impl Outcome {
+    /// UNSAFE wins over undecided, undecided over stopped, stopped over proved.
+    fn join(self, other: Outcome) -> Outcome {
+        match (self, other) {
+            (u @ Outcome::Unsafe(_), _) | (_, u @ Outcome::Unsafe(_)) => u,
+            (u @ Outcome::Undecided(_), _) | (_, u @ Outcome::Undecided(_)) => u,
+            (Outcome::Stopped, _) | (_, Outcome::Stopped) => Outcome::Stopped,
+            _ => Outcome::Proved,
+        }
+    }
+}
+
+/// A box of the state space within one band.
+#[derive(Debug, Clone)]
+struct CellBox {
+    id: String,
+    band: usize,
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+}
+
+/// What the LPs say about a cell.
+enum Requirement {
+    /// No point of `S` in the cell (rigorous).
+    Empty,
+    /// Every saturated command in `[lo, hi]` is admissible on the whole cell.
+    Range { lo: f64, hi: f64 },
+}
+
+struct Engine<'a> {
+    job: &'a Job,
+    opts: &'a CheckOptions,
+    progress: &'a (dyn Fn(&str) + Sync),
+    adm: Admissible,
+    dir: PathBuf,
+    adapter: PathBuf,
+    meta: Meta,
+    replay: Replay,
+    checked: OnceLock<Result<Replay, String>>,
+    run_opts: RunOptions,
+    split_dims: Vec<usize>,
+    scale: Vec<f64>,
+    odd_lo: Vec<f64>,
+    odd_hi: Vec<f64>,
+    stop: AtomicBool,
+    stats: Stats,
+    notes: Mutex<Vec<String>>,
+}
+
+fn job_dir(work: &Path, job: &Job) -> PathBuf {
+    use std::hash::{Hash, Hasher};
+    static SEQ: AtomicUsize = AtomicUsize::new(0);
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    job.params.v_d.to_bits().hash(&mut h);
+    job.params.t_hd.to_bits().hash(&mut h);
+    for (k, v) in &job.params.extra {
+        k.hash(&mut h);
+        v.to_bits().hash(&mut h);
+    }
+    let name = |s: &str| {
+        if crate::vhc::is_identifier(s) {
+            s.to_string()
+        } else {
+            "x".into()
+        }
+    };
+    work.join(format!(
+        "{}-{}-{}-{:08x}-{}-{}",
+        name(&job.unit.name),
+        name(&job.model.vhc.name),
+        job.model.vhc.class,
+        h.finish() as u32,
+        std::process::id(),
+        SEQ.fetch_add(1, Ordering::Relaxed)
+    ))
+}
+
+/// The ODD box of the state (DESIGN.md section 2).
+fn odd_box(model: &Model) -> (Vec<f64>, Vec<f64>) {
+    let v = &model.vhc;
+    let mut lo = vec![v.v_min, v.v_t_min, v.h_min];
+    let mut hi = vec![v.v_max, v.v_t_max, v.h_max];
+    lo.extend(std::iter::repeat_n(v.a_min, v.k));
+    hi.extend(std::iter::repeat_n(v.a_max, v.k));
+    (lo, hi)
+}
+
+/// Interval bound on `max coef.z` over a box, with a rounding guard.
+fn box_max(coef: &[f64], lo: &[f64], hi: &[f64]) -> f64 {
+    let mut s = 0.0;
+    let mut mag = 0.0;
+    for ((c, l), h) in coef.iter().zip(lo).zip(hi) {
+        let t = if *c >= 0.0 { c * h } else { c * l };
+        s += t;
+        mag += t.abs();
+    }
+    s + (coef.len() + 2) as f64 * f64::EPSILON * mag + f64::MIN_POSITIVE
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+impl<'a> Engine<'a> {
+    fn new(
+        job: &'a Job,
+        opts: &'a CheckOptions,
+        progress: &'a (dyn Fn(&str) + Sync),
+    ) -> Result<Engine<'a>, String> {
+        let model = &job.model;
+        let set = &job.set;
+        if set.dim() != model.n {
+            return Err(format!(
+                "the safe set has {} coordinates, the model of {} has {} (delay k = {})",
+                set.dim(),
+                model.vhc.name,
+                model.n,
+                model.vhc.k
+            ));
+        }
+        if set.vhc != model.vhc.name
+            || set.class != model.vhc.class
+            || set.lead_model != model.vhc.lead_model
+        {
+            return Err(format!(
+                "the safe set is for ({}, {}, {}), the job for ({}, {}, {})",
+                set.vhc,
+                set.class,
+                set.lead_model.as_str(),
+                model.vhc.name,
+                model.vhc.class,
+                model.vhc.lead_model.as_str()
+            ));
+        }
+        if !set.certificate.checked {
+            return Err("the safe set has no checked certificate".into());
+        }
+        let dir = job_dir(&opts.work_dir, job);
+        std::fs::create_dir_all(dir.join("cells"))
+            .map_err(|e| format!("{}: {e}", dir.display()))?;
+        let adapter = dir.join("adapter.c");
+        std::fs::write(&adapter, &job.unit.adapter)
+            .map_err(|e| format!("{}: {e}", adapter.display()))?;
+        let replay = Replay::build(&job.unit, model.n, &dir.join("replay"), false)
+            .map_err(|e| e.to_string())?;
+        let adm = Admissible::new(model, &set.a, &set.b);
+        let split_dims = if job.unit.reads_previous {
+            (0..model.n).collect()
+        } else {
+            vec![0, 1, 2]
+        };
+        let (odd_lo, odd_hi) = odd_box(model);
+        Ok(Engine {
+            job,
+            opts,
+            progress,
+            adm,
+            meta: Meta {
+                unit: job.unit.name.clone(),
+                vhc: model.vhc.name.clone(),
+                class: model.vhc.class.to_string(),
+            },
+            dir,
+            adapter,
+            replay,
+            checked: OnceLock::new(),
+            run_opts: RunOptions::new(opts.timeout, opts.unwind, opts.solver.clone()),
+            split_dims,
+            scale: model.scale(),
+            odd_lo,
+            odd_hi,
+            stop: AtomicBool::new(false),
+            stats: Stats::default(),
+            notes: Mutex::new(vec![]),
+        })
+    }
+
+    fn note(&self, s: String) {
+        (self.progress)(&s);
+        self.notes.lock().unwrap().push(s);
+    }
+
+    fn model(&self) -> &Model {
+        &self.job.model
+    }
+
+    fn run(&self) -> Verdict {
+        if let Some(v) = self.falsify() {
+            return v;
+        }
+        let pool = match rayon::ThreadPoolBuilder::new()
+            .num_threads(self.opts.threads.max(1))
+            .build()
+        {
+            Ok(p) => p,
+            Err(e) => {
+                return Verdict::Inconclusive {
+                    reason: format!("cannot start worker threads: {e}"),
+                }
+            }
+        };
+        let cells = self.initial_cells();
+        (self.progress)(&format!("proof: {} initial cells", cells.len()));
+        let outcome = pool.install(|| {
+            use rayon::prelude::*;
+            cells
+                .into_par_iter()
+                .map(|c| self.prove(c))
+                .reduce(|| Outcome::Proved, Outcome::join)
+        });
+        match outcome {
+            Outcome::Proved => Verdict::Safe,
+            Outcome::Unsafe(cx) => Verdict::Unsafe { counterexample: cx },
+            Outcome::Undecided(reason) => Verdict::Inconclusive { reason },
+            Outcome::Stopped => Verdict::Inconclusive {
+                reason: "the proof was stopped".into(),
+            },
+        }
+    }
+
+    // ---- falsification ----------------------------------------------------
+
+    fn falsify(&self) -> Option<Verdict> {
+        if self.opts.falsify_samples == 0 {
+            return None;
+        }
+        let t = Instant::now();
+        let set = &self.job.set;
+        let states = crate::falsify::samples(
+            self.model(),
+            &set.a,
+            &set.b,
+            self.opts.falsify_samples,
+            0x5eed,
+        );
+        self.stats
+            .falsify_states
+            .store(states.len(), Ordering::Relaxed);
+        (self.progress)(&format!("falsify: {} states of S", states.len()));
+        // The whole batch may take a while for a slow controller: one timeout per 1000 states.
+        let budget = self.opts.timeout * (1 + states.len() as u32 / 1000);
+        let found = crate::falsify::search(
+            self.model(),
+            &self.adm,
+            &self.replay,
+            &states,
+            self.opts.tol,
+            budget,
+        );
+        *self.stats.falsify_seconds.lock().unwrap() = t.elapsed().as_secs_f64();
+        let finding = match found {
+            Ok(f) => f?,
+            Err(e) => {
+                return Some(Verdict::Inconclusive {
+                    reason: format!("native replay failed: {e}"),
+                })
+            }
+        };
+        self.note(format!("falsify: found {finding:?}"));
+        Some(match finding {
+            crate::falsify::Finding::Violation {
+                state,
+                command,
+                judgement,
+            } => match self.confirm_violation(&state, command, judgement) {
+                Outcome::Unsafe(cx) => Verdict::Unsafe { counterexample: cx },
+                Outcome::Undecided(r) => Verdict::Inconclusive { reason: r },
+                Outcome::Proved | Outcome::Stopped => unreachable!("a confirmation never proves"),
+            },
+            crate::falsify::Finding::Crash { state, message } => {
+                match self.confirm_runtime(&state, Some(&message)) {
+                    Outcome::Unsafe(cx) => Verdict::Unsafe { counterexample: cx },
+                    Outcome::Undecided(r) => Verdict::Inconclusive { reason: r },
+                    Outcome::Proved | Outcome::Stopped => unreachable!(),
+                }
+            }
+            crate::falsify::Finding::Hang { state } => match self.confirm_runtime(&state, None) {
+                Outcome::Unsafe(cx) => Verdict::Unsafe { counterexample: cx },
+                Outcome::Undecided(r) => Verdict::Inconclusive { reason: r },
+                Outcome::Proved | Outcome::Stopped => unreachable!(),
+            },
+        })
+    }
+
+    // ---- CBMC -----------------------------------------------------------------
+
+    fn cbmc(&self, harness_file: &Path) -> cbmc::RunOutcome {
+        let unit = &self.job.unit;
+        let mut files = vec![harness_file.to_path_buf(), self.adapter.clone()];
+        files.extend(unit.sources.iter().cloned());
+        let input = cbmc::Input {
+            files,
+            include_dirs: unit.include_dirs.clone(),
+            defines: unit.defines.clone(),
+            entry: harness::ENTRY.into(),
+        };
+        let out = self.opts.cbmc.run(&input, &self.run_opts);
+        self.stats.cbmc_runs.fetch_add(1, Ordering::Relaxed);
+        *self.stats.cbmc_seconds.lock().unwrap() += out.seconds;
+        out
+    }
+
+    /// CBMC on the full step at a concrete state.
+    fn concrete(&self, z: &[f64]) -> (cbmc::RunOutcome, PathBuf) {
+        static SEQ: AtomicUsize = AtomicUsize::new(0);
+        let set = &self.job.set;
+        let text = harness::step(
+            &self.meta,
+            self.model(),
+            &set.a,
+            &set.b,
+            &StepState::Concrete(z),
+        );
+        let path = self.dir.join(format!(
+            "concrete-{}.c",
+            SEQ.fetch_add(1, Ordering::Relaxed)
+        ));
+        if let Err(e) = std::fs::write(&path, text) {
+            let out = cbmc::RunOutcome {
+                status: cbmc::RunStatus::Crashed(format!("{}: {e}", path.display())),
+                properties: vec![],
+                seconds: 0.0,
+                messages: vec![],
+            };
+            return (out, path);
+        }
+        (self.cbmc(&path), path)
+    }
+
+    fn checked_replay(&self) -> Result<&Replay, String> {
+        self.checked
+            .get_or_init(|| {
+                Replay::build(
+                    &self.job.unit,
+                    self.model().n,
+                    &self.dir.join("replay-checked"),
+                    true,
+                )
+                .map_err(|e| e.to_string())
+            })
+            .as_ref()
+            .map_err(|e| e.clone())
+    }
+
+    /// A state where the native command violates `S`: confirm it with CBMC
+    /// on the concrete state. CBMC proving the concrete step contradicts the
+    /// replay: a tool defect, reported as INCONCLUSIVE.
+    fn confirm_violation(&self, z: &[f64], command: f64, j: Judgement) -> Outcome {
+        let Judgement::Violated { violated, a_t, w } = j else {
+            return Outcome::Undecided("internal: confirmation of an admissible command".into());
+        };
+        let (out, path) = self.concrete(z);
+        let cx = |a_t: f64, w: f64, violated: Violated| {
+            Outcome::Unsafe(Box::new(Counterexample {
+                state: z.to_vec(),
+                a_t,
+                w,
+                command,
+                violated,
+                replayed: true,
+            }))
+        };
+        if out.proved() {
+            return Outcome::Undecided(format!(
+                "tool defect: the native replay violates the safe set at z = {z:?} (command {command:e}, {violated:?}) \
+                 but CBMC proves the concrete step ({}); please report this",
+                path.display()
+            ));
+        }
+        let fails = out.failures();
+        // A run-time error at the same state is the root cause: report it when
+        // the sanitizing replay reproduces it.
+        if let Some(p) = fails
+            .iter()
+            .find(|p| !p.description.starts_with("portcheck.") && !p.is_unwinding())
+        {
+            if let Ok(checked) = self.checked_replay() {
+                if let Ok(crate::replay::Batch {
+                    stop: Stop::Crashed { message, .. },
+                    ..
+                }) = checked.run(&[z.to_vec()], self.opts.timeout)
+                {
+                    return Outcome::Unsafe(Box::new(Counterexample {
+                        state: z.to_vec(),
+                        a_t: p.last_double(harness::ENTRY, "pc_aT").unwrap_or(a_t),
+                        w: p.last_double(harness::ENTRY, "pc_w").unwrap_or(w),
+                        command,
+                        violated: Violated::RuntimeError {
+                            property: p.id.clone(),
+                            description: format!("{} (native replay: {message})", p.description),
+                        },
+                        replayed: true,
+                    }));
+                }
+            }
+        }
+        if fails.is_empty() {
+            self.note(format!(
+                "CBMC could not confirm the counterexample on the concrete state ({}); it stands on its native replay",
+                out.problem().unwrap_or_default()
+            ));
+            return cx(a_t, w, violated);
+        }
+        // Prefer CBMC's own witness of the same row (its a_T and w are exact).
+        if let Violated::Containment { row, .. } = &violated {
+            let id = format!("{}{row}:", harness::ROW);
+            if let Some(p) = fails.iter().find(|p| p.description.starts_with(&id)) {
+                if let (Some(at), Some(ww)) = (
+                    p.last_double(harness::ENTRY, "pc_aT"),
+                    p.last_double(harness::ENTRY, "pc_w"),
+                ) {
+                    let next = self.model().step(z, self.model().sat(command), at, ww);
+                    let excess = dot(&self.job.set.a[*row], &next) - self.job.set.b[*row];
+                    if excess > self.opts.tol {
+                        return cx(at, ww, Violated::Containment { row: *row, excess });
+                    }
+                }
+            }
+        }
+        cx(a_t, w, violated)
+    }
+
+    /// A run-time error: natively (crash/hang message) or by CBMC. Confirm by
+    /// the other side.
+    fn confirm_runtime(&self, z: &[f64], native: Option<&str>) -> Outcome {
+        let (out, path) = self.concrete(z);
+        let fails = out.failures();
+        if let Some(p) = fails.iter().find(|p| p.is_unwinding()) {
+            return Outcome::Undecided(format!(
+                "incomplete unwinding: {} ({}) at z = {z:?} with --unwind {}; the controller's loop does not end \
+                 (or needs more iterations: raise the unwind bound){}",
+                p.description,
+                p.id,
+                self.opts.unwind,
+                if native.is_none() { "; natively it did not return within the time limit" } else { "" }
+            ));
+        }
+        if let Some(p) = fails
+            .iter()
+            .find(|p| !p.description.starts_with("portcheck."))
+        {
+            match native {
+                Some(msg) => {
+                    return Outcome::Unsafe(Box::new(Counterexample {
+                        state: z.to_vec(),
+                        a_t: p.last_double(harness::ENTRY, "pc_aT").unwrap_or(0.0),
+                        w: p.last_double(harness::ENTRY, "pc_w").unwrap_or(0.0),
+                        command: f64::NAN,
+                        violated: Violated::RuntimeError {
+                            property: p.id.clone(),
+                            description: format!("{} (native replay: {msg})", p.description),
+                        },
+                        replayed: true,
+                    }))
+                }
+                None => {
+                    return Outcome::Undecided(format!(
+                        "the controller did not return natively at z = {z:?}; CBMC reports {} ({})",
+                        p.description, p.id
+                    ))
+                }
+            }
+        }
+        Outcome::Undecided(match native {
+            Some(msg) => format!(
+                "the native replay crashed at z = {z:?} ({msg}) but CBMC finds no run-time error there ({}; {}): \
+                 tool defect or undefined behaviour CBMC does not model",
+                out.problem().unwrap_or_else(|| "all properties proved".into()),
+                path.display()
+            ),
+            None => format!(
+                "the controller did not return natively within {:?} at z = {z:?}; CBMC: {}",
+                self.opts.timeout,
+                out.problem().unwrap_or_else(|| "no loop problem found".into())
+            ),
+        })
+    }
+
+    // ---- cells ----------------------------------------------------------------
+
+    /// The ODD box tightened to `S` (rigorous bounds), cut at the band borders.
+    fn initial_cells(&self) -> Vec<CellBox> {
+        let n = self.model().n;
+        let set = &self.job.set;
+        let (mut lo, mut hi) = (self.odd_lo.clone(), self.odd_hi.clone());
+        for j in 0..n {
+            for sign in [1.0, -1.0] {
+                let mut c = vec![0.0; n];
+                c[j] = sign;
+                self.stats.lps.fetch_add(1, Ordering::Relaxed);
+                if let lp::Outcome::Optimal { dual, .. } = lp::maximize(&c, &set.a, &set.b) {
+                    let ub = lp::upper_bound(&c, &set.a, &set.b, &dual, &self.odd_lo, &self.odd_hi);
+                    if sign > 0.0 {
+                        hi[j] = hi[j].min(ub);
+                    } else {
+                        lo[j] = lo[j].max(-ub);
+                    }
+                }
+            }
+        }
+        let mut cells = Vec::new();
+        for (b, band) in self.adm.bands.iter().enumerate() {
+            let mut l = lo.clone();
+            let mut h = hi.clone();
+            l[VT] = l[VT].max(band.band.v_t_lo);
+            h[VT] = h[VT].min(band.band.v_t_hi);
+            if (0..n).all(|j| l[j] <= h[j]) {
+                cells.push(CellBox {
+                    id: format!("b{b}"),
+                    band: b,
+                    lo: l,
+                    hi: h,
+                });
+            }
+        }
+        cells
+    }
+
+    /// Rigorous: the cell contains no point of `S`. Maximise `t` subject to
+    /// `A z + t <= b` on the box with `t >= -T`; if even the bound is < 0,
+    /// no `z` of the box satisfies `A z <= b`.
+    fn is_empty(&self, c: &CellBox) -> bool {
+        let set = &self.job.set;
+        let n = self.model().n;
+        let big = set
+            .a
+            .iter()
+            .zip(&set.b)
+            .map(|(r, b)| box_max(r, &c.lo, &c.hi) - b)
+            .fold(0.0f64, f64::max)
+            + 1.0;
+        // t <= b_i - A_i z <= b_i - min_box A_i z = b_i + max_box (-A_i) z
+        let t_hi = set
+            .a
+            .iter()
+            .zip(&set.b)
+            .map(|(r, b)| b + box_max(&r.iter().map(|x| -x).collect::<Vec<_>>(), &c.lo, &c.hi))
+            .fold(f64::INFINITY, f64::min);
+        if t_hi < 0.0 {
+            return true;
+        }
+        let mut rows: Vec<Vec<f64>> = set
+            .a
+            .iter()
+            .map(|r| r.iter().copied().chain([1.0]).collect())
+            .collect();
+        let mut rhs = set.b.clone();
+        let mut add = |r: Vec<f64>, v: f64| {
+            rows.push(r);
+            rhs.push(v);
+        };
+        for j in 0..n {
+            let mut e = vec![0.0; n + 1];
+            e[j] = 1.0;
+            add(e.clone(), c.hi[j]);
+            e[j] = -1.0;
+            add(e, -c.lo[j]);
+        }
+        let mut e = vec![0.0; n + 1];
+        e[n] = -1.0;
+        add(e, big);
+        let mut obj = vec![0.0; n + 1];
+        obj[n] = 1.0;
+        self.stats.lps.fetch_add(1, Ordering::Relaxed);
+        let lp::Outcome::Optimal { dual, .. } = lp::maximize(&obj, &rows, &rhs) else {
+            return false;
+        };
+        let mut lo = c.lo.clone();
+        lo.push(-big);
+        let mut hi = c.hi.clone();
+        hi.push(t_hi.max(-big));
+        lp::upper_bound(&obj, &rows, &rhs, &dual, &lo, &hi) < 0.0
+    }
+
+    /// The cell's polytope for the LPs: rows of `S` and the box.
+    fn cell_rows(&self, c: &CellBox) -> (Vec<Vec<f64>>, Vec<f64>) {
+        let set = &self.job.set;
+        let n = self.model().n;
+        let mut rows = set.a.clone();
+        let mut rhs = set.b.clone();
+        for j in 0..n {
+            let mut e = vec![0.0; n];
+            e[j] = 1.0;
+            rows.push(e.clone());
+            rhs.push(c.hi[j]);
+            e[j] = -1.0;
+            rows.push(e);
+            rhs.push(-c.lo[j]);
+        }
+        (rows, rhs)
+    }
+
+    /// `[lo_req, hi_req]` for the cell (module docs), or `Empty`.
+    fn requirement(&self, c: &CellBox) -> Requirement {
+        let (a_min, a_max) = (self.adm.a_min, self.adm.a_max);
+        let (mut lo_req, mut hi_req) = (a_min, a_max);
+        let zmax: Vec<f64> =
+            c.lo.iter()
+                .zip(&c.hi)
+                .map(|(l, h)| l.abs().max(h.abs()))
+                .collect();
+        let mut lp_rows: Option<(Vec<Vec<f64>>, Vec<f64>)> = None;
+        let amax = a_min.abs().max(a_max.abs());
+        for row in &self.adm.bands[c.band].rows {
+            if row.cmd == 0.0 {
+                continue; // state-only: covered by the safe set's certificate
+            }
+            let margin = ROW_REL
+                * (row.rhs.abs()
+                    + dot(&row.z.iter().map(|x| x.abs()).collect::<Vec<_>>(), &zmax)
+                    + row.cmd.abs() * amax);
+            let bound_of = |u: f64| -> f64 {
+                // cmd > 0: a <= (rhs - u - m)/cmd ; cmd < 0: a >= (u - rhs + m)/(-cmd)
+                if row.cmd > 0.0 {
+                    harness::next_down(harness::next_down((row.rhs - u - margin) / row.cmd))
+                } else {
+                    harness::next_up(harness::next_up((u - row.rhs + margin) / -row.cmd))
+                }
+            };
+            let binding = |b: f64| {
+                if row.cmd > 0.0 {
+                    b < hi_req
+                } else {
+                    b > lo_req
+                }
+            };
+            let mut u = box_max(&row.z, &c.lo, &c.hi);
+            if binding(bound_of(u)) {
+                // The box alone is not enough: the LP over the cell.
+                let (rows, rhs) = lp_rows.get_or_insert_with(|| self.cell_rows(c));
+                self.stats.lps.fetch_add(1, Ordering::Relaxed);
+                match lp::maximize(&row.z, rows, rhs) {
+                    lp::Outcome::Optimal { dual, .. } => {
+                        u = u.min(lp::upper_bound(&row.z, rows, rhs, &dual, &c.lo, &c.hi));
+                    }
+                    lp::Outcome::Infeasible if self.is_empty(c) => return Requirement::Empty,
+                    _ => {}
+                }
+            }
+            let b = bound_of(u);
+            if row.cmd > 0.0 {
+                hi_req = hi_req.min(b);
+            } else {
+                lo_req = lo_req.max(b);
+            }
+        }
+        Requirement::Range {
+            lo: lo_req,
+            hi: hi_req,
+        }
+    }
+
+    fn can_split(&self, c: &CellBox) -> Option<usize> {
+        let (j, w) = self
+            .split_dims
+            .iter()
+            .map(|&j| (j, (c.hi[j] - c.lo[j]) / self.scale[j]))
+            .max_by(|a, b| a.1.total_cmp(&b.1))?;
+        (w > MIN_WIDTH).then_some(j)
+    }
+
+    fn split(&self, c: CellBox, why: &str) -> Outcome {
+        let Some(j) = self.can_split(&c) else {
+            return Outcome::Undecided(format!(
+                "cell {} (band {}, box {:?} .. {:?}) reached the minimum size undecided: {why}",
+                c.id, c.band, c.lo, c.hi
+            ));
+        };
+        if self.stats.cells.load(Ordering::Relaxed) >= MAX_CELLS {
+            return Outcome::Undecided(format!("more than {MAX_CELLS} cells needed; last: {why}"));
+        }
+        self.stats.cells_split.fetch_add(1, Ordering::Relaxed);
+        let mid = c.lo[j] + (c.hi[j] - c.lo[j]) / 2.0;
+        let mut a = c.clone();
+        let mut b = c;
+        a.id = format!("{}_{j}l", a.id);
+        a.hi[j] = mid;
+        b.id = format!("{}_{j}h", b.id);
+        b.lo[j] = mid;
+        let (x, y) = rayon::join(|| self.prove(a), || self.prove(b));
+        x.join(y)
+    }
+
+    /// Prove one cell (recursively splitting).
+    fn prove(&self, c: CellBox) -> Outcome {
+        if self.stop.load(Ordering::Relaxed) {
+            return Outcome::Stopped;
+        }
+        let n_cells = self.stats.cells.fetch_add(1, Ordering::Relaxed) + 1;
+        if n_cells % 25 == 0 {
+            (self.progress)(&format!(
+                "proof: {n_cells} cells, {} CBMC runs",
+                self.stats.cbmc_runs.load(Ordering::Relaxed)
+            ));
+        }
+        let out = self.prove_cell(c);
+        if !matches!(out, Outcome::Proved | Outcome::Stopped) {
+            self.stop.store(true, Ordering::Relaxed);
+        }
+        out
+    }
+
+    fn prove_cell(&self, c: CellBox) -> Outcome {
+        let (lo_req, hi_req) = match self.requirement(&c) {
+            Requirement::Empty => {
+                self.stats.cells_empty.fetch_add(1, Ordering::Relaxed);
+                return Outcome::Proved;
+            }
+            Requirement::Range { lo, hi } => (lo, hi),
+        };
+        if lo_req > hi_req {
+            if self.is_empty(&c) {
+                self.stats.cells_empty.fetch_add(1, Ordering::Relaxed);
+                return Outcome::Proved;
+            }
+            return self.split(
+                c,
+                &format!(
+                    "no single command range fits the cell (lo_req {lo_req:e} > hi_req {hi_req:e})"
+                ),
+            );
+        }
+        let set = &self.job.set;
+        let rows: Vec<Row> = set
+            .a
+            .iter()
+            .zip(&set.b)
+            .enumerate()
+            .filter(|(_, (r, b))| box_max(r, &c.lo, &c.hi) > **b)
+            .map(|(i, (r, b))| Row {
+                index: i,
+                coef: r,
+                rhs: *b,
+            })
+            .collect();
+        let names = self.model().vhc.state_names();
+        let text = harness::cell(
+            &self.meta,
+            &harness::Cell {
+                id: c.id.clone(),
+                band: c.band,
+                names: &names,
+                lo: &c.lo,
+                hi: &c.hi,
+                rows,
+                a_min: self.adm.a_min,
+                a_max: self.adm.a_max,
+                lo_req,
+                hi_req,
+            },
+        );
+        let path = self.dir.join("cells").join(format!("{}.c", c.id));
+        if let Err(e) = std::fs::write(&path, text) {
+            return Outcome::Undecided(format!("{}: {e}", path.display()));
+        }
+        self.stats.cells_cbmc.fetch_add(1, Ordering::Relaxed);
+        let out = self.cbmc(&path);
+        if out.proved() {
+            let _ = std::fs::remove_file(&path);
+            return Outcome::Proved;
+        }
+        let fails = out.failures();
+        if fails.is_empty() {
+            return Outcome::Undecided(format!(
+                "cell {} ({}): {}",
+                c.id,
+                path.display(),
+                out.problem()
+                    .unwrap_or_else(|| "CBMC neither proved nor refuted".into())
+            ));
+        }
+        self.refuted(c, &fails, lo_req, hi_req, &path)
+    }
+
+    /// CBMC refuted the cell harness: find out whether the point is real.
+    fn refuted(
+        &self,
+        c: CellBox,
+        fails: &[&Property],
+        lo_req: f64,
+        hi_req: f64,
+        path: &Path,
+    ) -> Outcome {
+        let n = self.model().n;
+        if let Some(p) = fails.iter().find(|p| p.is_unwinding()) {
+            return Outcome::Undecided(format!(
+                "incomplete unwinding: {} ({}) with --unwind {}; the controller's loop does not end within the bound \
+                 (raise the unwind bound if it is finite) [cell {}]",
+                p.description, p.id, self.opts.unwind, c.id
+            ));
+        }
+        // Prefer a run-time error over a range failure: it is the stronger finding.
+        let p = fails
+            .iter()
+            .find(|p| !p.description.starts_with("portcheck."))
+            .or_else(|| fails.first())
+            .expect("non-empty");
+        let z: Option<Vec<f64>> = (0..n)
+            .map(|j| p.last_double(harness::ENTRY, &format!("pc_z{j}")))
+            .collect();
+        let Some(z) = z else {
+            return Outcome::Undecided(format!(
+                "CBMC refuted {} in {} without a usable trace",
+                p.id,
+                path.display()
+            ));
+        };
+        let in_set = self.job.set.violation(&z).1 <= 0.0
+            && z.iter()
+                .zip(self.odd_lo.iter().zip(&self.odd_hi))
+                .all(|(x, (l, h))| x >= l && x <= h);
+        let runtime = !p.description.starts_with("portcheck.");
+        if !in_set {
+            // Only the loosened assumptions admitted this point: not a state of S.
+            return self.split(
+                c,
+                &format!(
+                    "CBMC refuted {} at z = {z:?}, just outside S",
+                    p.description
+                ),
+            );
+        }
+        if runtime {
+            let checked = match self.checked_replay() {
+                Ok(r) => r,
+                Err(e) => {
+                    return Outcome::Undecided(format!("cannot build the checked replay: {e}"))
+                }
+            };
+            return match checked.run(std::slice::from_ref(&z), self.opts.timeout) {
+                Ok(b) => match b.stop {
+                    Stop::Crashed { message, .. } => self.confirm_runtime(&z, Some(&message)),
+                    Stop::Hung { .. } => self.confirm_runtime(&z, None),
+                    Stop::Done => Outcome::Undecided(format!(
+                        "CBMC reports {} ({}) at z = {z:?}, which the native replay with sanitizers and FP traps does \
+                         not reproduce (command {:e}); not reported as UNSAFE",
+                        p.description, p.id, b.commands[0]
+                    )),
+                },
+                Err(e) => Outcome::Undecided(format!("native replay failed: {e}")),
+            };
+        }
+        let batch = match self.replay.run(std::slice::from_ref(&z), self.opts.timeout) {
+            Ok(b) => b,
+            Err(e) => return Outcome::Undecided(format!("native replay failed: {e}")),
+        };
+        let Some(&command) = batch.commands.first() else {
+            return match batch.stop {
+                Stop::Crashed { message, .. } => self.confirm_runtime(&z, Some(&message)),
+                _ => self.confirm_runtime(&z, None),
+            };
+        };
+        let cbmc_cmd = p.last_double(harness::ENTRY, "pc_a");
+        if let Some(a) = cbmc_cmd {
+            if a.to_bits() != command.to_bits() && !(a.is_nan() && command.is_nan()) {
+                self.note(format!(
+                    "CBMC's command {a:e} and the native {command:e} differ at z = {z:?}"
+                ));
+            }
+        }
+        match judge(self.model(), &self.adm, &z, command, self.opts.tol) {
+            j @ Judgement::Violated { .. } => self.confirm_violation(&z, command, j),
+            Judgement::WithinTolerance { row, excess } => Outcome::Undecided(format!(
+                "at z = {z:?} the command {command:e} violates row {row} of S by {excess:e}, within the tolerance {:e}: \
+                 numerically undecided",
+                self.opts.tol
+            )),
+            Judgement::Admissible => self.split(
+                c,
+                &format!(
+                    "CBMC refuted {} at z = {z:?} (command {command:e}, required [{lo_req:e}, {hi_req:e}]), admissible there",
+                    p.description
+                ),
+            ),
+        }
+    }
+}

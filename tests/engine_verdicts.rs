@@ -1,0 +1,239 @@
+//! Known-answer tests of the checking engine with the real CBMC.
+//!
+//! The VHC is built so that invariance can be argued by hand: `t_s = 1`,
+//! `c1 = 1`, no delay, no lead acceleration and no disturbance
+//! (`a_T = w = 0`). With `e = v - v_T` and `g = h - e/2` one step is
+//! `e+ = e + u`, `v_T+ = v_T`, `g+ = g - e - u` (from `h+ = h - e - u/2`).
+//! The safe set is `|e| <= 4`, `10 <= v_T <= 10.25`, `20 <= g <= 60`
+//! (inside the ODD: `v` in [6, 14.25], `h` in [18, 62], `h - 0.9 v > 0`).
+//!
+//! `ctl_safe`: `u = -e + 0.1 (g - 40)` (|u| <= 6 < a_max = 8, no saturation)
+//! gives `e+ = 0.1 (g - 40)` in [-2, 2] and `g+ = 40 + 0.9 (g - 40)` in
+//! [22, 58]: every row holds at `z+` with a slack of 2, far above the
+//! rounding of the double computation. So SAFE is the known answer.
+//! `ctl_accel`: `u = 8` gives `e+ = e + 8 > 4` for every `e > -4`: UNSAFE.
+//! The other controllers add a run-time error (out-of-bounds read, NaN, a
+//! loop that does not end) on part of the set: never SAFE.
+
+use portcheck::cbmc::Cbmc;
+use portcheck::check::{check, CheckOptions, Job, JobResult};
+use portcheck::controller::{CUnit, Params};
+use portcheck::model::Model;
+use portcheck::safeset::{self, Certificate, SafeSet, Stats};
+use portcheck::verdict::{Verdict, Violated};
+use portcheck::vhc::{LeadModel, ObjectClass, Vhc};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::Duration;
+
+fn vhc() -> Vhc {
+    Vhc {
+        name: "hand".into(),
+        class: ObjectClass::Car,
+        lead_model: LeadModel::Box,
+        t_s: 1.0,
+        k: 0,
+        c1: 1.0,
+        c2: 0.1,
+        a_min: -8.0,
+        a_max: 8.0,
+        w_min: 0.0,
+        w_max: 0.0,
+        a_t_min: 0.0,
+        a_t_max: 0.0,
+        v_min: 0.3,
+        v_max: 36.0,
+        v_t_min: 0.3,
+        v_t_max: 36.0,
+        h_min: 5.0,
+        h_max: 220.0,
+        t_hmin: 0.9,
+    }
+}
+
+fn set(v: &Vhc) -> SafeSet {
+    // z = [v, v_T, h]; e = v - v_T, g = h - e/2.
+    let a = vec![
+        vec![1.0, -1.0, 0.0],  // e <= 4
+        vec![-1.0, 1.0, 0.0],  // -e <= 4
+        vec![0.0, 1.0, 0.0],   // v_T <= 10.25
+        vec![0.0, -1.0, 0.0],  // -v_T <= -10
+        vec![-0.5, 0.5, 1.0],  // g <= 60
+        vec![0.5, -0.5, -1.0], // -g <= -20
+    ];
+    let b = vec![4.0, 4.0, 10.25, -10.0, 60.0, -20.0];
+    SafeSet {
+        schema: safeset::SCHEMA.into(),
+        vhc: v.name.clone(),
+        class: v.class,
+        lead_model: v.lead_model,
+        state: v.state_names(),
+        certificate: Certificate {
+            checked: true,
+            margin: 0.0,
+            worst_slack: 0.0,
+            method: "invariant by hand (tests/engine_verdicts.rs)".into(),
+            set_hash: safeset::set_hash(&a, &b),
+        },
+        a,
+        b,
+        params: BTreeMap::new(),
+        source_hash: v.source_hash(),
+        stats: Stats {
+            iterations: 0,
+            seconds: 0.0,
+            inequalities: 6,
+        },
+    }
+}
+
+fn fixtures() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/engine")
+}
+
+fn unit(entry: &str) -> CUnit {
+    CUnit {
+        name: entry.into(),
+        sources: vec![fixtures().join("ctl.c")],
+        include_dirs: vec![fixtures()],
+        defines: vec![],
+        adapter: format!(
+            "#include \"ctl.h\"\ndouble portcheck_command(const double *z) {{ return {entry}(z[0], z[1], z[2]); }}\n"
+        ),
+        reads_previous: false,
+    }
+}
+
+fn opts(timeout: Duration, falsify_samples: usize) -> CheckOptions {
+    CheckOptions {
+        cbmc: Cbmc::locate().expect("CBMC is installed (bash .ci/install-cbmc.sh)"),
+        timeout,
+        threads: 2,
+        unwind: 8,
+        solver: None,
+        tol: 1e-9,
+        falsify_samples,
+        work_dir: PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("engine"),
+    }
+}
+
+fn run(entry: &str, o: &CheckOptions) -> JobResult {
+    let v = vhc();
+    let job = Job {
+        unit: unit(entry),
+        model: Model::new(&v),
+        set: set(&v),
+        params: Params {
+            v_d: 30.0,
+            t_hd: 1.8,
+            class: ObjectClass::Car,
+            extra: BTreeMap::new(),
+        },
+    };
+    let r = check(&job, o, &|m| eprintln!("[{entry}] {m}"));
+    eprintln!("[{entry}] {:?}\n[{entry}] notes: {:#?}", r.verdict, r.notes);
+    r
+}
+
+#[test]
+fn safe_by_construction_is_safe() {
+    let r = run("ctl_safe", &opts(Duration::from_secs(60), 300));
+    assert_eq!(r.verdict, Verdict::Safe, "{:?}", r.notes);
+    assert!(r.cbmc_runs >= 1 && r.cells >= 1);
+    assert!(r.notes.iter().any(|n| n.starts_with("stats:")));
+}
+
+#[test]
+fn always_accelerate_is_unsafe_natively_and_by_cells() {
+    for samples in [300, 0] {
+        let r = run("ctl_accel", &opts(Duration::from_secs(60), samples));
+        let Verdict::Unsafe { counterexample: cx } = &r.verdict else {
+            panic!("samples={samples}: {:?}", r.verdict)
+        };
+        assert!(cx.replayed);
+        assert_eq!(cx.command, 8.0);
+        let Violated::Containment { row, excess } = cx.violated else {
+            panic!("{cx:?}")
+        };
+        assert_eq!(row, 0, "e+ <= 4 is the row that fails");
+        // e+ = e + 8 exactly.
+        let e = cx.state[0] - cx.state[1];
+        assert!(
+            (excess - (e + 8.0 - 4.0)).abs() < 1e-9,
+            "{excess} vs e = {e}"
+        );
+        if samples == 0 {
+            assert!(
+                r.cbmc_runs >= 2,
+                "found by a cell, confirmed on the concrete state"
+            );
+        }
+    }
+}
+
+#[test]
+fn out_of_bounds_read_is_never_safe() {
+    let r = run("ctl_oob", &opts(Duration::from_secs(60), 300));
+    match &r.verdict {
+        Verdict::Unsafe { counterexample: cx } => {
+            let Violated::RuntimeError { description, .. } = &cx.violated else {
+                panic!("{cx:?}")
+            };
+            assert!(
+                description.contains("gap_table") && description.contains("upper bound"),
+                "{description}"
+            );
+            assert!(
+                cx.state[2] >= 50.0 - 1e-9,
+                "index 5 needs h >= 50: {:?}",
+                cx.state
+            );
+            assert!(cx.replayed);
+        }
+        Verdict::Inconclusive { reason } => assert!(reason.contains("gap_table"), "{reason}"),
+        Verdict::Safe => panic!("an out-of-bounds read was proved safe"),
+    }
+}
+
+#[test]
+fn nan_command_is_never_safe() {
+    let r = run("ctl_nan", &opts(Duration::from_secs(60), 300));
+    match &r.verdict {
+        Verdict::Unsafe { counterexample: cx } => {
+            assert!(cx.state[2] > 55.0, "{cx:?}");
+            match &cx.violated {
+                Violated::NonFiniteCommand => assert!(cx.command.is_nan()),
+                Violated::RuntimeError { description, .. } => {
+                    assert!(
+                        description.contains("NaN") || description.contains("division"),
+                        "{description}"
+                    )
+                }
+                other => panic!("{other:?}"),
+            }
+        }
+        Verdict::Inconclusive { reason } => assert!(reason.contains("NaN"), "{reason}"),
+        Verdict::Safe => panic!("a NaN command was proved safe"),
+    }
+}
+
+#[test]
+fn loop_that_does_not_end_is_inconclusive() {
+    // Found natively (the replay does not return) and by CBMC's unwinding assertion.
+    for samples in [100, 0] {
+        let r = run("ctl_loop", &opts(Duration::from_secs(5), samples));
+        let Verdict::Inconclusive { reason } = &r.verdict else {
+            panic!("samples={samples}: {:?}", r.verdict)
+        };
+        assert!(reason.contains("unwinding"), "{reason}");
+    }
+}
+
+#[test]
+fn tiny_timeout_is_inconclusive() {
+    let r = run("ctl_safe", &opts(Duration::from_millis(1), 0));
+    let Verdict::Inconclusive { reason } = &r.verdict else {
+        panic!("{:?}", r.verdict)
+    };
+    assert!(reason.contains("timed out"), "{reason}");
+}
