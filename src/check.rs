@@ -98,6 +98,11 @@ pub struct JobResult {
 
 /// Smallest cell width, relative to the ODD magnitude of each coordinate.
 const MIN_WIDTH: f64 = 1e-4;
+/// Row mode asserts at most this many lifted rows (else the cell is split).
+const MAX_LIFTED: usize = 12;
+/// Random states per cell for the native pre-screen, and tries to find them.
+const PRESCREEN_POINTS: usize = 16;
+const PRESCREEN_TRIES: usize = 200;
 /// Give up (INCONCLUSIVE) beyond this many cells.
 const MAX_CELLS: usize = 20_000;
 /// Relative bound on the rounding of the lifted rows (each entry is a sum of
@@ -125,12 +130,14 @@ pub fn check(job: &Job, opts: &CheckOptions, progress: &(dyn Fn(&str) + Sync)) -
     let st = &engine.stats;
     let seconds = started.elapsed().as_secs_f64();
     notes.push(format!(
-        "stats: seconds={seconds:.2} falsify_states={} falsify_seconds={:.2} cells={} cells_cbmc={} cells_empty={} cells_split={} \
+        "stats: seconds={seconds:.2} falsify_states={} falsify_seconds={:.2} cells={} cells_cbmc={} range_runs={} row_runs={} cells_empty={} cells_split={} \
          cbmc_runs={} cbmc_seconds={:.2} lps={}",
         st.falsify_states.load(Ordering::Relaxed),
         *st.falsify_seconds.lock().unwrap(),
         st.cells.load(Ordering::Relaxed),
         st.cells_cbmc.load(Ordering::Relaxed),
+        st.cells_range.load(Ordering::Relaxed),
+        st.cells_rows.load(Ordering::Relaxed),
         st.cells_empty.load(Ordering::Relaxed),
         st.cells_split.load(Ordering::Relaxed),
         st.cbmc_runs.load(Ordering::Relaxed),
@@ -152,6 +159,8 @@ struct Stats {
     falsify_seconds: Mutex<f64>,
     cells: AtomicUsize,
     cells_cbmc: AtomicUsize,
+    cells_range: AtomicUsize,
+    cells_rows: AtomicUsize,
     cells_empty: AtomicUsize,
     cells_split: AtomicUsize,
     cbmc_runs: AtomicUsize,
@@ -194,8 +203,11 @@ struct CellBox {
 enum Requirement {
     /// No point of `S` in the cell (rigorous).
     Empty,
-    /// Every saturated command in `[lo, hi]` is admissible on the whole cell.
-    Range { lo: f64, hi: f64 },
+    /// Every saturated command in `[lo, hi]` is admissible on the whole cell;
+    /// `binding` are the band rows that some command in `[a_min, a_max]`
+    /// violates somewhere in the cell, `points` the LP maximisers (the worst
+    /// states of those rows, for the native pre-screen).
+    Range { lo: f64, hi: f64, binding: Vec<usize>, points: Vec<Vec<f64>> },
 }
 
 struct Engine<'a> {
@@ -765,21 +777,15 @@ impl<'a> Engine<'a> {
     fn requirement(&self, c: &CellBox) -> Requirement {
         let (a_min, a_max) = (self.adm.a_min, self.adm.a_max);
         let (mut lo_req, mut hi_req) = (a_min, a_max);
-        let zmax: Vec<f64> =
-            c.lo.iter()
-                .zip(&c.hi)
-                .map(|(l, h)| l.abs().max(h.abs()))
-                .collect();
+        let zmax: Vec<f64> = c.lo.iter().zip(&c.hi).map(|(l, h)| l.abs().max(h.abs())).collect();
         let mut lp_rows: Option<(Vec<Vec<f64>>, Vec<f64>)> = None;
-        let amax = a_min.abs().max(a_max.abs());
-        for row in &self.adm.bands[c.band].rows {
+        let mut binding = Vec::new();
+        let mut points = Vec::new();
+        for (k, row) in self.adm.bands[c.band].rows.iter().enumerate() {
             if row.cmd == 0.0 {
                 continue; // state-only: covered by the safe set's certificate
             }
-            let margin = ROW_REL
-                * (row.rhs.abs()
-                    + dot(&row.z.iter().map(|x| x.abs()).collect::<Vec<_>>(), &zmax)
-                    + row.cmd.abs() * amax);
+            let margin = self.row_margin(row, &zmax);
             let bound_of = |u: f64| -> f64 {
                 // cmd > 0: a <= (rhs - u - m)/cmd ; cmd < 0: a >= (u - rhs + m)/(-cmd)
                 if row.cmd > 0.0 {
@@ -788,37 +794,41 @@ impl<'a> Engine<'a> {
                     harness::next_up(harness::next_up((u - row.rhs + margin) / -row.cmd))
                 }
             };
-            let binding = |b: f64| {
-                if row.cmd > 0.0 {
-                    b < hi_req
-                } else {
-                    b > lo_req
-                }
-            };
+            // Binding: some saturated command in [a_min, a_max] violates the row in the cell.
+            let binds = |b: f64| if row.cmd > 0.0 { b < a_max } else { b > a_min };
             let mut u = box_max(&row.z, &c.lo, &c.hi);
-            if binding(bound_of(u)) {
-                // The box alone is not enough: the LP over the cell.
-                let (rows, rhs) = lp_rows.get_or_insert_with(|| self.cell_rows(c));
-                self.stats.lps.fetch_add(1, Ordering::Relaxed);
-                match lp::maximize(&row.z, rows, rhs) {
-                    lp::Outcome::Optimal { dual, .. } => {
-                        u = u.min(lp::upper_bound(&row.z, rows, rhs, &dual, &c.lo, &c.hi));
-                    }
-                    lp::Outcome::Infeasible if self.is_empty(c) => return Requirement::Empty,
-                    _ => {}
+            if !binds(bound_of(u)) {
+                continue;
+            }
+            // The box alone is not enough: the LP over the cell.
+            let (rows, rhs) = lp_rows.get_or_insert_with(|| self.cell_rows(c));
+            self.stats.lps.fetch_add(1, Ordering::Relaxed);
+            match lp::maximize(&row.z, rows, rhs) {
+                lp::Outcome::Optimal { dual, x, .. } => {
+                    u = u.min(lp::upper_bound(&row.z, rows, rhs, &dual, &c.lo, &c.hi));
+                    points.push(x);
                 }
+                lp::Outcome::Infeasible if self.is_empty(c) => return Requirement::Empty,
+                _ => {}
             }
             let b = bound_of(u);
+            if !binds(b) {
+                continue;
+            }
+            binding.push(k);
             if row.cmd > 0.0 {
                 hi_req = hi_req.min(b);
             } else {
                 lo_req = lo_req.max(b);
             }
         }
-        Requirement::Range {
-            lo: lo_req,
-            hi: hi_req,
-        }
+        Requirement::Range { lo: lo_req, hi: hi_req, binding, points }
+    }
+
+    /// Bound on the rounding of a lifted row (see [`ROW_REL`]) over the box `|z| <= zmax`.
+    fn row_margin(&self, row: &crate::admissible::LiftedRow, zmax: &[f64]) -> f64 {
+        let amax = self.adm.a_min.abs().max(self.adm.a_max.abs());
+        ROW_REL * (row.rhs.abs() + dot(&row.z.iter().map(|x| x.abs()).collect::<Vec<_>>(), zmax) + row.cmd.abs() * amax)
     }
 
     fn can_split(&self, c: &CellBox) -> Option<usize> {
@@ -871,26 +881,96 @@ impl<'a> Engine<'a> {
         out
     }
 
+    fn in_set(&self, z: &[f64]) -> bool {
+        self.job.set.violation(z).1 <= 0.0
+            && z.iter().zip(self.odd_lo.iter().zip(&self.odd_hi)).all(|(x, (l, h))| x >= l && x <= h)
+    }
+
+    /// States of the cell for the native pre-screen: the LP maximisers and
+    /// random points of the box that lie in `S`.
+    fn cell_points(&self, c: &CellBox, mut points: Vec<Vec<f64>>) -> Vec<Vec<f64>> {
+        use std::hash::{Hash, Hasher};
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        c.id.hash(&mut h);
+        let mut rng = crate::falsify::Rng::new(h.finish());
+        let mut found = 0;
+        for _ in 0..PRESCREEN_TRIES {
+            let z: Vec<f64> = c.lo.iter().zip(&c.hi).map(|(l, h)| l + (h - l) * rng.unit()).collect();
+            if self.in_set(&z) {
+                points.push(z);
+                found += 1;
+                if found == PRESCREEN_POINTS {
+                    break;
+                }
+            }
+        }
+        points
+    }
+
     fn prove_cell(&self, c: CellBox) -> Outcome {
-        let (lo_req, hi_req) = match self.requirement(&c) {
+        let (lo_req, hi_req, binding, points) = match self.requirement(&c) {
             Requirement::Empty => {
                 self.stats.cells_empty.fetch_add(1, Ordering::Relaxed);
                 return Outcome::Proved;
             }
-            Requirement::Range { lo, hi } => (lo, hi),
+            Requirement::Range { lo, hi, binding, points } => (lo, hi, binding, points),
         };
-        if lo_req > hi_req {
-            if self.is_empty(&c) {
-                self.stats.cells_empty.fetch_add(1, Ordering::Relaxed);
-                return Outcome::Proved;
-            }
-            return self.split(
-                c,
-                &format!(
-                    "no single command range fits the cell (lo_req {lo_req:e} > hi_req {hi_req:e})"
-                ),
-            );
+        if lo_req > hi_req && self.is_empty(&c) {
+            self.stats.cells_empty.fetch_add(1, Ordering::Relaxed);
+            return Outcome::Proved;
         }
+        // Native pre-screen: a real violation is a counterexample; a command
+        // outside [lo_req, hi_req] means range mode would be refuted anyway.
+        let pts = self.cell_points(&c, points);
+        let mut range_ok = lo_req <= hi_req;
+        if !pts.is_empty() {
+            let batch = match self.replay.run(&pts, self.opts.timeout) {
+                Ok(b) => b,
+                Err(e) => return Outcome::Undecided(format!("native replay failed: {e}")),
+            };
+            for (z, &cmd) in pts.iter().zip(&batch.commands) {
+                let in_s = self.in_set(z);
+                if in_s {
+                    if let j @ Judgement::Violated { .. } = judge(self.model(), &self.adm, z, cmd, self.opts.tol) {
+                        return self.confirm_violation(z, cmd, j);
+                    }
+                }
+                let u = self.model().sat(cmd);
+                if !(u >= lo_req && u <= hi_req) {
+                    range_ok = false;
+                }
+            }
+            match batch.stop {
+                Stop::Done => {}
+                Stop::Crashed { at, message } if self.in_set(&pts[at]) => {
+                    return self.confirm_runtime(&pts[at], Some(&message))
+                }
+                Stop::Hung { at } if self.in_set(&pts[at]) => return self.confirm_runtime(&pts[at], None),
+                _ => range_ok = false,
+            }
+        }
+        let mut why = format!("no single command range fits the cell (lo_req {lo_req:e}, hi_req {hi_req:e})");
+        if range_ok {
+            self.stats.cells_range.fetch_add(1, Ordering::Relaxed);
+            match self.run_cell(&c, Some((lo_req, hi_req)), &[]) {
+                CellRun::Proved => return Outcome::Proved,
+                CellRun::Decided(o) => return o,
+                CellRun::Admissible(w) => why = w,
+            }
+        }
+        if !binding.is_empty() && binding.len() <= MAX_LIFTED {
+            self.stats.cells_rows.fetch_add(1, Ordering::Relaxed);
+            match self.run_cell(&c, None, &binding) {
+                CellRun::Proved => return Outcome::Proved,
+                CellRun::Decided(o) => return o,
+                CellRun::Admissible(w) => why = w,
+            }
+        }
+        self.split(c, &why)
+    }
+
+    /// One CBMC run on a cell harness: range mode (`range`) or row mode (`lifted` band rows).
+    fn run_cell(&self, c: &CellBox, range: Option<(f64, f64)>, lifted: &[usize]) -> CellRun {
         let set = &self.job.set;
         let rows: Vec<Row> = set
             .a
@@ -898,13 +978,19 @@ impl<'a> Engine<'a> {
             .zip(&set.b)
             .enumerate()
             .filter(|(_, (r, b))| box_max(r, &c.lo, &c.hi) > **b)
-            .map(|(i, (r, b))| Row {
-                index: i,
-                coef: r,
-                rhs: *b,
+            .map(|(i, (r, b))| Row { index: i, coef: r, rhs: *b })
+            .collect();
+        let zmax: Vec<f64> = c.lo.iter().zip(&c.hi).map(|(l, h)| l.abs().max(h.abs())).collect();
+        let band_rows = &self.adm.bands[c.band].rows;
+        let lifted: Vec<harness::Lifted> = lifted
+            .iter()
+            .map(|&k| {
+                let r = &band_rows[k];
+                harness::Lifted { index: r.row, z: &r.z, cmd: r.cmd, rhs: r.rhs, extra_margin: self.row_margin(r, &zmax) }
             })
             .collect();
         let names = self.model().vhc.state_names();
+        let mode = if range.is_some() { "range" } else { "rows" };
         let text = harness::cell(
             &self.meta,
             &harness::Cell {
@@ -916,89 +1002,62 @@ impl<'a> Engine<'a> {
                 rows,
                 a_min: self.adm.a_min,
                 a_max: self.adm.a_max,
-                lo_req,
-                hi_req,
+                range,
+                lifted,
             },
         );
-        let path = self.dir.join("cells").join(format!("{}.c", c.id));
+        let path = self.dir.join("cells").join(format!("{}-{mode}.c", c.id));
         if let Err(e) = std::fs::write(&path, text) {
-            return Outcome::Undecided(format!("{}: {e}", path.display()));
+            return CellRun::Decided(Outcome::Undecided(format!("{}: {e}", path.display())));
         }
         self.stats.cells_cbmc.fetch_add(1, Ordering::Relaxed);
         let out = self.cbmc(&path);
         if out.proved() {
             let _ = std::fs::remove_file(&path);
-            return Outcome::Proved;
+            return CellRun::Proved;
         }
         let fails = out.failures();
         if fails.is_empty() {
-            return Outcome::Undecided(format!(
+            return CellRun::Decided(Outcome::Undecided(format!(
                 "cell {} ({}): {}",
                 c.id,
                 path.display(),
-                out.problem()
-                    .unwrap_or_else(|| "CBMC neither proved nor refuted".into())
-            ));
+                out.problem().unwrap_or_else(|| "CBMC neither proved nor refuted".into())
+            )));
         }
-        self.refuted(c, &fails, lo_req, hi_req, &path)
+        self.refuted(c, &fails, &path)
     }
 
-    /// CBMC refuted the cell harness: find out whether the point is real.
-    fn refuted(
-        &self,
-        c: CellBox,
-        fails: &[&Property],
-        lo_req: f64,
-        hi_req: f64,
-        path: &Path,
-    ) -> Outcome {
+    /// CBMC refuted a cell harness: find out whether the point is real.
+    fn refuted(&self, c: &CellBox, fails: &[&Property], path: &Path) -> CellRun {
         let n = self.model().n;
         if let Some(p) = fails.iter().find(|p| p.is_unwinding()) {
-            return Outcome::Undecided(format!(
+            return CellRun::Decided(Outcome::Undecided(format!(
                 "incomplete unwinding: {} ({}) with --unwind {}; the controller's loop does not end within the bound \
                  (raise the unwind bound if it is finite) [cell {}]",
                 p.description, p.id, self.opts.unwind, c.id
-            ));
+            )));
         }
         // Prefer a run-time error over a range failure: it is the stronger finding.
-        let p = fails
-            .iter()
-            .find(|p| !p.description.starts_with("portcheck."))
-            .or_else(|| fails.first())
-            .expect("non-empty");
-        let z: Option<Vec<f64>> = (0..n)
-            .map(|j| p.last_double(harness::ENTRY, &format!("pc_z{j}")))
-            .collect();
+        let p = fails.iter().find(|p| !p.description.starts_with("portcheck.")).or_else(|| fails.first()).expect("non-empty");
+        let z: Option<Vec<f64>> = (0..n).map(|j| p.last_double(harness::ENTRY, &format!("pc_z{j}"))).collect();
         let Some(z) = z else {
-            return Outcome::Undecided(format!(
+            return CellRun::Decided(Outcome::Undecided(format!(
                 "CBMC refuted {} in {} without a usable trace",
                 p.id,
                 path.display()
-            ));
+            )));
         };
-        let in_set = self.job.set.violation(&z).1 <= 0.0
-            && z.iter()
-                .zip(self.odd_lo.iter().zip(&self.odd_hi))
-                .all(|(x, (l, h))| x >= l && x <= h);
-        let runtime = !p.description.starts_with("portcheck.");
-        if !in_set {
+        if !self.in_set(&z) {
             // Only the loosened assumptions admitted this point: not a state of S.
-            return self.split(
-                c,
-                &format!(
-                    "CBMC refuted {} at z = {z:?}, just outside S",
-                    p.description
-                ),
-            );
+            return CellRun::Admissible(format!("CBMC refuted {} at z = {z:?}, just outside S", p.description));
         }
-        if runtime {
+        if !p.description.starts_with("portcheck.") {
             let checked = match self.checked_replay() {
                 Ok(r) => r,
-                Err(e) => {
-                    return Outcome::Undecided(format!("cannot build the checked replay: {e}"))
-                }
+                Err(e) => return CellRun::Decided(Outcome::Undecided(format!("cannot build the checked replay: {e}"))),
             };
-            return match checked.run(std::slice::from_ref(&z), self.opts.timeout) {
+            return CellRun::Decided(match checked.run(std::slice::from_ref(&z), self.opts.timeout) {
                 Ok(b) => match b.stop {
                     Stop::Crashed { message, .. } => self.confirm_runtime(&z, Some(&message)),
                     Stop::Hung { .. } => self.confirm_runtime(&z, None),
@@ -1009,40 +1068,43 @@ impl<'a> Engine<'a> {
                     )),
                 },
                 Err(e) => Outcome::Undecided(format!("native replay failed: {e}")),
-            };
+            });
         }
         let batch = match self.replay.run(std::slice::from_ref(&z), self.opts.timeout) {
             Ok(b) => b,
-            Err(e) => return Outcome::Undecided(format!("native replay failed: {e}")),
+            Err(e) => return CellRun::Decided(Outcome::Undecided(format!("native replay failed: {e}"))),
         };
         let Some(&command) = batch.commands.first() else {
-            return match batch.stop {
+            return CellRun::Decided(match batch.stop {
                 Stop::Crashed { message, .. } => self.confirm_runtime(&z, Some(&message)),
                 _ => self.confirm_runtime(&z, None),
-            };
+            });
         };
-        let cbmc_cmd = p.last_double(harness::ENTRY, "pc_a");
-        if let Some(a) = cbmc_cmd {
+        if let Some(a) = p.last_double(harness::ENTRY, "pc_a") {
             if a.to_bits() != command.to_bits() && !(a.is_nan() && command.is_nan()) {
-                self.note(format!(
-                    "CBMC's command {a:e} and the native {command:e} differ at z = {z:?}"
-                ));
+                self.note(format!("CBMC's command {a:e} and the native {command:e} differ at z = {z:?}"));
             }
         }
         match judge(self.model(), &self.adm, &z, command, self.opts.tol) {
-            j @ Judgement::Violated { .. } => self.confirm_violation(&z, command, j),
-            Judgement::WithinTolerance { row, excess } => Outcome::Undecided(format!(
+            j @ Judgement::Violated { .. } => CellRun::Decided(self.confirm_violation(&z, command, j)),
+            Judgement::WithinTolerance { row, excess } => CellRun::Decided(Outcome::Undecided(format!(
                 "at z = {z:?} the command {command:e} violates row {row} of S by {excess:e}, within the tolerance {:e}: \
                  numerically undecided",
                 self.opts.tol
+            ))),
+            Judgement::Admissible => CellRun::Admissible(format!(
+                "CBMC refuted {} at z = {z:?} (command {command:e}), which is admissible there",
+                p.description
             )),
-            Judgement::Admissible => self.split(
-                c,
-                &format!(
-                    "CBMC refuted {} at z = {z:?} (command {command:e}, required [{lo_req:e}, {hi_req:e}]), admissible there",
-                    p.description
-                ),
-            ),
         }
     }
+}
+
+/// The result of one CBMC run on a cell.
+enum CellRun {
+    Proved,
+    /// The job is decided (UNSAFE) or cannot be (INCONCLUSIVE).
+    Decided(Outcome),
+    /// Refuted at a point where the command is admissible: the cell is too coarse.
+    Admissible(String),
 }

@@ -36,6 +36,7 @@ pub const FINITE: &str = "portcheck.finite";
 pub const LOWER: &str = "portcheck.lower";
 pub const UPPER: &str = "portcheck.upper";
 pub const ROW: &str = "portcheck.row.";
+pub const LIFTED: &str = "portcheck.lifted.";
 
 const U: f64 = f64::EPSILON / 2.0;
 
@@ -209,8 +210,22 @@ pub struct Cell<'a> {
     pub rows: Vec<Row<'a>>,
     pub a_min: f64,
     pub a_max: f64,
-    pub lo_req: f64,
-    pub hi_req: f64,
+    /// Range mode: assert `lo_req <= sat(a) <= hi_req`.
+    pub range: Option<(f64, f64)>,
+    /// Row mode: assert these lifted rows `z.coef + cmd*sat(a) <= rhs`
+    /// (tightened by their rounding bound plus `extra_margin`).
+    pub lifted: Vec<Lifted<'a>>,
+}
+
+/// A lifted row of [`crate::admissible`] to assert in a cell harness.
+#[derive(Debug, Clone, Copy)]
+pub struct Lifted<'a> {
+    pub index: usize,
+    pub z: &'a [f64],
+    pub cmd: f64,
+    pub rhs: f64,
+    /// Added to the rounding bound (e.g. the rounding of the row itself).
+    pub extra_margin: f64,
 }
 
 pub fn cell(meta: &Meta, c: &Cell) -> String {
@@ -229,6 +244,25 @@ pub fn cell(meta: &Meta, c: &Cell) -> String {
         })
         .collect();
     let rows: Vec<RowCtx> = c.rows.iter().map(|r| assumed_row(r, &zmax)).collect();
+    let umax = c.a_min.abs().max(c.a_max.abs());
+    let lifted: Vec<RowCtx> = c
+        .lifted
+        .iter()
+        .map(|l| {
+            let mut coef = l.z.to_vec();
+            coef.push(l.cmd);
+            let mut xmax = zmax.clone();
+            xmax.push(umax);
+            let margin = rounding_margin(&coef, l.rhs, &xmax) + l.extra_margin;
+            RowCtx {
+                index: l.index,
+                expr: linear_expr(&coef, |j| if j < l.z.len() { z(j) } else { "pc_u".into() }),
+                rhs: hexf(next_down(l.rhs - margin)),
+                margin: format!("{margin:.3e}"),
+            }
+        })
+        .collect();
+    let (lo_req, hi_req) = c.range.unwrap_or((c.a_min, c.a_max));
     render(
         "cell.c.j2",
         context! {
@@ -236,8 +270,9 @@ pub fn cell(meta: &Meta, c: &Cell) -> String {
             class => safe_name(&meta.class), band => c.band, adapter => ADAPTER_FN, n => c.lo.len(),
             coords => Value::from(minijinja::value::Serde(&coords)), rows => Value::from(minijinja::value::Serde(&rows)), a_min => hexf(c.a_min), a_max => hexf(c.a_max),
             a_min_dec => c.a_min.to_string(), a_max_dec => c.a_max.to_string(),
-            lo_req => hexf(c.lo_req), hi_req => hexf(c.hi_req),
-            lo_req_dec => format!("{:.17e}", c.lo_req), hi_req_dec => format!("{:.17e}", c.hi_req),
+            range => c.range.is_some(), lifted => Value::from(minijinja::value::Serde(&lifted)),
+            lo_req => hexf(lo_req), hi_req => hexf(hi_req),
+            lo_req_dec => format!("{lo_req:.17e}"), hi_req_dec => format!("{hi_req:.17e}"),
         },
     )
 }
@@ -491,8 +526,8 @@ mod tests {
                 }],
                 a_min: -4.0,
                 a_max: 2.0,
-                lo_req: -1.0,
-                hi_req: 0.5,
+                range: Some((-1.0, 0.5)),
+                lifted: vec![Lifted { index: 2, z: &row, cmd: 0.25, rhs: 3.0, extra_margin: 0.0 }],
             },
         );
         assert!(
@@ -500,6 +535,7 @@ mod tests {
             "{c}"
         );
         assert!(c.contains("pc_u >= -0x1p+0") && c.contains("portcheck_command(z)"));
+        assert!(c.contains("pc_z0 + -0x1p-1 * pc_z2 + 0x1p-2 * pc_u <= 0x1.7ffffffff"), "{c}");
         let r = replay_main("ctl", 4);
         assert!(r.contains("double z[4]"));
     }

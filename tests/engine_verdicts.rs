@@ -152,16 +152,15 @@ fn always_accelerate_is_unsafe_natively_and_by_cells() {
         };
         assert!(cx.replayed);
         assert_eq!(cx.command, 8.0);
-        let Violated::Containment { row, excess } = cx.violated else {
-            panic!("{cx:?}")
-        };
-        assert_eq!(row, 0, "e+ <= 4 is the row that fails");
-        // e+ = e + 8 exactly.
-        let e = cx.state[0] - cx.state[1];
-        assert!(
-            (excess - (e + 8.0 - 4.0)).abs() < 1e-9,
-            "{excess} vs e = {e}"
-        );
+        let Violated::Containment { row, excess } = cx.violated else { panic!("{cx:?}") };
+        // u = 8 breaks e+ <= 4 (row 0) and g+ >= 20 (row 5); the excess is the
+        // row evaluated at z+ from DESIGN's formula with t_s = 1, c1 = 1.
+        assert!(row == 0 || row == 5, "{row}");
+        let (v, vt, h) = (cx.state[0], cx.state[1], cx.state[2]);
+        let next = [v + 8.0, vt, h - v + vt - 4.0];
+        let s = set(&vhc());
+        let by_hand: f64 = s.a[row].iter().zip(&next).map(|(a, x)| a * x).sum::<f64>() - s.b[row];
+        assert!(by_hand > 1.0 && (excess - by_hand).abs() < 1e-9, "{excess} vs {by_hand}");
         if samples == 0 {
             assert!(
                 r.cbmc_runs >= 2,
