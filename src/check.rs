@@ -207,7 +207,12 @@ enum Requirement {
     /// `binding` are the band rows that some command in `[a_min, a_max]`
     /// violates somewhere in the cell, `points` the LP maximisers (the worst
     /// states of those rows, for the native pre-screen).
-    Range { lo: f64, hi: f64, binding: Vec<usize>, points: Vec<Vec<f64>> },
+    Range {
+        lo: f64,
+        hi: f64,
+        binding: Vec<usize>,
+        points: Vec<Vec<f64>>,
+    },
 }
 
 struct Engine<'a> {
@@ -777,7 +782,11 @@ impl<'a> Engine<'a> {
     fn requirement(&self, c: &CellBox) -> Requirement {
         let (a_min, a_max) = (self.adm.a_min, self.adm.a_max);
         let (mut lo_req, mut hi_req) = (a_min, a_max);
-        let zmax: Vec<f64> = c.lo.iter().zip(&c.hi).map(|(l, h)| l.abs().max(h.abs())).collect();
+        let zmax: Vec<f64> =
+            c.lo.iter()
+                .zip(&c.hi)
+                .map(|(l, h)| l.abs().max(h.abs()))
+                .collect();
         let mut lp_rows: Option<(Vec<Vec<f64>>, Vec<f64>)> = None;
         let mut binding = Vec::new();
         let mut points = Vec::new();
@@ -822,13 +831,21 @@ impl<'a> Engine<'a> {
                 lo_req = lo_req.max(b);
             }
         }
-        Requirement::Range { lo: lo_req, hi: hi_req, binding, points }
+        Requirement::Range {
+            lo: lo_req,
+            hi: hi_req,
+            binding,
+            points,
+        }
     }
 
     /// Bound on the rounding of a lifted row (see [`ROW_REL`]) over the box `|z| <= zmax`.
     fn row_margin(&self, row: &crate::admissible::LiftedRow, zmax: &[f64]) -> f64 {
         let amax = self.adm.a_min.abs().max(self.adm.a_max.abs());
-        ROW_REL * (row.rhs.abs() + dot(&row.z.iter().map(|x| x.abs()).collect::<Vec<_>>(), zmax) + row.cmd.abs() * amax)
+        ROW_REL
+            * (row.rhs.abs()
+                + dot(&row.z.iter().map(|x| x.abs()).collect::<Vec<_>>(), zmax)
+                + row.cmd.abs() * amax)
     }
 
     fn can_split(&self, c: &CellBox) -> Option<usize> {
@@ -883,7 +900,9 @@ impl<'a> Engine<'a> {
 
     fn in_set(&self, z: &[f64]) -> bool {
         self.job.set.violation(z).1 <= 0.0
-            && z.iter().zip(self.odd_lo.iter().zip(&self.odd_hi)).all(|(x, (l, h))| x >= l && x <= h)
+            && z.iter()
+                .zip(self.odd_lo.iter().zip(&self.odd_hi))
+                .all(|(x, (l, h))| x >= l && x <= h)
     }
 
     /// States of the cell for the native pre-screen: the LP maximisers and
@@ -895,7 +914,11 @@ impl<'a> Engine<'a> {
         let mut rng = crate::falsify::Rng::new(h.finish());
         let mut found = 0;
         for _ in 0..PRESCREEN_TRIES {
-            let z: Vec<f64> = c.lo.iter().zip(&c.hi).map(|(l, h)| l + (h - l) * rng.unit()).collect();
+            let z: Vec<f64> =
+                c.lo.iter()
+                    .zip(&c.hi)
+                    .map(|(l, h)| l + (h - l) * rng.unit())
+                    .collect();
             if self.in_set(&z) {
                 points.push(z);
                 found += 1;
@@ -913,7 +936,12 @@ impl<'a> Engine<'a> {
                 self.stats.cells_empty.fetch_add(1, Ordering::Relaxed);
                 return Outcome::Proved;
             }
-            Requirement::Range { lo, hi, binding, points } => (lo, hi, binding, points),
+            Requirement::Range {
+                lo,
+                hi,
+                binding,
+                points,
+            } => (lo, hi, binding, points),
         };
         if lo_req > hi_req && self.is_empty(&c) {
             self.stats.cells_empty.fetch_add(1, Ordering::Relaxed);
@@ -931,7 +959,9 @@ impl<'a> Engine<'a> {
             for (z, &cmd) in pts.iter().zip(&batch.commands) {
                 let in_s = self.in_set(z);
                 if in_s {
-                    if let j @ Judgement::Violated { .. } = judge(self.model(), &self.adm, z, cmd, self.opts.tol) {
+                    if let j @ Judgement::Violated { .. } =
+                        judge(self.model(), &self.adm, z, cmd, self.opts.tol)
+                    {
                         return self.confirm_violation(z, cmd, j);
                     }
                 }
@@ -945,11 +975,14 @@ impl<'a> Engine<'a> {
                 Stop::Crashed { at, message } if self.in_set(&pts[at]) => {
                     return self.confirm_runtime(&pts[at], Some(&message))
                 }
-                Stop::Hung { at } if self.in_set(&pts[at]) => return self.confirm_runtime(&pts[at], None),
+                Stop::Hung { at } if self.in_set(&pts[at]) => {
+                    return self.confirm_runtime(&pts[at], None)
+                }
                 _ => range_ok = false,
             }
         }
-        let mut why = format!("no single command range fits the cell (lo_req {lo_req:e}, hi_req {hi_req:e})");
+        let mut why =
+            format!("no single command range fits the cell (lo_req {lo_req:e}, hi_req {hi_req:e})");
         if range_ok {
             self.stats.cells_range.fetch_add(1, Ordering::Relaxed);
             match self.run_cell(&c, Some((lo_req, hi_req)), &[]) {
@@ -978,15 +1011,29 @@ impl<'a> Engine<'a> {
             .zip(&set.b)
             .enumerate()
             .filter(|(_, (r, b))| box_max(r, &c.lo, &c.hi) > **b)
-            .map(|(i, (r, b))| Row { index: i, coef: r, rhs: *b })
+            .map(|(i, (r, b))| Row {
+                index: i,
+                coef: r,
+                rhs: *b,
+            })
             .collect();
-        let zmax: Vec<f64> = c.lo.iter().zip(&c.hi).map(|(l, h)| l.abs().max(h.abs())).collect();
+        let zmax: Vec<f64> =
+            c.lo.iter()
+                .zip(&c.hi)
+                .map(|(l, h)| l.abs().max(h.abs()))
+                .collect();
         let band_rows = &self.adm.bands[c.band].rows;
         let lifted: Vec<harness::Lifted> = lifted
             .iter()
             .map(|&k| {
                 let r = &band_rows[k];
-                harness::Lifted { index: r.row, z: &r.z, cmd: r.cmd, rhs: r.rhs, extra_margin: self.row_margin(r, &zmax) }
+                harness::Lifted {
+                    index: r.row,
+                    z: &r.z,
+                    cmd: r.cmd,
+                    rhs: r.rhs,
+                    extra_margin: self.row_margin(r, &zmax),
+                }
             })
             .collect();
         let names = self.model().vhc.state_names();
@@ -1022,7 +1069,8 @@ impl<'a> Engine<'a> {
                 "cell {} ({}): {}",
                 c.id,
                 path.display(),
-                out.problem().unwrap_or_else(|| "CBMC neither proved nor refuted".into())
+                out.problem()
+                    .unwrap_or_else(|| "CBMC neither proved nor refuted".into())
             )));
         }
         self.refuted(c, &fails, &path)
@@ -1039,8 +1087,14 @@ impl<'a> Engine<'a> {
             )));
         }
         // Prefer a run-time error over a range failure: it is the stronger finding.
-        let p = fails.iter().find(|p| !p.description.starts_with("portcheck.")).or_else(|| fails.first()).expect("non-empty");
-        let z: Option<Vec<f64>> = (0..n).map(|j| p.last_double(harness::ENTRY, &format!("pc_z{j}"))).collect();
+        let p = fails
+            .iter()
+            .find(|p| !p.description.starts_with("portcheck."))
+            .or_else(|| fails.first())
+            .expect("non-empty");
+        let z: Option<Vec<f64>> = (0..n)
+            .map(|j| p.last_double(harness::ENTRY, &format!("pc_z{j}")))
+            .collect();
         let Some(z) = z else {
             return CellRun::Decided(Outcome::Undecided(format!(
                 "CBMC refuted {} in {} without a usable trace",
@@ -1050,12 +1104,19 @@ impl<'a> Engine<'a> {
         };
         if !self.in_set(&z) {
             // Only the loosened assumptions admitted this point: not a state of S.
-            return CellRun::Admissible(format!("CBMC refuted {} at z = {z:?}, just outside S", p.description));
+            return CellRun::Admissible(format!(
+                "CBMC refuted {} at z = {z:?}, just outside S",
+                p.description
+            ));
         }
         if !p.description.starts_with("portcheck.") {
             let checked = match self.checked_replay() {
                 Ok(r) => r,
-                Err(e) => return CellRun::Decided(Outcome::Undecided(format!("cannot build the checked replay: {e}"))),
+                Err(e) => {
+                    return CellRun::Decided(Outcome::Undecided(format!(
+                        "cannot build the checked replay: {e}"
+                    )))
+                }
             };
             return CellRun::Decided(match checked.run(std::slice::from_ref(&z), self.opts.timeout) {
                 Ok(b) => match b.stop {
@@ -1072,7 +1133,9 @@ impl<'a> Engine<'a> {
         }
         let batch = match self.replay.run(std::slice::from_ref(&z), self.opts.timeout) {
             Ok(b) => b,
-            Err(e) => return CellRun::Decided(Outcome::Undecided(format!("native replay failed: {e}"))),
+            Err(e) => {
+                return CellRun::Decided(Outcome::Undecided(format!("native replay failed: {e}")))
+            }
         };
         let Some(&command) = batch.commands.first() else {
             return CellRun::Decided(match batch.stop {
@@ -1082,7 +1145,9 @@ impl<'a> Engine<'a> {
         };
         if let Some(a) = p.last_double(harness::ENTRY, "pc_a") {
             if a.to_bits() != command.to_bits() && !(a.is_nan() && command.is_nan()) {
-                self.note(format!("CBMC's command {a:e} and the native {command:e} differ at z = {z:?}"));
+                self.note(format!(
+                    "CBMC's command {a:e} and the native {command:e} differ at z = {z:?}"
+                ));
             }
         }
         match judge(self.model(), &self.adm, &z, command, self.opts.tol) {

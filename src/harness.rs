@@ -527,7 +527,13 @@ mod tests {
                 a_min: -4.0,
                 a_max: 2.0,
                 range: Some((-1.0, 0.5)),
-                lifted: vec![Lifted { index: 2, z: &row, cmd: 0.25, rhs: 3.0, extra_margin: 0.0 }],
+                lifted: vec![Lifted {
+                    index: 2,
+                    z: &row,
+                    cmd: 0.25,
+                    rhs: 3.0,
+                    extra_margin: 0.0,
+                }],
             },
         );
         assert!(
@@ -535,7 +541,10 @@ mod tests {
             "{c}"
         );
         assert!(c.contains("pc_u >= -0x1p+0") && c.contains("portcheck_command(z)"));
-        assert!(c.contains("pc_z0 + -0x1p-1 * pc_z2 + 0x1p-2 * pc_u <= 0x1.7ffffffff"), "{c}");
+        assert!(
+            c.contains("pc_z0 + -0x1p-1 * pc_z2 + 0x1p-2 * pc_u <= 0x1.7ffffffff"),
+            "{c}"
+        );
         let r = replay_main("ctl", 4);
         assert!(r.contains("double z[4]"));
     }

@@ -15,94 +15,19 @@
 //! The other controllers add a run-time error (out-of-bounds read, NaN, a
 //! loop that does not end) on part of the set: never SAFE.
 
+#[path = "fixtures/engine/common.rs"]
+mod common;
+
+use common::{set, unit, vhc};
 use portcheck::cbmc::Cbmc;
 use portcheck::check::{check, CheckOptions, Job, JobResult};
-use portcheck::controller::{CUnit, Params};
+use portcheck::controller::Params;
 use portcheck::model::Model;
-use portcheck::safeset::{self, Certificate, SafeSet, Stats};
 use portcheck::verdict::{Verdict, Violated};
-use portcheck::vhc::{LeadModel, ObjectClass, Vhc};
+use portcheck::vhc::ObjectClass;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Duration;
-
-fn vhc() -> Vhc {
-    Vhc {
-        name: "hand".into(),
-        class: ObjectClass::Car,
-        lead_model: LeadModel::Box,
-        t_s: 1.0,
-        k: 0,
-        c1: 1.0,
-        c2: 0.1,
-        a_min: -8.0,
-        a_max: 8.0,
-        w_min: 0.0,
-        w_max: 0.0,
-        a_t_min: 0.0,
-        a_t_max: 0.0,
-        v_min: 0.3,
-        v_max: 36.0,
-        v_t_min: 0.3,
-        v_t_max: 36.0,
-        h_min: 5.0,
-        h_max: 220.0,
-        t_hmin: 0.9,
-    }
-}
-
-fn set(v: &Vhc) -> SafeSet {
-    // z = [v, v_T, h]; e = v - v_T, g = h - e/2.
-    let a = vec![
-        vec![1.0, -1.0, 0.0],  // e <= 4
-        vec![-1.0, 1.0, 0.0],  // -e <= 4
-        vec![0.0, 1.0, 0.0],   // v_T <= 10.25
-        vec![0.0, -1.0, 0.0],  // -v_T <= -10
-        vec![-0.5, 0.5, 1.0],  // g <= 60
-        vec![0.5, -0.5, -1.0], // -g <= -20
-    ];
-    let b = vec![4.0, 4.0, 10.25, -10.0, 60.0, -20.0];
-    SafeSet {
-        schema: safeset::SCHEMA.into(),
-        vhc: v.name.clone(),
-        class: v.class,
-        lead_model: v.lead_model,
-        state: v.state_names(),
-        certificate: Certificate {
-            checked: true,
-            margin: 0.0,
-            worst_slack: 0.0,
-            method: "invariant by hand (tests/engine_verdicts.rs)".into(),
-            set_hash: safeset::set_hash(&a, &b),
-        },
-        a,
-        b,
-        params: BTreeMap::new(),
-        source_hash: v.source_hash(),
-        stats: Stats {
-            iterations: 0,
-            seconds: 0.0,
-            inequalities: 6,
-        },
-    }
-}
-
-fn fixtures() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/engine")
-}
-
-fn unit(entry: &str) -> CUnit {
-    CUnit {
-        name: entry.into(),
-        sources: vec![fixtures().join("ctl.c")],
-        include_dirs: vec![fixtures()],
-        defines: vec![],
-        adapter: format!(
-            "#include \"ctl.h\"\ndouble portcheck_command(const double *z) {{ return {entry}(z[0], z[1], z[2]); }}\n"
-        ),
-        reads_previous: false,
-    }
-}
 
 fn opts(timeout: Duration, falsify_samples: usize) -> CheckOptions {
     CheckOptions {
@@ -152,7 +77,9 @@ fn always_accelerate_is_unsafe_natively_and_by_cells() {
         };
         assert!(cx.replayed);
         assert_eq!(cx.command, 8.0);
-        let Violated::Containment { row, excess } = cx.violated else { panic!("{cx:?}") };
+        let Violated::Containment { row, excess } = cx.violated else {
+            panic!("{cx:?}")
+        };
         // u = 8 breaks e+ <= 4 (row 0) and g+ >= 20 (row 5); the excess is the
         // row evaluated at z+ from DESIGN's formula with t_s = 1, c1 = 1.
         assert!(row == 0 || row == 5, "{row}");
@@ -160,7 +87,10 @@ fn always_accelerate_is_unsafe_natively_and_by_cells() {
         let next = [v + 8.0, vt, h - v + vt - 4.0];
         let s = set(&vhc());
         let by_hand: f64 = s.a[row].iter().zip(&next).map(|(a, x)| a * x).sum::<f64>() - s.b[row];
-        assert!(by_hand > 1.0 && (excess - by_hand).abs() < 1e-9, "{excess} vs {by_hand}");
+        assert!(
+            by_hand > 1.0 && (excess - by_hand).abs() < 1e-9,
+            "{excess} vs {by_hand}"
+        );
         if samples == 0 {
             assert!(
                 r.cbmc_runs >= 2,
