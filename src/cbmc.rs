@@ -680,6 +680,32 @@ mod tests {
         assert!((5, 12, 0) < MIN_VERSION && (6, 6, 0) >= MIN_VERSION);
     }
 
+    #[test]
+    fn probe_reports_missing_old_and_broken_binaries() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap();
+        let e = Cbmc::probe(&dir.path().join("nope"), "PORTCHECK_CBMC")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("nope") && e.contains("install-cbmc.sh"), "{e}");
+        let old = dir.path().join("cbmc");
+        std::fs::write(&old, "#!/bin/sh\necho '5.12.0 (cbmc-5.12.0)'\n").unwrap();
+        std::fs::set_permissions(&old, std::fs::Permissions::from_mode(0o755)).unwrap();
+        let e = Cbmc::probe(&old, "PATH").unwrap_err().to_string();
+        assert!(
+            e.contains("5.12.0") && e.contains(">= 5.95.0") && e.contains("install-cbmc.sh"),
+            "{e}"
+        );
+        let e = CbmcError::NotFound {
+            tried: vec!["PORTCHECK_CBMC (unset)".into()],
+        }
+        .to_string();
+        assert!(
+            e.contains("not found") && e.contains("PORTCHECK_CBMC"),
+            "{e}"
+        );
+    }
+
     const OK: &str = r#"[{"program":"CBMC 6.6.0"},
       {"result":[{"property":"h.assertion.1","description":"portcheck.upper","status":"SUCCESS"}]},
       {"cProverStatus":"success"}]"#;

@@ -15,10 +15,34 @@
 //! rigorously with [`lp::upper_bound`]). CBMC then answers a question about
 //! the code only: on the box (with the rows of `S` that cut it as
 //! assumptions) the saturated command is finite and within `[lo_req,
-//! hi_req]`, with every run-time check on. If the LPs give `lo_req > hi_req`,
-//! or CBMC refutes at a point that is not a real violation, the cell is
-//! bisected along its widest scaled dimension; a refuting point that replays
-//! natively as a real violation is a counterexample.
+//! hi_req]`, with every run-time check on (*range mode*: CBMC only compares
+//! the command with two constants).
+//!
+//! Per cell, in order:
+//! 1. LPs: `[lo_req, hi_req]` and the *binding* rows (those some command in
+//!    `[a_min, a_max]` violates somewhere in the cell); a cell that a
+//!    rigorous bound shows to miss `S` is done.
+//! 2. Native pre-screen: the controller runs at the LP maximisers and at
+//!    random states of the cell; a real violation there is a counterexample
+//!    (confirmed by CBMC on the concrete state), a command outside
+//!    `[lo_req, hi_req]` skips range mode.
+//! 3. Range mode (CBMC), if `lo_req <= hi_req`.
+//! 4. *Row mode* (CBMC) when range mode cannot close and at most
+//!    [`MAX_LIFTED`] rows bind: the binding lifted rows themselves are
+//!    asserted (`z.coef + cmd*sat(a) <= rhs`, the worst `a_T` and `w` of the
+//!    band folded in offline), tightened by their rounding bound. Exact up
+//!    to rounding, so few splits; but CBMC must bit-blast the products.
+//! 5. Otherwise bisect the widest scaled dimension and recurse.
+//!
+//! A refuting point that replays natively as a real violation is a
+//! counterexample; one that is admissible makes the cell finer. A CBMC
+//! timeout splits the cell at most [`MAX_TIMEOUT_SPLITS`] times.
+//!
+//! Measured on the hand-made 6-row set of `tests/engine_verdicts.rs` (2
+//! loaded cores): range mode alone needed 75 cells / 68 CBMC runs (78 s);
+//! row mode closes the whole set in one run (13-26 s, about half of it the
+//! float-overflow and NaN checks). External CaDiCaL was slower than the
+//! built-in MiniSat (35 s vs 24 s on the same harness).
 //!
 //! Rows of `S` whose lifted command coefficient is zero constrain the next
 //! state independently of the controller: they hold for every `z` in `S`
@@ -103,6 +127,9 @@ const MAX_LIFTED: usize = 12;
 /// Random states per cell for the native pre-screen, and tries to find them.
 const PRESCREEN_POINTS: usize = 16;
 const PRESCREEN_TRIES: usize = 200;
+/// A cell on which CBMC times out is split this many times before the job
+/// is INCONCLUSIVE.
+const MAX_TIMEOUT_SPLITS: u32 = 2;
 /// Give up (INCONCLUSIVE) beyond this many cells.
 const MAX_CELLS: usize = 20_000;
 /// Relative bound on the rounding of the lifted rows (each entry is a sum of
@@ -197,6 +224,8 @@ struct CellBox {
     band: usize,
     lo: Vec<f64>,
     hi: Vec<f64>,
+    /// CBMC timeouts on the way to this cell (each one split its parent).
+    timeouts: u32,
 }
 
 /// What the LPs say about a cell.
@@ -698,6 +727,7 @@ impl<'a> Engine<'a> {
                     band: b,
                     lo: l,
                     hi: h,
+                    timeouts: 0,
                 });
             }
         }
@@ -857,6 +887,11 @@ impl<'a> Engine<'a> {
         (w > MIN_WIDTH).then_some(j)
     }
 
+    fn split_timed_out(&self, mut c: CellBox, why: &str) -> Outcome {
+        c.timeouts += 1;
+        self.split(c, why)
+    }
+
     fn split(&self, c: CellBox, why: &str) -> Outcome {
         let Some(j) = self.can_split(&c) else {
             return Outcome::Undecided(format!(
@@ -989,6 +1024,7 @@ impl<'a> Engine<'a> {
                 CellRun::Proved => return Outcome::Proved,
                 CellRun::Decided(o) => return o,
                 CellRun::Admissible(w) => why = w,
+                CellRun::TimedOut(w) => return self.split_timed_out(c, &w),
             }
         }
         if !binding.is_empty() && binding.len() <= MAX_LIFTED {
@@ -997,6 +1033,7 @@ impl<'a> Engine<'a> {
                 CellRun::Proved => return Outcome::Proved,
                 CellRun::Decided(o) => return o,
                 CellRun::Admissible(w) => why = w,
+                CellRun::TimedOut(w) => return self.split_timed_out(c, &w),
             }
         }
         self.split(c, &why)
@@ -1060,8 +1097,16 @@ impl<'a> Engine<'a> {
         self.stats.cells_cbmc.fetch_add(1, Ordering::Relaxed);
         let out = self.cbmc(&path);
         if out.proved() {
-            let _ = std::fs::remove_file(&path);
+            if std::env::var_os("PORTCHECK_KEEP").is_none() {
+                let _ = std::fs::remove_file(&path);
+            }
             return CellRun::Proved;
+        }
+        if out.status == cbmc::RunStatus::Timeout && c.timeouts < MAX_TIMEOUT_SPLITS {
+            return CellRun::TimedOut(format!(
+                "CBMC timed out after {:.1} s on cell {}",
+                out.seconds, c.id
+            ));
         }
         let fails = out.failures();
         if fails.is_empty() {
@@ -1172,4 +1217,6 @@ enum CellRun {
     Decided(Outcome),
     /// Refuted at a point where the command is admissible: the cell is too coarse.
     Admissible(String),
+    /// CBMC ran out of time: smaller cells are easier (fewer rows cut them).
+    TimedOut(String),
 }
