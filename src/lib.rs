@@ -6,7 +6,11 @@
 
 pub mod adapter;
 pub mod admissible;
+pub mod cbmc;
+pub mod check;
 pub mod controller;
+pub mod falsify;
+pub mod harness;
 pub mod jobs;
 pub mod lp;
 pub mod metadata;
@@ -14,6 +18,7 @@ pub mod model;
 pub mod polytope;
 pub mod prototype;
 pub mod rcis;
+pub mod replay;
 pub mod report;
 pub mod safeset;
 pub mod verdict;

@@ -11,7 +11,7 @@ use common::*;
 use portcheck::report::Results;
 
 #[test]
-#[ignore = "needs the CBMC engine (`check` module of branch checker)"]
+
 fn box_set_is_unsafe_with_a_replayed_counterexample() {
     let c = Crate::new("acc-scalar");
     let json = c.path("results.json");
@@ -61,7 +61,7 @@ fn box_set_is_unsafe_with_a_replayed_counterexample() {
 }
 
 #[test]
-#[ignore = "needs the CBMC engine (`check` module of branch checker)"]
+
 fn human_summary_on_stdout() {
     let c = Crate::new("acc-scalar");
     let out = c.run(&["--color", "never", "--timeout", "60"], &[]);

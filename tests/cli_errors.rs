@@ -149,7 +149,7 @@ fn missing_safe_set() {
 }
 
 #[test]
-#[ignore = "needs the CBMC engine (`cbmc` module of branch checker)"]
+
 fn missing_cbmc() {
     let c = Crate::new("acc-scalar");
     let out = c.run(&["check"], &[("PORTCHECK_CBMC", "/nonexistent/cbmc")]);
@@ -157,7 +157,7 @@ fn missing_cbmc() {
 }
 
 #[test]
-#[ignore = "needs the CBMC engine (`cbmc` module of branch checker)"]
+
 fn too_old_cbmc() {
     let c = Crate::new("acc-scalar");
     let fake = c.path("old-cbmc");
@@ -202,7 +202,7 @@ fn usage_errors_exit_2() {
 }
 
 #[test]
-#[ignore = "needs the CBMC engine (`cbmc` module of branch checker)"]
+
 fn doctor_reports_the_tools() {
     let out = Command::new(BIN)
         .args(["portcheck", "doctor"])

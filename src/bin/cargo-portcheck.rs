@@ -327,33 +327,109 @@ fn tempfile_dir() -> Result<PathBuf> {
 /// The engines behind the front end: the CBMC checker and the safe-set computation.
 mod engine {
     use super::*;
+    use portcheck::cbmc::Cbmc;
+    use portcheck::check::{self, CheckOptions, Job};
     use portcheck::jobs::{Outcome, Planned};
+    use std::time::Duration;
+
+    /// Default per-CBMC-run timeout when neither `--timeout` nor `timeout-s` is given.
+    const DEFAULT_TIMEOUT_S: f64 = 300.0;
+    /// Default tolerance when the table gives none.
+    const DEFAULT_TOL: f64 = 1e-9;
 
     pub struct Checker {
-        version: String,
+        cbmc: Cbmc,
+        timeout: Option<Duration>,
+        threads: usize,
+        unwind: u32,
+        solver: Option<String>,
+        falsify_samples: usize,
     }
 
     impl Checker {
         pub fn version_line(&self) -> String {
-            format!("cbmc {}", self.version)
+            format!("cbmc {} ({})", self.version(), self.cbmc.path.display())
         }
     }
 
     impl Engine for Checker {
         fn version(&self) -> String {
-            self.version.clone()
+            let (a, b, c) = self.cbmc.version;
+            format!("{a}.{b}.{c}")
         }
-        fn run(&self, _job: &Planned, _progress: &(dyn Fn(&str) + Sync)) -> Outcome {
-            unreachable!("make() does not build a checker before the engine is merged")
+        fn run(&self, job: &Planned, progress: &(dyn Fn(&str) + Sync)) -> Outcome {
+            let timeout = self
+                .timeout
+                .or(job.timeout_s.map(Duration::from_secs_f64))
+                .unwrap_or(Duration::from_secs_f64(DEFAULT_TIMEOUT_S));
+            let opts = CheckOptions {
+                cbmc: self.cbmc.clone(),
+                timeout,
+                threads: self.threads,
+                unwind: self.unwind,
+                solver: self.solver.clone(),
+                tol: job.tolerance.unwrap_or(DEFAULT_TOL),
+                falsify_samples: self.falsify_samples,
+                work_dir: job.work_dir.clone(),
+            };
+            let j = Job {
+                unit: job.unit.clone(),
+                model: job.model.clone(),
+                set: job.set.clone(),
+                params: job.params.clone(),
+            };
+            let r = check::check(&j, &opts, progress);
+            Outcome {
+                verdict: r.verdict,
+                seconds: r.seconds,
+                cbmc_runs: r.cbmc_runs,
+                cells: r.cells,
+                notes: r.notes,
+            }
         }
     }
 
-    pub fn make(_a: &CheckArgs, _threads: usize) -> Result<Checker> {
-        bail!("the CBMC checker is not part of this build yet (branch `cli` without `check`)")
+    /// An explicitly set PORTCHECK_CBMC that does not exist is an error, not a reason to look elsewhere.
+    fn locate() -> Result<Cbmc> {
+        if let Some(p) = std::env::var_os("PORTCHECK_CBMC").filter(|p| !p.is_empty()) {
+            let p = PathBuf::from(p);
+            if !p.is_file() {
+                bail!(
+                    "PORTCHECK_CBMC={} does not exist: point it at a cbmc binary (>= 5.95) or unset it to search PATH; \
+                     install CBMC with `bash .ci/install-cbmc.sh`",
+                    p.display()
+                );
+            }
+        }
+        Ok(Cbmc::locate()?)
+    }
+
+    pub fn make(a: &CheckArgs, threads: usize) -> Result<Checker> {
+        Ok(Checker {
+            cbmc: locate()?,
+            timeout: a.timeout.map(Duration::from_secs_f64),
+            threads,
+            unwind: a.unwind,
+            solver: a.solver.clone(),
+            falsify_samples: a.falsify_samples,
+        })
     }
 
     pub fn doctor_cbmc() -> (bool, String) {
-        (false, "not probed in this build".into())
+        match locate() {
+            Ok(c) => {
+                let (x, y, z) = c.version;
+                (
+                    true,
+                    format!(
+                        "ok: {} (CBMC {x}.{y}.{z}, found via {})",
+                        c.path.display(),
+                        c.source
+                    ),
+                )
+            }
+            Err(e) => (false, format!("NOT usable: {e:#}")),
+        }
     }
 
     pub fn rcis(
@@ -363,6 +439,6 @@ mod engine {
         _max_iterations: Option<usize>,
         _quiet: bool,
     ) -> Result<i32> {
-        bail!("the safe-set computation is not part of this build yet")
+        bail!("the safe-set computation (`rcis` module, coordinator) is not part of this build yet")
     }
 }
