@@ -473,6 +473,14 @@ impl Binding {
 /// Check the table's roles against the prototype and plan the call.
 pub fn bind(c: &Controller, proto: &Prototype) -> Result<Binding, PrototypeError> {
     let sig = proto.signature();
+    if proto.name.starts_with("portcheck_") {
+        return Err(PrototypeError::Mismatch(format!(
+            "{}: entry `{}` uses the prefix `portcheck_` that the generated adapter reserves; rename the C function \
+             or wrap it in one with another name",
+            c.at(c.entry_line),
+            proto.name
+        )));
+    }
     let header = c.header.display().to_string();
     let fail = |m: &RoleMap, what: String| {
         PrototypeError::Mismatch(format!(
