@@ -274,3 +274,29 @@ fn header_without_include_guards_is_accepted() {
     );
     assert_eq!(String::from_utf8_lossy(&out.stdout).lines().count(), 4);
 }
+
+#[test]
+fn rcis_that_does_not_converge_writes_nothing() {
+    let c = Crate::new("acc-scalar");
+    std::fs::remove_file(c.path("vhc/vhc1.car.safeset.json")).unwrap();
+    let out = Command::new(BIN)
+        .args(["portcheck", "rcis", "--max-iterations", "1", "-q"])
+        .arg(c.path("vhc/vhc1.toml"))
+        .output()
+        .unwrap();
+    assert_error(&out, &["vhc1", "did not converge", "not written"]);
+    assert!(!c.path("vhc/vhc1.car.safeset.json").exists());
+}
+
+#[test]
+fn rcis_verify_rejects_a_set_of_another_vhc_version() {
+    let c = Crate::new("acc-scalar");
+    c.write_safe_sets(Some("sha256:0000"));
+    let set = c.path("vhc/vhc1.car.safeset.json");
+    let out = Command::new(BIN)
+        .args(["portcheck", "rcis", "--verify"])
+        .arg(&set)
+        .output()
+        .unwrap();
+    assert_error(&out, &["source_hash", "cargo portcheck rcis"]);
+}
