@@ -4,12 +4,22 @@
 //! Data flows one way: configuration ([`vhc`]) -> model ([`model`]) -> safe
 //! set ([`rcis`], stored by [`safeset`]) -> harness -> verdict -> report.
 
+pub mod adapter;
 pub mod admissible;
+pub mod cbmc;
+pub mod check;
 pub mod controller;
+pub mod falsify;
+pub mod harness;
+pub mod jobs;
 pub mod lp;
+pub mod metadata;
 pub mod model;
 pub mod polytope;
+pub mod prototype;
 pub mod rcis;
+pub mod replay;
+pub mod report;
 pub mod safeset;
 pub mod verdict;
 pub mod vhc;
