@@ -281,6 +281,7 @@ mod tests {
             h_min: 5.0,
             h_max: 220.0,
             t_hmin: 0.9,
+            t_rel: None,
         };
         let m = Model::new(&vhc);
         let (a, b) = m.odd();

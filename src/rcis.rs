@@ -246,8 +246,12 @@ pub fn compute(vhc: &Vhc, opts: &RcisOptions) -> Result<SafeSet, RcisError> {
         }
         if trace() {
             if let Some((lo, hi)) = r.poly.bounding_box() {
-                let b: Vec<String> =
-                    lo.iter().zip(&hi).zip(&sc.s).map(|((l, h), s)| format!("[{:.3}, {:.3}]", l * s, h * s)).collect();
+                let b: Vec<String> = lo
+                    .iter()
+                    .zip(&hi)
+                    .zip(&sc.s)
+                    .map(|((l, h), s)| format!("[{:.3}, {:.3}]", l * s, h * s))
+                    .collect();
                 eprintln!("   box: {}", b.join(" "));
             }
         }

@@ -326,13 +326,15 @@ pub fn load(path: &Path) -> Result<VhcFile, ConfigError> {
         .join(raw.odd.get_ref());
     let odd_text = match std::fs::read_to_string(&odd_path) {
         Ok(t) => t,
-        Err(e) => return src.err(
-            raw.odd.span(),
-            format!(
+        Err(e) => {
+            return src.err(
+                raw.odd.span(),
+                format!(
                 "field `odd`: cannot read ODD file {}: {e}; the path is relative to this VHC file",
                 odd_path.display()
             ),
-        ),
+            )
+        }
     };
     let odd_src = Source {
         path: &odd_path,
