@@ -157,13 +157,14 @@ pub fn check(job: &Job, opts: &CheckOptions, progress: &(dyn Fn(&str) + Sync)) -
     let st = &engine.stats;
     let seconds = started.elapsed().as_secs_f64();
     notes.push(format!(
-        "stats: seconds={seconds:.2} falsify_states={} falsify_seconds={:.2} cells={} cells_cbmc={} range_runs={} row_runs={} cells_empty={} cells_split={} \
+        "stats: seconds={seconds:.2} falsify_states={} falsify_seconds={:.2} cells={} cells_cbmc={} range_runs={} affine_runs={} row_runs={} cells_empty={} cells_split={} \
          cbmc_runs={} cbmc_seconds={:.2} lps={}",
         st.falsify_states.load(Ordering::Relaxed),
         *st.falsify_seconds.lock().unwrap(),
         st.cells.load(Ordering::Relaxed),
         st.cells_cbmc.load(Ordering::Relaxed),
         st.cells_range.load(Ordering::Relaxed),
+        st.cells_affine.load(Ordering::Relaxed),
         st.cells_rows.load(Ordering::Relaxed),
         st.cells_empty.load(Ordering::Relaxed),
         st.cells_split.load(Ordering::Relaxed),
@@ -187,6 +188,7 @@ struct Stats {
     cells: AtomicUsize,
     cells_cbmc: AtomicUsize,
     cells_range: AtomicUsize,
+    cells_affine: AtomicUsize,
     cells_rows: AtomicUsize,
     cells_empty: AtomicUsize,
     cells_split: AtomicUsize,
@@ -986,6 +988,7 @@ impl<'a> Engine<'a> {
         // outside [lo_req, hi_req] means range mode would be refuted anyway.
         let pts = self.cell_points(&c, points);
         let mut range_ok = lo_req <= hi_req;
+        let mut sampled: Vec<(Vec<f64>, f64)> = Vec::new();
         if !pts.is_empty() {
             let batch = match self.replay.run(&pts, self.opts.timeout) {
                 Ok(b) => b,
@@ -1004,6 +1007,9 @@ impl<'a> Engine<'a> {
                 if !(u >= lo_req && u <= hi_req) {
                     range_ok = false;
                 }
+                if u.is_finite() {
+                    sampled.push((z.clone(), u));
+                }
             }
             match batch.stop {
                 Stop::Done => {}
@@ -1018,18 +1024,40 @@ impl<'a> Engine<'a> {
         }
         let mut why =
             format!("no single command range fits the cell (lo_req {lo_req:e}, hi_req {hi_req:e})");
+        // Affine mode: the controller minus a fitted l.z, within a range the LPs allow.
+        if !range_ok && !binding.is_empty() {
+            if let Some(l) = self.affine_fit(&sampled) {
+                let (lo_d, hi_d) = self.affine_range(&c, &l, &binding);
+                let fits = lo_d <= hi_d
+                    && sampled.iter().all(|(z, u)| {
+                        let d = u - dot(&l, z);
+                        d >= lo_d && d <= hi_d
+                    });
+                if fits {
+                    self.stats.cells_affine.fetch_add(1, Ordering::Relaxed);
+                    match self.run_cell(&c, Some((lo_d, hi_d)), Some(&l), &[]) {
+                        CellRun::Proved => return Outcome::Proved,
+                        CellRun::Decided(o) => return o,
+                        CellRun::Admissible(w) => why = w,
+                        CellRun::TimedOut(w) => return self.split_timed_out(c, &w),
+                    }
+                } else {
+                    why = format!("no affine enclosure of the command fits the cell (d in [{lo_d:e}, {hi_d:e}])");
+                }
+            }
+        }
         if range_ok {
             self.stats.cells_range.fetch_add(1, Ordering::Relaxed);
-            match self.run_cell(&c, Some((lo_req, hi_req)), &[]) {
+            match self.run_cell(&c, Some((lo_req, hi_req)), None, &[]) {
                 CellRun::Proved => return Outcome::Proved,
                 CellRun::Decided(o) => return o,
                 CellRun::Admissible(w) => why = w,
                 CellRun::TimedOut(w) => return self.split_timed_out(c, &w),
             }
         }
-        if !binding.is_empty() && binding.len() <= MAX_LIFTED {
+        if !binding.is_empty() && binding.len() <= MAX_LIFTED && self.can_split(&c).is_none() {
             self.stats.cells_rows.fetch_add(1, Ordering::Relaxed);
-            match self.run_cell(&c, None, &binding) {
+            match self.run_cell(&c, None, None, &binding) {
                 CellRun::Proved => return Outcome::Proved,
                 CellRun::Decided(o) => return o,
                 CellRun::Admissible(w) => why = w,
@@ -1039,8 +1067,77 @@ impl<'a> Engine<'a> {
         self.split(c, &why)
     }
 
+    /// Least-squares `l` with `sat(a) ~ c0 + l.z` over the samples (in scaled
+    /// coordinates); `None` with too few samples. Any `l` is sound: it only
+    /// decides how tight the enclosure can be.
+    fn affine_fit(&self, sampled: &[(Vec<f64>, f64)]) -> Option<Vec<f64>> {
+        let n = self.model().n;
+        let dims = &self.split_dims; // coordinates the controller may depend on
+        let m = dims.len() + 1;
+        if sampled.len() < m + 1 {
+            return None;
+        }
+        let x = nalgebra::DMatrix::from_fn(sampled.len(), m, |i, j| {
+            if j == 0 {
+                1.0
+            } else {
+                sampled[i].0[dims[j - 1]] / self.scale[dims[j - 1]]
+            }
+        });
+        let y = nalgebra::DVector::from_iterator(sampled.len(), sampled.iter().map(|(_, u)| *u));
+        let coef = x.svd(true, true).solve(&y, 1e-12).ok()?;
+        let mut l = vec![0.0; n];
+        for (j, &d) in dims.iter().enumerate() {
+            l[d] = coef[j + 1] / self.scale[d];
+        }
+        l.iter().all(|v| v.is_finite()).then_some(l)
+    }
+
+    /// The widest `[lo_d, hi_d]` such that every saturated command `u` with
+    /// `u - l.z` in it is admissible on the whole cell, for the binding rows
+    /// (rigorous LP bounds, directed rounding; the rest admit any command).
+    fn affine_range(&self, c: &CellBox, l: &[f64], binding: &[usize]) -> (f64, f64) {
+        let zmax: Vec<f64> =
+            c.lo.iter()
+                .zip(&c.hi)
+                .map(|(a, b)| a.abs().max(b.abs()))
+                .collect();
+        let lz: f64 = l.iter().zip(&zmax).map(|(a, b)| a.abs() * b).sum();
+        let umax = self.adm.a_min.abs().max(self.adm.a_max.abs());
+        // Any d of a saturated command lies within these: bounds that never bind.
+        let (mut lo_d, mut hi_d) = (-(umax + lz) * 2.0 - 1.0, (umax + lz) * 2.0 + 1.0);
+        let (rows, rhs) = self.cell_rows(c);
+        for &k in binding {
+            let row = &self.adm.bands[c.band].rows[k];
+            // row: coef.z + cmd*u <= rhs with u = d + l.z: (coef + cmd l).z + cmd d <= rhs
+            let cz: Vec<f64> = row.z.iter().zip(l).map(|(a, b)| a + row.cmd * b).collect();
+            let margin = self.row_margin(row, &zmax) + ROW_REL * row.cmd.abs() * lz;
+            let mut u = box_max(&cz, &c.lo, &c.hi);
+            self.stats.lps.fetch_add(1, Ordering::Relaxed);
+            if let lp::Outcome::Optimal { dual, .. } = lp::maximize(&cz, &rows, &rhs) {
+                u = u.min(lp::upper_bound(&cz, &rows, &rhs, &dual, &c.lo, &c.hi));
+            }
+            if row.cmd > 0.0 {
+                hi_d = hi_d.min(harness::next_down(harness::next_down(
+                    (row.rhs - u - margin) / row.cmd,
+                )));
+            } else {
+                lo_d = lo_d.max(harness::next_up(harness::next_up(
+                    (u - row.rhs + margin) / -row.cmd,
+                )));
+            }
+        }
+        (lo_d, hi_d)
+    }
+
     /// One CBMC run on a cell harness: range mode (`range`) or row mode (`lifted` band rows).
-    fn run_cell(&self, c: &CellBox, range: Option<(f64, f64)>, lifted: &[usize]) -> CellRun {
+    fn run_cell(
+        &self,
+        c: &CellBox,
+        range: Option<(f64, f64)>,
+        affine: Option<&[f64]>,
+        lifted: &[usize],
+    ) -> CellRun {
         let set = &self.job.set;
         let rows: Vec<Row> = set
             .a
@@ -1074,7 +1171,11 @@ impl<'a> Engine<'a> {
             })
             .collect();
         let names = self.model().vhc.state_names();
-        let mode = if range.is_some() { "range" } else { "rows" };
+        let mode = match (range, affine) {
+            (Some(_), Some(_)) => "affine",
+            (Some(_), None) => "range",
+            _ => "rows",
+        };
         let text = harness::cell(
             &self.meta,
             &harness::Cell {
@@ -1087,6 +1188,7 @@ impl<'a> Engine<'a> {
                 a_min: self.adm.a_min,
                 a_max: self.adm.a_max,
                 range,
+                affine,
                 lifted,
             },
         );

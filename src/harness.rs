@@ -210,8 +210,11 @@ pub struct Cell<'a> {
     pub rows: Vec<Row<'a>>,
     pub a_min: f64,
     pub a_max: f64,
-    /// Range mode: assert `lo_req <= sat(a) <= hi_req`.
+    /// Range mode: assert `lo_req <= sat(a) - affine.z <= hi_req` (in real
+    /// arithmetic: the double evaluation is tightened by its rounding bound;
+    /// no affine part: `lo_req <= sat(a) <= hi_req`, exact comparisons).
     pub range: Option<(f64, f64)>,
+    pub affine: Option<&'a [f64]>,
     /// Row mode: assert these lifted rows `z.coef + cmd*sat(a) <= rhs`
     /// (tightened by their rounding bound plus `extra_margin`).
     pub lifted: Vec<Lifted<'a>>,
@@ -262,7 +265,18 @@ pub fn cell(meta: &Meta, c: &Cell) -> String {
             }
         })
         .collect();
-    let (lo_req, hi_req) = c.range.unwrap_or((c.a_min, c.a_max));
+    let (mut lo_req, mut hi_req) = c.range.unwrap_or((c.a_min, c.a_max));
+    let mut affine_margin = 0.0;
+    let affine = c.affine.filter(|l| l.iter().any(|x| *x != 0.0)).map(|l| {
+        let mut coef = l.to_vec();
+        coef.push(1.0);
+        let mut xmax = zmax.clone();
+        xmax.push(umax);
+        affine_margin = rounding_margin(&coef, 0.0, &xmax);
+        lo_req = next_up(lo_req + affine_margin);
+        hi_req = next_down(hi_req - affine_margin);
+        linear_expr(l, z)
+    });
     render(
         "cell.c.j2",
         context! {
@@ -270,7 +284,7 @@ pub fn cell(meta: &Meta, c: &Cell) -> String {
             class => safe_name(&meta.class), band => c.band, adapter => ADAPTER_FN, n => c.lo.len(),
             coords => Value::from(minijinja::value::Serde(&coords)), rows => Value::from(minijinja::value::Serde(&rows)), a_min => hexf(c.a_min), a_max => hexf(c.a_max),
             a_min_dec => c.a_min.to_string(), a_max_dec => c.a_max.to_string(),
-            range => c.range.is_some(), lifted => Value::from(minijinja::value::Serde(&lifted)),
+            range => c.range.is_some(), affine => affine.clone().unwrap_or_default(), affine_margin => format!("{affine_margin:.3e}"), lifted => Value::from(minijinja::value::Serde(&lifted)),
             lo_req => hexf(lo_req), hi_req => hexf(hi_req),
             lo_req_dec => format!("{lo_req:.17e}"), hi_req_dec => format!("{hi_req:.17e}"),
         },
@@ -527,6 +541,7 @@ mod tests {
                 a_min: -4.0,
                 a_max: 2.0,
                 range: Some((-1.0, 0.5)),
+                affine: None,
                 lifted: vec![Lifted {
                     index: 2,
                     z: &row,

@@ -18,7 +18,7 @@
 #[path = "fixtures/engine/common.rs"]
 mod common;
 
-use common::{set, unit, vhc};
+use common::{set, set_delay, unit, unit_delay, vhc, vhc_delay};
 use portcheck::cbmc::Cbmc;
 use portcheck::check::{check, CheckOptions, Job, JobResult};
 use portcheck::controller::Params;
@@ -44,10 +44,20 @@ fn opts(timeout: Duration, falsify_samples: usize) -> CheckOptions {
 
 fn run(entry: &str, o: &CheckOptions) -> JobResult {
     let v = vhc();
+    run_job(unit(entry), &v, set(&v), o)
+}
+
+fn run_job(
+    unit: portcheck::controller::CUnit,
+    v: &portcheck::vhc::Vhc,
+    set: portcheck::safeset::SafeSet,
+    o: &CheckOptions,
+) -> JobResult {
+    let entry = unit.name.clone();
     let job = Job {
-        unit: unit(entry),
-        model: Model::new(&v),
-        set: set(&v),
+        unit,
+        model: Model::new(v),
+        set,
         params: Params {
             v_d: 30.0,
             t_hd: 1.8,
@@ -92,10 +102,8 @@ fn always_accelerate_is_unsafe_natively_and_by_cells() {
             "{excess} vs {by_hand}"
         );
         if samples == 0 {
-            assert!(
-                r.cbmc_runs >= 2,
-                "found by a cell, confirmed on the concrete state"
-            );
+            // Found in a cell (its native pre-screen or CBMC), confirmed by CBMC on the concrete state.
+            assert!(r.cells >= 1 && r.cbmc_runs >= 1, "{:?}", r.notes);
         }
     }
 }
@@ -165,4 +173,33 @@ fn tiny_timeout_is_inconclusive() {
         panic!("{:?}", r.verdict)
     };
     assert!(reason.contains("timed out"), "{reason}");
+}
+
+/// Known answer SAFE, but too slow for the suite on 2 cores: 4-D affine
+/// cells take > 120 s of CBMC each (measured; see the report in check.rs).
+/// Run with `cargo test --test engine_verdicts -- --ignored` as a benchmark.
+#[test]
+#[ignore = "slow: 4-D cells take > 120 s of CBMC each on 2 cores"]
+fn delay_controller_reading_its_pending_command_is_safe() {
+    let v = vhc_delay();
+    let r = run_job(
+        unit_delay(),
+        &v,
+        set_delay(&v),
+        &opts(Duration::from_secs(120), 300),
+    );
+    assert_eq!(r.verdict, Verdict::Safe, "{:?}", r.notes);
+}
+
+#[test]
+fn delay_ignored_is_unsafe() {
+    let v = vhc_delay();
+    let mut u = unit("ctl_safe");
+    u.adapter = "#include \"ctl.h\"\ndouble portcheck_command(const double *z) { return ctl_safe(z[0], z[1], z[2]); }\n".into();
+    let r = run_job(u, &v, set_delay(&v), &opts(Duration::from_secs(120), 300));
+    let Verdict::Unsafe { counterexample: cx } = &r.verdict else {
+        panic!("{:?}", r.verdict)
+    };
+    assert!(cx.replayed && cx.state.len() == 4);
+    assert!(set_delay(&v).contains(&cx.state, 0.0), "{cx:?}");
 }
