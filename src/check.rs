@@ -466,6 +466,25 @@ impl<'a> Engine<'a> {
             self.opts.tol,
             budget,
         );
+        // Nothing wrong with the plain build: the same states under the
+        // sanitizers and FP traps find run-time errors natively in seconds.
+        let found = match found {
+            Ok(None) => match self.checked_replay() {
+                Ok(checked) => crate::falsify::search(
+                    self.model(),
+                    &self.adm,
+                    checked,
+                    &states,
+                    self.opts.tol,
+                    budget * 4,
+                ),
+                Err(e) => {
+                    self.note(format!("falsify: no sanitizing replay ({e})"));
+                    Ok(None)
+                }
+            },
+            other => other,
+        };
         *self.stats.falsify_seconds.lock().unwrap() = t.elapsed().as_secs_f64();
         let finding = match found {
             Ok(f) => f?,
