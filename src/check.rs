@@ -26,23 +26,35 @@
 //!    random states of the cell; a real violation there is a counterexample
 //!    (confirmed by CBMC on the concrete state), a command outside
 //!    `[lo_req, hi_req]` skips range mode.
-//! 3. Range mode (CBMC), if `lo_req <= hi_req`.
-//! 4. *Row mode* (CBMC) when range mode cannot close and at most
-//!    [`MAX_LIFTED`] rows bind: the binding lifted rows themselves are
+//! 3. Range mode (CBMC), if `lo_req <= hi_req` and the pre-screen agrees.
+//! 4. Otherwise *affine mode* (CBMC): `l` is fitted to the sampled commands
+//!    (least squares); LPs give the widest `[lo_d, hi_d]` such that every
+//!    saturated command with `sat(a) - l.z` in it is admissible on the whole
+//!    cell (each binding row becomes `(coef + cmd l).z + cmd d <= rhs`); CBMC
+//!    proves `sat(a) - l.z` in `[lo_d, hi_d]`, the double evaluation
+//!    tightened by its rounding bound. Range mode is the case `l = 0`; a
+//!    linear controller closes on large cells, at the price of a few float
+//!    products in the harness.
+//! 5. *Row mode* (CBMC), only for cells at the minimum size with at most
+//!    [`MAX_LIFTED`] binding rows: the binding lifted rows themselves are
 //!    asserted (`z.coef + cmd*sat(a) <= rhs`, the worst `a_T` and `w` of the
-//!    band folded in offline), tightened by their rounding bound. Exact up
-//!    to rounding, so few splits; but CBMC must bit-blast the products.
-//! 5. Otherwise bisect the widest scaled dimension and recurse.
+//!    band folded in offline), tightened by their rounding bound.
+//! 6. Otherwise bisect the widest scaled dimension and recurse.
 //!
 //! A refuting point that replays natively as a real violation is a
 //! counterexample; one that is admissible makes the cell finer. A CBMC
-//! timeout splits the cell at most [`MAX_TIMEOUT_SPLITS`] times.
+//! timeout splits the cell at most [`MAX_TIMEOUT_SPLITS`] times, then the
+//! job is INCONCLUSIVE.
 //!
-//! Measured on the hand-made 6-row set of `tests/engine_verdicts.rs` (2
-//! loaded cores): range mode alone needed 75 cells / 68 CBMC runs (78 s);
-//! row mode closes the whole set in one run (13-26 s, about half of it the
-//! float-overflow and NaN checks). External CaDiCaL was slower than the
-//! built-in MiniSat (35 s vs 24 s on the same harness).
+//! Measured (CBMC 6.6, MiniSat, 2 cores shared with other work) on the
+//! hand-made 3-D 6-row set of `tests/engine_verdicts.rs`: range mode alone
+//! needed 75 cells / 68 CBMC runs (78 s wall); row mode on the whole set 1
+//! run (13-26 s); affine mode 1 run (13-20 s). On one harness: all checks
+//! 24 s, without the float-overflow/NaN checks 13 s, no checks 10 s;
+//! external CaDiCaL 35 s; `--slice-formula` 21 s; no S-row assumptions 9 s.
+//! The 4-D (k = 1) set: affine cells time out at 120 s. CBMC's cost is the
+//! bit-precise double arithmetic of controller and harness, so the number of
+//! CBMC runs and the arithmetic per run are what to minimise.
 //!
 //! Rows of `S` whose lifted command coefficient is zero constrain the next
 //! state independently of the controller: they hold for every `z` in `S`
