@@ -71,8 +71,8 @@ fn step_harness_proves_safe_and_refutes_unsafe() {
                 if p.status == portcheck::cbmc::PropertyStatus::Failure {
                     let vt = p.last_double(harness::ENTRY, "pc_z1").unwrap();
                     assert!(
-                        vt == 10.0 || (vt - 10.25).abs() < 1e-12,
-                        "spurious only at the boundary: {vt}"
+                        (vt - 10.0).abs() < 1e-12 || (vt - 10.25).abs() < 1e-12,
+                        "spurious only within the rounding margin of the boundary: {vt}"
                     );
                 }
             }
