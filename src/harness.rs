@@ -555,7 +555,11 @@ mod tests {
             c.contains("__CPROVER_assume(pc_z0 + -0x1p-1 * pc_z2 <= 0x1.0000000000"),
             "{c}"
         );
-        assert!(c.contains("pc_d = pc_u;") && c.contains("pc_d >= -0x1p+0") && c.contains("portcheck_command(z)"));
+        assert!(
+            c.contains("pc_d = pc_u;")
+                && c.contains("pc_d >= -0x1p+0")
+                && c.contains("portcheck_command(z)")
+        );
         assert!(
             c.contains("pc_z0 + -0x1p-1 * pc_z2 + 0x1p-2 * pc_u <= 0x1.7ffffffff"),
             "{c}"
