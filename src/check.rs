@@ -26,23 +26,35 @@
 //!    random states of the cell; a real violation there is a counterexample
 //!    (confirmed by CBMC on the concrete state), a command outside
 //!    `[lo_req, hi_req]` skips range mode.
-//! 3. Range mode (CBMC), if `lo_req <= hi_req`.
-//! 4. *Row mode* (CBMC) when range mode cannot close and at most
-//!    [`MAX_LIFTED`] rows bind: the binding lifted rows themselves are
+//! 3. Range mode (CBMC), if `lo_req <= hi_req` and the pre-screen agrees.
+//! 4. Otherwise *affine mode* (CBMC): `l` is fitted to the sampled commands
+//!    (least squares); LPs give the widest `[lo_d, hi_d]` such that every
+//!    saturated command with `sat(a) - l.z` in it is admissible on the whole
+//!    cell (each binding row becomes `(coef + cmd l).z + cmd d <= rhs`); CBMC
+//!    proves `sat(a) - l.z` in `[lo_d, hi_d]`, the double evaluation
+//!    tightened by its rounding bound. Range mode is the case `l = 0`; a
+//!    linear controller closes on large cells, at the price of a few float
+//!    products in the harness.
+//! 5. *Row mode* (CBMC), only for cells at the minimum size with at most
+//!    [`MAX_LIFTED`] binding rows: the binding lifted rows themselves are
 //!    asserted (`z.coef + cmd*sat(a) <= rhs`, the worst `a_T` and `w` of the
-//!    band folded in offline), tightened by their rounding bound. Exact up
-//!    to rounding, so few splits; but CBMC must bit-blast the products.
-//! 5. Otherwise bisect the widest scaled dimension and recurse.
+//!    band folded in offline), tightened by their rounding bound.
+//! 6. Otherwise bisect the widest scaled dimension and recurse.
 //!
 //! A refuting point that replays natively as a real violation is a
 //! counterexample; one that is admissible makes the cell finer. A CBMC
-//! timeout splits the cell at most [`MAX_TIMEOUT_SPLITS`] times.
+//! timeout splits the cell at most [`MAX_TIMEOUT_SPLITS`] times, then the
+//! job is INCONCLUSIVE.
 //!
-//! Measured on the hand-made 6-row set of `tests/engine_verdicts.rs` (2
-//! loaded cores): range mode alone needed 75 cells / 68 CBMC runs (78 s);
-//! row mode closes the whole set in one run (13-26 s, about half of it the
-//! float-overflow and NaN checks). External CaDiCaL was slower than the
-//! built-in MiniSat (35 s vs 24 s on the same harness).
+//! Measured (CBMC 6.6, MiniSat, 2 cores shared with other work) on the
+//! hand-made 3-D 6-row set of `tests/engine_verdicts.rs`: range mode alone
+//! needed 75 cells / 68 CBMC runs (78 s wall); row mode on the whole set 1
+//! run (13-26 s); affine mode 1 run (13-20 s). On one harness: all checks
+//! 24 s, without the float-overflow/NaN checks 13 s, no checks 10 s;
+//! external CaDiCaL 35 s; `--slice-formula` 21 s; no S-row assumptions 9 s.
+//! The 4-D (k = 1) set: affine cells time out at 120 s. CBMC's cost is the
+//! bit-precise double arithmetic of controller and harness, so the number of
+//! CBMC runs and the arithmetic per run are what to minimise.
 //!
 //! Rows of `S` whose lifted command coefficient is zero constrain the next
 //! state independently of the controller: they hold for every `z` in `S`
@@ -157,13 +169,14 @@ pub fn check(job: &Job, opts: &CheckOptions, progress: &(dyn Fn(&str) + Sync)) -
     let st = &engine.stats;
     let seconds = started.elapsed().as_secs_f64();
     notes.push(format!(
-        "stats: seconds={seconds:.2} falsify_states={} falsify_seconds={:.2} cells={} cells_cbmc={} range_runs={} row_runs={} cells_empty={} cells_split={} \
+        "stats: seconds={seconds:.2} falsify_states={} falsify_seconds={:.2} cells={} cells_cbmc={} range_runs={} affine_runs={} row_runs={} cells_empty={} cells_split={} \
          cbmc_runs={} cbmc_seconds={:.2} lps={}",
         st.falsify_states.load(Ordering::Relaxed),
         *st.falsify_seconds.lock().unwrap(),
         st.cells.load(Ordering::Relaxed),
         st.cells_cbmc.load(Ordering::Relaxed),
         st.cells_range.load(Ordering::Relaxed),
+        st.cells_affine.load(Ordering::Relaxed),
         st.cells_rows.load(Ordering::Relaxed),
         st.cells_empty.load(Ordering::Relaxed),
         st.cells_split.load(Ordering::Relaxed),
@@ -187,6 +200,7 @@ struct Stats {
     cells: AtomicUsize,
     cells_cbmc: AtomicUsize,
     cells_range: AtomicUsize,
+    cells_affine: AtomicUsize,
     cells_rows: AtomicUsize,
     cells_empty: AtomicUsize,
     cells_split: AtomicUsize,
@@ -464,6 +478,25 @@ impl<'a> Engine<'a> {
             self.opts.tol,
             budget,
         );
+        // Nothing wrong with the plain build: the same states under the
+        // sanitizers and FP traps find run-time errors natively in seconds.
+        let found = match found {
+            Ok(None) => match self.checked_replay() {
+                Ok(checked) => crate::falsify::search(
+                    self.model(),
+                    &self.adm,
+                    checked,
+                    &states,
+                    self.opts.tol,
+                    budget * 4,
+                ),
+                Err(e) => {
+                    self.note(format!("falsify: no sanitizing replay ({e})"));
+                    Ok(None)
+                }
+            },
+            other => other,
+        };
         *self.stats.falsify_seconds.lock().unwrap() = t.elapsed().as_secs_f64();
         let finding = match found {
             Ok(f) => f?,
@@ -986,6 +1019,7 @@ impl<'a> Engine<'a> {
         // outside [lo_req, hi_req] means range mode would be refuted anyway.
         let pts = self.cell_points(&c, points);
         let mut range_ok = lo_req <= hi_req;
+        let mut sampled: Vec<(Vec<f64>, f64)> = Vec::new();
         if !pts.is_empty() {
             let batch = match self.replay.run(&pts, self.opts.timeout) {
                 Ok(b) => b,
@@ -1004,6 +1038,9 @@ impl<'a> Engine<'a> {
                 if !(u >= lo_req && u <= hi_req) {
                     range_ok = false;
                 }
+                if u.is_finite() {
+                    sampled.push((z.clone(), u));
+                }
             }
             match batch.stop {
                 Stop::Done => {}
@@ -1018,18 +1055,40 @@ impl<'a> Engine<'a> {
         }
         let mut why =
             format!("no single command range fits the cell (lo_req {lo_req:e}, hi_req {hi_req:e})");
+        // Affine mode: the controller minus a fitted l.z, within a range the LPs allow.
+        if !range_ok && !binding.is_empty() {
+            if let Some(l) = self.affine_fit(&sampled) {
+                let (lo_d, hi_d) = self.affine_range(&c, &l, &binding);
+                let fits = lo_d <= hi_d
+                    && sampled.iter().all(|(z, u)| {
+                        let d = u - dot(&l, z);
+                        d >= lo_d && d <= hi_d
+                    });
+                if fits {
+                    self.stats.cells_affine.fetch_add(1, Ordering::Relaxed);
+                    match self.run_cell(&c, Some((lo_d, hi_d)), Some(&l), &[]) {
+                        CellRun::Proved => return Outcome::Proved,
+                        CellRun::Decided(o) => return o,
+                        CellRun::Admissible(w) => why = w,
+                        CellRun::TimedOut(w) => return self.split_timed_out(c, &w),
+                    }
+                } else {
+                    why = format!("no affine enclosure of the command fits the cell (d in [{lo_d:e}, {hi_d:e}])");
+                }
+            }
+        }
         if range_ok {
             self.stats.cells_range.fetch_add(1, Ordering::Relaxed);
-            match self.run_cell(&c, Some((lo_req, hi_req)), &[]) {
+            match self.run_cell(&c, Some((lo_req, hi_req)), None, &[]) {
                 CellRun::Proved => return Outcome::Proved,
                 CellRun::Decided(o) => return o,
                 CellRun::Admissible(w) => why = w,
                 CellRun::TimedOut(w) => return self.split_timed_out(c, &w),
             }
         }
-        if !binding.is_empty() && binding.len() <= MAX_LIFTED {
+        if !binding.is_empty() && binding.len() <= MAX_LIFTED && self.can_split(&c).is_none() {
             self.stats.cells_rows.fetch_add(1, Ordering::Relaxed);
-            match self.run_cell(&c, None, &binding) {
+            match self.run_cell(&c, None, None, &binding) {
                 CellRun::Proved => return Outcome::Proved,
                 CellRun::Decided(o) => return o,
                 CellRun::Admissible(w) => why = w,
@@ -1039,8 +1098,77 @@ impl<'a> Engine<'a> {
         self.split(c, &why)
     }
 
+    /// Least-squares `l` with `sat(a) ~ c0 + l.z` over the samples (in scaled
+    /// coordinates); `None` with too few samples. Any `l` is sound: it only
+    /// decides how tight the enclosure can be.
+    fn affine_fit(&self, sampled: &[(Vec<f64>, f64)]) -> Option<Vec<f64>> {
+        let n = self.model().n;
+        let dims = &self.split_dims; // coordinates the controller may depend on
+        let m = dims.len() + 1;
+        if sampled.len() < m + 1 {
+            return None;
+        }
+        let x = nalgebra::DMatrix::from_fn(sampled.len(), m, |i, j| {
+            if j == 0 {
+                1.0
+            } else {
+                sampled[i].0[dims[j - 1]] / self.scale[dims[j - 1]]
+            }
+        });
+        let y = nalgebra::DVector::from_iterator(sampled.len(), sampled.iter().map(|(_, u)| *u));
+        let coef = x.svd(true, true).solve(&y, 1e-12).ok()?;
+        let mut l = vec![0.0; n];
+        for (j, &d) in dims.iter().enumerate() {
+            l[d] = coef[j + 1] / self.scale[d];
+        }
+        l.iter().all(|v| v.is_finite()).then_some(l)
+    }
+
+    /// The widest `[lo_d, hi_d]` such that every saturated command `u` with
+    /// `u - l.z` in it is admissible on the whole cell, for the binding rows
+    /// (rigorous LP bounds, directed rounding; the rest admit any command).
+    fn affine_range(&self, c: &CellBox, l: &[f64], binding: &[usize]) -> (f64, f64) {
+        let zmax: Vec<f64> =
+            c.lo.iter()
+                .zip(&c.hi)
+                .map(|(a, b)| a.abs().max(b.abs()))
+                .collect();
+        let lz: f64 = l.iter().zip(&zmax).map(|(a, b)| a.abs() * b).sum();
+        let umax = self.adm.a_min.abs().max(self.adm.a_max.abs());
+        // Any d of a saturated command lies within these: bounds that never bind.
+        let (mut lo_d, mut hi_d) = (-(umax + lz) * 2.0 - 1.0, (umax + lz) * 2.0 + 1.0);
+        let (rows, rhs) = self.cell_rows(c);
+        for &k in binding {
+            let row = &self.adm.bands[c.band].rows[k];
+            // row: coef.z + cmd*u <= rhs with u = d + l.z: (coef + cmd l).z + cmd d <= rhs
+            let cz: Vec<f64> = row.z.iter().zip(l).map(|(a, b)| a + row.cmd * b).collect();
+            let margin = self.row_margin(row, &zmax) + ROW_REL * row.cmd.abs() * lz;
+            let mut u = box_max(&cz, &c.lo, &c.hi);
+            self.stats.lps.fetch_add(1, Ordering::Relaxed);
+            if let lp::Outcome::Optimal { dual, .. } = lp::maximize(&cz, &rows, &rhs) {
+                u = u.min(lp::upper_bound(&cz, &rows, &rhs, &dual, &c.lo, &c.hi));
+            }
+            if row.cmd > 0.0 {
+                hi_d = hi_d.min(harness::next_down(harness::next_down(
+                    (row.rhs - u - margin) / row.cmd,
+                )));
+            } else {
+                lo_d = lo_d.max(harness::next_up(harness::next_up(
+                    (u - row.rhs + margin) / -row.cmd,
+                )));
+            }
+        }
+        (lo_d, hi_d)
+    }
+
     /// One CBMC run on a cell harness: range mode (`range`) or row mode (`lifted` band rows).
-    fn run_cell(&self, c: &CellBox, range: Option<(f64, f64)>, lifted: &[usize]) -> CellRun {
+    fn run_cell(
+        &self,
+        c: &CellBox,
+        range: Option<(f64, f64)>,
+        affine: Option<&[f64]>,
+        lifted: &[usize],
+    ) -> CellRun {
         let set = &self.job.set;
         let rows: Vec<Row> = set
             .a
@@ -1074,7 +1202,11 @@ impl<'a> Engine<'a> {
             })
             .collect();
         let names = self.model().vhc.state_names();
-        let mode = if range.is_some() { "range" } else { "rows" };
+        let mode = match (range, affine) {
+            (Some(_), Some(_)) => "affine",
+            (Some(_), None) => "range",
+            _ => "rows",
+        };
         let text = harness::cell(
             &self.meta,
             &harness::Cell {
@@ -1087,6 +1219,7 @@ impl<'a> Engine<'a> {
                 a_min: self.adm.a_min,
                 a_max: self.adm.a_max,
                 range,
+                affine,
                 lifted,
             },
         );
