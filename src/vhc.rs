@@ -222,6 +222,9 @@ struct RawVhc {
     lead_model: Option<LeadModel>,
     #[serde(default)]
     class: BTreeMap<String, Spanned<RawClass>>,
+    /// Overrides the ODD's safe-set shape row for this VHC.
+    #[serde(default)]
+    safe_set_t_rel_s: Option<Spanned<f64>>,
 }
 
 /// Per-class overrides: sensor range and lead bounds.
@@ -503,9 +506,14 @@ fn build<'s>(
         ));
     }
     let lead_model = raw.lead_model.or(odd.lead_model).unwrap_or_default();
-    let t_rel = match &odd.safe_set_t_rel_s {
-        Some(t) => {
-            let t = Located::new(odd_src, "safe_set_t_rel_s", t, 1.0).finite()?;
+    let t_rel_src = match (&raw.safe_set_t_rel_s, &odd.safe_set_t_rel_s) {
+        (Some(t), _) => Some((src, t)),
+        (None, Some(t)) => Some((odd_src, t)),
+        (None, None) => None,
+    };
+    let t_rel = match t_rel_src {
+        Some((s, t)) => {
+            let t = Located::new(s, "safe_set_t_rel_s", t, 1.0).finite()?;
             if t.value < 0.0 {
                 return t.fail("the relative time gap of the safe-set shape row must be >= 0 s");
             }
