@@ -28,8 +28,8 @@ const NI: usize = 3;
 const SEED: u64 = 0xACC0_2024;
 /// Extra weight of errors toward more acceleration than the teacher.
 const OVER_WEIGHT: f64 = 4.0;
-/// Fixed-point iterations of the stationary MPC command.
-const FIXED_POINT_ITERS: usize = 8;
+/// Bisection steps for the stationary MPC command (interval 6 m/s^2 / 2^40).
+const BISECTIONS: usize = 40;
 
 /// Size of one training run.
 #[derive(Debug, Clone, Copy)]
@@ -42,8 +42,8 @@ pub struct Config {
 
 impl Config {
     pub const DEFAULT: Config = Config {
-        samples: 16_000,
-        epochs: 400,
+        samples: 32_000,
+        epochs: 500,
         batch: 128,
         lr: 3e-3,
     };
@@ -101,13 +101,35 @@ pub struct Sample {
 
 /// The MPC's stationary command at `(v, v_T, h)` (fixed point in `a_1`).
 pub fn teacher(design: &Design, ex: &Explicit, x: &[f64; NI]) -> f64 {
-    let mut a = 0.0;
-    for _ in 0..FIXED_POINT_ITERS {
-        a = ex
-            .eval(design, &[x[0], x[1], x[2], a])
-            .unwrap_or(design.vhc.a_min);
+    // g(a) = MPC(x, a) - a is continuous in a (one mode per x, the mpQP law
+    // is continuous), >= 0 at a_min and <= 0 at a_max: bisect its root.
+    let g = |a: f64| {
+        ex.eval(design, &[x[0], x[1], x[2], a])
+            .unwrap_or(design.vhc.a_min)
+            - a
+    };
+    let (mut lo, mut hi) = (design.vhc.a_min, design.vhc.a_max);
+    for _ in 0..BISECTIONS {
+        let mid = 0.5 * (lo + hi);
+        if g(mid) >= 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
     }
-    a
+    0.5 * (lo + hi)
+}
+
+/// Largest `|MPC(x, a) - a|` at the labels: how stationary they are.
+pub fn fixed_point_residual(design: &Design, ex: &Explicit, data: &[Sample]) -> f64 {
+    data.iter()
+        .map(|s| {
+            (ex.eval(design, &[s.x[0], s.x[1], s.x[2], s.y])
+                .unwrap_or(design.vhc.a_min)
+                - s.y)
+                .abs()
+        })
+        .fold(0.0, f64::max)
 }
 
 pub fn samples(design: &Design, ex: &Explicit, n: usize, seed: u64) -> Vec<Sample> {
@@ -135,13 +157,15 @@ fn loss(y: f64, label: f64, a_min: f64) -> (f64, f64) {
     (w * e * e, 2.0 * w * e)
 }
 
-/// Mean shaped loss and mean squared error of a network on samples.
-pub fn evaluate(net: &Net, data: &[Sample], a_min: f64) -> (f64, f64) {
+/// Mean shaped loss, and mean squared error of the saturated command
+/// (what the design VHC's actuators apply) against the teacher.
+pub fn evaluate(net: &Net, data: &[Sample], a_min: f64, a_max: f64) -> (f64, f64) {
     let (mut l, mut m) = (0.0, 0.0);
     for s in data {
         let y = net.eval(&s.x);
         l += loss(y, s.y, a_min).0;
-        m += (y - s.y) * (y - s.y);
+        let e = y.clamp(a_min, a_max) - s.y;
+        m += e * e;
     }
     (l / data.len() as f64, m / data.len() as f64)
 }
@@ -181,7 +205,7 @@ pub fn train(design: &Design, data: &[Sample], cfg: Config, log: &mut dyn FnMut(
         p[o_w2 + k] = gauss(&mut rng) * (1.0 / HIDDEN as f64).sqrt();
     }
     let (mut m1, mut m2) = (vec![0.0; np], vec![0.0; np]);
-    let (beta1, beta2, eps) = (0.9, 0.999, 1e-8);
+    let (beta1, beta2, eps) = (0.9_f64, 0.999_f64, 1e-8);
     let mut order: Vec<usize> = (0..data.len()).collect();
     let mut grad = vec![0.0; np];
     let mut step = 0u64;
@@ -264,7 +288,7 @@ pub fn train(design: &Design, data: &[Sample], cfg: Config, log: &mut dyn FnMut(
 pub const WEIGHTS: &str = "examples/acc-nn/nn/weights.json";
 pub const README: &str = "examples/acc-nn/nn/README.md";
 
-fn readme(cfg: Config, train: (f64, f64), test: (f64, f64), ex: &Explicit) -> String {
+fn readme(cfg: Config, train: (f64, f64), test: (f64, f64), ex: &Explicit, resid: f64) -> String {
     let mut s = String::new();
     writeln!(s, "# Weights of the neural-network ACC\n").unwrap();
     writeln!(
@@ -296,7 +320,11 @@ fn readme(cfg: Config, train: (f64, f64), test: (f64, f64), ex: &Explicit) -> St
     .unwrap();
     writeln!(s, "  generator as the committed C). The network does not see the buffered command, so each state").unwrap();
     writeln!(s, "  is labelled with the MPC's stationary command, the fixed point `a = MPC(v, v_T, h, a_1 = a)`").unwrap();
-    writeln!(s, "  ({FIXED_POINT_ITERS} iterations from `a_1 = 0`).").unwrap();
+    writeln!(
+        s,
+        "  (bisection in `[a_min, a_max]`; largest residual `|MPC(x, a) - a|` {resid:.1e} m/s^2)."
+    )
+    .unwrap();
     writeln!(
         s,
         "- Data: {} states drawn uniformly from the ODD of vhc1 (`h >= t_hmin v`), seed-fixed; a second",
@@ -336,7 +364,11 @@ fn readme(cfg: Config, train: (f64, f64), test: (f64, f64), ex: &Explicit) -> St
         "Final figures of the written (folded) network, in (m/s^2)^2:\n"
     )
     .unwrap();
-    writeln!(s, "| set | shaped loss | MSE vs teacher | RMSE [m/s^2] |").unwrap();
+    writeln!(
+        s,
+        "| set | shaped loss | MSE of the saturated command vs teacher | RMSE [m/s^2] |"
+    )
+    .unwrap();
     writeln!(s, "|---|---|---|---|").unwrap();
     for (name, (l, m)) in [("training", train), ("held-out", test)] {
         writeln!(s, "| {name} | {l:.5} | {m:.5} | {:.4} |", m.sqrt()).unwrap();
@@ -351,15 +383,19 @@ pub fn run(root: &Path, cfg: Config) -> Result<()> {
     let ex = design.explicit(&mut |_| {})?;
     let data = samples(&design, &ex, cfg.samples, SEED ^ 1);
     let held = samples(&design, &ex, cfg.samples, SEED ^ 2);
+    let resid = fixed_point_residual(&design, &ex, &data);
     eprintln!(
-        "teacher: {} regions, {} samples labelled in {:.1} s",
+        "teacher: {} regions, {} samples labelled in {:.1} s, fixed-point residual {resid:.1e} m/s^2",
         ex.regions.len(),
         data.len(),
         t0.elapsed().as_secs_f64()
     );
     let net = train(&design, &data, cfg, &mut |m| eprintln!("{m}"));
-    let a_min = design.vhc.a_min;
-    let (tr, te) = (evaluate(&net, &data, a_min), evaluate(&net, &held, a_min));
+    let (a_min, a_max) = (design.vhc.a_min, design.vhc.a_max);
+    let (tr, te) = (
+        evaluate(&net, &data, a_min, a_max),
+        evaluate(&net, &held, a_min, a_max),
+    );
     eprintln!(
         "trained in {:.1} s: training loss {:.5} (MSE {:.5}), held-out loss {:.5} (MSE {:.5})",
         t0.elapsed().as_secs_f64(),
@@ -368,7 +404,10 @@ pub fn run(root: &Path, cfg: Config) -> Result<()> {
         te.0,
         te.1
     );
-    for (rel, text) in [(WEIGHTS, net.to_json()), (README, readme(cfg, tr, te, &ex))] {
+    for (rel, text) in [
+        (WEIGHTS, net.to_json()),
+        (README, readme(cfg, tr, te, &ex, resid)),
+    ] {
         let path = root.join(rel);
         std::fs::create_dir_all(path.parent().expect("a file in a directory"))
             .with_context(|| format!("creating {}", path.display()))?;
@@ -407,7 +446,7 @@ mod tests {
         // Better than the best constant command.
         let mean = data.iter().map(|s| s.y).sum::<f64>() / data.len() as f64;
         let var = data.iter().map(|s| (s.y - mean).powi(2)).sum::<f64>() / data.len() as f64;
-        let (_, mse) = evaluate(&a, &data, d.vhc.a_min);
+        let (_, mse) = evaluate(&a, &data, d.vhc.a_min, d.vhc.a_max);
         assert!(mse < 0.5 * var, "mse {mse} vs variance {var}");
     }
 
@@ -463,7 +502,7 @@ mod tests {
         let d = Design::case_study(&root()).unwrap();
         let ex = d.explicit(&mut |_| {}).unwrap();
         let data = samples(&d, &ex, 1000, 99);
-        let (_, mse) = evaluate(&net, &data, d.vhc.a_min);
+        let (_, mse) = evaluate(&net, &data, d.vhc.a_min, d.vhc.a_max);
         assert!(mse < 0.5, "mse {mse}");
     }
 }
