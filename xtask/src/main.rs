@@ -22,7 +22,11 @@ enum Task {
         check: bool,
     },
     /// Train the NN ACC by imitation of the MPC (examples/acc-nn/nn/weights.json).
-    NnTrain,
+    NnTrain {
+        /// Retrain in memory and fail if the committed weights are stale.
+        #[arg(long)]
+        check: bool,
+    },
 }
 
 /// The workspace root (parent of the xtask crate).
@@ -36,6 +40,6 @@ fn root() -> PathBuf {
 fn main() -> anyhow::Result<()> {
     match Cli::parse().task {
         Task::Mpc { check } => mpc::run(&root(), check),
-        Task::NnTrain => nn_train::run(&root(), nn_train::Config::DEFAULT),
+        Task::NnTrain { check } => nn_train::run(&root(), nn_train::Config::DEFAULT, check),
     }
 }

@@ -72,6 +72,13 @@ pub enum Mode {
 }
 
 impl Mode {
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Gap => "gap",
+            Mode::Speed => "speed",
+        }
+    }
+
     pub fn of(theta: &[f64]) -> Mode {
         if theta[H] <= T_HD * V_D {
             Mode::Gap
@@ -790,7 +797,7 @@ pub fn export_c(design: &Design, ex: &Explicit) -> String {
     s.push_str("};\n\n/* Region inequalities, one row per line, regions in order. */\n");
     s.push_str("static const double MPC_H[MPC_NC_TOTAL][MPC_NX] = {\n");
     for (i, (r, k)) in ex.regions.iter().zip(&kept).enumerate() {
-        writeln!(s, "    /* region {i} */").unwrap();
+        writeln!(s, "    /* region {i}, {} mode */", r.mode.name()).unwrap();
         for &j in k {
             writeln!(s, "    {{{}}},", list(&r.rows[j])).unwrap();
         }
@@ -904,16 +911,43 @@ fn check_header(root: &Path, design: &Design) -> Result<()> {
     Ok(())
 }
 
+/// States at which the generator compares its law with the online QP.
+const SELF_CHECK_STATES: usize = 2000;
+/// Largest accepted difference between explicit and online command [m/s^2].
+pub const AGREE_TOL: f64 = 1e-5;
+
+/// Compare the explicit law with the QP solved online at sampled ODD states
+/// (off the mode switch, where the law is discontinuous); the worst difference.
+fn self_check(design: &Design, ex: &Explicit) -> Result<f64> {
+    let mut rng = Rng::new(0xC4EC);
+    let mut worst = 0.0_f64;
+    for th in design.sample_states(&mut rng, SELF_CHECK_STATES) {
+        if (th[H] - T_HD * V_D).abs() < 1e-6 {
+            continue;
+        }
+        let online = design.online(&th)?;
+        let explicit = ex.eval(design, &th).unwrap_or(design.vhc.a_min);
+        let err = (online - explicit).abs();
+        if err > AGREE_TOL {
+            bail!("explicit MPC disagrees with the online QP at {th:?}: {explicit} vs {online}");
+        }
+        worst = worst.max(err);
+    }
+    Ok(worst)
+}
+
 /// `cargo xtask mpc [--check]`.
 pub fn run(root: &Path, check: bool) -> Result<()> {
     let design = Design::case_study(root)?;
     check_header(root, &design)?;
     let t0 = std::time::Instant::now();
     let ex = design.explicit(&mut |m| eprintln!("{m}"))?;
+    let worst = self_check(&design, &ex)?;
     let code = export_c(&design, &ex);
     let path: PathBuf = root.join(C_PATH);
     eprintln!(
-        "explicit MPC: {} regions, {} lines of C, {} QPs, {} uncovered samples, {:.1} s",
+        "explicit MPC: {} regions, {} lines of C, {} QPs, {} uncovered samples, \
+         worst |explicit - online| {worst:.1e} m/s^2 at {SELF_CHECK_STATES} states, {:.1} s",
         ex.regions.len(),
         code.lines().count(),
         ex.qps,
@@ -970,7 +1004,10 @@ mod tests {
             let online = d.online(&th).unwrap();
             let c = acc_mpc::acc_mpc_step(th[0], th[1], th[2], th[3]);
             let err = (online - c).abs();
-            assert!(err <= 1e-5, "at {th:?}: online QP {online}, exported C {c}");
+            assert!(
+                err <= AGREE_TOL,
+                "at {th:?}: online QP {online}, exported C {c}"
+            );
             worst = worst.max(err);
             n += 1;
         }
@@ -1002,5 +1039,24 @@ mod tests {
             committed == export_c(&d, &ex),
             "{C_PATH} is stale: run `cargo xtask mpc`"
         );
+    }
+
+    /// Closed loop on the design model (a_T = 0, w = 0): the MPC settles
+    /// behind a slower lead near the desired time gap without leaving the ODD.
+    #[test]
+    fn closed_loop_follows_a_slower_lead() {
+        let d = design();
+        let mut z = vec![30.0, 20.0, 150.0, 0.0];
+        let mut min_gap = f64::INFINITY;
+        for _ in 0..(120.0 / d.vhc.t_s) as usize {
+            let a = acc_mpc::acc_mpc_step(z[0], z[1], z[2], z[3]);
+            z = d.model.step(&z, d.model.sat(a), 0.0, 0.0);
+            min_gap = min_gap.min(z[H] - d.vhc.t_hmin * z[V]);
+            assert!(z[H] >= d.vhc.h_min, "{z:?}");
+        }
+        assert!(min_gap >= 0.0, "time gap below t_hmin: {min_gap}");
+        eprintln!("final state {z:?}, time gap {:.3} s", z[H] / z[V]);
+        assert!((z[V] - 20.0).abs() < 0.05, "{z:?}");
+        assert!((z[H] / z[V] - T_HD).abs() < 0.1, "{z:?}");
     }
 }

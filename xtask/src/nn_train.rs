@@ -16,7 +16,7 @@
 //! mini-batches, one thread: the weights file is reproducible byte for byte.
 
 use crate::mpc::{Design, Explicit, Rng};
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use serde_json::json;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -376,8 +376,8 @@ fn readme(cfg: Config, train: (f64, f64), test: (f64, f64), ex: &Explicit, resid
     s
 }
 
-/// `cargo xtask nn-train`.
-pub fn run(root: &Path, cfg: Config) -> Result<()> {
+/// `cargo xtask nn-train [--check]`.
+pub fn run(root: &Path, cfg: Config, check: bool) -> Result<()> {
     let t0 = std::time::Instant::now();
     let design = Design::case_study(root)?;
     let ex = design.explicit(&mut |_| {})?;
@@ -409,6 +409,16 @@ pub fn run(root: &Path, cfg: Config) -> Result<()> {
         (README, readme(cfg, tr, te, &ex, resid)),
     ] {
         let path = root.join(rel);
+        if check {
+            if std::fs::read_to_string(&path).ok().as_deref() != Some(text.as_str()) {
+                bail!(
+                    "{} is stale: run `cargo xtask nn-train` and commit the result",
+                    path.display()
+                );
+            }
+            eprintln!("{} is up to date", path.display());
+            continue;
+        }
         std::fs::create_dir_all(path.parent().expect("a file in a directory"))
             .with_context(|| format!("creating {}", path.display()))?;
         std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))?;

@@ -56,7 +56,8 @@ mod tests {
 
     #[test]
     fn output_always_within_range() {
-        let grid = |lo: f64, hi: f64, n: usize| (0..=n).map(move |i| lo + (hi - lo) * i as f64 / n as f64);
+        let grid =
+            |lo: f64, hi: f64, n: usize| (0..=n).map(move |i| lo + (hi - lo) * i as f64 / n as f64);
         for v in grid(0.0, 40.0, 16) {
             for vt in grid(0.0, 40.0, 16) {
                 for h in grid(0.0, 250.0, 25) {
