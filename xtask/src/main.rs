@@ -1,45 +1,30 @@
-//! Project tasks: `cargo xtask <task>`.
+//! Project automation (`cargo xtask <command>`): precomputed safe sets,
+//! benchmarks, the case-study demo.
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
 
 mod mpc;
 mod nn_train;
 
-use clap::{Parser, Subcommand};
-use std::path::PathBuf;
-
 #[derive(Parser)]
-#[command(name = "xtask", about = "portcheck project tasks")]
+#[command(name = "cargo xtask", about = "portcheck project tasks")]
 struct Cli {
     #[command(subcommand)]
-    task: Task,
+    cmd: Cmd,
 }
 
 #[derive(Subcommand)]
-enum Task {
-    /// Generate the explicit MPC of the case study (examples/acc-mpc/c/acc_mpc.c).
-    Mpc {
-        /// Regenerate in memory and fail if the committed file is stale.
-        #[arg(long)]
-        check: bool,
-    },
-    /// Train the NN ACC by imitation of the MPC (examples/acc-nn/nn/weights.json).
-    NnTrain {
-        /// Retrain in memory and fail if the committed weights are stale.
-        #[arg(long)]
-        check: bool,
-    },
+enum Cmd {
+    /// Generate the case-study explicit MPC into examples/acc-mpc/c/ (or check it is current).
+    Mpc(mpc::Args),
+    /// Train the case-study NN by imitation of the MPC into examples/acc-nn/nn/ (or check it is current).
+    NnTrain(nn_train::Args),
 }
 
-/// The workspace root (parent of the xtask crate).
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .expect("xtask lives in the workspace")
-        .to_path_buf()
-}
-
-fn main() -> anyhow::Result<()> {
-    match Cli::parse().task {
-        Task::Mpc { check } => mpc::run(&root(), check),
-        Task::NnTrain { check } => nn_train::run(&root(), nn_train::Config::DEFAULT, check),
+fn main() -> Result<()> {
+    match Cli::parse().cmd {
+        Cmd::Mpc(a) => mpc::run(a),
+        Cmd::NnTrain(a) => nn_train::run(a),
     }
 }

@@ -15,11 +15,10 @@
 //! Plain Rust: splitmix64 seed, He initialisation, Adam, fixed-order
 //! mini-batches, one thread: the weights file is reproducible byte for byte.
 
-use crate::mpc::{Design, Explicit, Rng};
+use crate::mpc::{workspace_root, Design, Explicit, Rng};
 use anyhow::{bail, Context, Result};
 use serde_json::json;
 use std::fmt::Write as _;
-use std::path::Path;
 
 /// Hidden neurons (paper: 30).
 pub const HIDDEN: usize = 30;
@@ -376,8 +375,17 @@ fn readme(cfg: Config, train: (f64, f64), test: (f64, f64), ex: &Explicit, resid
     s
 }
 
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Retrain in memory and fail if the committed files are stale.
+    #[arg(long)]
+    pub check: bool,
+}
+
 /// `cargo xtask nn-train [--check]`.
-pub fn run(root: &Path, cfg: Config, check: bool) -> Result<()> {
+pub fn run(args: Args) -> Result<()> {
+    let (root, cfg, check) = (workspace_root(), Config::DEFAULT, args.check);
+    let root = root.as_path();
     let t0 = std::time::Instant::now();
     let design = Design::case_study(root)?;
     let ex = design.explicit(&mut |_| {})?;
@@ -430,13 +438,9 @@ pub fn run(root: &Path, cfg: Config, check: bool) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::path::PathBuf;
 
-    fn root() -> PathBuf {
-        PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-            .parent()
-            .unwrap()
-            .to_path_buf()
+    fn root() -> std::path::PathBuf {
+        workspace_root()
     }
 
     #[test]
