@@ -133,6 +133,8 @@ impl Region {
 #[derive(Debug, Clone)]
 pub struct Explicit {
     pub regions: Vec<Region>,
+    /// Critical regions found before merging.
+    pub explored: usize,
     /// Sample points of the final coverage pass that no region contains.
     pub uncovered: usize,
     pub qps: usize,
@@ -429,12 +431,21 @@ impl Mpqp {
             push(r.clone(), *b);
         }
         let (rows, rhs) = prune(rows, rhs)?;
+        // With a bound of a_0 active (rows 0: a_0 <= a_max, 1: -a_0 <= -a_min)
+        // the law is that bound exactly; the KKT solve would add rounding noise.
+        let (gain, offset) = if act.contains(&0) {
+            (vec![0.0; np], self.w[0])
+        } else if act.contains(&1) {
+            (vec![0.0; np], -self.w[1])
+        } else {
+            ((0..np).map(|j| k_mat[(0, j)]).collect(), k_vec[0])
+        };
         Some(Region {
             mode: self.mode,
             rows,
             rhs,
-            gain: (0..np).map(|j| k_mat[(0, j)]).collect(),
-            offset: k_vec[0],
+            gain,
+            offset,
             active: act.to_vec(),
         })
     }
@@ -462,6 +473,104 @@ impl Mpqp {
         }
         act.sort_unstable();
         Ok(self.region(&act, domain))
+    }
+}
+
+/// Laws closer than this (scaled coordinates) are the same law.
+const LAW_TOL: f64 = 1e-10;
+/// LP tolerance of the merge tests (scaled coordinates).
+const MERGE_TOL: f64 = 1e-9;
+
+fn max_over(c: &[f64], rows: &[Vec<f64>], rhs: &[f64]) -> Option<f64> {
+    match lp::maximize(c, rows, rhs) {
+        Outcome::Optimal { value, .. } => Some(value),
+        Outcome::Infeasible => Some(f64::NEG_INFINITY),
+        _ => None,
+    }
+}
+
+/// `P u Q` as one polytope when the union is convex (Bemporad, Fukuda and
+/// Torrisi 2001: the union is convex iff it equals its envelope, the rows of
+/// each set that hold on the other), within the domain.
+fn convex_union(
+    p: &Region,
+    q: &Region,
+    domain: &(Vec<Vec<f64>>, Vec<f64>),
+) -> Option<(Vec<Vec<f64>>, Vec<f64>)> {
+    let holds_on = |row: &[f64], b: f64, other: &Region| {
+        max_over(row, &other.rows, &other.rhs).is_some_and(|m| m <= b + MERGE_TOL)
+    };
+    let (mut env_rows, mut env_rhs) = (domain.0.clone(), domain.1.clone());
+    let (mut out_p, mut out_q) = (Vec::new(), Vec::new());
+    for (a, b) in [(p, q), (q, p)] {
+        for (row, r) in a.rows.iter().zip(&a.rhs) {
+            if holds_on(row, *r, b) {
+                env_rows.push(row.clone());
+                env_rhs.push(*r);
+            } else if std::ptr::eq(a, p) {
+                out_p.push((row.clone(), *r));
+            } else {
+                out_q.push((row.clone(), *r));
+            }
+        }
+    }
+    // Every point of the envelope outside P (it violates a row of P that Q
+    // does not satisfy) must lie in Q.
+    for (row, r) in &out_p {
+        let mut pr = env_rows.clone();
+        let mut pb = env_rhs.clone();
+        pr.push(row.iter().map(|x| -x).collect());
+        pb.push(-r);
+        for (qrow, qr) in &out_q {
+            if max_over(qrow, &pr, &pb)? > qr + MERGE_TOL {
+                return None;
+            }
+        }
+    }
+    prune(env_rows, env_rhs)
+}
+
+/// Greedy merging of neighbouring regions with the same law whose union is
+/// convex (the explicit law is unchanged; fewer regions to locate).
+fn merge(regions: Vec<Region>, domain: &(Vec<Vec<f64>>, Vec<f64>)) -> Vec<Region> {
+    let same_law = |a: &Region, b: &Region| {
+        (a.offset - b.offset).abs() <= LAW_TOL
+            && a.gain
+                .iter()
+                .zip(&b.gain)
+                .all(|(x, y)| (x - y).abs() <= LAW_TOL)
+    };
+    // Neighbours share a facet plane with opposite normals.
+    let adjacent = |a: &Region, b: &Region| {
+        a.rows.iter().zip(&a.rhs).any(|(ra, ba)| {
+            b.rows.iter().zip(&b.rhs).any(|(rb, bb)| {
+                (ba + bb).abs() <= 1e-7 && ra.iter().zip(rb).all(|(x, y)| (x + y).abs() <= 1e-7)
+            })
+        })
+    };
+    let mut out: Vec<Region> = regions;
+    loop {
+        let mut merged_any = false;
+        let mut i = 0;
+        while i < out.len() {
+            let mut j = i + 1;
+            while j < out.len() {
+                if same_law(&out[i], &out[j]) && adjacent(&out[i], &out[j]) {
+                    if let Some((rows, rhs)) = convex_union(&out[i], &out[j], domain) {
+                        out[i].rows = rows;
+                        out[i].rhs = rhs;
+                        out.remove(j);
+                        merged_any = true;
+                        continue;
+                    }
+                }
+                j += 1;
+            }
+            i += 1;
+        }
+        if !merged_any {
+            return out;
+        }
     }
 }
 
@@ -620,6 +729,7 @@ impl Design {
         let mut regions = Vec::new();
         let mut qps = 0;
         let mut uncovered = 0;
+        let mut explored = 0;
         for mode in [Mode::Gap, Mode::Speed] {
             let qp = self.mpqp(mode);
             let domain = self.domain(mode);
@@ -696,9 +806,17 @@ impl Design {
                 explore(&mut queue, &mut found, &mut qps)?;
             }
             uncovered += left;
-            regions.extend(found);
+            let before = found.len();
+            let merged = merge(found, &domain);
+            log(&format!(
+                "  {mode:?} mode: {before} regions merged into {}",
+                merged.len()
+            ));
+            explored += before;
+            regions.extend(merged);
         }
         Ok(Explicit {
+            explored,
             regions,
             uncovered,
             qps,
@@ -728,12 +846,18 @@ pub fn export_c(design: &Design, ex: &Explicit) -> String {
     let v = &design.vhc;
     let np = design.np();
     let sc = design.scale();
-    let nr = ex.regions.len();
+    // Regions whose law is full braking are left to the fallback, which is
+    // full braking (check_header keeps ACC_MPC_FALLBACK == a_min).
+    let full_brake = |r: &Region| {
+        (r.offset - v.a_min).abs() <= LAW_TOL && r.gain.iter().all(|g| g.abs() <= LAW_TOL)
+    };
+    let listed: Vec<&Region> = ex.regions.iter().filter(|r| !full_brake(r)).collect();
+    let nr = listed.len();
+    let n_brake = ex.regions.len() - nr;
     // Inputs are clamped into the domain box first, so its rows hold by
     // construction and are left out of the export.
     let boxed = design.box_rows();
-    let kept: Vec<Vec<usize>> = ex
-        .regions
+    let kept: Vec<Vec<usize>> = listed
         .iter()
         .map(|r| {
             (0..r.rows.len())
@@ -757,10 +881,12 @@ pub fn export_c(design: &Design, ex: &Explicit) -> String {
         s,
         "/* GENERATED by `cargo xtask mpc` from {DESIGN_VHC} (source hash {}). Do not edit.\n\
          *\n\
-         * Explicit MPC of the portcheck case study: {nr} critical regions of the\n\
-         * state x = [v, v_T, h, a_1] (SI units, clamped into the design box),\n\
-         * each {{ x : MPC_H x <= MPC_K }} with the law a = MPC_F x + MPC_G.\n\
-         * Sequential point location, first region wins. Fixed design constants:\n\
+         * Explicit MPC of the portcheck case study: {nr} regions of the state\n\
+         * x = [v, v_T, h, a_1] (SI units, clamped into the design box), each\n\
+         * {{ x : MPC_H x <= MPC_K }} with the law a = MPC_F x + MPC_G.\n\
+         * Sequential point location, first region wins. The {n_brake} further regions\n\
+         * whose law is full braking are not listed: the fallback brakes fully.\n\
+         * Fixed design constants:\n\
          * v_d = 130 km/h, t_hd = 1.8 s, horizon N = {HORIZON}. See ../README.md.\n\
          */",
         v.source_hash()
@@ -797,24 +923,24 @@ pub fn export_c(design: &Design, ex: &Explicit) -> String {
     }
     s.push_str("};\n\n/* Region inequalities, one row per line, regions in order. */\n");
     s.push_str("static const double MPC_H[MPC_NC_TOTAL][MPC_NX] = {\n");
-    for (i, (r, k)) in ex.regions.iter().zip(&kept).enumerate() {
+    for (i, (r, k)) in listed.iter().zip(&kept).enumerate() {
         writeln!(s, "    /* region {i}, {} mode */", r.mode.name()).unwrap();
         for &j in k {
             writeln!(s, "    {{{}}},", list(&phys(&r.rows[j]))).unwrap();
         }
     }
     s.push_str("};\n\nstatic const double MPC_K[MPC_NC_TOTAL] = {\n");
-    for (i, (r, k)) in ex.regions.iter().zip(&kept).enumerate() {
+    for (i, (r, k)) in listed.iter().zip(&kept).enumerate() {
         let rhs: Vec<f64> = k.iter().map(|&j| r.rhs[j]).collect();
         writeln!(s, "    /* region {i} */ {},", list(&rhs)).unwrap();
     }
     s.push_str("};\n\n/* Affine law of each region: gain row and offset. */\n");
     s.push_str("static const double MPC_F[MPC_NR][MPC_NX] = {\n");
-    for r in &ex.regions {
+    for r in &listed {
         writeln!(s, "    {{{}}},", list(&phys(&r.gain))).unwrap();
     }
     s.push_str("};\n\nstatic const double MPC_G[MPC_NR] = {\n");
-    for r in &ex.regions {
+    for r in &listed {
         writeln!(s, "    {},", c_num(r.offset)).unwrap();
     }
     s.push_str("};\n\n");
@@ -965,9 +1091,10 @@ pub fn run(args: Args) -> Result<()> {
     let code = export_c(&design, &ex);
     let path: PathBuf = root.join(C_PATH);
     eprintln!(
-        "explicit MPC: {} regions, {} lines of C, {} QPs, {} uncovered samples, \
+        "explicit MPC: {} regions ({} critical regions before merging), {} lines of C, {} QPs, {} uncovered samples, \
          worst |explicit - online| {worst:.1e} m/s^2 at {SELF_CHECK_STATES} states, {:.1} s",
         ex.regions.len(),
+        ex.explored,
         code.lines().count(),
         ex.qps,
         ex.uncovered,

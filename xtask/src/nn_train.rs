@@ -313,7 +313,8 @@ fn readme(cfg: Config, train: (f64, f64), test: (f64, f64), ex: &Explicit, resid
     writeln!(s, "- Architecture: 3 inputs, one hidden layer of {HIDDEN} ReLU neurons, linear output (paper section V).").unwrap();
     writeln!(
         s,
-        "- Teacher: the explicit MPC of `examples/acc-mpc` ({} regions, computed in memory by the same",
+        "- Teacher: the explicit MPC of `examples/acc-mpc` ({} critical regions, {} after merging;\n  computed in memory by the same",
+        ex.explored,
         ex.regions.len()
     )
     .unwrap();
