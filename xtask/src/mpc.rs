@@ -22,7 +22,12 @@
 //! conditions (primal feasibility of the inactive rows, dual sign of the
 //! active rows), step across each facet, repeat; a deterministic sampling
 //! pass then fills any gap the facet steps missed. All geometry runs in
-//! coordinates scaled by the ODD magnitudes.
+//! coordinates scaled by the ODD magnitudes. Neighbouring regions with the
+//! same law are merged where their union is convex.
+//!
+//! Export ([`export_c`]): region arrays in SI units, sequential point
+//! location after clamping into the design box; regions whose law is full
+//! braking are left to the fallback, which is full braking.
 
 use anyhow::{bail, Context, Result};
 use nalgebra::{DMatrix, DVector};
