@@ -12,7 +12,9 @@ use std::path::{Path, PathBuf};
 use toml::Spanned;
 
 /// Object class of the front object: one safe set per (VHC, class).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, Deserialize,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum ObjectClass {
     Car,
@@ -87,12 +89,16 @@ pub struct Vhc {
     pub h_min: f64,
     pub h_max: f64,
     pub t_hmin: f64,
+    /// Shape of the safe set: relative time gap of the row
+    /// `h - h_min >= t_rel (v - v_T)` added before the iteration (see [`crate::rcis`]).
+    #[serde(default)]
+    pub t_rel: Option<f64>,
 }
 
 impl Vhc {
     /// Every model and ODD value, by name, in SI units: the `params` of a safe-set file.
     pub fn params(&self) -> BTreeMap<&'static str, f64> {
-        BTreeMap::from([
+        let mut p = BTreeMap::from([
             ("t_s", self.t_s),
             ("k", self.k as f64),
             ("c1", self.c1),
@@ -110,7 +116,11 @@ impl Vhc {
             ("h_min", self.h_min),
             ("h_max", self.h_max),
             ("t_hmin", self.t_hmin),
-        ])
+        ]);
+        if let Some(t) = self.t_rel {
+            p.insert("safe_set_t_rel", t);
+        }
+        p
     }
 
     /// Names of the state coordinates, in the order of DESIGN.md section 1.
@@ -190,6 +200,8 @@ struct RawOdd {
     a_t_max_mps2: Spanned<f64>,
     #[serde(default)]
     lead_model: Option<LeadModel>,
+    #[serde(default)]
+    safe_set_t_rel_s: Option<Spanned<f64>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -235,9 +247,16 @@ struct Source<'a> {
 
 impl Source<'_> {
     fn line(&self, offset: usize) -> usize {
-        self.text[..offset.min(self.text.len())].matches('\n').count() + 1
+        self.text[..offset.min(self.text.len())]
+            .matches('\n')
+            .count()
+            + 1
     }
-    fn err<T>(&self, span: std::ops::Range<usize>, message: impl Into<String>) -> Result<T, ConfigError> {
+    fn err<T>(
+        &self,
+        span: std::ops::Range<usize>,
+        message: impl Into<String>,
+    ) -> Result<T, ConfigError> {
         Err(ConfigError::Invalid {
             path: self.path.to_path_buf(),
             line: self.line(span.start),
@@ -279,7 +298,10 @@ impl<'s> Located<'s> {
         }
     }
     fn fail<T>(&self, message: impl Into<String>) -> Result<T, ConfigError> {
-        self.src.err(self.span.0..self.span.1, format!("field `{}`: {}", self.key, message.into()))
+        self.src.err(
+            self.span.0..self.span.1,
+            format!("field `{}`: {}", self.key, message.into()),
+        )
     }
     fn finite(self) -> Result<Self, ConfigError> {
         if self.value.is_finite() {
@@ -298,20 +320,24 @@ pub fn load(path: &Path) -> Result<VhcFile, ConfigError> {
     let src = Source { path, text: &text };
     let raw: RawVhc = src.parse()?;
 
-    let odd_path = path.parent().unwrap_or(Path::new(".")).join(raw.odd.get_ref());
+    let odd_path = path
+        .parent()
+        .unwrap_or(Path::new("."))
+        .join(raw.odd.get_ref());
     let odd_text = match std::fs::read_to_string(&odd_path) {
         Ok(t) => t,
-        Err(e) => {
-            return src.err(
-                raw.odd.span(),
-                format!(
-                    "field `odd`: cannot read ODD file {}: {e}; the path is relative to this VHC file",
-                    odd_path.display()
-                ),
-            )
-        }
+        Err(e) => return src.err(
+            raw.odd.span(),
+            format!(
+                "field `odd`: cannot read ODD file {}: {e}; the path is relative to this VHC file",
+                odd_path.display()
+            ),
+        ),
     };
-    let odd_src = Source { path: &odd_path, text: &odd_text };
+    let odd_src = Source {
+        path: &odd_path,
+        text: &odd_text,
+    };
     let odd: RawOdd = odd_src.parse()?;
 
     let name = raw.name.get_ref().clone();
@@ -357,7 +383,9 @@ pub fn load(path: &Path) -> Result<VhcFile, ConfigError> {
             Some(v) => Located::new(&src, "a_T_max_mps2", v, 1.0),
             None => Located::new(&odd_src, "a_T_max_mps2", &odd.a_t_max_mps2, 1.0),
         };
-        let vhc = build(&src, &odd_src, &raw, &odd, &name, class, h_max, v_t_min, v_t_max, a_t_min, a_t_max)?;
+        let vhc = build(
+            &src, &odd_src, &raw, &odd, &name, class, h_max, v_t_min, v_t_max, a_t_min, a_t_max,
+        )?;
         classes.insert(class, vhc);
     }
     Ok(VhcFile {
@@ -381,7 +409,8 @@ fn build<'s>(
     a_t_min: Located<'s>,
     a_t_max: Located<'s>,
 ) -> Result<Vhc, ConfigError> {
-    let l = |s: &'s Source<'s>, key, v: &Spanned<f64>, scale| Located::new(s, key, v, scale).finite();
+    let l =
+        |s: &'s Source<'s>, key, v: &Spanned<f64>, scale| Located::new(s, key, v, scale).finite();
     let t_s = l(src, "t_cycle_s", &raw.t_cycle_s, 1.0)?;
     let c1 = l(src, "c1", &raw.c1, 1.0)?;
     let c2 = l(src, "c2", &raw.c2, 1.0)?;
@@ -393,8 +422,13 @@ fn build<'s>(
     let v_max = l(odd_src, "v_max_kmh", &odd.v_max_kmh, KMH)?;
     let h_min = l(odd_src, "h_min_m", &odd.h_min_m, 1.0)?;
     let t_hmin = l(odd_src, "t_hmin_s", &odd.t_hmin_s, 1.0)?;
-    let (h_max, v_t_min, v_t_max, a_t_min, a_t_max) =
-        (h_max.finite()?, v_t_min.finite()?, v_t_max.finite()?, a_t_min.finite()?, a_t_max.finite()?);
+    let (h_max, v_t_min, v_t_max, a_t_min, a_t_max) = (
+        h_max.finite()?,
+        v_t_min.finite()?,
+        v_t_max.finite()?,
+        a_t_min.finite()?,
+        a_t_max.finite()?,
+    );
 
     if t_s.value <= 0.0 {
         return t_s.fail(format!("cycle time must be > 0 s, got {}", t_s.value));
@@ -409,7 +443,9 @@ fn build<'s>(
     if k > 8 {
         return src.err(
             raw.delay_steps.span(),
-            format!("field `delay_steps`: {k} cycles is beyond what portcheck supports (at most 8)"),
+            format!(
+                "field `delay_steps`: {k} cycles is beyond what portcheck supports (at most 8)"
+            ),
         );
     }
     for c in [c1, c2] {
@@ -465,6 +501,16 @@ fn build<'s>(
         ));
     }
     let lead_model = raw.lead_model.or(odd.lead_model).unwrap_or_default();
+    let t_rel = match &odd.safe_set_t_rel_s {
+        Some(t) => {
+            let t = Located::new(odd_src, "safe_set_t_rel_s", t, 1.0).finite()?;
+            if t.value < 0.0 {
+                return t.fail("the relative time gap of the safe-set shape row must be >= 0 s");
+            }
+            Some(t.value)
+        }
+        None => None,
+    };
     Ok(Vhc {
         name: name.to_string(),
         class,
@@ -486,6 +532,7 @@ fn build<'s>(
         h_min: h_min.value,
         h_max: h_max.value,
         t_hmin: t_hmin.value,
+        t_rel,
     })
 }
 
@@ -515,7 +562,8 @@ mod tests {
         p
     }
 
-    const ODD: &str = "v_min_kmh = 1.0\nv_max_kmh = 130.0\nv_T_min_kmh = 1.0\nv_T_max_kmh = 130.0\n\
+    const ODD: &str =
+        "v_min_kmh = 1.0\nv_max_kmh = 130.0\nv_T_min_kmh = 1.0\nv_T_max_kmh = 130.0\n\
 h_min_m = 5.0\nt_hmin_s = 0.9\na_T_min_mps2 = -1.0\na_T_max_mps2 = 0.5\n";
     const VHC: &str = "name = \"v\"\nodd = \"odd.toml\"\nc1 = 0.95\nc2 = 0.1\nt_cycle_s = 0.2\n\
 delay_steps = 1\na_min_mps2 = -4.0\na_max_mps2 = 2.0\nw_min_mps2 = -0.05\nw_max_mps2 = 0.05\nh_max_m = 220.0\n";
@@ -542,12 +590,18 @@ delay_steps = 1\na_min_mps2 = -4.0\na_max_mps2 = 2.0\nw_min_mps2 = -0.05\nw_max_
 
     #[test]
     fn class_overrides_apply() {
-        let f = load_with(&format!("{VHC}[class.car]\n[class.pedestrian]\nh_max_m = 60.0\nv_T_max_kmh = 10.0\n")).unwrap();
+        let f = load_with(&format!(
+            "{VHC}[class.car]\n[class.pedestrian]\nh_max_m = 60.0\nv_T_max_kmh = 10.0\n"
+        ))
+        .unwrap();
         let p = f.class(ObjectClass::Pedestrian).unwrap();
         assert_eq!(p.h_max, 60.0);
         assert!((p.v_t_max - 10.0 / 3.6).abs() < 1e-12);
         assert_eq!(f.class(ObjectClass::Car).unwrap().h_max, 220.0);
-        assert_ne!(p.source_hash(), f.class(ObjectClass::Car).unwrap().source_hash());
+        assert_ne!(
+            p.source_hash(),
+            f.class(ObjectClass::Car).unwrap().source_hash()
+        );
     }
 
     #[test]
@@ -567,7 +621,9 @@ delay_steps = 1\na_min_mps2 = -4.0\na_max_mps2 = 2.0\nw_min_mps2 = -0.05\nw_max_
         let e = error_of(&format!("{VHC}[class.truck]\n"));
         assert!(e.contains("truck"), "{e}");
         // overlapping speed bands: 0.2 * 1.5 = 0.3 m/s > (1.5-1.0)/3.6
-        let e = error_of(&format!("{VHC}[class.car]\nv_T_min_kmh = 1.0\nv_T_max_kmh = 1.5\n"));
+        let e = error_of(&format!(
+            "{VHC}[class.car]\nv_T_min_kmh = 1.0\nv_T_max_kmh = 1.5\n"
+        ));
         assert!(e.contains("too narrow") && e.contains("v_T_max_kmh"), "{e}");
     }
 }

@@ -6,6 +6,7 @@ use clap::{Parser, Subcommand};
 
 mod mpc;
 mod nn_train;
+mod rcis;
 
 #[derive(Parser)]
 #[command(name = "cargo xtask", about = "portcheck project tasks")]
@@ -20,11 +21,14 @@ enum Cmd {
     Mpc(mpc::Args),
     /// Train the case-study NN by imitation of the MPC into examples/acc-nn/nn/ (or check it is current).
     NnTrain(nn_train::Args),
+    /// Compute the case-study safe sets into vhc/ (or check they are current).
+    Rcis(rcis::Args),
 }
 
 fn main() -> Result<()> {
     match Cli::parse().cmd {
         Cmd::Mpc(a) => mpc::run(a),
         Cmd::NnTrain(a) => nn_train::run(a),
+        Cmd::Rcis(a) => rcis::run(a),
     }
 }

@@ -1,0 +1,168 @@
+//! Known-answer tests of the checking engine with the real CBMC.
+//!
+//! The VHC is built so that invariance can be argued by hand: `t_s = 1`,
+//! `c1 = 1`, no delay, no lead acceleration and no disturbance
+//! (`a_T = w = 0`). With `e = v - v_T` and `g = h - e/2` one step is
+//! `e+ = e + u`, `v_T+ = v_T`, `g+ = g - e - u` (from `h+ = h - e - u/2`).
+//! The safe set is `|e| <= 4`, `10 <= v_T <= 10.25`, `20 <= g <= 60`
+//! (inside the ODD: `v` in [6, 14.25], `h` in [18, 62], `h - 0.9 v > 0`).
+//!
+//! `ctl_safe`: `u = -e + 0.1 (g - 40)` (|u| <= 6 < a_max = 8, no saturation)
+//! gives `e+ = 0.1 (g - 40)` in [-2, 2] and `g+ = 40 + 0.9 (g - 40)` in
+//! [22, 58]: every row holds at `z+` with a slack of 2, far above the
+//! rounding of the double computation. So SAFE is the known answer.
+//! `ctl_accel`: `u = 8` gives `e+ = e + 8 > 4` for every `e > -4`: UNSAFE.
+//! The other controllers add a run-time error (out-of-bounds read, NaN, a
+//! loop that does not end) on part of the set: never SAFE.
+
+#[path = "fixtures/engine/common.rs"]
+mod common;
+
+use common::{set, unit, vhc};
+use portcheck::cbmc::Cbmc;
+use portcheck::check::{check, CheckOptions, Job, JobResult};
+use portcheck::controller::Params;
+use portcheck::model::Model;
+use portcheck::verdict::{Verdict, Violated};
+use portcheck::vhc::ObjectClass;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::Duration;
+
+fn opts(timeout: Duration, falsify_samples: usize) -> CheckOptions {
+    CheckOptions {
+        cbmc: Cbmc::locate().expect("CBMC is installed (bash .ci/install-cbmc.sh)"),
+        timeout,
+        threads: 2,
+        unwind: 8,
+        solver: None,
+        tol: 1e-9,
+        falsify_samples,
+        work_dir: PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("engine"),
+    }
+}
+
+fn run(entry: &str, o: &CheckOptions) -> JobResult {
+    let v = vhc();
+    let job = Job {
+        unit: unit(entry),
+        model: Model::new(&v),
+        set: set(&v),
+        params: Params {
+            v_d: 30.0,
+            t_hd: 1.8,
+            class: ObjectClass::Car,
+            extra: BTreeMap::new(),
+        },
+    };
+    let r = check(&job, o, &|m| eprintln!("[{entry}] {m}"));
+    eprintln!("[{entry}] {:?}\n[{entry}] notes: {:#?}", r.verdict, r.notes);
+    r
+}
+
+#[test]
+fn safe_by_construction_is_safe() {
+    let r = run("ctl_safe", &opts(Duration::from_secs(60), 300));
+    assert_eq!(r.verdict, Verdict::Safe, "{:?}", r.notes);
+    assert!(r.cbmc_runs >= 1 && r.cells >= 1);
+    assert!(r.notes.iter().any(|n| n.starts_with("stats:")));
+}
+
+#[test]
+fn always_accelerate_is_unsafe_natively_and_by_cells() {
+    for samples in [300, 0] {
+        let r = run("ctl_accel", &opts(Duration::from_secs(60), samples));
+        let Verdict::Unsafe { counterexample: cx } = &r.verdict else {
+            panic!("samples={samples}: {:?}", r.verdict)
+        };
+        assert!(cx.replayed);
+        assert_eq!(cx.command, 8.0);
+        let Violated::Containment { row, excess } = cx.violated else {
+            panic!("{cx:?}")
+        };
+        // u = 8 breaks e+ <= 4 (row 0) and g+ >= 20 (row 5); the excess is the
+        // row evaluated at z+ from DESIGN's formula with t_s = 1, c1 = 1.
+        assert!(row == 0 || row == 5, "{row}");
+        let (v, vt, h) = (cx.state[0], cx.state[1], cx.state[2]);
+        let next = [v + 8.0, vt, h - v + vt - 4.0];
+        let s = set(&vhc());
+        let by_hand: f64 = s.a[row].iter().zip(&next).map(|(a, x)| a * x).sum::<f64>() - s.b[row];
+        assert!(
+            by_hand > 1.0 && (excess - by_hand).abs() < 1e-9,
+            "{excess} vs {by_hand}"
+        );
+        if samples == 0 {
+            assert!(
+                r.cbmc_runs >= 2,
+                "found by a cell, confirmed on the concrete state"
+            );
+        }
+    }
+}
+
+#[test]
+fn out_of_bounds_read_is_never_safe() {
+    let r = run("ctl_oob", &opts(Duration::from_secs(60), 300));
+    match &r.verdict {
+        Verdict::Unsafe { counterexample: cx } => {
+            let Violated::RuntimeError { description, .. } = &cx.violated else {
+                panic!("{cx:?}")
+            };
+            assert!(
+                description.contains("gap_table") && description.contains("upper bound"),
+                "{description}"
+            );
+            assert!(
+                cx.state[2] >= 50.0 - 1e-9,
+                "index 5 needs h >= 50: {:?}",
+                cx.state
+            );
+            assert!(cx.replayed);
+        }
+        Verdict::Inconclusive { reason } => assert!(reason.contains("gap_table"), "{reason}"),
+        Verdict::Safe => panic!("an out-of-bounds read was proved safe"),
+    }
+}
+
+#[test]
+fn nan_command_is_never_safe() {
+    let r = run("ctl_nan", &opts(Duration::from_secs(60), 300));
+    match &r.verdict {
+        Verdict::Unsafe { counterexample: cx } => {
+            assert!(cx.state[2] > 55.0, "{cx:?}");
+            match &cx.violated {
+                Violated::NonFiniteCommand => assert!(cx.command.is_nan()),
+                Violated::RuntimeError { description, .. } => {
+                    assert!(
+                        description.contains("NaN") || description.contains("division"),
+                        "{description}"
+                    )
+                }
+                other => panic!("{other:?}"),
+            }
+        }
+        Verdict::Inconclusive { reason } => assert!(reason.contains("NaN"), "{reason}"),
+        Verdict::Safe => panic!("a NaN command was proved safe"),
+    }
+}
+
+#[test]
+fn loop_that_does_not_end_is_inconclusive() {
+    // Found natively (the replay does not return) and by CBMC's unwinding assertion.
+    for samples in [100, 0] {
+        let r = run("ctl_loop", &opts(Duration::from_secs(5), samples));
+        let Verdict::Inconclusive { reason } = &r.verdict else {
+            panic!("samples={samples}: {:?}", r.verdict)
+        };
+        assert!(reason.contains("unwinding"), "{reason}");
+    }
+}
+
+#[test]
+fn tiny_timeout_is_inconclusive() {
+    let r = run("ctl_safe", &opts(Duration::from_millis(1), 0));
+    let Verdict::Inconclusive { reason } = &r.verdict else {
+        panic!("{:?}", r.verdict)
+    };
+    assert!(reason.contains("timed out"), "{reason}");
+}
