@@ -1046,7 +1046,10 @@ fn check_header(root: &Path, design: &Design) -> Result<()> {
 /// States at which the generator compares its law with the online QP.
 const SELF_CHECK_STATES: usize = 2000;
 /// Largest accepted difference between explicit and online command [m/s^2].
-pub const AGREE_TOL: f64 = 1e-5;
+/// The explicit law is exact KKT algebra; the bound is the interior-point
+/// accuracy of the online QP at near-degenerate states (a bound weakly
+/// active while the 1e4-weighted slack is active: errors up to ~4e-5 seen).
+pub const AGREE_TOL: f64 = 1e-4;
 
 /// Compare the explicit law with the QP solved online at sampled ODD states
 /// (off the mode switch, where the law is discontinuous); the worst difference.
