@@ -4,6 +4,8 @@
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 
+mod mpc;
+mod nn_train;
 mod rcis;
 
 #[derive(Parser)]
@@ -15,12 +17,18 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Cmd {
+    /// Generate the case-study explicit MPC into examples/acc-mpc/c/ (or check it is current).
+    Mpc(mpc::Args),
+    /// Train the case-study NN by imitation of the MPC into examples/acc-nn/nn/ (or check it is current).
+    NnTrain(nn_train::Args),
     /// Compute the case-study safe sets into vhc/ (or check they are current).
     Rcis(rcis::Args),
 }
 
 fn main() -> Result<()> {
     match Cli::parse().cmd {
+        Cmd::Mpc(a) => mpc::run(a),
+        Cmd::NnTrain(a) => nn_train::run(a),
         Cmd::Rcis(a) => rcis::run(a),
     }
 }
