@@ -4,6 +4,7 @@
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 
+mod demo;
 mod mpc;
 mod nn_train;
 mod rcis;
@@ -17,6 +18,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Cmd {
+    /// The case study: check every example controller on every VHC with a safe set (paper Table II).
+    Demo,
     /// Generate the case-study explicit MPC into examples/acc-mpc/c/ (or check it is current).
     Mpc(mpc::Args),
     /// Train the case-study NN by imitation of the MPC into examples/acc-nn/nn/ (or check it is current).
@@ -27,6 +30,7 @@ enum Cmd {
 
 fn main() -> Result<()> {
     match Cli::parse().cmd {
+        Cmd::Demo => demo::run(),
         Cmd::Mpc(a) => mpc::run(a),
         Cmd::NnTrain(a) => nn_train::run(a),
         Cmd::Rcis(a) => rcis::run(a),
