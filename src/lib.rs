@@ -8,6 +8,8 @@ pub mod admissible;
 pub mod controller;
 pub mod lp;
 pub mod model;
+pub mod netverify;
+pub mod network;
 pub mod polytope;
 pub mod rcis;
 pub mod safeset;

@@ -1,0 +1,895 @@
+//! The dedicated verifier for ReLU network controllers (step 3 of the
+//! three-step check).
+//!
+//! Claim proved or refuted: for every `z` in `S` and every admissible
+//! `(a_T, w)`, `z+` is in `S` when the command is `sat(N(x(z)))`
+//! (DESIGN.md section 1). On each lead-speed band this is exactly
+//! `coef.z + cmd * sat(N) <= rhs` for the lifted rows of [`Admissible`].
+//!
+//! A ReLU network is piecewise affine, so the check is exact: the activation
+//! regions that meet `S` ∩ band are enumerated depth first, neuron by
+//! neuron (interval bounds and witness points first, LPs only when they do
+//! not decide), each region is split by the saturation (`N <= a_min`,
+//! between, `N >= a_max`), and each affine piece is checked against each
+//! lifted row that involves the command with one LP (maximum of the row's
+//! excess). Every pruning and every SAFE decision rests on a rigorous bound
+//! ([`lp::upper_bound`]): dual vector plus a certified bounding box.
+//!
+//! Tolerances, stated: a row counts as kept when its excess is at most
+//! `opts.tol` (row units of the safe-set file). Activation constraints are
+//! relaxed by `1e-9` relative (the regions overlap in slivers, they never
+//! leave a gap); the affine pieces are composed in f64, whose rounding
+//! (relative ~1e-13 for the sizes here) is far below `tol`.
+
+use crate::admissible::Admissible;
+use crate::controller::Params;
+use crate::lp::{self, Outcome};
+use crate::model::{Model, VT};
+use crate::network::{Activation, InputMap, Network};
+use crate::safeset::SafeSet;
+use crate::verdict::{Counterexample, Verdict, Violated};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// The native deployment code as a function of the state (replay).
+pub type Replay = Arc<dyn Fn(&[f64]) -> Result<f64, String> + Send + Sync>;
+
+#[derive(Clone)]
+pub struct NetVerifyOptions {
+    /// Largest excess of a lifted row that still counts as kept (row units).
+    pub tol: f64,
+    /// Give up (INCONCLUSIVE) after this long.
+    pub timeout: Duration,
+    /// Give up (INCONCLUSIVE) after this many activation regions.
+    pub max_regions: usize,
+    /// Native deployment code, to replay a counterexample.
+    pub replay: Option<Replay>,
+}
+
+impl Default for NetVerifyOptions {
+    fn default() -> Self {
+        NetVerifyOptions {
+            tol: 1e-6,
+            timeout: Duration::from_secs(600),
+            max_regions: 2_000_000,
+            replay: None,
+        }
+    }
+}
+
+impl std::fmt::Debug for NetVerifyOptions {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("NetVerifyOptions")
+            .field("tol", &self.tol)
+            .field("timeout", &self.timeout)
+            .field("max_regions", &self.max_regions)
+            .field("replay", &self.replay.is_some())
+            .finish()
+    }
+}
+
+/// What the search did.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct NetVerifyStats {
+    pub bands: usize,
+    /// Activation regions reached (leaves of the search).
+    pub regions: usize,
+    /// Affine pieces (region x saturation case) checked.
+    pub pieces: usize,
+    pub lps: usize,
+    pub seconds: f64,
+}
+
+#[derive(Debug, Clone)]
+pub struct NetVerifyResult {
+    pub verdict: Verdict,
+    pub stats: NetVerifyStats,
+    /// For an UNSAFE verdict: the violated lifted row's band.
+    pub band: Option<usize>,
+}
+
+/// Affine function of the state: `c.z + d`.
+#[derive(Debug, Clone)]
+struct Aff {
+    c: Vec<f64>,
+    d: f64,
+}
+
+impl Aff {
+    fn zero(n: usize) -> Aff {
+        Aff {
+            c: vec![0.0; n],
+            d: 0.0,
+        }
+    }
+    fn at(&self, z: &[f64]) -> f64 {
+        self.d + self.c.iter().zip(z).map(|(a, b)| a * b).sum::<f64>()
+    }
+    /// Rigorous-enough interval over a box (f64 guard on the magnitude).
+    fn range(&self, lo: &[f64], hi: &[f64]) -> (f64, f64) {
+        let (mut a, mut b, mut mag) = (self.d, self.d, self.d.abs());
+        for ((c, l), h) in self.c.iter().zip(lo).zip(hi) {
+            let (p, q) = (c * l, c * h);
+            a += p.min(q);
+            b += p.max(q);
+            mag += p.abs().max(q.abs());
+        }
+        let g = (self.c.len() + 4) as f64 * f64::EPSILON * mag;
+        (a - g, b + g)
+    }
+    /// Slack of the activation split: relative 1e-9 of the magnitude on the box.
+    fn delta(&self, lo: &[f64], hi: &[f64]) -> f64 {
+        let mag: f64 = self.d.abs()
+            + self
+                .c
+                .iter()
+                .zip(lo.iter().zip(hi))
+                .map(|(c, (l, h))| (c * l).abs().max((c * h).abs()))
+                .sum::<f64>();
+        1e-9 * (1.0 + mag)
+    }
+}
+
+/// `rows z <= rhs` of one search node: the band's polytope plus the split constraints.
+#[derive(Debug, Clone)]
+struct Poly {
+    rows: Vec<Vec<f64>>,
+    rhs: Vec<f64>,
+    /// How much each row is relaxed (`rhs - relax` is the exact split).
+    relax: Vec<f64>,
+}
+
+impl Poly {
+    fn new(rows: Vec<Vec<f64>>, rhs: Vec<f64>) -> Poly {
+        let relax = vec![0.0; rhs.len()];
+        Poly { rows, rhs, relax }
+    }
+    /// Add `c.z <= r + slack` (`slack` recorded as relaxation).
+    fn with(&self, c: &[f64], r: f64, slack: f64) -> Poly {
+        let mut p = self.clone();
+        p.rows.push(c.to_vec());
+        p.rhs.push(r + slack);
+        p.relax.push(slack);
+        p
+    }
+    /// The same polytope without the relaxation of the splits.
+    fn exact(&self) -> Poly {
+        Poly {
+            rows: self.rows.clone(),
+            rhs: self
+                .rhs
+                .iter()
+                .zip(&self.relax)
+                .map(|(r, s)| r - s)
+                .collect(),
+            relax: vec![0.0; self.rhs.len()],
+        }
+    }
+    fn max_violation(&self, z: &[f64]) -> f64 {
+        self.rows
+            .iter()
+            .zip(&self.rhs)
+            .map(|(row, r)| row.iter().zip(z).map(|(a, b)| a * b).sum::<f64>() - r)
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+}
+
+enum Max {
+    /// Certified: the polytope is empty.
+    Empty,
+    /// `ub` is a rigorous upper bound on the maximum; `value, x` the LP's optimum.
+    Bound { ub: f64, value: f64, x: Vec<f64> },
+    /// The solver failed and no bound could be certified.
+    Failed(String),
+}
+
+struct Band<'a> {
+    index: usize,
+    poly: Poly,
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+    /// Lifted rows (indices into `rows`) that the command a_min / a_max /
+    /// some command in between can violate somewhere on the band.
+    at_min: Vec<usize>,
+    at_max: Vec<usize>,
+    either: Vec<usize>,
+    rows: &'a [crate::admissible::LiftedRow],
+    interior: Vec<f64>,
+}
+
+struct Shared<'a> {
+    net: &'a Network,
+    /// First layer's input as affine functions of z.
+    input: Vec<Aff>,
+    map: &'a InputMap,
+    params: &'a Params,
+    model: &'a Model,
+    set: &'a SafeSet,
+    adm: &'a Admissible,
+    opts: &'a NetVerifyOptions,
+    n: usize,
+    deadline: Instant,
+    stop: AtomicBool,
+    regions: AtomicUsize,
+    pieces: AtomicUsize,
+    lps: AtomicUsize,
+    found: Mutex<Option<(Counterexample, usize)>>,
+    inconclusive: Mutex<Option<String>>,
+}
+
+impl Shared<'_> {
+    fn give_up(&self, reason: String) {
+        let mut g = self.inconclusive.lock().unwrap();
+        if g.is_none() {
+            *g = Some(reason);
+        }
+        self.stop.store(true, Ordering::Relaxed);
+    }
+
+    fn halted(&self) -> bool {
+        if self.stop.load(Ordering::Relaxed) {
+            return true;
+        }
+        if Instant::now() > self.deadline {
+            self.give_up(format!(
+                "the network verifier timed out after {:?}",
+                self.opts.timeout
+            ));
+            return true;
+        }
+        false
+    }
+
+    /// Rigorous maximum of `f` over `p` (contained in the box `lo..hi`).
+    fn maximize(&self, f: &Aff, p: &Poly, lo: &[f64], hi: &[f64]) -> Max {
+        self.lps.fetch_add(1, Ordering::Relaxed);
+        match lp::maximize(&f.c, &p.rows, &p.rhs) {
+            Outcome::Optimal { x, value, dual } => {
+                let ub = lp::upper_bound(&f.c, &p.rows, &p.rhs, &dual, lo, hi);
+                let ub = ub + f.d + 4.0 * f64::EPSILON * f.d.abs();
+                Max::Bound {
+                    ub,
+                    value: value + f.d,
+                    x,
+                }
+            }
+            Outcome::Infeasible => {
+                if self.certify_empty(p, lo, hi) {
+                    Max::Empty
+                } else {
+                    Max::Failed(
+                        "the LP solver reported an empty region that could not be certified".into(),
+                    )
+                }
+            }
+            Outcome::Unbounded => Max::Failed(
+                "an LP over the safe set was unbounded (the set is not bounded?)".into(),
+            ),
+            Outcome::Failed(m) => Max::Failed(m),
+        }
+    }
+
+    /// Prove `p` empty: min over (z, s) of s with `rows z - s <= rhs`, z in the box, s in [-1, BIG];
+    /// a rigorous bound `max(-s) < 0` means no z satisfies every row.
+    fn certify_empty(&self, p: &Poly, lo: &[f64], hi: &[f64]) -> bool {
+        self.lps.fetch_add(1, Ordering::Relaxed);
+        let n = self.n;
+        let big = 1e9;
+        let mut rows: Vec<Vec<f64>> = p
+            .rows
+            .iter()
+            .map(|r| {
+                let mut r = r.clone();
+                r.push(-1.0);
+                r
+            })
+            .collect();
+        let mut rhs = p.rhs.clone();
+        for j in 0..n {
+            let mut r = vec![0.0; n + 1];
+            r[j] = 1.0;
+            rows.push(r.clone());
+            rhs.push(hi[j]);
+            r[j] = -1.0;
+            rows.push(r);
+            rhs.push(-lo[j]);
+        }
+        let mut r = vec![0.0; n + 1];
+        r[n] = -1.0;
+        rows.push(r.clone());
+        rhs.push(1.0);
+        r[n] = 1.0;
+        rows.push(r);
+        rhs.push(big);
+        let mut c = vec![0.0; n + 1];
+        c[n] = -1.0;
+        let mut blo = lo.to_vec();
+        blo.push(-1.0);
+        let mut bhi = hi.to_vec();
+        bhi.push(big);
+        match lp::maximize(&c, &rows, &rhs) {
+            Outcome::Optimal { dual, .. } => {
+                lp::upper_bound(&c, &rows, &rhs, &dual, &blo, &bhi) < 0.0
+            }
+            _ => false,
+        }
+    }
+}
+
+/// Prove or refute the closed-loop containment for `net` on `set`.
+///
+/// `map` takes the physical state to the network inputs (usually
+/// `net.input_map()`); `params` fixes `v_d` and `t_hd` in it.
+pub fn verify(
+    net: &Network,
+    map: &InputMap,
+    params: &Params,
+    model: &Model,
+    set: &SafeSet,
+    opts: &NetVerifyOptions,
+) -> NetVerifyResult {
+    let start = Instant::now();
+    let n = model.n;
+    let mut stats = NetVerifyStats::default();
+    let done = |verdict: Verdict, mut stats: NetVerifyStats, band| {
+        stats.seconds = start.elapsed().as_secs_f64();
+        NetVerifyResult {
+            verdict,
+            stats,
+            band,
+        }
+    };
+    if set.dim() != n {
+        return done(
+            Verdict::Inconclusive {
+                reason: format!(
+                    "the safe set has {} coordinates but the model of {} has {n}",
+                    set.dim(),
+                    model.vhc.name
+                ),
+            },
+            stats,
+            None,
+        );
+    }
+    if map.0.len() != net.inputs.len()
+        || net.layers.first().is_none_or(|l| l.inputs() != map.0.len())
+    {
+        return done(
+            Verdict::Inconclusive {
+                reason: "the input map does not match the network's inputs".into(),
+            },
+            stats,
+            None,
+        );
+    }
+    let (p, q) = map.resolve(params);
+    let input: Vec<Aff> = p
+        .iter()
+        .zip(&q)
+        .map(|(row, c)| {
+            let mut a = Aff::zero(n);
+            a.c[..3].copy_from_slice(row);
+            a.d = *c;
+            a
+        })
+        .collect();
+    let adm = Admissible::new(model, &set.a, &set.b);
+    let shared = Shared {
+        net,
+        input,
+        map,
+        params,
+        model,
+        set,
+        adm: &adm,
+        opts,
+        n,
+        deadline: start + opts.timeout,
+        stop: AtomicBool::new(false),
+        regions: AtomicUsize::new(0),
+        pieces: AtomicUsize::new(0),
+        lps: AtomicUsize::new(0),
+        found: Mutex::new(None),
+        inconclusive: Mutex::new(None),
+    };
+    for b in 0..adm.bands.len() {
+        if shared.halted() {
+            break;
+        }
+        stats.bands += 1;
+        match prepare_band(&shared, b) {
+            Ok(Some(band)) => {
+                let root = Node {
+                    poly: band.poly.clone(),
+                    layer: 0,
+                    neuron: 0,
+                    pre: layer_pre(net, 0, &shared.input),
+                    post: Vec::new(),
+                    witnesses: vec![band.interior.clone()],
+                };
+                explore(&shared, &band, root);
+            }
+            Ok(None) => {}
+            Err(reason) => shared.give_up(reason),
+        }
+    }
+    stats.regions = shared.regions.load(Ordering::Relaxed);
+    stats.pieces = shared.pieces.load(Ordering::Relaxed);
+    stats.lps = shared.lps.load(Ordering::Relaxed);
+    if let Some((cex, band)) = shared.found.lock().unwrap().take() {
+        return done(
+            Verdict::Unsafe {
+                counterexample: Box::new(cex),
+            },
+            stats,
+            Some(band),
+        );
+    }
+    if let Some(reason) = shared.inconclusive.lock().unwrap().take() {
+        return done(Verdict::Inconclusive { reason }, stats, None);
+    }
+    done(Verdict::Safe, stats, None)
+}
+
+/// Pre-activations of layer `l` given its inputs as affine functions.
+fn layer_pre(net: &Network, l: usize, input: &[Aff]) -> Vec<Aff> {
+    let layer = &net.layers[l];
+    let n = input.first().map_or(0, |a| a.c.len());
+    layer
+        .weights
+        .iter()
+        .zip(&layer.bias)
+        .map(|(row, b)| {
+            let mut a = Aff {
+                c: vec![0.0; n],
+                d: *b,
+            };
+            for (w, x) in row.iter().zip(input) {
+                if *w != 0.0 {
+                    a.d += w * x.d;
+                    for (ac, xc) in a.c.iter_mut().zip(&x.c) {
+                        *ac += w * xc;
+                    }
+                }
+            }
+            a
+        })
+        .collect()
+}
+
+/// The band's polytope, its certified box, the rows a command can violate.
+fn prepare_band<'a>(sh: &Shared<'a>, b: usize) -> Result<Option<Band<'a>>, String> {
+    let n = sh.n;
+    let br = &sh.adm.bands[b];
+    let mut poly = Poly::new(sh.set.a.clone(), sh.set.b.clone());
+    let mut e = vec![0.0; n];
+    e[VT] = 1.0;
+    poly = poly.with(&e, br.band.v_t_hi, 0.0);
+    e[VT] = -1.0;
+    poly = poly.with(&e, -br.band.v_t_lo, 0.0);
+    // Certified box: bounds from LPs, valid because they are below BIG
+    // (convexity: S within the BIG box then lies within the found box).
+    const BIG: f64 = 1e7;
+    let (blo, bhi) = (vec![-BIG; n], vec![BIG; n]);
+    let mut lo = vec![0.0; n];
+    let mut hi = vec![0.0; n];
+    for j in 0..n {
+        for (sign, out) in [(1.0, &mut hi), (-1.0, &mut lo)] {
+            let mut f = Aff::zero(n);
+            f.c[j] = sign;
+            match sh.maximize(&f, &poly, &blo, &bhi) {
+                Max::Empty => return Ok(None),
+                Max::Bound { ub, .. } if ub < BIG / 10.0 => out[j] = sign * ub,
+                Max::Bound { ub, .. } => {
+                    return Err(format!(
+                        "the safe set is not bounded in coordinate {j} (bound {ub})"
+                    ))
+                }
+                Max::Failed(m) => return Err(format!("bounding box of band {b}: {m}")),
+            }
+        }
+    }
+    if (0..n).any(|j| lo[j] > hi[j]) {
+        return Ok(None);
+    }
+    // Rows each saturated end can violate (the excess is affine in the
+    // command, so a row the two ends keep is kept by every command), and
+    // rows no command affects. This does not rely on S being invariant.
+    let mut at_min = Vec::new();
+    let mut at_max = Vec::new();
+    for (k, row) in br.rows.iter().enumerate() {
+        let ends: &[f64] = if row.cmd == 0.0 {
+            &[0.0]
+        } else {
+            &[sh.adm.a_min, sh.adm.a_max]
+        };
+        for &a in ends {
+            let f = Aff {
+                c: row.z.clone(),
+                d: row.cmd * a - row.rhs,
+            };
+            match sh.maximize(&f, &poly, &lo, &hi) {
+                Max::Empty => return Ok(None),
+                Max::Bound { ub, .. } if ub <= sh.opts.tol => {}
+                Max::Bound { value, x, .. } => {
+                    if row.cmd != 0.0 {
+                        if a == sh.adm.a_min {
+                            at_min.push(k)
+                        } else {
+                            at_max.push(k)
+                        }
+                    } else if value > sh.opts.tol {
+                        // No command can keep this row: the set is not invariant here.
+                        confirm(sh, b, &poly, &x, &interior_guess(&lo, &hi));
+                        if sh.found.lock().unwrap().is_none() {
+                            sh.give_up(format!("row {} of the safe set cannot be kept by any command on band {b}, and the state found does not replay", row.row));
+                        }
+                        return Ok(None);
+                    } else {
+                        sh.give_up(format!("state-only row {} on band {b}: LP value {value:.3e} is below tol but its rigorous bound is not", row.row));
+                    }
+                }
+                Max::Failed(m) => return Err(format!("band {b}, row {}: {m}", row.row)),
+            }
+        }
+    }
+    let mut either: Vec<usize> = at_min.iter().chain(&at_max).copied().collect();
+    either.sort_unstable();
+    either.dedup();
+    // A point well inside (Chebyshev-like: maximise the least slack).
+    let interior = chebyshev(&poly).unwrap_or_else(|| interior_guess(&lo, &hi));
+    Ok(Some(Band {
+        index: b,
+        poly,
+        lo,
+        hi,
+        at_min,
+        at_max,
+        either,
+        rows: &br.rows,
+        interior,
+    }))
+}
+
+fn interior_guess(lo: &[f64], hi: &[f64]) -> Vec<f64> {
+    lo.iter().zip(hi).map(|(a, b)| 0.5 * (a + b)).collect()
+}
+
+/// Centre of the largest ball in `p` (rows normalised), if the LP solves.
+fn chebyshev(p: &Poly) -> Option<Vec<f64>> {
+    let n = p.rows.first()?.len();
+    let rows: Vec<Vec<f64>> = p
+        .rows
+        .iter()
+        .map(|r| {
+            let norm = r.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let mut r = r.clone();
+            r.push(norm);
+            r
+        })
+        .collect();
+    let mut c = vec![0.0; n + 1];
+    c[n] = 1.0;
+    match lp::maximize(&c, &rows, &p.rhs) {
+        Outcome::Optimal { x, .. } if x[n] > 0.0 => Some(x[..n].to_vec()),
+        _ => None,
+    }
+}
+
+struct Node {
+    poly: Poly,
+    layer: usize,
+    neuron: usize,
+    /// Pre-activations of the current layer (affine on this node).
+    pre: Vec<Aff>,
+    /// Outputs of the decided neurons of the current layer.
+    post: Vec<Aff>,
+    /// Points (approximately) in the node's polytope.
+    witnesses: Vec<Vec<f64>>,
+}
+
+fn explore(sh: &Shared, band: &Band, mut node: Node) {
+    let last = sh.net.layers.len() - 1;
+    loop {
+        if sh.halted() {
+            return;
+        }
+        if node.layer == last {
+            leaf(sh, band, &node.poly, &node.pre[0], &node.witnesses);
+            return;
+        }
+        if node.neuron == node.pre.len() {
+            let post = std::mem::take(&mut node.post);
+            node.layer += 1;
+            node.neuron = 0;
+            node.pre = layer_pre(sh.net, node.layer, &post);
+            continue;
+        }
+        debug_assert_eq!(sh.net.layers[node.layer].activation, Activation::Relu);
+        let y = node.pre[node.neuron].clone();
+        let (ylo, yhi) = y.range(&band.lo, &band.hi);
+        let delta = y.delta(&band.lo, &band.hi);
+        let mut phase = if yhi <= 0.0 {
+            Some(false)
+        } else if ylo >= 0.0 {
+            Some(true)
+        } else {
+            None
+        };
+        if phase.is_none() {
+            let pos = node.witnesses.iter().any(|w| y.at(w) > delta);
+            let neg = node.witnesses.iter().any(|w| y.at(w) < -delta);
+            if !(pos && neg) {
+                // Try to prove the sign that no witness contradicts.
+                let tries: &[bool] = if pos {
+                    &[true]
+                } else if neg {
+                    &[false]
+                } else {
+                    &[false, true]
+                };
+                for &active in tries {
+                    let f = if active {
+                        Aff {
+                            c: y.c.iter().map(|x| -x).collect(),
+                            d: -y.d,
+                        }
+                    } else {
+                        y.clone()
+                    };
+                    match sh.maximize(&f, &node.poly, &band.lo, &band.hi) {
+                        Max::Empty => return,
+                        Max::Bound { ub, x, .. } => {
+                            if ub <= 0.0 {
+                                phase = Some(active);
+                                break;
+                            }
+                            node.witnesses.push(x);
+                        }
+                        Max::Failed(m) => {
+                            sh.give_up(format!("band {}: {m}", band.index));
+                            return;
+                        }
+                    }
+                }
+            }
+        }
+        match phase {
+            Some(active) => {
+                node.post.push(if active { y } else { Aff::zero(sh.n) });
+                node.neuron += 1;
+            }
+            None => {
+                let neg_y = Aff {
+                    c: y.c.iter().map(|x| -x).collect(),
+                    d: -y.d,
+                };
+                // active: y >= -delta; inactive: y <= delta (overlap, never a gap)
+                let a_poly = node.poly.with(&neg_y.c, y.d, delta);
+                let i_poly = node.poly.with(&y.c, -y.d, delta);
+                let (wa, wi): (Vec<_>, Vec<_>) =
+                    node.witnesses.iter().cloned().partition(|w| y.at(w) >= 0.0);
+                let mut a_post = node.post.clone();
+                a_post.push(y);
+                let mut i_post = std::mem::take(&mut node.post);
+                i_post.push(Aff::zero(sh.n));
+                let a = Node {
+                    poly: a_poly,
+                    layer: node.layer,
+                    neuron: node.neuron + 1,
+                    pre: node.pre.clone(),
+                    post: a_post,
+                    witnesses: wa,
+                };
+                let i = Node {
+                    poly: i_poly,
+                    layer: node.layer,
+                    neuron: node.neuron + 1,
+                    pre: std::mem::take(&mut node.pre),
+                    post: i_post,
+                    witnesses: wi,
+                };
+                rayon::join(|| explore(sh, band, a), || explore(sh, band, i));
+                return;
+            }
+        }
+    }
+}
+
+/// One activation region with output `out` (affine): check every saturation piece.
+fn leaf(sh: &Shared, band: &Band, poly: &Poly, out: &Aff, witnesses: &[Vec<f64>]) {
+    let k = sh.regions.fetch_add(1, Ordering::Relaxed) + 1;
+    if k > sh.opts.max_regions {
+        sh.give_up(format!(
+            "more than {} activation regions: raise max_regions",
+            sh.opts.max_regions
+        ));
+        return;
+    }
+    let (a_min, a_max) = (sh.adm.a_min, sh.adm.a_max);
+    let (mut nlo, mut nhi) = out.range(&band.lo, &band.hi);
+    let delta = out.delta(&band.lo, &band.hi);
+    // Tighten the output range with LPs when it decides which pieces exist.
+    if nlo < a_min - delta || nhi > a_max + delta {
+        if nhi > a_min - delta {
+            let neg = Aff {
+                c: out.c.iter().map(|x| -x).collect(),
+                d: -out.d,
+            };
+            match sh.maximize(&neg, poly, &band.lo, &band.hi) {
+                Max::Empty => return,
+                Max::Bound { ub, .. } => nlo = nlo.max(-ub),
+                Max::Failed(m) => return sh.give_up(format!("band {}: {m}", band.index)),
+            }
+        }
+        if nlo < a_max + delta {
+            match sh.maximize(out, poly, &band.lo, &band.hi) {
+                Max::Empty => return,
+                Max::Bound { ub, .. } => nhi = nhi.min(ub),
+                Max::Failed(m) => return sh.give_up(format!("band {}: {m}", band.index)),
+            }
+        }
+    }
+    let _ = witnesses;
+    // (command: None = the network's output, Some(a) = saturated; extra constraint)
+    let mut pieces: Vec<(Option<f64>, Poly)> = Vec::new();
+    if nlo <= a_min + delta {
+        let p = if nhi <= a_min {
+            poly.clone()
+        } else {
+            poly.with(&out.c, a_min - out.d, delta)
+        };
+        pieces.push((Some(a_min), p));
+    }
+    if nhi >= a_max - delta {
+        let neg: Vec<f64> = out.c.iter().map(|x| -x).collect();
+        let p = if nlo >= a_max {
+            poly.clone()
+        } else {
+            poly.with(&neg, out.d - a_max, delta)
+        };
+        pieces.push((Some(a_max), p));
+    }
+    if nhi >= a_min - delta && nlo <= a_max + delta {
+        let neg: Vec<f64> = out.c.iter().map(|x| -x).collect();
+        let mut p = poly.clone();
+        if nlo < a_min {
+            p = p.with(&neg, out.d - a_min, delta);
+        }
+        if nhi > a_max {
+            p = p.with(&out.c, a_max - out.d, delta);
+        }
+        pieces.push((None, p));
+    }
+    for (cmd, p) in pieces {
+        sh.pieces.fetch_add(1, Ordering::Relaxed);
+        let rows: Vec<usize> = match cmd {
+            Some(a) if a == a_min => band.at_min.clone(),
+            Some(_) => band.at_max.clone(),
+            None => band.either.clone(),
+        };
+        for k in rows {
+            if sh.halted() {
+                return;
+            }
+            let row = &band.rows[k];
+            let f = match cmd {
+                Some(a) => Aff {
+                    c: row.z.clone(),
+                    d: row.cmd * a - row.rhs,
+                },
+                None => Aff {
+                    c: row
+                        .z
+                        .iter()
+                        .zip(&out.c)
+                        .map(|(z, g)| z + row.cmd * g)
+                        .collect(),
+                    d: row.cmd * out.d - row.rhs,
+                },
+            };
+            if f.range(&band.lo, &band.hi).1 <= sh.opts.tol {
+                continue;
+            }
+            match sh.maximize(&f, &p, &band.lo, &band.hi) {
+                Max::Empty => break,
+                Max::Bound { ub, .. } if ub <= sh.opts.tol => {}
+                Max::Bound { value, x, ub } => {
+                    if value > sh.opts.tol {
+                        confirm(sh, band.index, &band.poly, &x, &band.interior);
+                        if sh.stop.load(Ordering::Relaxed) {
+                            return;
+                        }
+                        // The maximiser lies in a relaxation sliver, where the
+                        // piece's formula is not the network: decide on the exact piece.
+                        match sh.maximize(&f, &p.exact(), &band.lo, &band.hi) {
+                            Max::Empty => break,
+                            Max::Bound { ub, .. } if ub <= sh.opts.tol => continue,
+                            Max::Bound { value, x, ub } => {
+                                if value > sh.opts.tol {
+                                    confirm(sh, band.index, &band.poly, &x, &band.interior);
+                                }
+                                if !sh.stop.load(Ordering::Relaxed) {
+                                    sh.give_up(format!(
+                                        "band {}: row {} is exceeded by {value:.3e} (bound {ub:.3e}) on an affine piece but the maximiser does not replay with the network",
+                                        band.index, row.row
+                                    ));
+                                }
+                                return;
+                            }
+                            Max::Failed(m) => {
+                                return sh
+                                    .give_up(format!("band {}: row {}: {m}", band.index, row.row))
+                            }
+                        }
+                    }
+                    return sh.give_up(format!(
+                        "band {}: row {}: LP optimum {value:.3e} <= tol but the rigorous bound {ub:.3e} is not",
+                        band.index, row.row
+                    ));
+                }
+                Max::Failed(m) => {
+                    return sh.give_up(format!("band {}: row {}: {m}", band.index, row.row))
+                }
+            }
+        }
+    }
+}
+
+/// Turn an LP maximiser into a counterexample: move it into `S` ∩ band if
+/// needed (towards an interior point), evaluate the network in f64, look for
+/// the worst violated row, then replay natively. Records it on success.
+fn confirm(sh: &Shared, band: usize, bpoly: &Poly, x: &[f64], interior: &[f64]) {
+    let tol = sh.opts.tol;
+    for t in [0.0, 1e-12, 1e-10, 1e-8, 1e-6, 1e-4] {
+        let z: Vec<f64> = x
+            .iter()
+            .zip(interior)
+            .map(|(a, c)| a + t * (c - a))
+            .collect();
+        if bpoly.max_violation(&z) > 0.0 {
+            continue;
+        }
+        let cmd = sh.net.eval(&sh.map.apply(&z, sh.params));
+        let sat = sh.model.sat(cmd);
+        let Some(v) = sh.adm.violation(sh.model, &z, sat, tol) else {
+            continue;
+        };
+        let replayed = match &sh.opts.replay {
+            Some(replay) => match replay(&z) {
+                Ok(native) => sh
+                    .adm
+                    .violation(sh.model, &z, sh.model.sat(native), tol)
+                    .is_some(),
+                Err(_) => false,
+            },
+            // Without deployment code the f64 evaluation of the network is the replay.
+            None => true,
+        };
+        if !replayed {
+            sh.give_up(format!("counterexample at z = {z:?} found with the network but the native deployment code does not reproduce it (tool defect or deployment mismatch)"));
+            return;
+        }
+        let mut g = sh.found.lock().unwrap();
+        if g.is_none() {
+            *g = Some((
+                Counterexample {
+                    state: z,
+                    a_t: v.a_t,
+                    w: v.w,
+                    command: cmd,
+                    violated: Violated::Containment {
+                        row: v.row,
+                        excess: v.excess,
+                    },
+                    replayed: sh.opts.replay.is_some(),
+                },
+                band,
+            ));
+        }
+        sh.stop.store(true, Ordering::Relaxed);
+        return;
+    }
+}

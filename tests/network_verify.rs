@@ -1,0 +1,302 @@
+//! Known-answer tests of the dedicated network verifier (netverify).
+//!
+//! The test set is built by reasoning, not computed. Lead at constant speed
+//! (a_T = 0), no disturbance, no delay, and coordinates
+//! `delta = v - v_T`, `sigma = h - T*delta`. One step with command `u` gives
+//! `delta+ = delta + c1 ts u` and `sigma+ = sigma - ts delta - c1 ts (ts/2 + T) u`.
+//! The affine law `u = -rho delta / (c1 ts)` with `rho = ts / (ts/2 + T)`
+//! keeps `sigma` constant and shrinks `delta` by `1 - rho`, so the box
+//! `|delta| <= D, |sigma - s0| <= Sm, v_T in [19, 21]` is kept: SAFE. The
+//! opposite sign grows `delta`: UNSAFE at `|delta| = D`.
+
+use portcheck::controller::Params;
+use portcheck::model::Model;
+use portcheck::netverify::{verify, NetVerifyOptions};
+use portcheck::network::{Activation, Layer, Network};
+use portcheck::safeset::{self, Certificate, SafeSet, Stats};
+use portcheck::verdict::{Verdict, Violated};
+use portcheck::vhc::{LeadModel, ObjectClass, Vhc};
+use std::collections::BTreeMap;
+
+const TS: f64 = 0.2;
+const C1: f64 = 0.95;
+const T: f64 = 1.0;
+const D: f64 = 1.0;
+const S0: f64 = 30.0;
+const SM: f64 = 5.0;
+
+fn vhc() -> Vhc {
+    Vhc {
+        name: "nntest".into(),
+        class: ObjectClass::Car,
+        lead_model: LeadModel::SpeedLimited,
+        t_s: TS,
+        k: 0,
+        c1: C1,
+        c2: 0.1,
+        a_min: -4.0,
+        a_max: 2.0,
+        w_min: 0.0,
+        w_max: 0.0,
+        a_t_min: 0.0,
+        a_t_max: 0.0,
+        v_min: 1.0,
+        v_max: 36.0,
+        v_t_min: 19.0,
+        v_t_max: 21.0,
+        h_min: 5.0,
+        h_max: 220.0,
+        t_hmin: 0.9,
+    }
+}
+
+fn set() -> SafeSet {
+    // rows over z = (v, v_T, h)
+    let a = vec![
+        vec![0.0, 1.0, 0.0],
+        vec![0.0, -1.0, 0.0],
+        vec![1.0, -1.0, 0.0], // delta <= D
+        vec![-1.0, 1.0, 0.0], // -delta <= D
+        vec![-T, T, 1.0],     // sigma <= s0 + Sm
+        vec![T, -T, -1.0],    // -sigma <= -(s0 - Sm)
+    ];
+    let b = vec![21.0, -19.0, D, D, S0 + SM, -(S0 - SM)];
+    SafeSet {
+        schema: safeset::SCHEMA.into(),
+        vhc: "nntest".into(),
+        class: ObjectClass::Car,
+        lead_model: LeadModel::SpeedLimited,
+        state: vec!["v".into(), "v_T".into(), "h".into()],
+        certificate: Certificate {
+            checked: true,
+            margin: 0.0,
+            worst_slack: 0.0,
+            method: "by construction".into(),
+            set_hash: safeset::set_hash(&a, &b),
+        },
+        a,
+        b,
+        params: BTreeMap::new(),
+        source_hash: String::new(),
+        stats: Stats {
+            iterations: 0,
+            seconds: 0.0,
+            inequalities: 6,
+        },
+    }
+}
+
+fn params() -> Params {
+    Params {
+        v_d: 30.0,
+        t_hd: 1.4,
+        class: ObjectClass::Car,
+        extra: BTreeMap::new(),
+    }
+}
+
+fn kappa() -> f64 {
+    let rho = TS / (TS / 2.0 + T);
+    rho / (C1 * TS)
+}
+
+fn relu(weights: Vec<Vec<f64>>, bias: Vec<f64>) -> Layer {
+    Layer {
+        weights,
+        bias,
+        activation: Activation::Relu,
+    }
+}
+fn out(weights: Vec<f64>, bias: f64) -> Layer {
+    Layer {
+        weights: vec![weights],
+        bias: vec![bias],
+        activation: Activation::Identity,
+    }
+}
+fn inputs() -> Vec<String> {
+    vec!["v".into(), "v_T".into(), "h".into()]
+}
+
+/// `u = g * (v - v_T)` written with ReLUs, plus `decoys` neurons on h and v
+/// with zero output weight (they only cut the state space into regions).
+fn law(g: f64, decoys: usize) -> Network {
+    let mut w = vec![vec![1.0, -1.0, 0.0], vec![-1.0, 1.0, 0.0]];
+    let mut b = vec![0.0, 0.0];
+    let mut o = vec![g, -g];
+    for i in 0..decoys {
+        let t = i as f64 / decoys.max(1) as f64;
+        w.push(vec![0.3 * (i % 3) as f64, 0.2, 1.0]);
+        b.push(-(24.0 + 12.0 * t) - 0.3 * (i % 3) as f64 * 20.0 - 4.0);
+        o.push(0.0);
+    }
+    Network::new(inputs(), None, vec![relu(w, b), out(o, 0.0)])
+}
+
+fn run(net: &Network) -> portcheck::netverify::NetVerifyResult {
+    let m = Model::new(&vhc());
+    verify(
+        net,
+        &net.input_map(),
+        &params(),
+        &m,
+        &set(),
+        &NetVerifyOptions::default(),
+    )
+}
+
+#[test]
+fn safe_affine_law_is_proved_safe() {
+    for decoys in [0, 12] {
+        let r = run(&law(-kappa(), decoys));
+        assert_eq!(r.verdict, Verdict::Safe, "decoys={decoys}: {:?}", r);
+        assert!(r.stats.regions >= 2, "{:?}", r.stats);
+    }
+}
+
+#[test]
+fn unsafe_affine_law_is_refuted_with_a_replayed_counterexample() {
+    let net = law(kappa(), 5);
+    let r = run(&net);
+    let Verdict::Unsafe { counterexample: c } = &r.verdict else {
+        panic!("expected UNSAFE, got {:?}", r)
+    };
+    let s = set();
+    assert!(
+        s.contains(&c.state, 1e-9),
+        "counterexample state {:?} is not in S",
+        c.state
+    );
+    let cmd = net.eval(&c.state);
+    assert_eq!(cmd, c.command);
+    let m = Model::new(&vhc());
+    let next = m.step(&c.state, m.sat(cmd), c.a_t, c.w);
+    let Violated::Containment { row, excess } = c.violated else {
+        panic!()
+    };
+    assert!(excess > 1e-6);
+    assert!(
+        !s.contains(&next, 1e-7),
+        "the next state {next:?} is inside S"
+    );
+    let (worst_row, _) = s.violation(&next);
+    assert_eq!(worst_row, row);
+}
+
+/// Two hidden layers: the safe law plus a narrow L1 "bump" around `c` that
+/// adds `height` m/s^2 to the command: unsafe only inside a tiny region.
+fn bump(c: [f64; 3], radius: f64, height: f64) -> Network {
+    let mut w1 = vec![vec![1.0, -1.0, 0.0], vec![-1.0, 1.0, 0.0]];
+    let mut b1 = vec![0.0, 0.0];
+    for i in 0..3 {
+        for s in [1.0, -1.0] {
+            let mut row = vec![0.0; 3];
+            row[i] = s / radius;
+            w1.push(row);
+            b1.push(-s * c[i] / radius);
+        }
+    }
+    // Layer 2: pass the two law neurons through (they are >= 0) and the bump
+    // 1 - sum |z_i - c_i| / radius, positive only in the L1 ball.
+    let mut w2 = vec![vec![0.0; 8], vec![0.0; 8], vec![0.0; 8]];
+    w2[0][0] = 1.0;
+    w2[1][1] = 1.0;
+    for j in 2..8 {
+        w2[2][j] = -1.0;
+    }
+    let b2 = vec![0.0, 0.0, 1.0];
+    let g = -kappa();
+    Network::new(
+        inputs(),
+        None,
+        vec![relu(w1, b1), relu(w2, b2), out(vec![g, -g, height], 0.0)],
+    )
+}
+
+#[test]
+fn narrow_bump_is_found_where_random_sampling_misses_it() {
+    // Centre inside S with delta = 0.8 D: the law gives delta+ = 0.8 (1 - rho) D,
+    // the bump's +2.5 m/s^2 pushes delta+ above D near the centre.
+    let (vt, delta, sigma) = (20.0, 0.8 * D, S0);
+    let c = [vt + delta, vt, sigma + T * delta];
+    let net = bump(c, 0.01, 2.5);
+    let m = Model::new(&vhc());
+    let s = set();
+    assert!(s.contains(&c, 0.0));
+    let adm = portcheck::admissible::Admissible::new(&m, &s.a, &s.b);
+    assert!(
+        adm.violation(&m, &c, m.sat(net.eval(&c)), 1e-6).is_some(),
+        "the bump centre must be unsafe by construction"
+    );
+
+    // 10^5 uniform samples of S (rejection from its box) see no violation.
+    let mut seed = 0x5eedu64;
+    let mut rnd = || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut tried = 0;
+    let mut hits = 0;
+    while tried < 100_000 {
+        let z = [18.0 + 4.0 * rnd(), 19.0 + 2.0 * rnd(), 24.0 + 12.0 * rnd()];
+        if !s.contains(&z, 0.0) {
+            continue;
+        }
+        tried += 1;
+        if adm.violation(&m, &z, m.sat(net.eval(&z)), 1e-6).is_some() {
+            hits += 1;
+        }
+    }
+    assert_eq!(hits, 0, "random sampling was expected to miss the bump");
+
+    let r = verify(
+        &net,
+        &net.input_map(),
+        &params(),
+        &m,
+        &s,
+        &NetVerifyOptions::default(),
+    );
+    let Verdict::Unsafe {
+        counterexample: cex,
+    } = &r.verdict
+    else {
+        panic!("expected UNSAFE, got {:?}", r)
+    };
+    let dist: f64 = cex.state.iter().zip(&c).map(|(a, b)| (a - b).abs()).sum();
+    assert!(
+        dist <= 0.01 + 1e-9,
+        "the counterexample {:?} lies outside the bump around {c:?}",
+        cex.state
+    );
+    // The same network without the bump is safe.
+    let r0 = verify(
+        &bump(c, 0.01, 0.0),
+        &net.input_map(),
+        &params(),
+        &m,
+        &s,
+        &NetVerifyOptions::default(),
+    );
+    assert_eq!(r0.verdict, Verdict::Safe, "{r0:?}");
+}
+
+#[test]
+fn saturation_is_part_of_the_check() {
+    // u = -100 (v - v_T) saturates at a_min = -4 for delta > 0.04. At
+    // delta = D: sigma+ = sigma - ts D - c1 ts (ts/2 + T)(-4) = sigma + 0.636,
+    // which leaves S at its sigma = s0 + Sm face: UNSAFE, with the unsaturated
+    // command reported and the saturated one applied.
+    let r = run(&law(-100.0, 0));
+    let Verdict::Unsafe { counterexample: c } = &r.verdict else {
+        panic!("expected UNSAFE, got {r:?}")
+    };
+    assert!(c.command < -3.9, "{c:?}");
+    let Violated::Containment { row, excess } = c.violated else {
+        panic!()
+    };
+    assert_eq!(row, 4, "{c:?}");
+    assert!(excess > 0.1, "{c:?}");
+}
