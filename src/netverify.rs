@@ -45,6 +45,9 @@ pub struct NetVerifyOptions {
     pub max_regions: usize,
     /// Native deployment code, to replay a counterexample.
     pub replay: Option<Replay>,
+    /// Keep enumerating after the first counterexample (benchmarks: the
+    /// time of a full enumeration); the verdict is the same.
+    pub exhaustive: bool,
 }
 
 impl Default for NetVerifyOptions {
@@ -54,6 +57,7 @@ impl Default for NetVerifyOptions {
             timeout: Duration::from_secs(600),
             max_regions: 2_000_000,
             replay: None,
+            exhaustive: false,
         }
     }
 }
@@ -211,6 +215,8 @@ struct Shared<'a> {
     n: usize,
     deadline: Instant,
     stop: AtomicBool,
+    /// A counterexample was recorded (in exhaustive mode the search goes on).
+    cex_found: AtomicBool,
     regions: AtomicUsize,
     pieces: AtomicUsize,
     lps: AtomicUsize,
@@ -388,6 +394,7 @@ pub fn verify(
         n,
         deadline: start + opts.timeout,
         stop: AtomicBool::new(false),
+        cex_found: AtomicBool::new(false),
         regions: AtomicUsize::new(0),
         pieces: AtomicUsize::new(0),
         lps: AtomicUsize::new(0),
@@ -522,8 +529,7 @@ fn prepare_band<'a>(sh: &Shared<'a>, b: usize) -> Result<Option<Band<'a>>, Strin
                         }
                     } else if value > sh.opts.tol {
                         // No command can keep this row: the set is not invariant here.
-                        confirm(sh, b, &poly, &x, &interior_guess(&lo, &hi));
-                        if sh.found.lock().unwrap().is_none() {
+                        if !confirm(sh, b, &poly, &x, &interior_guess(&lo, &hi)) {
                             sh.give_up(format!("row {} of the safe set cannot be kept by any command on band {b}, and the state found does not replay", row.row));
                         }
                         return Ok(None);
@@ -798,8 +804,9 @@ fn leaf(sh: &Shared, band: &Band, poly: &Poly, out: &Aff, witnesses: &[Vec<f64>]
                 Max::Bound { ub, .. } if ub <= sh.opts.tol => {}
                 Max::Bound { value, x, ub } => {
                     if value > sh.opts.tol {
-                        confirm(sh, band.index, &band.poly, &x, &band.interior);
-                        if sh.stop.load(Ordering::Relaxed) {
+                        if confirm(sh, band.index, &band.poly, &x, &band.interior)
+                            || sh.stop.load(Ordering::Relaxed)
+                        {
                             return;
                         }
                         // The maximiser lies in a relaxation sliver, where the
@@ -808,8 +815,10 @@ fn leaf(sh: &Shared, band: &Band, poly: &Poly, out: &Aff, witnesses: &[Vec<f64>]
                             Max::Empty => break,
                             Max::Bound { ub, .. } if ub <= sh.opts.tol => continue,
                             Max::Bound { value, x, ub } => {
-                                if value > sh.opts.tol {
-                                    confirm(sh, band.index, &band.poly, &x, &band.interior);
+                                if value > sh.opts.tol
+                                    && confirm(sh, band.index, &band.poly, &x, &band.interior)
+                                {
+                                    return;
                                 }
                                 if !sh.stop.load(Ordering::Relaxed) {
                                     sh.give_up(format!(
@@ -841,7 +850,7 @@ fn leaf(sh: &Shared, band: &Band, poly: &Poly, out: &Aff, witnesses: &[Vec<f64>]
 /// Turn an LP maximiser into a counterexample: move it into `S` ∩ band if
 /// needed (towards an interior point), evaluate the network in f64, look for
 /// the worst violated row, then replay natively. Records it on success.
-fn confirm(sh: &Shared, band: usize, bpoly: &Poly, x: &[f64], interior: &[f64]) {
+fn confirm(sh: &Shared, band: usize, bpoly: &Poly, x: &[f64], interior: &[f64]) -> bool {
     let tol = sh.opts.tol;
     for t in [0.0, 1e-12, 1e-10, 1e-8, 1e-6, 1e-4] {
         let z: Vec<f64> = x
@@ -870,7 +879,7 @@ fn confirm(sh: &Shared, band: usize, bpoly: &Poly, x: &[f64], interior: &[f64]) 
         };
         if !replayed {
             sh.give_up(format!("counterexample at z = {z:?} found with the network but the native deployment code does not reproduce it (tool defect or deployment mismatch)"));
-            return;
+            return false;
         }
         let mut g = sh.found.lock().unwrap();
         if g.is_none() {
@@ -889,7 +898,12 @@ fn confirm(sh: &Shared, band: usize, bpoly: &Poly, x: &[f64], interior: &[f64]) 
                 band,
             ));
         }
-        sh.stop.store(true, Ordering::Relaxed);
-        return;
+        drop(g);
+        sh.cex_found.store(true, Ordering::Relaxed);
+        if !sh.opts.exhaustive {
+            sh.stop.store(true, Ordering::Relaxed);
+        }
+        return true;
     }
+    false
 }

@@ -173,6 +173,36 @@ impl Network {
             .sum()
     }
 
+    /// The same structure (inputs, number of layers, activations, input map)
+    /// with every hidden layer cut to its first `width` neurons: the small
+    /// network of the code-level check (same deployment code, little data).
+    pub fn reduced(&self, width: usize) -> Network {
+        let mut layers = Vec::with_capacity(self.layers.len());
+        let mut keep_in = self.inputs.len();
+        for (l, layer) in self.layers.iter().enumerate() {
+            let keep_out = if l + 1 == self.layers.len() {
+                layer.outputs()
+            } else {
+                width.min(layer.outputs())
+            };
+            layers.push(Layer {
+                weights: layer.weights[..keep_out]
+                    .iter()
+                    .map(|r| r[..keep_in].to_vec())
+                    .collect(),
+                bias: layer.bias[..keep_out].to_vec(),
+                activation: layer.activation,
+            });
+            keep_in = keep_out;
+        }
+        let mut net = Network::new(self.inputs.clone(), self.input_map.clone(), layers);
+        net.source = Some(format!(
+            "first {width} neurons per hidden layer of {}",
+            self.source.as_deref().unwrap_or("the deployed network")
+        ));
+        net
+    }
+
     /// Shape as `3-30-1`.
     pub fn shape(&self) -> String {
         let mut s = vec![self.inputs.len().to_string()];
@@ -587,21 +617,25 @@ impl NetworkMeta {
 
     /// Load the weight file named by the table; `root` is the crate root.
     pub fn load(&self, root: &Path) -> Result<Network, NetworkError> {
-        self.load_file(&root.join(&self.weights))
+        self.load_file(&root.join(&self.weights), self.format)
     }
 
     pub fn load_reduced(&self, root: &Path) -> Option<Result<Network, NetworkError>> {
-        self.reduced.as_ref().map(|r| self.load_file(&root.join(r)))
+        self.reduced.as_ref().map(|r| {
+            // The reduced file may be in another format than the weights: by extension.
+            let format = match r.extension().and_then(|e| e.to_str()) {
+                Some("json") => Format::Portcheck,
+                Some("polar") => Format::Polar,
+                Some("onnx") => Format::Onnx,
+                _ => self.format,
+            };
+            self.load_file(&root.join(r), format)
+        })
     }
 
-    fn load_file(&self, path: &Path) -> Result<Network, NetworkError> {
-        let mut net = Network::load(
-            path,
-            self.format,
-            self.inputs.clone(),
-            self.input_map.clone(),
-        )?;
-        if self.format == Format::Portcheck {
+    fn load_file(&self, path: &Path, format: Format) -> Result<Network, NetworkError> {
+        let mut net = Network::load(path, format, self.inputs.clone(), self.input_map.clone())?;
+        if format == Format::Portcheck {
             if let Some(names) = &self.inputs {
                 net.inputs = names.clone();
             }

@@ -1,0 +1,119 @@
+//! Benchmark of the dedicated network verifier (step 3): time per VHC.
+//! `cargo bench --bench netverify` prints a table. Networks: the ARCH-COMP
+//! ACC controller (5 x 20 ReLU) and, when present, the case-study network
+//! (examples/acc-nn/nn/weights.json); sets: the committed safe sets
+//! `vhc/<vhc>.car.safeset.json` (the ODD polytope stands in when a set is
+//! missing, marked `odd*`). Enumeration is exhaustive (it does not stop at
+//! the first counterexample) so the time is that of a full proof attempt.
+
+use portcheck::controller::Params;
+use portcheck::model::Model;
+use portcheck::netverify::{verify, NetVerifyOptions};
+use portcheck::network::{Format, Network, NetworkMeta};
+use portcheck::safeset::{self, SafeSet};
+use portcheck::vhc::{self, ObjectClass};
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::Duration;
+
+fn main() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let only: Option<String> = std::env::args().skip(1).find(|a| !a.starts_with('-'));
+    let mut nets: Vec<(String, Network, Params)> = Vec::new();
+    let arch = NetworkMeta::from_manifest(&root.join("examples/arch-comp-acc/Cargo.toml"))
+        .expect("arch-comp-acc metadata");
+    assert_eq!(arch.format, Format::Polar);
+    nets.push((
+        "arch-comp-acc 5x20".into(),
+        arch.load(&root.join("examples/arch-comp-acc"))
+            .expect("ARCH-COMP network"),
+        Params {
+            v_d: 30.0,
+            t_hd: 1.4,
+            class: ObjectClass::Car,
+            extra: BTreeMap::new(),
+        },
+    ));
+    let nn = root.join("examples/acc-nn");
+    if let Ok(meta) = NetworkMeta::from_manifest(&nn.join("Cargo.toml")) {
+        if let Ok(net) = meta.load(&nn) {
+            nets.push((
+                format!("acc-nn {}", net.shape()),
+                net,
+                Params {
+                    v_d: 130.0 / 3.6,
+                    t_hd: 1.8,
+                    class: ObjectClass::Car,
+                    extra: BTreeMap::new(),
+                },
+            ));
+        }
+    }
+    println!("| network | VHC | set | rows | regions | pieces | LPs | seconds | verdict |");
+    println!("|---|---|---|---|---|---|---|---|---|");
+    for (name, net, params) in &nets {
+        if only.as_ref().is_some_and(|o| !name.contains(o.as_str())) {
+            continue;
+        }
+        for v in ["vhc1", "vhc2", "vhc3"] {
+            let file = vhc::load(&root.join(format!("vhc/{v}.toml"))).expect("VHC file");
+            let car = file.class(ObjectClass::Car).expect("car class").clone();
+            let model = Model::new(&car);
+            let path = root
+                .join("vhc")
+                .join(safeset::file_name(v, ObjectClass::Car));
+            let (set, label) = match SafeSet::load_for(&path, &car) {
+                Ok(s) => (s, "rcis"),
+                Err(_) => {
+                    let (a, b) = model.odd();
+                    let mut s = SafeSet::load_for(&path, &car)
+                        .unwrap_or_else(|_| stand_in(&car, a.clone(), b.clone()));
+                    s.a = a;
+                    s.b = b;
+                    (s, "odd*")
+                }
+            };
+            let opts = NetVerifyOptions {
+                exhaustive: true,
+                timeout: Duration::from_secs(900),
+                ..Default::default()
+            };
+            let r = verify(net, &net.input_map(), params, &model, &set, &opts);
+            println!(
+                "| {name} | {v} | {label} | {} | {} | {} | {} | {:.2} | {} |",
+                set.a.len(),
+                r.stats.regions,
+                r.stats.pieces,
+                r.stats.lps,
+                r.stats.seconds,
+                r.verdict.label()
+            );
+        }
+    }
+}
+
+fn stand_in(v: &portcheck::vhc::Vhc, a: Vec<Vec<f64>>, b: Vec<f64>) -> SafeSet {
+    SafeSet {
+        schema: safeset::SCHEMA.into(),
+        vhc: v.name.clone(),
+        class: v.class,
+        lead_model: v.lead_model,
+        state: v.state_names(),
+        certificate: safeset::Certificate {
+            checked: false,
+            margin: 0.0,
+            worst_slack: 0.0,
+            method: "ODD stand-in, not a safe set".into(),
+            set_hash: safeset::set_hash(&a, &b),
+        },
+        a,
+        b,
+        params: BTreeMap::new(),
+        source_hash: v.source_hash(),
+        stats: safeset::Stats {
+            iterations: 0,
+            seconds: 0.0,
+            inequalities: 0,
+        },
+    }
+}
