@@ -89,12 +89,7 @@ impl Admissible {
                 coef[VT] += beta * end.c1;
                 let w = if eps >= 0.0 { v.w_max } else { v.w_min };
                 let r = ri - beta * end.c0 - eps * w;
-                rows.push(LiftedRow {
-                    row: i,
-                    z: coef,
-                    cmd,
-                    rhs: r,
-                });
+                rows.push(LiftedRow { row: i, z: coef, cmd, rhs: r });
                 wc.push(WorstCase { lead_hi, w });
             }
             bands.push(BandRows { band, rows });
@@ -154,30 +149,14 @@ impl Admissible {
                 if ex > tol && worst.as_ref().is_none_or(|w| ex > w.excess) {
                     let wc = self.worst[b][k];
                     let band = &self.bands[b].band;
-                    let a_t = if wc.lead_hi {
-                        band.hi.at(z[VT])
-                    } else {
-                        band.lo.at(z[VT])
-                    };
-                    worst = Some(Violation {
-                        row: row.row,
-                        band: b,
-                        excess: ex,
-                        a_t,
-                        w: wc.w,
-                    });
+                    let a_t = if wc.lead_hi { band.hi.at(z[VT]) } else { band.lo.at(z[VT]) };
+                    worst = Some(Violation { row: row.row, band: b, excess: ex, a_t, w: wc.w });
                 }
             }
         }
         let _ = model;
         if !any {
-            return Some(Violation {
-                row: usize::MAX,
-                band: usize::MAX,
-                excess: f64::INFINITY,
-                a_t: 0.0,
-                w: 0.0,
-            });
+            return Some(Violation { row: usize::MAX, band: usize::MAX, excess: f64::INFINITY, a_t: 0.0, w: 0.0 });
         }
         worst
     }
@@ -222,9 +201,7 @@ mod tests {
             let adm = Admissible::new(&m, &g, &r);
             let mut seed = 12345u64;
             let mut rnd = || {
-                seed = seed
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
+                seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
                 (seed >> 11) as f64 / (1u64 << 53) as f64
             };
             for _ in 0..300 {
@@ -238,26 +215,16 @@ mod tests {
                         let at = lo + (hi - lo) * i as f64 / 20.0;
                         let next = m.step(&z, a, at, wv);
                         for (row, rr) in g.iter().zip(&r) {
-                            let s: f64 =
-                                row.iter().zip(&next).map(|(x, y)| x * y).sum::<f64>() - rr;
+                            let s: f64 = row.iter().zip(&next).map(|(x, y)| x * y).sum::<f64>() - rr;
                             brute = brute.max(s);
                         }
                     }
                 }
                 let folded = adm
                     .bands_at(z[VT])
-                    .flat_map(|b| {
-                        adm.bands[b]
-                            .rows
-                            .iter()
-                            .map(|row| row.excess(&z, a))
-                            .collect::<Vec<_>>()
-                    })
+                    .flat_map(|b| adm.bands[b].rows.iter().map(|row| row.excess(&z, a)).collect::<Vec<_>>())
                     .fold(f64::NEG_INFINITY, f64::max);
-                assert!(
-                    (folded - brute).abs() < 1e-9,
-                    "k={k} z={z:?} a={a}: {folded} vs {brute}"
-                );
+                assert!((folded - brute).abs() < 1e-9, "k={k} z={z:?} a={a}: {folded} vs {brute}");
             }
         }
     }

@@ -7,8 +7,7 @@
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
-    DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus,
-    SupportedConeT, ZeroConeT,
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT, ZeroConeT,
 };
 
 /// Outcome of an LP or QP.
@@ -16,11 +15,7 @@ use clarabel::solver::{
 pub enum Outcome {
     /// An (approximate) optimum: primal point, objective value, duals of the
     /// inequality rows (then of the equality rows).
-    Optimal {
-        x: Vec<f64>,
-        value: f64,
-        dual: Vec<f64>,
-    },
+    Optimal { x: Vec<f64>, value: f64, dual: Vec<f64> },
     Infeasible,
     Unbounded,
     /// The solver gave up (iteration limit, numerical trouble).
@@ -79,11 +74,7 @@ pub fn solve(pb: &Problem) -> Outcome {
     } else {
         // clarabel wants the upper triangle.
         let upper: Vec<Vec<f64>> = (0..n)
-            .map(|i| {
-                (0..n)
-                    .map(|j| if j >= i { pb.p[i][j] } else { 0.0 })
-                    .collect()
-            })
+            .map(|i| (0..n).map(|j| if j >= i { pb.p[i][j] } else { 0.0 }).collect())
             .collect();
         let refs: Vec<&[f64]> = upper.iter().map(|r| r.as_slice()).collect();
         csc(&refs, n)
@@ -115,9 +106,7 @@ pub fn solve(pb: &Problem) -> Outcome {
             value: sol.obj_val,
             dual: sol.z.clone(),
         },
-        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
-            Outcome::Infeasible
-        }
+        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => Outcome::Infeasible,
         SolverStatus::DualInfeasible | SolverStatus::AlmostDualInfeasible => Outcome::Unbounded,
         other => Outcome::Failed(format!("clarabel stopped with {other:?}")),
     }
@@ -133,11 +122,7 @@ pub fn maximize(c: &[f64], rows: &[Vec<f64>], rhs: &[f64]) -> Outcome {
         ..Default::default()
     });
     match out {
-        Outcome::Optimal { x, value, dual } => Outcome::Optimal {
-            x,
-            value: -value,
-            dual,
-        },
+        Outcome::Optimal { x, value, dual } => Outcome::Optimal { x, value: -value, dual },
         o => o,
     }
 }
@@ -147,14 +132,7 @@ pub fn maximize(c: &[f64], rows: &[Vec<f64>], rhs: &[f64]) -> Outcome {
 /// `c.x = y'(rows x) + (c - rows'y).x <= y'rhs + max_box (c - rows'y).x`).
 /// The box must contain the feasible set. Rounding in this evaluation is
 /// covered by a relative guard.
-pub fn upper_bound(
-    c: &[f64],
-    rows: &[Vec<f64>],
-    rhs: &[f64],
-    dual: &[f64],
-    lo: &[f64],
-    hi: &[f64],
-) -> f64 {
+pub fn upper_bound(c: &[f64], rows: &[Vec<f64>], rhs: &[f64], dual: &[f64], lo: &[f64], hi: &[f64]) -> f64 {
     let n = c.len();
     let mut resid = c.to_vec();
     let mut bound = 0.0;
@@ -172,11 +150,7 @@ pub fn upper_bound(
         }
     }
     for j in 0..n {
-        let t = if resid[j] >= 0.0 {
-            resid[j] * hi[j]
-        } else {
-            resid[j] * lo[j]
-        };
+        let t = if resid[j] >= 0.0 { resid[j] * hi[j] } else { resid[j] * lo[j] };
         bound += t;
         mag += t.abs() + c[j].abs() * lo[j].abs().max(hi[j].abs());
     }
@@ -190,30 +164,15 @@ mod tests {
 
     #[test]
     fn box_lp_and_rigorous_bound() {
-        let rows = vec![
-            vec![1.0, 0.0],
-            vec![0.0, 1.0],
-            vec![-1.0, 0.0],
-            vec![0.0, -1.0],
-            vec![1.0, 1.0],
-        ];
+        let rows = vec![vec![1.0, 0.0], vec![0.0, 1.0], vec![-1.0, 0.0], vec![0.0, -1.0], vec![1.0, 1.0]];
         let rhs = vec![1.0, 1.0, 1.0, 1.0, 1.5];
         let out = maximize(&[1.0, 1.0], &rows, &rhs);
-        let Outcome::Optimal { value, dual, .. } = out else {
-            panic!("{out:?}")
-        };
+        let Outcome::Optimal { value, dual, .. } = out else { panic!("{out:?}") };
         assert!((value - 1.5).abs() < 1e-7);
         let ub = upper_bound(&[1.0, 1.0], &rows, &rhs, &dual, &[-1.0, -1.0], &[1.0, 1.0]);
         assert!(ub >= 1.5 && ub < 1.5 + 1e-6, "{ub}");
         // A useless dual still gives a valid (box) bound.
-        let ub0 = upper_bound(
-            &[1.0, 1.0],
-            &rows,
-            &rhs,
-            &[0.0; 5],
-            &[-1.0, -1.0],
-            &[1.0, 1.0],
-        );
+        let ub0 = upper_bound(&[1.0, 1.0], &rows, &rhs, &[0.0; 5], &[-1.0, -1.0], &[1.0, 1.0]);
         assert!(ub0 >= 2.0);
     }
 

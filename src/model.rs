@@ -67,10 +67,7 @@ impl Model {
         m[(V, 5)] = vhc.c2;
         let mt = m * ts;
         let mt2 = mt * mt;
-        debug_assert!(
-            (mt2 * mt).iter().all(|x| *x == 0.0),
-            "dynamics must be nilpotent"
-        );
+        debug_assert!((mt2 * mt).iter().all(|x| *x == 0.0), "dynamics must be nilpotent");
         let phi = Matrix6::identity() + mt + mt2 * 0.5;
         let ad = phi.fixed_view::<3, 3>(0, 0).into_owned();
         let bu: Vector3<f64> = phi.fixed_view::<3, 1>(0, 3).into_owned();
@@ -150,28 +147,17 @@ impl Model {
                     bands.push(Band {
                         v_t_lo: v.v_t_min,
                         v_t_hi: b1,
-                        lo: Affine {
-                            c0: v.v_t_min / ts,
-                            c1: -1.0 / ts,
-                        },
+                        lo: Affine { c0: v.v_t_min / ts, c1: -1.0 / ts },
                         hi,
                     });
                 }
-                bands.push(Band {
-                    v_t_lo: b1,
-                    v_t_hi: b2,
-                    lo,
-                    hi,
-                });
+                bands.push(Band { v_t_lo: b1, v_t_hi: b2, lo, hi });
                 if b2 < v.v_t_max {
                     bands.push(Band {
                         v_t_lo: b2,
                         v_t_hi: v.v_t_max,
                         lo,
-                        hi: Affine {
-                            c0: v.v_t_max / ts,
-                            c1: -1.0 / ts,
-                        },
+                        hi: Affine { c0: v.v_t_max / ts, c1: -1.0 / ts },
                     });
                 }
                 bands
@@ -223,11 +209,7 @@ impl Model {
     /// tolerance is applied: each coordinate divided by its ODD magnitude.
     pub fn scale(&self) -> Vec<f64> {
         let v = &self.vhc;
-        let mut s = vec![
-            v.v_max.abs().max(1e-9),
-            v.v_t_max.abs().max(1e-9),
-            v.h_max.abs().max(1e-9),
-        ];
+        let mut s = vec![v.v_max.abs().max(1e-9), v.v_t_max.abs().max(1e-9), v.h_max.abs().max(1e-9)];
         s.extend(std::iter::repeat_n(v.a_min.abs().max(v.a_max.abs()), v.k));
         s
     }
@@ -275,9 +257,7 @@ mod tests {
             let next = m.step(&z, a, at, w);
             let v = z[0] + c1 * ts * u + c2 * ts * w;
             let vt = z[1] + ts * at;
-            let h = z[2] - ts * z[0] + ts * z[1] + ts * ts / 2.0 * at
-                - c1 * ts * ts / 2.0 * u
-                - c2 * ts * ts / 2.0 * w;
+            let h = z[2] - ts * z[0] + ts * z[1] + ts * ts / 2.0 * at - c1 * ts * ts / 2.0 * u - c2 * ts * ts / 2.0 * w;
             let mut want = vec![v, vt, h];
             if k > 0 {
                 want.push(a);
@@ -306,10 +286,7 @@ mod tests {
                 let (lo, hi) = m.lead_interval(vt);
                 assert!((b.lo.at(vt) - lo).abs() < 1e-9 && (b.hi.at(vt) - hi).abs() < 1e-9);
                 // the lead stays within its speed bounds
-                assert!(
-                    vt + 0.2 * lo >= m.vhc.v_t_min - 1e-12
-                        && vt + 0.2 * hi <= m.vhc.v_t_max + 1e-12
-                );
+                assert!(vt + 0.2 * lo >= m.vhc.v_t_min - 1e-12 && vt + 0.2 * hi <= m.vhc.v_t_max + 1e-12);
             }
         }
     }

@@ -119,14 +119,8 @@ impl SafeSet {
     }
 
     pub fn write(&self, path: &Path) -> Result<(), SafeSetError> {
-        assert!(
-            self.certificate.checked,
-            "a safe set is written only with its certificate"
-        );
-        let io = |source| SafeSetError::Io {
-            path: path.to_path_buf(),
-            source,
-        };
+        assert!(self.certificate.checked, "a safe set is written only with its certificate");
+        let io = |source| SafeSetError::Io { path: path.to_path_buf(), source };
         if let Some(dir) = path.parent() {
             std::fs::create_dir_all(dir).map_err(io)?;
         }
@@ -143,43 +137,22 @@ impl SafeSet {
             line: e.line(),
             message: e.to_string(),
         })?;
-        let bad = |message: String| SafeSetError::Invalid {
-            path: path.to_path_buf(),
-            message,
-        };
+        let bad = |message: String| SafeSetError::Invalid { path: path.to_path_buf(), message };
         if set.schema != SCHEMA {
-            return Err(bad(format!(
-                "schema is {:?}, expected {SCHEMA:?}",
-                set.schema
-            )));
+            return Err(bad(format!("schema is {:?}, expected {SCHEMA:?}", set.schema)));
         }
-        let k = set
-            .state
-            .len()
-            .checked_sub(3)
-            .ok_or_else(|| bad("state has fewer than 3 coordinates".into()))?;
+        let k = set.state.len().checked_sub(3).ok_or_else(|| bad("state has fewer than 3 coordinates".into()))?;
         let mut want = vec!["v".to_string(), "v_T".into(), "h".into()];
         want.extend((1..=k).map(|j| format!("a_{j}")));
         if set.state != want {
-            return Err(bad(format!(
-                "state is {:?}, expected {:?}",
-                set.state, want
-            )));
+            return Err(bad(format!("state is {:?}, expected {:?}", set.state, want)));
         }
         if set.a.len() != set.b.len() || set.a.is_empty() {
-            return Err(bad(format!(
-                "A has {} rows and b has {}; both must be equal and non-zero",
-                set.a.len(),
-                set.b.len()
-            )));
+            return Err(bad(format!("A has {} rows and b has {}; both must be equal and non-zero", set.a.len(), set.b.len())));
         }
         for (i, row) in set.a.iter().enumerate() {
             if row.len() != set.dim() {
-                return Err(bad(format!(
-                    "row {i} of A has {} entries, the state has {}",
-                    row.len(),
-                    set.dim()
-                )));
+                return Err(bad(format!("row {i} of A has {} entries, the state has {}", row.len(), set.dim())));
             }
             if row.iter().chain([&set.b[i]]).any(|x| !x.is_finite()) {
                 return Err(bad(format!("row {i} has a non-finite entry")));
@@ -199,10 +172,7 @@ impl SafeSet {
     }
 
     pub fn load(path: &Path) -> Result<SafeSet, SafeSetError> {
-        let text = std::fs::read_to_string(path).map_err(|source| SafeSetError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = std::fs::read_to_string(path).map_err(|source| SafeSetError::Io { path: path.to_path_buf(), source })?;
         SafeSet::from_json(path, &text)
     }
 
@@ -214,10 +184,7 @@ impl SafeSet {
     }
 
     pub fn matches(&self, path: &Path, vhc: &Vhc) -> Result<(), SafeSetError> {
-        let bad = |message: String| SafeSetError::Invalid {
-            path: path.to_path_buf(),
-            message,
-        };
+        let bad = |message: String| SafeSetError::Invalid { path: path.to_path_buf(), message };
         if self.vhc != vhc.name || self.class != vhc.class {
             return Err(bad(format!(
                 "this is the safe set of ({}, {}), not of ({}, {})",

@@ -11,10 +11,7 @@ pub enum Violated {
     /// The command is NaN or infinite.
     NonFiniteCommand,
     /// A run-time error of the controller code (CBMC property description).
-    RuntimeError {
-        property: String,
-        description: String,
-    },
+    RuntimeError { property: String, description: String },
 }
 
 /// A concrete counterexample: a person can replay it.
@@ -75,9 +72,7 @@ mod tests {
     use super::*;
     #[test]
     fn exit_codes_follow_design() {
-        let inc = Verdict::Inconclusive {
-            reason: "timeout".into(),
-        };
+        let inc = Verdict::Inconclusive { reason: "timeout".into() };
         let uns = Verdict::Unsafe {
             counterexample: Box::new(Counterexample {
                 state: vec![0.0; 3],

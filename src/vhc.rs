@@ -12,9 +12,7 @@ use std::path::{Path, PathBuf};
 use toml::Spanned;
 
 /// Object class of the front object: one safe set per (VHC, class).
-#[derive(
-    Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, Deserialize,
-)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ObjectClass {
     Car,
@@ -237,16 +235,9 @@ struct Source<'a> {
 
 impl Source<'_> {
     fn line(&self, offset: usize) -> usize {
-        self.text[..offset.min(self.text.len())]
-            .matches('\n')
-            .count()
-            + 1
+        self.text[..offset.min(self.text.len())].matches('\n').count() + 1
     }
-    fn err<T>(
-        &self,
-        span: std::ops::Range<usize>,
-        message: impl Into<String>,
-    ) -> Result<T, ConfigError> {
+    fn err<T>(&self, span: std::ops::Range<usize>, message: impl Into<String>) -> Result<T, ConfigError> {
         Err(ConfigError::Invalid {
             path: self.path.to_path_buf(),
             line: self.line(span.start),
@@ -288,10 +279,7 @@ impl<'s> Located<'s> {
         }
     }
     fn fail<T>(&self, message: impl Into<String>) -> Result<T, ConfigError> {
-        self.src.err(
-            self.span.0..self.span.1,
-            format!("field `{}`: {}", self.key, message.into()),
-        )
+        self.src.err(self.span.0..self.span.1, format!("field `{}`: {}", self.key, message.into()))
     }
     fn finite(self) -> Result<Self, ConfigError> {
         if self.value.is_finite() {
@@ -310,26 +298,20 @@ pub fn load(path: &Path) -> Result<VhcFile, ConfigError> {
     let src = Source { path, text: &text };
     let raw: RawVhc = src.parse()?;
 
-    let odd_path = path
-        .parent()
-        .unwrap_or(Path::new("."))
-        .join(raw.odd.get_ref());
+    let odd_path = path.parent().unwrap_or(Path::new(".")).join(raw.odd.get_ref());
     let odd_text = match std::fs::read_to_string(&odd_path) {
         Ok(t) => t,
         Err(e) => {
             return src.err(
                 raw.odd.span(),
                 format!(
-                "field `odd`: cannot read ODD file {}: {e}; the path is relative to this VHC file",
-                odd_path.display()
-            ),
+                    "field `odd`: cannot read ODD file {}: {e}; the path is relative to this VHC file",
+                    odd_path.display()
+                ),
             )
         }
     };
-    let odd_src = Source {
-        path: &odd_path,
-        text: &odd_text,
-    };
+    let odd_src = Source { path: &odd_path, text: &odd_text };
     let odd: RawOdd = odd_src.parse()?;
 
     let name = raw.name.get_ref().clone();
@@ -375,9 +357,7 @@ pub fn load(path: &Path) -> Result<VhcFile, ConfigError> {
             Some(v) => Located::new(&src, "a_T_max_mps2", v, 1.0),
             None => Located::new(&odd_src, "a_T_max_mps2", &odd.a_t_max_mps2, 1.0),
         };
-        let vhc = build(
-            &src, &odd_src, &raw, &odd, &name, class, h_max, v_t_min, v_t_max, a_t_min, a_t_max,
-        )?;
+        let vhc = build(&src, &odd_src, &raw, &odd, &name, class, h_max, v_t_min, v_t_max, a_t_min, a_t_max)?;
         classes.insert(class, vhc);
     }
     Ok(VhcFile {
@@ -401,8 +381,7 @@ fn build<'s>(
     a_t_min: Located<'s>,
     a_t_max: Located<'s>,
 ) -> Result<Vhc, ConfigError> {
-    let l =
-        |s: &'s Source<'s>, key, v: &Spanned<f64>, scale| Located::new(s, key, v, scale).finite();
+    let l = |s: &'s Source<'s>, key, v: &Spanned<f64>, scale| Located::new(s, key, v, scale).finite();
     let t_s = l(src, "t_cycle_s", &raw.t_cycle_s, 1.0)?;
     let c1 = l(src, "c1", &raw.c1, 1.0)?;
     let c2 = l(src, "c2", &raw.c2, 1.0)?;
@@ -414,13 +393,8 @@ fn build<'s>(
     let v_max = l(odd_src, "v_max_kmh", &odd.v_max_kmh, KMH)?;
     let h_min = l(odd_src, "h_min_m", &odd.h_min_m, 1.0)?;
     let t_hmin = l(odd_src, "t_hmin_s", &odd.t_hmin_s, 1.0)?;
-    let (h_max, v_t_min, v_t_max, a_t_min, a_t_max) = (
-        h_max.finite()?,
-        v_t_min.finite()?,
-        v_t_max.finite()?,
-        a_t_min.finite()?,
-        a_t_max.finite()?,
-    );
+    let (h_max, v_t_min, v_t_max, a_t_min, a_t_max) =
+        (h_max.finite()?, v_t_min.finite()?, v_t_max.finite()?, a_t_min.finite()?, a_t_max.finite()?);
 
     if t_s.value <= 0.0 {
         return t_s.fail(format!("cycle time must be > 0 s, got {}", t_s.value));
@@ -435,9 +409,7 @@ fn build<'s>(
     if k > 8 {
         return src.err(
             raw.delay_steps.span(),
-            format!(
-                "field `delay_steps`: {k} cycles is beyond what portcheck supports (at most 8)"
-            ),
+            format!("field `delay_steps`: {k} cycles is beyond what portcheck supports (at most 8)"),
         );
     }
     for c in [c1, c2] {
@@ -543,8 +515,7 @@ mod tests {
         p
     }
 
-    const ODD: &str =
-        "v_min_kmh = 1.0\nv_max_kmh = 130.0\nv_T_min_kmh = 1.0\nv_T_max_kmh = 130.0\n\
+    const ODD: &str = "v_min_kmh = 1.0\nv_max_kmh = 130.0\nv_T_min_kmh = 1.0\nv_T_max_kmh = 130.0\n\
 h_min_m = 5.0\nt_hmin_s = 0.9\na_T_min_mps2 = -1.0\na_T_max_mps2 = 0.5\n";
     const VHC: &str = "name = \"v\"\nodd = \"odd.toml\"\nc1 = 0.95\nc2 = 0.1\nt_cycle_s = 0.2\n\
 delay_steps = 1\na_min_mps2 = -4.0\na_max_mps2 = 2.0\nw_min_mps2 = -0.05\nw_max_mps2 = 0.05\nh_max_m = 220.0\n";
@@ -571,18 +542,12 @@ delay_steps = 1\na_min_mps2 = -4.0\na_max_mps2 = 2.0\nw_min_mps2 = -0.05\nw_max_
 
     #[test]
     fn class_overrides_apply() {
-        let f = load_with(&format!(
-            "{VHC}[class.car]\n[class.pedestrian]\nh_max_m = 60.0\nv_T_max_kmh = 10.0\n"
-        ))
-        .unwrap();
+        let f = load_with(&format!("{VHC}[class.car]\n[class.pedestrian]\nh_max_m = 60.0\nv_T_max_kmh = 10.0\n")).unwrap();
         let p = f.class(ObjectClass::Pedestrian).unwrap();
         assert_eq!(p.h_max, 60.0);
         assert!((p.v_t_max - 10.0 / 3.6).abs() < 1e-12);
         assert_eq!(f.class(ObjectClass::Car).unwrap().h_max, 220.0);
-        assert_ne!(
-            p.source_hash(),
-            f.class(ObjectClass::Car).unwrap().source_hash()
-        );
+        assert_ne!(p.source_hash(), f.class(ObjectClass::Car).unwrap().source_hash());
     }
 
     #[test]
@@ -602,9 +567,7 @@ delay_steps = 1\na_min_mps2 = -4.0\na_max_mps2 = 2.0\nw_min_mps2 = -0.05\nw_max_
         let e = error_of(&format!("{VHC}[class.truck]\n"));
         assert!(e.contains("truck"), "{e}");
         // overlapping speed bands: 0.2 * 1.5 = 0.3 m/s > (1.5-1.0)/3.6
-        let e = error_of(&format!(
-            "{VHC}[class.car]\nv_T_min_kmh = 1.0\nv_T_max_kmh = 1.5\n"
-        ));
+        let e = error_of(&format!("{VHC}[class.car]\nv_T_min_kmh = 1.0\nv_T_max_kmh = 1.5\n"));
         assert!(e.contains("too narrow") && e.contains("v_T_max_kmh"), "{e}");
     }
 }
