@@ -532,7 +532,9 @@ fn prepare_band<'a>(sh: &Shared<'a>, b: usize) -> Result<Option<Band<'a>>, Strin
                         if !confirm(sh, b, &poly, &x, &interior_guess(&lo, &hi)) {
                             sh.give_up(format!("row {} of the safe set cannot be kept by any command on band {b}, and the state found does not replay", row.row));
                         }
-                        return Ok(None);
+                        if !sh.opts.exhaustive {
+                            return Ok(None);
+                        }
                     } else {
                         sh.give_up(format!("state-only row {} on band {b}: LP value {value:.3e} is below tol but its rigorous bound is not", row.row));
                     }
@@ -906,4 +908,265 @@ fn confirm(sh: &Shared, band: usize, bpoly: &Poly, x: &[f64], interior: &[f64]) 
         return true;
     }
     false
+}
+
+/// What one step of the three-step check found.
+#[derive(Debug, Clone)]
+pub struct StepOutcome {
+    pub verdict: Verdict,
+    pub seconds: f64,
+    pub note: String,
+}
+
+/// The three steps and the combined verdict (SAFE only if all three are).
+#[derive(Debug, Clone)]
+pub struct ThreeStepReport {
+    pub integration: StepOutcome,
+    pub code_level: StepOutcome,
+    pub verifier: NetVerifyResult,
+    pub verdict: Verdict,
+}
+
+/// Inputs of the three-step check of one (network crate, VHC, parameters) job.
+pub struct ThreeStep<'a> {
+    /// The deployed network (from the weight file).
+    pub net: &'a Network,
+    /// The small network of the same structure for the code-level check.
+    pub reduced: Option<&'a Network>,
+    /// Directory with the deployment code `<entry>.c`, `<entry>.h` and `nn_weights.h`.
+    pub code_dir: &'a std::path::Path,
+    pub entry: &'a str,
+    pub params: &'a Params,
+    pub model: &'a Model,
+    pub set: &'a SafeSet,
+    /// Largest |deployment code - weight file| allowed in step 1 [m/s^2].
+    pub tolerance: f64,
+    /// Scratch directory (under `target/`).
+    pub work_dir: &'a std::path::Path,
+    pub opts: NetVerifyOptions,
+}
+
+/// The code-level engine of step 2 (the CBMC checker): verdict for a unit.
+pub type CodeCheck<'a> = &'a (dyn Fn(&crate::controller::CUnit) -> Verdict + Sync);
+
+/// Run (1) integration, (2) code-level check of the deployment code with the
+/// reduced network through `code_check` (the CBMC engine), (3) the dedicated
+/// verifier on the original network, with native replay. Without
+/// `code_check` or a reduced network, step 2 is INCONCLUSIVE and so is the job.
+pub fn three_step(job: &ThreeStep, code_check: Option<CodeCheck>) -> ThreeStepReport {
+    use crate::network::deploy::{self, Native};
+    let t0 = Instant::now();
+    let err = |reason: String| StepOutcome {
+        verdict: Verdict::Inconclusive { reason },
+        seconds: t0.elapsed().as_secs_f64(),
+        note: String::new(),
+    };
+    // Step 1: the deployment code as shipped, natively, vs the weight file.
+    let native = Native::build(
+        job.code_dir,
+        job.entry,
+        job.code_dir,
+        &job.work_dir.join("native"),
+    );
+    let integration = match &native {
+        Err(e) => err(format!("step 1 (integration): {e}")),
+        Ok(native) => integration(job, native, t0),
+    };
+    // Step 2: same code, reduced weights header, through the code checker.
+    let t1 = Instant::now();
+    let code_level = match (job.reduced, code_check) {
+        (None, _) => err("step 2 (code-level) needs a reduced network: set `reduced = \"nn/reduced.json\"` in [package.metadata.portcheck.network]".into()),
+        (_, None) => err("step 2 (code-level) was not run: no CBMC engine was given".into()),
+        (Some(red), Some(check)) => {
+            let dir = job.work_dir.join("reduced");
+            match deploy::write(red, job.entry, "reduced network", &dir) {
+                Err(e) => err(format!("step 2: {e}")),
+                Ok(_) => {
+                    let unit = code_level_unit(job, &dir);
+                    let verdict = check(&unit);
+                    StepOutcome { verdict, seconds: t1.elapsed().as_secs_f64(), note: format!("reduced network {}", red.shape()) }
+                }
+            }
+        }
+    };
+    // Step 3: the dedicated verifier, replaying counterexamples natively.
+    let mut opts = job.opts.clone();
+    if let Ok(native) = &native {
+        let native = native.clone();
+        let p = job.params.clone();
+        opts.replay = Some(Arc::new(move |z: &[f64]| {
+            native
+                .eval(&[[z[0], z[1], z[2], p.v_d, p.t_hd]])
+                .map(|v| v[0])
+                .map_err(|e| e.to_string())
+        }));
+    }
+    let verifier = verify(
+        job.net,
+        &job.net.input_map(),
+        job.params,
+        job.model,
+        job.set,
+        &opts,
+    );
+    // Combined: any UNSAFE (first in step order), else any INCONCLUSIVE, else SAFE.
+    let steps = [&integration.verdict, &code_level.verdict, &verifier.verdict];
+    let verdict = steps
+        .iter()
+        .find(|v| matches!(v, Verdict::Unsafe { .. }))
+        .or_else(|| {
+            steps
+                .iter()
+                .find(|v| matches!(v, Verdict::Inconclusive { .. }))
+        })
+        .map(|v| (*v).clone())
+        .unwrap_or(Verdict::Safe);
+    ThreeStepReport {
+        integration,
+        code_level,
+        verifier,
+        verdict,
+    }
+}
+
+/// The adapter of DESIGN's engines for the generic deployment code.
+fn code_level_unit(job: &ThreeStep, weights_dir: &std::path::Path) -> crate::controller::CUnit {
+    use crate::network::deploy::c_double;
+    let adapter = format!(
+        "/* portcheck adapter for the network deployment code */\n#include \"{e}.h\"\ndouble {f}(const double *z)\n{{\n    return {e}(z[0], z[1], z[2], {vd}, {th});\n}}\n",
+        e = job.entry,
+        f = crate::controller::ADAPTER_FN,
+        vd = c_double(job.params.v_d),
+        th = c_double(job.params.t_hd)
+    );
+    crate::controller::CUnit {
+        name: job.entry.to_string(),
+        sources: vec![job.code_dir.join(format!("{}.c", job.entry))],
+        // The reduced weights header comes first, so it replaces the deployed one.
+        include_dirs: vec![weights_dir.to_path_buf(), job.code_dir.to_path_buf()],
+        defines: Vec::new(),
+        adapter,
+        reads_previous: false,
+    }
+}
+
+/// Representative states of each band of S: extreme points in the axis and
+/// facet-normal directions (vertices, points on every facet), the centre,
+/// and convex combinations of extreme points (inside S).
+pub fn representative_states(model: &Model, set: &SafeSet, samples: usize) -> Vec<Vec<f64>> {
+    let n = set.dim();
+    let mut dirs: Vec<Vec<f64>> = Vec::new();
+    for j in 0..n {
+        for s in [1.0, -1.0] {
+            let mut d = vec![0.0; n];
+            d[j] = s;
+            dirs.push(d);
+        }
+    }
+    dirs.extend(set.a.iter().cloned());
+    let mut out = Vec::new();
+    let adm = Admissible::new(model, &set.a, &set.b);
+    for br in &adm.bands {
+        let mut p = Poly::new(set.a.clone(), set.b.clone());
+        let mut e = vec![0.0; n];
+        e[VT] = 1.0;
+        p = p.with(&e, br.band.v_t_hi, 0.0);
+        e[VT] = -1.0;
+        p = p.with(&e, -br.band.v_t_lo, 0.0);
+        let mut ext = Vec::new();
+        for d in &dirs {
+            if let Outcome::Optimal { x, .. } = lp::maximize(d, &p.rows, &p.rhs) {
+                ext.push(x);
+            }
+        }
+        if let Some(c) = chebyshev(&p) {
+            ext.push(c);
+        }
+        if ext.is_empty() {
+            continue;
+        }
+        let mut seed = 0x9e3779b97f4a7c15u64 ^ (out.len() as u64);
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let per_band = samples / adm.bands.len().max(1);
+        let mut mixes = Vec::new();
+        for _ in 0..per_band {
+            let w: Vec<f64> = ext.iter().map(|_| -rnd().ln()).collect();
+            let tot: f64 = w.iter().sum();
+            let z: Vec<f64> = (0..n)
+                .map(|j| ext.iter().zip(&w).map(|(x, wi)| x[j] * wi / tot).sum())
+                .collect();
+            mixes.push(z);
+        }
+        out.extend(ext);
+        out.extend(mixes);
+    }
+    out
+}
+
+fn integration(
+    job: &ThreeStep,
+    native: &crate::network::deploy::Native,
+    t0: Instant,
+) -> StepOutcome {
+    let states = representative_states(job.model, job.set, 2000);
+    let inputs: Vec<[f64; 5]> = states
+        .iter()
+        .map(|z| [z[0], z[1], z[2], job.params.v_d, job.params.t_hd])
+        .collect();
+    let got = match native.eval(&inputs) {
+        Ok(g) => g,
+        Err(e) => {
+            return StepOutcome {
+                verdict: Verdict::Inconclusive {
+                    reason: format!("step 1 (integration): {e}"),
+                },
+                seconds: t0.elapsed().as_secs_f64(),
+                note: String::new(),
+            }
+        }
+    };
+    let mut worst = 0.0f64;
+    for (z, c) in states.iter().zip(&got) {
+        let want = job.net.command(z, job.params);
+        let diff = (c - want).abs();
+        if !c.is_finite() || !(diff <= job.tolerance) {
+            let violated = if c.is_finite() {
+                Violated::RuntimeError {
+                    property: "integration".into(),
+                    description: format!("the deployment code returns {c:e} but the weight file gives {want:e} (|difference| {diff:e} > tolerance {:e})", job.tolerance),
+                }
+            } else {
+                Violated::NonFiniteCommand
+            };
+            let cex = Counterexample {
+                state: z.clone(),
+                a_t: 0.0,
+                w: 0.0,
+                command: *c,
+                violated,
+                replayed: true,
+            };
+            return StepOutcome {
+                verdict: Verdict::Unsafe {
+                    counterexample: Box::new(cex),
+                },
+                seconds: t0.elapsed().as_secs_f64(),
+                note: String::new(),
+            };
+        }
+        worst = worst.max(diff);
+    }
+    StepOutcome {
+        verdict: Verdict::Safe,
+        seconds: t0.elapsed().as_secs_f64(),
+        note: format!(
+            "{} representative states, largest |difference| {worst:e} m/s^2",
+            states.len()
+        ),
+    }
 }
