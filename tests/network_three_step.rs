@@ -1,0 +1,125 @@
+//! The three-step driver on the constructed set of tests/network_verify.rs:
+//! real generated C, compiled natively; step 2's CBMC engine is injected by
+//! the caller (here a recorder that checks the unit it is handed).
+
+mod network_support;
+
+use network_support::*;
+use portcheck::model::Model;
+use portcheck::netverify::{three_step, NetVerifyOptions, ThreeStep};
+use portcheck::network::deploy;
+use portcheck::network::Network;
+use portcheck::verdict::{Verdict, Violated};
+use std::path::Path;
+
+fn job<'a>(
+    net: &'a Network,
+    reduced: Option<&'a Network>,
+    code: &'a Path,
+    work: &'a Path,
+    model: &'a Model,
+    set: &'a portcheck::safeset::SafeSet,
+    p: &'a portcheck::controller::Params,
+) -> ThreeStep<'a> {
+    ThreeStep {
+        net,
+        reduced,
+        code_dir: code,
+        entry: "nn_cmd",
+        params: p,
+        model,
+        set,
+        tolerance: 1e-9,
+        work_dir: work,
+        opts: NetVerifyOptions::default(),
+    }
+}
+
+#[test]
+fn safe_network_needs_all_three_steps() {
+    let tmp = tempfile::tempdir().unwrap();
+    let net = law(-kappa(), 4);
+    let red = net.reduced(2);
+    let code = tmp.path().join("c");
+    deploy::write(&net, "nn_cmd", "test", &code).unwrap();
+    let (m, s, p) = (Model::new(&vhc()), set(), params());
+    let j = job(&net, Some(&red), &code, tmp.path(), &m, &s, &p);
+
+    // Without a code-level engine: never SAFE.
+    let r = three_step(&j, None);
+    assert_eq!(r.integration.verdict, Verdict::Safe, "{:?}", r.integration);
+    assert!(r.integration.note.contains("representative states"));
+    assert_eq!(r.verifier.verdict, Verdict::Safe);
+    assert!(matches!(r.code_level.verdict, Verdict::Inconclusive { .. }));
+    assert!(matches!(r.verdict, Verdict::Inconclusive { .. }));
+
+    // The engine gets the deployed code with the reduced weights header first.
+    let seen = std::sync::Mutex::new(None);
+    let engine = |u: &portcheck::controller::CUnit| {
+        *seen.lock().unwrap() = Some(u.clone());
+        Verdict::Safe
+    };
+    let r = three_step(&j, Some(&engine));
+    assert_eq!(r.verdict, Verdict::Safe);
+    let u = seen.lock().unwrap().clone().unwrap();
+    assert_eq!(u.sources, vec![code.join("nn_cmd.c")]);
+    let w = std::fs::read_to_string(u.include_dirs[0].join("nn_weights.h")).unwrap();
+    assert!(w.contains("network 3-2-1"), "{w}");
+    assert!(
+        u.adapter
+            .contains("double portcheck_command(const double *z)")
+            && u.adapter.contains("nn_cmd(z[0], z[1], z[2], 3e1, 1.4e0)"),
+        "{}",
+        u.adapter
+    );
+
+    // An INCONCLUSIVE code-level step makes the job INCONCLUSIVE.
+    let bad = |_: &portcheck::controller::CUnit| Verdict::Inconclusive {
+        reason: "timeout".into(),
+    };
+    assert!(matches!(
+        three_step(&j, Some(&bad)).verdict,
+        Verdict::Inconclusive { .. }
+    ));
+}
+
+#[test]
+fn deployment_that_differs_from_the_weight_file_fails_integration() {
+    let tmp = tempfile::tempdir().unwrap();
+    let net = law(-kappa(), 4);
+    let mut shipped = net.clone();
+    shipped.layers[0].bias[3] += 1e-3; // a decoy neuron: changes regions, not the command...
+    shipped.layers[1].bias[0] += 1e-6; // ...this changes the command everywhere
+    let code = tmp.path().join("c");
+    deploy::write(&shipped, "nn_cmd", "test", &code).unwrap();
+    let (m, s, p) = (Model::new(&vhc()), set(), params());
+    let r = three_step(&job(&net, None, &code, tmp.path(), &m, &s, &p), None);
+    let Verdict::Unsafe { counterexample: c } = &r.integration.verdict else {
+        panic!("{:?}", r.integration)
+    };
+    assert!(s.contains(&c.state, 1e-9));
+    assert!(
+        matches!(&c.violated, Violated::RuntimeError { property, .. } if property == "integration"),
+        "{c:?}"
+    );
+    assert!(matches!(r.verdict, Verdict::Unsafe { .. }));
+}
+
+#[test]
+fn unsafe_network_is_replayed_natively() {
+    let tmp = tempfile::tempdir().unwrap();
+    let net = law(kappa(), 2);
+    let code = tmp.path().join("c");
+    deploy::write(&net, "nn_cmd", "test", &code).unwrap();
+    let (m, s, p) = (Model::new(&vhc()), set(), params());
+    let r = three_step(&job(&net, None, &code, tmp.path(), &m, &s, &p), None);
+    assert_eq!(r.integration.verdict, Verdict::Safe);
+    let Verdict::Unsafe { counterexample: c } = &r.verifier.verdict else {
+        panic!("{:?}", r.verifier)
+    };
+    assert!(
+        c.replayed,
+        "the counterexample must be replayed by the native deployment code"
+    );
+    assert!(matches!(r.verdict, Verdict::Unsafe { .. }));
+}
