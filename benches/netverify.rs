@@ -49,7 +49,9 @@ fn main() {
             ));
         }
     }
-    println!("| network | VHC | set | rows | regions | pieces | LPs | seconds | verdict |");
+    println!(
+        "| network | VHC | set | rows | regions | pieces | LPs (clarabel) | seconds | verdict |"
+    );
     println!("|---|---|---|---|---|---|---|---|---|");
     for (name, net, params) in &nets {
         if only.as_ref().is_some_and(|o| !name.contains(o.as_str())) {
@@ -80,11 +82,12 @@ fn main() {
             };
             let r = verify(net, &net.input_map(), params, &model, &set, &opts);
             println!(
-                "| {name} | {v} | {label} | {} | {} | {} | {} | {:.2} | {} |",
+                "| {name} | {v} | {label} | {} | {} | {} | {} ({}) | {:.2} | {} |",
                 set.a.len(),
                 r.stats.regions,
                 r.stats.pieces,
                 r.stats.lps,
+                r.stats.fallback_lps,
                 r.stats.seconds,
                 r.verdict.label()
             );

@@ -32,6 +32,8 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+mod simplex;
+
 /// The native deployment code as a function of the state (replay).
 pub type Replay = Arc<dyn Fn(&[f64]) -> Result<f64, String> + Send + Sync>;
 
@@ -82,6 +84,8 @@ pub struct NetVerifyStats {
     /// Affine pieces (region x saturation case) checked.
     pub pieces: usize,
     pub lps: usize,
+    /// LPs the built-in simplex did not settle, solved by clarabel.
+    pub fallback_lps: usize,
     pub seconds: f64,
 }
 
@@ -220,6 +224,8 @@ struct Shared<'a> {
     regions: AtomicUsize,
     pieces: AtomicUsize,
     lps: AtomicUsize,
+    /// LPs the simplex could not settle (clarabel fallback).
+    slow_lps: AtomicUsize,
     found: Mutex<Option<(Counterexample, usize)>>,
     inconclusive: Mutex<Option<String>>,
 }
@@ -250,6 +256,25 @@ impl Shared<'_> {
     /// Rigorous maximum of `f` over `p` (contained in the box `lo..hi`).
     fn maximize(&self, f: &Aff, p: &Poly, lo: &[f64], hi: &[f64]) -> Max {
         self.lps.fetch_add(1, Ordering::Relaxed);
+        match simplex::maximize(&f.c, &p.rows, &p.rhs, lo, hi) {
+            simplex::Lp::Optimal { x, value, dual } => {
+                let ub = lp::upper_bound(&f.c, &p.rows, &p.rhs, &dual, lo, hi);
+                return Max::Bound {
+                    ub: ub + f.d + 4.0 * f64::EPSILON * f.d.abs(),
+                    value: value + f.d,
+                    x,
+                };
+            }
+            simplex::Lp::Infeasible { ray } => {
+                // Farkas: for every x in the box, ray'(rows x) > ray' rhs.
+                let zero = vec![0.0; f.c.len()];
+                if lp::upper_bound(&zero, &p.rows, &p.rhs, &ray, lo, hi) < 0.0 {
+                    return Max::Empty;
+                }
+            }
+            simplex::Lp::Stalled => {}
+        }
+        self.slow_lps.fetch_add(1, Ordering::Relaxed);
         match lp::maximize(&f.c, &p.rows, &p.rhs) {
             Outcome::Optimal { x, value, dual } => {
                 let ub = lp::upper_bound(&f.c, &p.rows, &p.rhs, &dual, lo, hi);
@@ -398,6 +423,7 @@ pub fn verify(
         regions: AtomicUsize::new(0),
         pieces: AtomicUsize::new(0),
         lps: AtomicUsize::new(0),
+        slow_lps: AtomicUsize::new(0),
         found: Mutex::new(None),
         inconclusive: Mutex::new(None),
     };
@@ -425,6 +451,7 @@ pub fn verify(
     stats.regions = shared.regions.load(Ordering::Relaxed);
     stats.pieces = shared.pieces.load(Ordering::Relaxed);
     stats.lps = shared.lps.load(Ordering::Relaxed);
+    stats.fallback_lps = shared.slow_lps.load(Ordering::Relaxed);
     if let Some((cex, band)) = shared.found.lock().unwrap().take() {
         return done(
             Verdict::Unsafe {
