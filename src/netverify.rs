@@ -805,12 +805,9 @@ fn leaf(sh: &Shared, band: &Band, poly: &Poly, out: &Aff, witnesses: &[Vec<f64>]
             Some(_) => band.at_max.clone(),
             None => band.either.clone(),
         };
-        for k in rows {
-            if sh.halted() {
-                return;
-            }
+        let make = |k: usize| {
             let row = &band.rows[k];
-            let f = match cmd {
+            match cmd {
                 Some(a) => Aff {
                     c: row.z.clone(),
                     d: row.cmd * a - row.rhs,
@@ -824,11 +821,52 @@ fn leaf(sh: &Shared, band: &Band, poly: &Poly, out: &Aff, witnesses: &[Vec<f64>]
                         .collect(),
                     d: row.cmd * out.d - row.rhs,
                 },
-            };
-            if f.range(&band.lo, &band.hi).1 <= sh.opts.tol {
+            }
+        };
+        // Rows the band's box cannot clear; with many, a certified box of the
+        // piece (2n LPs) usually clears most of them.
+        let mut cand: Vec<(usize, Aff)> = rows
+            .into_iter()
+            .map(|k| (k, make(k)))
+            .filter(|(_, f)| f.range(&band.lo, &band.hi).1 > sh.opts.tol)
+            .collect();
+        let (mut lo, mut hi) = (band.lo.clone(), band.hi.clone());
+        if cand.len() > 2 * sh.n {
+            let mut empty = false;
+            for j in 0..sh.n {
+                for sign in [1.0, -1.0] {
+                    let mut e = Aff::zero(sh.n);
+                    e.c[j] = sign;
+                    match sh.maximize(&e, &p, &band.lo, &band.hi) {
+                        Max::Empty => empty = true,
+                        Max::Bound { ub, .. } if sign > 0.0 => hi[j] = hi[j].min(ub),
+                        Max::Bound { ub, .. } => lo[j] = lo[j].max(-ub),
+                        Max::Failed(_) => {}
+                    }
+                    if empty {
+                        break;
+                    }
+                }
+                if empty {
+                    break;
+                }
+            }
+            if empty {
                 continue;
             }
-            match sh.maximize(&f, &p, &band.lo, &band.hi) {
+            // A piece thinner than rounding: keep the band's box (still valid).
+            if (0..sh.n).any(|j| lo[j] > hi[j]) {
+                lo = band.lo.clone();
+                hi = band.hi.clone();
+            }
+            cand.retain(|(_, f)| f.range(&lo, &hi).1 > sh.opts.tol);
+        }
+        for (k, f) in cand {
+            if sh.halted() {
+                return;
+            }
+            let row = &band.rows[k];
+            match sh.maximize(&f, &p, &lo, &hi) {
                 Max::Empty => break,
                 Max::Bound { ub, .. } if ub <= sh.opts.tol => {}
                 Max::Bound { value, x, ub } => {
@@ -840,7 +878,7 @@ fn leaf(sh: &Shared, band: &Band, poly: &Poly, out: &Aff, witnesses: &[Vec<f64>]
                         }
                         // The maximiser lies in a relaxation sliver, where the
                         // piece's formula is not the network: decide on the exact piece.
-                        match sh.maximize(&f, &p.exact(), &band.lo, &band.hi) {
+                        match sh.maximize(&f, &p.exact(), &lo, &hi) {
                             Max::Empty => break,
                             Max::Bound { ub, .. } if ub <= sh.opts.tol => continue,
                             Max::Bound { value, x, ub } => {
