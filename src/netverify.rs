@@ -642,7 +642,13 @@ fn explore(sh: &Shared, band: &Band, mut node: Node) {
             node.pre = layer_pre(sh.net, node.layer, &post);
             continue;
         }
-        debug_assert_eq!(sh.net.layers[node.layer].activation, Activation::Relu);
+        if sh.net.layers[node.layer].activation == Activation::Identity {
+            // A hidden affine layer: no split, pass it on.
+            node.post = std::mem::take(&mut node.pre);
+            node.neuron = node.post.len();
+            node.pre = node.post.clone();
+            continue;
+        }
         let y = node.pre[node.neuron].clone();
         let (ylo, yhi) = y.range(&band.lo, &band.hi);
         let delta = y.delta(&band.lo, &band.hi);

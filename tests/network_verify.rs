@@ -184,3 +184,36 @@ fn saturation_is_part_of_the_check() {
     assert_eq!(row, 4, "{c:?}");
     assert!(excess > 0.1, "{c:?}");
 }
+
+#[test]
+fn hidden_identity_layer_is_passed_through() {
+    use portcheck::network::{Activation, Layer};
+    // law(-kappa) with an affine hidden layer between the ReLUs and the output.
+    let mut net = law(-kappa(), 3);
+    let out = net.layers.pop().unwrap();
+    let width = out.inputs();
+    let eye: Vec<Vec<f64>> = (0..width)
+        .map(|i| (0..width).map(|j| if i == j { 2.0 } else { 0.0 }).collect())
+        .collect();
+    net.layers.push(Layer {
+        weights: eye,
+        bias: vec![0.0; width],
+        activation: Activation::Identity,
+    });
+    let half: Vec<Vec<f64>> = out
+        .weights
+        .iter()
+        .map(|r| r.iter().map(|w| w / 2.0).collect())
+        .collect();
+    net.layers.push(Layer {
+        weights: half,
+        bias: out.bias.clone(),
+        activation: Activation::Identity,
+    });
+    assert_eq!(run(&net).verdict, Verdict::Safe);
+    let mut bad = net.clone();
+    for w in bad.layers.last_mut().unwrap().weights[0].iter_mut() {
+        *w = -*w;
+    }
+    assert!(matches!(run(&bad).verdict, Verdict::Unsafe { .. }));
+}
