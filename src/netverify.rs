@@ -1241,3 +1241,98 @@ fn integration(
         ),
     }
 }
+
+/// A network controller crate, as the three-step check needs it.
+#[derive(Debug, Clone)]
+pub struct NetworkCrate {
+    pub root: std::path::PathBuf,
+    pub entry: String,
+    /// Directory of `<entry>.c` (and the deployed `nn_weights.h`).
+    pub code_dir: std::path::PathBuf,
+    pub meta: crate::network::NetworkMeta,
+    pub net: Network,
+    pub reduced: Option<Network>,
+}
+
+impl NetworkCrate {
+    /// Read `entry`, `sources` and the `network` sub-table of
+    /// `[package.metadata.portcheck]` from `manifest`, load both networks.
+    pub fn load(manifest: &std::path::Path) -> Result<NetworkCrate, crate::network::MetaError> {
+        use crate::network::{MetaError, NetworkMeta};
+        let meta = NetworkMeta::from_manifest(manifest)?;
+        let bad = |message: String| MetaError::Invalid {
+            manifest: manifest.to_path_buf(),
+            message,
+        };
+        let text = std::fs::read_to_string(manifest).map_err(|e| bad(e.to_string()))?;
+        let doc: toml::Value = toml::from_str(&text).map_err(|e| bad(e.to_string()))?;
+        let pc = doc
+            .get("package")
+            .and_then(|p| p.get("metadata"))
+            .and_then(|m| m.get("portcheck"));
+        let entry = pc
+            .and_then(|p| p.get("entry"))
+            .and_then(|e| e.as_str())
+            .ok_or_else(|| bad("[package.metadata.portcheck] needs `entry = \"<C function>\"` (the generated deployment entry point)".into()))?
+            .to_string();
+        if !crate::vhc::is_identifier(&entry) {
+            return Err(bad(format!("entry = {entry:?} is not a C identifier")));
+        }
+        let root = manifest
+            .parent()
+            .unwrap_or(std::path::Path::new("."))
+            .to_path_buf();
+        let want = format!("{entry}.c");
+        let source = pc
+            .and_then(|p| p.get("sources"))
+            .and_then(|s| s.as_array())
+            .and_then(|a| {
+                a.iter()
+                    .filter_map(|s| s.as_str())
+                    .find(|s| s.ends_with(&want))
+            })
+            .ok_or_else(|| {
+                bad(format!(
+                    "`sources` must list the generated deployment code {want:?}"
+                ))
+            })?;
+        let code_dir = root
+            .join(source)
+            .parent()
+            .map(|p| p.to_path_buf())
+            .unwrap_or_else(|| root.clone());
+        let net = meta.load(&root)?;
+        let reduced = meta.load_reduced(&root).transpose()?;
+        Ok(NetworkCrate {
+            root,
+            entry,
+            code_dir,
+            meta,
+            net,
+            reduced,
+        })
+    }
+
+    /// The three-step job of this crate for one (VHC model, safe set, parameters).
+    pub fn job<'a>(
+        &'a self,
+        model: &'a Model,
+        set: &'a SafeSet,
+        params: &'a Params,
+        work_dir: &'a std::path::Path,
+        opts: NetVerifyOptions,
+    ) -> ThreeStep<'a> {
+        ThreeStep {
+            net: &self.net,
+            reduced: self.reduced.as_ref(),
+            code_dir: &self.code_dir,
+            entry: &self.entry,
+            params,
+            model,
+            set,
+            tolerance: self.meta.tolerance,
+            work_dir,
+            opts,
+        }
+    }
+}

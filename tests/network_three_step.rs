@@ -123,3 +123,15 @@ fn unsafe_network_is_replayed_natively() {
     );
     assert!(matches!(r.verdict, Verdict::Unsafe { .. }));
 }
+
+#[test]
+fn network_crates_load_for_the_three_step_check() {
+    use portcheck::netverify::NetworkCrate;
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let c = NetworkCrate::load(&root.join("examples/arch-comp-acc/Cargo.toml")).unwrap();
+    assert_eq!(c.entry, "arch_comp_acc_command");
+    assert_eq!(c.code_dir, root.join("examples/arch-comp-acc/c"));
+    assert_eq!(c.net.shape(), "5-20-20-20-20-20-1");
+    assert_eq!(c.reduced.as_ref().unwrap().shape(), "5-2-2-2-2-2-1");
+    assert_eq!(c.meta.tolerance, 1e-9);
+}
