@@ -2,8 +2,8 @@
 //! `cargo bench --bench netverify` prints a table. Networks: the ARCH-COMP
 //! ACC controller (5 x 20 ReLU) and, when present, the case-study network
 //! (examples/acc-nn/nn/weights.json); sets: the committed safe sets
-//! `vhc/<vhc>.car.safeset.json` (the ODD polytope stands in when a set is
-//! missing, marked `odd*`). Enumeration is exhaustive (it does not stop at
+//! `vhc/<vhc>.car.safeset.json`; where a set is missing a stand-in polytope
+//! of similar geometry (see `stand_in`, marked `stand-in*`). Enumeration is exhaustive (it does not stop at
 //! the first counterexample) so the time is that of a full proof attempt.
 
 use portcheck::controller::Params;
@@ -66,14 +66,7 @@ fn main() {
                 .join(safeset::file_name(v, ObjectClass::Car));
             let (set, label) = match SafeSet::load_for(&path, &car) {
                 Ok(s) => (s, "rcis"),
-                Err(_) => {
-                    let (a, b) = model.odd();
-                    let mut s = SafeSet::load_for(&path, &car)
-                        .unwrap_or_else(|_| stand_in(&car, a.clone(), b.clone()));
-                    s.a = a;
-                    s.b = b;
-                    (s, "odd*")
-                }
+                Err(_) => (stand_in(&car, &model), "stand-in*"),
             };
             let opts = NetVerifyOptions {
                 exhaustive: true,
@@ -95,7 +88,32 @@ fn main() {
     }
 }
 
-fn stand_in(v: &portcheck::vhc::Vhc, a: Vec<Vec<f64>>, b: Vec<f64>) -> SafeSet {
+/// Until the certified sets exist: the ODD cut by 98 tangent planes of a
+/// braking-distance surface `h >= t_hmin v + (v^2 - v_T^2) / (2 |a_min|)`,
+/// so that the geometry (dozens of rows, every row near some states) is
+/// like a safe set's. NOT a safe set: verdicts on it mean nothing, the time
+/// of the enumeration does.
+fn stand_in(v: &portcheck::vhc::Vhc, model: &Model) -> SafeSet {
+    let (mut a, mut b) = model.odd();
+    let n = model.n;
+    let brake = v.a_min.abs();
+    // Pending commands count as speed they will add: v_eff = v + c1 t_s sum a_j.
+    for i in 0..14 {
+        let v0 = 2.5 * (i + 1) as f64;
+        for vt0 in [0.0, 5.0, 10.0, 15.0, 20.0, 25.0, 30.0] {
+            let g0 = (v0 * v0 - vt0 * vt0) / (2.0 * brake);
+            let (gv, gvt) = (v0 / brake, -vt0 / brake);
+            let mut row = vec![0.0; n];
+            row[0] = v.t_hmin + gv;
+            row[1] = gvt;
+            row[2] = -1.0;
+            for j in 3..n {
+                row[j] = (v.t_hmin + gv) * v.c1 * v.t_s;
+            }
+            a.push(row);
+            b.push(-(g0 - gv * v0 - gvt * vt0));
+        }
+    }
     SafeSet {
         schema: safeset::SCHEMA.into(),
         vhc: v.name.clone(),
@@ -106,7 +124,7 @@ fn stand_in(v: &portcheck::vhc::Vhc, a: Vec<Vec<f64>>, b: Vec<f64>) -> SafeSet {
             checked: false,
             margin: 0.0,
             worst_slack: 0.0,
-            method: "ODD stand-in, not a safe set".into(),
+            method: "stand-in for benchmarks, not a safe set".into(),
             set_hash: safeset::set_hash(&a, &b),
         },
         a,
