@@ -18,6 +18,9 @@ use std::time::Duration;
 
 fn main() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    if std::env::args().any(|a| a == "--cbmc") {
+        return cbmc_table(root);
+    }
     let only: Option<String> = std::env::args().skip(1).find(|a| !a.starts_with('-'));
     let mut nets: Vec<(String, Network, Params)> = Vec::new();
     let arch = NetworkMeta::from_manifest(&root.join("examples/arch-comp-acc/Cargo.toml"))
@@ -136,5 +139,99 @@ fn stand_in(v: &portcheck::vhc::Vhc, model: &Model) -> SafeSet {
             seconds: 0.0,
             inequalities: 0,
         },
+    }
+}
+
+/// `--cbmc`: bit-precise CBMC on the deployment code alone (no closed loop):
+/// "the command is not NaN and bounded" for all (v, v_T, h) in the ODD box of
+/// vhc1, with all run-time checks, for the reduced and the full networks.
+/// This is the cost that step 3 avoids for the original network.
+fn cbmc_table(root: &Path) {
+    use portcheck::network::deploy;
+    let cbmc = std::env::var("PORTCHECK_CBMC").unwrap_or_else(|_| {
+        let home = std::env::var("HOME").unwrap_or_default();
+        format!("{home}/.local/share/portcheck/cbmc/bin/cbmc")
+    });
+    let limit = Duration::from_secs(
+        std::env::var("NN_CBMC_TIMEOUT")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(300),
+    );
+    let file = vhc::load(&root.join("vhc/vhc1.toml")).expect("VHC file");
+    let car = file.class(ObjectClass::Car).unwrap().clone();
+    let work = root.join("target/portcheck/bench-nn-cbmc");
+    println!("| network | shape | CBMC seconds | result |");
+    println!("|---|---|---|---|");
+    for dir in ["examples/acc-nn", "examples/arch-comp-acc"] {
+        let Ok(meta) = NetworkMeta::from_manifest(&root.join(dir).join("Cargo.toml")) else {
+            continue;
+        };
+        let Ok(full) = meta.load(&root.join(dir)) else {
+            continue;
+        };
+        let reduced = meta.load_reduced(&root.join(dir)).and_then(|r| r.ok());
+        let (vd, thd) = if dir.ends_with("arch-comp-acc") {
+            (30.0, 1.4)
+        } else {
+            (130.0 / 3.6, 1.8)
+        };
+        for (which, net) in [("reduced", reduced), ("full", Some(full))] {
+            let Some(net) = net else { continue };
+            let d = work.join(dir.replace('/', "_")).join(which);
+            deploy::write(&net, "nn_cmd", "bench", &d).expect("deployment code");
+            let harness = format!(
+                "#include <math.h>\n#include \"nn_cmd.h\"\ndouble nondet_double(void);\nint main(void)\n{{\n    double v = nondet_double(), vt = nondet_double(), h = nondet_double();\n    __CPROVER_assume(v >= {} && v <= {} && vt >= {} && vt <= {} && h >= {} && h <= {});\n    double a = nn_cmd(v, vt, h, {}, {});\n    __CPROVER_assert(!isnan(a), \"command is a number\");\n    __CPROVER_assert(a > -1e6 && a < 1e6, \"command is bounded\");\n    return 0;\n}}\n",
+                deploy::c_double(car.v_min), deploy::c_double(car.v_max), deploy::c_double(car.v_t_min), deploy::c_double(car.v_t_max),
+                deploy::c_double(car.h_min), deploy::c_double(car.h_max), deploy::c_double(vd), deploy::c_double(thd)
+            );
+            std::fs::write(d.join("harness.c"), harness).unwrap();
+            let unwind = net
+                .layers
+                .iter()
+                .map(|l| l.outputs().max(l.inputs()))
+                .max()
+                .unwrap_or(1)
+                + 2;
+            let start = std::time::Instant::now();
+            let mut child = std::process::Command::new(&cbmc)
+                .arg(d.join("harness.c"))
+                .arg(d.join("nn_cmd.c"))
+                .arg("-I")
+                .arg(&d)
+                .args([
+                    "--bounds-check",
+                    "--pointer-check",
+                    "--div-by-zero-check",
+                    "--signed-overflow-check",
+                    "--float-overflow-check",
+                    "--nan-check",
+                ])
+                .args(["--unwind", &unwind.to_string(), "--unwinding-assertions"])
+                .stdout(std::process::Stdio::null())
+                .stderr(std::process::Stdio::null())
+                .spawn()
+                .expect("cbmc runs (set PORTCHECK_CBMC)");
+            let result = loop {
+                if let Some(status) = child.try_wait().unwrap() {
+                    break match status.code() {
+                        Some(0) => "all properties proved".to_string(),
+                        Some(10) => "a property fails".to_string(),
+                        c => format!("error (exit {c:?})"),
+                    };
+                }
+                if start.elapsed() > limit {
+                    let _ = child.kill();
+                    let _ = child.wait();
+                    break format!("timeout after {} s", limit.as_secs());
+                }
+                std::thread::sleep(Duration::from_millis(100));
+            };
+            println!(
+                "| {dir} ({which}) | {} | {:.1} | {result} |",
+                net.shape(),
+                start.elapsed().as_secs_f64()
+            );
+        }
     }
 }
