@@ -217,3 +217,81 @@ fn hidden_identity_layer_is_passed_through() {
     }
     assert!(matches!(run(&bad).verdict, Verdict::Unsafe { .. }));
 }
+
+fn lcg(seed: &mut u64) -> f64 {
+    *seed = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    (*seed >> 11) as f64 / (1u64 << 53) as f64
+}
+
+/// Independent of the verifier: one step with the model and the set file's
+/// own rows, worst case over a grid of (a_T, w) end points.
+fn independently_unsafe(m: &Model, s: &portcheck::safeset::SafeSet, z: &[f64], cmd: f64) -> bool {
+    let (lo, hi) = m.lead_interval(z[1]);
+    [lo, hi].iter().any(|&at| {
+        [m.vhc.w_min, m.vhc.w_max]
+            .iter()
+            .any(|&w| s.violation(&m.step(z, m.sat(cmd), at, w)).1 > 1e-6)
+    })
+}
+
+/// Random perturbations of the safe law: whatever the verdict, it must agree
+/// with an independent evaluation (SAFE: no sampled violation; UNSAFE: the
+/// counterexample really leaves S). Mixed verdicts are expected.
+#[test]
+fn verdicts_agree_with_independent_evaluation_on_random_networks() {
+    let m = Model::new(&vhc());
+    let s = set();
+    let mut seed = 42u64;
+    let (mut safe, mut unsafe_) = (0, 0);
+    for trial in 0..24 {
+        let mut net = law(-kappa(), 0);
+        // extra neurons on (v - v_T, h - T(v - v_T)) with small output weights
+        let eps = if trial % 3 == 0 {
+            0.0
+        } else {
+            0.05 * lcg(&mut seed)
+        };
+        for _ in 0..6 {
+            let (a, b) = (2.0 * lcg(&mut seed) - 1.0, 2.0 * lcg(&mut seed) - 1.0);
+            net.layers[0].weights.push(vec![a - b * T, -a + b * T, b]);
+            net.layers[0]
+                .bias
+                .push(-(b * S0) + 2.0 * (lcg(&mut seed) - 0.5));
+            net.layers[1].weights[0].push(eps * (2.0 * lcg(&mut seed) - 1.0));
+        }
+        let r = run(&net);
+        match &r.verdict {
+            Verdict::Safe => {
+                safe += 1;
+                let mut n = 0;
+                while n < 3000 {
+                    let z = [
+                        18.0 + 4.0 * lcg(&mut seed),
+                        19.0 + 2.0 * lcg(&mut seed),
+                        24.0 + 12.0 * lcg(&mut seed),
+                    ];
+                    if !s.contains(&z, 0.0) {
+                        continue;
+                    }
+                    n += 1;
+                    assert!(
+                        !independently_unsafe(&m, &s, &z, net.eval(&z)),
+                        "trial {trial}: SAFE but {z:?} leaves S"
+                    );
+                }
+            }
+            Verdict::Unsafe { counterexample: c } => {
+                unsafe_ += 1;
+                assert!(s.contains(&c.state, 1e-9), "trial {trial}: {c:?}");
+                assert!(
+                    independently_unsafe(&m, &s, &c.state, net.eval(&c.state)),
+                    "trial {trial}: {c:?} does not leave S"
+                );
+            }
+            v => panic!("trial {trial}: {v:?}"),
+        }
+    }
+    assert!(safe >= 8 && unsafe_ >= 1, "safe {safe}, unsafe {unsafe_}");
+}
