@@ -53,9 +53,9 @@ fn main() {
         }
     }
     println!(
-        "| network | VHC | set | rows | regions | pieces | LPs (clarabel) | seconds | verdict |"
+        "| network | VHC | set | rows | regions | pieces | LPs (clarabel) | seconds, all regions | seconds to verdict | verdict |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     for (name, net, params) in &nets {
         if only.as_ref().is_some_and(|o| !name.contains(o.as_str())) {
             continue;
@@ -77,14 +77,16 @@ fn main() {
                 ..Default::default()
             };
             let r = verify(net, &net.input_map(), params, &model, &set, &opts);
+            let first = verify(net, &net.input_map(), params, &model, &set, &NetVerifyOptions { exhaustive: false, ..opts.clone() });
             println!(
-                "| {name} | {v} | {label} | {} | {} | {} | {} ({}) | {:.2} | {} |",
+                "| {name} | {v} | {label} | {} | {} | {} | {} ({}) | {:.2} | {:.2} | {} |",
                 set.a.len(),
                 r.stats.regions,
                 r.stats.pieces,
                 r.stats.lps,
                 r.stats.fallback_lps,
                 r.stats.seconds,
+                first.stats.seconds,
                 r.verdict.label()
             );
         }
