@@ -19,7 +19,9 @@
 //! `opts.tol` (row units of the safe-set file). Activation constraints are
 //! relaxed by `1e-9` relative (the regions overlap in slivers, they never
 //! leave a gap); the affine pieces are composed in f64, whose rounding
-//! (relative ~1e-13 for the sizes here) is far below `tol`.
+//! (relative ~1e-13 for the sizes here) is far below `tol`. `S` must lie in
+//! the ODD's lead-speed range (the bands cover exactly that); a bound up to
+//! 1e-9 relative beyond it is accepted as rounding of the set's own row.
 
 use crate::admissible::Admissible;
 use crate::controller::Params;
@@ -427,6 +429,27 @@ pub fn verify(
         found: Mutex::new(None),
         inconclusive: Mutex::new(None),
     };
+    // The bands cover [v_Tmin, v_Tmax] only: S must not reach beyond it.
+    {
+        let all = Poly::new(set.a.clone(), set.b.clone());
+        let (blo, bhi) = (vec![-1e7; n], vec![1e7; n]);
+        let v = &model.vhc;
+        for (sign, limit) in [(1.0, v.v_t_max), (-1.0, -v.v_t_min)] {
+            let mut f = Aff::zero(n);
+            f.c[VT] = sign;
+            let ok = match shared.maximize(&f, &all, &blo, &bhi) {
+                Max::Empty => true,
+                Max::Bound { ub, .. } => ub <= limit + 1e-9 * (1.0 + limit.abs()),
+                Max::Failed(_) => false,
+            };
+            if !ok {
+                shared.give_up(format!(
+                    "the safe set reaches lead speeds outside [v_Tmin, v_Tmax] = [{}, {}] of {}: it is not inside the ODD",
+                    v.v_t_min, v.v_t_max, v.name
+                ));
+            }
+        }
+    }
     for b in 0..adm.bands.len() {
         if shared.halted() {
             break;
