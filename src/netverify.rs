@@ -432,22 +432,20 @@ pub fn verify(
     // The bands cover [v_Tmin, v_Tmax] only: S must not reach beyond it.
     {
         let all = Poly::new(set.a.clone(), set.b.clone());
-        let (blo, bhi) = (vec![-1e7; n], vec![1e7; n]);
         let v = &model.vhc;
-        for (sign, limit) in [(1.0, v.v_t_max), (-1.0, -v.v_t_min)] {
-            let mut f = Aff::zero(n);
-            f.c[VT] = sign;
-            let ok = match shared.maximize(&f, &all, &blo, &bhi) {
-                Max::Empty => true,
-                Max::Bound { ub, .. } => ub <= limit + 1e-9 * (1.0 + limit.abs()),
-                Max::Failed(_) => false,
-            };
-            if !ok {
-                shared.give_up(format!(
-                    "the safe set reaches lead speeds outside [v_Tmin, v_Tmax] = [{}, {}] of {}: it is not inside the ODD",
-                    v.v_t_min, v.v_t_max, v.name
-                ));
+        let ok = match certified_box(&shared, &all) {
+            Ok(Some((lo, hi))) => {
+                hi[VT] <= v.v_t_max + 1e-9 * (1.0 + v.v_t_max.abs())
+                    && lo[VT] >= v.v_t_min - 1e-9 * (1.0 + v.v_t_min.abs())
             }
+            Ok(None) => true,
+            Err(_) => false,
+        };
+        if !ok {
+            shared.give_up(format!(
+                "the safe set reaches lead speeds outside [v_Tmin, v_Tmax] = [{}, {}] of {}: it is not inside the ODD",
+                v.v_t_min, v.v_t_max, v.name
+            ));
         }
     }
     for b in 0..adm.bands.len() {
@@ -526,31 +524,11 @@ fn prepare_band<'a>(sh: &Shared<'a>, b: usize) -> Result<Option<Band<'a>>, Strin
     poly = poly.with(&e, br.band.v_t_hi, 0.0);
     e[VT] = -1.0;
     poly = poly.with(&e, -br.band.v_t_lo, 0.0);
-    // Certified box: bounds from LPs, valid because they are below BIG
-    // (convexity: S within the BIG box then lies within the found box).
-    const BIG: f64 = 1e7;
-    let (blo, bhi) = (vec![-BIG; n], vec![BIG; n]);
-    let mut lo = vec![0.0; n];
-    let mut hi = vec![0.0; n];
-    for j in 0..n {
-        for (sign, out) in [(1.0, &mut hi), (-1.0, &mut lo)] {
-            let mut f = Aff::zero(n);
-            f.c[j] = sign;
-            match sh.maximize(&f, &poly, &blo, &bhi) {
-                Max::Empty => return Ok(None),
-                Max::Bound { ub, .. } if ub < BIG / 10.0 => out[j] = sign * ub,
-                Max::Bound { ub, .. } => {
-                    return Err(format!(
-                        "the safe set is not bounded in coordinate {j} (bound {ub})"
-                    ))
-                }
-                Max::Failed(m) => return Err(format!("bounding box of band {b}: {m}")),
-            }
-        }
-    }
-    if (0..n).any(|j| lo[j] > hi[j]) {
-        return Ok(None);
-    }
+    let (lo, hi) = match certified_box(sh, &poly) {
+        Ok(Some(b)) => b,
+        Ok(None) => return Ok(None),
+        Err(m) => return Err(format!("bounding box of band {b}: {m}")),
+    };
     // Rows each saturated end can violate (the excess is affine in the
     // command, so a row the two ends keep is kept by every command), and
     // rows no command affects. This does not rely on S being invariant.
@@ -609,6 +587,45 @@ fn prepare_band<'a>(sh: &Shared<'a>, b: usize) -> Result<Option<Band<'a>>, Strin
         rows: &br.rows,
         interior,
     }))
+}
+
+/// A box that provably contains `poly`: LP bounds within a BIG box (valid
+/// because they stay below BIG: by convexity the polytope cannot leave the
+/// found box without crossing the region in between), then tightened once
+/// with that box. `None`: certified empty.
+fn certified_box(sh: &Shared, poly: &Poly) -> Result<Option<(Vec<f64>, Vec<f64>)>, String> {
+    const BIG: f64 = 1e7;
+    let n = sh.n;
+    let (mut lo, mut hi) = (vec![-BIG; n], vec![BIG; n]);
+    for pass in 0..2 {
+        let (blo, bhi) = (lo.clone(), hi.clone());
+        for j in 0..n {
+            for sign in [1.0, -1.0] {
+                let mut f = Aff::zero(n);
+                f.c[j] = sign;
+                match sh.maximize(&f, poly, &blo, &bhi) {
+                    Max::Empty => return Ok(None),
+                    Max::Bound { ub, .. } if pass == 1 || ub < BIG / 10.0 => {
+                        if sign > 0.0 {
+                            hi[j] = hi[j].min(ub)
+                        } else {
+                            lo[j] = lo[j].max(-ub)
+                        }
+                    }
+                    Max::Bound { ub, .. } => {
+                        return Err(format!(
+                            "the safe set is not bounded in coordinate {j} (bound {ub})"
+                        ))
+                    }
+                    Max::Failed(m) => return Err(m),
+                }
+            }
+        }
+        if (0..n).any(|j| lo[j] > hi[j]) {
+            return Ok(None);
+        }
+    }
+    Ok(Some((lo, hi)))
 }
 
 fn interior_guess(lo: &[f64], hi: &[f64]) -> Vec<f64> {

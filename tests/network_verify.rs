@@ -295,3 +295,12 @@ fn verdicts_agree_with_independent_evaluation_on_random_networks() {
     }
     assert!(safe >= 8 && unsafe_ >= 1, "safe {safe}, unsafe {unsafe_}");
 }
+
+#[test]
+fn set_beyond_the_lead_speed_range_is_inconclusive() {
+    let mut s = set();
+    s.b[0] = 21.5; // v_T <= 21.5 but the ODD ends at 21: no band covers that part
+    let net = law(-kappa(), 0);
+    let r = verify(&net, &net.input_map(), &params(), &Model::new(&vhc()), &s, &NetVerifyOptions::default());
+    assert!(matches!(&r.verdict, Verdict::Inconclusive { reason } if reason.contains("lead speeds outside")), "{r:?}");
+}
