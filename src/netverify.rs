@@ -917,9 +917,14 @@ fn leaf(sh: &Shared, band: &Band, poly: &Poly, out: &Aff, witnesses: &[Vec<f64>]
                 Max::Bound { ub, .. } if ub <= sh.opts.tol => {}
                 Max::Bound { value, x, ub } => {
                     if value > sh.opts.tol {
-                        if confirm(sh, band.index, &band.poly, &x, &band.interior)
-                            || sh.stop.load(Ordering::Relaxed)
-                        {
+                        if confirm(sh, band.index, &band.poly, &x, &band.interior) {
+                            // Exhaustive (benchmark) mode: go on as if this row had held.
+                            if sh.opts.exhaustive {
+                                continue;
+                            }
+                            return;
+                        }
+                        if sh.stop.load(Ordering::Relaxed) {
                             return;
                         }
                         // The maximiser lies in a relaxation sliver, where the
@@ -931,6 +936,9 @@ fn leaf(sh: &Shared, band: &Band, poly: &Poly, out: &Aff, witnesses: &[Vec<f64>]
                                 if value > sh.opts.tol
                                     && confirm(sh, band.index, &band.poly, &x, &band.interior)
                                 {
+                                    if sh.opts.exhaustive {
+                                        continue;
+                                    }
                                     return;
                                 }
                                 if !sh.stop.load(Ordering::Relaxed) {
