@@ -135,3 +135,52 @@ fn network_crates_load_for_the_three_step_check() {
     assert_eq!(c.reduced.as_ref().unwrap().shape(), "5-2-2-2-2-2-1");
     assert_eq!(c.meta.tolerance, 1e-9);
 }
+
+/// Step 1 on the committed crates: their C (as shipped in `c/`) agrees with
+/// their weight files on representative states of vhc1's ODD polytope (a
+/// stand-in for the set: only step 1 is asserted here).
+#[test]
+fn committed_network_crates_pass_integration_on_vhc1() {
+    use portcheck::netverify::{representative_states, NetworkCrate};
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let file = portcheck::vhc::load(&root.join("vhc/vhc1.toml")).unwrap();
+    let car = file
+        .class(portcheck::vhc::ObjectClass::Car)
+        .unwrap()
+        .clone();
+    let m = Model::new(&car);
+    let (a, b) = m.odd();
+    let mut s = set();
+    s.state = car.state_names();
+    s.a = a;
+    s.b = b;
+    assert!(representative_states(&m, &s, 200).len() > 200);
+    for (dir, vd, thd) in [
+        ("examples/arch-comp-acc", 30.0, 1.4),
+        ("examples/acc-nn", 130.0 / 3.6, 1.8),
+    ] {
+        if !root.join(dir).join("c/nn_weights.h").exists() {
+            continue;
+        }
+        let Ok(c) = NetworkCrate::load(&root.join(dir).join("Cargo.toml")) else {
+            eprintln!("{dir}: weights not present, skipped");
+            continue;
+        };
+        let tmp = tempfile::tempdir().unwrap();
+        let p = portcheck::controller::Params {
+            v_d: vd,
+            t_hd: thd,
+            class: portcheck::vhc::ObjectClass::Car,
+            extra: Default::default(),
+        };
+        let mut opts = NetVerifyOptions::default();
+        opts.max_regions = 1; // step 3 is not the point here
+        let r = three_step(&c.job(&m, &s, &p, tmp.path(), opts), None);
+        assert_eq!(
+            r.integration.verdict,
+            Verdict::Safe,
+            "{dir}: {:?}",
+            r.integration
+        );
+    }
+}
