@@ -52,6 +52,7 @@ fn main() {
             ));
         }
     }
+    let mut notes = Vec::new();
     println!(
         "| network | VHC | set | rows | regions | pieces | LPs (clarabel) | seconds, all regions | seconds to verdict | verdict |"
     );
@@ -77,7 +78,17 @@ fn main() {
                 ..Default::default()
             };
             let r = verify(net, &net.input_map(), params, &model, &set, &opts);
-            let first = verify(net, &net.input_map(), params, &model, &set, &NetVerifyOptions { exhaustive: false, ..opts.clone() });
+            let first = verify(
+                net,
+                &net.input_map(),
+                params,
+                &model,
+                &set,
+                &NetVerifyOptions {
+                    exhaustive: false,
+                    ..opts.clone()
+                },
+            );
             println!(
                 "| {name} | {v} | {label} | {} | {} | {} | {} ({}) | {:.2} | {:.2} | {} |",
                 set.a.len(),
@@ -89,7 +100,19 @@ fn main() {
                 first.stats.seconds,
                 r.verdict.label()
             );
+            match &first.verdict {
+                portcheck::verdict::Verdict::Unsafe { counterexample: c } => notes.push(format!(
+                    "{name} {v} ({label}): z = {:?}, a_T = {:.3}, w = {:.3}, command {:.4} m/s^2, {:?}",
+                    c.state, c.a_t, c.w, c.command, c.violated
+                )),
+                portcheck::verdict::Verdict::Inconclusive { reason } => notes.push(format!("{name} {v} ({label}): {reason}")),
+                portcheck::verdict::Verdict::Safe => {}
+            }
         }
+    }
+    println!();
+    for n in notes {
+        println!("- {n}");
     }
 }
 
