@@ -184,3 +184,58 @@ fn committed_network_crates_pass_integration_on_vhc1() {
         );
     }
 }
+
+/// The external ARCH-COMP network on the committed certified sets: whatever
+/// step 3 proves, an UNSAFE must be replayed by the crate's own C and leave
+/// S in an independent one-step evaluation.
+#[test]
+fn arch_comp_network_on_certified_sets_is_consistent() {
+    use portcheck::netverify::NetworkCrate;
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let c = NetworkCrate::load(&root.join("examples/arch-comp-acc/Cargo.toml")).unwrap();
+    let p = portcheck::controller::Params {
+        v_d: 30.0,
+        t_hd: 1.4,
+        class: portcheck::vhc::ObjectClass::Car,
+        extra: Default::default(),
+    };
+    let mut checked = 0;
+    for v in ["vhc1", "vhc2", "vhc3"] {
+        let file = portcheck::vhc::load(&root.join(format!("vhc/{v}.toml"))).unwrap();
+        let car = file
+            .class(portcheck::vhc::ObjectClass::Car)
+            .unwrap()
+            .clone();
+        let Ok(s) = portcheck::safeset::SafeSet::load_for(
+            &root.join(format!("vhc/{v}.car.safeset.json")),
+            &car,
+        ) else {
+            continue;
+        };
+        let m = Model::new(&car);
+        let tmp = tempfile::tempdir().unwrap();
+        let r = three_step(
+            &c.job(&m, &s, &p, tmp.path(), NetVerifyOptions::default()),
+            None,
+        );
+        assert_eq!(
+            r.integration.verdict,
+            Verdict::Safe,
+            "{v}: {:?}",
+            r.integration
+        );
+        match &r.verifier.verdict {
+            Verdict::Unsafe { counterexample: x } => {
+                assert!(x.replayed, "{v}: {x:?}");
+                assert!(s.contains(&x.state, 1e-9));
+                let cmd = c.net.command(&x.state, &p);
+                let next = m.step(&x.state, m.sat(cmd), x.a_t, x.w);
+                assert!(s.violation(&next).1 > 1e-6, "{v}: {x:?} stays in S");
+            }
+            Verdict::Safe => {}
+            Verdict::Inconclusive { reason } => panic!("{v}: {reason}"),
+        }
+        checked += 1;
+    }
+    eprintln!("{checked} certified sets checked");
+}

@@ -37,6 +37,7 @@ pub fn vhc() -> Vhc {
         h_min: 5.0,
         h_max: 220.0,
         t_hmin: 0.9,
+        t_rel: None,
     }
 }
 
