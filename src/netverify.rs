@@ -1098,9 +1098,17 @@ pub fn three_step(job: &ThreeStep, code_check: Option<CodeCheck>) -> ThreeStepRe
         (_, None) => err("step 2 (code-level) was not run: no CBMC engine was given".into()),
         (Some(red), Some(check)) => {
             let dir = job.work_dir.join("reduced");
-            match deploy::write(red, job.entry, "reduced network", &dir) {
+            // The crate's own code, byte for byte, next to the reduced weights
+            // header (a quoted include finds the header beside the .c first).
+            let copied = deploy::write(red, job.entry, "reduced network", &dir).map_err(|e| e.to_string()).and_then(|_| {
+                for f in [format!("{}.c", job.entry), format!("{}.h", job.entry)] {
+                    std::fs::copy(job.code_dir.join(&f), dir.join(&f)).map_err(|e| format!("{}: {e}", job.code_dir.join(&f).display()))?;
+                }
+                Ok(())
+            });
+            match copied {
                 Err(e) => err(format!("step 2: {e}")),
-                Ok(_) => {
+                Ok(()) => {
                     let unit = code_level_unit(job, &dir);
                     let verdict = check(&unit);
                     StepOutcome { verdict, seconds: t1.elapsed().as_secs_f64(), note: format!("reduced network {}", red.shape()) }
@@ -1160,8 +1168,9 @@ fn code_level_unit(job: &ThreeStep, weights_dir: &std::path::Path) -> crate::con
     );
     crate::controller::CUnit {
         name: job.entry.to_string(),
-        sources: vec![job.code_dir.join(format!("{}.c", job.entry))],
-        // The reduced weights header comes first, so it replaces the deployed one.
+        sources: vec![weights_dir.join(format!("{}.c", job.entry))],
+        // The copy of the crate's code beside the reduced weights header; the
+        // crate's directory after it for any other header the code includes.
         include_dirs: vec![weights_dir.to_path_buf(), job.code_dir.to_path_buf()],
         defines: Vec::new(),
         adapter,
@@ -1382,5 +1391,91 @@ impl NetworkCrate {
             work_dir,
             opts,
         }
+    }
+}
+
+/// Step 2 with CBMC: the deployment code (with the reduced network) called
+/// through the adapter on every state of `S` (rows loosened by 1e-9
+/// relative: a superset), with all of CBMC's run-time checks, unwinding
+/// assertions and "the command is finite". Containment is not asserted: the
+/// reduced network is not the controller (step 3 proves containment for the
+/// original). A refuted property is reported INCONCLUSIVE naming it, since
+/// a run-time error found this way is not replayed natively.
+pub fn cbmc_code_check(
+    cbmc: crate::cbmc::Cbmc,
+    set: SafeSet,
+    unwind: u32,
+    timeout: Duration,
+    work_dir: std::path::PathBuf,
+) -> impl Fn(&crate::controller::CUnit) -> Verdict + Sync {
+    use crate::cbmc::{Input, RunOptions};
+    use crate::network::deploy::c_double;
+    move |unit: &crate::controller::CUnit| {
+        let n = set.dim();
+        let mut h = String::from("/* portcheck step 2: run-time checks of the deployment code on S */\n#include <math.h>\n");
+        h.push_str(&format!("double {}(const double *z);\ndouble nondet_double(void);\nint main(void)\n{{\n    double z[{n}];\n", crate::controller::ADAPTER_FN));
+        for i in 0..n {
+            h.push_str(&format!("    z[{i}] = nondet_double();\n"));
+        }
+        for (row, b) in set.a.iter().zip(&set.b) {
+            let terms: Vec<String> = row
+                .iter()
+                .enumerate()
+                .filter(|(_, c)| **c != 0.0)
+                .map(|(i, c)| format!("{} * z[{i}]", c_double(*c)))
+                .collect();
+            let rhs = b + 1e-9 * (1.0 + b.abs());
+            h.push_str(&format!(
+                "    __CPROVER_assume({} <= {});\n",
+                if terms.is_empty() {
+                    "0.0".into()
+                } else {
+                    terms.join(" + ")
+                },
+                c_double(rhs)
+            ));
+        }
+        h.push_str(&format!("    double a = {}(z);\n    __CPROVER_assert(!__CPROVER_isnand(a) && !__CPROVER_isinfd(a), \"the command is finite\");\n    return 0;\n}}\n", crate::controller::ADAPTER_FN));
+        let dir = work_dir.join(format!("step2-{}", unit.name));
+        if let Err(e) = std::fs::create_dir_all(&dir) {
+            return Verdict::Inconclusive {
+                reason: format!("step 2: {}: {e}", dir.display()),
+            };
+        }
+        let (harness, adapter) = (dir.join("harness.c"), dir.join("adapter.c"));
+        if let Err(e) =
+            std::fs::write(&harness, h).and_then(|_| std::fs::write(&adapter, &unit.adapter))
+        {
+            return Verdict::Inconclusive {
+                reason: format!("step 2: writing the harness: {e}"),
+            };
+        }
+        let mut files = vec![harness, adapter];
+        files.extend(unit.sources.iter().cloned());
+        let input = Input {
+            files,
+            include_dirs: unit.include_dirs.clone(),
+            defines: unit.defines.clone(),
+            entry: "main".into(),
+        };
+        let out = cbmc.run(&input, &RunOptions::new(timeout, unwind, None));
+        if out.proved() {
+            return Verdict::Safe;
+        }
+        let failed: Vec<String> = out
+            .failures()
+            .iter()
+            .map(|p| format!("{} ({})", p.id, p.description))
+            .collect();
+        let reason = if failed.is_empty() {
+            format!(
+                "step 2 (code-level, CBMC): no proof: {:?} {}",
+                out.status,
+                out.messages.join("; ")
+            )
+        } else {
+            format!("step 2 (code-level, CBMC) refutes {} in the deployment code (not replayed natively)", failed.join(", "))
+        };
+        Verdict::Inconclusive { reason }
     }
 }

@@ -62,7 +62,11 @@ fn safe_network_needs_all_three_steps() {
     let r = three_step(&j, Some(&engine));
     assert_eq!(r.verdict, Verdict::Safe);
     let u = seen.lock().unwrap().clone().unwrap();
-    assert_eq!(u.sources, vec![code.join("nn_cmd.c")]);
+    assert_eq!(u.sources, vec![u.include_dirs[0].join("nn_cmd.c")]);
+    assert_eq!(
+        std::fs::read(&u.sources[0]).unwrap(),
+        std::fs::read(code.join("nn_cmd.c")).unwrap()
+    );
     let w = std::fs::read_to_string(u.include_dirs[0].join("nn_weights.h")).unwrap();
     assert!(w.contains("network 3-2-1"), "{w}");
     assert!(
@@ -238,4 +242,60 @@ fn arch_comp_network_on_certified_sets_is_consistent() {
         checked += 1;
     }
     eprintln!("{checked} certified sets checked");
+}
+
+/// Step 2 with the real CBMC on the constructed set: the generated code with
+/// a reduced network is proved free of run-time errors; a deployment whose
+/// weights header lies about the sizes (out-of-bounds reads) is not.
+#[test]
+fn code_level_step_runs_cbmc_on_the_deployment_code() {
+    use portcheck::netverify::cbmc_code_check;
+    let Ok(cbmc) = portcheck::cbmc::Cbmc::locate() else {
+        panic!("CBMC not found: run .ci/install-cbmc.sh or set PORTCHECK_CBMC");
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    let net = law(-kappa(), 2);
+    let red = net.reduced(2);
+    let code = tmp.path().join("c");
+    deploy::write(&net, "nn_cmd", "test", &code).unwrap();
+    let (m, s, p) = (Model::new(&vhc()), set(), params());
+    let engine = cbmc_code_check(
+        cbmc.clone(),
+        s.clone(),
+        8,
+        std::time::Duration::from_secs(300),
+        tmp.path().join("cbmc"),
+    );
+    let r = three_step(
+        &job(&net, Some(&red), &code, tmp.path(), &m, &s, &p),
+        Some(&engine),
+    );
+    assert_eq!(r.code_level.verdict, Verdict::Safe, "{:?}", r.code_level);
+    assert_eq!(r.verdict, Verdict::Safe, "{r:?}");
+
+    // Same code, a weights header that claims a wider layer than its arrays hold.
+    let bad_dir = tmp.path().join("bad");
+    deploy::write(&red, "nn_cmd", "test", &bad_dir).unwrap();
+    let header = std::fs::read_to_string(bad_dir.join("nn_weights.h")).unwrap();
+    let header = header
+        .replace(
+            "static const int NN_SIZES[NN_N_LAYERS + 1] = { 3, 2, 1 };",
+            "static const int NN_SIZES[NN_N_LAYERS + 1] = { 3, 4, 1 };",
+        )
+        .replace("#define NN_MAX_WIDTH 3", "#define NN_MAX_WIDTH 4");
+    assert!(header.contains("{ 3, 4, 1 }"), "{header}");
+    std::fs::write(bad_dir.join("nn_weights.h"), header).unwrap();
+    let unit = portcheck::controller::CUnit {
+        name: "bad".into(),
+        sources: vec![bad_dir.join("nn_cmd.c")],
+        include_dirs: vec![bad_dir.clone()],
+        defines: vec![],
+        adapter: "#include \"nn_cmd.h\"\ndouble portcheck_command(const double *z) { return nn_cmd(z[0], z[1], z[2], 30.0, 1.4); }\n".into(),
+        reads_previous: false,
+    };
+    let v = engine(&unit);
+    assert!(
+        matches!(&v, Verdict::Inconclusive { reason } if reason.contains("refutes")),
+        "{v:?}"
+    );
 }
