@@ -21,6 +21,9 @@ fn main() {
     if std::env::args().any(|a| a == "--cbmc") {
         return cbmc_table(root);
     }
+    if std::env::args().any(|a| a == "--step2") {
+        return step2_table(root);
+    }
     let only: Option<String> = std::env::args().skip(1).find(|a| !a.starts_with('-'));
     let mut nets: Vec<(String, Network, Params)> = Vec::new();
     let arch = NetworkMeta::from_manifest(&root.join("examples/arch-comp-acc/Cargo.toml"))
@@ -256,6 +259,65 @@ fn cbmc_table(root: &Path) {
                 "| {dir} ({which}) | {} | {:.1} | {result} |",
                 net.shape(),
                 start.elapsed().as_secs_f64()
+            );
+        }
+    }
+}
+
+/// `--step2`: the three steps on the committed network crates and certified
+/// sets, with the CBMC code-level step (reduced network), time per step.
+fn step2_table(root: &Path) {
+    use portcheck::netverify::{cbmc_code_check, three_step, NetworkCrate};
+    let cbmc = portcheck::cbmc::Cbmc::locate().expect("CBMC (set PORTCHECK_CBMC)");
+    println!("| crate | VHC | step 1 s | step 2 s (CBMC, reduced) | step 3 s | verdict |");
+    println!("|---|---|---|---|---|---|");
+    for (dir, vd, thd) in [
+        ("examples/acc-nn", 130.0 / 3.6, 1.8),
+        ("examples/arch-comp-acc", 30.0, 1.4),
+    ] {
+        let Ok(c) = NetworkCrate::load(&root.join(dir).join("Cargo.toml")) else {
+            continue;
+        };
+        let params = Params {
+            v_d: vd,
+            t_hd: thd,
+            class: ObjectClass::Car,
+            extra: BTreeMap::new(),
+        };
+        for v in ["vhc1", "vhc2", "vhc3"] {
+            let file = vhc::load(&root.join(format!("vhc/{v}.toml"))).expect("VHC file");
+            let car = file.class(ObjectClass::Car).unwrap().clone();
+            let Ok(set) = SafeSet::load_for(
+                &root
+                    .join("vhc")
+                    .join(safeset::file_name(v, ObjectClass::Car)),
+                &car,
+            ) else {
+                continue;
+            };
+            let model = Model::new(&car);
+            let work = root
+                .join("target/portcheck/bench-step2")
+                .join(dir.replace('/', "_"))
+                .join(v);
+            let engine = cbmc_code_check(
+                cbmc.clone(),
+                set.clone(),
+                26,
+                Duration::from_secs(600),
+                work.join("cbmc"),
+            );
+            let r = three_step(
+                &c.job(&model, &set, &params, &work, NetVerifyOptions::default()),
+                Some(&engine),
+            );
+            println!(
+                "| {dir} | {v} | {:.1} | {:.1} ({}) | {:.2} | {} |",
+                r.integration.seconds,
+                r.code_level.seconds,
+                r.code_level.verdict.label(),
+                r.verifier.stats.seconds,
+                r.verdict.label()
             );
         }
     }
