@@ -1395,8 +1395,8 @@ impl NetworkCrate {
 }
 
 /// Step 2 with CBMC: the deployment code (with the reduced network) called
-/// through the adapter on every state of `S` (rows loosened by 1e-9
-/// relative: a superset), with all of CBMC's run-time checks, unwinding
+/// through the adapter on every state of a certified box around `S` (a
+/// superset), with all of CBMC's run-time checks, unwinding
 /// assertions and "the command is finite". Containment is not asserted: the
 /// reduced network is not the controller (step 3 proves containment for the
 /// original). A refuted property is reported INCONCLUSIVE naming it, since
@@ -1417,23 +1417,33 @@ pub fn cbmc_code_check(
         for i in 0..n {
             h.push_str(&format!("    z[{i}] = nondet_double();\n"));
         }
-        for (row, b) in set.a.iter().zip(&set.b) {
-            let terms: Vec<String> = row
-                .iter()
-                .enumerate()
-                .filter(|(_, c)| **c != 0.0)
-                .map(|(i, c)| format!("{} * z[{i}]", c_double(*c)))
-                .collect();
-            let rhs = b + 1e-9 * (1.0 + b.abs());
-            h.push_str(&format!(
-                "    __CPROVER_assume({} <= {});\n",
-                if terms.is_empty() {
-                    "0.0".into()
-                } else {
-                    terms.join(" + ")
-                },
-                c_double(rhs)
-            ));
+        // A box around S (rigorous LP bounds, widened): a superset keeps the
+        // check sound, and box assumptions cost CBMC no float arithmetic
+        // (measured: the 197 rows of vhc1's set as assumptions did not finish
+        // in 10 minutes even for a 3-2-1 network).
+        for j in 0..n {
+            for sign in [1.0, -1.0] {
+                let mut c = vec![0.0; n];
+                c[j] = sign;
+                let big = (vec![-1e7; n], vec![1e7; n]);
+                let bound = match lp::maximize(&c, &set.a, &set.b) {
+                    Outcome::Optimal { dual, .. } => {
+                        lp::upper_bound(&c, &set.a, &set.b, &dual, &big.0, &big.1)
+                    }
+                    _ => f64::INFINITY,
+                };
+                if !(bound < 1e6) {
+                    return Verdict::Inconclusive {
+                        reason: format!("step 2: no bound on coordinate {j} of the safe set"),
+                    };
+                }
+                let b = bound + 1e-6 * (1.0 + bound.abs());
+                let (op, val) = if sign > 0.0 { ("<=", b) } else { (">=", -b) };
+                h.push_str(&format!(
+                    "    __CPROVER_assume(z[{j}] {op} {});\n",
+                    c_double(val)
+                ));
+            }
         }
         h.push_str(&format!("    double a = {}(z);\n    __CPROVER_assert(!__CPROVER_isnand(a) && !__CPROVER_isinfd(a), \"the command is finite\");\n    return 0;\n}}\n", crate::controller::ADAPTER_FN));
         let dir = work_dir.join(format!("step2-{}", unit.name));
