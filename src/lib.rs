@@ -15,6 +15,8 @@ pub mod jobs;
 pub mod lp;
 pub mod metadata;
 pub mod model;
+pub mod netverify;
+pub mod network;
 pub mod polytope;
 pub mod prototype;
 pub mod rcis;
