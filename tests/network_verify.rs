@@ -301,6 +301,16 @@ fn set_beyond_the_lead_speed_range_is_inconclusive() {
     let mut s = set();
     s.b[0] = 21.5; // v_T <= 21.5 but the ODD ends at 21: no band covers that part
     let net = law(-kappa(), 0);
-    let r = verify(&net, &net.input_map(), &params(), &Model::new(&vhc()), &s, &NetVerifyOptions::default());
-    assert!(matches!(&r.verdict, Verdict::Inconclusive { reason } if reason.contains("lead speeds outside")), "{r:?}");
+    let r = verify(
+        &net,
+        &net.input_map(),
+        &params(),
+        &Model::new(&vhc()),
+        &s,
+        &NetVerifyOptions::default(),
+    );
+    assert!(
+        matches!(&r.verdict, Verdict::Inconclusive { reason } if reason.contains("lead speeds outside")),
+        "{r:?}"
+    );
 }

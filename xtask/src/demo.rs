@@ -15,13 +15,26 @@ use portcheck::vhc::ObjectClass;
 use std::fmt::Write as _;
 use std::process::Command;
 
-const CONTROLLERS: [&str; 3] = ["acc-gap", "acc-mpc", "acc-nn"];
+/// C controllers, checked through `cargo portcheck`.
+const CONTROLLERS: [&str; 2] = ["acc-gap", "acc-mpc"];
+/// Network controllers (crate, v_d, t_hd), checked by the three-step network check.
+const NETWORKS: [(&str, f64, f64); 2] =
+    [("acc-nn", 130.0 / 3.6, 1.8), ("arch-comp-acc", 30.0, 1.4)];
+
+/// One row of the matrix: per VHC the verdict, its time and (if not SAFE) why.
+struct Row {
+    name: String,
+    cells: Vec<(String, String, f64, Option<String>)>,
+}
 
 pub fn run() -> Result<()> {
     let root = root();
     if portcheck::cbmc::Cbmc::locate().is_err() {
         println!("demo: provisioning CBMC (bash .ci/install-cbmc.sh)");
-        let ok = Command::new("bash").arg(root.join(".ci/install-cbmc.sh")).status()?.success();
+        let ok = Command::new("bash")
+            .arg(root.join(".ci/install-cbmc.sh"))
+            .status()?
+            .success();
         if !ok {
             bail!("could not provision CBMC; see .ci/install-cbmc.sh");
         }
@@ -43,36 +56,124 @@ pub fn run() -> Result<()> {
     let mut columns = Vec::new();
     for path in vhc_files()? {
         let file = portcheck::vhc::load(&path)?;
-        let set_path = path.parent().unwrap().join(safeset::file_name(&file.name, ObjectClass::Car));
-        let set = file.class(ObjectClass::Car).and_then(|v| SafeSet::load_for(&set_path, v).ok());
+        let set_path = path
+            .parent()
+            .unwrap()
+            .join(safeset::file_name(&file.name, ObjectClass::Car));
+        let set = file
+            .class(ObjectClass::Car)
+            .and_then(|v| SafeSet::load_for(&set_path, v).ok());
         columns.push((file.name.clone(), set));
     }
-    let with_sets: Vec<String> = columns.iter().filter(|(_, s)| s.is_some()).map(|(n, _)| n.clone()).collect();
+    let with_sets: Vec<String> = columns
+        .iter()
+        .filter(|(_, s)| s.is_some())
+        .map(|(n, _)| n.clone())
+        .collect();
 
-    let mut results = Vec::new();
+    let mut rows: Vec<Row> = Vec::new();
     for c in CONTROLLERS {
         let manifest = root.join("examples").join(c).join("Cargo.toml");
-        let text = std::fs::read_to_string(&manifest).unwrap_or_default();
-        if !text.contains("[package.metadata.portcheck]") {
-            results.push((c, None));
-            continue;
-        }
         let json = out_dir.join(format!("{c}.json"));
         let mut cmd = Command::new(&bin);
-        cmd.args(["portcheck", "check", "-q", "--class", "car", "--format", "json", "--output"])
-            .arg(&json)
-            .arg("--manifest-path")
-            .arg(&manifest);
+        cmd.args([
+            "portcheck",
+            "check",
+            "-q",
+            "--class",
+            "car",
+            "--format",
+            "json",
+            "--output",
+        ])
+        .arg(&json)
+        .arg("--manifest-path")
+        .arg(&manifest);
         for v in &with_sets {
             cmd.args(["--vhc", v]);
         }
         println!("demo: checking {c} on {} ...", with_sets.join(", "));
-        let status = cmd.status().with_context(|| format!("running {}", bin.display()))?;
+        let status = cmd
+            .status()
+            .with_context(|| format!("running {}", bin.display()))?;
         if !matches!(status.code(), Some(0 | 10 | 20)) {
             bail!("cargo portcheck failed on {c} (exit {status})");
         }
         let r = Results::from_json(&std::fs::read_to_string(&json)?).map_err(anyhow::Error::msg)?;
-        results.push((c, Some(r)));
+        let cells = r
+            .jobs
+            .iter()
+            .map(|j| {
+                (
+                    j.vhc.clone(),
+                    j.verdict.clone(),
+                    j.seconds,
+                    j.reason.clone(),
+                )
+            })
+            .collect();
+        rows.push(Row {
+            name: c.to_string(),
+            cells,
+        });
+    }
+    let cbmc = portcheck::cbmc::Cbmc::locate()?;
+    for (c, v_d, t_hd) in NETWORKS {
+        use portcheck::netverify::{cbmc_code_check, three_step, NetVerifyOptions, NetworkCrate};
+        let net = NetworkCrate::load(&root.join("examples").join(c).join("Cargo.toml"))?;
+        let params = portcheck::controller::Params {
+            v_d,
+            t_hd,
+            class: ObjectClass::Car,
+            extra: Default::default(),
+        };
+        let mut cells = Vec::new();
+        for (name, set) in &columns {
+            let Some(set) = set else { continue };
+            println!("demo: three-step network check of {c} on {name} ...");
+            let file = portcheck::vhc::load(&root.join("vhc").join(format!("{name}.toml")))?;
+            let vhc = file.class(ObjectClass::Car).expect("car class").clone();
+            let model = portcheck::model::Model::new(&vhc);
+            let work = out_dir.join(c).join(name);
+            let engine = cbmc_code_check(
+                cbmc.clone(),
+                set.clone(),
+                26,
+                std::time::Duration::from_secs(600),
+                work.join("cbmc"),
+            );
+            let t0 = std::time::Instant::now();
+            let r = three_step(
+                &net.job(&model, set, &params, &work, NetVerifyOptions::default()),
+                Some(&engine),
+            );
+            let reason = match &r.verdict {
+                portcheck::verdict::Verdict::Safe => None,
+                portcheck::verdict::Verdict::Inconclusive { reason } => Some(reason.clone()),
+                portcheck::verdict::Verdict::Unsafe { counterexample: cx } => Some(format!(
+                    "z = {:?}, a_T = {:.3}, w = {:.3}, command = {:.4}, {:?} (replayed: {})",
+                    cx.state
+                        .iter()
+                        .map(|x| (x * 1000.0).round() / 1000.0)
+                        .collect::<Vec<_>>(),
+                    cx.a_t,
+                    cx.w,
+                    cx.command,
+                    cx.violated,
+                    cx.replayed
+                )),
+            };
+            cells.push((
+                name.clone(),
+                r.verdict.label().to_string(),
+                t0.elapsed().as_secs_f64(),
+                reason,
+            ));
+        }
+        rows.push(Row {
+            name: c.to_string(),
+            cells,
+        });
     }
 
     let mut table = String::new();
@@ -84,31 +185,32 @@ pub fn run() -> Result<()> {
     writeln!(table)?;
     write!(table, "{:<w$}", "RCIS computation [s]")?;
     for (_, s) in &columns {
-        let cell = s.as_ref().map_or("no safe set".into(), |s| format!("{:.1}", s.stats.seconds));
+        let cell = s
+            .as_ref()
+            .map_or("no safe set".into(), |s| format!("{:.1}", s.stats.seconds));
         write!(table, "{cell:>w$}")?;
     }
     writeln!(table)?;
     write!(table, "{:<w$}", "RCIS inequalities")?;
     for (_, s) in &columns {
-        let cell = s.as_ref().map_or("-".into(), |s| s.stats.inequalities.to_string());
+        let cell = s
+            .as_ref()
+            .map_or("-".into(), |s| s.stats.inequalities.to_string());
         write!(table, "{cell:>w$}")?;
     }
     writeln!(table)?;
     let mut lines = Vec::new();
-    for (c, r) in &results {
-        write!(table, "{:<w$}", format!("{c} checking"))?;
+    for row in &rows {
+        write!(table, "{:<w$}", format!("{} checking", row.name))?;
         for (name, _) in &columns {
-            let cell = match r {
-                None => "not wired yet".to_string(),
-                Some(r) => match r.jobs.iter().find(|j| &j.vhc == name) {
-                    None => "-".into(),
-                    Some(j) => {
-                        if let Some(reason) = &j.reason {
-                            lines.push(format!("{c} / {name}: {} — {reason}", j.verdict));
-                        }
-                        format!("{} {:.0} s", j.verdict, j.seconds)
+            let cell = match row.cells.iter().find(|c| &c.0 == name) {
+                None => "-".to_string(),
+                Some((_, verdict, secs, reason)) => {
+                    if let Some(reason) = reason {
+                        lines.push(format!("{} / {name}: {verdict} — {reason}", row.name));
                     }
-                },
+                    format!("{verdict} {secs:.0} s")
+                }
             };
             write!(table, "{cell:>w$}")?;
         }
