@@ -256,32 +256,16 @@ pub fn search(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::vhc::{LeadModel, ObjectClass, Vhc};
+    use crate::vhc::Vhc;
 
     #[test]
     fn samples_lie_in_the_set_and_cover_bands() {
         let vhc = Vhc {
-            name: "t".into(),
-            class: ObjectClass::Car,
-            lead_model: LeadModel::SpeedLimited,
-            t_s: 0.2,
-            k: 1,
-            c1: 0.95,
-            c2: 0.1,
-            a_min: -4.0,
-            a_max: 2.0,
-            w_min: -0.05,
-            w_max: 0.05,
-            a_t_min: -1.0,
-            a_t_max: 0.5,
             v_min: 0.3,
             v_max: 36.0,
             v_t_min: 0.3,
             v_t_max: 36.0,
-            h_min: 5.0,
-            h_max: 220.0,
-            t_hmin: 0.9,
-            t_rel: None,
+            ..crate::vhc::test_vhc(1)
         };
         let m = Model::new(&vhc);
         let (a, b) = m.odd();

@@ -562,6 +562,34 @@ pub fn is_identifier(s: &str) -> bool {
         && s.len() <= 64
 }
 
+/// vhc1 of Table I in SI units with delay `k`, for unit tests.
+#[cfg(test)]
+pub(crate) fn test_vhc(k: usize) -> Vhc {
+    Vhc {
+        name: "t".into(),
+        class: ObjectClass::Car,
+        lead_model: LeadModel::SpeedLimited,
+        t_s: 0.2,
+        k,
+        c1: 0.95,
+        c2: 0.1,
+        a_min: -4.0,
+        a_max: 2.0,
+        w_min: -0.05,
+        w_max: 0.05,
+        a_t_min: -1.0,
+        a_t_max: 0.5,
+        v_min: 1.0 / 3.6,
+        v_max: 130.0 / 3.6,
+        v_t_min: 1.0 / 3.6,
+        v_t_max: 130.0 / 3.6,
+        h_min: 5.0,
+        h_max: 220.0,
+        t_hmin: 0.9,
+        t_rel: None,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
