@@ -49,6 +49,9 @@ pub struct Planned {
     /// Where the engine may write its files (under the workspace's `target/`).
     pub work_dir: PathBuf,
     pub notes: Vec<String>,
+    /// The crate declares a network (`[package.metadata.portcheck.network]`):
+    /// its manifest, for the three-step network check.
+    pub network_manifest: Option<PathBuf>,
 }
 
 impl Planned {
@@ -162,6 +165,7 @@ pub fn plan(controllers: &[Controller], filter: &Filter) -> Result<Vec<Planned>,
                         timeout_s: c.timeout_s,
                         work_dir: work.join(format!("{}-{}-{}", v.name, class, jobs.len())),
                         notes: notes.clone(),
+                        network_manifest: c.network.as_ref().map(|_| c.manifest.clone()),
                     });
                 }
             }
@@ -397,6 +401,7 @@ mod tests {
             timeout_s: None,
             work_dir: "target/x".into(),
             notes: vec![],
+            network_manifest: None,
         }
     }
 

@@ -379,6 +379,9 @@ mod engine {
                 set: job.set.clone(),
                 params: job.params.clone(),
             };
+            if let Some(manifest) = &job.network_manifest {
+                return self.run_network(job, manifest, timeout);
+            }
             let r = check::check(&j, &opts, progress);
             Outcome {
                 verdict: r.verdict,
@@ -386,6 +389,74 @@ mod engine {
                 cbmc_runs: r.cbmc_runs,
                 cells: r.cells,
                 notes: r.notes,
+            }
+        }
+    }
+
+    impl Checker {
+        /// The three-step network check (integration, CBMC on the deployment
+        /// code with the reduced network, the exact verifier): SAFE only if all three are.
+        fn run_network(
+            &self,
+            job: &Planned,
+            manifest: &std::path::Path,
+            timeout: Duration,
+        ) -> Outcome {
+            use portcheck::netverify::{
+                cbmc_code_check, three_step, NetVerifyOptions, NetworkCrate,
+            };
+            let t0 = std::time::Instant::now();
+            let net = match NetworkCrate::load(manifest) {
+                Ok(n) => n,
+                Err(e) => {
+                    return Outcome {
+                        verdict: portcheck::verdict::Verdict::Inconclusive {
+                            reason: format!("network table: {e}"),
+                        },
+                        seconds: t0.elapsed().as_secs_f64(),
+                        cbmc_runs: 0,
+                        cells: 0,
+                        notes: vec![],
+                    }
+                }
+            };
+            let engine = cbmc_code_check(
+                self.cbmc.clone(),
+                job.set.clone(),
+                self.unwind,
+                timeout,
+                job.work_dir.join("cbmc"),
+            );
+            let opts = NetVerifyOptions {
+                timeout,
+                ..NetVerifyOptions::default()
+            };
+            let r = three_step(
+                &net.job(&job.model, &job.set, &job.params, &job.work_dir, opts),
+                Some(&engine),
+            );
+            let step = |name: &str, s: &portcheck::netverify::StepOutcome| {
+                format!(
+                    "{name}: {} in {:.2} s {}",
+                    s.verdict.label(),
+                    s.seconds,
+                    s.note
+                )
+            };
+            Outcome {
+                verdict: r.verdict,
+                seconds: t0.elapsed().as_secs_f64(),
+                cbmc_runs: 1,
+                cells: 0,
+                notes: vec![
+                    step("step 1 (integration)", &r.integration),
+                    step("step 2 (CBMC, reduced network)", &r.code_level),
+                    format!(
+                        "step 3 (verifier): {} in {:.2} s",
+                        r.verifier.verdict.label(),
+                        r.verifier.stats.seconds
+                    ),
+                ],
             }
         }
     }
