@@ -210,25 +210,37 @@ impl Polytope {
     /// The result describes the same set up to `tol`.
     pub fn remove_redundant(&mut self, tol: f64) {
         self.dedup(1e-12);
-        let mut i = 0;
-        while i < self.rows.len() {
-            let row = self.rows[i].clone();
-            let b = self.rhs[i];
-            // Maximise the row over the others, capped so it stays bounded.
-            let mut others = self.clone();
-            others.rhs[i] = b + 1.0;
-            let redundant = match others.maximize(&row) {
-                Outcome::Optimal { value, .. } => value <= b + tol,
-                Outcome::Infeasible => false, // empty set: keep everything, callers report emptiness
-                _ => false,
-            };
-            if redundant {
-                self.rows.remove(i);
-                self.rhs.remove(i);
-            } else {
-                i += 1;
+        let keep = self.irredundant(tol);
+        self.retain(&keep);
+    }
+
+    /// Which rows to keep, deciding row by row against the rows kept so far
+    /// (so of two duplicates one stays): row `i` goes when its maximum over
+    /// the others, with itself relaxed by 1 to stay bounded, is within `tol`.
+    pub fn irredundant(&self, tol: f64) -> Vec<bool> {
+        let mut keep = vec![true; self.len()];
+        for i in 0..self.len() {
+            let mut others = Polytope::empty_rep();
+            for j in (0..self.len()).filter(|&j| j != i && keep[j]) {
+                others.rows.push(self.rows[j].clone());
+                others.rhs.push(self.rhs[j]);
+            }
+            others.rows.push(self.rows[i].clone());
+            others.rhs.push(self.rhs[i] + 1.0);
+            // An infeasible or failed LP keeps the row: keeping errs on the safe side.
+            if let Outcome::Optimal { value, .. } = others.maximize(&self.rows[i]) {
+                keep[i] = value > self.rhs[i] + tol;
             }
         }
+        keep
+    }
+
+    /// Keep the rows whose flag is set.
+    pub fn retain(&mut self, keep: &[bool]) {
+        let mut it = keep.iter();
+        self.rows.retain(|_| *it.next().unwrap());
+        let mut it = keep.iter();
+        self.rhs.retain(|_| *it.next().unwrap());
     }
 
     /// Fourier-Motzkin elimination of coordinate `k` (exact projection).

@@ -370,42 +370,10 @@ fn implied_by_parallel(p: &Polytope, row: &[f64], rhs: f64) -> bool {
 
 /// Redundancy removal that keeps the birth tags aligned with the rows.
 fn remove_redundant(w: &mut Working) {
-    let keep: Vec<bool> = {
-        let p = &w.poly;
-        let mut keep = vec![true; p.len()];
-        for i in 0..p.len() {
-            let mut others = Polytope::empty_rep();
-            for j in 0..p.len() {
-                if j != i && keep[j] {
-                    others.rows.push(p.rows[j].clone());
-                    others.rhs.push(p.rhs[j]);
-                }
-            }
-            others.rows.push(p.rows[i].clone());
-            others.rhs.push(p.rhs[i] + 1.0);
-            if let Outcome::Optimal { value, .. } = others.maximize(&p.rows[i]) {
-                if value <= p.rhs[i] + CUT_TOL {
-                    keep[i] = false;
-                }
-            }
-        }
-        keep
-    };
-    let mut i = 0;
-    w.poly.rows.retain(|_| {
-        i += 1;
-        keep[i - 1]
-    });
-    let mut i = 0;
-    w.poly.rhs.retain(|_| {
-        i += 1;
-        keep[i - 1]
-    });
-    let mut i = 0;
-    w.born.retain(|_| {
-        i += 1;
-        keep[i - 1]
-    });
+    let keep = w.poly.irredundant(CUT_TOL);
+    w.poly.retain(&keep);
+    let mut it = keep.iter();
+    w.born.retain(|_| *it.next().unwrap());
 }
 
 /// The independent certificate check of a safe set against its VHC.
@@ -466,7 +434,7 @@ pub fn verify(set: &SafeSet, vhc: &Vhc) -> Result<Certificate, RcisError> {
      -> Result<f64, String> {
         let norm = scaled_norm(row);
         if norm < polytope::ZERO_ROW {
-            return Ok(rhs / 1.0 + CERT_MARGIN);
+            return Ok(rhs + CERT_MARGIN);
         }
         let ub = match lp::maximize_dense(row, rows, rhs_v) {
             Outcome::Optimal { dual, .. } => lp::upper_bound(row, rows, rhs_v, &dual, blo, bhi),
