@@ -76,26 +76,9 @@ impl Admissible {
             let mut rows = Vec::with_capacity(g.len());
             let mut wc = Vec::with_capacity(g.len());
             for (i, (gi, ri)) in g.iter().zip(rhs).enumerate() {
-                // gi . (A z + B a + Bf aT + E w)
-                let mut coef = vec![0.0; n];
-                for (j, c) in coef.iter_mut().enumerate() {
-                    *c = (0..n).map(|r| gi[r] * model.a[(r, j)]).sum();
-                }
-                let cmd: f64 = (0..n).map(|r| gi[r] * model.b[r]).sum();
-                let beta: f64 = (0..n).map(|r| gi[r] * model.bf[r]).sum();
-                let eps: f64 = (0..n).map(|r| gi[r] * model.e[r]).sum();
-                let lead_hi = beta >= 0.0;
-                let end = if lead_hi { band.hi } else { band.lo };
-                coef[VT] += beta * end.c1;
-                let w = if eps >= 0.0 { v.w_max } else { v.w_min };
-                let r = ri - beta * end.c0 - eps * w;
-                rows.push(LiftedRow {
-                    row: i,
-                    z: coef,
-                    cmd,
-                    rhs: r,
-                });
-                wc.push(WorstCase { lead_hi, w });
+                let (row, w) = Self::lift(model, &band, i, gi, *ri);
+                rows.push(row);
+                wc.push(w);
             }
             bands.push(BandRows { band, rows });
             worst.push(wc);
@@ -107,6 +90,34 @@ impl Admissible {
             bands,
             worst,
         }
+    }
+
+    /// Row `i` of the target, `gi . z+ <= ri`, for the worst `(a_T, w)` on `band`.
+    fn lift(model: &Model, band: &Band, i: usize, gi: &[f64], ri: f64) -> (LiftedRow, WorstCase) {
+        let n = model.n;
+        let v = &model.vhc;
+        // gi . (A z + B a + Bf aT + E w)
+        let mut coef = vec![0.0; n];
+        for (j, c) in coef.iter_mut().enumerate() {
+            *c = (0..n).map(|r| gi[r] * model.a[(r, j)]).sum();
+        }
+        let cmd: f64 = (0..n).map(|r| gi[r] * model.b[r]).sum();
+        let beta: f64 = (0..n).map(|r| gi[r] * model.bf[r]).sum();
+        let eps: f64 = (0..n).map(|r| gi[r] * model.e[r]).sum();
+        let lead_hi = beta >= 0.0;
+        let end = if lead_hi { band.hi } else { band.lo };
+        coef[VT] += beta * end.c1;
+        let w = if eps >= 0.0 { v.w_max } else { v.w_min };
+        let rhs = ri - beta * end.c0 - eps * w;
+        (
+            LiftedRow {
+                row: i,
+                z: coef,
+                cmd,
+                rhs,
+            },
+            WorstCase { lead_hi, w },
+        )
     }
 
     /// Bands whose closed lead-speed interval contains `v_t` (two at a border).

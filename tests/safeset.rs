@@ -54,18 +54,20 @@ fn committed_sets_contain_safe_and_exclude_unsafe_probes() {
             "{name}: (30, 10, 40)"
         );
     }
-    assert!(
-        seen >= 2,
-        "the case-study sets of vhc1 and vhc2 are committed"
+    assert_eq!(
+        seen, 3,
+        "the case-study sets of vhc1, vhc2 and vhc3 are committed"
     );
 }
 
 #[test]
-fn committed_vhc1_set_passes_the_independent_certificate() {
-    let v = vhc("vhc1", ObjectClass::Car);
-    let set = set_of(&v).expect("vhc1 car set committed");
-    let cert = rcis::verify(&set, &v).unwrap();
-    assert!(cert.checked && cert.worst_slack >= 0.0);
+fn committed_vhc1_and_vhc3_sets_pass_the_independent_certificate() {
+    for name in ["vhc1", "vhc3"] {
+        let v = vhc(name, ObjectClass::Car);
+        let set = set_of(&v).expect("car set committed");
+        let cert = rcis::verify(&set, &v).unwrap();
+        assert!(cert.checked && cert.worst_slack >= 0.0, "{name}");
+    }
 }
 
 #[test]
