@@ -162,7 +162,7 @@ impl Cbmc {
             cmd.args(solver_flags(s));
         }
         let started = Instant::now();
-        let res = run_limited(cmd, opts.timeout, opts.memory_bytes);
+        let res = run_limited(cmd, opts.timeout, opts.memory_bytes, opts.cancel.as_deref());
         let seconds = started.elapsed().as_secs_f64();
         let (status, stdout, stderr) = match res {
             Ok(r) => r,
@@ -242,6 +242,11 @@ pub struct RunOptions {
     pub unwind: u32,
     pub solver: Option<String>,
     pub checks: Checks,
+    /// Set by another thread when the answer is no longer needed (another
+    /// cell already decided the job): the run is killed and reports
+    /// [`RunStatus::Cancelled`], so a counterexample is not held back by a
+    /// long run elsewhere.
+    pub cancel: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
 impl RunOptions {
@@ -252,6 +257,7 @@ impl RunOptions {
             unwind,
             solver,
             checks: Checks::default(),
+            cancel: None,
         }
     }
 
@@ -305,6 +311,8 @@ pub enum RunStatus {
         cprover_status: Option<String>,
     },
     Timeout,
+    /// Killed because [`RunOptions::cancel`] was set: no answer.
+    Cancelled,
     OutOfMemory,
     /// Killed by a signal, could not be started, or exited without results.
     Crashed(String),
@@ -410,6 +418,7 @@ impl RunOutcome {
         };
         Some(match &self.status {
             RunStatus::Timeout => format!("CBMC timed out after {:.1} s", self.seconds),
+            RunStatus::Cancelled => "CBMC was stopped (the job was already decided)".into(),
             RunStatus::OutOfMemory => "CBMC ran out of memory".into(),
             RunStatus::Crashed(m) => with(format!("CBMC crashed ({m})")),
             RunStatus::Garbled(m) => format!("CBMC output did not parse ({m})"),
@@ -439,11 +448,13 @@ impl RunOutcome {
 }
 
 /// Spawn in its own process group with `RLIMIT_AS`; kill the whole group at
-/// the deadline. Returns (exit code or signal text, stdout, stderr).
+/// the deadline or when `cancel` is set. Returns (exit code or signal text,
+/// stdout, stderr).
 pub(crate) fn run_limited(
     mut cmd: Command,
     timeout: Duration,
     memory: Option<u64>,
+    cancel: Option<&std::sync::atomic::AtomicBool>,
 ) -> std::io::Result<(ExitKind, Vec<u8>, Vec<u8>)> {
     use std::os::unix::process::{CommandExt, ExitStatusExt};
     cmd.stdin(Stdio::null())
@@ -480,13 +491,14 @@ pub(crate) fn run_limited(
         v
     });
     let deadline = Instant::now() + timeout;
-    let mut timed_out = false;
+    let (mut timed_out, mut cancelled) = (false, false);
     let status = loop {
         if let Some(s) = child.try_wait()? {
             break s;
         }
-        if Instant::now() >= deadline {
-            timed_out = true;
+        cancelled = cancel.is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed));
+        if cancelled || Instant::now() >= deadline {
+            timed_out = !cancelled;
             // SAFETY: signalling our own child's process group.
             unsafe {
                 libc::kill(-pid, libc::SIGKILL);
@@ -501,7 +513,9 @@ pub(crate) fn run_limited(
     }
     let stdout = t_out.join().unwrap_or_default();
     let stderr = t_err.join().unwrap_or_default();
-    let kind = if timed_out {
+    let kind = if cancelled {
+        ExitKind::Cancelled
+    } else if timed_out {
         ExitKind::Timeout
     } else if let Some(code) = status.code() {
         ExitKind::Code(code)
@@ -516,6 +530,7 @@ pub(crate) enum ExitKind {
     Code(i32),
     Signal(i32),
     Timeout,
+    Cancelled,
 }
 
 #[derive(Deserialize)]
@@ -587,6 +602,9 @@ fn interpret(kind: ExitKind, stdout: &[u8], stderr: &[u8], seconds: f64) -> RunO
     };
     if kind == ExitKind::Timeout {
         return done(RunStatus::Timeout, vec![], messages);
+    }
+    if kind == ExitKind::Cancelled {
+        return done(RunStatus::Cancelled, vec![], messages);
     }
     let parsed: Result<Vec<serde_json::Value>, _> = serde_json::from_str(&text);
     let items = match parsed {
@@ -662,7 +680,7 @@ fn interpret(kind: ExitKind, stdout: &[u8], stderr: &[u8], seconds: f64) -> RunO
                 RunStatus::Crashed(format!("killed by signal {s}"))
             }
         }
-        ExitKind::Timeout => unreachable!(),
+        ExitKind::Timeout | ExitKind::Cancelled => unreachable!(),
     };
     done(status, properties, messages)
 }

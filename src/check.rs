@@ -94,7 +94,7 @@ use crate::safeset::SafeSet;
 use crate::verdict::{Counterexample, Verdict, Violated};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::{Mutex, OnceLock};
+use std::sync::{Arc, Mutex, OnceLock};
 use std::time::{Duration, Instant};
 
 #[derive(Debug, Clone)]
@@ -273,7 +273,8 @@ struct Engine<'a> {
     scale: Vec<f64>,
     odd_lo: Vec<f64>,
     odd_hi: Vec<f64>,
-    stop: AtomicBool,
+    /// Set when a cell decided the job; also kills running CBMC processes.
+    stop: Arc<AtomicBool>,
     stats: Stats,
     notes: Mutex<Vec<String>>,
 }
@@ -381,6 +382,7 @@ impl<'a> Engine<'a> {
             vec![0, 1, 2]
         };
         let (odd_lo, odd_hi) = odd_box(model);
+        let stop = Arc::new(AtomicBool::new(false));
         Ok(Engine {
             job,
             opts,
@@ -395,12 +397,15 @@ impl<'a> Engine<'a> {
             adapter,
             replay,
             checked: OnceLock::new(),
-            run_opts: RunOptions::new(opts.timeout, opts.unwind, opts.solver.clone()),
+            run_opts: RunOptions {
+                cancel: Some(stop.clone()),
+                ..RunOptions::new(opts.timeout, opts.unwind, opts.solver.clone())
+            },
             split_dims,
             scale: model.scale(),
             odd_lo,
             odd_hi,
-            stop: AtomicBool::new(false),
+            stop,
             stats: Stats::default(),
             notes: Mutex::new(vec![]),
         })
@@ -550,8 +555,9 @@ impl<'a> Engine<'a> {
         out
     }
 
-    /// CBMC on the full step at a concrete state.
-    fn concrete(&self, z: &[f64]) -> (cbmc::RunOutcome, PathBuf) {
+    /// CBMC on the full step at a concrete state, lead acceleration and
+    /// disturbance: it evaluates the code bit-precisely, nothing to search.
+    fn concrete(&self, z: &[f64], a_t: f64, w: f64) -> (cbmc::RunOutcome, PathBuf) {
         static SEQ: AtomicUsize = AtomicUsize::new(0);
         let set = &self.job.set;
         let text = harness::step(
@@ -559,7 +565,7 @@ impl<'a> Engine<'a> {
             self.model(),
             &set.a,
             &set.b,
-            &StepState::Concrete(z),
+            &StepState::Witness { z, a_t, w },
         );
         let path = self.dir.join(format!(
             "concrete-{}.c",
@@ -599,7 +605,7 @@ impl<'a> Engine<'a> {
         let Judgement::Violated { violated, a_t, w } = j else {
             return Outcome::Undecided("internal: confirmation of an admissible command".into());
         };
-        let (out, path) = self.concrete(z);
+        let (out, path) = self.concrete(z, a_t, w);
         let cx = |a_t: f64, w: f64, violated: Violated| {
             Outcome::Unsafe(Box::new(Counterexample {
                 state: z.to_vec(),
@@ -673,7 +679,10 @@ impl<'a> Engine<'a> {
     /// A run-time error: natively (crash/hang message) or by CBMC. Confirm by
     /// the other side.
     fn confirm_runtime(&self, z: &[f64], native: Option<&str>) -> Outcome {
-        let (out, path) = self.concrete(z);
+        // The controller does not see a_T or w: any admissible pair will do.
+        let (lo, hi) = self.model().lead_interval(z[VT]);
+        let v = &self.model().vhc;
+        let (out, path) = self.concrete(z, 0.5 * (lo + hi), 0.5 * (v.w_min + v.w_max));
         let fails = out.failures();
         if let Some(p) = fails.iter().find(|p| p.is_unwinding()) {
             return Outcome::Undecided(format!(
@@ -1234,6 +1243,9 @@ impl<'a> Engine<'a> {
                 let _ = std::fs::remove_file(&path);
             }
             return CellRun::Proved;
+        }
+        if out.status == cbmc::RunStatus::Cancelled {
+            return CellRun::Decided(Outcome::Stopped);
         }
         if out.status == cbmc::RunStatus::Timeout && c.timeouts < MAX_TIMEOUT_SPLITS {
             return CellRun::TimedOut(format!(

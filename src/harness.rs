@@ -8,8 +8,9 @@
 //! * [`step`] with [`StepState::Polytope`]: the whole closed-loop step of
 //!   DESIGN.md section 1 on a region of `S` (the naive monolithic check).
 //! * [`step`] with [`StepState::Concrete`]: the same step at one concrete
-//!   state, with nondeterministic lead and disturbance, to confirm a
-//!   counterexample with CBMC.
+//!   state, with nondeterministic lead and disturbance; with
+//!   [`StepState::Witness`] also the lead acceleration and disturbance are
+//!   concrete, so CBMC only evaluates (seconds): counterexample confirmation.
 //!
 //! Numbers reach C as exact hex-float literals ([`hexf`]), so the C sees the
 //! same doubles as Rust.
@@ -294,8 +295,11 @@ pub fn cell(meta: &Meta, c: &Cell) -> String {
 /// Where the state of a step harness comes from.
 #[derive(Debug, Clone)]
 pub enum StepState<'a> {
-    /// One concrete state (counterexample confirmation).
+    /// One concrete state, any admissible lead acceleration and disturbance.
     Concrete(&'a [f64]),
+    /// One concrete state, lead acceleration and disturbance (a witness to
+    /// confirm: nothing is left for the solver to search).
+    Witness { z: &'a [f64], a_t: f64, w: f64 },
     /// Any state in the box `[lo, hi]` that satisfies every row of `S`.
     Polytope { lo: &'a [f64], hi: &'a [f64] },
 }
@@ -307,7 +311,7 @@ pub fn step(meta: &Meta, model: &Model, a: &[Vec<f64>], b: &[f64], state: &StepS
     let v = &model.vhc;
     let names = v.state_names();
     let (zmax, coords, state_kind): (Vec<f64>, Vec<Coord>, String) = match state {
-        StepState::Concrete(zc) => (
+        StepState::Concrete(zc) | StepState::Witness { z: zc, .. } => (
             zc.iter().map(|x| x.abs()).collect(),
             (0..n)
                 .map(|j| Coord {
@@ -338,7 +342,7 @@ pub fn step(meta: &Meta, model: &Model, a: &[Vec<f64>], b: &[f64], state: &StepS
         ),
     };
     let assumed: Vec<RowCtx> = match state {
-        StepState::Concrete(_) => vec![],
+        StepState::Concrete(_) | StepState::Witness { .. } => vec![],
         StepState::Polytope { .. } => a
             .iter()
             .zip(b)
@@ -402,13 +406,17 @@ pub fn step(meta: &Meta, model: &Model, a: &[Vec<f64>], b: &[f64], state: &StepS
         .abs()
         .max(v.v_t_max.abs())
         .max(zmax[crate::model::VT]);
+    let (a_t_value, w_value) = match state {
+        StepState::Witness { a_t, w, .. } => (hexf(*a_t), hexf(*w)),
+        _ => (String::new(), String::new()),
+    };
     let lead_tol = 4.0 * 2.0 * U * (vt_max_abs + v.t_s * at_max) + f64::MIN_POSITIVE;
     render(
         "step.c.j2",
         context! {
             unit => safe_name(&meta.unit), vhc => safe_name(&meta.vhc), class => safe_name(&meta.class),
             adapter => ADAPTER_FN, n, coords => Value::from(minijinja::value::Serde(&coords)), assumed => Value::from(minijinja::value::Serde(&assumed)),
-            asserted => Value::from(minijinja::value::Serde(&asserted)), next, state_kind, speed_limited,
+            asserted => Value::from(minijinja::value::Serde(&asserted)), next, state_kind, speed_limited, a_t_value, w_value,
             a_t_min => hexf(v.a_t_min), a_t_max => hexf(v.a_t_max), t_s => hexf(v.t_s),
             v_t_min_loose => hexf(next_down(v.v_t_min - lead_tol)), v_t_max_loose => hexf(next_up(v.v_t_max + lead_tol)),
             lead_tol => format!("{lead_tol:.3e}"),

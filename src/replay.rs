@@ -162,7 +162,8 @@ impl Replay {
             cmd.arg("--trap");
             cmd.env("ASAN_OPTIONS", "detect_leaks=0:abort_on_error=0");
         }
-        let (kind, _stdout, stderr) = run_limited(cmd, timeout, None).map_err(io(&self.exe))?;
+        let (kind, _stdout, stderr) =
+            run_limited(cmd, timeout, None, None).map_err(io(&self.exe))?;
         let got = std::fs::read_to_string(&output).unwrap_or_default();
         let _ = std::fs::remove_file(&input);
         let _ = std::fs::remove_file(&output);
@@ -193,7 +194,7 @@ impl Replay {
                     }
                     ExitKind::Signal(s) => format!("killed by signal {s}"),
                     ExitKind::Code(c) => format!("exit status {c}"),
-                    ExitKind::Timeout => unreachable!(),
+                    ExitKind::Timeout | ExitKind::Cancelled => "stopped".to_string(),
                 };
                 Stop::Crashed {
                     at,
