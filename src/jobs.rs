@@ -55,6 +55,16 @@ pub struct Planned {
 }
 
 impl Planned {
+    /// Stable identity of the job (`report::job_id`), for shards and merging.
+    pub fn id(&self) -> String {
+        crate::report::job_id(
+            &self.controller,
+            &self.vhc.name,
+            self.vhc.class,
+            &self.params,
+        )
+    }
+
     pub fn label(&self) -> String {
         format!(
             "{} {} {} [{}]",
@@ -67,7 +77,7 @@ impl Planned {
 }
 
 /// What an engine says about one job.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct Outcome {
     pub verdict: Verdict,
     pub seconds: f64,
@@ -281,31 +291,39 @@ pub fn run(
                     &format!("{label}: {} ({seconds:.1} s)", out.verdict.label()),
                     true,
                 );
-                let mut notes = job.notes.clone();
-                notes.extend(out.notes);
-                let mut r = Record {
-                    controller: job.controller.clone(),
-                    package: job.package.clone(),
-                    entry: job.entry.clone(),
-                    vhc: job.vhc.name.clone(),
-                    vhc_file: job.vhc_file.clone(),
-                    safe_set: job.set_path.clone(),
-                    class: job.vhc.class,
-                    params: job.params.clone(),
-                    verdict: String::new(),
-                    reason: None,
-                    counterexample: None,
-                    seconds,
-                    cbmc_runs: out.cbmc_runs,
-                    cells: out.cells,
-                    notes,
-                    cbmc_version: version.clone(),
-                };
-                r.set_verdict(&out.verdict);
-                r
+                record(job, out, seconds, &version)
             })
             .collect()
     })
+}
+
+/// The report record of one job from its engine outcome.
+pub fn record(job: &Planned, out: Outcome, seconds: f64, cbmc_version: &str) -> Record {
+    let mut notes = job.notes.clone();
+    notes.extend(out.notes);
+    let mut r = Record {
+        controller: job.controller.clone(),
+        package: job.package.clone(),
+        entry: job.entry.clone(),
+        vhc: job.vhc.name.clone(),
+        vhc_file: job.vhc_file.clone(),
+        safe_set: job.set_path.clone(),
+        class: job.vhc.class,
+        params: job.params.clone(),
+        verdict: String::new(),
+        reason: None,
+        counterexample: None,
+        seconds,
+        cbmc_runs: out.cbmc_runs,
+        cells: out.cells,
+        notes,
+        cbmc_version: cbmc_version.to_string(),
+        cached: false,
+        entry_location: None,
+        plan_index: 0,
+    };
+    r.set_verdict(&out.verdict);
+    r
 }
 
 fn terminal_width() -> usize {

@@ -6,12 +6,15 @@
 
 pub mod adapter;
 pub mod admissible;
+pub mod cache;
 pub mod cbmc;
 pub mod check;
 pub mod controller;
 pub mod falsify;
 pub mod harness;
 pub mod jobs;
+pub mod junit;
+pub mod location;
 pub mod lp;
 pub mod metadata;
 pub mod model;
@@ -23,5 +26,7 @@ pub mod rcis;
 pub mod replay;
 pub mod report;
 pub mod safeset;
+pub mod sarif;
+pub mod shard;
 pub mod verdict;
 pub mod vhc;

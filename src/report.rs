@@ -2,6 +2,7 @@
 //! docs/results-schema.md) and the human summary table.
 
 use crate::controller::Params;
+pub use crate::location::Location;
 use crate::verdict::{self, Counterexample, Verdict, Violated};
 use crate::vhc::ObjectClass;
 use serde::{Deserialize, Serialize};
@@ -33,9 +34,35 @@ pub struct Record {
     pub notes: Vec<String>,
     /// `major.minor.patch` of the CBMC that produced the verdict.
     pub cbmc_version: String,
+    /// The verdict came from the cache (`target/portcheck/cache`), not from a check in this run.
+    #[serde(default)]
+    pub cached: bool,
+    /// Where the entry point is defined (for SARIF); null if not found.
+    #[serde(default)]
+    pub entry_location: Option<Location>,
+    /// Position of the job in the planned list before sharding (merge restores this order).
+    #[serde(default)]
+    pub plan_index: usize,
+}
+
+/// Stable identity of a job: controller, VHC, class and the exact parameter values.
+pub fn job_id(controller: &str, vhc: &str, class: ObjectClass, params: &Params) -> String {
+    // `{}` of an f64 is its shortest round-trip form: equal ids <=> equal values.
+    let mut s = format!(
+        "{controller}/{vhc}/{class}/v_d={}/t_hd={}",
+        params.v_d, params.t_hd
+    );
+    for (k, v) in &params.extra {
+        s.push_str(&format!("/{k}={v}"));
+    }
+    s
 }
 
 impl Record {
+    pub fn id(&self) -> String {
+        job_id(&self.controller, &self.vhc, self.class, &self.params)
+    }
+
     /// Fill the verdict fields from an engine verdict.
     pub fn set_verdict(&mut self, v: &Verdict) {
         self.verdict = v.label().to_string();
@@ -123,7 +150,20 @@ pub struct Results {
     /// Exit status of the run (DESIGN.md section 4).
     pub exit_code: i32,
     pub summary: Summary,
+    /// Set when the run checked one shard of the planned jobs (`--shard I/N`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shard: Option<ShardInfo>,
     pub jobs: Vec<Record>,
+}
+
+/// Which share of the planned jobs a sharded run checked.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ShardInfo {
+    /// 1-based shard index.
+    pub index: usize,
+    pub count: usize,
+    /// Jobs planned before sharding (the same for every shard of one run).
+    pub planned: usize,
 }
 
 impl Results {
@@ -144,6 +184,7 @@ impl Results {
                 unsafe_: count("UNSAFE"),
                 inconclusive: count("INCONCLUSIVE"),
             },
+            shard: None,
             jobs,
         }
     }
@@ -251,11 +292,25 @@ impl Results {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use std::collections::BTreeMap;
 
-    fn record(v: &Verdict) -> Record {
+    pub(crate) fn cex() -> Counterexample {
+        Counterexample {
+            state: vec![10.0, 5.0, 20.0, 0.0],
+            a_t: -1.0,
+            w: 0.05,
+            command: 2.0,
+            violated: Violated::Containment {
+                row: 7,
+                excess: 0.25,
+            },
+            replayed: true,
+        }
+    }
+
+    pub(crate) fn record(v: &Verdict) -> Record {
         let mut r = Record {
             controller: "acc".into(),
             package: "acc".into(),
@@ -278,6 +333,9 @@ mod tests {
             cells: 2,
             notes: vec![],
             cbmc_version: "6.6.0".into(),
+            cached: false,
+            entry_location: None,
+            plan_index: 0,
         };
         r.set_verdict(v);
         r

@@ -5,9 +5,10 @@
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use portcheck::cache::Cache;
 use portcheck::jobs::{self, Engine, Filter, Progress};
 use portcheck::metadata::{self, Selection};
-use portcheck::report::Results;
+use portcheck::report::{Record, Results, ShardInfo};
 use portcheck::verdict::exit;
 use portcheck::vhc::ObjectClass;
 use std::io::IsTerminal;
@@ -66,6 +67,10 @@ enum Color {
 enum Format {
     Human,
     Json,
+    /// JUnit XML: a testsuite per (controller, VHC), a testcase per job.
+    Junit,
+    /// SARIF 2.1.0: a result per UNSAFE or INCONCLUSIVE job.
+    Sarif,
 }
 
 #[derive(Subcommand, Debug)]
@@ -76,6 +81,21 @@ enum Cmd {
     Rcis(RcisArgs),
     /// Report the tools portcheck needs (CBMC, libclang, a C compiler).
     Doctor,
+    /// Combine the JSON results of `--shard` runs into one report and one exit status.
+    Merge(MergeArgs),
+}
+
+#[derive(Args, Debug, Clone)]
+struct MergeArgs {
+    /// JSON results files (`check --format json --output FILE`), one per shard.
+    #[arg(value_name = "FILE", required = true)]
+    files: Vec<PathBuf>,
+    /// Output format.
+    #[arg(long, value_enum, default_value_t = Format::Human)]
+    format: Format,
+    /// Write the report to FILE instead of stdout.
+    #[arg(long, value_name = "FILE")]
+    output: Option<PathBuf>,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -110,6 +130,12 @@ struct CheckArgs {
     /// Validate everything and list the jobs without running them.
     #[arg(long)]
     list: bool,
+    /// Check every job again instead of answering from target/portcheck/cache (fresh verdicts are still stored).
+    #[arg(long)]
+    no_cache: bool,
+    /// Run only shard I of N (1-based) of the planned jobs; merge the shards' JSON with `cargo portcheck merge`.
+    #[arg(long, value_name = "I/N")]
+    shard: Option<portcheck::shard::Shard>,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -168,6 +194,7 @@ fn run(cli: Cli) -> Result<i32> {
         Some(Cmd::Doctor) => doctor(),
         Some(Cmd::Rcis(a)) => rcis(&g, a),
         Some(Cmd::Check(a)) => check(&g, a),
+        Some(Cmd::Merge(a)) => merge(&g, a),
         None => check(&g, cli.check),
     }
 }
@@ -186,13 +213,65 @@ fn check(g: &Global, a: CheckArgs) -> Result<i32> {
         vhc: a.vhc.clone(),
         class: a.class,
     };
-    let planned = jobs::plan(&controllers, &filter)?;
+    let all = jobs::plan(&controllers, &filter)?;
+    let total = all.len();
+    let ids: Vec<String> = all.iter().map(|j| j.id()).collect();
+    let keep: Vec<usize> = match a.shard {
+        Some(s) => s.select(&ids),
+        None => (0..total).collect(),
+    };
+    let mut all: Vec<Option<jobs::Planned>> = all.into_iter().map(Some).collect();
+    // (position in the full plan, job)
+    let planned: Vec<(usize, jobs::Planned)> = keep
+        .iter()
+        .map(|&i| (i, all[i].take().expect("each job selected once")))
+        .collect();
     if a.list {
-        for j in &planned {
+        for (_, j) in &planned {
             println!("{}\t{}", j.label(), j.set_path.display());
         }
         return Ok(exit::SAFE);
     }
+    let engine = engine::make(&a, 1)?;
+    let run_key = portcheck::cache::RunKey {
+        cbmc_version: engine.version(),
+        cc_version: portcheck::cache::cc_version(),
+        timeout_s: a.timeout,
+        unwind: a.unwind,
+        solver: a.solver.clone(),
+        falsify_samples: a.falsify_samples,
+    };
+    // One cache per target directory (every controller of one workspace shares it).
+    let caches: Vec<(String, Cache)> = controllers
+        .iter()
+        .map(|c| (c.name.clone(), Cache::new(&c.target_dir)))
+        .collect();
+    let cache_of = |j: &jobs::Planned| {
+        caches
+            .iter()
+            .find(|(n, _)| *n == j.controller)
+            .map(|(_, c)| c)
+    };
+    let keys: Vec<Option<String>> = planned
+        .iter()
+        .map(|(_, j)| portcheck::cache::key(j, &run_key))
+        .collect();
+    let mut records: Vec<Option<Record>> = vec![None; planned.len()];
+    if !a.no_cache {
+        for (slot, ((_, j), k)) in records.iter_mut().zip(planned.iter().zip(&keys)) {
+            if let (Some(k), Some(c)) = (k, cache_of(j)) {
+                if let Some(out) = c.get(k) {
+                    let seconds = out.seconds;
+                    let mut r = jobs::record(j, out, seconds, &engine.version());
+                    r.cached = true;
+                    *slot = Some(r);
+                }
+            }
+        }
+    }
+    let todo: Vec<usize> = (0..planned.len())
+        .filter(|&i| records[i].is_none())
+        .collect();
     let cores = std::thread::available_parallelism()
         .map(|n| n.get())
         .unwrap_or(1);
@@ -200,10 +279,9 @@ fn check(g: &Global, a: CheckArgs) -> Result<i32> {
         .jobs
         .map(usize::from)
         .unwrap_or(cores)
-        .min(planned.len())
+        .min(todo.len())
         .max(1);
-    let threads = (cores / parallel).max(1);
-    let engine = engine::make(&a, threads)?;
+    let engine = engine.with_threads((cores / parallel).max(1));
     let progress = if g.quiet {
         Progress::Quiet
     } else if g.verbose > 0 {
@@ -214,26 +292,111 @@ fn check(g: &Global, a: CheckArgs) -> Result<i32> {
         }
     };
     if !g.quiet {
+        let shard = a
+            .shard
+            .map(|s| format!(" (shard {s} of {total} planned)"))
+            .unwrap_or_default();
         eprintln!(
-            "portcheck: {} job(s) on {} ({} at a time)",
+            "portcheck: {} job(s){shard}, {} answered from the cache, {} to check on {} ({} at a time)",
             planned.len(),
+            planned.len() - todo.len(),
+            todo.len(),
             engine.version_line(),
             parallel
         );
     }
-    let records = jobs::run(&planned, &engine, parallel, progress);
-    let results = Results::new(records, Some(engine.version()));
-    let to_stdout_tty = a.output.is_none() && std::io::stdout().is_terminal();
+    let run: Vec<jobs::Planned> = todo.iter().map(|&i| planned[i].1.clone()).collect();
+    let fresh = jobs::run(&run, &engine, parallel, progress);
+    for (&i, r) in todo.iter().zip(fresh) {
+        if let (Some(k), Some(c)) = (&keys[i], cache_of(&planned[i].1)) {
+            let job = &planned[i].1;
+            let out = jobs::Outcome {
+                verdict: r.to_verdict(),
+                seconds: r.seconds,
+                cbmc_runs: r.cbmc_runs,
+                cells: r.cells,
+                notes: r.notes[job.notes.len().min(r.notes.len())..].to_vec(),
+            };
+            if let Err(e) = c.put(k, &job.id(), &out) {
+                eprintln!(
+                    "warning: cannot write the cache entry of {} under {}: {e}",
+                    job.label(),
+                    c.dir.display()
+                );
+            }
+        }
+        records[i] = Some(r);
+    }
+    let locations: Vec<(String, Option<portcheck::location::Location>)> = controllers
+        .iter()
+        .map(|c| {
+            (
+                c.name.clone(),
+                portcheck::location::entry(&c.sources, &c.header, &c.entry),
+            )
+        })
+        .collect();
+    let records: Vec<Record> = records
+        .into_iter()
+        .zip(&planned)
+        .map(|(r, (index, _))| {
+            let mut r = r.expect("every job has a record");
+            r.plan_index = *index;
+            r.entry_location = locations
+                .iter()
+                .find(|(n, _)| *n == r.controller)
+                .and_then(|(_, l)| l.clone());
+            r
+        })
+        .collect();
+    let mut results = Results::new(records, Some(engine.version()));
+    results.shard = a.shard.map(|s| ShardInfo {
+        index: s.index,
+        count: s.count,
+        planned: total,
+    });
+    emit(g, &results, a.format, a.output.as_deref())?;
+    Ok(results.exit_code)
+}
+
+/// `cargo portcheck merge`: one report and one exit status from shard results.
+fn merge(g: &Global, a: MergeArgs) -> Result<i32> {
+    let inputs = a
+        .files
+        .iter()
+        .map(|f| portcheck::shard::read(f))
+        .collect::<Result<Vec<_>, _>>()?;
+    let (results, warnings) = portcheck::shard::merge(&inputs)?;
+    for w in warnings {
+        eprintln!("warning: {w}");
+    }
+    emit(g, &results, a.format, a.output.as_deref())?;
+    Ok(results.exit_code)
+}
+
+/// Write the report in `format` to `output` (a human summary then goes to stdout) or stdout.
+fn emit(
+    g: &Global,
+    results: &Results,
+    format: Format,
+    output: Option<&std::path::Path>,
+) -> Result<()> {
+    let to_stdout_tty = output.is_none() && std::io::stdout().is_terminal();
     let color = match g.color {
         Color::Always => true,
         Color::Never => false,
         Color::Auto => to_stdout_tty && std::env::var_os("NO_COLOR").is_none(),
     };
-    let text = match a.format {
-        Format::Human => results.to_human(color && a.output.is_none()),
+    let text = match format {
+        Format::Human => results.to_human(color && output.is_none()),
         Format::Json => results.to_json(),
+        Format::Junit => portcheck::junit::render(results),
+        Format::Sarif => {
+            let root = std::env::current_dir().context("cannot read the current directory")?;
+            portcheck::sarif::render(results, &root)
+        }
     };
-    match &a.output {
+    match output {
         Some(path) => {
             std::fs::write(path, &text)
                 .with_context(|| format!("cannot write the report to {}", path.display()))?;
@@ -246,7 +409,7 @@ fn check(g: &Global, a: CheckArgs) -> Result<i32> {
         }
         None => print!("{text}"),
     }
-    Ok(results.exit_code)
+    Ok(())
 }
 
 fn rcis(g: &Global, a: RcisArgs) -> Result<i32> {
@@ -348,6 +511,11 @@ mod engine {
     }
 
     impl Checker {
+        /// CBMC threads per job.
+        pub fn with_threads(self, threads: usize) -> Checker {
+            Checker { threads, ..self }
+        }
+
         pub fn version_line(&self) -> String {
             format!("cbmc {} ({})", self.version(), self.cbmc.path.display())
         }
