@@ -16,7 +16,8 @@
 //! depends on weight files this module does not enumerate.
 //!
 //! An entry is trusted only if it parses, carries this module's schema, this
-//! portcheck version and its own key, and a final verdict; anything else is
+//! portcheck version and its own key, a digest that matches its content, and
+//! a final verdict; anything else is
 //! a miss (the job is checked again and the entry overwritten), never a verdict.
 
 use crate::jobs::{Outcome, Planned};
@@ -86,6 +87,19 @@ struct Entry {
     key: String,
     job: String,
     outcome: Outcome,
+    /// SHA-256 of the key and the outcome's JSON: a damaged entry is a miss.
+    digest: String,
+}
+
+fn digest(key: &str, outcome: &Outcome) -> Option<String> {
+    let mut h = Sha256::new();
+    field(&mut h, "key", key.as_bytes());
+    field(
+        &mut h,
+        "outcome",
+        serde_json::to_string(outcome).ok()?.as_bytes(),
+    );
+    Some(hex(h.finalize()))
 }
 
 /// The cache directory of one target directory.
@@ -229,6 +243,7 @@ impl Cache {
         (e.schema == SCHEMA
             && e.portcheck_version == VERSION
             && e.key == key
+            && digest(key, &e.outcome).is_some_and(|d| d == e.digest)
             && is_final(&e.outcome.verdict))
         .then_some(e.outcome)
     }
@@ -248,6 +263,8 @@ impl Cache {
             key: key.into(),
             job: job_id.into(),
             outcome: outcome.clone(),
+            digest: digest(key, outcome)
+                .ok_or_else(|| std::io::Error::other("outcome does not serialise"))?,
         };
         let name = p.file_name().expect("entry file name").to_string_lossy();
         let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
@@ -316,7 +333,10 @@ mod tests {
         )
         .unwrap();
         assert!(c.get(k).is_none());
-        // A hand-edited INCONCLUSIVE entry is not trusted either.
+        // An edited verdict no longer matches the digest.
+        std::fs::write(c.path(k), text.replace("\"UNSAFE\"", "\"SAFE\"")).unwrap();
+        assert!(c.get(k).is_none());
+        // An INCONCLUSIVE entry is not trusted even with a valid digest.
         std::fs::write(
             c.path(k),
             serde_json::to_string(&Entry {
@@ -324,6 +344,7 @@ mod tests {
                 portcheck_version: VERSION.into(),
                 key: k.into(),
                 job: "j".into(),
+                digest: digest(k, &inc).unwrap(),
                 outcome: inc,
             })
             .unwrap(),

@@ -37,7 +37,11 @@ impl Crate {
     /// Box-shaped sets over the ODD, consistent with the VHC file (a test
     /// stand-in: only the front end reads them here, nothing is checked against them).
     pub fn write_safe_sets(&self, source_hash: Option<&str>) {
-        let file = vhc::load(&self.path("vhc/vhc1.toml")).unwrap();
+        self.write_safe_sets_for("vhc/vhc1.toml", source_hash);
+    }
+    /// [`Crate::write_safe_sets`] for another VHC file of the crate.
+    pub fn write_safe_sets_for(&self, vhc_rel: &str, source_hash: Option<&str>) {
+        let file = vhc::load(&self.path(vhc_rel)).unwrap();
         for class in ObjectClass::ALL {
             let v = file.class(class).unwrap();
             let n = 3 + v.k;
@@ -87,8 +91,14 @@ impl Crate {
                     inequalities: 2 * n,
                 },
             };
-            set.write(&self.path(&format!("vhc/{}", safeset::file_name(&v.name, class))))
-                .unwrap();
+            let dir = Path::new(vhc_rel).parent().unwrap();
+            set.write(
+                &self.path(
+                    &dir.join(safeset::file_name(&v.name, class))
+                        .to_string_lossy(),
+                ),
+            )
+            .unwrap();
         }
     }
     pub fn run(&self, args: &[&str], env: &[(&str, &str)]) -> Output {
@@ -188,4 +198,60 @@ pub fn list(dir: &Path, args: &[&str]) -> (Option<i32>, String, String) {
         String::from_utf8_lossy(&out.stdout).into(),
         String::from_utf8_lossy(&out.stderr).into(),
     )
+}
+
+/// A copy of `acc-scalar` with a second VHC (`vhc2`, a copy of vhc1 with
+/// another name) and the desired speeds `v_d_kmh`: 2 x len(v_d_kmh) jobs,
+/// each UNSAFE on the box sets (see tests/cli_check.rs), found fast.
+pub fn fleet(v_d_kmh: &str) -> Crate {
+    let c = Crate::new("acc-scalar");
+    let v1 = std::fs::read_to_string(c.path("vhc/vhc1.toml")).unwrap();
+    std::fs::write(
+        c.path("vhc/vhc2.toml"),
+        v1.replace("name = \"vhc1\"", "name = \"vhc2\""),
+    )
+    .unwrap();
+    c.write_safe_sets_for("vhc/vhc2.toml", None);
+    c.edit(
+        "Cargo.toml",
+        "vhc = [\"vhc/vhc1.toml\"]",
+        "vhc = [\"vhc/vhc1.toml\", \"vhc/vhc2.toml\"]",
+    );
+    c.edit(
+        "Cargo.toml",
+        "v_d_kmh = [130.0]",
+        &format!("v_d_kmh = {v_d_kmh}"),
+    );
+    c
+}
+
+/// Run `check --format json` and parse the results (exit status checked).
+pub fn check_json(
+    c: &Crate,
+    extra: &[&str],
+    env: &[(&str, &str)],
+    code: i32,
+) -> portcheck::report::Results {
+    let json = c.path("results.json");
+    let _ = std::fs::remove_file(&json);
+    let mut args = vec![
+        "check",
+        "-q",
+        "--format",
+        "json",
+        "--output",
+        json.to_str().unwrap(),
+        "--timeout",
+        "60",
+    ];
+    args.extend_from_slice(extra);
+    let out = c.run(&args, env);
+    assert_eq!(
+        out.status.code(),
+        Some(code),
+        "{args:?}\nstderr: {}\nstdout: {}",
+        String::from_utf8_lossy(&out.stderr),
+        String::from_utf8_lossy(&out.stdout)
+    );
+    portcheck::report::Results::from_json(&std::fs::read_to_string(&json).unwrap()).unwrap()
 }

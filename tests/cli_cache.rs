@@ -1,0 +1,155 @@
+//! The verdict cache through the real binary and the real CBMC: a second run
+//! answers every job from `target/portcheck/cache` without calling CBMC; a
+//! changed safe set or VHC file re-checks exactly its jobs; a corrupted entry
+//! is recomputed, never trusted; `--no-cache` checks everything again.
+
+mod common;
+use common::*;
+use portcheck::report::{Record, Results};
+use portcheck::safeset::{self, SafeSet};
+use std::os::unix::fs::PermissionsExt;
+
+/// A CBMC that logs every call but `--version` before running the real one.
+fn counting_cbmc(c: &Crate) -> (String, std::path::PathBuf) {
+    let real = portcheck::cbmc::Cbmc::locate()
+        .expect("CBMC installed")
+        .path;
+    let log = c.path("cbmc-calls.log");
+    let script = c.path("cbmc-counting");
+    std::fs::write(
+        &script,
+        format!(
+            "#!/bin/sh\ncase \"$1\" in --version) ;; *) echo call >> '{}' ;; esac\nexec '{}' \"$@\"\n",
+            log.display(),
+            real.display()
+        ),
+    )
+    .unwrap();
+    std::fs::set_permissions(&script, std::fs::Permissions::from_mode(0o755)).unwrap();
+    (script.to_str().unwrap().to_string(), log)
+}
+
+fn calls(log: &std::path::Path) -> usize {
+    std::fs::read_to_string(log)
+        .map(|s| s.lines().count())
+        .unwrap_or(0)
+}
+
+/// (job id, verdict, counterexample) of every job, in order.
+fn verdicts(r: &Results) -> Vec<(String, String, Option<String>)> {
+    r.jobs
+        .iter()
+        .map(|j| {
+            (
+                j.id(),
+                j.verdict.clone(),
+                j.counterexample
+                    .as_ref()
+                    .map(|c| serde_json::to_string(c).unwrap()),
+            )
+        })
+        .collect()
+}
+
+fn cached(r: &Results) -> Vec<(String, bool)> {
+    r.jobs.iter().map(|j| (j.vhc.clone(), j.cached)).collect()
+}
+
+#[test]
+fn second_run_from_cache_and_changes_invalidate_exactly_their_jobs() {
+    let c = fleet("[100.0, 130.0]");
+    let (cbmc, log) = counting_cbmc(&c);
+    let env = [("PORTCHECK_CBMC", cbmc.as_str())];
+
+    let first = check_json(&c, &[], &env, 10);
+    assert_eq!(first.jobs.len(), 4);
+    assert!(first
+        .jobs
+        .iter()
+        .all(|j| j.verdict == "UNSAFE" && !j.cached));
+    let entries = std::fs::read_dir(c.path("target/portcheck/cache"))
+        .unwrap()
+        .count();
+    assert!(entries >= 1, "no cache entry written");
+
+    // Nothing changed: every verdict from the cache, identical, no CBMC call.
+    let before = calls(&log);
+    let second = check_json(&c, &[], &env, 10);
+    assert_eq!(calls(&log), before, "the cached run called CBMC");
+    assert!(
+        second.jobs.iter().all(|j| j.cached),
+        "{:?}",
+        cached(&second)
+    );
+    assert_eq!(verdicts(&second), verdicts(&first));
+    let strip = |r: &Record| {
+        let mut r = r.clone();
+        r.cached = false;
+        r
+    };
+    assert_eq!(
+        second.jobs.iter().map(strip).collect::<Vec<_>>(),
+        first.jobs,
+        "a cached record differs from the checked one beyond the marker"
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(c.path("results.json")).unwrap()).unwrap();
+    assert_eq!(json["jobs"][0]["cached"], true);
+
+    // Another safe set of vhc2 (same VHC): only vhc2's jobs are checked again.
+    let p = c.path("vhc/vhc2.car.safeset.json");
+    let mut set = SafeSet::load(&p).unwrap();
+    let h = set.a.iter().position(|r| r[2] == 1.0).unwrap();
+    set.b[h] -= 10.0;
+    set.certificate.set_hash = safeset::set_hash(&set.a, &set.b);
+    set.write(&p).unwrap();
+    let third = check_json(&c, &[], &env, 10);
+    assert!(calls(&log) > before, "vhc2's jobs were not re-checked");
+    assert_eq!(
+        cached(&third),
+        [
+            ("vhc1".into(), true),
+            ("vhc1".into(), true),
+            ("vhc2".into(), false),
+            ("vhc2".into(), false)
+        ]
+    );
+
+    // A changed VHC file (and its re-written sets): only vhc1's jobs.
+    c.edit("vhc/vhc1.toml", "w_max_mps2 = 0.05", "w_max_mps2 = 0.04");
+    c.write_safe_sets(None);
+    let fourth = check_json(&c, &[], &env, 10);
+    assert_eq!(
+        cached(&fourth),
+        [
+            ("vhc1".into(), false),
+            ("vhc1".into(), false),
+            ("vhc2".into(), true),
+            ("vhc2".into(), true)
+        ]
+    );
+
+    // Corrupt every entry: all recomputed (and verdicts as before), none trusted.
+    let mut corrupted = 0;
+    for d in std::fs::read_dir(c.path("target/portcheck/cache")).unwrap() {
+        for f in std::fs::read_dir(d.unwrap().path()).unwrap() {
+            let f = f.unwrap().path();
+            let text = std::fs::read_to_string(&f).unwrap();
+            std::fs::write(&f, text.replace("UNSAFE", "SAFE")).unwrap();
+            corrupted += 1;
+        }
+    }
+    assert!(corrupted >= 4);
+    let fifth = check_json(&c, &[], &env, 10);
+    assert!(fifth
+        .jobs
+        .iter()
+        .all(|j| !j.cached && j.verdict == "UNSAFE"));
+
+    // --no-cache: everything checked again.
+    let before = calls(&log);
+    let sixth = check_json(&c, &["--no-cache"], &env, 10);
+    assert!(sixth.jobs.iter().all(|j| !j.cached));
+    assert!(calls(&log) > before);
+    assert_eq!(verdicts(&sixth), verdicts(&fifth));
+}
