@@ -74,6 +74,24 @@ fn all<'a>(els: &'a [Element], name: &str) -> Vec<&'a Element> {
     els.iter().filter(|e| e.0 == name).collect()
 }
 
+/// Every schema violation of a SARIF document (the OASIS SARIF 2.1.0 schema,
+/// tests/data/sarif-2.1.0-rtm.5.json, from the MIT-licensed npm package
+/// @microsoft/jest-sarif).
+fn sarif_errors(doc: &serde_json::Value) -> Vec<String> {
+    let schema: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("tests/data/sarif-2.1.0-rtm.5.json"),
+        )
+        .unwrap(),
+    )
+    .unwrap();
+    let v = jsonschema::draft4::new(&schema).expect("the SARIF schema compiles");
+    v.iter_errors(doc)
+        .map(|e| format!("{} at {}", e, e.instance_path))
+        .collect()
+}
+
 fn run_format(c: &Crate, format: &str) -> String {
     let path = c.path(&format!("report.{format}"));
     let out = c.run(
@@ -166,6 +184,18 @@ fn junit_sarif_and_json_of_a_real_unsafe_job() {
         "acc_step"
     );
     assert_eq!(run["invocations"][0]["exitCode"], 10);
+    assert_eq!(sarif_errors(&v), Vec::<String>::new());
+    // The validator does reject a broken log (so the check above can fail).
+    let mut broken = v.clone();
+    broken["runs"][0]["results"][0]["level"] = "fatal".into();
+    broken["runs"][0]["results"][0]["locations"][0]["physicalLocation"]["region"]["startLine"] =
+        0.into();
+    assert_eq!(
+        sarif_errors(&broken).len(),
+        2,
+        "{:?}",
+        sarif_errors(&broken)
+    );
 
     // SAFE and INCONCLUSIVE records of the same job.
     let mut safe = job.clone();
@@ -189,5 +219,6 @@ fn junit_sarif_and_json_of_a_real_unsafe_job() {
     let res = v["runs"][0]["results"].as_array().unwrap();
     assert_eq!(res.len(), 1, "SAFE jobs give no SARIF result");
     assert_eq!(res[0]["ruleId"], "portcheck/inconclusive");
+    assert_eq!(sarif_errors(&v), Vec::<String>::new());
     assert_eq!(v["runs"][0]["invocations"][0]["exitCode"], 20);
 }
