@@ -203,11 +203,12 @@ pub fn compute(vhc: &Vhc, opts: &RcisOptions) -> Result<SafeSet, RcisError> {
             band_poly.push(&e, band.band.v_t_hi / sc.s[VT], 0.0);
             e[VT] = -1.0;
             band_poly.push(&e, -band.band.v_t_lo / sc.s[VT], 0.0);
-            let cands = candidates(&band.rows, &fresh, &sc, vhc).map_err(|_| {
-                empty(format!(
+            let cands = candidates(&band.rows, &fresh, &sc, vhc, &r.poly.intersect(&band_poly))
+                .map_err(|_| {
+                    empty(format!(
                     "no command works anywhere on lead-speed band {b} at iteration {iterations}"
                 ))
-            })?;
+                })?;
             n_cands += cands.len();
             for (row, rhs) in cands {
                 if implied_by_parallel(&r.poly, &row, rhs) {
@@ -303,11 +304,16 @@ pub fn compute(vhc: &Vhc, opts: &RcisOptions) -> Result<SafeSet, RcisError> {
 
 /// Fourier-Motzkin candidates of one band that involve a fresh row, in
 /// scaled coordinates, normalised. `Err` when a combination holds nowhere.
+///
+/// A pair is skipped without its own LP when the two rows' maxima over
+/// `region` (one LP per row, not per pair) already show that the
+/// combination holds there: `max(p) + max(q) <= rhs` bounds `max(p + q)`.
 fn candidates(
     lifted: &[LiftedRow],
     fresh: &dyn Fn(usize) -> bool,
     sc: &Scaling,
     vhc: &Vhc,
+    region: &Polytope,
 ) -> Result<Vec<(Vec<f64>, f64)>, ()> {
     let n = sc.s.len();
     // (row in (y, alpha), rhs, fresh); alpha = a / s_a
@@ -343,12 +349,35 @@ fn candidates(
             emit(r.clone(), *b)?;
         }
     }
-    for (p, bp, fp) in &pos {
-        for (q, bq, fq) in &neg {
+    // Max over the region of each row's state part, per unit of command
+    // (+inf where no fresh pair needs it).
+    let zmax = |list: &[(&Vec<f64>, f64, bool)], other_fresh: bool| -> Vec<f64> {
+        list.par_iter()
+            .map(|(r, _, f)| {
+                if !(*f || other_fresh) {
+                    return f64::INFINITY;
+                }
+                let c = r[n].abs();
+                match region.maximize(&r[..n]) {
+                    Outcome::Optimal { value, .. } => value / c,
+                    Outcome::Infeasible => f64::NEG_INFINITY,
+                    _ => f64::INFINITY,
+                }
+            })
+            .collect()
+    };
+    let any_fresh = |list: &[(&Vec<f64>, f64, bool)]| list.iter().any(|(_, _, f)| *f);
+    let pos_max = zmax(&pos, any_fresh(&neg));
+    let neg_max = zmax(&neg, any_fresh(&pos));
+    for (i, (p, bp, fp)) in pos.iter().enumerate() {
+        for (j, (q, bq, fq)) in neg.iter().enumerate() {
             if !(*fp || *fq) {
                 continue;
             }
             let (cp, cq) = (p[n], -q[n]);
+            if pos_max[i] + neg_max[j] <= bp / cp + bq / cq + CUT_TOL {
+                continue;
+            }
             let row: Vec<f64> = p
                 .iter()
                 .zip(q.iter())
