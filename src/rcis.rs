@@ -367,8 +367,17 @@ fn candidates(
             .collect()
     };
     let any_fresh = |list: &[(&Vec<f64>, f64, bool)]| list.iter().any(|(_, _, f)| *f);
-    let pos_max = zmax(&pos, any_fresh(&neg));
-    let neg_max = zmax(&neg, any_fresh(&pos));
+    let n_fresh = |list: &[(&Vec<f64>, f64, bool)]| list.iter().filter(|(_, _, f)| *f).count();
+    let pairs = n_fresh(&pos) * neg.len() + (pos.len() - n_fresh(&pos)) * n_fresh(&neg);
+    // Worth it only when the pairs outnumber the rows (early iterations).
+    let (pos_max, neg_max) = if pairs > 2 * (pos.len() + neg.len()) {
+        (zmax(&pos, any_fresh(&neg)), zmax(&neg, any_fresh(&pos)))
+    } else {
+        (
+            vec![f64::INFINITY; pos.len()],
+            vec![f64::INFINITY; neg.len()],
+        )
+    };
     for (i, (p, bp, fp)) in pos.iter().enumerate() {
         for (j, (q, bq, fq)) in neg.iter().enumerate() {
             if !(*fp || *fq) {
