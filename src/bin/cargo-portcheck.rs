@@ -238,15 +238,22 @@ fn check(g: &Global, a: CheckArgs) -> Result<i32> {
             std::fs::write(path, &text)
                 .with_context(|| format!("cannot write the report to {}", path.display()))?;
             if !g.quiet {
-                print!(
-                    "{}",
-                    results.to_human(color && std::io::stdout().is_terminal())
-                );
+                print_out(&results.to_human(color && std::io::stdout().is_terminal()))?;
             }
         }
-        None => print!("{text}"),
+        None => print_out(&text)?,
     }
     Ok(results.exit_code)
+}
+
+/// Stdout without `print!`'s panic: a report that cannot be written (a full
+/// disk, a closed pipe) is an error (exit 1), never a silent success.
+fn print_out(text: &str) -> Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    out.write_all(text.as_bytes())
+        .and_then(|_| out.flush())
+        .context("cannot write the report to stdout")
 }
 
 fn rcis(g: &Global, a: RcisArgs) -> Result<i32> {

@@ -7,6 +7,8 @@ use portcheck::vhc::{self, ObjectClass};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+pub mod failure_modes;
+
 pub const BIN: &str = env!("CARGO_BIN_EXE_cargo-portcheck");
 
 /// A copy of a fixture crate in a temporary directory, with its safe sets.
@@ -16,14 +18,18 @@ pub struct Crate {
 
 impl Crate {
     pub fn new(name: &str) -> Crate {
+        let c = Crate::bare(name);
+        c.write_safe_sets(None);
+        c
+    }
+    /// A copy of a fixture crate without safe sets.
+    pub fn bare(name: &str) -> Crate {
         let src = Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("tests/fixtures")
             .join(name);
         let dir = tempfile::tempdir().unwrap();
         copy(&src, dir.path());
-        let c = Crate { dir };
-        c.write_safe_sets(None);
-        c
+        Crate { dir }
     }
     pub fn path(&self, rel: &str) -> PathBuf {
         self.dir.path().join(rel)

@@ -5,6 +5,7 @@ use anyhow::Result;
 use clap::{Parser, Subcommand};
 
 mod demo;
+mod failure_modes;
 mod mpc;
 mod nn_train;
 mod rcis;
@@ -20,6 +21,8 @@ struct Cli {
 enum Cmd {
     /// The case study: check every example controller on every VHC with a safe set (paper Table II).
     Demo,
+    /// Splice the rows the fault/bad-input tests observed into docs/failure-modes.md (or check it).
+    FailureModes(failure_modes::Args),
     /// Generate the case-study explicit MPC into examples/acc-mpc/c/ (or check it is current).
     Mpc(mpc::Args),
     /// Train the case-study NN by imitation of the MPC into examples/acc-nn/nn/ (or check it is current).
@@ -31,6 +34,7 @@ enum Cmd {
 fn main() -> Result<()> {
     match Cli::parse().cmd {
         Cmd::Demo => demo::run(),
+        Cmd::FailureModes(a) => failure_modes::run(a),
         Cmd::Mpc(a) => mpc::run(a),
         Cmd::NnTrain(a) => nn_train::run(a),
         Cmd::Rcis(a) => rcis::run(a),
