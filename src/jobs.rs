@@ -141,6 +141,17 @@ pub fn plan(controllers: &[Controller], filter: &Filter) -> Result<Vec<Planned>,
                     )));
                 }
                 let set = SafeSet::load_for(&set_path, v).map_err(PlanError::from)?;
+                // The hash only shows the file is as certified, not that it is invariant.
+                crate::rcis::verify_cached(&set, v, &c.target_dir.join("portcheck/certified"))
+                    .map_err(|e| {
+                        PlanError(format!(
+                            "{}: not a safe set of ({}, {class}), it is not checked against: {e}; recompute it with \
+                             `cargo portcheck rcis {}`",
+                            set_path.display(),
+                            v.name,
+                            vhc_path.display()
+                        ))
+                    })?;
                 let model = Model::new(v);
                 for params in c.combinations(class) {
                     let unit = adapter::generate(c, &binding, &params, v.k, &v.name)

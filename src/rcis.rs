@@ -376,6 +376,34 @@ fn remove_redundant(w: &mut Working) {
     w.born.retain(|_| *it.next().unwrap());
 }
 
+/// [`verify`] before a set is checked against, run once per set content:
+/// a file whose inequalities were edited and its `set_hash` recomputed
+/// passes [`SafeSet::load`], so only the certificate itself shows whether it
+/// is invariant. On the case-study sets it takes 1-40 s (vhc2 car, 372 rows),
+/// so a pass is remembered in `dir` (under `target/`) as a file named by a
+/// hash of the whole set, the VHC's `source_hash` and portcheck's version,
+/// holding that same key. A missing, unreadable or different marker means
+/// "verify again"; a failure is never remembered. Failing to write the marker
+/// (a full disk) only costs the next run the verification.
+pub fn verify_cached(set: &SafeSet, vhc: &Vhc, dir: &std::path::Path) -> Result<(), RcisError> {
+    use sha2::{Digest, Sha256};
+    let mut h = Sha256::new();
+    h.update(b"portcheck.certified/1\0");
+    h.update(env!("CARGO_PKG_VERSION").as_bytes());
+    h.update(b"\0");
+    h.update(vhc.source_hash().as_bytes());
+    h.update(b"\0");
+    h.update(set.to_json().as_bytes());
+    let key: String = h.finalize().iter().map(|b| format!("{b:02x}")).collect();
+    let marker = dir.join(format!("{key}.ok"));
+    if std::fs::read_to_string(&marker).is_ok_and(|t| t.trim() == key) {
+        return Ok(());
+    }
+    verify(set, vhc)?;
+    let _ = std::fs::create_dir_all(dir).and_then(|_| std::fs::write(&marker, format!("{key}\n")));
+    Ok(())
+}
+
 /// The independent certificate check of a safe set against its VHC.
 pub fn verify(set: &SafeSet, vhc: &Vhc) -> Result<Certificate, RcisError> {
     let fail = |reason: String| RcisError::Certificate {

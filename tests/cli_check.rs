@@ -2,9 +2,14 @@
 //! controller crate into jobs, the checker decides them, the report carries
 //! the verdict and the exit code follows DESIGN.md section 4.
 //!
-//! The safe sets here are boxes over the ODD. A box is not invariant for any
-//! controller (at v = v_max with a_1 = a_max the ego leaves it whatever it
-//! commands now), so UNSAFE with a replayed counterexample is the known answer.
+//! The safe set is the committed certified set of vhc1 (tests/common). The
+//! fixture's gap controller accelerates at up to 2.66 m/s^2 (saturated to
+//! a_max = 2) when it is far behind a slow lead: at z = [30.8, 0.5, 181, 1.0]
+//! (lead braking, a_T = -1) no braking is left in time, so UNSAFE with a
+//! natively replayed counterexample is the answer. (A box over the ODD is no
+//! longer accepted: it fails the certificate, see tests/bad_input.rs.)
+//! The timeout bounds CBMC's confirmation of the concrete state; the verdict
+//! stands on the native replay either way.
 
 mod common;
 use common::*;
@@ -12,7 +17,7 @@ use portcheck::report::Results;
 
 #[test]
 
-fn box_set_is_unsafe_with_a_replayed_counterexample() {
+fn gap_controller_is_unsafe_on_vhc1_with_a_replayed_counterexample() {
     let c = Crate::new("acc-scalar");
     let json = c.path("results.json");
     let out = c.run(
@@ -24,7 +29,7 @@ fn box_set_is_unsafe_with_a_replayed_counterexample() {
             "--output",
             json.to_str().unwrap(),
             "--timeout",
-            "60",
+            "10",
         ],
         &[],
     );
@@ -64,7 +69,7 @@ fn box_set_is_unsafe_with_a_replayed_counterexample() {
 
 fn human_summary_on_stdout() {
     let c = Crate::new("acc-scalar");
-    let out = c.run(&["--color", "never", "--timeout", "60"], &[]);
+    let out = c.run(&["--color", "never", "--timeout", "10"], &[]);
     let text = String::from_utf8_lossy(&out.stdout);
     assert_eq!(
         out.status.code(),

@@ -19,8 +19,21 @@ pub struct Crate {
 impl Crate {
     pub fn new(name: &str) -> Crate {
         let c = Crate::bare(name);
-        c.write_safe_sets(None);
+        c.use_case_study_sets();
         c
+    }
+    /// vhc1 and the ODD of the case study with their committed certified
+    /// safe sets (jobs are only planned on sets that pass their certificate).
+    pub fn use_case_study_sets(&self) {
+        let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("vhc");
+        for f in [
+            "odd.toml",
+            "vhc1.toml",
+            "vhc1.car.safeset.json",
+            "vhc1.pedestrian.safeset.json",
+        ] {
+            std::fs::copy(repo.join(f), self.path("vhc").join(f)).unwrap();
+        }
     }
     /// A copy of a fixture crate without safe sets.
     pub fn bare(name: &str) -> Crate {
@@ -40,8 +53,8 @@ impl Crate {
         assert!(text.contains(from), "{rel} does not contain {from:?}");
         std::fs::write(&p, text.replace(from, to)).unwrap();
     }
-    /// Box-shaped sets over the ODD, consistent with the VHC file (a test
-    /// stand-in: only the front end reads them here, nothing is checked against them).
+    /// Box-shaped sets over the ODD with this `source_hash` (default: consistent
+    /// with the VHC file). A box is not invariant: the certificate rejects it.
     pub fn write_safe_sets(&self, source_hash: Option<&str>) {
         let file = vhc::load(&self.path("vhc/vhc1.toml")).unwrap();
         for class in ObjectClass::ALL {
