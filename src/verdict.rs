@@ -24,11 +24,51 @@ pub struct Counterexample {
     pub state: Vec<f64>,
     pub a_t: f64,
     pub w: f64,
-    /// The command the controller returned, before saturation.
+    /// The command the controller returned, before saturation (`"NaN"`,
+    /// `"inf"` or `"-inf"` in JSON when it is not finite: JSON has no such numbers).
+    #[serde(with = "maybe_finite")]
     pub command: f64,
     pub violated: Violated,
     /// The native replay of the controller reproduced the violation.
     pub replayed: bool,
+}
+
+/// A double that may be NaN or infinite, as a JSON number or string.
+mod maybe_finite {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(x: &f64, s: S) -> Result<S::Ok, S::Error> {
+        if x.is_finite() {
+            s.serialize_f64(*x)
+        } else if x.is_nan() {
+            s.serialize_str("NaN")
+        } else if *x > 0.0 {
+            s.serialize_str("inf")
+        } else {
+            s.serialize_str("-inf")
+        }
+    }
+
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Repr {
+        Num(f64),
+        Text(String),
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        match Repr::deserialize(d)? {
+            Repr::Num(x) => Ok(x),
+            Repr::Text(t) => match t.as_str() {
+                "NaN" => Ok(f64::NAN),
+                "inf" => Ok(f64::INFINITY),
+                "-inf" => Ok(f64::NEG_INFINITY),
+                _ => Err(serde::de::Error::custom(format!(
+                    "command {t:?}: expected a number, \"NaN\", \"inf\" or \"-inf\""
+                ))),
+            },
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -92,5 +132,27 @@ mod tests {
         assert_eq!(exit_code([&Verdict::Safe, &inc]), 20);
         assert_eq!(exit_code([&inc, &uns, &Verdict::Safe]), 10);
         assert_eq!(exit_code(std::iter::empty()), 0);
+    }
+
+    #[test]
+    fn non_finite_commands_round_trip_through_json() {
+        for x in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, -2.5] {
+            let c = Counterexample {
+                state: vec![1.0; 3],
+                a_t: 0.0,
+                w: 0.0,
+                command: x,
+                violated: Violated::NonFiniteCommand,
+                replayed: true,
+            };
+            let j = serde_json::to_string(&c).unwrap();
+            let back: Counterexample = serde_json::from_str(&j).unwrap();
+            assert!(
+                back.command == x || (x.is_nan() && back.command.is_nan()),
+                "{j}"
+            );
+        }
+        let bad = r#"{"state":[],"a_t":0,"w":0,"command":"big","violated":{"kind":"non-finite-command"},"replayed":true}"#;
+        assert!(serde_json::from_str::<Counterexample>(bad).is_err());
     }
 }
