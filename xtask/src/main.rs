@@ -4,6 +4,7 @@
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 
+mod bench;
 mod demo;
 mod failure_modes;
 mod mpc;
@@ -21,6 +22,8 @@ struct Cli {
 enum Cmd {
     /// The case study: check every example controller on every VHC with a safe set (paper Table II).
     Demo,
+    /// Benchmarks that print a table: `load` (many generated VHC jobs: memory and CPU use).
+    Bench(bench::Args),
     /// Splice the rows the fault/bad-input tests observed into docs/failure-modes.md (or check it).
     FailureModes(failure_modes::Args),
     /// Generate the case-study explicit MPC into examples/acc-mpc/c/ (or check it is current).
@@ -34,6 +37,7 @@ enum Cmd {
 fn main() -> Result<()> {
     match Cli::parse().cmd {
         Cmd::Demo => demo::run(),
+        Cmd::Bench(a) => bench::run(a),
         Cmd::FailureModes(a) => failure_modes::run(a),
         Cmd::Mpc(a) => mpc::run(a),
         Cmd::NnTrain(a) => nn_train::run(a),

@@ -1,0 +1,312 @@
+//! `cargo xtask bench load [--jobs N] [--entry E] [-j P]`: many jobs through
+//! the release binary and the real CBMC, with the resources they take.
+//!
+//! The jobs are generated variants of the hand-made VHC of
+//! tests/fixtures/acc-hand (sensor range h_max from 100 m up in 0.5 m steps:
+//! each is its own VHC with its own source_hash and certificate run, on the
+//! same invariant set), one job each. Measured: wall time, CPU time of
+//! portcheck and everything it ran (getrusage of the children), CPU
+//! utilisation (CPU / wall / cores), the peak summed RSS of the whole process
+//! tree (sampled from /proc every 100 ms) and the largest single process
+//! (ru_maxrss). A table, not a timed test: the numbers depend on the machine.
+
+use anyhow::{bail, Context, Result};
+use portcheck::safeset::{self, Certificate, SafeSet, Stats};
+use portcheck::vhc::{self, ObjectClass};
+use std::path::Path;
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// What to measure (only `load`).
+    what: String,
+    /// Number of jobs (generated VHC variants).
+    #[arg(long, default_value_t = 200)]
+    jobs: usize,
+    /// Controller of tests/fixtures/acc-hand/c/hand.c: `hand_tiny`'s
+    /// falsification-free proof attempts are slow; `hand_div0` (default) is
+    /// refuted natively and confirmed by CBMC on the concrete state;
+    /// `hand_safe` runs full proofs (about 15 s of CBMC per job).
+    #[arg(long, default_value = "hand_div0")]
+    entry: String,
+    /// Jobs at once (`cargo portcheck -j`; default: the number of cores).
+    #[arg(short = 'j', long)]
+    parallel: Option<usize>,
+}
+
+/// The set S of tests/fixtures/engine/common.rs (invariant by hand, see
+/// tests/soundness.rs): |v - v_T| <= 4, 10 <= v_T <= 10.25, 20 <= h - (v - v_T)/2 <= 60.
+fn hand_set(v: &portcheck::vhc::Vhc) -> SafeSet {
+    let a = vec![
+        vec![1.0, -1.0, 0.0],
+        vec![-1.0, 1.0, 0.0],
+        vec![0.0, 1.0, 0.0],
+        vec![0.0, -1.0, 0.0],
+        vec![-0.5, 0.5, 1.0],
+        vec![0.5, -0.5, -1.0],
+    ];
+    let b = vec![4.0, 4.0, 10.25, -10.0, 60.0, -20.0];
+    SafeSet {
+        schema: safeset::SCHEMA.into(),
+        vhc: v.name.clone(),
+        class: v.class,
+        lead_model: v.lead_model,
+        state: v.state_names(),
+        certificate: Certificate {
+            checked: true,
+            margin: 0.0,
+            worst_slack: 0.0,
+            method: "invariant by hand (tests/soundness.rs); re-certified when planned".into(),
+            set_hash: safeset::set_hash(&a, &b),
+        },
+        a,
+        b,
+        params: v
+            .params()
+            .into_iter()
+            .map(|(k, x)| (k.to_string(), x))
+            .collect(),
+        source_hash: v.source_hash(),
+        stats: Stats {
+            iterations: 0,
+            seconds: 0.0,
+            inequalities: 6,
+        },
+    }
+}
+
+fn copy_dir(from: &Path, to: &Path) -> Result<()> {
+    std::fs::create_dir_all(to)?;
+    for e in std::fs::read_dir(from)? {
+        let e = e?;
+        let t = to.join(e.file_name());
+        if e.file_type()?.is_dir() {
+            copy_dir(&e.path(), &t)?;
+        } else {
+            std::fs::copy(e.path(), t)?;
+        }
+    }
+    Ok(())
+}
+
+/// Summed RSS (kB) of `root` and all its descendants.
+fn tree_rss_kb(root: u32) -> u64 {
+    let mut parent = std::collections::HashMap::new();
+    let mut rss = std::collections::HashMap::new();
+    let Ok(dir) = std::fs::read_dir("/proc") else {
+        return 0;
+    };
+    for e in dir.flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(status) = std::fs::read_to_string(format!("/proc/{pid}/status")) else {
+            continue;
+        };
+        for l in status.lines() {
+            if let Some(v) = l.strip_prefix("PPid:") {
+                parent.insert(pid, v.trim().parse::<u32>().unwrap_or(0));
+            } else if let Some(v) = l.strip_prefix("VmRSS:") {
+                rss.insert(
+                    pid,
+                    v.split_whitespace()
+                        .next()
+                        .and_then(|x| x.parse::<u64>().ok())
+                        .unwrap_or(0),
+                );
+            }
+        }
+    }
+    let in_tree = |mut p: u32| {
+        for _ in 0..64 {
+            if p == root {
+                return true;
+            }
+            match parent.get(&p) {
+                Some(&q) if q != 0 => p = q,
+                _ => return false,
+            }
+        }
+        false
+    };
+    rss.iter()
+        .filter(|(p, _)| in_tree(**p))
+        .map(|(_, r)| r)
+        .sum()
+}
+
+fn children_usage() -> (f64, u64) {
+    // SAFETY: getrusage only writes the struct it is given.
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    unsafe { libc::getrusage(libc::RUSAGE_CHILDREN, &mut u) };
+    let secs = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    (secs(u.ru_utime) + secs(u.ru_stime), u.ru_maxrss as u64)
+}
+
+pub fn run(a: Args) -> Result<()> {
+    if a.what != "load" {
+        bail!(
+            "unknown benchmark {:?}; the one there is: `cargo xtask bench load`",
+            a.what
+        );
+    }
+    let root = crate::rcis::root();
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let ok = Command::new(&cargo)
+        .args(["build", "--release", "--quiet", "--bin", "cargo-portcheck"])
+        .current_dir(&root)
+        .status()?
+        .success();
+    if !ok {
+        bail!("building cargo-portcheck failed");
+    }
+    let bin = root.join("target/release/cargo-portcheck");
+    let work = root.join("target/portcheck/bench-load");
+    let _ = std::fs::remove_dir_all(&work);
+    let krate = work.join("crate");
+    copy_dir(&root.join("tests/fixtures/acc-hand"), &krate)?;
+    let base = std::fs::read_to_string(krate.join("vhc/hand.toml"))?;
+    let mut files = Vec::new();
+    for i in 0..a.jobs {
+        let name = format!("hand_{i:03}");
+        let text = base
+            .replace("name = \"hand\"", &format!("name = \"{name}\""))
+            .replace(
+                "h_max_m = 220.0",
+                &format!("h_max_m = {:.1}", 100.0 + 0.5 * i as f64),
+            );
+        let p = krate.join(format!("vhc/{name}.toml"));
+        std::fs::write(&p, text)?;
+        let f = vhc::load(&p)?;
+        let v = f.class(ObjectClass::Car).context("car class")?;
+        hand_set(v).write(
+            &krate
+                .join("vhc")
+                .join(safeset::file_name(&name, ObjectClass::Car)),
+        )?;
+        files.push(format!("\"vhc/{name}.toml\""));
+    }
+    let manifest = krate.join("Cargo.toml");
+    let m = std::fs::read_to_string(&manifest)?
+        .replace(
+            "vhc = [\"vhc/hand.toml\"]",
+            &format!("vhc = [{}]", files.join(", ")),
+        )
+        .replace("entry = \"hand_safe\"", &format!("entry = \"{}\"", a.entry));
+    std::fs::write(&manifest, m)?;
+    let report = work.join("results.json");
+    let mut cmd = Command::new(&bin);
+    cmd.args(["portcheck", "check", "-q", "--format", "json", "--output"])
+        .arg(&report)
+        .arg("--manifest-path")
+        .arg(&manifest)
+        .env("CARGO_TARGET_DIR", work.join("target"));
+    if let Some(p) = a.parallel {
+        cmd.args(["-j", &p.to_string()]);
+    }
+    let cores = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    eprintln!(
+        "bench load: {} jobs ({}) on {cores} cores, crate {}",
+        a.jobs,
+        a.entry,
+        krate.display()
+    );
+    let (cpu0, _) = children_usage();
+    let t0 = Instant::now();
+    let mut child = cmd.spawn()?;
+    let pid = child.id();
+    let mut peak_kb = 0u64;
+    let mut samples = 0usize;
+    let mut busy_samples = 0usize;
+    let mut last_cpu = proc_tree_cpu(pid);
+    let status = loop {
+        if let Some(s) = child.try_wait()? {
+            break s;
+        }
+        peak_kb = peak_kb.max(tree_rss_kb(pid));
+        std::thread::sleep(Duration::from_millis(100));
+        // Both cores busy: the tree used > 1.5 core over the last 100 ms.
+        let cpu = proc_tree_cpu(pid);
+        samples += 1;
+        if cpu - last_cpu > 1.5 * 0.1 * (cores as f64 / 2.0).max(1.0) {
+            busy_samples += 1;
+        }
+        last_cpu = cpu;
+    };
+    let wall = t0.elapsed().as_secs_f64();
+    let (cpu1, maxrss_kb) = children_usage();
+    let cpu = cpu1 - cpu0;
+    let text =
+        std::fs::read_to_string(&report).with_context(|| format!("no report (exit {status})"))?;
+    let r = portcheck::report::Results::from_json(&text).map_err(anyhow::Error::msg)?;
+    let count = |v: &str| r.jobs.iter().filter(|j| j.verdict == v).count();
+    println!("| jobs | entry | verdicts (SAFE/UNSAFE/INCONCLUSIVE) | exit | wall s | CPU s | CPU / (wall x cores) | samples >= 1.5 cores busy | peak RSS of the tree | largest process |");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
+    println!(
+        "| {} | {} | {}/{}/{} | {} | {:.1} | {:.1} | {:.0} % | {:.0} % | {:.0} MiB | {:.0} MiB |",
+        r.jobs.len(),
+        a.entry,
+        count("SAFE"),
+        count("UNSAFE"),
+        count("INCONCLUSIVE"),
+        status.code().map_or("signal".into(), |c| c.to_string()),
+        wall,
+        cpu,
+        100.0 * cpu / (wall * cores as f64),
+        100.0 * busy_samples as f64 / samples.max(1) as f64,
+        peak_kb as f64 / 1024.0,
+        maxrss_kb as f64 / 1024.0,
+    );
+    Ok(())
+}
+
+/// CPU seconds (user + system) of the live process tree under `root`.
+fn proc_tree_cpu(root: u32) -> f64 {
+    let tick = unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64;
+    let mut parent = std::collections::HashMap::new();
+    let mut cpu = std::collections::HashMap::new();
+    let Ok(dir) = std::fs::read_dir("/proc") else {
+        return 0.0;
+    };
+    for e in dir.flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
+            continue;
+        };
+        // Fields after the command name (which may contain spaces) in parentheses.
+        let Some(rest) = stat.rfind(')').map(|i| &stat[i + 2..]) else {
+            continue;
+        };
+        let f: Vec<&str> = rest.split_whitespace().collect();
+        if f.len() < 15 {
+            continue;
+        }
+        parent.insert(pid, f[1].parse::<u32>().unwrap_or(0));
+        let t = f[11].parse::<f64>().unwrap_or(0.0)
+            + f[12].parse::<f64>().unwrap_or(0.0)
+            + f[13].parse::<f64>().unwrap_or(0.0)
+            + f[14].parse::<f64>().unwrap_or(0.0);
+        cpu.insert(pid, t / tick);
+    }
+    let in_tree = |mut p: u32| {
+        for _ in 0..64 {
+            if p == root {
+                return true;
+            }
+            match parent.get(&p) {
+                Some(&q) if q != 0 => p = q,
+                _ => return false,
+            }
+        }
+        false
+    };
+    cpu.iter()
+        .filter(|(p, _)| in_tree(**p))
+        .map(|(_, c)| c)
+        .sum()
+}
