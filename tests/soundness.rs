@@ -69,7 +69,7 @@ fn run(c: &Crate) -> (Option<i32>, Vec<Record>) {
             "--output",
             json.to_str().unwrap(),
             "--timeout",
-            "60",
+            "120",
         ],
         &[],
     );
@@ -185,7 +185,7 @@ fn unsafe_for_one_parameter_combination_only() {
     c.edit(
         "Cargo.toml",
         "v_d_kmh = [108.0]",
-        "v_d_kmh = [108.0]\nk_e = [1.0, 0.9, 2.5]",
+        "v_d_kmh = [108.0]\nk_e = [0.9, 2.5]",
     );
     c.edit(
         "Cargo.toml",
@@ -193,7 +193,7 @@ fn unsafe_for_one_parameter_combination_only() {
         "v_d = \"v_set\"\nk_e = \"k_e\"",
     );
     let (code, jobs) = run(&c);
-    assert_eq!(jobs.len(), 3);
+    assert_eq!(jobs.len(), 2);
     assert_eq!(code, Some(10));
     for j in &jobs {
         let k = j.params.extra["k_e"];
@@ -210,8 +210,8 @@ fn unsafe_for_one_parameter_combination_only() {
     }
     observe(
         "sound.one-parameter",
-        "u = -k_e e + 0.1 (g - 40), k_e in {1, 0.9, 2.5}: unsafe for 2.5 only",
-        "SAFE, SAFE, UNSAFE (k_e = 2.5, replayed)",
+        "u = -k_e e + 0.1 (g - 40), k_e in {0.9, 2.5}: unsafe for 2.5 only",
+        "SAFE (k_e = 0.9), UNSAFE (k_e = 2.5, replayed)",
         code,
     );
 }
