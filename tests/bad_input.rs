@@ -154,7 +154,7 @@ fn fuzz_vhc_files() {
             "{CASES} random edits of vhc/vhc1.toml and odd.toml (cuts, junk, extreme numbers)"
         ),
         "no panic; rejections name file and line",
-        Some(1),
+        None,
     );
 }
 
@@ -178,7 +178,7 @@ fn fuzz_safe_set_files() {
         "fuzz.safeset",
         &format!("{CASES} random edits of vhc/vhc1.pedestrian.safeset.json"),
         "no panic; accepted only with the certified A, b; rejections name the file",
-        Some(1),
+        None,
     );
 }
 
@@ -219,7 +219,7 @@ fn fuzz_metadata_table() {
         "fuzz.metadata",
         &format!("{CASES} random edits of the [package.metadata.portcheck] table, random roles"),
         "no panic; accepted names are C identifiers; rejections name Cargo.toml and line",
-        Some(1),
+        None,
     );
 }
 

@@ -232,7 +232,12 @@ fn runtime(
     let (e, g) = eg(&z);
     assert!(in_region(e, g), "{z:?}");
     assert_eq!(code, Some(10));
-    observe(id, what, "UNSAFE (run-time error), replayed", code);
+    let kind = match &r.counterexample.as_ref().unwrap().violated {
+        Violated::RuntimeError { .. } => "run-time error",
+        Violated::NonFiniteCommand => "non-finite command",
+        Violated::Containment { .. } => "containment",
+    };
+    observe(id, what, &format!("UNSAFE ({kind}), replayed"), code);
 }
 
 #[test]

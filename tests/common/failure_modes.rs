@@ -20,10 +20,11 @@ pub fn rows_dir() -> PathBuf {
     Path::new(env!("CARGO_TARGET_TMPDIR")).join("failure-modes")
 }
 
-/// The table row of one observation (`|` in the texts is escaped).
+/// The table row of one observation (`|` in the texts is escaped); `exit`
+/// is `None` for library-level tests (the fuzzers), which have no exit code.
 pub fn row(id: &str, input: &str, observed: &str, exit: Option<i32>) -> String {
     let cell = |s: &str| s.replace('|', "\\|").replace('\n', " ");
-    let exit = exit.map_or("signal".to_string(), |c| c.to_string());
+    let exit = exit.map_or("- (library)".to_string(), |c| c.to_string());
     format!(
         "| {} | {} | {} | {} |",
         cell(id),
