@@ -6,7 +6,7 @@
 mod common;
 use common::*;
 use portcheck::report::{Record, Results};
-use portcheck::safeset::{self, SafeSet};
+use portcheck::safeset::SafeSet;
 use std::os::unix::fs::PermissionsExt;
 
 /// A CBMC that logs every call but `--version` before running the real one.
@@ -96,12 +96,11 @@ fn second_run_from_cache_and_changes_invalidate_exactly_their_jobs() {
         serde_json::from_str(&std::fs::read_to_string(c.path("results.json")).unwrap()).unwrap();
     assert_eq!(json["jobs"][0]["cached"], true);
 
-    // Another safe set of vhc2 (same VHC): only vhc2's jobs are checked again.
+    // Another safe-set file of vhc2 (same VHC; still certified, so only its
+    // statistics differ): only vhc2's jobs are checked again.
     let p = c.path("vhc/vhc2.car.safeset.json");
     let mut set = SafeSet::load(&p).unwrap();
-    let h = set.a.iter().position(|r| r[2] == 1.0).unwrap();
-    set.b[h] -= 10.0;
-    set.certificate.set_hash = safeset::set_hash(&set.a, &set.b);
+    set.stats.seconds += 1.0;
     set.write(&p).unwrap();
     let third = check_json(&c, &[], &env, 10);
     assert!(calls(&log) > before, "vhc2's jobs were not re-checked");
@@ -116,8 +115,9 @@ fn second_run_from_cache_and_changes_invalidate_exactly_their_jobs() {
     );
 
     // A changed VHC file (and its re-written sets): only vhc1's jobs.
+    // A smaller disturbance keeps the committed sets invariant (re-stamped).
     c.edit("vhc/vhc1.toml", "w_max_mps2 = 0.05", "w_max_mps2 = 0.04");
-    c.write_safe_sets(None);
+    c.restamp_safe_sets("vhc/vhc1.toml", "vhc/vhc1.toml");
     let fourth = check_json(&c, &[], &env, 10);
     assert_eq!(
         cached(&fourth),

@@ -58,6 +58,21 @@ impl Crate {
     pub fn write_safe_sets(&self, source_hash: Option<&str>) {
         self.write_safe_sets_for("vhc/vhc1.toml", source_hash);
     }
+    /// The committed sets of `from` (a VHC file of the crate), stamped for the
+    /// VHC file `to` (name, source hash, parameters): still certified when
+    /// `to` has the same model and ODD, or only a smaller disturbance.
+    pub fn restamp_safe_sets(&self, from: &str, to: &str) {
+        let (src, dst) = (vhc::load(&self.path(from)).unwrap(), vhc::load(&self.path(to)).unwrap());
+        for class in ObjectClass::ALL {
+            let (s, d) = (src.class(class).unwrap(), dst.class(class).unwrap());
+            let dir = self.path("vhc");
+            let mut set = SafeSet::load(&dir.join(safeset::file_name(&s.name, class))).unwrap();
+            set.vhc = d.name.clone();
+            set.source_hash = d.source_hash();
+            set.params = d.params().into_iter().map(|(k, x)| (k.to_string(), x)).collect();
+            set.write(&dir.join(safeset::file_name(&d.name, class))).unwrap();
+        }
+    }
     /// [`Crate::write_safe_sets`] for another VHC file of the crate.
     pub fn write_safe_sets_for(&self, vhc_rel: &str, source_hash: Option<&str>) {
         let file = vhc::load(&self.path(vhc_rel)).unwrap();
@@ -230,7 +245,7 @@ pub fn fleet(v_d_kmh: &str) -> Crate {
         v1.replace("name = \"vhc1\"", "name = \"vhc2\""),
     )
     .unwrap();
-    c.write_safe_sets_for("vhc/vhc2.toml", None);
+    c.restamp_safe_sets("vhc/vhc1.toml", "vhc/vhc2.toml");
     c.edit(
         "Cargo.toml",
         "vhc = [\"vhc/vhc1.toml\"]",
