@@ -23,5 +23,6 @@ pub mod rcis;
 pub mod replay;
 pub mod report;
 pub mod safeset;
+pub mod supervisor;
 pub mod verdict;
 pub mod vhc;

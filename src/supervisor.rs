@@ -1,0 +1,522 @@
+//! Runtime supervisors: a safety filter generated from a safe set.
+//!
+//! The filter takes the current state `z = [v, v_T, h, a_1..a_k]` (the
+//! buffered commands are the ones the filter itself issued) and a proposed
+//! command, and returns the proposed command clamped into the admissible
+//! interval of [`Admissible::interval`] at `z`: every lead-speed band that
+//! contains `v_T`, every lifted row, intersected with `[a_min, a_max]`. When
+//! the interval is empty or `z` is outside `S` it returns the strongest
+//! braking `a_min`; a proposal that is not a number gives the interval's
+//! lower end (the strongest admissible braking).
+//!
+//! # What is embedded
+//!
+//! * The rows of `S` (membership, with a tolerance [`MEMBER_REL`] far above
+//!   the rounding of a dot product, so that rounding never sends a state of
+//!   `S` to the fallback).
+//! * Per band, the lifted rows that can matter on `S`: a lifted upper-bound
+//!   row is dropped only when a rigorous LP bound ([`lp::upper_bound`]) shows
+//!   that the remaining upper-bound rows imply it on `S` and the band (the
+//!   minimum over the kept rows equals the minimum over all rows at every
+//!   state of `S`, in real arithmetic); likewise for lower bounds and for
+//!   state-only rows, which are dropped when they hold on the whole of
+//!   `S` and the band. Outside `S` the filter falls back anyway.
+//!
+//! # The inward margin
+//!
+//! Each bound `(rhs - coef.z)/cmd` is moved inward by
+//! `margin_rel * (|rhs| + |coef|.zmax + |cmd| a_max) / |cmd|` (zmax the ODD
+//! magnitudes). The double evaluation of a bound is off by at most about
+//! `(n + 3) * 2^-53` times that magnitude; the checker's row mode tightens each
+//! asserted row by `1e-12` of it ([`crate::check`]). The default margin
+//! [`DEFAULT_MARGIN_REL`] `= 1e-9` is three orders above the latter and six
+//! above the rounding, so a clamped command is inside the exact interval
+//! whatever the C compiler does with the rounding (no FMA assumed), and the
+//! proof by `cargo portcheck` does not hinge on the last bits. It costs about
+//! 1e-5 m/s^2 of authority. `margin_rel = 0` gives the exact interval (used to
+//! test the generated code against [`Admissible::interval`]).
+
+use crate::admissible::{Admissible, LiftedRow};
+use crate::harness::hexf;
+use crate::lp;
+use crate::model::{Model, VT};
+use crate::safeset::SafeSet;
+use minijinja::{context, Environment};
+use serde::Serialize;
+use std::sync::OnceLock;
+
+/// Default relative inward margin of every bound (module docs).
+pub const DEFAULT_MARGIN_REL: f64 = 1e-9;
+/// Relative tolerance of the membership test `A_i z <= b_i + tol_i`.
+pub const MEMBER_REL: f64 = 1e-9;
+
+/// Output language of a generated supervisor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Lang {
+    C,
+    Rust,
+}
+
+/// One bound of the filter: `coef.z + cmd*a <= rhs` (from row `row` of `S`),
+/// moved inward by `margin` (in m/s^2).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Bound {
+    pub row: usize,
+    pub coef: Vec<f64>,
+    pub cmd: f64,
+    pub rhs: f64,
+    pub margin: f64,
+}
+
+impl Bound {
+    /// `coef.z - rhs`, summed in the order of [`LiftedRow::excess`].
+    fn rest(&self, z: &[f64]) -> f64 {
+        self.coef.iter().zip(z).map(|(c, x)| c * x).sum::<f64>() - self.rhs
+    }
+}
+
+/// The lifted rows kept for one band of lead speeds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SupBand {
+    pub v_t_lo: f64,
+    pub v_t_hi: f64,
+    /// `cmd > 0`: the command from above.
+    pub upper: Vec<Bound>,
+    /// `cmd < 0`: the command from below.
+    pub lower: Vec<Bound>,
+    /// `cmd = 0`: conditions on the state alone.
+    pub state: Vec<Bound>,
+    /// Lifted rows of the band before pruning.
+    pub lifted_rows: usize,
+}
+
+/// A supervisor for one (VHC, class).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Supervisor {
+    pub vhc: String,
+    pub class: String,
+    pub n: usize,
+    pub a_min: f64,
+    pub a_max: f64,
+    pub margin_rel: f64,
+    /// Rows of `S` with the membership tolerance added to `b`.
+    pub set_rows: Vec<(Vec<f64>, f64)>,
+    pub bands: Vec<SupBand>,
+    /// `set_hash` of the safe set it was made from.
+    pub set_hash: String,
+    pub source_hash: String,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum SupervisorError {
+    #[error("the safe set has {set} coordinates but the model of {vhc} has {model} (delay k): use the safe set of this VHC")]
+    Dimension {
+        vhc: String,
+        set: usize,
+        model: usize,
+    },
+    #[error("`{0}` is not a C identifier: VHC names become function names")]
+    Name(String),
+    #[error("margin_rel must be finite and >= 0, got {0}")]
+    Margin(f64),
+}
+
+/// Magnitude bounds of the coordinates over the ODD.
+fn zmax(model: &Model) -> Vec<f64> {
+    let v = &model.vhc;
+    let mut m = vec![
+        v.v_min.abs().max(v.v_max.abs()),
+        v.v_t_min.abs().max(v.v_t_max.abs()),
+        v.h_min.abs().max(v.h_max.abs()),
+    ];
+    m.extend(std::iter::repeat_n(v.a_min.abs().max(v.a_max.abs()), v.k));
+    m
+}
+
+fn magnitude(coef: &[f64], rhs: f64, zmax: &[f64]) -> f64 {
+    rhs.abs() + coef.iter().zip(zmax).map(|(c, x)| c.abs() * x).sum::<f64>()
+}
+
+impl Supervisor {
+    pub fn new(
+        model: &Model,
+        set: &SafeSet,
+        margin_rel: f64,
+    ) -> Result<Supervisor, SupervisorError> {
+        if set.dim() != model.n {
+            return Err(SupervisorError::Dimension {
+                vhc: model.vhc.name.clone(),
+                set: set.dim(),
+                model: model.n,
+            });
+        }
+        if !crate::vhc::is_identifier(&model.vhc.name) {
+            return Err(SupervisorError::Name(model.vhc.name.clone()));
+        }
+        if !(margin_rel.is_finite() && margin_rel >= 0.0) {
+            return Err(SupervisorError::Margin(margin_rel));
+        }
+        let n = model.n;
+        let v = &model.vhc;
+        let zm = zmax(model);
+        let amax = v.a_min.abs().max(v.a_max.abs());
+        let adm = Admissible::new(model, &set.a, &set.b);
+        let set_rows = set
+            .a
+            .iter()
+            .zip(&set.b)
+            .map(|(r, b)| (r.clone(), b + MEMBER_REL * magnitude(r, *b, &zm)))
+            .collect();
+        // The box of the LPs: the ODD (S is inside it) and the command range.
+        let (mut lo, mut hi) = (
+            vec![v.v_min, v.v_t_min, v.h_min],
+            vec![v.v_max, v.v_t_max, v.h_max],
+        );
+        lo.extend(std::iter::repeat_n(v.a_min, v.k));
+        hi.extend(std::iter::repeat_n(v.a_max, v.k));
+        let mut bands = Vec::new();
+        for b in &adm.bands {
+            let bound = |r: &LiftedRow| Bound {
+                row: r.row,
+                coef: r.z.clone(),
+                cmd: r.cmd,
+                rhs: r.rhs,
+                margin: if r.cmd == 0.0 {
+                    0.0
+                } else {
+                    margin_rel * (magnitude(&r.z, r.rhs, &zm) + r.cmd.abs() * amax) / r.cmd.abs()
+                },
+            };
+            let (mut blo, mut bhi) = (lo.clone(), hi.clone());
+            blo[VT] = blo[VT].max(b.band.v_t_lo);
+            bhi[VT] = bhi[VT].min(b.band.v_t_hi);
+            blo.push(v.a_min);
+            bhi.push(v.a_max);
+            // Context rows over (z, a): S, the band, the command range.
+            let mut ctx: Vec<Vec<f64>> = set
+                .a
+                .iter()
+                .map(|r| r.iter().copied().chain([0.0]).collect())
+                .collect();
+            let mut ctx_rhs = set.b.clone();
+            for j in [VT, n] {
+                let mut e = vec![0.0; n + 1];
+                e[j] = 1.0;
+                ctx.push(e.clone());
+                ctx_rhs.push(bhi[j]);
+                e[j] = -1.0;
+                ctx.push(e);
+                ctx_rhs.push(-blo[j]);
+            }
+            let ext = |r: &LiftedRow| -> Vec<f64> { r.z.iter().copied().chain([r.cmd]).collect() };
+            let prune = |rows: Vec<&LiftedRow>| -> Vec<Bound> {
+                let mut keep = vec![true; rows.len()];
+                for j in 0..rows.len() {
+                    let mut g = ctx.clone();
+                    let mut h = ctx_rhs.clone();
+                    for (i, r) in rows.iter().enumerate() {
+                        if i != j && keep[i] {
+                            g.push(ext(r));
+                            h.push(r.rhs);
+                        }
+                    }
+                    let c = ext(rows[j]);
+                    // Dropped only on a rigorous bound; a failed LP keeps the row.
+                    if let lp::Outcome::Optimal { dual, .. } = lp::maximize(&c, &g, &h) {
+                        if lp::upper_bound(&c, &g, &h, &dual, &blo, &bhi) <= rows[j].rhs {
+                            keep[j] = false;
+                        }
+                    }
+                }
+                rows.iter()
+                    .zip(&keep)
+                    .filter(|(_, k)| **k)
+                    .map(|(r, _)| bound(r))
+                    .collect()
+            };
+            let pick = |f: fn(f64) -> bool| b.rows.iter().filter(|r| f(r.cmd)).collect::<Vec<_>>();
+            bands.push(SupBand {
+                v_t_lo: b.band.v_t_lo,
+                v_t_hi: b.band.v_t_hi,
+                upper: prune(pick(|c| c > 0.0)),
+                lower: prune(pick(|c| c < 0.0)),
+                // A state-only row is kept unless it holds on all of S and the band.
+                state: prune(pick(|c| c == 0.0)),
+                lifted_rows: b.rows.len(),
+            });
+        }
+        Ok(Supervisor {
+            vhc: v.name.clone(),
+            class: v.class.as_str().to_string(),
+            n,
+            a_min: v.a_min,
+            a_max: v.a_max,
+            margin_rel,
+            set_rows,
+            bands,
+            set_hash: set.certificate.set_hash.clone(),
+            source_hash: set.source_hash.clone(),
+        })
+    }
+
+    /// The prefix of the generated names, e.g. `sup_vhc1_car`.
+    pub fn prefix(&self) -> String {
+        format!("sup_{}_{}", self.vhc, self.class)
+    }
+
+    /// `z` satisfies every row of `S` up to the membership tolerance.
+    pub fn inside(&self, z: &[f64]) -> bool {
+        self.set_rows.iter().all(|(r, b)| {
+            // `!(x > b)` would let NaN through: compare the right way round.
+            r.iter().zip(z).map(|(c, x)| c * x).sum::<f64>() <= *b
+        })
+    }
+
+    /// The admissible interval with the inward margins, or `None` (fallback).
+    /// The generated code computes exactly this, operation by operation.
+    pub fn interval(&self, z: &[f64]) -> Option<(f64, f64)> {
+        assert_eq!(z.len(), self.n, "state dimension");
+        if !self.inside(z) {
+            return None;
+        }
+        let (mut lo, mut hi) = (self.a_min, self.a_max);
+        let mut any = false;
+        for b in &self.bands {
+            if !(z[VT] >= b.v_t_lo && z[VT] <= b.v_t_hi) {
+                continue;
+            }
+            any = true;
+            for r in &b.state {
+                if r.rest(z) > 0.0 {
+                    return None;
+                }
+            }
+            for r in &b.upper {
+                let t = -r.rest(z) / r.cmd - r.margin;
+                if t < hi {
+                    hi = t;
+                }
+            }
+            for r in &b.lower {
+                let t = -r.rest(z) / r.cmd + r.margin;
+                if t > lo {
+                    lo = t;
+                }
+            }
+        }
+        (any && lo <= hi).then_some((lo, hi))
+    }
+
+    /// The filtered command.
+    pub fn filter(&self, z: &[f64], proposed: f64) -> f64 {
+        match self.interval(z) {
+            None => self.a_min,
+            Some((lo, hi)) => {
+                if !(proposed >= lo) {
+                    lo
+                } else if proposed > hi {
+                    hi
+                } else {
+                    proposed
+                }
+            }
+        }
+    }
+
+    /// Number of kept bounds (upper, lower, state-only) over all bands.
+    pub fn kept(&self) -> (usize, usize, usize) {
+        self.bands.iter().fold((0, 0, 0), |(u, l, s), b| {
+            (u + b.upper.len(), l + b.lower.len(), s + b.state.len())
+        })
+    }
+
+    /// The generated files `(file name, text)`: C gives `<prefix>.h` and
+    /// `<prefix>.c`, Rust gives `<prefix>.rs`.
+    pub fn render(&self, lang: Lang) -> Vec<(String, String)> {
+        let p = self.prefix();
+        let ctx = self.context(lang);
+        match lang {
+            Lang::C => vec![
+                (format!("{p}.h"), render("supervisor.h.j2", &ctx)),
+                (format!("{p}.c"), render("supervisor.c.j2", &ctx)),
+            ],
+            Lang::Rust => vec![(format!("{p}.rs"), render("supervisor.rs.j2", &ctx))],
+        }
+    }
+
+    fn context(&self, lang: Lang) -> minijinja::Value {
+        let lit = |x: f64| match lang {
+            Lang::C => hexf(x),
+            Lang::Rust => rust_lit(x),
+        };
+        // C: straight-line code (CBMC unrolls no loops); zero terms skipped.
+        let expr = |coef: &[f64]| -> String {
+            let terms: Vec<String> = coef
+                .iter()
+                .enumerate()
+                .filter(|(_, c)| **c != 0.0)
+                .map(|(j, c)| format!("{} * z[{j}]", lit(*c)))
+                .collect();
+            if terms.is_empty() {
+                lit(0.0)
+            } else {
+                terms.join(" + ")
+            }
+        };
+        let bound = |b: &Bound| BoundCtx {
+            row: b.row,
+            expr: expr(&b.coef),
+            coef: b.coef.iter().map(|c| lit(*c)).collect(),
+            cmd: lit(b.cmd),
+            rhs: lit(b.rhs),
+            margin: lit(b.margin),
+            margin_dec: format!("{:.3e}", b.margin),
+        };
+        let set_rows: Vec<BoundCtx> = self
+            .set_rows
+            .iter()
+            .enumerate()
+            .map(|(i, (r, b))| BoundCtx {
+                row: i,
+                expr: expr(r),
+                coef: r.iter().map(|c| lit(*c)).collect(),
+                cmd: lit(0.0),
+                rhs: lit(*b),
+                margin: lit(0.0),
+                margin_dec: String::new(),
+            })
+            .collect();
+        let bands: Vec<BandCtx> = self
+            .bands
+            .iter()
+            .enumerate()
+            .map(|(i, b)| BandCtx {
+                index: i,
+                lo: lit(b.v_t_lo),
+                hi: lit(b.v_t_hi),
+                lo_dec: format!("{:.6}", b.v_t_lo),
+                hi_dec: format!("{:.6}", b.v_t_hi),
+                upper: b.upper.iter().map(bound).collect(),
+                lower: b.lower.iter().map(bound).collect(),
+                state: b.state.iter().map(bound).collect(),
+                lifted_rows: b.lifted_rows,
+            })
+            .collect();
+        let (u, l, s) = self.kept();
+        context! {
+            prefix => self.prefix(),
+            upper_prefix => self.prefix().to_uppercase(),
+            vhc => &self.vhc,
+            class => &self.class,
+            n => self.n,
+            k => self.n - 3,
+            a_min => lit(self.a_min),
+            a_max => lit(self.a_max),
+            a_min_dec => format!("{}", self.a_min),
+            a_max_dec => format!("{}", self.a_max),
+            margin_rel => format!("{:e}", self.margin_rel),
+            member_rel => format!("{MEMBER_REL:e}"),
+            set_rows => minijinja::Value::from(minijinja::value::Serde(&set_rows)),
+            bands => minijinja::Value::from(minijinja::value::Serde(&bands)),
+            kept_upper => u,
+            kept_lower => l,
+            kept_state => s,
+            set_hash => &self.set_hash,
+            source_hash => &self.source_hash,
+            version => env!("CARGO_PKG_VERSION"),
+        }
+    }
+}
+
+/// A Rust literal that parses back to exactly `x`.
+fn rust_lit(x: f64) -> String {
+    assert!(x.is_finite(), "only finite numbers go into a supervisor");
+    // `{:?}` is the shortest representation that round-trips.
+    let s = format!("{x:?}");
+    if s.contains(['.', 'e', 'E']) {
+        s
+    } else {
+        format!("{s}.0")
+    }
+}
+
+#[derive(Serialize)]
+struct BoundCtx {
+    row: usize,
+    expr: String,
+    coef: Vec<String>,
+    cmd: String,
+    rhs: String,
+    margin: String,
+    margin_dec: String,
+}
+
+#[derive(Serialize)]
+struct BandCtx {
+    index: usize,
+    lo: String,
+    hi: String,
+    lo_dec: String,
+    hi_dec: String,
+    upper: Vec<BoundCtx>,
+    lower: Vec<BoundCtx>,
+    state: Vec<BoundCtx>,
+    lifted_rows: usize,
+}
+
+fn env() -> &'static Environment<'static> {
+    static ENV: OnceLock<Environment<'static>> = OnceLock::new();
+    ENV.get_or_init(|| {
+        let mut env = Environment::new();
+        env.set_undefined_behavior(minijinja::UndefinedBehavior::Strict);
+        for (name, text) in [
+            (
+                "supervisor.c.j2",
+                include_str!("../templates/supervisor.c.j2"),
+            ),
+            (
+                "supervisor.h.j2",
+                include_str!("../templates/supervisor.h.j2"),
+            ),
+            (
+                "supervisor.rs.j2",
+                include_str!("../templates/supervisor.rs.j2"),
+            ),
+        ] {
+            env.add_template(name, text)
+                .expect("supervisor template parses");
+        }
+        env
+    })
+}
+
+fn render(name: &str, ctx: &minijinja::Value) -> String {
+    // Fixed templates and a context built here: a failure is a bug.
+    env()
+        .get_template(name)
+        .and_then(|t| t.render(ctx))
+        .unwrap_or_else(|e| panic!("template {name}: {e:#}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rust_literals_round_trip() {
+        for x in [
+            0.0,
+            -0.0,
+            1.0,
+            -4.0,
+            0.1,
+            1e-300,
+            123456.789,
+            f64::MAX,
+            5e-324,
+        ] {
+            let s = rust_lit(x);
+            assert_eq!(s.parse::<f64>().unwrap().to_bits(), x.to_bits(), "{s}");
+        }
+    }
+}

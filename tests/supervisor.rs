@@ -1,0 +1,244 @@
+//! Generated supervisors against the library's admissible interval: the
+//! reference filter, the generated Rust (compiled with rustc) and the
+//! generated C (compiled with cc) on many states of the committed safe sets.
+
+use portcheck::admissible::Admissible;
+use portcheck::model::Model;
+use portcheck::safeset::{self, SafeSet};
+use portcheck::supervisor::{Lang, Supervisor, DEFAULT_MARGIN_REL};
+use portcheck::vhc::{self, ObjectClass};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn load(name: &str, class: ObjectClass) -> (Model, SafeSet) {
+    let file = vhc::load(&root().join(format!("vhc/{name}.toml"))).unwrap();
+    let v = file.class(class).unwrap();
+    let set =
+        SafeSet::load_for(&root().join("vhc").join(safeset::file_name(name, class)), v).unwrap();
+    (Model::new(v), set)
+}
+
+/// States of `S` (falsification samples, on facets and inside), a few
+/// states just outside it, and proposals across (and beyond) the command range.
+fn cases(model: &Model, set: &SafeSet, count: usize) -> Vec<(Vec<f64>, f64)> {
+    let states = portcheck::falsify::samples(model, &set.a, &set.b, count, 7);
+    let mut rng = portcheck::falsify::Rng::new(99);
+    let (a_min, a_max) = (model.vhc.a_min, model.vhc.a_max);
+    let mut out = Vec::new();
+    for (i, z) in states.iter().enumerate() {
+        let p = match i % 5 {
+            0 => a_min - 1.0,
+            1 => a_max + 1.0,
+            2 => f64::NAN,
+            _ => a_min + (a_max - a_min) * rng.unit(),
+        };
+        out.push((z.clone(), p));
+        if i % 10 == 0 {
+            // Push the gap down: outside S.
+            let mut y = z.clone();
+            y[2] -= 50.0;
+            out.push((y, 0.0));
+        }
+    }
+    out
+}
+
+/// The exact interval of the library, clamped.
+fn exact(adm: &Admissible, set: &SafeSet, z: &[f64], p: f64) -> Option<f64> {
+    if !set.contains(z, 0.0) {
+        return None;
+    }
+    adm.interval(z)
+        .map(|(lo, hi)| if !(p >= lo) { lo } else { p.min(hi) })
+}
+
+#[test]
+fn reference_filter_is_the_admissible_interval() {
+    for (name, class) in [
+        ("vhc1", ObjectClass::Car),
+        ("vhc1", ObjectClass::Pedestrian),
+    ] {
+        let (model, set) = load(name, class);
+        let adm = Admissible::new(&model, &set.a, &set.b);
+        let sup = Supervisor::new(&model, &set, 0.0).unwrap();
+        let marg = Supervisor::new(&model, &set, DEFAULT_MARGIN_REL).unwrap();
+        let (u, l, s) = sup.kept();
+        let lifted: usize = sup.bands.iter().map(|b| b.lifted_rows).sum();
+        eprintln!(
+            "{name} {class}: {lifted} lifted rows, kept {u} upper, {l} lower, {s} state-only"
+        );
+        assert!(u + l + s < lifted, "pruning removed nothing");
+        let mut inside = 0;
+        for (z, p) in cases(&model, &set, 3000) {
+            let got = sup.filter(&z, p);
+            match exact(&adm, &set, &z, p) {
+                Some(want) => {
+                    inside += 1;
+                    assert!(
+                        (got - want).abs() <= 1e-9,
+                        "{name} {class} z={z:?} p={p}: {got} vs {want}"
+                    );
+                    // With the margin: inside the exact interval, moved by at most the margin.
+                    let (lo, hi) = adm.interval(&z).unwrap();
+                    let g = marg.filter(&z, p);
+                    if g != model.vhc.a_min || marg.interval(&z).is_some() {
+                        assert!(g >= lo && g <= hi, "z={z:?}: {g} outside [{lo}, {hi}]");
+                        assert!((g - want).abs() <= 1e-4, "z={z:?}: {g} vs {want}");
+                    }
+                }
+                None => {
+                    if !set.contains(&z, 1e-6) {
+                        assert_eq!(got, model.vhc.a_min, "outside S: strongest braking");
+                    }
+                }
+            }
+        }
+        assert!(inside > 2000, "only {inside} states inside S");
+    }
+}
+
+/// Compile `main_src` (which uses the generated code) and run it on `cases`:
+/// one line of `z` and `p` in hex bits, one line of the command back.
+fn run_native(exe: &Path, cases: &[(Vec<f64>, f64)]) -> Vec<f64> {
+    let mut text = String::new();
+    for (z, p) in cases {
+        for x in z.iter().chain([p]) {
+            text.push_str(&format!("{:016x} ", x.to_bits()));
+        }
+        text.push('\n');
+    }
+    let input = exe.with_extension("in");
+    std::fs::write(&input, text).unwrap();
+    let out = Command::new(exe).arg(&input).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| f64::from_bits(u64::from_str_radix(l.trim(), 16).unwrap()))
+        .collect()
+}
+
+fn write_all(dir: &Path, files: &[(String, String)]) {
+    for (name, text) in files {
+        std::fs::write(dir.join(name), text).unwrap();
+    }
+}
+
+#[test]
+fn generated_rust_matches_admissible_interval() {
+    let (model, set) = load("vhc1", ObjectClass::Car);
+    let adm = Admissible::new(&model, &set.a, &set.b);
+    let cases = cases(&model, &set, 3000);
+    let dir = tempfile::tempdir().unwrap();
+    for margin in [0.0, DEFAULT_MARGIN_REL] {
+        let sup = Supervisor::new(&model, &set, margin).unwrap();
+        let files = sup.render(Lang::Rust);
+        assert_eq!(files[0].0, "sup_vhc1_car.rs");
+        write_all(dir.path(), &files);
+        let main = dir.path().join("main.rs");
+        std::fs::write(
+            &main,
+            "#[path = \"sup_vhc1_car.rs\"] mod sup;\n\
+             fn main() {\n\
+                 let text = std::fs::read_to_string(std::env::args().nth(1).unwrap()).unwrap();\n\
+                 for line in text.lines() {\n\
+                     let v: Vec<f64> = line.split_whitespace().map(|w| f64::from_bits(u64::from_str_radix(w, 16).unwrap())).collect();\n\
+                     let mut z = [0.0; sup::N];\n\
+                     z.copy_from_slice(&v[..sup::N]);\n\
+                     println!(\"{:016x}\", sup::filter(&z, v[sup::N]).to_bits());\n\
+                 }\n\
+                 let mut s = sup::Supervisor::new(0.0);\n\
+                 let a = s.step(20.0, 20.0, 60.0, 5.0);\n\
+                 assert!(a <= sup::A_MAX && s.issued[0] == a);\n\
+             }\n",
+        )
+        .unwrap();
+        let exe = dir.path().join(format!("sup-rs-{}", margin > 0.0));
+        let rustc = std::env::var("RUSTC").unwrap_or_else(|_| "rustc".into());
+        let out = Command::new(rustc)
+            .args(["--edition", "2021", "-O", "-o"])
+            .arg(&exe)
+            .arg(&main)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let got = run_native(&exe, &cases);
+        assert_eq!(got.len(), cases.len());
+        let mut compared = 0;
+        for ((z, p), g) in cases.iter().zip(&got) {
+            // The generated code is the reference, bit for bit.
+            assert_eq!(g.to_bits(), sup.filter(z, *p).to_bits(), "z={z:?} p={p}");
+            if margin == 0.0 {
+                if let Some(want) = exact(&adm, &set, z, *p) {
+                    assert!((g - want).abs() <= 1e-9, "z={z:?} p={p}: {g} vs {want}");
+                    compared += 1;
+                }
+            }
+        }
+        assert!(margin > 0.0 || compared > 2000, "{compared}");
+    }
+}
+
+#[test]
+fn generated_c_matches_reference() {
+    let (model, set) = load("vhc1", ObjectClass::Car);
+    let sup = Supervisor::new(&model, &set, DEFAULT_MARGIN_REL).unwrap();
+    let cases = cases(&model, &set, 3000);
+    let dir = tempfile::tempdir().unwrap();
+    write_all(dir.path(), &sup.render(Lang::C));
+    let main = dir.path().join("main.c");
+    std::fs::write(
+        &main,
+        "#include <stdio.h>\n#include <stdint.h>\n#include <string.h>\n#include \"sup_vhc1_car.h\"\n\
+         static double d(uint64_t b) { double x; memcpy(&x, &b, 8); return x; }\n\
+         static uint64_t u(double x) { uint64_t b; memcpy(&b, &x, 8); return b; }\n\
+         int main(int argc, char **argv) {\n\
+           FILE *f = fopen(argv[1], \"r\"); unsigned long long b[SUP_VHC1_CAR_N + 1]; int i;\n\
+           (void)argc;\n\
+           for (;;) {\n\
+             double z[SUP_VHC1_CAR_N];\n\
+             for (i = 0; i <= SUP_VHC1_CAR_N; i++) if (fscanf(f, \"%llx\", &b[i]) != 1) return 0;\n\
+             for (i = 0; i < SUP_VHC1_CAR_N; i++) z[i] = d(b[i]);\n\
+             printf(\"%016llx\\n\", (unsigned long long)u(sup_vhc1_car_filter(z, d(b[SUP_VHC1_CAR_N]))));\n\
+           }\n\
+         }\n",
+    )
+    .unwrap();
+    let exe = dir.path().join("sup-c");
+    let cc = portcheck::replay::compiler().unwrap();
+    let mut cmd = cc.to_command();
+    cmd.args([
+        "-O2",
+        "-ffp-contract=off",
+        "-Wall",
+        "-Wextra",
+        "-Werror",
+        "-o",
+    ])
+    .arg(&exe)
+    .arg(&main)
+    .arg(dir.path().join("sup_vhc1_car.c"));
+    let out = cmd.output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let got = run_native(&exe, &cases);
+    assert_eq!(got.len(), cases.len());
+    for ((z, p), g) in cases.iter().zip(&got) {
+        assert_eq!(g.to_bits(), sup.filter(z, *p).to_bits(), "z={z:?} p={p}");
+    }
+}
