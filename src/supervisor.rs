@@ -35,6 +35,11 @@
 //! proof by `cargo portcheck` does not hinge on the last bits. It costs about
 //! 1e-5 m/s^2 of authority. `margin_rel = 0` gives the exact interval (used to
 //! test the generated code against [`Admissible::interval`]).
+//!
+//! Where the exact interval is thinner than the two margins (at corners of
+//! `S` it is: on vhc1 / car, at `h = h_min` with `a_1 = a_min` it is
+//! `[2 - 3e-11, 2]`), the filter returns its midpoint instead: falling back
+//! to `a_min` there would leave `S` (the checker found exactly that).
 
 use crate::admissible::{Admissible, LiftedRow};
 use crate::harness::hexf;
@@ -266,20 +271,22 @@ impl Supervisor {
 
     /// `z` satisfies every row of `S` up to the membership tolerance.
     pub fn inside(&self, z: &[f64]) -> bool {
-        self.set_rows.iter().all(|(r, b)| {
-            // `!(x > b)` would let NaN through: compare the right way round.
-            r.iter().zip(z).map(|(c, x)| c * x).sum::<f64>() <= *b
-        })
+        // `<=` is false for NaN: a NaN state is outside.
+        self.set_rows
+            .iter()
+            .all(|(r, b)| r.iter().zip(z).map(|(c, x)| c * x).sum::<f64>() <= *b)
     }
 
-    /// The admissible interval with the inward margins, or `None` (fallback).
-    /// The generated code computes exactly this, operation by operation.
-    pub fn interval(&self, z: &[f64]) -> Option<(f64, f64)> {
+    /// The exact admissible interval and the one with the inward margins
+    /// (`None` when the exact one is empty or `z` is outside `S`). The
+    /// generated code computes exactly this, operation by operation.
+    pub fn intervals(&self, z: &[f64]) -> Option<((f64, f64), (f64, f64))> {
         assert_eq!(z.len(), self.n, "state dimension");
         if !self.inside(z) {
             return None;
         }
         let (mut lo, mut hi) = (self.a_min, self.a_max);
+        let (mut lom, mut him) = (self.a_min, self.a_max);
         let mut any = false;
         for b in &self.bands {
             if !(z[VT] >= b.v_t_lo && z[VT] <= b.v_t_hi) {
@@ -292,19 +299,39 @@ impl Supervisor {
                 }
             }
             for r in &b.upper {
-                let t = -r.rest(z) / r.cmd - r.margin;
+                let t = -r.rest(z) / r.cmd;
                 if t < hi {
                     hi = t;
                 }
+                let t = t - r.margin;
+                if t < him {
+                    him = t;
+                }
             }
             for r in &b.lower {
-                let t = -r.rest(z) / r.cmd + r.margin;
+                let t = -r.rest(z) / r.cmd;
                 if t > lo {
                     lo = t;
                 }
+                let t = t + r.margin;
+                if t > lom {
+                    lom = t;
+                }
             }
         }
-        (any && lo <= hi).then_some((lo, hi))
+        (any && lo <= hi).then_some(((lo, hi), (lom, him)))
+    }
+
+    /// The interval the filter clamps into: the one with the margins, or,
+    /// where the exact interval is thinner than the margins, its midpoint.
+    pub fn interval(&self, z: &[f64]) -> Option<(f64, f64)> {
+        let ((lo, hi), (lom, him)) = self.intervals(z)?;
+        if lom <= him {
+            Some((lom, him))
+        } else {
+            let mid = lo + (hi - lo) * 0.5;
+            Some((mid, mid))
+        }
     }
 
     /// The filtered command.

@@ -73,6 +73,7 @@ fn reference_filter_is_the_admissible_interval() {
         );
         assert!(u + l + s < lifted, "pruning removed nothing");
         let mut inside = 0;
+        let mut thin = 0;
         for (z, p) in cases(&model, &set, 3000) {
             let got = sup.filter(&z, p);
             match exact(&adm, &set, &z, p) {
@@ -84,11 +85,11 @@ fn reference_filter_is_the_admissible_interval() {
                     );
                     // With the margin: inside the exact interval, moved by at most the margin.
                     let (lo, hi) = adm.interval(&z).unwrap();
+                    // Where the interval is thinner than the margins: its midpoint.
                     let g = marg.filter(&z, p);
-                    if g != model.vhc.a_min || marg.interval(&z).is_some() {
-                        assert!(g >= lo && g <= hi, "z={z:?}: {g} outside [{lo}, {hi}]");
-                        assert!((g - want).abs() <= 1e-4, "z={z:?}: {g} vs {want}");
-                    }
+                    assert!(g >= lo && g <= hi, "z={z:?}: {g} outside [{lo}, {hi}]");
+                    assert!((g - want).abs() <= 1e-4, "z={z:?}: {g} vs {want}");
+                    thin += usize::from(hi - lo < 1e-4);
                 }
                 None => {
                     if !set.contains(&z, 1e-6) {
@@ -98,6 +99,9 @@ fn reference_filter_is_the_admissible_interval() {
             }
         }
         assert!(inside > 2000, "only {inside} states inside S");
+        eprintln!(
+            "{name} {class}: {inside} states of S, {thin} with an interval thinner than 1e-4"
+        );
     }
 }
 

@@ -76,6 +76,8 @@ enum Cmd {
     Rcis(RcisArgs),
     /// Report the tools portcheck needs (CBMC, libclang, a C compiler).
     Doctor,
+    /// Generate a runtime supervisor (safety filter) from a VHC's safe set.
+    Supervisor(SupervisorArgs),
 }
 
 #[derive(Args, Debug, Clone)]
@@ -128,6 +130,31 @@ struct RcisArgs {
     max_iterations: Option<usize>,
 }
 
+#[derive(Args, Debug, Clone)]
+struct SupervisorArgs {
+    /// VHC by name (looked up among the controller crate's VHC files, then `vhc/NAME.toml`) or a VHC file.
+    #[arg(long, value_name = "NAME|FILE")]
+    vhc: String,
+    /// Object class.
+    #[arg(long, value_parser = parse_class, default_value = "car")]
+    class: ObjectClass,
+    /// Output language.
+    #[arg(long, value_enum)]
+    lang: SupLang,
+    /// Directory to write the files into (default: target/portcheck/supervisor).
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Relative inward margin of every bound (docs/supervisor.md).
+    #[arg(long, value_name = "REL", default_value_t = portcheck::supervisor::DEFAULT_MARGIN_REL)]
+    margin: f64,
+}
+
+#[derive(ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+enum SupLang {
+    C,
+    Rust,
+}
+
 fn parse_seconds(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
         Ok(x) if x.is_finite() && x > 0.0 => Ok(x),
@@ -167,6 +194,7 @@ fn run(cli: Cli) -> Result<i32> {
     match cli.cmd {
         Some(Cmd::Doctor) => doctor(),
         Some(Cmd::Rcis(a)) => rcis(&g, a),
+        Some(Cmd::Supervisor(a)) => supervisor(&g, a),
         Some(Cmd::Check(a)) => check(&g, a),
         None => check(&g, cli.check),
     }
@@ -270,6 +298,89 @@ fn rcis(g: &Global, a: RcisArgs) -> Result<i32> {
         a.verify.as_deref(),
         a.max_iterations,
         g.quiet,
+    )
+}
+
+fn supervisor(g: &Global, a: SupervisorArgs) -> Result<i32> {
+    use portcheck::supervisor::{Lang, Supervisor};
+    let file = find_vhc(g, &a.vhc)?;
+    let vhc_file = portcheck::vhc::load(&file)?;
+    let v = vhc_file.class(a.class).with_context(|| {
+        format!(
+            "{}: VHC {} has no `{}` class; pass --class with one it defines",
+            file.display(),
+            vhc_file.name,
+            a.class
+        )
+    })?;
+    let set_path = jobs::safe_set_path(&file, v);
+    let set = portcheck::safeset::SafeSet::load_for(&set_path, v).with_context(|| {
+        format!(
+            "no usable safe set for ({}, {}); compute it with `cargo portcheck rcis {}`",
+            v.name,
+            v.class,
+            file.display()
+        )
+    })?;
+    let model = portcheck::model::Model::new(v);
+    let sup = Supervisor::new(&model, &set, a.margin)?;
+    let lang = match a.lang {
+        SupLang::C => Lang::C,
+        SupLang::Rust => Lang::Rust,
+    };
+    let dir = a
+        .out
+        .unwrap_or_else(|| PathBuf::from("target/portcheck/supervisor"));
+    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let (u, l, s) = sup.kept();
+    for (name, text) in sup.render(lang) {
+        let p = dir.join(name);
+        std::fs::write(&p, text).with_context(|| format!("cannot write {}", p.display()))?;
+        if !g.quiet {
+            println!("{}", p.display());
+        }
+    }
+    if !g.quiet {
+        eprintln!(
+            "supervisor for ({}, {}) from {}: {} rows of S, {u} upper / {l} lower / {s} state-only lifted rows kept of {}",
+            v.name,
+            v.class,
+            set_path.display(),
+            set.a.len(),
+            sup.bands.iter().map(|b| b.lifted_rows).sum::<usize>()
+        );
+    }
+    Ok(exit::SAFE)
+}
+
+/// A VHC file by path, by name among the selected crates' VHC files, or as `vhc/NAME.toml`.
+fn find_vhc(g: &Global, name: &str) -> Result<PathBuf> {
+    let p = PathBuf::from(name);
+    if p.is_file() {
+        return Ok(p);
+    }
+    if !portcheck::vhc::is_identifier(name) {
+        bail!("--vhc {name:?}: no such file, and not a VHC name (a C identifier)");
+    }
+    let mut tried = Vec::new();
+    if let Ok(crates) = metadata::discover(&selection(g)) {
+        for c in crates {
+            for f in c.vhc {
+                if f.file_stem().is_some_and(|s| s == name) {
+                    return Ok(f);
+                }
+                tried.push(f.display().to_string());
+            }
+        }
+    }
+    let local = PathBuf::from("vhc").join(format!("{name}.toml"));
+    if local.is_file() {
+        return Ok(local);
+    }
+    tried.push(local.display().to_string());
+    bail!(
+        "no VHC file for `{name}` (looked at: {}); pass the file: --vhc path/to/{name}.toml",
+        tried.join(", ")
     )
 }
 
