@@ -20,7 +20,10 @@
 //!   minimum over the kept rows equals the minimum over all rows at every
 //!   state of `S`, in real arithmetic); likewise for lower bounds and for
 //!   state-only rows, which are dropped when they hold on the whole of
-//!   `S` and the band. Outside `S` the filter falls back anyway.
+//!   `S` and the band. Outside `S` the filter falls back anyway. A
+//!   state-only row fails only beyond the membership tolerance: no command
+//!   changes it, and the certificate of `S` allows rounding-level misses
+//!   (vhc1 / car, z = (0.62, 0.31, 85.3, -3.27): row 3 missed by 5.6e-19).
 //!
 //! # The inward margin
 //!
@@ -39,7 +42,12 @@
 //! Where the exact interval is thinner than the two margins (at corners of
 //! `S` it is: on vhc1 / car, at `h = h_min` with `a_1 = a_min` it is
 //! `[2 - 3e-11, 2]`), the filter returns its midpoint instead: falling back
-//! to `a_min` there would leave `S` (the checker found exactly that).
+//! to `a_min` there would leave `S` (the checker found exactly that). The
+//! same where it is empty by less than the margins: the safe set's
+//! certificate allows the next state to exceed a facet by 1e-7 (scaled), so
+//! at some states of `S` the best command misses by a rounding error (vhc1 /
+//! car, z = (11.86, 30.44, 88.77, -0.95): lower bound `2 + 4.7e-14 > a_max`);
+//! the midpoint of the two crossing bounds misses both by half of that.
 
 use crate::admissible::{Admissible, LiftedRow};
 use crate::harness::hexf;
@@ -186,8 +194,9 @@ impl Supervisor {
                 coef: r.z.clone(),
                 cmd: r.cmd,
                 rhs: r.rhs,
+                // State-only rows: a tolerance in row units (as for membership).
                 margin: if r.cmd == 0.0 {
-                    0.0
+                    MEMBER_REL * magnitude(&r.z, r.rhs, &zm)
                 } else {
                     margin_rel * (magnitude(&r.z, r.rhs, &zm) + r.cmd.abs() * amax) / r.cmd.abs()
                 },
@@ -277,9 +286,10 @@ impl Supervisor {
             .all(|(r, b)| r.iter().zip(z).map(|(c, x)| c * x).sum::<f64>() <= *b)
     }
 
-    /// The exact admissible interval and the one with the inward margins
-    /// (`None` when the exact one is empty or `z` is outside `S`). The
-    /// generated code computes exactly this, operation by operation.
+    /// The bounds of the exact admissible interval and those moved inward by
+    /// the margins (either may be empty); `None` when `z` is outside `S`, a
+    /// state-only row fails or no band contains `v_T`. The generated code
+    /// computes exactly this, operation by operation.
     pub fn intervals(&self, z: &[f64]) -> Option<((f64, f64), (f64, f64))> {
         assert_eq!(z.len(), self.n, "state dimension");
         if !self.inside(z) {
@@ -294,7 +304,7 @@ impl Supervisor {
             }
             any = true;
             for r in &b.state {
-                if r.rest(z) > 0.0 {
+                if r.rest(z) > r.margin {
                     return None;
                 }
             }
@@ -319,18 +329,21 @@ impl Supervisor {
                 }
             }
         }
-        (any && lo <= hi).then_some(((lo, hi), (lom, him)))
+        any.then_some(((lo, hi), (lom, him)))
     }
 
-    /// The interval the filter clamps into: the one with the margins, or,
-    /// where the exact interval is thinner than the margins, its midpoint.
+    /// The interval the filter clamps into: the one with the margins; where
+    /// the exact interval is thinner than the margins, or empty by less than
+    /// them, the midpoint of its bounds; `None` otherwise.
     pub fn interval(&self, z: &[f64]) -> Option<(f64, f64)> {
         let ((lo, hi), (lom, him)) = self.intervals(z)?;
         if lom <= him {
             Some((lom, him))
-        } else {
+        } else if lo - hi <= (lom - lo) + (hi - him) {
             let mid = lo + (hi - lo) * 0.5;
             Some((mid, mid))
+        } else {
+            None
         }
     }
 

@@ -221,11 +221,11 @@ int sup_vhc1_car_interval(const double *z, double *lo, double *hi)
     /* band 0: v_T in [0.277778, 0.477778] (197 lifted rows, 67 kept) */
     if (z[1] >= 0x1.1c71c71c71c72p-2 && z[1] <= 0x1.e93e93e93e93fp-2) {
         any = 1;
-        if ((0x1.dca01dca01dcap-11 * z[0] + -0x1.dca01dca01dc9p-12 * z[1] + -0x1.29e4129e4129ep-8 * z[2] + 0x1.6a3c3f998689p-14 * z[3]) - -0x1.724d69dfe3968p-6 > 0.0) return 0; /* row 0 */
-        if ((-0x1.dca01dca01dcap-11 * z[0] + 0x1.dca01dca01dcap-11 * z[1] + 0x1.29e4129e4129ep-8 * z[2] + -0x1.6a3c3f998689p-14 * z[3]) - 0x1.fff9fb8be9732p-1 > 0.0) return 0; /* row 2 */
-        if ((-0x1.a54d880bb3ee6p-6 * z[0] + -0x1.4030af132259p-8 * z[3]) - -0x1.af6a04248f4a4p-16 > 0.0) return 0; /* row 3 */
-        if ((0x0p+0) - 0x0p+0 > 0.0) return 0; /* row 5 */
-        if ((0x1.5b8069ffacdfdp-8 * z[0] + -0x1.cf55e2aa3bd5p-12 * z[1] + -0x1.2195adaa65653p-8 * z[2] + 0x1.e42f829ff967bp-11 * z[3]) - -0x1.53f07ed3ac419p-6 > 0.0) return 0; /* row 9 */
+        if ((0x1.dca01dca01dcap-11 * z[0] + -0x1.dca01dca01dc9p-12 * z[1] + -0x1.29e4129e4129ep-8 * z[2] + 0x1.6a3c3f998689p-14 * z[3]) - -0x1.724d69dfe3968p-6 > 0x1.276a5103fc98fp-30) return 0; /* row 0, state only, tolerance 1.075e-9 */
+        if ((-0x1.dca01dca01dcap-11 * z[0] + 0x1.dca01dca01dcap-11 * z[1] + 0x1.29e4129e4129ep-8 * z[2] + -0x1.6a3c3f998689p-14 * z[3]) - 0x1.fff9fb8be9732p-1 > 0x1.1c4a37cc079bap-29) return 0; /* row 2, state only, tolerance 2.068e-9 */
+        if ((-0x1.a54d880bb3ee6p-6 * z[0] + -0x1.4030af132259p-8 * z[3]) - -0x1.af6a04248f4a4p-16 > 0x1.1841c28daf649p-30) return 0; /* row 3, state only, tolerance 1.020e-9 */
+        if ((0x0p+0) - 0x0p+0 > 0x0p+0) return 0; /* row 5, state only, tolerance 0.000e0 */
+        if ((0x1.5b8069ffacdfdp-8 * z[0] + -0x1.cf55e2aa3bd5p-12 * z[1] + -0x1.2195adaa65653p-8 * z[2] + 0x1.e42f829ff967bp-11 * z[3]) - -0x1.53f07ed3ac419p-6 > 0x1.4effecef630fbp-30) return 0; /* row 9, state only, tolerance 1.219e-9 */
         t = -((0x0p+0) - 0x1p-1) / 0x1p-2; /* row 8 */
         if (t < u) u = t;
         t = t - 0x1.9c511dc3a41ep-28; /* margin 6.000e-9 */
@@ -478,14 +478,14 @@ int sup_vhc1_car_interval(const double *z, double *lo, double *hi)
     /* band 1: v_T in [0.477778, 36.011111] (197 lifted rows, 195 kept) */
     if (z[1] >= 0x1.e93e93e93e93fp-2 && z[1] <= 0x1.2016c16c16c17p+5) {
         any = 1;
-        if ((0x1.dca01dca01dcap-11 * z[0] + -0x1.dca01dca01dcap-11 * z[1] + -0x1.29e4129e4129ep-8 * z[2] + 0x1.6a3c3f998689p-14 * z[3]) - -0x1.75dc4c3af3de5p-6 > 0.0) return 0; /* row 0 */
-        if ((0x1.439c3d96e3e4cp-8 * z[0] + -0x1.d6b4b6acee64p-11 * z[1] + -0x1.2630f22c14fe8p-8 * z[2] + 0x1.bf2bad8aaf457p-11 * z[3]) - -0x1.8b6499728acfp-14 > 0.0) return 0; /* row 1 */
-        if ((-0x1.dca01dca01dcap-11 * z[0] + 0x1.dca01dca01dcap-11 * z[1] + 0x1.29e4129e4129ep-8 * z[2] + -0x1.6a3c3f998689p-14 * z[3]) - 0x1.fff9fb8be9732p-1 > 0.0) return 0; /* row 2 */
-        if ((-0x1.a54d880bb3ee6p-6 * z[0] + -0x1.4030af132259p-8 * z[3]) - -0x1.af6a04248f4a4p-16 > 0.0) return 0; /* row 3 */
-        if ((0x1.a54d880bb3ee6p-6 * z[0] + 0x1.4030af132259p-8 * z[3]) - 0x1.fffca12bf7b6ep-1 > 0.0) return 0; /* row 4 */
-        if ((-0x1.c5b5f4f8e9282p-6 * z[1]) - -0x1.b18bbc92d36aap-7 > 0.0) return 0; /* row 5 */
-        if ((0x1.c5b5f4f8e9282p-6 * z[1]) - 0x1.fe950808d278bp-1 > 0.0) return 0; /* row 6 */
-        if ((0x1.5b8069ffacdfdp-8 * z[0] + -0x1.5b8069ffacdfdp-8 * z[1] + -0x1.2195adaa65653p-8 * z[2] + 0x1.e42f829ff967bp-11 * z[3]) - -0x1.79fcd648da25bp-6 > 0.0) return 0; /* row 9 */
+        if ((0x1.dca01dca01dcap-11 * z[0] + -0x1.dca01dca01dcap-11 * z[1] + -0x1.29e4129e4129ep-8 * z[2] + 0x1.6a3c3f998689p-14 * z[3]) - -0x1.75dc4c3af3de5p-6 > 0x1.2bfca41e38f4p-30) return 0; /* row 0, state only, tolerance 1.091e-9 */
+        if ((0x1.439c3d96e3e4cp-8 * z[0] + -0x1.d6b4b6acee64p-11 * z[1] + -0x1.2630f22c14fe8p-8 * z[2] + 0x1.bf2bad8aaf457p-11 * z[3]) - -0x1.8b6499728acfp-14 > 0x1.4e1fc30f3dc4fp-30) return 0; /* row 1, state only, tolerance 1.216e-9 */
+        if ((-0x1.dca01dca01dcap-11 * z[0] + 0x1.dca01dca01dcap-11 * z[1] + 0x1.29e4129e4129ep-8 * z[2] + -0x1.6a3c3f998689p-14 * z[3]) - 0x1.fff9fb8be9732p-1 > 0x1.1c4a37cc079bap-29) return 0; /* row 2, state only, tolerance 2.068e-9 */
+        if ((-0x1.a54d880bb3ee6p-6 * z[0] + -0x1.4030af132259p-8 * z[3]) - -0x1.af6a04248f4a4p-16 > 0x1.1841c28daf649p-30) return 0; /* row 3, state only, tolerance 1.020e-9 */
+        if ((0x1.a54d880bb3ee6p-6 * z[0] + 0x1.4030af132259p-8 * z[3]) - 0x1.fffca12bf7b6ep-1 > 0x1.158f714dd827bp-29) return 0; /* row 4, state only, tolerance 2.020e-9 */
+        if ((-0x1.c5b5f4f8e9282p-6 * z[1]) - -0x1.b18bbc92d36aap-7 > 0x1.1683c6dbe6e73p-30) return 0; /* row 5, state only, tolerance 1.013e-9 */
+        if ((0x1.c5b5f4f8e9282p-6 * z[1]) - 0x1.fe950808d278bp-1 > 0x1.127f4f7f046b1p-29) return 0; /* row 6, state only, tolerance 1.997e-9 */
+        if ((0x1.5b8069ffacdfdp-8 * z[0] + -0x1.5b8069ffacdfdp-8 * z[1] + -0x1.2195adaa65653p-8 * z[2] + 0x1.e42f829ff967bp-11 * z[3]) - -0x1.79fcd648da25bp-6 > 0x1.7fe2896512c96p-30) return 0; /* row 9, state only, tolerance 1.397e-9 */
         t = -((0x0p+0) - 0x1p-1) / 0x1p-2; /* row 8 */
         if (t < u) u = t;
         t = t - 0x1.9c511dc3a41ep-28; /* margin 6.000e-9 */
@@ -1238,10 +1238,10 @@ int sup_vhc1_car_interval(const double *z, double *lo, double *hi)
     /* band 2: v_T in [36.011111, 36.111111] (197 lifted rows, 94 kept) */
     if (z[1] >= 0x1.2016c16c16c17p+5 && z[1] <= 0x1.20e38e38e38e4p+5) {
         any = 1;
-        if ((0x1.439c3d96e3e4cp-8 * z[0] + -0x1.d6b4b6acee64p-11 * z[1] + -0x1.2630f22c14fe8p-8 * z[2] + 0x1.bf2bad8aaf457p-11 * z[3]) - -0x1.8b6499728acfp-14 > 0.0) return 0; /* row 1 */
-        if ((-0x1.dca01dca01dcap-11 * z[0] + 0x1.dca01dca01dc9p-12 * z[1] + 0x1.29e4129e4129ep-8 * z[2] + -0x1.6a3c3f998689p-14 * z[3]) - 0x1.f798818e5a5bdp-1 > 0.0) return 0; /* row 2 */
-        if ((0x1.a54d880bb3ee6p-6 * z[0] + 0x1.4030af132259p-8 * z[3]) - 0x1.fffca12bf7b6ep-1 > 0.0) return 0; /* row 4 */
-        if ((0x0p+0) - 0x0p+0 > 0.0) return 0; /* row 6 */
+        if ((0x1.439c3d96e3e4cp-8 * z[0] + -0x1.d6b4b6acee64p-11 * z[1] + -0x1.2630f22c14fe8p-8 * z[2] + 0x1.bf2bad8aaf457p-11 * z[3]) - -0x1.8b6499728acfp-14 > 0x1.4e1fc30f3dc4fp-30) return 0; /* row 1, state only, tolerance 1.216e-9 */
+        if ((-0x1.dca01dca01dcap-11 * z[0] + 0x1.dca01dca01dc9p-12 * z[1] + 0x1.29e4129e4129ep-8 * z[2] + -0x1.6a3c3f998689p-14 * z[3]) - 0x1.f798818e5a5bdp-1 > 0x1.17c8c6549c8bap-29) return 0; /* row 2, state only, tolerance 2.036e-9 */
+        if ((0x1.a54d880bb3ee6p-6 * z[0] + 0x1.4030af132259p-8 * z[3]) - 0x1.fffca12bf7b6ep-1 > 0x1.158f714dd827bp-29) return 0; /* row 4, state only, tolerance 2.020e-9 */
+        if ((0x0p+0) - 0x0p+0 > 0x0p+0) return 0; /* row 6, state only, tolerance 0.000e0 */
         t = -((0x0p+0) - 0x1p-1) / 0x1p-2; /* row 8 */
         if (t < u) u = t;
         t = t - 0x1.9c511dc3a41ep-28; /* margin 6.000e-9 */
@@ -1603,15 +1603,18 @@ int sup_vhc1_car_interval(const double *z, double *lo, double *hi)
         t = t + 0x1.75e141d0d7a2cp-22; /* margin 3.482e-7 */
         if (t > lm) lm = t;
     }
-    if (!any || !(l <= u)) return 0;
+    if (!any) return 0;
     if (lm <= um) {
         *lo = lm;
         *hi = um;
-    } else {
-        /* thinner than the margins (corners of S): the midpoint of the exact interval */
+    } else if (l - u <= (lm - l) + (u - um)) {
+        /* thinner than the margins, or empty by less (corners of S, within the
+         * set's certificate tolerance): the midpoint of the exact bounds */
         t = l + (u - l) * 0.5;
         *lo = t;
         *hi = t;
+    } else {
+        return 0;
     }
     return 1;
 }

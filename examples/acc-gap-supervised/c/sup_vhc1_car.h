@@ -18,7 +18,8 @@
  * The admissible interval at z: every command in [*lo, *hi] keeps the next
  * state in the safe set for every admissible lead acceleration and
  * disturbance (bounds moved inward by a relative margin of 1e-9;
- * where the interval is thinner than that, its midpoint: *lo == *hi).
+ * where the interval is thinner than that or empty by less, the midpoint of
+ * its bounds: *lo == *hi).
  * Returns 1, or 0 (and leaves *lo, *hi alone) when z is outside the safe set
  * or no command is admissible.
  */
