@@ -78,6 +78,25 @@ enum Cmd {
     Doctor,
     /// Generate a runtime supervisor (safety filter) from a VHC's safe set.
     Supervisor(SupervisorArgs),
+    /// Write the HTML report (safe-set slices, counterexamples) of a results JSON file.
+    Report(ReportArgs),
+}
+
+#[derive(Args, Debug, Clone)]
+struct ReportArgs {
+    /// Results of `cargo portcheck --format json --output FILE`.
+    #[arg(value_name = "RESULTS")]
+    results: PathBuf,
+    /// The HTML file to write.
+    #[arg(
+        long,
+        value_name = "FILE",
+        default_value = "target/portcheck/report.html"
+    )]
+    output: PathBuf,
+    /// Closed-loop cycles of each counterexample's time series (default: 5 s).
+    #[arg(long, value_name = "N")]
+    cycles: Option<usize>,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -195,6 +214,7 @@ fn run(cli: Cli) -> Result<i32> {
         Some(Cmd::Doctor) => doctor(),
         Some(Cmd::Rcis(a)) => rcis(&g, a),
         Some(Cmd::Supervisor(a)) => supervisor(&g, a),
+        Some(Cmd::Report(a)) => report(&g, a),
         Some(Cmd::Check(a)) => check(&g, a),
         None => check(&g, cli.check),
     }
@@ -299,6 +319,50 @@ fn rcis(g: &Global, a: RcisArgs) -> Result<i32> {
         a.max_iterations,
         g.quiet,
     )
+}
+
+fn report(g: &Global, a: ReportArgs) -> Result<i32> {
+    let text = std::fs::read_to_string(&a.results)
+        .with_context(|| format!("cannot read {}", a.results.display()))?;
+    let results = Results::from_json(&text).map_err(|e| {
+        anyhow::anyhow!(
+            "{}: {e}; write it with `cargo portcheck --format json --output {}`",
+            a.results.display(),
+            a.results.display()
+        )
+    })?;
+    // The controllers replay their counterexamples; without the crate the report has no time series.
+    let mut only = Filter::default();
+    for j in &results.jobs {
+        if !only.vhc.contains(&j.vhc) {
+            only.vhc.push(j.vhc.clone());
+        }
+    }
+    let planned = match metadata::discover(&selection(g))
+        .map_err(anyhow::Error::from)
+        .and_then(|c| Ok(jobs::plan(&c, &only)?))
+    {
+        Ok(p) => p,
+        Err(e) => {
+            if !g.quiet {
+                eprintln!(
+                    "portcheck: no controller crate here ({e:#}): the report has no time series"
+                );
+            }
+            vec![]
+        }
+    };
+    let input = portcheck::html_report::prepare(&results, &planned, a.cycles);
+    let html = portcheck::html_report::render(&input)?;
+    if let Some(dir) = a.output.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
+    std::fs::write(&a.output, html)
+        .with_context(|| format!("cannot write the report to {}", a.output.display()))?;
+    if !g.quiet {
+        println!("{}", a.output.display());
+    }
+    Ok(exit::SAFE)
 }
 
 fn supervisor(g: &Global, a: SupervisorArgs) -> Result<i32> {
