@@ -163,6 +163,9 @@ fn report_svgs_show_the_safe_set_and_the_counterexample() {
     );
     eprintln!("{}", String::from_utf8_lossy(&out.stderr));
     let html = std::fs::read_to_string(&html_path).unwrap();
+    if let Some(keep) = std::env::var_os("PORTCHECK_KEEP_REPORT") {
+        std::fs::write(keep, &html).unwrap();
+    }
     // Self-contained: no external references.
     assert!(!html.contains("src=\"http") && !html.contains("href=\"http"));
     let opt = roxmltree::ParsingOptions {

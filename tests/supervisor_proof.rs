@@ -1,0 +1,224 @@
+//! The generated supervisor around the conventional ACC (examples/acc-gap-supervised)
+//! on vhc1 / car, where the ACC alone is UNSAFE.
+//!
+//! Fast (default run): natively, the falsifier finds acc-gap's violation and
+//! none of the supervised ACC on 20 000 states of S.
+//!
+//! Slow (ignored): the real CBMC on the whole closed-loop step at concrete
+//! states (every admissible a_T and w symbolic, every row of S asserted at
+//! z+, all run-time checks), and the full proof.
+//!
+//! The full proof by `check::check`, measured on this
+//! machine (2 shared cores, CBMC 6.6, MiniSat): INCONCLUSIVE after 143 s,
+//! 98 cells, 2 CBMC runs (1 affine-mode, 1 row-mode cell) with 257 s of
+//! CBMC time, the row-mode cell ending with "CBMC ran out of memory". The
+//! supervised command follows the minimum of ~50 lifted rows per band, which
+//! range and affine modes cannot enclose on a cell, and each harness carries
+//! the whole supervisor (197 membership rows and 356 lifted rows as straight
+//! double arithmetic). See docs/supervisor.md.
+
+use portcheck::admissible::Admissible;
+use portcheck::cbmc::{Cbmc, Input, RunOptions};
+use portcheck::harness::{self, Meta, StepState};
+use portcheck::jobs::{self, Filter, Planned};
+use portcheck::metadata::{self, Selection};
+use portcheck::replay::Replay;
+use std::path::PathBuf;
+use std::time::Duration;
+
+fn plan(example: &str) -> Planned {
+    let manifest = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("examples")
+        .join(example)
+        .join("Cargo.toml");
+    let c = metadata::discover(&Selection {
+        manifest_path: Some(manifest),
+        packages: vec![],
+        workspace: false,
+    })
+    .unwrap();
+    let mut p = jobs::plan(
+        &c,
+        &Filter {
+            vhc: vec!["vhc1".into()],
+            class: Some(portcheck::vhc::ObjectClass::Car),
+        },
+    )
+    .unwrap();
+    p.remove(0)
+}
+
+/// CBMC on the closed-loop step at `z`: Some(true) proved, Some(false) refuted.
+fn concrete(p: &Planned, z: &[f64], dir: &std::path::Path, tag: &str) -> Option<bool> {
+    let meta = Meta {
+        unit: p.unit.name.clone(),
+        vhc: p.vhc.name.clone(),
+        class: p.vhc.class.to_string(),
+    };
+    let text = harness::step(&meta, &p.model, &p.set.a, &p.set.b, &StepState::Concrete(z));
+    let h = dir.join(format!("{tag}-step.c"));
+    std::fs::write(&h, text).unwrap();
+    let a = dir.join(format!("{tag}-adapter.c"));
+    std::fs::write(&a, &p.unit.adapter).unwrap();
+    let mut files = vec![h, a];
+    files.extend(p.unit.sources.iter().cloned());
+    let cbmc = Cbmc::locate().expect("CBMC is installed (bash .ci/install-cbmc.sh)");
+    let out = cbmc.run(
+        &Input {
+            files,
+            include_dirs: p.unit.include_dirs.clone(),
+            defines: p.unit.defines.clone(),
+            entry: harness::ENTRY.into(),
+        },
+        &RunOptions::new(Duration::from_secs(300), 64, None),
+    );
+    eprintln!("{tag}: {:?} in {:.1} s", out.status, out.seconds);
+    if out.proved() {
+        Some(true)
+    } else if !out.failures().is_empty() {
+        Some(false)
+    } else {
+        None
+    }
+}
+
+fn worst_state(p: &Planned, count: usize) -> Option<Vec<f64>> {
+    let dir = tempfile::tempdir().unwrap();
+    let replay = Replay::build(&p.unit, p.model.n, dir.path(), false).unwrap();
+    let adm = Admissible::new(&p.model, &p.set.a, &p.set.b);
+    let states = portcheck::falsify::samples(&p.model, &p.set.a, &p.set.b, count, 0x5eed);
+    let found = portcheck::falsify::search(
+        &p.model,
+        &adm,
+        &replay,
+        &states,
+        1e-9,
+        Duration::from_secs(120),
+    )
+    .unwrap();
+    found.map(|f| match f {
+        portcheck::falsify::Finding::Violation { state, .. } => state,
+        other => panic!("{other:?}"),
+    })
+}
+
+/// acc-gap's counterexample state is found natively; with the supervisor the
+/// falsifier finds nothing on ten times as many states, and the supervised
+/// command is admissible at the corner states where earlier versions of the
+/// supervisor failed (thin interval, interval empty by rounding, state-only
+/// row missed by rounding).
+#[test]
+fn supervised_acc_passes_native_falsification() {
+    let plain = plan("acc-gap");
+    let sup = plan("acc-gap-supervised");
+    assert!(
+        sup.unit.reads_previous,
+        "the supervisor reads its previous command"
+    );
+    assert!(
+        worst_state(&plain, 2000).is_some(),
+        "acc-gap is UNSAFE on vhc1 car"
+    );
+    assert_eq!(
+        worst_state(&sup, 20_000),
+        None,
+        "the falsifier finds nothing natively"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let replay = Replay::build(&sup.unit, sup.model.n, dir.path(), true).unwrap();
+    let adm = Admissible::new(&sup.model, &sup.set.a, &sup.set.b);
+    let states = corner_states();
+    let b = replay.run(&states, Duration::from_secs(60)).unwrap();
+    assert_eq!(
+        b.stop,
+        portcheck::replay::Stop::Done,
+        "sanitizers and FP traps"
+    );
+    for (z, a) in states.iter().zip(&b.commands) {
+        let j = portcheck::replay::judge(&sup.model, &adm, z, *a, 1e-9);
+        assert!(
+            !matches!(j, portcheck::replay::Judgement::Violated { .. }),
+            "z={z:?} a={a}: {j:?}"
+        );
+    }
+}
+
+fn corner_states() -> Vec<Vec<f64>> {
+    vec![
+        vec![
+            5.5555555554988105,
+            28.913941919128398,
+            5.000000000019376,
+            -3.9999999999994187,
+        ],
+        vec![
+            11.862132731873173,
+            30.44036804147616,
+            88.77333483443218,
+            -0.9500260826150575,
+        ],
+        vec![
+            0.6229649454065219,
+            0.31197019803743875,
+            85.30013321640888,
+            -3.273499712665905,
+        ],
+    ]
+}
+
+/// The real CBMC on the whole closed-loop step at concrete states. Measured:
+/// for acc-gap alone at its counterexample CBMC times out after 300 s (the
+/// 197 rows of S at z+ with symbolic a_T and w), so this is not in the default run.
+#[test]
+#[ignore = "slow: the concrete step harness of vhc1 car takes > 300 s of CBMC per state"]
+fn cbmc_step_at_concrete_states() {
+    let plain = plan("acc-gap");
+    let sup = plan("acc-gap-supervised");
+    let cx = worst_state(&plain, 2000).expect("acc-gap is UNSAFE on vhc1 car");
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("supervisor-proof");
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut states = vec![cx.clone()];
+    states.extend(corner_states());
+    for (i, z) in states.iter().enumerate() {
+        assert_eq!(
+            concrete(&sup, z, &dir, &format!("supervised-{i}")),
+            Some(true),
+            "CBMC proves the supervised step at {z:?}"
+        );
+    }
+    assert_eq!(
+        concrete(&plain, &cx, &dir, "plain"),
+        Some(false),
+        "CBMC refutes acc-gap at {cx:?}"
+    );
+}
+
+#[test]
+#[ignore = "slow and not yet conclusive: measured INCONCLUSIVE after 143 s (CBMC out of memory on a row-mode cell); see the module docs"]
+fn supervised_acc_is_safe_on_vhc1_car() {
+    let sup = plan("acc-gap-supervised");
+    let opts = portcheck::check::CheckOptions {
+        cbmc: Cbmc::locate().unwrap(),
+        timeout: Duration::from_secs(600),
+        threads: 2,
+        unwind: 64,
+        solver: None,
+        tol: 1e-9,
+        falsify_samples: 2000,
+        work_dir: PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("supervisor-full"),
+    };
+    let job = portcheck::check::Job {
+        unit: sup.unit.clone(),
+        model: sup.model.clone(),
+        set: sup.set.clone(),
+        params: sup.params.clone(),
+    };
+    let r = portcheck::check::check(&job, &opts, &|m| eprintln!("{m}"));
+    eprintln!("{:?} in {:.1} s; {:?}", r.verdict, r.seconds, r.notes);
+    assert!(
+        !matches!(r.verdict, portcheck::verdict::Verdict::Unsafe { .. }),
+        "{:?}",
+        r.verdict
+    );
+    assert_eq!(r.verdict, portcheck::verdict::Verdict::Safe);
+}
