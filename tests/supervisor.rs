@@ -246,3 +246,17 @@ fn generated_c_matches_reference() {
         assert_eq!(g.to_bits(), sup.filter(z, *p).to_bits(), "z={z:?} p={p}");
     }
 }
+
+/// The supervisor committed in examples/acc-gap-supervised is what the
+/// generator makes from the committed vhc1 car set (regenerate with
+/// `cargo portcheck supervisor --vhc vhc/vhc1.toml --class car --lang c --out examples/acc-gap-supervised/c`).
+#[test]
+fn committed_example_supervisor_is_fresh() {
+    let (model, set) = load("vhc1", ObjectClass::Car);
+    let sup = Supervisor::new(&model, &set, DEFAULT_MARGIN_REL).unwrap();
+    for (name, text) in sup.render(Lang::C) {
+        let path = root().join("examples/acc-gap-supervised/c").join(&name);
+        let committed = std::fs::read_to_string(&path).unwrap();
+        assert!(committed == text, "{} is stale: regenerate it (see this test's docs)", path.display());
+    }
+}
