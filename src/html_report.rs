@@ -305,7 +305,8 @@ fn trajectory_figure(title: &str, tr: &Trajectory) -> Result<String, DrawError> 
     let t_end = tr.t.last().copied().unwrap_or(0.0).max(1e-6);
     let img = svg(title, (900, 560), |root| {
         let areas = root.split_evenly((2, 2));
-        let series: [(&str, Vec<Vec<(f64, f64)>>, Vec<&str>); 4] = [
+        type Panel<'s> = (&'s str, Vec<Vec<(f64, f64)>>, Vec<&'s str>);
+        let series: [Panel; 4] = [
             (
                 "speeds [m/s]",
                 vec![

@@ -352,7 +352,8 @@ impl Supervisor {
         match self.interval(z) {
             None => self.a_min,
             Some((lo, hi)) => {
-                if !(proposed >= lo) {
+                // The generated code writes `!(proposed >= lo)`: the same, NaN included.
+                if proposed.is_nan() || proposed < lo {
                     lo
                 } else if proposed > hi {
                     hi

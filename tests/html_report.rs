@@ -112,7 +112,7 @@ fn svg_points(s: &str) -> Vec<(f64, f64)> {
 /// if the pixel points are not an affine image of the data points.
 fn affine(data: &[(f64, f64)], px: &[(f64, f64)]) -> Option<[(f64, f64); 2]> {
     let mut maps = [(0.0, 0.0); 2];
-    for axis in 0..2 {
+    for (axis, map) in maps.iter_mut().enumerate() {
         let get = |p: &(f64, f64)| if axis == 0 { p.0 } else { p.1 };
         let (i, j) = (0..data.len()).fold((0, 0), |(lo, hi), k| {
             (
@@ -135,7 +135,7 @@ fn affine(data: &[(f64, f64)], px: &[(f64, f64)]) -> Option<[(f64, f64); 2]> {
                 return None;
             }
         }
-        maps[axis] = (s, o);
+        *map = (s, o);
     }
     Some(maps)
 }

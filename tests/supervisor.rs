@@ -53,7 +53,7 @@ fn exact(adm: &Admissible, set: &SafeSet, z: &[f64], p: f64) -> Option<f64> {
         return None;
     }
     adm.interval(z)
-        .map(|(lo, hi)| if !(p >= lo) { lo } else { p.min(hi) })
+        .map(|(lo, hi)| if p.is_nan() || p < lo { lo } else { p.min(hi) })
 }
 
 #[test]
@@ -257,6 +257,10 @@ fn committed_example_supervisor_is_fresh() {
     for (name, text) in sup.render(Lang::C) {
         let path = root().join("examples/acc-gap-supervised/c").join(&name);
         let committed = std::fs::read_to_string(&path).unwrap();
-        assert!(committed == text, "{} is stale: regenerate it (see this test's docs)", path.display());
+        assert!(
+            committed == text,
+            "{} is stale: regenerate it (see this test's docs)",
+            path.display()
+        );
     }
 }

@@ -167,8 +167,9 @@ fn corner_states() -> Vec<Vec<f64>> {
 }
 
 /// The real CBMC on the whole closed-loop step at concrete states. Measured:
-/// for acc-gap alone at its counterexample CBMC times out after 300 s (the
-/// 197 rows of S at z+ with symbolic a_T and w), so this is not in the default run.
+/// CBMC times out after 300 s for the supervised ACC at acc-gap's
+/// counterexample (303 s), and for acc-gap alone there (the 197 rows of S at
+/// z+ with symbolic a_T and w), so this is not in the default run.
 #[test]
 #[ignore = "slow: the concrete step harness of vhc1 car takes > 300 s of CBMC per state"]
 fn cbmc_step_at_concrete_states() {
