@@ -264,3 +264,35 @@ fn committed_example_supervisor_is_fresh() {
         );
     }
 }
+
+/// The subcommand: files written, and errors that say what to do.
+#[test]
+fn cli_writes_the_supervisor_and_explains_errors() {
+    let bin = env!("CARGO_BIN_EXE_cargo-portcheck");
+    let dir = tempfile::tempdir().unwrap();
+    let out = Command::new(bin)
+        .args(["portcheck", "supervisor", "--vhc"])
+        .arg(root().join("vhc/vhc1.toml"))
+        .args(["--class", "pedestrian", "--lang", "rust", "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(dir.path().join("sup_vhc1_pedestrian.rs")).unwrap();
+    assert!(text.contains("pub fn filter(z: &[f64; N], proposed: f64) -> f64"));
+    let bad = Command::new(bin)
+        .args(["portcheck", "supervisor", "--vhc", "nosuch", "--lang", "c"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        err.contains("no VHC file for `nosuch`") && err.contains("--vhc path/to/nosuch.toml"),
+        "{err}"
+    );
+}
