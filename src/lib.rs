@@ -6,6 +6,7 @@
 
 pub mod adapter;
 pub mod admissible;
+pub mod cache;
 pub mod cbmc;
 pub mod check;
 pub mod controller;
@@ -13,6 +14,8 @@ pub mod falsify;
 pub mod harness;
 pub mod html_report;
 pub mod jobs;
+pub mod junit;
+pub mod location;
 pub mod lp;
 pub mod metadata;
 pub mod model;
@@ -24,6 +27,8 @@ pub mod rcis;
 pub mod replay;
 pub mod report;
 pub mod safeset;
+pub mod sarif;
+pub mod shard;
 pub mod slice;
 pub mod supervisor;
 pub mod trajectory;
