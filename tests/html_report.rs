@@ -82,6 +82,9 @@ fn acc_gap_counterexample() -> (Results, SafeSet) {
         cells: 0,
         notes: vec![],
         cbmc_version: "6.6.0".into(),
+        cached: false,
+        entry_location: None,
+        plan_index: 0,
     };
     r.set_verdict(&Verdict::Unsafe {
         counterexample: Box::new(cx),
