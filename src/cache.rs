@@ -367,6 +367,12 @@ mod tests {
             "src/junit.rs",
             "src/sarif.rs",
             "src/shard.rs",
+            // The HTML report and the supervisor generator read results and
+            // sets; no verdict depends on them.
+            "src/html_report.rs",
+            "src/slice.rs",
+            "src/trajectory.rs",
+            "src/supervisor.rs",
             // Safe sets enter the key as file contents.
             "src/rcis.rs",
             "src/polytope.rs",
