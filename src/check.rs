@@ -83,12 +83,12 @@
 //! buffered commands keep their full range in every cell (the LPs still
 //! range over the full state).
 
-use crate::admissible::Admissible;
 use crate::cbmc::{self, Cbmc, Property, RunOptions};
+use crate::cells::{box_max, dot, Geometry, Requirement, ROW_REL};
 use crate::controller::{CUnit, Params};
 use crate::harness::{self, Meta, Row, StepState};
 use crate::lp;
-use crate::model::{Model, VT};
+use crate::model::Model;
 use crate::replay::{judge, Judgement, Replay, Stop};
 use crate::safeset::SafeSet;
 use crate::verdict::{Counterexample, Verdict, Violated};
@@ -144,11 +144,6 @@ const PRESCREEN_TRIES: usize = 200;
 const MAX_TIMEOUT_SPLITS: u32 = 2;
 /// Give up (INCONCLUSIVE) beyond this many cells.
 const MAX_CELLS: usize = 20_000;
-/// Relative bound on the rounding of the lifted rows (each entry is a sum of
-/// at most `2n + 4` double products of model and set coefficients, an error
-/// below `(2n + 6) u` relative to the row's magnitude, i.e. < 1e-14 for
-/// `n <= 11`); 1e-12 leaves a wide margin.
-const ROW_REL: f64 = 1e-12;
 
 pub fn check(job: &Job, opts: &CheckOptions, progress: &(dyn Fn(&str) + Sync)) -> JobResult {
     let started = Instant::now();
@@ -182,7 +177,7 @@ pub fn check(job: &Job, opts: &CheckOptions, progress: &(dyn Fn(&str) + Sync)) -
         st.cells_split.load(Ordering::Relaxed),
         st.cbmc_runs.load(Ordering::Relaxed),
         *st.cbmc_seconds.lock().unwrap(),
-        st.lps.load(Ordering::Relaxed),
+        engine.geo.lps.load(Ordering::Relaxed),
     ));
     JobResult {
         verdict,
@@ -206,7 +201,6 @@ struct Stats {
     cells_split: AtomicUsize,
     cbmc_runs: AtomicUsize,
     cbmc_seconds: Mutex<f64>,
-    lps: AtomicUsize,
 }
 
 /// The outcome of a cell (or of the whole proof).
@@ -242,27 +236,11 @@ struct CellBox {
     timeouts: u32,
 }
 
-/// What the LPs say about a cell.
-enum Requirement {
-    /// No point of `S` in the cell (rigorous).
-    Empty,
-    /// Every saturated command in `[lo, hi]` is admissible on the whole cell;
-    /// `binding` are the band rows that some command in `[a_min, a_max]`
-    /// violates somewhere in the cell, `points` the LP maximisers (the worst
-    /// states of those rows, for the native pre-screen).
-    Range {
-        lo: f64,
-        hi: f64,
-        binding: Vec<usize>,
-        points: Vec<Vec<f64>>,
-    },
-}
-
 struct Engine<'a> {
     job: &'a Job,
     opts: &'a CheckOptions,
     progress: &'a (dyn Fn(&str) + Sync),
-    adm: Admissible,
+    geo: Geometry<'a>,
     dir: PathBuf,
     adapter: PathBuf,
     meta: Meta,
@@ -271,8 +249,6 @@ struct Engine<'a> {
     run_opts: RunOptions,
     split_dims: Vec<usize>,
     scale: Vec<f64>,
-    odd_lo: Vec<f64>,
-    odd_hi: Vec<f64>,
     stop: AtomicBool,
     stats: Stats,
     notes: Mutex<Vec<String>>,
@@ -304,32 +280,6 @@ fn job_dir(work: &Path, job: &Job) -> PathBuf {
         std::process::id(),
         SEQ.fetch_add(1, Ordering::Relaxed)
     ))
-}
-
-/// The ODD box of the state (DESIGN.md section 2).
-fn odd_box(model: &Model) -> (Vec<f64>, Vec<f64>) {
-    let v = &model.vhc;
-    let mut lo = vec![v.v_min, v.v_t_min, v.h_min];
-    let mut hi = vec![v.v_max, v.v_t_max, v.h_max];
-    lo.extend(std::iter::repeat_n(v.a_min, v.k));
-    hi.extend(std::iter::repeat_n(v.a_max, v.k));
-    (lo, hi)
-}
-
-/// Interval bound on `max coef.z` over a box, with a rounding guard.
-fn box_max(coef: &[f64], lo: &[f64], hi: &[f64]) -> f64 {
-    let mut s = 0.0;
-    let mut mag = 0.0;
-    for ((c, l), h) in coef.iter().zip(lo).zip(hi) {
-        let t = if *c >= 0.0 { c * h } else { c * l };
-        s += t;
-        mag += t.abs();
-    }
-    s + (coef.len() + 2) as f64 * f64::EPSILON * mag + f64::MIN_POSITIVE
-}
-
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 impl<'a> Engine<'a> {
@@ -374,18 +324,17 @@ impl<'a> Engine<'a> {
             .map_err(|e| format!("{}: {e}", adapter.display()))?;
         let replay = Replay::build(&job.unit, model.n, &dir.join("replay"), false)
             .map_err(|e| e.to_string())?;
-        let adm = Admissible::new(model, &set.a, &set.b);
+        let geo = Geometry::new(model, set);
         let split_dims = if job.unit.reads_previous {
             (0..model.n).collect()
         } else {
             vec![0, 1, 2]
         };
-        let (odd_lo, odd_hi) = odd_box(model);
         Ok(Engine {
             job,
             opts,
             progress,
-            adm,
+            geo,
             meta: Meta {
                 unit: job.unit.name.clone(),
                 vhc: model.vhc.name.clone(),
@@ -398,8 +347,6 @@ impl<'a> Engine<'a> {
             run_opts: RunOptions::new(opts.timeout, opts.unwind, opts.solver.clone()),
             split_dims,
             scale: model.scale(),
-            odd_lo,
-            odd_hi,
             stop: AtomicBool::new(false),
             stats: Stats::default(),
             notes: Mutex::new(vec![]),
@@ -472,7 +419,7 @@ impl<'a> Engine<'a> {
         let budget = self.opts.timeout * (1 + states.len() as u32 / 1000);
         let found = crate::falsify::search(
             self.model(),
-            &self.adm,
+            &self.geo.adm,
             &self.replay,
             &states,
             self.opts.tol,
@@ -484,7 +431,7 @@ impl<'a> Engine<'a> {
             Ok(None) => match self.checked_replay() {
                 Ok(checked) => crate::falsify::search(
                     self.model(),
-                    &self.adm,
+                    &self.geo.adm,
                     checked,
                     &states,
                     self.opts.tol,
@@ -728,187 +675,35 @@ impl<'a> Engine<'a> {
 
     // ---- cells ----------------------------------------------------------------
 
-    /// The ODD box tightened to `S` (rigorous bounds), cut at the band borders.
+    /// The ODD box tightened to `S`, cut at the band borders ([`Geometry::initial_boxes`]).
     fn initial_cells(&self) -> Vec<CellBox> {
-        let n = self.model().n;
-        let set = &self.job.set;
-        let (mut lo, mut hi) = (self.odd_lo.clone(), self.odd_hi.clone());
-        for j in 0..n {
-            for sign in [1.0, -1.0] {
-                let mut c = vec![0.0; n];
-                c[j] = sign;
-                self.stats.lps.fetch_add(1, Ordering::Relaxed);
-                if let lp::Outcome::Optimal { dual, .. } = lp::maximize(&c, &set.a, &set.b) {
-                    let ub = lp::upper_bound(&c, &set.a, &set.b, &dual, &self.odd_lo, &self.odd_hi);
-                    if sign > 0.0 {
-                        hi[j] = hi[j].min(ub);
-                    } else {
-                        lo[j] = lo[j].max(-ub);
-                    }
-                }
-            }
-        }
-        let mut cells = Vec::new();
-        for (b, band) in self.adm.bands.iter().enumerate() {
-            let mut l = lo.clone();
-            let mut h = hi.clone();
-            l[VT] = l[VT].max(band.band.v_t_lo);
-            h[VT] = h[VT].min(band.band.v_t_hi);
-            if (0..n).all(|j| l[j] <= h[j]) {
-                cells.push(CellBox {
-                    id: format!("b{b}"),
-                    band: b,
-                    lo: l,
-                    hi: h,
-                    timeouts: 0,
-                });
-            }
-        }
-        cells
+        self.geo
+            .initial_boxes()
+            .into_iter()
+            .map(|(band, lo, hi)| CellBox {
+                id: format!("b{band}"),
+                band,
+                lo,
+                hi,
+                timeouts: 0,
+            })
+            .collect()
     }
 
-    /// Rigorous: the cell contains no point of `S`. Maximise `t` subject to
-    /// `A z + t <= b` on the box with `t >= -T`; if even the bound is < 0,
-    /// no `z` of the box satisfies `A z <= b`.
     fn is_empty(&self, c: &CellBox) -> bool {
-        let set = &self.job.set;
-        let n = self.model().n;
-        let big = set
-            .a
-            .iter()
-            .zip(&set.b)
-            .map(|(r, b)| box_max(r, &c.lo, &c.hi) - b)
-            .fold(0.0f64, f64::max)
-            + 1.0;
-        // t <= b_i - A_i z <= b_i - min_box A_i z = b_i + max_box (-A_i) z
-        let t_hi = set
-            .a
-            .iter()
-            .zip(&set.b)
-            .map(|(r, b)| b + box_max(&r.iter().map(|x| -x).collect::<Vec<_>>(), &c.lo, &c.hi))
-            .fold(f64::INFINITY, f64::min);
-        if t_hi < 0.0 {
-            return true;
-        }
-        let mut rows: Vec<Vec<f64>> = set
-            .a
-            .iter()
-            .map(|r| r.iter().copied().chain([1.0]).collect())
-            .collect();
-        let mut rhs = set.b.clone();
-        let mut add = |r: Vec<f64>, v: f64| {
-            rows.push(r);
-            rhs.push(v);
-        };
-        for j in 0..n {
-            let mut e = vec![0.0; n + 1];
-            e[j] = 1.0;
-            add(e.clone(), c.hi[j]);
-            e[j] = -1.0;
-            add(e, -c.lo[j]);
-        }
-        let mut e = vec![0.0; n + 1];
-        e[n] = -1.0;
-        add(e, big);
-        let mut obj = vec![0.0; n + 1];
-        obj[n] = 1.0;
-        self.stats.lps.fetch_add(1, Ordering::Relaxed);
-        let lp::Outcome::Optimal { dual, .. } = lp::maximize(&obj, &rows, &rhs) else {
-            return false;
-        };
-        let mut lo = c.lo.clone();
-        lo.push(-big);
-        let mut hi = c.hi.clone();
-        hi.push(t_hi.max(-big));
-        lp::upper_bound(&obj, &rows, &rhs, &dual, &lo, &hi) < 0.0
+        self.geo.is_empty(&c.lo, &c.hi)
     }
 
-    /// The cell's polytope for the LPs: rows of `S` and the box.
     fn cell_rows(&self, c: &CellBox) -> (Vec<Vec<f64>>, Vec<f64>) {
-        let set = &self.job.set;
-        let n = self.model().n;
-        let mut rows = set.a.clone();
-        let mut rhs = set.b.clone();
-        for j in 0..n {
-            let mut e = vec![0.0; n];
-            e[j] = 1.0;
-            rows.push(e.clone());
-            rhs.push(c.hi[j]);
-            e[j] = -1.0;
-            rows.push(e);
-            rhs.push(-c.lo[j]);
-        }
-        (rows, rhs)
+        self.geo.cell_rows(&c.lo, &c.hi)
     }
 
-    /// `[lo_req, hi_req]` for the cell (module docs), or `Empty`.
     fn requirement(&self, c: &CellBox) -> Requirement {
-        let (a_min, a_max) = (self.adm.a_min, self.adm.a_max);
-        let (mut lo_req, mut hi_req) = (a_min, a_max);
-        let zmax: Vec<f64> =
-            c.lo.iter()
-                .zip(&c.hi)
-                .map(|(l, h)| l.abs().max(h.abs()))
-                .collect();
-        let mut lp_rows: Option<(Vec<Vec<f64>>, Vec<f64>)> = None;
-        let mut binding = Vec::new();
-        let mut points = Vec::new();
-        for (k, row) in self.adm.bands[c.band].rows.iter().enumerate() {
-            if row.cmd == 0.0 {
-                continue; // state-only: covered by the safe set's certificate
-            }
-            let margin = self.row_margin(row, &zmax);
-            let bound_of = |u: f64| -> f64 {
-                // cmd > 0: a <= (rhs - u - m)/cmd ; cmd < 0: a >= (u - rhs + m)/(-cmd)
-                if row.cmd > 0.0 {
-                    harness::next_down(harness::next_down((row.rhs - u - margin) / row.cmd))
-                } else {
-                    harness::next_up(harness::next_up((u - row.rhs + margin) / -row.cmd))
-                }
-            };
-            // Binding: some saturated command in [a_min, a_max] violates the row in the cell.
-            let binds = |b: f64| if row.cmd > 0.0 { b < a_max } else { b > a_min };
-            let mut u = box_max(&row.z, &c.lo, &c.hi);
-            if !binds(bound_of(u)) {
-                continue;
-            }
-            // The box alone is not enough: the LP over the cell.
-            let (rows, rhs) = lp_rows.get_or_insert_with(|| self.cell_rows(c));
-            self.stats.lps.fetch_add(1, Ordering::Relaxed);
-            match lp::maximize(&row.z, rows, rhs) {
-                lp::Outcome::Optimal { dual, x, .. } => {
-                    u = u.min(lp::upper_bound(&row.z, rows, rhs, &dual, &c.lo, &c.hi));
-                    points.push(x);
-                }
-                lp::Outcome::Infeasible if self.is_empty(c) => return Requirement::Empty,
-                _ => {}
-            }
-            let b = bound_of(u);
-            if !binds(b) {
-                continue;
-            }
-            binding.push(k);
-            if row.cmd > 0.0 {
-                hi_req = hi_req.min(b);
-            } else {
-                lo_req = lo_req.max(b);
-            }
-        }
-        Requirement::Range {
-            lo: lo_req,
-            hi: hi_req,
-            binding,
-            points,
-        }
+        self.geo.requirement(c.band, &c.lo, &c.hi)
     }
 
-    /// Bound on the rounding of a lifted row (see [`ROW_REL`]) over the box `|z| <= zmax`.
     fn row_margin(&self, row: &crate::admissible::LiftedRow, zmax: &[f64]) -> f64 {
-        let amax = self.adm.a_min.abs().max(self.adm.a_max.abs());
-        ROW_REL
-            * (row.rhs.abs()
-                + dot(&row.z.iter().map(|x| x.abs()).collect::<Vec<_>>(), zmax)
-                + row.cmd.abs() * amax)
+        self.geo.row_margin(row, zmax)
     }
 
     fn can_split(&self, c: &CellBox) -> Option<usize> {
@@ -967,10 +762,7 @@ impl<'a> Engine<'a> {
     }
 
     fn in_set(&self, z: &[f64]) -> bool {
-        self.job.set.violation(z).1 <= 0.0
-            && z.iter()
-                .zip(self.odd_lo.iter().zip(&self.odd_hi))
-                .all(|(x, (l, h))| x >= l && x <= h)
+        self.geo.in_set(z)
     }
 
     /// States of the cell for the native pre-screen: the LP maximisers and
@@ -1029,7 +821,7 @@ impl<'a> Engine<'a> {
                 let in_s = self.in_set(z);
                 if in_s {
                     if let j @ Judgement::Violated { .. } =
-                        judge(self.model(), &self.adm, z, cmd, self.opts.tol)
+                        judge(self.model(), &self.geo.adm, z, cmd, self.opts.tol)
                     {
                         return self.confirm_violation(z, cmd, j);
                     }
@@ -1134,17 +926,17 @@ impl<'a> Engine<'a> {
                 .map(|(a, b)| a.abs().max(b.abs()))
                 .collect();
         let lz: f64 = l.iter().zip(&zmax).map(|(a, b)| a.abs() * b).sum();
-        let umax = self.adm.a_min.abs().max(self.adm.a_max.abs());
+        let umax = self.geo.adm.a_min.abs().max(self.geo.adm.a_max.abs());
         // Any d of a saturated command lies within these: bounds that never bind.
         let (mut lo_d, mut hi_d) = (-(umax + lz) * 2.0 - 1.0, (umax + lz) * 2.0 + 1.0);
         let (rows, rhs) = self.cell_rows(c);
         for &k in binding {
-            let row = &self.adm.bands[c.band].rows[k];
+            let row = &self.geo.adm.bands[c.band].rows[k];
             // row: coef.z + cmd*u <= rhs with u = d + l.z: (coef + cmd l).z + cmd d <= rhs
             let cz: Vec<f64> = row.z.iter().zip(l).map(|(a, b)| a + row.cmd * b).collect();
             let margin = self.row_margin(row, &zmax) + ROW_REL * row.cmd.abs() * lz;
             let mut u = box_max(&cz, &c.lo, &c.hi);
-            self.stats.lps.fetch_add(1, Ordering::Relaxed);
+            self.geo.lps.fetch_add(1, Ordering::Relaxed);
             if let lp::Outcome::Optimal { dual, .. } = lp::maximize(&cz, &rows, &rhs) {
                 u = u.min(lp::upper_bound(&cz, &rows, &rhs, &dual, &c.lo, &c.hi));
             }
@@ -1187,7 +979,7 @@ impl<'a> Engine<'a> {
                 .zip(&c.hi)
                 .map(|(l, h)| l.abs().max(h.abs()))
                 .collect();
-        let band_rows = &self.adm.bands[c.band].rows;
+        let band_rows = &self.geo.adm.bands[c.band].rows;
         let lifted: Vec<harness::Lifted> = lifted
             .iter()
             .map(|&k| {
@@ -1216,8 +1008,8 @@ impl<'a> Engine<'a> {
                 lo: &c.lo,
                 hi: &c.hi,
                 rows,
-                a_min: self.adm.a_min,
-                a_max: self.adm.a_max,
+                a_min: self.geo.adm.a_min,
+                a_max: self.geo.adm.a_max,
                 range,
                 affine,
                 lifted,
@@ -1328,7 +1120,7 @@ impl<'a> Engine<'a> {
                 ));
             }
         }
-        match judge(self.model(), &self.adm, &z, command, self.opts.tol) {
+        match judge(self.model(), &self.geo.adm, &z, command, self.opts.tol) {
             j @ Judgement::Violated { .. } => CellRun::Decided(self.confirm_violation(&z, command, j)),
             Judgement::WithinTolerance { row, excess } => CellRun::Decided(Outcome::Undecided(format!(
                 "at z = {z:?} the command {command:e} violates row {row} of S by {excess:e}, within the tolerance {:e}: \

@@ -6,7 +6,9 @@
 
 pub mod adapter;
 pub mod admissible;
+pub mod bnb;
 pub mod cbmc;
+pub mod cells;
 pub mod check;
 pub mod controller;
 pub mod falsify;
@@ -22,6 +24,7 @@ pub mod prototype;
 pub mod rcis;
 pub mod replay;
 pub mod report;
+pub mod rust_entry;
 pub mod safeset;
 pub mod verdict;
 pub mod vhc;

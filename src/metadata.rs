@@ -123,6 +123,20 @@ pub struct Controller {
     pub params: BTreeMap<String, Vec<f64>>,
     /// `[package.metadata.portcheck.network]`, owned by the network front end.
     pub network: Option<serde_json::Value>,
+    /// `[package.metadata.portcheck.rust]`: a Rust entry point instead of C
+    /// (then `entry` is its path, `header` empty and `roles` empty).
+    pub rust: Option<RustEntry>,
+}
+
+/// A Rust entry point (docs/metadata.md, "Rust entry points").
+#[derive(Debug, Clone, PartialEq)]
+pub struct RustEntry {
+    /// Path from the crate root, the library crate's name first (`acc_gap_rs::control`).
+    pub function: String,
+    /// `fn<T: portcheck_float::Float>(v: T, v_t: T, h: T, p: &Params<T>) -> T`
+    /// (provable); `false`: `fn(f64, f64, f64, &Params<f64>) -> f64` (falsification only).
+    pub generic: bool,
+    pub line: usize,
 }
 
 impl Controller {
@@ -199,9 +213,21 @@ enum DefineValue {
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
+struct RawRust {
+    function: Spanned<String>,
+    #[serde(default = "yes")]
+    generic: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
 struct RawTable {
-    entry: Spanned<String>,
-    header: Spanned<String>,
+    entry: Option<Spanned<String>>,
+    header: Option<Spanned<String>>,
     #[serde(default)]
     sources: Vec<Spanned<String>>,
     #[serde(default)]
@@ -213,7 +239,8 @@ struct RawTable {
     classes: Option<Vec<Spanned<String>>>,
     timeout_s: Option<Spanned<f64>>,
     tolerance: Option<Spanned<f64>>,
-    roles: Spanned<BTreeMap<String, Spanned<String>>>,
+    roles: Option<Spanned<BTreeMap<String, Spanned<String>>>>,
+    rust: Option<Spanned<RawRust>>,
     #[serde(default)]
     class_values: BTreeMap<String, Spanned<i64>>,
     #[serde(default)]
@@ -366,17 +393,47 @@ pub fn parse(package: &str, manifest: &Path, text: &str) -> Result<Controller, M
             ),
         });
     };
+    let table_span = table.span();
     let t = table.into_inner();
     let dir = manifest.parent().unwrap_or(Path::new(".")).to_path_buf();
     let dir = dir.canonicalize().unwrap_or(dir);
 
-    let entry = t.entry.get_ref().clone();
-    if !is_identifier(&entry) {
+    let rust = match &t.rust {
+        Some(r) => Some(RustEntry {
+            line: line_of(text, r.get_ref().function.span()),
+            ..rust_entry(package, r.get_ref(), &t, &err)?
+        }),
+        None => None,
+    };
+    let (entry, entry_span) = match (&t.entry, &rust) {
+        (_, Some(r)) => (r.function.clone(), t.rust.as_ref().map(|r| r.span()).unwrap_or(0..0)),
+        (Some(e), None) => (e.get_ref().clone(), e.span()),
+        (None, None) => {
+            return Err(err(
+                table_span,
+                "missing field `entry`: name the C function to check, or give a Rust entry point under \
+                 [package.metadata.portcheck.rust] (see docs/metadata.md)"
+                    .into(),
+            ))
+        }
+    };
+    if rust.is_none() && !is_identifier(&entry) {
         return Err(err(
-            t.entry.span(),
+            entry_span.clone(),
             format!("field `entry`: {entry:?} is not a C identifier; name the C function to check"),
         ));
     }
+    let empty_roles = Spanned::new(table_span.clone(), BTreeMap::new());
+    let t_roles = match (&t.roles, &rust) {
+        (Some(r), _) => r,
+        (None, Some(_)) => &empty_roles,
+        (None, None) => return Err(err(
+            table_span.clone(),
+            "missing table [package.metadata.portcheck.roles]: map v, v_T, h and command to the C \
+                 function's arguments (see docs/metadata.md)"
+                .into(),
+        )),
+    };
     let path_field = |field: &str,
                       s: &Spanned<String>,
                       must_exist: bool|
@@ -396,7 +453,17 @@ pub fn parse(package: &str, manifest: &Path, text: &str) -> Result<Controller, M
         }
         Ok(p.canonicalize().unwrap_or(p))
     };
-    let header = path_field("header", &t.header, true)?;
+    let header = match (&t.header, &rust) {
+        (Some(h), None) => path_field("header", h, true)?,
+        (None, Some(_)) => PathBuf::new(),
+        (None, None) => {
+            return Err(err(
+                table_span.clone(),
+                "missing field `header`: name the C header that declares the entry point".into(),
+            ))
+        }
+        (Some(_), Some(_)) => unreachable!("rejected by rust_entry"),
+    };
     let sources = t
         .sources
         .iter()
@@ -457,7 +524,7 @@ pub fn parse(package: &str, manifest: &Path, text: &str) -> Result<Controller, M
             }
             if v.is_empty() {
                 return Err(err(
-                    t.roles.span(),
+                    t_roles.span(),
                     "field `classes`: the list is empty; omit it for [\"car\"]".into(),
                 ));
             }
@@ -519,9 +586,12 @@ pub fn parse(package: &str, manifest: &Path, text: &str) -> Result<Controller, M
     }
 
     let mut roles = Vec::new();
-    for (key, value) in t.roles.get_ref() {
-        let line = line_of(text, value.span());
-        let role = match key.as_str() {
+    if rust.is_some() {
+        // The signature is fixed: nothing to map.
+    } else {
+        for (key, value) in t_roles.get_ref() {
+            let line = line_of(text, value.span());
+            let role = match key.as_str() {
             "v" => Role::State(0),
             "v_T" => Role::State(1),
             "h" => Role::State(2),
@@ -543,7 +613,7 @@ pub fn parse(package: &str, manifest: &Path, text: &str) -> Result<Controller, M
                 ))
             }
         };
-        let target = Target::parse(value.get_ref()).ok_or_else(|| {
+            let target = Target::parse(value.get_ref()).ok_or_else(|| {
             err(
                 value.span(),
                 format!(
@@ -553,18 +623,19 @@ pub fn parse(package: &str, manifest: &Path, text: &str) -> Result<Controller, M
                 ),
             )
         })?;
-        if target == Target::Return && role != Role::Command {
-            return Err(err(
-                value.span(),
-                format!("field `roles.{key}`: only `command` can be `return`"),
-            ));
+            if target == Target::Return && role != Role::Command {
+                return Err(err(
+                    value.span(),
+                    format!("field `roles.{key}`: only `command` can be `return`"),
+                ));
+            }
+            roles.push(RoleMap {
+                key: key.clone(),
+                role,
+                target,
+                line,
+            });
         }
-        roles.push(RoleMap {
-            key: key.clone(),
-            role,
-            target,
-            line,
-        });
     }
     for (key, required) in [
         ("v", Role::State(0)),
@@ -572,9 +643,9 @@ pub fn parse(package: &str, manifest: &Path, text: &str) -> Result<Controller, M
         ("h", Role::State(2)),
         ("command", Role::Command),
     ] {
-        if !roles.iter().any(|r| r.role == required) {
+        if rust.is_none() && !roles.iter().any(|r| r.role == required) {
             return Err(err(
-                t.roles.span(),
+                t_roles.span(),
                 format!("[package.metadata.portcheck.roles] has no `{key}`: map it to the argument (or `argument.field`) that carries it"),
             ));
         }
@@ -598,6 +669,15 @@ pub fn parse(package: &str, manifest: &Path, text: &str) -> Result<Controller, M
     }
     for (name, values) in &params {
         let known = matches!(name.as_str(), "v_d" | "t_hd");
+        if !known && rust.is_some() {
+            return Err(err(
+                t.params.get(name).map(|s| s.span()).unwrap_or(0..0),
+                format!(
+                    "parameter `{name}`: a Rust entry point receives only v_d, t_hd and the class \
+                     (portcheck_float::Params); remove it or read it from a constant in the crate"
+                ),
+            ));
+        }
         if !known && !roles.iter().any(|r| r.role == Role::Extra(name.clone())) {
             return Err(err(
                 t.params.get(name).or_else(|| t.params.values().next()).map(|s| s.span()).unwrap_or(0..0),
@@ -634,7 +714,7 @@ pub fn parse(package: &str, manifest: &Path, text: &str) -> Result<Controller, M
         target_dir: dir.join("target"),
         dir,
         entry,
-        entry_line: line_of(text, t.entry.span()),
+        entry_line: line_of(text, entry_span),
         header,
         sources,
         include_dirs,
@@ -649,6 +729,61 @@ pub fn parse(package: &str, manifest: &Path, text: &str) -> Result<Controller, M
         network: t
             .network
             .map(|v| serde_json::to_value(v).expect("TOML values are JSON values")),
+        rust,
+    })
+}
+
+/// Validate `[package.metadata.portcheck.rust]`: a path of Rust identifiers
+/// starting with the library crate's name, and no C fields beside it.
+fn rust_entry(
+    package: &str,
+    r: &RawRust,
+    t: &RawTable,
+    err: &dyn Fn(Range<usize>, String) -> MetadataError,
+) -> Result<RustEntry, MetadataError> {
+    let f = r.function.get_ref();
+    let segments: Vec<&str> = f.split("::").collect();
+    let lib = package.replace('-', "_");
+    let ok = segments.len() >= 2
+        && segments
+            .iter()
+            .all(|s| is_identifier(s) && !crate::rust_entry::is_keyword(s));
+    if !ok || segments[0] != lib {
+        return Err(err(
+            r.function.span(),
+            format!(
+                "field `rust.function`: {f:?} is not a path to a function of this crate; write it as \
+                 \"{lib}::function\" (or \"{lib}::module::function\"), Rust identifiers separated by `::`"
+            ),
+        ));
+    }
+    let c_fields: [(&str, bool); 6] = [
+        ("entry", t.entry.is_some()),
+        ("header", t.header.is_some()),
+        ("sources", !t.sources.is_empty()),
+        ("include-dirs", !t.include_dirs.is_empty()),
+        ("defines", !t.defines.is_empty()),
+        ("roles", t.roles.is_some()),
+    ];
+    if let Some((field, _)) = c_fields.iter().find(|(_, given)| *given) {
+        return Err(err(
+            r.function.span(),
+            format!(
+                "field `{field}` belongs to a C entry point, but this table also has [package.metadata.portcheck.rust]; \
+                 a Rust entry point has a fixed signature (docs/metadata.md): remove `{field}` or the rust table"
+            ),
+        ));
+    }
+    if t.network.is_some() {
+        return Err(err(
+            r.function.span(),
+            "a crate has either a network table or a Rust entry point, not both".into(),
+        ));
+    }
+    Ok(RustEntry {
+        function: f.clone(),
+        generic: r.generic,
+        line: 0,
     })
 }
 

@@ -65,9 +65,7 @@ fn eval_interval(f: Entry<Interval>, z: [Interval; 3], p: &Params<Interval>, mod
                     Some(h) => Interval::new(h.lo().min(a.lo()), h.hi().max(a.hi())),
                 });
             }
-            Err(e) if e.downcast_ref::<Ambiguous>().is_some() => {
-                return Eval::Ambiguous(ambiguous)
-            }
+            Err(e) if e.downcast_ref::<Ambiguous>().is_some() => return Eval::Ambiguous(ambiguous),
             Err(e) => {
                 return match e.downcast_ref::<Unsupported>() {
                     Some(u) => Eval::Unsupported(u.0),

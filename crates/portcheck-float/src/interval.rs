@@ -82,7 +82,7 @@ pub fn begin(mode: Mode, script: Vec<bool>) {
 /// After an evaluation: the decisions taken and how many comparisons were ambiguous.
 pub fn end() -> (Vec<bool>, usize) {
     CTX.with(|c| {
-        let mut c = c.borrow_mut();
+        let c = c.borrow_mut();
         let script = c.script[..c.pos.min(c.script.len())].to_vec();
         (script, c.ambiguous)
     })

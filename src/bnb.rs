@@ -1,0 +1,503 @@
+//! Branch and bound with interval arithmetic: the proof for Rust entry
+//! points generic over the float type ([`crate::rust_entry`]).
+//!
+//! The safe set is covered by the boxes of [`Geometry::initial_boxes`] (one
+//! per band of lead speeds; they cover `S`, see [`crate::check`]). For a box:
+//!
+//! 1. The LPs of [`Geometry::requirement`] give `[lo_req, hi_req]`: every
+//!    saturated command in it keeps `z+` in `S` for every admissible
+//!    `(a_T, w)`, at every state of the box intersected with `S` (the worst
+//!    lead and disturbance are folded into the lifted rows; the `z` part is
+//!    bounded rigorously over box ∩ S). A box that misses `S` is done.
+//! 2. The controller runs on the box in interval arithmetic
+//!    (`portcheck_float::Interval`, outward rounding): `[c_lo, c_hi]`
+//!    encloses the command of the `f64` instantiation at every state of the
+//!    box. If it is finite and `sat([c_lo, c_hi])` lies in
+//!    `[lo_req, hi_req]`, the box is proved.
+//! 3. Otherwise the real `f64` instantiation runs at the LP maximisers, the
+//!    box centre and random states of box ∩ S; a violation there (or a
+//!    panic, a non-finite command) is UNSAFE with its counterexample, which
+//!    is replayed on a fresh driver process before it is reported.
+//! 4. Otherwise the box is bisected along its widest scaled coordinate of
+//!    `(v, v_T, h)`. A comparison that is ambiguous on the box (the
+//!    interval evaluation stopped, `Enclosure::Ambiguous`) also splits it.
+//!    After [`AMBIGUOUS_SPLITS`] such splits, and at the minimum size,
+//!    ambiguous comparisons are enumerated instead (both sides,
+//!    `portcheck_float::interval::Mode::Enumerate`, the union of the paths'
+//!    enclosures): a switching surface of the controller then costs boxes
+//!    around it only down to that depth, not down to the minimum size in
+//!    every direction. A box still undecided at the minimum size makes the
+//!    job INCONCLUSIVE.
+//!
+//! Rust entry points see `(v, v_T, h)` only (no previous commands), so the
+//! buffered commands keep their full range in every box; the LPs still
+//! range over the full state. State-only rows of `S` hold by its
+//! certificate (as in the C checker).
+
+use crate::cells::{Geometry, Requirement};
+use crate::check::JobResult;
+use crate::controller::Params;
+use crate::falsify::Rng;
+use crate::model::Model;
+use crate::replay::{judge, Judgement};
+use crate::rust_entry::{Client, Driver, Enclosure, Point};
+use crate::safeset::SafeSet;
+use crate::verdict::{Counterexample, Verdict, Violated};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+/// The reason given for an entry point that only the falsification can run on.
+pub const NO_PROOF_BACKEND: &str = "no proof back-end for this entry point";
+
+#[derive(Debug, Clone)]
+pub struct BnbOptions {
+    pub threads: usize,
+    /// A violation larger than this is real (units of the safe-set rows).
+    pub tol: f64,
+    /// Random states of `S` evaluated before the proof (0: none).
+    pub falsify_samples: usize,
+    /// Smallest box width, relative to the ODD magnitude of each coordinate.
+    pub min_width: f64,
+    /// Give up (INCONCLUSIVE) beyond this many boxes.
+    pub max_cells: usize,
+    /// Per driver request (one controller call or one box).
+    pub timeout: Duration,
+}
+
+impl Default for BnbOptions {
+    fn default() -> Self {
+        BnbOptions {
+            threads: 1,
+            tol: 1e-9,
+            falsify_samples: 2000,
+            min_width: 1e-4,
+            max_cells: 200_000,
+            timeout: Duration::from_secs(10),
+        }
+    }
+}
+
+/// A box on which a comparison is ambiguous is split this many times
+/// (along its widest coordinate) before both sides are run on it.
+const AMBIGUOUS_SPLITS: u32 = 6;
+/// Random states per undecided box for the `f64` screen.
+const SCREEN_POINTS: usize = 4;
+const SCREEN_TRIES: usize = 40;
+
+/// One (Rust controller, VHC and class, parameter combination).
+#[derive(Debug, Clone)]
+pub struct BnbJob {
+    pub driver: Driver,
+    pub model: Model,
+    pub set: SafeSet,
+    pub params: Params,
+}
+
+#[derive(Default)]
+struct Stats {
+    cells: AtomicUsize,
+    empty: AtomicUsize,
+    proved: AtomicUsize,
+    split: AtomicUsize,
+    ambiguous: AtomicUsize,
+    enumerated: AtomicUsize,
+    evaluations: AtomicUsize,
+    enclosures: AtomicUsize,
+}
+
+enum Outcome {
+    Proved,
+    Unsafe(Box<Counterexample>),
+    Undecided(String),
+    Stopped,
+}
+
+impl Outcome {
+    fn join(self, other: Outcome) -> Outcome {
+        match (self, other) {
+            (u @ Outcome::Unsafe(_), _) | (_, u @ Outcome::Unsafe(_)) => u,
+            (u @ Outcome::Undecided(_), _) | (_, u @ Outcome::Undecided(_)) => u,
+            (Outcome::Stopped, _) | (_, Outcome::Stopped) => Outcome::Stopped,
+            _ => Outcome::Proved,
+        }
+    }
+}
+
+struct Engine<'a> {
+    job: &'a BnbJob,
+    opts: &'a BnbOptions,
+    geo: Geometry<'a>,
+    scale: Vec<f64>,
+    clients: Mutex<Vec<Client>>,
+    stop: AtomicBool,
+    stats: Stats,
+    progress: &'a (dyn Fn(&str) + Sync),
+}
+
+/// Check one job: falsification, then (generic entry points) the proof.
+pub fn check(job: &BnbJob, opts: &BnbOptions, progress: &(dyn Fn(&str) + Sync)) -> JobResult {
+    let t0 = Instant::now();
+    let result = |verdict: Verdict, e: Option<&Engine>| {
+        let mut notes = Vec::new();
+        let (cells, lps) = match e {
+            Some(e) => {
+                let s = &e.stats;
+                let l = |a: &AtomicUsize| a.load(Ordering::Relaxed);
+                notes.push(format!(
+                    "stats: seconds={:.2} cells={} cells_empty={} cells_proved={} cells_split={} ambiguous={} \
+                     enumerated_paths={} f64_calls={} interval_calls={} lps={}",
+                    t0.elapsed().as_secs_f64(),
+                    l(&s.cells),
+                    l(&s.empty),
+                    l(&s.proved),
+                    l(&s.split),
+                    l(&s.ambiguous),
+                    l(&s.enumerated),
+                    l(&s.evaluations),
+                    l(&s.enclosures),
+                    l(&e.geo.lps)
+                ));
+                (l(&s.cells), l(&e.geo.lps))
+            }
+            None => (0, 0),
+        };
+        let _ = lps;
+        JobResult {
+            verdict,
+            seconds: t0.elapsed().as_secs_f64(),
+            cbmc_runs: 0,
+            cells,
+            notes,
+        }
+    };
+    if let Err(reason) = validate(job) {
+        return result(Verdict::Inconclusive { reason }, None);
+    }
+    let e = Engine {
+        job,
+        opts,
+        geo: Geometry::new(&job.model, &job.set),
+        scale: job.model.scale(),
+        clients: Mutex::new(Vec::new()),
+        stop: AtomicBool::new(false),
+        stats: Stats::default(),
+        progress,
+    };
+    let verdict = e.run();
+    result(verdict, Some(&e))
+}
+
+fn validate(job: &BnbJob) -> Result<(), String> {
+    let (m, s) = (&job.model, &job.set);
+    if s.dim() != m.n {
+        return Err(format!(
+            "the safe set has {} coordinates, the model of {} has {} (delay k = {})",
+            s.dim(),
+            m.vhc.name,
+            m.n,
+            m.vhc.k
+        ));
+    }
+    if s.vhc != m.vhc.name || s.class != m.vhc.class || s.lead_model != m.vhc.lead_model {
+        return Err(format!(
+            "the safe set is for ({}, {}), the job for ({}, {})",
+            s.vhc, s.class, m.vhc.name, m.vhc.class
+        ));
+    }
+    if !s.certificate.checked {
+        return Err("the safe set has no checked certificate".into());
+    }
+    Ok(())
+}
+
+impl Engine<'_> {
+    fn client<R>(&self, f: impl FnOnce(&mut Client) -> Result<R, String>) -> Result<R, String> {
+        let c = self.clients.lock().unwrap().pop();
+        let mut c = match c {
+            Some(c) => c,
+            None => Client::spawn(&self.job.driver, &self.job.params, self.opts.timeout)?,
+        };
+        let r = f(&mut c);
+        // A client whose request failed may be dead or hung: drop it.
+        if r.is_ok() {
+            self.clients.lock().unwrap().push(c);
+        }
+        r
+    }
+
+    fn command(&self, z: &[f64]) -> Result<Point, String> {
+        self.stats.evaluations.fetch_add(1, Ordering::Relaxed);
+        self.client(|c| c.command(z))
+    }
+
+    fn run(&self) -> Verdict {
+        if let Some(v) = self.falsify() {
+            return v;
+        }
+        if !self.job.driver.generic {
+            return Verdict::Inconclusive {
+                reason: format!(
+                    "{NO_PROOF_BACKEND} (`{}` is not generic over the float type; falsification on {} states of S \
+                     found no counterexample)",
+                    self.job.driver.function, self.opts.falsify_samples
+                ),
+            };
+        }
+        let pool = match rayon::ThreadPoolBuilder::new()
+            .num_threads(self.opts.threads.max(1))
+            .build()
+        {
+            Ok(p) => p,
+            Err(e) => {
+                return Verdict::Inconclusive {
+                    reason: format!("cannot start worker threads: {e}"),
+                }
+            }
+        };
+        let boxes = self.geo.initial_boxes();
+        (self.progress)(&format!("branch and bound: {} initial boxes", boxes.len()));
+        let out = pool.install(|| {
+            use rayon::prelude::*;
+            boxes
+                .into_par_iter()
+                .map(|(band, lo, hi)| self.prove(band, lo, hi, 0))
+                .reduce(|| Outcome::Proved, Outcome::join)
+        });
+        match out {
+            Outcome::Proved => Verdict::Safe,
+            Outcome::Unsafe(cx) => Verdict::Unsafe { counterexample: cx },
+            Outcome::Undecided(reason) => Verdict::Inconclusive { reason },
+            Outcome::Stopped => Verdict::Inconclusive {
+                reason: "the proof was stopped".into(),
+            },
+        }
+    }
+
+    fn falsify(&self) -> Option<Verdict> {
+        if self.opts.falsify_samples == 0 {
+            return None;
+        }
+        let set = &self.job.set;
+        let states = crate::falsify::samples(
+            &self.job.model,
+            &set.a,
+            &set.b,
+            self.opts.falsify_samples,
+            0x5eed,
+        );
+        (self.progress)(&format!("falsify: {} states of S", states.len()));
+        for z in &states {
+            match self.screen(z) {
+                Outcome::Proved | Outcome::Stopped => {}
+                Outcome::Unsafe(cx) => return Some(Verdict::Unsafe { counterexample: cx }),
+                Outcome::Undecided(reason) => return Some(Verdict::Inconclusive { reason }),
+            }
+        }
+        None
+    }
+
+    /// The `f64` instantiation at a state of `S`: `Proved` means admissible
+    /// (or within the tolerance) at this state only.
+    fn screen(&self, z: &[f64]) -> Outcome {
+        let point = match self.command(z) {
+            Ok(p) => p,
+            Err(e) => return Outcome::Undecided(format!("at z = {z:?}: {e}")),
+        };
+        match point {
+            Point::Command(cmd) => {
+                match judge(&self.job.model, &self.geo.adm, z, cmd, self.opts.tol) {
+                    Judgement::Violated { violated, a_t, w } => {
+                        self.confirm(z, cmd, violated, a_t, w)
+                    }
+                    _ => Outcome::Proved,
+                }
+            }
+            Point::Panic(msg) => self.confirm(
+                z,
+                f64::NAN,
+                Violated::RuntimeError {
+                    property: "rust.panic".into(),
+                    description: msg,
+                },
+                0.0,
+                0.0,
+            ),
+        }
+    }
+
+    /// Replay a violation on a fresh driver process: the same answer, or a tool defect.
+    fn confirm(&self, z: &[f64], cmd: f64, violated: Violated, a_t: f64, w: f64) -> Outcome {
+        let again = Client::spawn(&self.job.driver, &self.job.params, self.opts.timeout)
+            .and_then(|mut c| c.command(z));
+        let same = match (&again, &violated) {
+            (Ok(Point::Panic(_)), Violated::RuntimeError { .. }) => true,
+            (Ok(Point::Command(c)), _) => c.to_bits() == cmd.to_bits(),
+            _ => false,
+        };
+        if !same {
+            return Outcome::Undecided(format!(
+                "tool defect: the controller's answer at z = {z:?} did not replay ({cmd:e} / {violated:?}, then {again:?}); \
+                 please report this"
+            ));
+        }
+        Outcome::Unsafe(Box::new(Counterexample {
+            state: z.to_vec(),
+            a_t,
+            w,
+            command: cmd,
+            violated,
+            replayed: true,
+        }))
+    }
+
+    /// `ambiguous`: splits of ancestors forced by an ambiguous comparison.
+    fn prove(&self, band: usize, lo: Vec<f64>, hi: Vec<f64>, ambiguous: u32) -> Outcome {
+        if self.stop.load(Ordering::Relaxed) {
+            return Outcome::Stopped;
+        }
+        let n = self.stats.cells.fetch_add(1, Ordering::Relaxed) + 1;
+        if n % 1000 == 0 {
+            (self.progress)(&format!("branch and bound: {n} boxes"));
+        }
+        let out = self.prove_box(band, lo, hi, ambiguous);
+        if !matches!(out, Outcome::Proved | Outcome::Stopped) {
+            self.stop.store(true, Ordering::Relaxed);
+        }
+        out
+    }
+
+    fn widest(&self, lo: &[f64], hi: &[f64]) -> Option<usize> {
+        let (j, w) = (0..3)
+            .map(|j| (j, (hi[j] - lo[j]) / self.scale[j]))
+            .max_by(|a, b| a.1.total_cmp(&b.1))?;
+        (w > self.opts.min_width).then_some(j)
+    }
+
+    fn prove_box(&self, band: usize, lo: Vec<f64>, hi: Vec<f64>, ambiguous: u32) -> Outcome {
+        let (lo_req, hi_req, points) = match self.geo.requirement(band, &lo, &hi) {
+            Requirement::Empty => {
+                self.stats.empty.fetch_add(1, Ordering::Relaxed);
+                return Outcome::Proved;
+            }
+            Requirement::Range { lo, hi, points, .. } => (lo, hi, points),
+        };
+        if lo_req > hi_req && self.geo.is_empty(&lo, &hi) {
+            self.stats.empty.fetch_add(1, Ordering::Relaxed);
+            return Outcome::Proved;
+        }
+        let split_dim = self.widest(&lo, &hi);
+        self.stats.enclosures.fetch_add(1, Ordering::Relaxed);
+        let enumerate = split_dim.is_none() || ambiguous >= AMBIGUOUS_SPLITS;
+        let mut child_ambiguous = ambiguous;
+        let enclosure = match self.client(|c| c.enclosure(&lo, &hi, enumerate)) {
+            Ok(e) => e,
+            Err(e) => {
+                return Outcome::Undecided(format!("interval evaluation on {lo:?} .. {hi:?}: {e}"))
+            }
+        };
+        let (a_min, a_max) = (self.geo.adm.a_min, self.geo.adm.a_max);
+        let why = match enclosure {
+            Enclosure::Within { lo: c_lo, hi: c_hi, paths } => {
+                if paths > 1 {
+                    self.stats.enumerated.fetch_add(paths, Ordering::Relaxed);
+                }
+                // Saturation is monotone; a non-finite command is a violation.
+                let (s_lo, s_hi) = (c_lo.clamp(a_min, a_max), c_hi.clamp(a_min, a_max));
+                if c_lo.is_finite() && c_hi.is_finite() && s_lo >= lo_req && s_hi <= hi_req {
+                    self.stats.proved.fetch_add(1, Ordering::Relaxed);
+                    return Outcome::Proved;
+                }
+                format!(
+                    "the command enclosure [{c_lo:e}, {c_hi:e}] (saturated [{s_lo:e}, {s_hi:e}]) is not inside the \
+                     admissible range [{lo_req:e}, {hi_req:e}]"
+                )
+            }
+            Enclosure::Ambiguous(k) => {
+                self.stats.ambiguous.fetch_add(k.max(1), Ordering::Relaxed);
+                child_ambiguous += 1;
+                "a comparison of the controller is ambiguous on the box".to_string()
+            }
+            Enclosure::Unsupported(op) => {
+                return Outcome::Undecided(format!(
+                    "the controller uses {op}, which has no sound interval version in portcheck_float::Interval; \
+                     the proof cannot run (rewrite it with arithmetic, min/max/abs/sqrt and comparisons)"
+                ))
+            }
+            Enclosure::Panic(m) => format!("the interval evaluation panicked: {m}"),
+            Enclosure::NotGeneric => {
+                return Outcome::Undecided(NO_PROOF_BACKEND.into());
+            }
+        };
+        // The real f64 instantiation on states of the box.
+        for z in self.box_points(&lo, &hi, points) {
+            match self.screen(&z) {
+                Outcome::Proved => {}
+                other => return other,
+            }
+        }
+        let Some(j) = split_dim else {
+            return Outcome::Undecided(format!(
+                "box (band {band}) {lo:?} .. {hi:?} reached the minimum size undecided: {why}"
+            ));
+        };
+        if self.stats.cells.load(Ordering::Relaxed) >= self.opts.max_cells {
+            return Outcome::Undecided(format!(
+                "more than {} boxes needed; last: {why}",
+                self.opts.max_cells
+            ));
+        }
+        self.stats.split.fetch_add(1, Ordering::Relaxed);
+        let mid = lo[j] + (hi[j] - lo[j]) / 2.0;
+        let (mut hi_a, mut lo_b) = (hi.clone(), lo.clone());
+        hi_a[j] = mid;
+        lo_b[j] = mid;
+        let (x, y) = rayon::join(
+            || self.prove(band, lo, hi_a, child_ambiguous),
+            || self.prove(band, lo_b, hi, child_ambiguous),
+        );
+        x.join(y)
+    }
+
+    /// States of box ∩ S for the `f64` screen: LP maximisers, centre, random.
+    fn box_points(&self, lo: &[f64], hi: &[f64], mut points: Vec<Vec<f64>>) -> Vec<Vec<f64>> {
+        let centre: Vec<f64> = lo.iter().zip(hi).map(|(l, h)| l + (h - l) / 2.0).collect();
+        // LP maximisers may lie a rounding error outside S: pull them toward the centre.
+        let mut points: Vec<Vec<f64>> = points
+            .drain(..)
+            .filter_map(|x| {
+                [0.0, 1e-9, 1e-6, 1e-3].iter().find_map(|t| {
+                    let z: Vec<f64> = x
+                        .iter()
+                        .zip(&centre)
+                        .map(|(a, c)| a + t * (c - a))
+                        .collect();
+                    self.geo.in_set(&z).then_some(z)
+                })
+            })
+            .collect();
+        if self.geo.in_set(&centre) {
+            points.push(centre);
+        }
+        let seed = lo.iter().fold(0x9e37_79b9_7f4a_7c15u64, |h, x| {
+            (h ^ x.to_bits()).wrapping_mul(0x100_0000_01b3)
+        });
+        let mut rng = Rng::new(seed);
+        let mut found = 0;
+        for _ in 0..SCREEN_TRIES {
+            let z: Vec<f64> = lo
+                .iter()
+                .zip(hi)
+                .map(|(l, h)| l + (h - l) * rng.unit())
+                .collect();
+            if self.geo.in_set(&z) {
+                points.push(z);
+                found += 1;
+                if found == SCREEN_POINTS {
+                    break;
+                }
+            }
+        }
+        points
+    }
+}

@@ -1,0 +1,150 @@
+//! Rust entry points: the generated driver, the interval branch and bound,
+//! and falsification-only entry points, on controllers whose answer is known
+//! by construction (tests/fixtures/rust-ctl/src/lib.rs, the hand-made set of
+//! tests/fixtures/engine; argument in tests/engine_verdicts.rs).
+
+#[path = "fixtures/engine/common.rs"]
+mod common;
+
+use portcheck::bnb::{self, BnbJob, BnbOptions};
+use portcheck::check::JobResult;
+use portcheck::controller::Params;
+use portcheck::metadata::{self, RustEntry};
+use portcheck::model::Model;
+use portcheck::rust_entry::{self, Driver};
+use portcheck::verdict::{Verdict, Violated};
+use portcheck::vhc::ObjectClass;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::Mutex;
+
+fn fixture() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/rust-ctl")
+}
+
+/// One driver per entry point, all in one target directory (built once each).
+fn driver(function: &str, generic: bool) -> Driver {
+    static BUILD: Mutex<()> = Mutex::new(());
+    let _one_at_a_time = BUILD.lock().unwrap_or_else(|e| e.into_inner());
+    let mut c = metadata::read("rust-ctl", &fixture().join("Cargo.toml")).unwrap();
+    c.target_dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("rust-entry");
+    c.name = format!("rust_ctl_{}", function.rsplit("::").next().unwrap());
+    c.rust = Some(RustEntry {
+        function: function.into(),
+        generic,
+        line: 1,
+    });
+    rust_entry::build(&c).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn run(function: &str, generic: bool, opts: BnbOptions) -> JobResult {
+    let v = common::vhc();
+    let job = BnbJob {
+        driver: driver(function, generic),
+        model: Model::new(&v),
+        set: common::set(&v),
+        params: Params {
+            v_d: 30.0,
+            t_hd: 1.8,
+            class: ObjectClass::Car,
+            extra: BTreeMap::new(),
+        },
+    };
+    let r = bnb::check(&job, &opts, &|m| eprintln!("[{function}] {m}"));
+    eprintln!("[{function}] {:?}\n[{function}] {:?}", r.verdict, r.notes);
+    r
+}
+
+fn opts(falsify_samples: usize) -> BnbOptions {
+    BnbOptions {
+        threads: 2,
+        falsify_samples,
+        ..BnbOptions::default()
+    }
+}
+
+fn stat(r: &JobResult, key: &str) -> usize {
+    let line = r.notes.iter().find(|n| n.starts_with("stats:")).unwrap();
+    line.split_whitespace()
+        .find_map(|kv| kv.strip_prefix(&format!("{key}=")))
+        .unwrap()
+        .parse()
+        .unwrap()
+}
+
+#[test]
+fn safe_by_construction_is_proved() {
+    let r = run("rust_ctl::safe", true, opts(200));
+    assert_eq!(r.verdict, Verdict::Safe);
+    assert!(stat(&r, "cells_proved") >= 1);
+    assert_eq!(stat(&r, "ambiguous"), 0);
+}
+
+#[test]
+fn full_acceleration_is_unsafe_with_a_replayed_counterexample() {
+    let r = run("rust_ctl::accel", true, opts(0));
+    let Verdict::Unsafe { counterexample: cx } = &r.verdict else {
+        panic!("{:?}", r.verdict)
+    };
+    assert!(cx.replayed);
+    assert_eq!(cx.command, 8.0);
+    // Row 0 is e <= 4; e+ = e + 8.
+    let e = cx.state[0] - cx.state[1];
+    assert!(
+        matches!(cx.violated, Violated::Containment { row: 0, excess } if (excess - (e + 8.0 - 4.0)).abs() < 1e-9),
+        "{cx:?}"
+    );
+}
+
+/// The unsafe side of the branch is 0.06 % of S: without the falsification's
+/// sampling the branch and bound splits the ambiguous boxes until one lies in it.
+#[test]
+fn thin_unsafe_sliver_is_found_by_branch_and_bound() {
+    let r = run("rust_ctl::sliver", true, opts(0));
+    let Verdict::Unsafe { counterexample: cx } = &r.verdict else {
+        panic!("{:?}", r.verdict)
+    };
+    assert!((cx.state[0] - cx.state[1] - 1.0).abs() < 0.0025, "{cx:?}");
+    assert!(stat(&r, "ambiguous") >= 1 && stat(&r, "cells_split") >= 1);
+}
+
+/// `v < 10.1` straddles the initial box: it must split (never pick a side),
+/// and boxes on v = 10.1 at the minimum size run both sides.
+#[test]
+fn ambiguous_comparison_forces_splits_and_both_sides() {
+    let r = run("rust_ctl::ambiguous", true, opts(0));
+    assert_eq!(r.verdict, Verdict::Safe);
+    assert!(stat(&r, "ambiguous") >= 1, "{:?}", r.notes);
+    assert!(stat(&r, "cells_split") >= 1);
+    assert!(stat(&r, "enumerated_paths") >= 2, "{:?}", r.notes);
+}
+
+#[test]
+fn f64_only_entry_is_never_safe() {
+    let r = run("rust_ctl::plain", false, opts(200));
+    match &r.verdict {
+        Verdict::Inconclusive { reason } => {
+            assert!(reason.contains(bnb::NO_PROOF_BACKEND), "{reason}")
+        }
+        v => panic!("{v:?}"),
+    }
+    let r = run("rust_ctl::plain_accel", false, opts(200));
+    assert!(
+        matches!(r.verdict, Verdict::Unsafe { .. }),
+        "{:?}",
+        r.verdict
+    );
+}
+
+#[test]
+fn a_panic_in_s_is_a_runtime_error() {
+    let r = run("rust_ctl::panics", true, opts(500));
+    let Verdict::Unsafe { counterexample: cx } = &r.verdict else {
+        panic!("{:?}", r.verdict)
+    };
+    assert!(
+        matches!(&cx.violated, Violated::RuntimeError { description, .. } if description.contains("index out of bounds")),
+        "{cx:?}"
+    );
+    assert!(cx.state[0] - cx.state[1] > 3.0);
+}
