@@ -52,6 +52,8 @@ pub struct Planned {
     /// The crate declares a network (`[package.metadata.portcheck.network]`):
     /// its manifest, for the three-step network check.
     pub network_manifest: Option<PathBuf>,
+    /// A Rust entry point: its built driver (then `unit` has no sources).
+    pub rust: Option<crate::rust_entry::Driver>,
 }
 
 impl Planned {
@@ -103,11 +105,18 @@ pub fn safe_set_path(vhc_file: &std::path::Path, vhc: &Vhc) -> PathBuf {
 pub fn plan(controllers: &[Controller], filter: &Filter) -> Result<Vec<Planned>, PlanError> {
     let mut jobs = Vec::new();
     for c in controllers {
-        let binding = prototype::load(c).map_err(PlanError::from)?;
         let work = c.target_dir.join("portcheck").join(&c.name);
+        // A Rust entry point has no prototype: its driver is built instead.
+        let (binding, rust) = match &c.rust {
+            Some(_) => (
+                None,
+                Some(crate::rust_entry::build(c).map_err(PlanError::from)?),
+            ),
+            None => (Some(prototype::load(c).map_err(PlanError::from)?), None),
+        };
         let mut first = true;
         let mut notes = Vec::new();
-        if !binding.zeroed.is_empty() {
+        if let Some(binding) = binding.as_ref().filter(|b| !b.zeroed.is_empty()) {
             notes.push(format!(
                 "not mapped, zero-initialised outputs: {}",
                 binding.zeroed.join(", ")
@@ -143,7 +152,35 @@ pub fn plan(controllers: &[Controller], filter: &Filter) -> Result<Vec<Planned>,
                 let set = SafeSet::load_for(&set_path, v).map_err(PlanError::from)?;
                 let model = Model::new(v);
                 for params in c.combinations(class) {
-                    let unit = adapter::generate(c, &binding, &params, v.k, &v.name)
+                    let Some(binding) = &binding else {
+                        jobs.push(Planned {
+                            controller: c.name.clone(),
+                            package: c.package.clone(),
+                            entry: c.entry.clone(),
+                            vhc: v.clone(),
+                            vhc_file: vhc_path.clone(),
+                            set_path: set_path.clone(),
+                            set: set.clone(),
+                            model: model.clone(),
+                            params,
+                            unit: CUnit {
+                                name: c.name.clone(),
+                                sources: vec![],
+                                include_dirs: vec![],
+                                defines: vec![],
+                                adapter: String::new(),
+                                reads_previous: false,
+                            },
+                            tolerance: c.tolerance,
+                            timeout_s: c.timeout_s,
+                            work_dir: work.join(format!("{}-{}-{}", v.name, class, jobs.len())),
+                            notes: notes.clone(),
+                            network_manifest: None,
+                            rust: rust.clone(),
+                        });
+                        continue;
+                    };
+                    let unit = adapter::generate(c, binding, &params, v.k, &v.name)
                         .map_err(PlanError::from)?;
                     if first {
                         // The sources must agree with the header the adapter was generated from.
@@ -166,6 +203,7 @@ pub fn plan(controllers: &[Controller], filter: &Filter) -> Result<Vec<Planned>,
                         work_dir: work.join(format!("{}-{}-{}", v.name, class, jobs.len())),
                         notes: notes.clone(),
                         network_manifest: c.network.as_ref().map(|_| c.manifest.clone()),
+                        rust: None,
                     });
                 }
             }
@@ -402,6 +440,7 @@ mod tests {
             work_dir: "target/x".into(),
             notes: vec![],
             network_manifest: None,
+            rust: None,
         }
     }
 

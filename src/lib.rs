@@ -14,6 +14,7 @@ pub mod controller;
 pub mod falsify;
 pub mod harness;
 pub mod jobs;
+pub mod kani;
 pub mod lp;
 pub mod metadata;
 pub mod model;

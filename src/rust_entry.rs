@@ -60,6 +60,8 @@ pub fn is_keyword(s: &str) -> bool {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Driver {
     pub exe: PathBuf,
+    /// The generated crate (for the Kani harness).
+    pub dir: PathBuf,
     pub function: String,
     pub generic: bool,
 }
@@ -257,6 +259,7 @@ pub fn build(c: &Controller) -> Result<Driver, DriverError> {
     }
     Ok(Driver {
         exe,
+        dir,
         function: entry.function.clone(),
         generic: entry.generic,
     })

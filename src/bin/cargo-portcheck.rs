@@ -382,6 +382,9 @@ mod engine {
             if let Some(manifest) = &job.network_manifest {
                 return self.run_network(job, manifest, timeout);
             }
+            if let Some(driver) = &job.rust {
+                return self.run_rust(job, driver, timeout, opts.tol, progress);
+            }
             let r = check::check(&j, &opts, progress);
             Outcome {
                 verdict: r.verdict,
@@ -394,6 +397,69 @@ mod engine {
     }
 
     impl Checker {
+        /// A Rust entry point: the interval branch and bound (generic entry
+        /// points) after falsification; Kani, when installed, for what the
+        /// branch and bound leaves undecided.
+        fn run_rust(
+            &self,
+            job: &Planned,
+            driver: &portcheck::rust_entry::Driver,
+            timeout: Duration,
+            tol: f64,
+            progress: &(dyn Fn(&str) + Sync),
+        ) -> Outcome {
+            use portcheck::bnb::{self, BnbJob, BnbOptions};
+            use portcheck::verdict::Verdict;
+            let t0 = std::time::Instant::now();
+            let opts = BnbOptions {
+                threads: self.threads,
+                tol,
+                falsify_samples: self.falsify_samples,
+                // One controller call or one box: seconds at most, unless it hangs.
+                timeout: timeout.min(Duration::from_secs(10)),
+                ..BnbOptions::default()
+            };
+            let bj = BnbJob {
+                driver: driver.clone(),
+                model: job.model.clone(),
+                set: job.set.clone(),
+                params: job.params.clone(),
+            };
+            let r = bnb::check(&bj, &opts, progress);
+            let mut notes = r.notes;
+            let mut verdict = r.verdict;
+            if matches!(verdict, Verdict::Inconclusive { .. }) && portcheck::kani::available() {
+                progress("kani: running the closed-loop harness");
+                let text = portcheck::kani::harness(
+                    &driver.function,
+                    &job.model,
+                    &job.set,
+                    &job.params,
+                    self.unwind,
+                );
+                let k = portcheck::kani::run(&driver.dir, &text, timeout);
+                notes.push(format!("kani: {}", k.label()));
+                if k == Verdict::Safe {
+                    verdict = k;
+                } else if let (
+                    Verdict::Inconclusive { reason },
+                    Verdict::Inconclusive { reason: kr },
+                ) = (&verdict, &k)
+                {
+                    verdict = Verdict::Inconclusive {
+                        reason: format!("{reason}; {kr}"),
+                    };
+                }
+            }
+            Outcome {
+                verdict,
+                seconds: t0.elapsed().as_secs_f64(),
+                cbmc_runs: 0,
+                cells: r.cells,
+                notes,
+            }
+        }
+
         /// The three-step network check (integration, CBMC on the deployment
         /// code with the reduced network, the exact verifier): SAFE only if all three are.
         fn run_network(
