@@ -213,3 +213,74 @@ pub fn run(driver_dir: &Path, harness_text: &str, timeout: Duration) -> Verdict 
         },
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::BTreeMap;
+
+    #[test]
+    fn harness_is_the_closed_loop_step_with_the_rows_of_s() {
+        let vhc = crate::vhc::test_vhc(1);
+        let model = Model::new(&vhc);
+        let (a, b) = model.odd();
+        let set = SafeSet {
+            schema: crate::safeset::SCHEMA.into(),
+            vhc: vhc.name.clone(),
+            class: vhc.class,
+            lead_model: vhc.lead_model,
+            state: vhc.state_names(),
+            certificate: crate::safeset::Certificate {
+                checked: true,
+                margin: 0.0,
+                worst_slack: 0.0,
+                method: String::new(),
+                set_hash: crate::safeset::set_hash(&a, &b),
+            },
+            a: a.clone(),
+            b: b.clone(),
+            params: BTreeMap::new(),
+            source_hash: vhc.source_hash(),
+            stats: crate::safeset::Stats {
+                iterations: 0,
+                seconds: 0.0,
+                inequalities: a.len(),
+            },
+        };
+        let p = Params {
+            v_d: 30.0,
+            t_hd: 1.8,
+            class: ObjectClass::Car,
+            extra: BTreeMap::new(),
+        };
+        let text = harness("acc_demo::control", &model, &set, &p, 4);
+        syn::parse_file(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
+        assert!(text.contains("#[kani::proof]") && text.contains("#[kani::unwind(4)]"));
+        assert!(text.contains(&format!("fn {HARNESS}()")));
+        assert!(text.contains("super::f64_entry(z[0], z[1], z[2], &p)"));
+        // One assumption and one assertion per row of S, numbers exact.
+        assert_eq!(text.matches("portcheck.row.").count(), a.len());
+        assert_eq!(text.matches("kani::assume(x(").count(), a.len());
+        assert!(text.contains(&bits(30.0)) && text.contains(&bits(model.vhc.a_min)));
+        // k = 1: the buffered command is a state, the lead speed-limited.
+        assert!(text.contains("let a_1: f64 = kani::any();"));
+        assert!(text.contains("speed-limited"));
+        // Loosened assumption, tightened assertion: never the bare rhs.
+        for r in &b {
+            assert!(!text.contains(&format!("] <= x({})", bits(*r))), "{r}");
+        }
+    }
+
+    #[test]
+    fn parses_kani_summaries() {
+        assert_eq!(
+            parse("Checking harness portcheck_step...\nVERIFICATION:- SUCCESSFUL\n"),
+            KaniResult::Successful
+        );
+        assert!(matches!(
+            parse("Check 3: portcheck.row.2 - Status: FAILURE\nVERIFICATION:- FAILED\n"),
+            KaniResult::Failed(f) if f.len() == 1
+        ));
+        assert!(matches!(parse("error: no harness"), KaniResult::Unknown(_)));
+    }
+}

@@ -921,6 +921,84 @@ onnx = "net.onnx"
         }
     }
 
+    const RUST_TABLE: &str = r#"[package.metadata.portcheck]
+vhc = ["vhc1.toml"]
+[package.metadata.portcheck.rust]
+function = "acc_demo::control"
+[package.metadata.portcheck.params]
+v_d_kmh = [130.0]
+t_hd_s = [1.8]
+"#;
+
+    #[test]
+    fn reads_a_rust_entry_point() {
+        let d = tempfile::tempdir().unwrap();
+        let c = read("acc-demo", &manifest(d.path(), RUST_TABLE)).unwrap();
+        let r = c.rust.as_ref().unwrap();
+        assert_eq!(
+            (r.function.as_str(), r.generic, r.line),
+            ("acc_demo::control", true, 8)
+        );
+        assert_eq!(c.entry, "acc_demo::control");
+        assert!(c.roles.is_empty() && c.sources.is_empty());
+        let m = manifest(
+            d.path(),
+            &RUST_TABLE.replace(
+                "function = \"acc_demo::control\"",
+                "function = \"acc_demo::control\"\ngeneric = false",
+            ),
+        );
+        assert!(!read("acc-demo", &m).unwrap().rust.unwrap().generic);
+    }
+
+    #[test]
+    fn rust_entry_errors_name_line_and_fix() {
+        let d = tempfile::tempdir().unwrap();
+        for (bad, needle) in [
+            ("\"control\"", "\"acc_demo::function\""),
+            (
+                "\"other::control\"",
+                "not a path to a function of this crate",
+            ),
+            ("\"acc_demo::fn\"", "Rust identifiers"),
+            ("\"acc_demo::a b\"", "Rust identifiers"),
+        ] {
+            let m = manifest(d.path(), &RUST_TABLE.replace("\"acc_demo::control\"", bad));
+            let e = read("acc-demo", &m).unwrap_err().to_string();
+            assert!(
+                e.contains("Cargo.toml:8") && e.contains(needle),
+                "{bad}: {e}"
+            );
+        }
+        let m = manifest(
+            d.path(),
+            &RUST_TABLE.replace("vhc = ", "entry = \"acc_step\"\nvhc = "),
+        );
+        let e = read("acc-demo", &m).unwrap_err().to_string();
+        assert!(
+            e.contains("field `entry` belongs to a C entry point"),
+            "{e}"
+        );
+        let m = manifest(d.path(), &format!("{RUST_TABLE}gain = [0.5]\n"));
+        let e = read("acc-demo", &m).unwrap_err().to_string();
+        assert!(
+            e.contains("parameter `gain`") && e.contains("Params"),
+            "{e}"
+        );
+        let m = manifest(
+            d.path(),
+            &RUST_TABLE.replace(
+                "[package.metadata.portcheck.rust]\nfunction = \"acc_demo::control\"\n",
+                "",
+            ),
+        );
+        let e = read("acc-demo", &m).unwrap_err().to_string();
+        assert!(
+            e.contains("missing field `entry`") && e.contains("portcheck.rust"),
+            "{e}"
+        );
+    }
+
     #[test]
     fn parameter_units() {
         assert_eq!(param_name("v_d_kmh").0, "v_d");

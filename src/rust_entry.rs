@@ -411,3 +411,38 @@ impl Drop for Client {
         let _ = self.child.wait();
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn driver_source_instantiates_both_types_and_parses() {
+        let e = RustEntry {
+            function: "acc_demo::ctl::control".into(),
+            generic: true,
+            line: 1,
+        };
+        let text = driver_source("acc-demo", &e);
+        syn::parse_file(&text).unwrap_or_else(|err| panic!("{err}\n{text}"));
+        assert!(text.contains("acc_demo::ctl::control::<f64>(v, v_t, h, p)"));
+        assert!(text.contains("acc_demo::ctl::control::<portcheck_float::Interval>(v, v_t, h, p)"));
+        assert!(text.contains("Some(interval_entry)"));
+        let plain = driver_source(
+            "acc-demo",
+            &RustEntry {
+                generic: false,
+                ..e
+            },
+        );
+        syn::parse_file(&plain).unwrap();
+        assert!(plain.contains("acc_demo::ctl::control(v, v_t, h, p)"));
+        assert!(plain.contains("serve(f64_entry, None)"));
+        assert!(!plain.contains("Interval>"));
+    }
+
+    #[test]
+    fn keywords_are_not_path_segments() {
+        assert!(is_keyword("fn") && is_keyword("self") && !is_keyword("control"));
+    }
+}

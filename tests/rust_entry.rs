@@ -148,3 +148,79 @@ fn a_panic_in_s_is_a_runtime_error() {
     );
     assert!(cx.state[0] - cx.state[1] > 3.0);
 }
+
+// ---- through `cargo portcheck` ---------------------------------------------
+
+fn portcheck(args: &[&str]) -> std::process::Output {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    std::process::Command::new(env!("CARGO_BIN_EXE_cargo-portcheck"))
+        .arg("portcheck")
+        .args(args)
+        .arg("--manifest-path")
+        .arg(root.join("examples/acc-gap-rs/Cargo.toml"))
+        .output()
+        .unwrap()
+}
+
+/// The Rust case-study controller is UNSAFE on vhc1 like the C version
+/// (README), with a counterexample replayed on the f64 instantiation.
+#[test]
+fn case_study_rust_controller_is_unsafe_on_vhc1_like_c() {
+    let json = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("acc-gap-rs-vhc1.json");
+    let out = portcheck(&[
+        "check",
+        "-q",
+        "--vhc",
+        "vhc1",
+        "--format",
+        "json",
+        "--output",
+        json.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        out.status.code(),
+        Some(10),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r =
+        portcheck::report::Results::from_json(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let job = &r.jobs[0];
+    assert_eq!(
+        (
+            job.controller.as_str(),
+            job.entry.as_str(),
+            job.verdict.as_str()
+        ),
+        ("acc_gap_rs", "acc_gap_rs::control", "UNSAFE")
+    );
+    let cx = job.counterexample.as_ref().unwrap();
+    assert!(cx.replayed && cx.state.len() == 4, "{cx:?}");
+    // The command is the controller's: recompute it.
+    let p = portcheck_float::Params {
+        v_d: job.params.v_d,
+        t_hd: job.params.t_hd,
+        class: portcheck_float::Class::Car,
+    };
+    assert_eq!(
+        acc_gap_rs::control(cx.state[0], cx.state[1], cx.state[2], &p).to_bits(),
+        cx.command.to_bits()
+    );
+}
+
+/// vhc3 has no safe set yet: an input error before any verdict, as for C.
+#[test]
+fn missing_safe_set_is_an_input_error() {
+    let vhc3 = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("vhc/vhc3.car.safeset.json");
+    if vhc3.exists() {
+        eprintln!("vhc3 has a safe set now: nothing to test");
+        return;
+    }
+    let out = portcheck(&["check", "-q", "--vhc", "vhc3"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("no safe set for (vhc3, car)") && err.contains("cargo portcheck rcis"),
+        "{err}"
+    );
+}
