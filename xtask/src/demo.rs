@@ -15,8 +15,8 @@ use portcheck::vhc::ObjectClass;
 use std::fmt::Write as _;
 use std::process::Command;
 
-/// C controllers, checked through `cargo portcheck`.
-const CONTROLLERS: [&str; 2] = ["acc-gap", "acc-mpc"];
+/// C and Rust controllers, checked through `cargo portcheck`.
+const CONTROLLERS: [&str; 3] = ["acc-gap", "acc-gap-rs", "acc-mpc"];
 /// Network controllers (crate, v_d, t_hd), checked by the three-step network check.
 const NETWORKS: [(&str, f64, f64); 2] =
     [("acc-nn", 130.0 / 3.6, 1.8), ("arch-comp-acc", 30.0, 1.4)];

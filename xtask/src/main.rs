@@ -4,6 +4,7 @@
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 
+mod bnb_bench;
 mod demo;
 mod mpc;
 mod nn_train;
@@ -18,6 +19,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Cmd {
+    /// Branch-and-bound proof time of Rust entry points per VHC (table).
+    BenchBnb(bnb_bench::Args),
     /// The case study: check every example controller on every VHC with a safe set (paper Table II).
     Demo,
     /// Generate the case-study explicit MPC into examples/acc-mpc/c/ (or check it is current).
@@ -30,6 +33,7 @@ enum Cmd {
 
 fn main() -> Result<()> {
     match Cli::parse().cmd {
+        Cmd::BenchBnb(a) => bnb_bench::run(a),
         Cmd::Demo => demo::run(),
         Cmd::Mpc(a) => mpc::run(a),
         Cmd::NnTrain(a) => nn_train::run(a),
