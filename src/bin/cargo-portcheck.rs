@@ -308,6 +308,15 @@ fn doctor() -> Result<i32> {
             );
         }
     }
+    // Optional: Rust entry points are proved by the interval branch and bound without it.
+    println!(
+        "kani:     {}",
+        if portcheck::kani::available() {
+            "found (`cargo kani`): Rust jobs the branch and bound leaves undecided also go to Kani"
+        } else {
+            "not found (optional): Rust entry points use the interval branch and bound only"
+        }
+    );
     println!(
         "{}",
         if ok {

@@ -462,21 +462,25 @@ impl Float for Interval {
             }
         }
     }
+    /// A zero in the interval may be +0 or -0 in the `f64` run (the sign of
+    /// `min(0.0, -0.0)` is unspecified): sign questions about it are open.
     fn signum(self) -> Interval {
         if self.may_be_nan() {
             return self;
         }
-        let s = |x: f64| x.signum();
-        Interval {
-            lo: s(self.lo),
-            hi: s(self.hi),
+        if self.lo <= 0.0 && self.hi >= 0.0 {
+            return Interval::new(-1.0, 1.0);
         }
+        Interval::point(self.lo.signum())
     }
     fn is_sign_positive(self) -> bool {
+        if !self.may_be_nan() && self.lo <= 0.0 && self.hi >= 0.0 {
+            return decide();
+        }
         self.all_or_none(f64::is_sign_positive)
     }
     fn is_sign_negative(self) -> bool {
-        self.all_or_none(f64::is_sign_negative)
+        !self.is_sign_positive()
     }
     /// `f64::mul_add` rounds once; the outward product then sum encloses it.
     fn mul_add(self, a: Interval, b: Interval) -> Interval {
