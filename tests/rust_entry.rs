@@ -208,15 +208,39 @@ fn case_study_rust_controller_is_unsafe_on_vhc1_like_c() {
     );
 }
 
-/// vhc3 has no safe set yet: an input error before any verdict, as for C.
+/// A VHC without a safe set is an input error before any verdict, as for C
+/// (a copy of acc-gap-rs checked against a copy of vhc3.toml alone).
 #[test]
 fn missing_safe_set_is_an_input_error() {
-    let vhc3 = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("vhc/vhc3.car.safeset.json");
-    if vhc3.exists() {
-        eprintln!("vhc3 has a safe set now: nothing to test");
-        return;
-    }
-    let out = portcheck(&["check", "-q", "--vhc", "vhc3"]);
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let d = tempfile::tempdir().unwrap();
+    std::fs::create_dir_all(d.path().join("src")).unwrap();
+    std::fs::create_dir_all(d.path().join("vhc")).unwrap();
+    std::fs::copy(
+        root.join("examples/acc-gap-rs/src/lib.rs"),
+        d.path().join("src/lib.rs"),
+    )
+    .unwrap();
+    std::fs::copy(root.join("vhc/vhc3.toml"), d.path().join("vhc/vhc3.toml")).unwrap();
+    std::fs::copy(root.join("vhc/odd.toml"), d.path().join("vhc/odd.toml")).unwrap();
+    // Pinned versions: no registry index needed.
+    std::fs::copy(root.join("Cargo.lock"), d.path().join("Cargo.lock")).unwrap();
+    let support = toml::Value::String(root.join("crates/portcheck-float").display().to_string());
+    std::fs::write(
+        d.path().join("Cargo.toml"),
+        format!(
+            "[package]\nname = \"acc-gap-rs\"\nversion = \"0.1.0\"\nedition = \"2021\"\n[workspace]\n\
+             [dependencies]\nportcheck-float = {{ path = {support} }}\n\
+             [package.metadata.portcheck]\nvhc = [\"vhc/vhc3.toml\"]\n\
+             [package.metadata.portcheck.rust]\nfunction = \"acc_gap_rs::control\"\n"
+        ),
+    )
+    .unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_cargo-portcheck"))
+        .args(["portcheck", "check", "-q", "--manifest-path"])
+        .arg(d.path().join("Cargo.toml"))
+        .output()
+        .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(
