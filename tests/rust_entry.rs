@@ -248,3 +248,20 @@ fn missing_safe_set_is_an_input_error() {
         "{err}"
     );
 }
+
+/// A controller that does not return is INCONCLUSIVE (the driver is killed), never SAFE.
+#[test]
+fn a_hang_is_inconclusive() {
+    let r = run(
+        "rust_ctl::hangs",
+        true,
+        BnbOptions {
+            timeout: std::time::Duration::from_millis(500),
+            ..opts(500)
+        },
+    );
+    match &r.verdict {
+        Verdict::Inconclusive { reason } => assert!(reason.contains("did not return"), "{reason}"),
+        v => panic!("{v:?}"),
+    }
+}
