@@ -13,7 +13,9 @@
 //! counterexample. INCONCLUSIVE is never stored: a timeout or an out-of-memory
 //! may pass on a retry or on a bigger machine. Network jobs
 //! (`[package.metadata.portcheck.network]`) are not cached: their verdict
-//! depends on weight files this module does not enumerate.
+//! depends on weight files this module does not enumerate; nor are Rust
+//! entry points (`[package.metadata.portcheck.rust]`): their verdict depends
+//! on the crate's whole dependency graph.
 //!
 //! An entry is trusted only if it parses, carries this module's schema, this
 //! portcheck version and its own key, a digest that matches its content, and
@@ -35,6 +37,7 @@ pub const ENGINE: &[(&str, &str)] = &[
     ("src/adapter.rs", include_str!("adapter.rs")),
     ("src/admissible.rs", include_str!("admissible.rs")),
     ("src/cbmc.rs", include_str!("cbmc.rs")),
+    ("src/cells.rs", include_str!("cells.rs")),
     ("src/check.rs", include_str!("check.rs")),
     ("src/controller.rs", include_str!("controller.rs")),
     ("src/falsify.rs", include_str!("falsify.rs")),
@@ -156,7 +159,8 @@ pub fn cc_version() -> String {
 /// The key of one job, or `None` when the job is not cacheable (network
 /// jobs, or an input file that cannot be read: the engine will say why).
 pub fn key(job: &Planned, run: &RunKey) -> Option<String> {
-    if job.network_manifest.is_some() {
+    // Networks and Rust entry points depend on files this module does not enumerate.
+    if job.network_manifest.is_some() || job.rust.is_some() {
         return None;
     }
     let mut h = Sha256::new();
@@ -379,6 +383,10 @@ mod tests {
             // Network jobs are not cached.
             "src/network.rs",
             "src/netverify.rs",
+            // Rust entry points are not cached.
+            "src/bnb.rs",
+            "src/kani.rs",
+            "src/rust_entry.rs",
         ];
         let root = Path::new(env!("CARGO_MANIFEST_DIR"));
         for e in std::fs::read_dir(root.join("src")).unwrap() {

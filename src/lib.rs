@@ -6,8 +6,10 @@
 
 pub mod adapter;
 pub mod admissible;
+pub mod bnb;
 pub mod cache;
 pub mod cbmc;
+pub mod cells;
 pub mod check;
 pub mod controller;
 pub mod falsify;
@@ -15,6 +17,7 @@ pub mod harness;
 pub mod html_report;
 pub mod jobs;
 pub mod junit;
+pub mod kani;
 pub mod location;
 pub mod lp;
 pub mod metadata;
@@ -26,6 +29,7 @@ pub mod prototype;
 pub mod rcis;
 pub mod replay;
 pub mod report;
+pub mod rust_entry;
 pub mod safeset;
 pub mod sarif;
 pub mod shard;

@@ -5,6 +5,7 @@ use anyhow::Result;
 use clap::{Parser, Subcommand};
 
 mod bench;
+mod bnb_bench;
 mod demo;
 mod failure_modes;
 mod mpc;
@@ -20,6 +21,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Cmd {
+    /// Branch-and-bound proof time of Rust entry points per VHC (table).
+    BenchBnb(bnb_bench::Args),
     /// The case study: check every example controller on every VHC with a safe set (paper Table II).
     Demo,
     /// Benchmarks that print a table: `load` (many generated VHC jobs: memory and CPU use).
@@ -36,6 +39,7 @@ enum Cmd {
 
 fn main() -> Result<()> {
     match Cli::parse().cmd {
+        Cmd::BenchBnb(a) => bnb_bench::run(a),
         Cmd::Demo => demo::run(),
         Cmd::Bench(a) => bench::run(a),
         Cmd::FailureModes(a) => failure_modes::run(a),

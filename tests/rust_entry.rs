@@ -1,0 +1,267 @@
+//! Rust entry points: the generated driver, the interval branch and bound,
+//! and falsification-only entry points, on controllers whose answer is known
+//! by construction (tests/fixtures/rust-ctl/src/lib.rs, the hand-made set of
+//! tests/fixtures/engine; argument in tests/engine_verdicts.rs).
+
+#[path = "fixtures/engine/common.rs"]
+mod common;
+
+use portcheck::bnb::{self, BnbJob, BnbOptions};
+use portcheck::check::JobResult;
+use portcheck::controller::Params;
+use portcheck::metadata::{self, RustEntry};
+use portcheck::model::Model;
+use portcheck::rust_entry::{self, Driver};
+use portcheck::verdict::{Verdict, Violated};
+use portcheck::vhc::ObjectClass;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::Mutex;
+
+fn fixture() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/rust-ctl")
+}
+
+/// One driver per entry point, all in one target directory (built once each).
+fn driver(function: &str, generic: bool) -> Driver {
+    static BUILD: Mutex<()> = Mutex::new(());
+    let _one_at_a_time = BUILD.lock().unwrap_or_else(|e| e.into_inner());
+    let mut c = metadata::read("rust-ctl", &fixture().join("Cargo.toml")).unwrap();
+    c.target_dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("rust-entry");
+    c.name = format!("rust_ctl_{}", function.rsplit("::").next().unwrap());
+    c.rust = Some(RustEntry {
+        function: function.into(),
+        generic,
+        line: 1,
+    });
+    rust_entry::build(&c).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn run(function: &str, generic: bool, opts: BnbOptions) -> JobResult {
+    let v = common::vhc();
+    let job = BnbJob {
+        driver: driver(function, generic),
+        model: Model::new(&v),
+        set: common::set(&v),
+        params: Params {
+            v_d: 30.0,
+            t_hd: 1.8,
+            class: ObjectClass::Car,
+            extra: BTreeMap::new(),
+        },
+    };
+    let r = bnb::check(&job, &opts, &|m| eprintln!("[{function}] {m}"));
+    eprintln!("[{function}] {:?}\n[{function}] {:?}", r.verdict, r.notes);
+    r
+}
+
+fn opts(falsify_samples: usize) -> BnbOptions {
+    BnbOptions {
+        threads: 2,
+        falsify_samples,
+        ..BnbOptions::default()
+    }
+}
+
+fn stat(r: &JobResult, key: &str) -> usize {
+    let line = r.notes.iter().find(|n| n.starts_with("stats:")).unwrap();
+    line.split_whitespace()
+        .find_map(|kv| kv.strip_prefix(&format!("{key}=")))
+        .unwrap()
+        .parse()
+        .unwrap()
+}
+
+#[test]
+fn safe_by_construction_is_proved() {
+    let r = run("rust_ctl::safe", true, opts(200));
+    assert_eq!(r.verdict, Verdict::Safe);
+    assert!(stat(&r, "cells_proved") >= 1);
+    assert_eq!(stat(&r, "ambiguous"), 0);
+}
+
+#[test]
+fn full_acceleration_is_unsafe_with_a_replayed_counterexample() {
+    let r = run("rust_ctl::accel", true, opts(0));
+    let Verdict::Unsafe { counterexample: cx } = &r.verdict else {
+        panic!("{:?}", r.verdict)
+    };
+    assert!(cx.replayed);
+    assert_eq!(cx.command, 8.0);
+    // Row 0 is e <= 4; e+ = e + 8.
+    let e = cx.state[0] - cx.state[1];
+    assert!(
+        matches!(cx.violated, Violated::Containment { row: 0, excess } if (excess - (e + 8.0 - 4.0)).abs() < 1e-9),
+        "{cx:?}"
+    );
+}
+
+/// The unsafe side of the branch is 0.06 % of S: without the falsification's
+/// sampling the branch and bound splits the ambiguous boxes until one lies in it.
+#[test]
+fn thin_unsafe_sliver_is_found_by_branch_and_bound() {
+    let r = run("rust_ctl::sliver", true, opts(0));
+    let Verdict::Unsafe { counterexample: cx } = &r.verdict else {
+        panic!("{:?}", r.verdict)
+    };
+    assert!((cx.state[0] - cx.state[1] - 1.0).abs() < 0.0025, "{cx:?}");
+    assert!(stat(&r, "ambiguous") >= 1 && stat(&r, "cells_split") >= 1);
+}
+
+/// `v < 10.1` straddles the initial box: it must split (never pick a side),
+/// and boxes on v = 10.1 at the minimum size run both sides.
+#[test]
+fn ambiguous_comparison_forces_splits_and_both_sides() {
+    let r = run("rust_ctl::ambiguous", true, opts(0));
+    assert_eq!(r.verdict, Verdict::Safe);
+    assert!(stat(&r, "ambiguous") >= 1, "{:?}", r.notes);
+    assert!(stat(&r, "cells_split") >= 1);
+    assert!(stat(&r, "enumerated_paths") >= 2, "{:?}", r.notes);
+}
+
+#[test]
+fn f64_only_entry_is_never_safe() {
+    let r = run("rust_ctl::plain", false, opts(200));
+    match &r.verdict {
+        Verdict::Inconclusive { reason } => {
+            assert!(reason.contains(bnb::NO_PROOF_BACKEND), "{reason}")
+        }
+        v => panic!("{v:?}"),
+    }
+    let r = run("rust_ctl::plain_accel", false, opts(200));
+    assert!(
+        matches!(r.verdict, Verdict::Unsafe { .. }),
+        "{:?}",
+        r.verdict
+    );
+}
+
+#[test]
+fn a_panic_in_s_is_a_runtime_error() {
+    let r = run("rust_ctl::panics", true, opts(500));
+    let Verdict::Unsafe { counterexample: cx } = &r.verdict else {
+        panic!("{:?}", r.verdict)
+    };
+    assert!(
+        matches!(&cx.violated, Violated::RuntimeError { description, .. } if description.contains("index out of bounds")),
+        "{cx:?}"
+    );
+    assert!(cx.state[0] - cx.state[1] > 3.0);
+}
+
+// ---- through `cargo portcheck` ---------------------------------------------
+
+fn portcheck(args: &[&str]) -> std::process::Output {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    std::process::Command::new(env!("CARGO_BIN_EXE_cargo-portcheck"))
+        .arg("portcheck")
+        .args(args)
+        .arg("--manifest-path")
+        .arg(root.join("examples/acc-gap-rs/Cargo.toml"))
+        .output()
+        .unwrap()
+}
+
+/// The Rust case-study controller is UNSAFE on vhc1 like the C version
+/// (README), with a counterexample replayed on the f64 instantiation.
+#[test]
+fn case_study_rust_controller_is_unsafe_on_vhc1_like_c() {
+    let json = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("acc-gap-rs-vhc1.json");
+    let out = portcheck(&[
+        "check",
+        "-q",
+        "--vhc",
+        "vhc1",
+        "--format",
+        "json",
+        "--output",
+        json.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        out.status.code(),
+        Some(10),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r =
+        portcheck::report::Results::from_json(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let job = &r.jobs[0];
+    assert_eq!(
+        (
+            job.controller.as_str(),
+            job.entry.as_str(),
+            job.verdict.as_str()
+        ),
+        ("acc_gap_rs", "acc_gap_rs::control", "UNSAFE")
+    );
+    let cx = job.counterexample.as_ref().unwrap();
+    assert!(cx.replayed && cx.state.len() == 4, "{cx:?}");
+    // The command is the controller's: recompute it.
+    let p = portcheck_float::Params {
+        v_d: job.params.v_d,
+        t_hd: job.params.t_hd,
+        class: portcheck_float::Class::Car,
+    };
+    assert_eq!(
+        acc_gap_rs::control(cx.state[0], cx.state[1], cx.state[2], &p).to_bits(),
+        cx.command.to_bits()
+    );
+}
+
+/// A VHC without a safe set is an input error before any verdict, as for C
+/// (a copy of acc-gap-rs checked against a copy of vhc3.toml alone).
+#[test]
+fn missing_safe_set_is_an_input_error() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let d = tempfile::tempdir().unwrap();
+    std::fs::create_dir_all(d.path().join("src")).unwrap();
+    std::fs::create_dir_all(d.path().join("vhc")).unwrap();
+    std::fs::copy(
+        root.join("examples/acc-gap-rs/src/lib.rs"),
+        d.path().join("src/lib.rs"),
+    )
+    .unwrap();
+    std::fs::copy(root.join("vhc/vhc3.toml"), d.path().join("vhc/vhc3.toml")).unwrap();
+    std::fs::copy(root.join("vhc/odd.toml"), d.path().join("vhc/odd.toml")).unwrap();
+    // Pinned versions: no registry index needed.
+    std::fs::copy(root.join("Cargo.lock"), d.path().join("Cargo.lock")).unwrap();
+    let support = toml::Value::String(root.join("crates/portcheck-float").display().to_string());
+    std::fs::write(
+        d.path().join("Cargo.toml"),
+        format!(
+            "[package]\nname = \"acc-gap-rs\"\nversion = \"0.1.0\"\nedition = \"2021\"\n[workspace]\n\
+             [dependencies]\nportcheck-float = {{ path = {support} }}\n\
+             [package.metadata.portcheck]\nvhc = [\"vhc/vhc3.toml\"]\n\
+             [package.metadata.portcheck.rust]\nfunction = \"acc_gap_rs::control\"\n"
+        ),
+    )
+    .unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_cargo-portcheck"))
+        .args(["portcheck", "check", "-q", "--manifest-path"])
+        .arg(d.path().join("Cargo.toml"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("no safe set for (vhc3, car)") && err.contains("cargo portcheck rcis"),
+        "{err}"
+    );
+}
+
+/// A controller that does not return is INCONCLUSIVE (the driver is killed), never SAFE.
+#[test]
+fn a_hang_is_inconclusive() {
+    let r = run(
+        "rust_ctl::hangs",
+        true,
+        BnbOptions {
+            timeout: std::time::Duration::from_millis(500),
+            ..opts(500)
+        },
+    );
+    match &r.verdict {
+        Verdict::Inconclusive { reason } => assert!(reason.contains("did not return"), "{reason}"),
+        v => panic!("{v:?}"),
+    }
+}
