@@ -249,7 +249,8 @@ impl Cache {
     }
 
     /// Store a final outcome (INCONCLUSIVE is ignored). Written to a temporary
-    /// file and renamed, so a concurrent reader sees the old entry or the new one.
+    /// file and renamed, so a concurrent reader sees the old entry or the new
+    /// one. An error leaves no file behind and must not change the verdict.
     pub fn put(&self, key: &str, job_id: &str, outcome: &Outcome) -> std::io::Result<bool> {
         if !is_final(&outcome.verdict) {
             return Ok(false);
@@ -269,9 +270,13 @@ impl Cache {
         let name = p.file_name().expect("entry file name").to_string_lossy();
         let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
         let text = serde_json::to_string_pretty(&e).map_err(std::io::Error::other)?;
-        std::fs::write(&tmp, text)?;
-        std::fs::rename(&tmp, &p)?;
-        Ok(true)
+        let stored = std::fs::write(&tmp, text).and_then(|()| std::fs::rename(&tmp, &p));
+        if stored.is_err() {
+            // A full disk or a blocked entry path leaves the temporary file:
+            // remove it (best effort; the caller reports the error).
+            let _ = std::fs::remove_file(&tmp);
+        }
+        stored.map(|()| true)
     }
 }
 
