@@ -9,8 +9,10 @@
 //! CBMC the same job is SAFE, so each fault below is what turns it into
 //! INCONCLUSIVE. The faulty tools are small fakes selected with
 //! `PORTCHECK_CBMC` (allowed here: these tests assert failure handling, never
-//! a proof). Every observation becomes a row of docs/failure-modes.md
-//! (tests/common/failure_modes.rs).
+//! a proof). The verdict-cache faults at the end use the real CBMC: a
+//! damaged, foreign or stale entry must be checked again, an unwritable
+//! cache must leave the verdict as it is. Every observation becomes a row of
+//! docs/failure-modes.md (tests/common/failure_modes.rs).
 
 mod common;
 #[path = "fixtures/engine/common.rs"]
@@ -443,4 +445,266 @@ fn stdout_on_a_full_disk_is_an_error() {
         &out,
         "cannot write the report to stdout",
     );
+}
+
+// The verdict cache (src/cache.rs) under damage, version skew, changed
+// sources and unwritable directories, all with the real CBMC. The unsafe
+// job is the fixture's controller plus a constant +8 m/s^2 (e+ >= 6 > 4
+// everywhere in S), which CBMC refutes in its first cell.
+
+/// The hand crate with `hand_safe` made UNSAFE by a one-line change.
+fn make_unsafe(c: &Crate) {
+    c.edit(
+        "c/hand.c",
+        "    (void)v_set;\n    return base(v, vt, h);\n}\n\n/* UNSAFE on a tiny",
+        "    (void)v_set;\n    return base(v, vt, h) + 8.0;\n}\n\n/* UNSAFE on a tiny",
+    );
+}
+
+fn real_cbmc() -> PathBuf {
+    portcheck::cbmc::Cbmc::locate()
+        .expect("CBMC is installed (bash .ci/install-cbmc.sh)")
+        .path
+}
+
+/// Every entry file under the crate's cache directory (sorted).
+fn entries(c: &Crate) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    if let Ok(dirs) = std::fs::read_dir(c.path("target/portcheck/cache")) {
+        for d in dirs {
+            for f in std::fs::read_dir(d.unwrap().path()).unwrap() {
+                out.push(f.unwrap().path());
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+/// The only entry of the crate's cache.
+fn entry(c: &Crate) -> PathBuf {
+    let e = entries(c);
+    assert_eq!(e.len(), 1, "{e:?}");
+    e[0].clone()
+}
+
+fn edit_json(p: &Path, f: impl FnOnce(&mut serde_json::Value)) {
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
+    f(&mut v);
+    std::fs::write(p, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+}
+
+/// A checked (not cached) `verdict` with its exit code; an UNSAFE one replayed.
+fn assert_checked(id: &str, out: &Output, rec: &Option<Record>, verdict: &str) -> Record {
+    let rec = rec
+        .clone()
+        .unwrap_or_else(|| panic!("{id}: no report\n{}", text(out)));
+    assert_eq!(rec.verdict, verdict, "{id}: {rec:?}");
+    let code = if verdict == "SAFE" { 0 } else { 10 };
+    assert_eq!(out.status.code(), Some(code), "{id}: {}", text(out));
+    assert!(!rec.cached, "{id}: answered from the cache: {rec:?}");
+    assert!(rec.cbmc_runs > 0, "{id}: CBMC did not run: {rec:?}");
+    if verdict == "UNSAFE" {
+        assert!(rec.counterexample.as_ref().unwrap().replayed, "{rec:?}");
+    }
+    rec
+}
+
+/// Run with the real CBMC; the cache must miss and the job be checked to `verdict`.
+fn assert_recomputed(id: &str, fault: &str, c: &Crate, verdict: &str) {
+    let (out, rec) = check(c, &real_cbmc(), &[]);
+    assert_checked(id, &out, &rec, verdict);
+    let replayed = if verdict == "UNSAFE" {
+        " (replayed)"
+    } else {
+        ""
+    };
+    observe(
+        id,
+        fault,
+        &format!("cache miss, checked again with CBMC: {verdict}{replayed}"),
+        out.status.code(),
+    );
+}
+
+/// Run with the real CBMC; the job must be answered from the cache.
+fn assert_cached(c: &Crate, verdict: &str) {
+    let (out, rec) = check(c, &real_cbmc(), &[]);
+    let rec = rec.unwrap_or_else(|| panic!("no report\n{}", text(&out)));
+    assert!(rec.cached, "not answered from the cache: {rec:?}");
+    assert_eq!(rec.verdict, verdict, "{rec:?}");
+}
+
+#[test]
+fn damaged_or_foreign_cache_entries_are_checked_again() {
+    let c = hand_crate();
+    make_unsafe(&c);
+    let cbmc = real_cbmc();
+    let (out, rec) = check(&c, &cbmc, &[]);
+    assert_checked("cache.first-run", &out, &rec, "UNSAFE");
+    let p = entry(&c);
+    let good = std::fs::read_to_string(&p).unwrap();
+    // Control: the intact entry answers (so each miss below is the damage).
+    assert_cached(&c, "UNSAFE");
+
+    std::fs::write(&p, &good[..good.len() / 2]).unwrap();
+    assert_recomputed(
+        "cache.truncated",
+        "UNSAFE job, its cache entry cut in half",
+        &c,
+        "UNSAFE",
+    );
+    std::fs::write(&p, "\u{0}\u{1}garbage{{\"verdict\":\"SAFE\"").unwrap();
+    assert_recomputed(
+        "cache.garbled",
+        "UNSAFE job, its cache entry replaced by bytes that are not JSON",
+        &c,
+        "UNSAFE",
+    );
+    // Well-formed JSON, only the verdict flipped: the digest no longer matches.
+    std::fs::write(&p, &good).unwrap();
+    edit_json(&p, |v| {
+        v["outcome"]["verdict"] = serde_json::json!({"verdict": "SAFE"});
+    });
+    assert_recomputed(
+        "cache.edited-unsafe-to-safe",
+        "UNSAFE job, entry edited to `\"verdict\": \"SAFE\"` (counterexample removed, digest left)",
+        &c,
+        "UNSAFE",
+    );
+    // Another release (or cache schema) wrote it: its digest is intact, the
+    // version is what rejects it.
+    std::fs::write(&p, &good).unwrap();
+    edit_json(&p, |v| v["portcheck_version"] = "0.0.0-other".into());
+    assert_recomputed(
+        "cache.other-version",
+        "UNSAFE job, intact entry with `portcheck_version` \"0.0.0-other\"",
+        &c,
+        "UNSAFE",
+    );
+    std::fs::write(&p, &good).unwrap();
+    edit_json(&p, |v| v["schema"] = "portcheck.cache/0".into());
+    assert_recomputed(
+        "cache.other-schema",
+        "UNSAFE job, intact entry with `schema` \"portcheck.cache/0\"",
+        &c,
+        "UNSAFE",
+    );
+    std::fs::write(&p, &good).unwrap();
+    edit_json(&p, |v| {
+        let k = v["key"].as_str().unwrap().to_string();
+        let last = if k.ends_with('0') { '1' } else { '0' };
+        v["key"] = format!("{}{last}", &k[..k.len() - 1]).into();
+    });
+    assert_recomputed(
+        "cache.other-key",
+        "UNSAFE job, entry's `key` field edited (last hex digit changed)",
+        &c,
+        "UNSAFE",
+    );
+    // The recomputed verdict replaced the damaged entry.
+    assert_cached(&c, "UNSAFE");
+
+    // The other direction on the SAFE job: an UNSAFE verdict (a well-formed
+    // counterexample taken from the entry above) with the SAFE entry's digest.
+    let s = hand_crate();
+    let (out, rec) = check(&s, &cbmc, &[]);
+    assert_checked("cache.first-run-safe", &out, &rec, "SAFE");
+    let sp = entry(&s);
+    let unsafe_verdict =
+        serde_json::from_str::<serde_json::Value>(&good).unwrap()["outcome"]["verdict"].clone();
+    edit_json(&sp, |v| v["outcome"]["verdict"] = unsafe_verdict);
+    assert_recomputed(
+        "cache.edited-safe-to-unsafe",
+        "SAFE job, entry's verdict replaced by an UNSAFE one with a counterexample (digest left)",
+        &s,
+        "SAFE",
+    );
+}
+
+#[test]
+fn a_safe_entry_of_a_changed_controller_is_not_reused() {
+    let c = hand_crate();
+    let cbmc = real_cbmc();
+    let (out, rec) = check(&c, &cbmc, &[]);
+    assert_checked("cache.first-run-safe", &out, &rec, "SAFE");
+    let old = entry(&c);
+    let safe_entry = std::fs::read_to_string(&old).unwrap();
+    make_unsafe(&c);
+    assert_recomputed(
+        "cache.changed-source",
+        "SAFE entry cached, then the controller source edited to be unsafe (+8 m/s^2)",
+        &c,
+        "UNSAFE",
+    );
+    // A new key, so a second entry; the SAFE one stays for the old source.
+    let all = entries(&c);
+    assert_eq!(all.len(), 2, "{all:?}");
+    let new = all.into_iter().find(|p| *p != old).unwrap();
+    // The old SAFE entry copied to the new key's file name: its `key` field
+    // (and digest) still name the old key.
+    std::fs::write(&new, &safe_entry).unwrap();
+    assert_recomputed(
+        "cache.moved-entry",
+        "controller edited to be unsafe, the old source's SAFE entry copied to the new key's file",
+        &c,
+        "UNSAFE",
+    );
+}
+
+/// `check` must warn about the cache (exit code and verdict unchanged).
+fn assert_cache_warning(id: &str, fault: &str, out: &Output, rec: &Option<Record>, verdict: &str) {
+    assert_checked(id, out, rec, verdict);
+    let needle = "warning: cannot write the cache entry";
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains(needle), "{id}: {}", text(out));
+    observe(
+        id,
+        fault,
+        &format!("{verdict}, \"{needle}\" on stderr"),
+        out.status.code(),
+    );
+}
+
+#[test]
+fn an_unwritable_cache_does_not_change_the_verdict() {
+    // A regular file where the cache directory goes: create_dir_all fails
+    // (even as root, unlike a read-only directory).
+    let c = hand_crate();
+    std::fs::create_dir_all(c.path("target/portcheck")).unwrap();
+    std::fs::write(c.path("target/portcheck/cache"), "not a directory").unwrap();
+    let (out, rec) = check(&c, &real_cbmc(), &[]);
+    assert_cache_warning(
+        "cache.dir-is-a-file",
+        "SAFE job, `target/portcheck/cache` is a regular file (cache write fails)",
+        &out,
+        &rec,
+        "SAFE",
+    );
+
+    // A directory where the entry goes: the entry cannot be read (a miss),
+    // the temporary file is written but the rename onto it fails; the
+    // temporary file must not be left behind.
+    let u = hand_crate();
+    make_unsafe(&u);
+    let (out, rec) = check(&u, &real_cbmc(), &[]);
+    assert_checked("cache.first-run", &out, &rec, "UNSAFE");
+    let p = entry(&u);
+    std::fs::remove_file(&p).unwrap();
+    std::fs::create_dir(&p).unwrap();
+    let (out, rec) = check(&u, &real_cbmc(), &[]);
+    assert_cache_warning(
+        "cache.entry-is-a-dir",
+        "UNSAFE job, a directory in place of its cache entry (read and rename fail)",
+        &out,
+        &rec,
+        "UNSAFE",
+    );
+    let left: Vec<_> = std::fs::read_dir(p.parent().unwrap())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .filter(|n| n.to_string_lossy().ends_with(".tmp"))
+        .collect();
+    assert!(left.is_empty(), "temporary files left behind: {left:?}");
 }
