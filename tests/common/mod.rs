@@ -62,15 +62,23 @@ impl Crate {
     /// VHC file `to` (name, source hash, parameters): still certified when
     /// `to` has the same model and ODD, or only a smaller disturbance.
     pub fn restamp_safe_sets(&self, from: &str, to: &str) {
-        let (src, dst) = (vhc::load(&self.path(from)).unwrap(), vhc::load(&self.path(to)).unwrap());
+        let (src, dst) = (
+            vhc::load(&self.path(from)).unwrap(),
+            vhc::load(&self.path(to)).unwrap(),
+        );
         for class in ObjectClass::ALL {
             let (s, d) = (src.class(class).unwrap(), dst.class(class).unwrap());
             let dir = self.path("vhc");
             let mut set = SafeSet::load(&dir.join(safeset::file_name(&s.name, class))).unwrap();
             set.vhc = d.name.clone();
             set.source_hash = d.source_hash();
-            set.params = d.params().into_iter().map(|(k, x)| (k.to_string(), x)).collect();
-            set.write(&dir.join(safeset::file_name(&d.name, class))).unwrap();
+            set.params = d
+                .params()
+                .into_iter()
+                .map(|(k, x)| (k.to_string(), x))
+                .collect();
+            set.write(&dir.join(safeset::file_name(&d.name, class)))
+                .unwrap();
         }
     }
     /// [`Crate::write_safe_sets`] for another VHC file of the crate.
