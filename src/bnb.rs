@@ -34,7 +34,7 @@
 //! range over the full state. State-only rows of `S` hold by its
 //! certificate (as in the C checker).
 
-use crate::cells::{Geometry, Requirement};
+use crate::cells::{Geometry, Outcome, Requirement};
 use crate::check::JobResult;
 use crate::controller::Params;
 use crate::falsify::Rng;
@@ -104,24 +104,6 @@ struct Stats {
     enumerated: AtomicUsize,
     evaluations: AtomicUsize,
     enclosures: AtomicUsize,
-}
-
-enum Outcome {
-    Proved,
-    Unsafe(Box<Counterexample>),
-    Undecided(String),
-    Stopped,
-}
-
-impl Outcome {
-    fn join(self, other: Outcome) -> Outcome {
-        match (self, other) {
-            (u @ Outcome::Unsafe(_), _) | (_, u @ Outcome::Unsafe(_)) => u,
-            (u @ Outcome::Undecided(_), _) | (_, u @ Outcome::Undecided(_)) => u,
-            (Outcome::Stopped, _) | (_, Outcome::Stopped) => Outcome::Stopped,
-            _ => Outcome::Proved,
-        }
-    }
 }
 
 struct Engine<'a> {
@@ -264,14 +246,7 @@ impl Engine<'_> {
                 .map(|(band, lo, hi)| self.prove(band, lo, hi, 0))
                 .reduce(|| Outcome::Proved, Outcome::join)
         });
-        match out {
-            Outcome::Proved => Verdict::Safe,
-            Outcome::Unsafe(cx) => Verdict::Unsafe { counterexample: cx },
-            Outcome::Undecided(reason) => Verdict::Inconclusive { reason },
-            Outcome::Stopped => Verdict::Inconclusive {
-                reason: "the proof was stopped".into(),
-            },
-        }
+        out.verdict()
     }
 
     fn falsify(&self) -> Option<Verdict> {

@@ -270,3 +270,39 @@ impl<'a> Geometry<'a> {
                 + row.cmd.abs() * amax)
     }
 }
+
+/// The outcome of a cell (or of the whole proof), for every engine that
+/// covers the safe set with cells.
+#[derive(Debug, Clone)]
+pub(crate) enum Outcome {
+    Proved,
+    Unsafe(Box<crate::verdict::Counterexample>),
+    Undecided(String),
+    /// Not looked at because another cell already decided the job.
+    Stopped,
+}
+
+impl Outcome {
+    /// UNSAFE wins over undecided, undecided over stopped, stopped over proved.
+    pub(crate) fn join(self, other: Outcome) -> Outcome {
+        match (self, other) {
+            (u @ Outcome::Unsafe(_), _) | (_, u @ Outcome::Unsafe(_)) => u,
+            (u @ Outcome::Undecided(_), _) | (_, u @ Outcome::Undecided(_)) => u,
+            (Outcome::Stopped, _) | (_, Outcome::Stopped) => Outcome::Stopped,
+            _ => Outcome::Proved,
+        }
+    }
+
+    /// The job's verdict: SAFE only when every cell was proved.
+    pub(crate) fn verdict(self) -> crate::verdict::Verdict {
+        use crate::verdict::Verdict;
+        match self {
+            Outcome::Proved => Verdict::Safe,
+            Outcome::Unsafe(cx) => Verdict::Unsafe { counterexample: cx },
+            Outcome::Undecided(reason) => Verdict::Inconclusive { reason },
+            Outcome::Stopped => Verdict::Inconclusive {
+                reason: "the proof was stopped".into(),
+            },
+        }
+    }
+}

@@ -84,7 +84,7 @@
 //! range over the full state).
 
 use crate::cbmc::{self, Cbmc, Property, RunOptions};
-use crate::cells::{box_max, dot, Geometry, Requirement, ROW_REL};
+use crate::cells::{box_max, dot, Geometry, Outcome, Requirement, ROW_REL};
 use crate::controller::{CUnit, Params};
 use crate::harness::{self, Meta, Row, StepState};
 use crate::lp;
@@ -201,28 +201,6 @@ struct Stats {
     cells_split: AtomicUsize,
     cbmc_runs: AtomicUsize,
     cbmc_seconds: Mutex<f64>,
-}
-
-/// The outcome of a cell (or of the whole proof).
-#[derive(Debug, Clone)]
-enum Outcome {
-    Proved,
-    Unsafe(Box<Counterexample>),
-    Undecided(String),
-    /// Not looked at because another cell already decided the job.
-    Stopped,
-}
-
-impl Outcome {
-    /// UNSAFE wins over undecided, undecided over stopped, stopped over proved.
-    fn join(self, other: Outcome) -> Outcome {
-        match (self, other) {
-            (u @ Outcome::Unsafe(_), _) | (_, u @ Outcome::Unsafe(_)) => u,
-            (u @ Outcome::Undecided(_), _) | (_, u @ Outcome::Undecided(_)) => u,
-            (Outcome::Stopped, _) | (_, Outcome::Stopped) => Outcome::Stopped,
-            _ => Outcome::Proved,
-        }
-    }
 }
 
 /// A box of the state space within one band.
@@ -391,14 +369,7 @@ impl<'a> Engine<'a> {
                 .map(|c| self.prove(c))
                 .reduce(|| Outcome::Proved, Outcome::join)
         });
-        match outcome {
-            Outcome::Proved => Verdict::Safe,
-            Outcome::Unsafe(cx) => Verdict::Unsafe { counterexample: cx },
-            Outcome::Undecided(reason) => Verdict::Inconclusive { reason },
-            Outcome::Stopped => Verdict::Inconclusive {
-                reason: "the proof was stopped".into(),
-            },
-        }
+        outcome.verdict()
     }
 
     // ---- falsification ----------------------------------------------------

@@ -173,41 +173,28 @@ pub fn plan(controllers: &[Controller], filter: &Filter) -> Result<Vec<Planned>,
                     })?;
                 let model = Model::new(v);
                 for params in c.combinations(class) {
-                    let Some(binding) = &binding else {
-                        jobs.push(Planned {
-                            controller: c.name.clone(),
-                            package: c.package.clone(),
-                            entry: c.entry.clone(),
-                            vhc: v.clone(),
-                            vhc_file: vhc_path.clone(),
-                            set_path: set_path.clone(),
-                            set: set.clone(),
-                            model: model.clone(),
-                            params,
-                            unit: CUnit {
-                                name: c.name.clone(),
-                                sources: vec![],
-                                include_dirs: vec![],
-                                defines: vec![],
-                                adapter: String::new(),
-                                reads_previous: false,
-                            },
-                            tolerance: c.tolerance,
-                            timeout_s: c.timeout_s,
-                            work_dir: work.join(format!("{}-{}-{}", v.name, class, jobs.len())),
-                            notes: notes.clone(),
-                            network_manifest: None,
-                            rust: rust.clone(),
-                        });
-                        continue;
+                    // A Rust entry point has no C unit: the engine calls its driver.
+                    let unit = match &binding {
+                        None => CUnit {
+                            name: c.name.clone(),
+                            sources: vec![],
+                            include_dirs: vec![],
+                            defines: vec![],
+                            adapter: String::new(),
+                            reads_previous: false,
+                        },
+                        Some(binding) => {
+                            let unit = adapter::generate(c, binding, &params, v.k, &v.name)
+                                .map_err(PlanError::from)?;
+                            if first {
+                                // The sources must agree with the header the adapter was generated from.
+                                adapter::preflight(&unit, &c.header, &work)
+                                    .map_err(PlanError::from)?;
+                                first = false;
+                            }
+                            unit
+                        }
                     };
-                    let unit = adapter::generate(c, binding, &params, v.k, &v.name)
-                        .map_err(PlanError::from)?;
-                    if first {
-                        // The sources must agree with the header the adapter was generated from.
-                        adapter::preflight(&unit, &c.header, &work).map_err(PlanError::from)?;
-                        first = false;
-                    }
                     jobs.push(Planned {
                         controller: c.name.clone(),
                         package: c.package.clone(),
@@ -223,8 +210,15 @@ pub fn plan(controllers: &[Controller], filter: &Filter) -> Result<Vec<Planned>,
                         timeout_s: c.timeout_s,
                         work_dir: work.join(format!("{}-{}-{}", v.name, class, jobs.len())),
                         notes: notes.clone(),
-                        network_manifest: c.network.as_ref().map(|_| c.manifest.clone()),
-                        rust: None,
+                        network_manifest: binding
+                            .as_ref()
+                            .and(c.network.as_ref())
+                            .map(|_| c.manifest.clone()),
+                        rust: if binding.is_some() {
+                            None
+                        } else {
+                            rust.clone()
+                        },
                     });
                 }
             }
