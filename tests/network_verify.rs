@@ -177,11 +177,17 @@ fn saturation_is_part_of_the_check() {
     let Verdict::Unsafe { counterexample: c } = &r.verdict else {
         panic!("expected UNSAFE, got {r:?}")
     };
-    assert!(c.command < -3.9, "{c:?}");
     let Violated::Containment { row, excess } = c.violated else {
         panic!()
     };
-    assert_eq!(row, 4, "{c:?}");
+    // The law also leaves S through the opposite face (row 5) where its
+    // command nears a_max; which region the parallel search reports first
+    // depends on thread timing, so either is a correct answer.
+    match row {
+        4 => assert!(c.command < -3.9, "saturated at a_min: {c:?}"),
+        5 => assert!(c.command > 1.9, "near a_max: {c:?}"),
+        _ => panic!("unexpected face: {c:?}"),
+    }
     assert!(excess > 0.1, "{c:?}");
 }
 
