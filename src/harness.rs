@@ -94,18 +94,9 @@ pub fn hexf(x: f64) -> String {
     format!("{sign}0x{lead}{dot}p{e:+}")
 }
 
-/// The next double above `x` (finite `x`).
-pub fn next_up(x: f64) -> f64 {
-    if x == 0.0 {
-        return f64::from_bits(1);
-    }
-    let b = x.to_bits();
-    f64::from_bits(if x > 0.0 { b + 1 } else { b - 1 })
-}
-
-pub fn next_down(x: f64) -> f64 {
-    -next_up(-x)
-}
+/// The neighbouring doubles (one implementation for the harness bounds and
+/// the interval type).
+pub use portcheck_float::interval::{next_down, next_up};
 
 /// Bound on the rounding error of `coef . x` in double for `|x_j| <= xmax_j`
 /// (see the module docs), plus the rounding of adding a constant `rhs`.

@@ -92,29 +92,34 @@ fn copy_dir(from: &Path, to: &Path) -> Result<()> {
 
 /// Summed RSS (kB) of `root` and all its descendants.
 fn tree_rss_kb(root: u32) -> u64 {
-    let mut parent = std::collections::HashMap::new();
-    let mut rss = std::collections::HashMap::new();
-    let Ok(dir) = std::fs::read_dir("/proc") else {
-        return 0;
-    };
-    for e in dir.flatten() {
-        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
-            continue;
-        };
-        let Ok(status) = std::fs::read_to_string(format!("/proc/{pid}/status")) else {
-            continue;
-        };
+    proc_tree_sum(root, |pid| {
+        let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+        let (mut ppid, mut rss) = (None, 0u64);
         for l in status.lines() {
             if let Some(v) = l.strip_prefix("PPid:") {
-                parent.insert(pid, v.trim().parse::<u32>().unwrap_or(0));
+                ppid = Some(v.trim().parse::<u32>().unwrap_or(0));
             } else if let Some(v) = l.strip_prefix("VmRSS:") {
-                rss.insert(
-                    pid,
-                    v.split_whitespace()
-                        .next()
-                        .and_then(|x| x.parse::<u64>().ok())
-                        .unwrap_or(0),
-                );
+                rss = v
+                    .split_whitespace()
+                    .next()
+                    .and_then(|x| x.parse::<u64>().ok())
+                    .unwrap_or(0);
+            }
+        }
+        Some((ppid?, rss))
+    })
+}
+
+/// Sum of a per-process value over `root` and its live descendants;
+/// `read(pid)` gives (parent pid, value) of one process from /proc.
+fn proc_tree_sum<T: Copy + std::iter::Sum>(root: u32, read: impl Fn(u32) -> Option<(u32, T)>) -> T {
+    let mut procs = std::collections::HashMap::new();
+    if let Ok(dir) = std::fs::read_dir("/proc") {
+        for e in dir.flatten() {
+            if let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() {
+                if let Some(x) = read(pid) {
+                    procs.insert(pid, x);
+                }
             }
         }
     }
@@ -123,16 +128,17 @@ fn tree_rss_kb(root: u32) -> u64 {
             if p == root {
                 return true;
             }
-            match parent.get(&p) {
-                Some(&q) if q != 0 => p = q,
+            match procs.get(&p) {
+                Some(&(q, _)) if q != 0 => p = q,
                 _ => return false,
             }
         }
         false
     };
-    rss.iter()
+    procs
+        .iter()
         .filter(|(p, _)| in_tree(**p))
-        .map(|(_, r)| r)
+        .map(|(_, (_, v))| *v)
         .sum()
 }
 
@@ -266,47 +272,18 @@ pub fn run(a: Args) -> Result<()> {
 /// CPU seconds (user + system) of the live process tree under `root`.
 fn proc_tree_cpu(root: u32) -> f64 {
     let tick = unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64;
-    let mut parent = std::collections::HashMap::new();
-    let mut cpu = std::collections::HashMap::new();
-    let Ok(dir) = std::fs::read_dir("/proc") else {
-        return 0.0;
-    };
-    for e in dir.flatten() {
-        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
-            continue;
-        };
-        let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
-            continue;
-        };
+    proc_tree_sum(root, |pid| {
+        let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
         // Fields after the command name (which may contain spaces) in parentheses.
-        let Some(rest) = stat.rfind(')').map(|i| &stat[i + 2..]) else {
-            continue;
-        };
+        let rest = stat.rfind(')').map(|i| &stat[i + 2..])?;
         let f: Vec<&str> = rest.split_whitespace().collect();
         if f.len() < 15 {
-            continue;
+            return None;
         }
-        parent.insert(pid, f[1].parse::<u32>().unwrap_or(0));
-        let t = f[11].parse::<f64>().unwrap_or(0.0)
-            + f[12].parse::<f64>().unwrap_or(0.0)
-            + f[13].parse::<f64>().unwrap_or(0.0)
-            + f[14].parse::<f64>().unwrap_or(0.0);
-        cpu.insert(pid, t / tick);
-    }
-    let in_tree = |mut p: u32| {
-        for _ in 0..64 {
-            if p == root {
-                return true;
-            }
-            match parent.get(&p) {
-                Some(&q) if q != 0 => p = q,
-                _ => return false,
-            }
-        }
-        false
-    };
-    cpu.iter()
-        .filter(|(p, _)| in_tree(**p))
-        .map(|(_, c)| c)
-        .sum()
+        let t: f64 = f[11..15]
+            .iter()
+            .map(|x| x.parse::<f64>().unwrap_or(0.0))
+            .sum();
+        Some((f[1].parse::<u32>().unwrap_or(0), t / tick))
+    })
 }
