@@ -231,6 +231,33 @@ impl Model {
         s.extend(std::iter::repeat_n(v.a_min.abs().max(v.a_max.abs()), v.k));
         s
     }
+
+    /// Right-hand sides of the polytope `rows . z <= rhs` shrunk by `margin`:
+    /// each row moved inward by `margin` times its length in the coordinates
+    /// of [`Model::scale`]. Rows on `v_T` alone (the lead's speed bounds) are
+    /// kept: the speed-limited lead reaches them whatever the ego vehicle
+    /// does, so no command can keep a margin to them (and the lead model
+    /// itself keeps `v_T+` within them). The target of the safe-set
+    /// certificate and of the runtime supervisor.
+    pub fn shrunk_rhs(&self, rows: &[Vec<f64>], rhs: &[f64], margin: f64) -> Vec<f64> {
+        let s = self.scale();
+        rows.iter()
+            .zip(rhs)
+            .map(|(r, b)| {
+                if r.iter().enumerate().all(|(i, x)| i == VT || *x == 0.0) {
+                    *b
+                } else {
+                    let norm = r
+                        .iter()
+                        .zip(&s)
+                        .map(|(x, si)| (x * si).powi(2))
+                        .sum::<f64>()
+                        .sqrt();
+                    b - margin * norm
+                }
+            })
+            .collect()
+    }
 }
 
 #[cfg(test)]

@@ -33,13 +33,15 @@
 //! # Certificate
 //! [`verify`] re-checks a set from its file alone, independent of how it was
 //! computed: on every band, *every* Fourier-Motzkin combination of the
-//! lifted rows of `S` (the exact condition "some command in
-//! `[a_min, a_max]` works") holds on `S ∩ ODD ∩ band`, and `S ⊆ ODD`. Each
-//! check is an LP whose optimum is bounded rigorously from its dual
-//! ([`lp::upper_bound`]), so the only slack in the claim is the stated
-//! tolerance `margin`: the next state may exceed a row of `S` by at most
-//! `margin` in scaled units (row normalised in the coordinates of
-//! [`Model::scale`]). No certificate, no file.
+//! lifted rows of the target `S ⊖ CERT_MARGIN` (the exact condition "some
+//! command in `[a_min, a_max]` keeps `z+` that far inside every facet")
+//! holds on `S ∩ ODD ∩ band`, and `S ⊆ ODD`. Each check is an LP whose
+//! optimum is bounded rigorously from its dual ([`lp::upper_bound`]) and must
+//! show a slack >= 0: no tolerance. The lead-speed bounds are neither shrunk
+//! nor checked at `z+`: the speed-limited lead keeps `v_T+` within them by
+//! definition ([`lead_keeps`]). The iteration targets `S ⊖ ITER_MARGIN`, twice
+//! the certified margin, so that its own LP tolerance leaves slack. No
+//! certificate, no file.
 
 use crate::admissible::{Admissible, LiftedRow};
 use crate::lp::{self, Outcome};
@@ -53,9 +55,17 @@ use std::time::Instant;
 /// Tolerance (scaled units) below which a candidate row is treated as implied.
 const CUT_TOL: f64 = 1e-9;
 
-/// Tolerance of the certificate: `z+` is within this distance (scaled units)
-/// of every facet of `S`. Covers LP and floating-point error, nothing else.
-pub const CERT_MARGIN: f64 = 1e-7;
+/// Robustness the certificate proves (scaled units): from every state of
+/// `S` some command keeps `z+` at least this far inside every facet of `S`
+/// that is not a lead-speed bound, for every admissible disturbance. No
+/// tolerance is granted: every check passes with a rigorous slack >= 0.
+pub const CERT_MARGIN: f64 = 1e-6;
+
+/// The iteration aims at twice the certified robustness, so that its own LP
+/// tolerance ([`CUT_TOL`]) and the rounding of the stored rows leave the
+/// certificate about `CERT_MARGIN` of slack (Rungger and Tabuada: iterate on
+/// a shrunk target).
+const ITER_MARGIN: f64 = 2.0 * CERT_MARGIN;
 
 #[derive(Debug, Clone)]
 pub struct RcisOptions {
@@ -187,7 +197,8 @@ pub fn compute(vhc: &Vhc, opts: &RcisOptions) -> Result<SafeSet, RcisError> {
             });
         }
         let rows_z: Vec<Vec<f64>> = work.poly.rows.iter().map(|r| sc.to_state(r)).collect();
-        let adm = Admissible::new(&model, &rows_z, &work.poly.rhs);
+        let target = model.shrunk_rhs(&rows_z, &work.poly.rhs, ITER_MARGIN);
+        let adm = Admissible::new(&model, &rows_z, &target);
         let fresh = |row: usize| work.born[row] + 1 == iterations;
         let mut r = Working {
             poly: work.poly.clone(),
@@ -269,7 +280,7 @@ pub fn compute(vhc: &Vhc, opts: &RcisOptions) -> Result<SafeSet, RcisError> {
         work = r;
     }
 
-    let rows_z: Vec<Vec<f64>> = work.poly.rows.iter().map(|r| sc.to_state(r)).collect();
+    let (rows_z, rhs) = exact_odd_rows(&work.poly, &sc, &odd_rows, &odd_rhs);
     let mut set = SafeSet {
         schema: safeset::SCHEMA.to_string(),
         vhc: vhc.name.clone(),
@@ -277,7 +288,7 @@ pub fn compute(vhc: &Vhc, opts: &RcisOptions) -> Result<SafeSet, RcisError> {
         lead_model: vhc.lead_model,
         state: vhc.state_names(),
         a: rows_z,
-        b: work.poly.rhs.clone(),
+        b: rhs,
         params: vhc
             .params()
             .into_iter()
@@ -300,6 +311,60 @@ pub fn compute(vhc: &Vhc, opts: &RcisOptions) -> Result<SafeSet, RcisError> {
     set.certificate = verify(&set, vhc)?;
     set.stats.seconds = (start.elapsed().as_secs_f64() * 1000.0).round() / 1000.0;
     Ok(set)
+}
+
+/// A row `±v_T <= b` that the lead model itself keeps at the next state:
+/// the speed-limited lead never leaves `[v_Tmin, v_Tmax]`, so `v_T+` meets
+/// the row whatever the command, when the row is no tighter than those
+/// bounds. Compared exactly (unit coefficient only).
+fn lead_keeps(row: &[f64], b: f64, vhc: &Vhc) -> bool {
+    if vhc.lead_model != crate::vhc::LeadModel::SpeedLimited
+        || row.iter().enumerate().any(|(i, x)| i != VT && *x != 0.0)
+    {
+        return false;
+    }
+    match row[VT] {
+        1.0 => vhc.v_t_max <= b,
+        -1.0 => -vhc.v_t_min <= b,
+        _ => false,
+    }
+}
+
+/// The rows of `S` in state coordinates, with every row that is an ODD row
+/// (up to the rounding of scaling and normalising) replaced by that ODD row
+/// exactly, so that the certificate sees `S ⊆ ODD` for it without an LP
+/// ([`verify`]: an identical row needs no tolerance; an LP bound on a row that
+/// `S` touches cannot show a slack of exactly zero).
+fn exact_odd_rows(
+    poly: &Polytope,
+    sc: &Scaling,
+    odd_rows: &[Vec<f64>],
+    odd_rhs: &[f64],
+) -> (Vec<Vec<f64>>, Vec<f64>) {
+    let odd_scaled: Vec<(Vec<f64>, f64)> = odd_rows
+        .iter()
+        .zip(odd_rhs)
+        .filter_map(
+            |(r, b)| match polytope::normalize(&sc.to_scaled(r), *b, 0.0) {
+                Row::Half(r, b) => Some((r, b)),
+                _ => None,
+            },
+        )
+        .collect();
+    poly.rows
+        .iter()
+        .zip(&poly.rhs)
+        .map(|(r, b)| {
+            let same = odd_scaled.iter().position(|(o, ob)| {
+                (ob - b).abs() <= 1e-12 * ob.abs().max(1.0)
+                    && o.iter().zip(r).all(|(x, y)| (x - y).abs() <= 1e-12)
+            });
+            match same {
+                Some(i) => (odd_rows[i].clone(), odd_rhs[i]),
+                None => (sc.to_state(r), *b),
+            }
+        })
+        .unzip()
 }
 
 /// Fourier-Motzkin candidates of one band that involve a fresh row, in
@@ -500,14 +565,14 @@ pub fn verify(set: &SafeSet, vhc: &Vhc) -> Result<Certificate, RcisError> {
      -> Result<f64, String> {
         let norm = scaled_norm(row);
         if norm < polytope::ZERO_ROW {
-            return Ok(rhs + CERT_MARGIN);
+            return Ok(rhs);
         }
         let ub = match lp::maximize_dense(row, rows, rhs_v) {
             Outcome::Optimal { dual, .. } => lp::upper_bound(row, rows, rhs_v, &dual, blo, bhi),
             Outcome::Infeasible => return Ok(f64::INFINITY),
             other => return Err(format!("LP {other:?}")),
         };
-        Ok((rhs - ub) / norm + CERT_MARGIN)
+        Ok((rhs - ub) / norm)
     };
 
     // 1. S is not empty and S ⊆ ODD (via S ∩ BigBox ⊆ ODD and convexity).
@@ -529,19 +594,36 @@ pub fn verify(set: &SafeSet, vhc: &Vhc) -> Result<Certificate, RcisError> {
         _ => return Err(fail("the set is empty or has no interior".into())),
     }
     for (r, b) in odd_rows.iter().zip(&odd_rhs) {
+        // A row of S identical to the ODD row, no looser: exact.
+        if let Some(bs) = set
+            .a
+            .iter()
+            .zip(&set.b)
+            .filter(|(a, _)| *a == r)
+            .map(|(_, bs)| *bs)
+            .reduce(f64::min)
+        {
+            if bs <= *b {
+                continue;
+            }
+        }
         let slack = check(r, *b, &sb.rows, &sb.rhs, &big_lo, &big_hi)
             .map_err(|e| fail(format!("S ⊆ ODD: {e}")))?;
         worst = worst.min(slack);
         if slack < 0.0 {
             return Err(fail(format!(
                 "S leaves the ODD (row {r:?} <= {b}) by {:.3e} (scaled)",
-                -slack + CERT_MARGIN
+                -slack
             )));
         }
     }
 
     // 2. On every band: every FM combination of the lifted rows holds on S ∩ ODD ∩ band.
-    let adm = Admissible::new(&model, &set.a, &set.b);
+    let adm = Admissible::new(
+        &model,
+        &set.a,
+        &model.shrunk_rhs(&set.a, &set.b, CERT_MARGIN),
+    );
     let mut checks = 0usize;
     for (bi, band) in adm.bands.iter().enumerate() {
         let mut rows: Vec<Vec<f64>> = set.a.clone();
@@ -561,6 +643,9 @@ pub fn verify(set: &SafeSet, vhc: &Vhc) -> Result<Certificate, RcisError> {
         let mut ups: Vec<(Vec<f64>, f64)> = vec![(vec![0.0; n], vhc.a_max)];
         let mut downs: Vec<(Vec<f64>, f64)> = vec![(vec![0.0; n], -vhc.a_min)];
         for l in &band.rows {
+            if lead_keeps(&set.a[l.row], set.b[l.row], vhc) {
+                continue;
+            }
             let c = l.cmd * s_a;
             if c.abs() <= polytope::ZERO_ROW * scaled_norm(&l.z).max(1.0) {
                 conds.push((l.z.clone(), l.rhs));
@@ -611,7 +696,7 @@ pub fn verify(set: &SafeSet, vhc: &Vhc) -> Result<Certificate, RcisError> {
                      condition {r:?} . z <= {b} fails by {:.3e} (scaled); the set is not invariant",
                     band.band.v_t_lo,
                     band.band.v_t_hi,
-                    -slack + CERT_MARGIN
+                    -slack
                 )));
             }
         }
@@ -621,9 +706,9 @@ pub fn verify(set: &SafeSet, vhc: &Vhc) -> Result<Certificate, RcisError> {
         margin: CERT_MARGIN,
         worst_slack: worst,
         method: format!(
-            "S ⊆ ODD and, on each of {} lead-speed bands ({}), all {checks} Fourier-Motzkin conditions for an admissible \
-             command hold on S ∩ ODD ∩ band; LP optima bounded rigorously from dual solutions; tolerance = margin \
-             (scaled units)",
+            "S ⊆ ODD and, on each of {} lead-speed bands ({}), all {checks} Fourier-Motzkin conditions for a command keeping z+ \
+             in S shrunk by margin (scaled units; lead-speed bounds kept by the lead model) hold on S ∩ ODD ∩ band; \
+             LP optima bounded rigorously from dual solutions; no tolerance",
             adm.bands.len(),
             vhc.lead_model.as_str()
         ),

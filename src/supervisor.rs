@@ -3,11 +3,13 @@
 //! The filter takes the current state `z = [v, v_T, h, a_1..a_k]` (the
 //! buffered commands are the ones the filter itself issued) and a proposed
 //! command, and returns the proposed command clamped into the admissible
-//! interval of [`Admissible::interval`] at `z`: every lead-speed band that
-//! contains `v_T`, every lifted row, intersected with `[a_min, a_max]`. When
-//! the interval is empty or `z` is outside `S` it returns the strongest
-//! braking `a_min`; a proposal that is not a number gives the interval's
-//! lower end (the strongest admissible braking).
+//! interval of [`Admissible::interval`] at `z` for the target `S` shrunk by
+//! half its certified margin ([`target_rhs`]): every lead-speed band that
+//! contains `v_T`, every lifted row, intersected with `[a_min, a_max]`. The
+//! certificate of `S` shows this interval is never empty on `S`. When `z` is
+//! outside `S` it returns the strongest braking `a_min`; a proposal that is
+//! not a number gives the interval's lower end (the strongest admissible
+//! braking).
 //!
 //! # What is embedded
 //!
@@ -21,9 +23,8 @@
 //!   state of `S`, in real arithmetic); likewise for lower bounds and for
 //!   state-only rows, which are dropped when they hold on the whole of
 //!   `S` and the band. Outside `S` the filter falls back anyway. A
-//!   state-only row fails only beyond the membership tolerance: no command
-//!   changes it, and the certificate of `S` allows rounding-level misses
-//!   (vhc1 / car, z = (0.62, 0.31, 85.3, -3.27): row 3 missed by 5.6e-19).
+//!   state-only row holds on `S` with the half margin to spare (certificate);
+//!   it is tested with the membership tolerance all the same.
 //!
 //! # The inward margin
 //!
@@ -39,15 +40,13 @@
 //! 1e-5 m/s^2 of authority. `margin_rel = 0` gives the exact interval (used to
 //! test the generated code against [`Admissible::interval`]).
 //!
-//! Where the exact interval is thinner than the two margins (at corners of
-//! `S` it is: on vhc1 / car, at `h = h_min` with `a_1 = a_min` it is
-//! `[2 - 3e-11, 2]`), the filter returns its midpoint instead: falling back
-//! to `a_min` there would leave `S` (the checker found exactly that). The
-//! same where it is empty by less than the margins: the safe set's
-//! certificate allows the next state to exceed a facet by 1e-7 (scaled), so
-//! at some states of `S` the best command misses by a rounding error (vhc1 /
-//! car, z = (11.86, 30.44, 88.77, -0.95): lower bound `2 + 4.7e-14 > a_max`);
-//! the midpoint of the two crossing bounds misses both by half of that.
+//! Where the exact interval is thinner than the two margins, or empty by
+//! less than them, the filter returns the midpoint of its bounds, and
+//! `a_min` where it is empty by more. On `S` neither happens: the target
+//! keeps half the certified margin (about 2e-6 m/s^2 of command on vhc1),
+//! three orders above the inward margin. Before the sets carried a robustness
+//! margin (session 3) both did, at corners of `S` found by the checker's
+//! falsifier (tests/supervisor_proof.rs keeps those states as tests).
 
 use crate::admissible::{Admissible, LiftedRow};
 use crate::harness::hexf;
@@ -135,6 +134,16 @@ pub enum SupervisorError {
 }
 
 /// Magnitude bounds of the coordinates over the ODD.
+/// The right-hand sides of the set the filter keeps `z+` in: `S` shrunk by
+/// half its certified margin ([`Model::shrunk_rhs`]). The certificate shows
+/// that from every state of `S` some command keeps `z+` in `S` shrunk by the
+/// whole margin, so this interval is never empty on `S`, and its bounds are
+/// a quarter of a micro-unit (scaled) away from those of `S` itself: far
+/// above any rounding of the filter's arithmetic.
+pub fn target_rhs(model: &Model, set: &SafeSet) -> Vec<f64> {
+    model.shrunk_rhs(&set.a, &set.b, 0.5 * set.certificate.margin)
+}
+
 fn zmax(model: &Model) -> Vec<f64> {
     let v = &model.vhc;
     let mut m = vec![
@@ -173,7 +182,7 @@ impl Supervisor {
         let v = &model.vhc;
         let zm = zmax(model);
         let amax = v.a_min.abs().max(v.a_max.abs());
-        let adm = Admissible::new(model, &set.a, &set.b);
+        let adm = Admissible::new(model, &set.a, &target_rhs(model, set));
         let set_rows = set
             .a
             .iter()

@@ -94,6 +94,35 @@ fn tampered_sets_are_rejected() {
     assert!(err.to_string().contains("source_hash"), "{err}");
 }
 
+/// The vhc1 / pedestrian set as committed before session 3: computed without
+/// a robustness margin, so at its corners the best command puts the next state
+/// exactly on a facet (LP bounds showed misses of up to 2e-12, scaled). It is
+/// invariant at best, never robustly so: the certificate, which asks every
+/// state for a command keeping `z+` `margin` inside `S`, must reject it, and
+/// name the condition that fails.
+#[test]
+fn a_set_without_robustness_margin_is_rejected() {
+    let v = vhc("vhc1", ObjectClass::Pedestrian);
+    let path = root()
+        .join("tests/data")
+        .join("vhc1.pedestrian.no-margin.safeset.json");
+    let mut set = SafeSet::load_for(&path, &v).unwrap();
+    // Its ODD rows went through scaling and back: add them verbatim, so that
+    // `S ⊆ ODD` holds without an LP and the invariance check is reached.
+    let (odd, odd_rhs) = portcheck::model::Model::new(&v).odd();
+    set.a.extend(odd);
+    set.b.extend(odd_rhs);
+    set.certificate.set_hash = safeset::set_hash(&set.a, &set.b);
+    let err = rcis::verify(&set, &v).unwrap_err().to_string();
+    assert!(
+        err.contains("no admissible command") && err.contains("not invariant"),
+        "{err}"
+    );
+    // The recomputed set of the same VHC passes.
+    let fresh = set_of(&v).expect("pedestrian set committed");
+    assert!(rcis::verify(&fresh, &v).unwrap().worst_slack >= 0.0);
+}
+
 #[test]
 fn fresh_computation_is_certified_and_deterministic() {
     let v = vhc("vhc1", ObjectClass::Pedestrian);

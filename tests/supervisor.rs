@@ -5,7 +5,7 @@
 use portcheck::admissible::Admissible;
 use portcheck::model::Model;
 use portcheck::safeset::{self, SafeSet};
-use portcheck::supervisor::{Lang, Supervisor, DEFAULT_MARGIN_REL};
+use portcheck::supervisor::{self, Lang, Supervisor, DEFAULT_MARGIN_REL};
 use portcheck::vhc::{self, ObjectClass};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -63,7 +63,7 @@ fn reference_filter_is_the_admissible_interval() {
         ("vhc1", ObjectClass::Pedestrian),
     ] {
         let (model, set) = load(name, class);
-        let adm = Admissible::new(&model, &set.a, &set.b);
+        let adm = Admissible::new(&model, &set.a, &supervisor::target_rhs(&model, &set));
         let sup = Supervisor::new(&model, &set, 0.0).unwrap();
         let marg = Supervisor::new(&model, &set, DEFAULT_MARGIN_REL).unwrap();
         let (u, l, s) = sup.kept();
@@ -139,7 +139,7 @@ fn write_all(dir: &Path, files: &[(String, String)]) {
 #[test]
 fn generated_rust_matches_admissible_interval() {
     let (model, set) = load("vhc1", ObjectClass::Car);
-    let adm = Admissible::new(&model, &set.a, &set.b);
+    let adm = Admissible::new(&model, &set.a, &supervisor::target_rhs(&model, &set));
     let cases = cases(&model, &set, 3000);
     let dir = tempfile::tempdir().unwrap();
     for margin in [0.0, DEFAULT_MARGIN_REL] {
