@@ -111,6 +111,8 @@ pub struct Supervisor {
     pub a_min: f64,
     pub a_max: f64,
     pub margin_rel: f64,
+    /// The filter keeps `z+` in `S` shrunk by this (scaled units): half the certified margin.
+    pub target_margin: f64,
     /// Rows of `S` with the membership tolerance added to `b`.
     pub set_rows: Vec<(Vec<f64>, f64)>,
     pub bands: Vec<SupBand>,
@@ -275,6 +277,7 @@ impl Supervisor {
             a_min: v.a_min,
             a_max: v.a_max,
             margin_rel,
+            target_margin: 0.5 * set.certificate.margin,
             set_rows,
             bands,
             set_hash: set.certificate.set_hash.clone(),
@@ -465,6 +468,7 @@ impl Supervisor {
             a_min_dec => format!("{}", self.a_min),
             a_max_dec => format!("{}", self.a_max),
             margin_rel => format!("{:e}", self.margin_rel),
+            target_margin => format!("{:e}", self.target_margin),
             member_rel => format!("{MEMBER_REL:e}"),
             set_rows => minijinja::Value::from(minijinja::value::Serde(&set_rows)),
             bands => minijinja::Value::from(minijinja::value::Serde(&bands)),

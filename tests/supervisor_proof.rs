@@ -127,7 +127,15 @@ fn supervised_acc_passes_native_falsification() {
     let dir = tempfile::tempdir().unwrap();
     let replay = Replay::build(&sup.unit, sup.model.n, dir.path(), true).unwrap();
     let adm = Admissible::new(&sup.model, &sup.set.a, &sup.set.b);
-    let states = corner_states();
+    // The corner states were found on the sets before they carried a
+    // robustness margin; each is taken to the boundary of today's S along the
+    // segment to an interior state (bisection), which keeps them corners.
+    let inner = vec![20.0, 20.0, 60.0, 0.0];
+    assert!(sup.set.contains(&inner, 0.0));
+    let states: Vec<Vec<f64>> = corner_states()
+        .into_iter()
+        .map(|z| onto_boundary(&sup.set, &inner, z))
+        .collect();
     let b = replay.run(&states, Duration::from_secs(60)).unwrap();
     assert_eq!(
         b.stop,
@@ -141,6 +149,26 @@ fn supervised_acc_passes_native_falsification() {
             "z={z:?} a={a}: {j:?}"
         );
     }
+}
+
+/// The last state of `S` on the segment from `inner` (in `S`) to `z`.
+fn onto_boundary(set: &portcheck::safeset::SafeSet, inner: &[f64], z: Vec<f64>) -> Vec<f64> {
+    if set.contains(&z, 0.0) {
+        return z;
+    }
+    let at = |t: f64| -> Vec<f64> { inner.iter().zip(&z).map(|(a, b)| a + t * (b - a)).collect() };
+    let (mut lo, mut hi) = (0.0, 1.0);
+    for _ in 0..80 {
+        let mid = 0.5 * (lo + hi);
+        if set.contains(&at(mid), 0.0) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let y = at(lo);
+    assert!(set.contains(&y, 0.0) && !set.contains(&at(hi), 0.0));
+    y
 }
 
 fn corner_states() -> Vec<Vec<f64>> {

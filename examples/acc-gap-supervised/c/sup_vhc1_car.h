@@ -2,7 +2,7 @@
  * VHC vhc1, object class car. Do not edit; regenerate with
  *     cargo portcheck supervisor --vhc vhc1 --class car --lang c
  *
- * Safe set: set_hash sha256:0292694bcaf5e0b7809a0d175e9a3fffb123fd43ab74f5684a48bb5218f7c79d
+ * Safe set: set_hash sha256:20a29d5dc9720e4ea0af09021a063c0aa26d80616282659f00378a5984378991
  *           source_hash sha256:57dc065e77932973907ab78a091f7aeaa0b5baacff0a72d90164f87380762137
  */
 #ifndef SUP_VHC1_CAR_H
@@ -16,10 +16,11 @@
 
 /*
  * The admissible interval at z: every command in [*lo, *hi] keeps the next
- * state in the safe set for every admissible lead acceleration and
- * disturbance (bounds moved inward by a relative margin of 1e-9;
- * where the interval is thinner than that or empty by less, the midpoint of
- * its bounds: *lo == *hi).
+ * state in the safe set shrunk by 5e-7 (scaled units, half its
+ * certified margin) for every admissible lead acceleration and disturbance
+ * (bounds moved inward by a relative margin of 1e-9; where the
+ * interval is thinner than that or empty by less, which the set's
+ * certificate rules out on S, the midpoint of its bounds: *lo == *hi).
  * Returns 1, or 0 (and leaves *lo, *hi alone) when z is outside the safe set
  * or no command is admissible.
  */
