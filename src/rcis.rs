@@ -313,21 +313,25 @@ pub fn compute(vhc: &Vhc, opts: &RcisOptions) -> Result<SafeSet, RcisError> {
     Ok(set)
 }
 
-/// A row `±v_T <= b` that the lead model itself keeps at the next state:
-/// the speed-limited lead never leaves `[v_Tmin, v_Tmax]`, so `v_T+` meets
-/// the row whatever the command, when the row is no tighter than those
-/// bounds. Compared exactly (unit coefficient only).
+/// A row `c v_T <= b` (lead speed only) that holds at the next state
+/// whatever the command, exactly, so it needs no LP: either the lead's speed
+/// can only move away from it (`c a_T <= 0` for every admissible `a_T`, so
+/// `c v_T+ <= c v_T <= b` on `S`), or it is no tighter than the ODD's lead
+/// bounds, which the speed-limited lead never leaves. Unit coefficients only
+/// for the latter, so the comparison is exact.
 fn lead_keeps(row: &[f64], b: f64, vhc: &Vhc) -> bool {
-    if vhc.lead_model != crate::vhc::LeadModel::SpeedLimited
-        || row.iter().enumerate().any(|(i, x)| i != VT && *x != 0.0)
-    {
+    if row.iter().enumerate().any(|(i, x)| i != VT && *x != 0.0) {
         return false;
     }
-    match row[VT] {
-        1.0 => vhc.v_t_max <= b,
-        -1.0 => -vhc.v_t_min <= b,
-        _ => false,
-    }
+    let c = row[VT];
+    let moves_away = (c > 0.0 && vhc.a_t_max <= 0.0) || (c < 0.0 && vhc.a_t_min >= 0.0);
+    let speed_limited = vhc.lead_model == crate::vhc::LeadModel::SpeedLimited
+        && match c {
+            1.0 => vhc.v_t_max <= b,
+            -1.0 => -vhc.v_t_min <= b,
+            _ => false,
+        };
+    moves_away || speed_limited
 }
 
 /// The rows of `S` in state coordinates, with every row that is an ODD row
