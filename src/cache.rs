@@ -49,6 +49,16 @@ pub const ENGINE: &[(&str, &str)] = &[
     ("src/prototype.rs", include_str!("prototype.rs")),
     ("src/replay.rs", include_str!("replay.rs")),
     ("src/safeset.rs", include_str!("safeset.rs")),
+    // The modular check of a supervised controller regenerates the supervisor.
+    ("src/supervisor.rs", include_str!("supervisor.rs")),
+    (
+        "templates/supervisor.c.j2",
+        include_str!("../templates/supervisor.c.j2"),
+    ),
+    (
+        "templates/supervisor.h.j2",
+        include_str!("../templates/supervisor.h.j2"),
+    ),
     ("src/verdict.rs", include_str!("verdict.rs")),
     ("src/vhc.rs", include_str!("vhc.rs")),
     (
@@ -66,6 +76,10 @@ pub const ENGINE: &[(&str, &str)] = &[
     (
         "templates/replay.c.j2",
         include_str!("../templates/replay.c.j2"),
+    ),
+    (
+        "templates/contract.c.j2",
+        include_str!("../templates/contract.c.j2"),
     ),
 ];
 
@@ -376,12 +390,10 @@ mod tests {
             "src/junit.rs",
             "src/sarif.rs",
             "src/shard.rs",
-            // The HTML report and the supervisor generator read results and
-            // sets; no verdict depends on them.
+            // The HTML report reads results and sets; no verdict depends on it.
             "src/html_report.rs",
             "src/slice.rs",
             "src/trajectory.rs",
-            "src/supervisor.rs",
             // Safe sets enter the key as file contents.
             "src/rcis.rs",
             "src/polytope.rs",

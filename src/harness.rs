@@ -52,6 +52,8 @@ fn env() -> &'static Environment<'static> {
             .expect("step template parses");
         env.add_template("replay.c.j2", include_str!("../templates/replay.c.j2"))
             .expect("replay template parses");
+        env.add_template("contract.c.j2", include_str!("../templates/contract.c.j2"))
+            .expect("contract template parses");
         env
     })
 }
@@ -412,6 +414,40 @@ pub fn step(meta: &Meta, model: &Model, a: &[Vec<f64>], b: &[f64], state: &StepS
             v_t_min_loose => hexf(next_down(v.v_t_min - lead_tol)), v_t_max_loose => hexf(next_up(v.v_t_max + lead_tol)),
             lead_tol => format!("{lead_tol:.3e}"),
             w_min => hexf(v.w_min), w_max => hexf(v.w_max), a_min => hexf(v.a_min), a_max => hexf(v.a_max),
+        },
+    )
+}
+
+/// The modular harness of a controller that wraps a generated supervisor
+/// ([`crate::supervisor::Contract`]): over the box `[lo, hi]` (it contains
+/// `S`), the controller calls the supervisor's filter once with the current
+/// state and returns its result unmodified. The supervisor's file is left
+/// out of the build; this file defines its functions as the contract.
+pub fn contract(
+    meta: &Meta,
+    names: &[String],
+    lo: &[f64],
+    hi: &[f64],
+    a: (f64, f64),
+    c: &crate::supervisor::Contract,
+) -> String {
+    let coords: Vec<Coord> = (0..lo.len())
+        .map(|j| Coord {
+            name: safe_name(&names[j]),
+            lo: hexf(lo[j]),
+            hi: hexf(hi[j]),
+            value: None,
+            dec: String::new(),
+        })
+        .collect();
+    render(
+        "contract.c.j2",
+        context! {
+            unit => safe_name(&meta.unit), vhc => safe_name(&meta.vhc), class => safe_name(&meta.class),
+            adapter => ADAPTER_FN, n => lo.len(), coords => Value::from(minijinja::value::Serde(&coords)),
+            prefix => safe_name(&c.prefix), header => c.header.clone(),
+            supervisor_file => c.file.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default(),
+            a_min => hexf(a.0), a_max => hexf(a.1),
         },
     )
 }

@@ -54,6 +54,9 @@ pub struct Planned {
     pub network_manifest: Option<PathBuf>,
     /// A Rust entry point: its built driver (then `unit` has no sources).
     pub rust: Option<crate::rust_entry::Driver>,
+    /// The generated supervisor the controller wraps for this (VHC, class),
+    /// checked fresh: the job is proved through its contract.
+    pub supervisor: Option<crate::supervisor::Contract>,
 }
 
 impl Planned {
@@ -172,6 +175,13 @@ pub fn plan(controllers: &[Controller], filter: &Filter) -> Result<Vec<Planned>,
                         ))
                     })?;
                 let model = Model::new(v);
+                let supervisor = match &binding {
+                    Some(_) => {
+                        crate::supervisor::contract_for(&model, &set, &set_path, &c.supervisors)
+                            .map_err(|e| PlanError(e.to_string()))?
+                    }
+                    None => None,
+                };
                 for params in c.combinations(class) {
                     // A Rust entry point has no C unit: the engine calls its driver.
                     let unit = match &binding {
@@ -219,6 +229,7 @@ pub fn plan(controllers: &[Controller], filter: &Filter) -> Result<Vec<Planned>,
                         } else {
                             rust.clone()
                         },
+                        supervisor: supervisor.clone(),
                     });
                 }
             }
@@ -464,6 +475,7 @@ mod tests {
             notes: vec![],
             network_manifest: None,
             rust: None,
+            supervisor: None,
         }
     }
 

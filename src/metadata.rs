@@ -113,6 +113,9 @@ pub struct Controller {
     pub sources: Vec<PathBuf>,
     pub include_dirs: Vec<PathBuf>,
     pub defines: Vec<(String, Option<String>)>,
+    /// Generated supervisors (`cargo portcheck supervisor`) among `sources`:
+    /// a job whose (VHC, class) has one is checked through its contract.
+    pub supervisors: Vec<PathBuf>,
     pub vhc: Vec<PathBuf>,
     pub classes: Vec<ObjectClass>,
     pub timeout_s: Option<f64>,
@@ -234,6 +237,8 @@ struct RawTable {
     include_dirs: Vec<Spanned<String>>,
     #[serde(default)]
     defines: BTreeMap<String, Spanned<DefineValue>>,
+    #[serde(default)]
+    supervisors: Vec<Spanned<String>>,
     vhc: Spanned<Vec<Spanned<String>>>,
     #[serde(default)]
     classes: Option<Vec<Spanned<String>>>,
@@ -474,6 +479,21 @@ pub fn parse(package: &str, manifest: &Path, text: &str) -> Result<Controller, M
         .iter()
         .map(|s| path_field("include-dirs", s, true))
         .collect::<Result<Vec<_>, _>>()?;
+    let mut supervisors = Vec::new();
+    for s in &t.supervisors {
+        let p = path_field("supervisors", s, true)?;
+        if !sources.contains(&p) {
+            return Err(err(
+                s.span(),
+                format!(
+                    "field `supervisors`: {:?} is not among `sources`; a supervisor the controller calls is compiled \
+                     with it: add it to `sources` too",
+                    s.get_ref()
+                ),
+            ));
+        }
+        supervisors.push(p);
+    }
     let vhc = t
         .vhc
         .get_ref()
@@ -719,6 +739,7 @@ pub fn parse(package: &str, manifest: &Path, text: &str) -> Result<Controller, M
         sources,
         include_dirs,
         defines,
+        supervisors,
         vhc,
         classes,
         timeout_s,
@@ -757,13 +778,14 @@ fn rust_entry(
             ),
         ));
     }
-    let c_fields: [(&str, bool); 6] = [
+    let c_fields: [(&str, bool); 7] = [
         ("entry", t.entry.is_some()),
         ("header", t.header.is_some()),
         ("sources", !t.sources.is_empty()),
         ("include-dirs", !t.include_dirs.is_empty()),
         ("defines", !t.defines.is_empty()),
         ("roles", t.roles.is_some()),
+        ("supervisors", !t.supervisors.is_empty()),
     ];
     if let Some((field, _)) = c_fields.iter().find(|(_, given)| *given) {
         return Err(err(

@@ -55,6 +55,7 @@ use crate::model::{Model, VT};
 use crate::safeset::SafeSet;
 use minijinja::{context, Environment};
 use serde::Serialize;
+use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 /// Default relative inward margin of every bound (module docs).
@@ -133,9 +134,115 @@ pub enum SupervisorError {
     Name(String),
     #[error("margin_rel must be finite and >= 0, got {0}")]
     Margin(f64),
+    #[error("{file}: {reason}")]
+    Io { file: PathBuf, reason: String },
+    #[error(
+        "{file}: not the supervisor portcheck generates for ({vhc}, {class}) from {set}: {what}. A supervisor is \
+         checked through its contract only when it is exactly the generator's output for the certified set; \
+         regenerate it with `cargo portcheck supervisor --vhc {vhc} --class {class} --lang c --margin {margin} --out {dir}`"
+    )]
+    Stale {
+        file: PathBuf,
+        vhc: String,
+        class: String,
+        set: String,
+        what: String,
+        margin: String,
+        dir: String,
+    },
 }
 
-/// Magnitude bounds of the coordinates over the ODD.
+/// A generated C supervisor that a controller crate wraps
+/// (`supervisors` in its metadata), matched to one (VHC, class) and found
+/// byte-identical to what [`Supervisor::render`] makes of the certified
+/// set. Its contract (module docs): for every `z` in `S` and any proposal,
+/// `<prefix>_filter(z, p)` is in `[a_min, a_max]` and keeps `z+` in `S`.
+/// The checker then proves only that the controller returns the filter's
+/// result at the current state ([`crate::harness::contract`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Contract {
+    /// The supervisor's `.c` file (left out of the modular harness).
+    pub file: PathBuf,
+    /// `sup_<vhc>_<class>`.
+    pub prefix: String,
+    /// The header's file name, `sup_<vhc>_<class>.h`.
+    pub header: String,
+}
+
+/// The supervisor among `files` generated for this model's (VHC, class), if
+/// any, checked against a fresh generation from `set` (which must be
+/// certified). `Err` when a file for this (VHC, class) differs from it.
+pub fn contract_for(
+    model: &Model,
+    set: &SafeSet,
+    set_path: &Path,
+    files: &[PathBuf],
+) -> Result<Option<Contract>, SupervisorError> {
+    let v = &model.vhc;
+    let tag = format!(" * VHC {}, object class {}.", v.name, v.class.as_str());
+    for file in files {
+        let io = |e: std::io::Error, f: &Path| SupervisorError::Io {
+            file: f.to_path_buf(),
+            reason: e.to_string(),
+        };
+        let text = std::fs::read_to_string(file).map_err(|e| io(e, file))?;
+        if text.lines().nth(1).is_none_or(|l| !l.starts_with(&tag)) {
+            continue;
+        }
+        let dir = file.parent().unwrap_or(Path::new("."));
+        let stale = |what: String, margin: &str| SupervisorError::Stale {
+            file: file.clone(),
+            vhc: v.name.clone(),
+            class: v.class.as_str().to_string(),
+            set: set_path.display().to_string(),
+            what,
+            margin: margin.to_string(),
+            dir: dir.display().to_string(),
+        };
+        // The margin it was generated with is in its header comment.
+        let margin_text = text
+            .split_once("(relative ")
+            .and_then(|(_, r)| r.split_once(')'))
+            .map(|(m, _)| m.trim().to_string())
+            .unwrap_or_default();
+        let margin_rel: f64 = margin_text.parse().map_err(|_| {
+            stale(
+                "its header comment does not state the relative margin".into(),
+                &format!("{DEFAULT_MARGIN_REL:e}"),
+            )
+        })?;
+        let sup = Supervisor::new(model, set, margin_rel)?;
+        for (name, want) in sup.render(Lang::C) {
+            let path = dir.join(&name);
+            let have = std::fs::read_to_string(&path).map_err(|e| io(e, &path))?;
+            if have != want {
+                let line = have
+                    .lines()
+                    .zip(want.lines())
+                    .position(|(a, b)| a != b)
+                    .map_or(have.lines().count().min(want.lines().count()), |i| i)
+                    + 1;
+                return Err(stale(
+                    format!("{} differs from it from line {line} on", path.display()),
+                    &margin_text,
+                ));
+            }
+        }
+        if file.file_name().and_then(|f| f.to_str()) != Some(&format!("{}.c", sup.prefix())) {
+            return Err(stale(
+                format!("the file must be named {}.c", sup.prefix()),
+                &margin_text,
+            ));
+        }
+        return Ok(Some(Contract {
+            file: file.clone(),
+            prefix: sup.prefix(),
+            header: format!("{}.h", sup.prefix()),
+        }));
+    }
+    Ok(None)
+}
+
 /// The right-hand sides of the set the filter keeps `z+` in: `S` shrunk by
 /// half its certified margin ([`Model::shrunk_rhs`]). The certificate shows
 /// that from every state of `S` some command keeps `z+` in `S` shrunk by the
@@ -146,6 +253,7 @@ pub fn target_rhs(model: &Model, set: &SafeSet) -> Vec<f64> {
     model.shrunk_rhs(&set.a, &set.b, 0.5 * set.certificate.margin)
 }
 
+/// Magnitude bounds of the coordinates over the ODD.
 fn zmax(model: &Model) -> Vec<f64> {
     let v = &model.vhc;
     let mut m = vec![

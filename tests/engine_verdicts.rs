@@ -64,6 +64,7 @@ fn run_job(
             class: ObjectClass::Car,
             extra: BTreeMap::new(),
         },
+        supervisor: None,
     };
     let r = check(&job, o, &|m| eprintln!("[{entry}] {m}"));
     eprintln!("[{entry}] {:?}\n[{entry}] notes: {:#?}", r.verdict, r.notes);

@@ -737,6 +737,7 @@ mod engine {
                 model: job.model.clone(),
                 set: job.set.clone(),
                 params: job.params.clone(),
+                supervisor: job.supervisor.clone(),
             };
             if let Some(manifest) = &job.network_manifest {
                 return self.run_network(job, manifest, timeout);
