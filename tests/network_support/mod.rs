@@ -123,3 +123,77 @@ pub fn law(g: f64, decoys: usize) -> Network {
     }
     Network::new(inputs(), None, vec![relu(w, b), out(o, 0.0)])
 }
+
+/// `vhc()` as VHC and ODD files (km/h in the file, SI inside).
+pub const VHC_TOML: &str = "name = \"nntest\"\nodd = \"odd.toml\"\nc1 = 0.95\nc2 = 0.1\n\
+t_cycle_s = 0.2\ndelay_steps = 0\na_min_mps2 = -4.0\na_max_mps2 = 2.0\n\
+w_min_mps2 = 0.0\nw_max_mps2 = 0.0\nh_max_m = 220.0\n";
+pub const ODD_TOML: &str = "v_min_kmh = 3.6\nv_max_kmh = 129.6\nv_T_min_kmh = 68.4\n\
+v_T_max_kmh = 75.6\nh_min_m = 5.0\nt_hmin_s = 0.9\na_T_min_mps2 = 0.0\na_T_max_mps2 = 0.0\n\
+lead_model = \"speed-limited\"\n";
+
+/// A controller crate in `dir` that declares `net` in
+/// `[package.metadata.portcheck.network]` (weights `nn/weights.json`,
+/// reduced network `nn/reduced.json` of width 2) with deployment code
+/// `c/nn_cmd.c` generated from `shipped` (normally `net` itself), checked
+/// on `vhc()` with `set()` (`vhc/nntest.car.safeset.json`) at `params()`.
+pub fn write_crate(dir: &std::path::Path, net: &Network, shipped: &Network) {
+    use portcheck::network::deploy;
+    let mkdir = |d: &str| std::fs::create_dir_all(dir.join(d)).unwrap();
+    for d in ["c", "nn", "vhc"] {
+        mkdir(d);
+    }
+    std::fs::write(
+        dir.join("Cargo.toml"),
+        "[package]\nname = \"nn-test\"\nversion = \"0.1.0\"\nedition = \"2021\"\npublish = false\n\
+[lib]\npath = \"lib.rs\"\n[workspace]\n\n\
+[package.metadata.portcheck]\nentry = \"nn_cmd\"\nheader = \"c/nn_cmd.h\"\n\
+sources = [\"c/nn_cmd.c\"]\ninclude-dirs = [\"c\"]\nvhc = [\"vhc/nntest.toml\"]\nclasses = [\"car\"]\n\n\
+[package.metadata.portcheck.roles]\nv = \"v\"\nv_T = \"v_T\"\nh = \"h\"\nv_d = \"v_d\"\nt_hd = \"t_hd\"\n\
+command = \"return\"\n\n[package.metadata.portcheck.params]\nv_d_kmh = [108.0]\nt_hd_s = [1.4]\n\n\
+[package.metadata.portcheck.network]\nweights = \"nn/weights.json\"\nformat = \"portcheck\"\n\
+reduced = \"nn/reduced.json\"\ntolerance = 1e-9\n",
+    )
+    .unwrap();
+    std::fs::write(dir.join("lib.rs"), "").unwrap();
+    deploy::write(shipped, "nn_cmd", "nn/weights.json", &dir.join("c")).unwrap();
+    std::fs::write(dir.join("nn/weights.json"), net.to_json()).unwrap();
+    std::fs::write(dir.join("nn/reduced.json"), net.reduced(2).to_json()).unwrap();
+    std::fs::write(dir.join("vhc/nntest.toml"), VHC_TOML).unwrap();
+    std::fs::write(dir.join("vhc/odd.toml"), ODD_TOML).unwrap();
+    let file = portcheck::vhc::load(&dir.join("vhc/nntest.toml")).unwrap();
+    let v = file.class(ObjectClass::Car).unwrap();
+    // The files describe `vhc()` (up to the km/h conversion).
+    let w = vhc();
+    for (a, b) in [
+        (v.t_s, w.t_s),
+        (v.c1, w.c1),
+        (v.a_min, w.a_min),
+        (v.a_max, w.a_max),
+        (v.v_min, w.v_min),
+        (v.v_max, w.v_max),
+        (v.v_t_min, w.v_t_min),
+        (v.v_t_max, w.v_t_max),
+        (v.h_min, w.h_min),
+        (v.h_max, w.h_max),
+        (v.a_t_min, w.a_t_min),
+        (v.a_t_max, w.a_t_max),
+        (v.w_min, w.w_min),
+        (v.w_max, w.w_max),
+    ] {
+        assert!((a - b).abs() <= 1e-12 * (1.0 + b.abs()), "{v:?}");
+    }
+    assert_eq!((v.k, v.lead_model), (w.k, w.lead_model));
+    let mut s = set();
+    s.source_hash = v.source_hash();
+    s.params = v
+        .params()
+        .into_iter()
+        .map(|(k, x)| (k.to_string(), x))
+        .collect();
+    s.write(
+        &dir.join("vhc")
+            .join(safeset::file_name(&v.name, ObjectClass::Car)),
+    )
+    .unwrap();
+}
