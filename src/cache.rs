@@ -12,10 +12,13 @@
 //! Only final verdicts are stored: SAFE, and UNSAFE with a natively replayed
 //! counterexample. INCONCLUSIVE is never stored: a timeout or an out-of-memory
 //! may pass on a retry or on a bigger machine. Network jobs
-//! (`[package.metadata.portcheck.network]`) are not cached: their verdict
-//! depends on weight files this module does not enumerate; nor are Rust
-//! entry points (`[package.metadata.portcheck.rust]`): their verdict depends
-//! on the crate's whole dependency graph.
+//! (`[package.metadata.portcheck.network]`) add to the key the network table
+//! (format, tolerance, input names and map), the bytes of the weight file
+//! and of the reduced weight file, and every file of the deployment code's
+//! directory; the verifier's sources and the network templates are in
+//! [`ENGINE`], the `--timeout` and `--unwind` in the run key. Rust entry points
+//! (`[package.metadata.portcheck.rust]`) are not cached: their verdict
+//! depends on the crate's whole dependency graph.
 //!
 //! An entry is trusted only if it parses, carries this module's schema, this
 //! portcheck version and its own key, a digest that matches its content, and
@@ -46,6 +49,14 @@ pub const ENGINE: &[(&str, &str)] = &[
     ("src/lp.rs", include_str!("lp.rs")),
     ("src/metadata.rs", include_str!("metadata.rs")),
     ("src/model.rs", include_str!("model.rs")),
+    ("src/netverify.rs", include_str!("netverify.rs")),
+    (
+        "src/netverify/simplex.rs",
+        include_str!("netverify/simplex.rs"),
+    ),
+    ("src/network.rs", include_str!("network.rs")),
+    ("src/network/deploy.rs", include_str!("network/deploy.rs")),
+    ("src/network/onnx.rs", include_str!("network/onnx.rs")),
     ("src/prototype.rs", include_str!("prototype.rs")),
     ("src/replay.rs", include_str!("replay.rs")),
     ("src/safeset.rs", include_str!("safeset.rs")),
@@ -66,6 +77,19 @@ pub const ENGINE: &[(&str, &str)] = &[
     (
         "templates/replay.c.j2",
         include_str!("../templates/replay.c.j2"),
+    ),
+    // Step 2 writes the reduced network's weights header from this template.
+    (
+        "templates/network_weights.h.j2",
+        include_str!("../templates/network_weights.h.j2"),
+    ),
+    (
+        "templates/network.c.j2",
+        include_str!("../templates/network.c.j2"),
+    ),
+    (
+        "templates/network.h.j2",
+        include_str!("../templates/network.h.j2"),
     ),
 ];
 
@@ -156,11 +180,11 @@ pub fn cc_version() -> String {
     }
 }
 
-/// The key of one job, or `None` when the job is not cacheable (network
-/// jobs, or an input file that cannot be read: the engine will say why).
+/// The key of one job, or `None` when the job is not cacheable (Rust entry
+/// points, or an input file that cannot be read: the engine will say why).
 pub fn key(job: &Planned, run: &RunKey) -> Option<String> {
-    // Networks and Rust entry points depend on files this module does not enumerate.
-    if job.network_manifest.is_some() || job.rust.is_some() {
+    // Rust entry points depend on the crate's whole dependency graph.
+    if job.rust.is_some() {
         return None;
     }
     let mut h = Sha256::new();
@@ -213,7 +237,54 @@ pub fn key(job: &Planned, run: &RunKey) -> Option<String> {
         "timeout-s",
         format!("{:?}", job.timeout_s).as_bytes(),
     );
+    if let Some(manifest) = &job.network_manifest {
+        network(&mut h, manifest)?;
+    }
     Some(format!("sha256:{}", hex(h.finalize())))
+}
+
+/// What a network job's verdict depends on beyond the C unit: the network
+/// table (format, tolerance, input names and map), the bytes of the weight
+/// file (steps 1 and 3) and of the reduced weight file (step 2), the entry
+/// name and every file of the deployment code's directory (step 1 compiles
+/// it with that directory on the include path; step 2 copies `<entry>.c/.h`).
+fn network(h: &mut Sha256, manifest: &Path) -> Option<()> {
+    let c = crate::netverify::NetworkCrate::load(manifest).ok()?;
+    let m = &c.meta;
+    field(h, "network-entry", c.entry.as_bytes());
+    field(h, "network-format", format!("{:?}", m.format).as_bytes());
+    field(
+        h,
+        "network-tolerance",
+        format!("{:?}", m.tolerance).as_bytes(),
+    );
+    field(h, "network-inputs", format!("{:?}", m.inputs).as_bytes());
+    field(
+        h,
+        "network-input-map",
+        serde_json::to_string(&m.input_map).ok()?.as_bytes(),
+    );
+    field(
+        h,
+        "network-weights",
+        &std::fs::read(c.root.join(&m.weights)).ok()?,
+    );
+    match &m.reduced {
+        Some(r) => {
+            // The reduced file's format follows its extension.
+            field(h, "network-reduced-name", r.to_string_lossy().as_bytes());
+            field(h, "network-reduced", &std::fs::read(c.root.join(r)).ok()?);
+        }
+        None => field(h, "network-reduced", b"\0none"),
+    }
+    let mut files = Vec::new();
+    files_below(&c.code_dir, &mut files).ok()?;
+    for f in files {
+        let rel = f.strip_prefix(&c.code_dir).unwrap_or(&f);
+        field(h, "network-code", rel.to_string_lossy().as_bytes());
+        field(h, "network-code-bytes", &std::fs::read(&f).ok()?);
+    }
+    Some(())
 }
 
 /// A verdict worth keeping: proved SAFE, or UNSAFE with a replayed counterexample.
@@ -385,18 +456,18 @@ mod tests {
             // Safe sets enter the key as file contents.
             "src/rcis.rs",
             "src/polytope.rs",
-            // Network jobs are not cached.
-            "src/network.rs",
-            "src/netverify.rs",
             // Rust entry points are not cached.
             "src/bnb.rs",
             "src/kani.rs",
             "src/rust_entry.rs",
         ];
         let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-        for e in std::fs::read_dir(root.join("src")).unwrap() {
-            let name = format!("src/{}", e.unwrap().file_name().to_string_lossy());
-            if !name.ends_with(".rs") {
+        // Submodules (src/network/*.rs, ...) too; the binary is not the engine.
+        let mut all = Vec::new();
+        files_below(&root.join("src"), &mut all).unwrap();
+        for f in all {
+            let name = f.strip_prefix(root).unwrap().to_string_lossy().to_string();
+            if !name.ends_with(".rs") || name.starts_with("src/bin/") {
                 continue;
             }
             let listed = ENGINE.iter().any(|(n, _)| *n == name);

@@ -2,8 +2,11 @@
 //! answers every job from `target/portcheck/cache` without calling CBMC; a
 //! changed safe set or VHC file re-checks exactly its jobs; a corrupted entry
 //! is recomputed, never trusted; `--no-cache` checks everything again.
+//! Network jobs too: a second run answers from the cache without CBMC or
+//! the three steps; a changed weight file or reduced weight file re-runs.
 
 mod common;
+mod network_support;
 use common::*;
 use portcheck::report::{Record, Results};
 use portcheck::safeset::SafeSet;
@@ -152,4 +155,66 @@ fn second_run_from_cache_and_changes_invalidate_exactly_their_jobs() {
     assert!(sixth.jobs.iter().all(|j| !j.cached));
     assert!(calls(&log) > before);
     assert_eq!(verdicts(&sixth), verdicts(&fifth));
+}
+
+#[test]
+fn network_jobs_answer_from_the_cache_until_a_weight_file_changes() {
+    use network_support::*;
+    let c = Crate {
+        dir: tempfile::tempdir().unwrap(),
+    };
+    let net = law(-kappa(), 4);
+    write_crate(c.dir.path(), &net, &net);
+    let (cbmc, log) = counting_cbmc(&c);
+    let env = [("PORTCHECK_CBMC", cbmc.as_str())];
+    // The engine's scratch directory of the job (steps 1 and 2 write there).
+    let work = c.path("target/portcheck/nn_test/nntest-car-0");
+
+    let first = check_json(&c, &[], &env, 0);
+    assert_eq!(first.jobs.len(), 1);
+    assert!(first.jobs[0].verdict == "SAFE" && !first.jobs[0].cached);
+    assert!(calls(&log) >= 1, "step 2 did not call CBMC");
+    assert!(work.exists());
+
+    // Nothing changed: from the cache, no CBMC call, no step run at all.
+    std::fs::remove_dir_all(&work).unwrap();
+    let before = calls(&log);
+    let second = check_json(&c, &[], &env, 0);
+    assert_eq!(calls(&log), before, "the cached run called CBMC");
+    assert!(second.jobs[0].cached, "{:?}", second.jobs[0]);
+    assert!(!work.exists(), "the cached run ran the three-step check");
+    let mut strip = second.jobs[0].clone();
+    strip.cached = false;
+    assert_eq!(strip, first.jobs[0], "the cached record differs");
+    assert!(strip
+        .notes
+        .iter()
+        .any(|n| n.starts_with("step 3 (verifier): SAFE")));
+
+    // Another reduced weight file (step 2's input): checked again.
+    std::fs::write(c.path("nn/reduced.json"), net.reduced(1).to_json()).unwrap();
+    let third = check_json(&c, &[], &env, 0);
+    assert!(!third.jobs[0].cached && third.jobs[0].verdict == "SAFE");
+    assert!(calls(&log) > before, "step 2 was not run again");
+
+    // Another weight file (the deployment code unchanged): checked again,
+    // and now step 1 finds the deployment code disagrees with it.
+    let mut changed = net.clone();
+    changed.layers[1].bias[0] += 1e-6;
+    std::fs::write(c.path("nn/weights.json"), changed.to_json()).unwrap();
+    let fourth = check_json(&c, &[], &env, 10);
+    let j = &fourth.jobs[0];
+    assert!(!j.cached && j.verdict == "UNSAFE", "{j:?}");
+    assert!(j.counterexample.as_ref().is_some_and(|x| x.replayed));
+    // ... and that replayed UNSAFE is kept like any other.
+    let fifth = check_json(&c, &[], &env, 10);
+    assert!(fifth.jobs[0].cached, "{:?}", fifth.jobs[0]);
+    assert_eq!(verdicts(&fifth), verdicts(&fourth));
+
+    // A changed deployment file: checked again.
+    let h = c.path("c/nn_weights.h");
+    let text = std::fs::read_to_string(&h).unwrap();
+    std::fs::write(&h, format!("{text}\n/* edited */\n")).unwrap();
+    let sixth = check_json(&c, &[], &env, 10);
+    assert!(!sixth.jobs[0].cached);
 }
