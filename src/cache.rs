@@ -50,10 +50,6 @@ pub const ENGINE: &[(&str, &str)] = &[
     ("src/metadata.rs", include_str!("metadata.rs")),
     ("src/model.rs", include_str!("model.rs")),
     ("src/netverify.rs", include_str!("netverify.rs")),
-    (
-        "src/netverify/simplex.rs",
-        include_str!("netverify/simplex.rs"),
-    ),
     ("src/network.rs", include_str!("network.rs")),
     ("src/network/deploy.rs", include_str!("network/deploy.rs")),
     ("src/network/onnx.rs", include_str!("network/onnx.rs")),

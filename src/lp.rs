@@ -241,154 +241,219 @@ mod tests {
     }
 }
 
-/// A dense active-set (primal simplex) LP for few variables and many rows,
-/// used on the hot paths of the safe-set engine, where clarabel's set-up per
-/// problem dominates. Its answers are used in two ways only: to shape a set
-/// (no soundness at stake) and, through its dual vector, in [`upper_bound`],
-/// which is rigorous whatever the quality of the dual. On failure
-/// (iteration cap) it falls back to clarabel.
+/// Outcome of the dense simplex [`maximize_box`].
+#[derive(Debug, Clone, PartialEq)]
+pub enum Dense {
+    /// Vertex, value, duals of `rows` (the box's duals are left out:
+    /// [`upper_bound`] charges the residual to the box).
+    Optimal {
+        x: Vec<f64>,
+        value: f64,
+        dual: Vec<f64>,
+    },
+    /// `ray >= 0` over `rows` with `ray' rows ~ 0` on the box and
+    /// `ray' rhs < 0`: certify with `upper_bound(0, rows, rhs, ray, lo, hi) < 0`.
+    Infeasible { ray: Vec<f64> },
+    /// Iteration limit or a singular basis.
+    Stalled,
+}
+
+/// `max c.x  s.t.  rows x <= rhs,  lo <= x <= hi` by a dense dual simplex,
+/// for few variables and many rows (the hot paths of the safe-set engine
+/// and of the network verifier, where clarabel's set-up per problem
+/// dominates). The box gives a dual-feasible starting vertex, so there is no
+/// phase 1. Nothing here is exact: a decision that soundness rests on must go
+/// through [`upper_bound`] with the dual (optimum) or the ray (empty).
+pub fn maximize_box(c: &[f64], rows: &[Vec<f64>], rhs: &[f64], lo: &[f64], hi: &[f64]) -> Dense {
+    simplex::solve(c, rows, rhs, lo, hi, true).0
+}
+
 /// How often [`maximize_dense`] fell back to clarabel (diagnostics).
 pub static FALLBACKS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
 
+/// [`maximize`] by the dense simplex: the box is an artificial one, far
+/// outside the rows' scale, that must not matter. An optimum whose dual
+/// leans on it (unbounded, or a set beyond the box) and a stalled
+/// iteration go to clarabel; `Infeasible` is returned only when the ray
+/// certifies (rigorously, [`upper_bound`]) that no point of the artificial
+/// box satisfies the rows. Its answers are used to shape a set (no soundness
+/// at stake) and, through the dual, in [`upper_bound`].
 pub fn maximize_dense(c: &[f64], rows: &[Vec<f64>], rhs: &[f64]) -> Outcome {
-    match active_set::solve(c, rows, rhs) {
-        Some(out) => out,
-        None => {
-            FALLBACKS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-            maximize(c, rows, rhs)
+    let n = c.len();
+    let reach = rows
+        .iter()
+        .zip(rhs)
+        .map(|(r, b)| b.abs() / r.iter().map(|x| x * x).sum::<f64>().sqrt().max(1e-300))
+        .fold(0.0f64, f64::max);
+    let big = 1e6 * (1.0 + reach.min(1e12));
+    let (lo, hi) = (vec![-big; n], vec![big; n]);
+    let (out, leans) = simplex::solve(c, rows, rhs, &lo, &hi, false);
+    let cn = c.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    match out {
+        Dense::Optimal { x, value, dual } if leans <= 1e-9 * (1.0 + cn) => {
+            return Outcome::Optimal { x, value, dual }
         }
+        Dense::Infeasible { ray }
+            if upper_bound(&vec![0.0; n], rows, rhs, &ray, &lo, &hi) < 0.0 =>
+        {
+            return Outcome::Infeasible
+        }
+        _ => {}
     }
+    FALLBACKS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    maximize(c, rows, rhs)
 }
 
-mod active_set {
-    use super::Outcome;
-    use nalgebra::{DMatrix, DVector};
+mod simplex {
+    use super::Dense;
 
-    const EPS: f64 = 1e-11;
-
-    fn dot(a: &[f64], b: &[f64]) -> f64 {
-        a.iter().zip(b).map(|(x, y)| x * y).sum()
-    }
-
-    /// `None` when the iteration cap is hit (degenerate cycling).
-    pub fn solve(c: &[f64], rows: &[Vec<f64>], rhs: &[f64]) -> Option<Outcome> {
-        let n = c.len();
-        // Phase 1: max -t  s.t.  rows x - t <= rhs,  -t <= 1, from x = 0.
-        let mut r1: Vec<Vec<f64>> = rows
-            .iter()
-            .map(|r| {
-                let mut x = r.clone();
-                x.push(-1.0);
-                x
+    /// Solve `B' y = c` / `B x = r` for an n x n basis by Gaussian elimination
+    /// with partial pivoting; `None` when (numerically) singular.
+    fn solve_basis(b: &[Vec<f64>], rhs: &[f64], transpose: bool) -> Option<Vec<f64>> {
+        let n = rhs.len();
+        let mut m: Vec<Vec<f64>> = (0..n)
+            .map(|i| {
+                let mut row: Vec<f64> = (0..n)
+                    .map(|j| if transpose { b[j][i] } else { b[i][j] })
+                    .collect();
+                row.push(rhs[i]);
+                row
             })
             .collect();
-        let mut b1 = rhs.to_vec();
-        let mut lim = vec![0.0; n + 1];
-        lim[n] = -1.0;
-        r1.push(lim);
-        b1.push(1.0);
-        let t0 = rhs.iter().fold(0.0f64, |m, b| m.max(-b)) + 1.0;
-        let mut x1 = vec![0.0; n + 1];
-        x1[n] = t0;
-        let mut c1 = vec![0.0; n + 1];
-        c1[n] = -1.0;
-        let (x1, _, _) = walk(&c1, &r1, &b1, x1)?.ok()?;
-        if x1[n] > 1e-9 {
-            return Some(Outcome::Infeasible);
+        for col in 0..n {
+            let piv = (col..n).max_by(|&i, &j| m[i][col].abs().total_cmp(&m[j][col].abs()))?;
+            if m[piv][col].abs() < 1e-13 {
+                return None;
+            }
+            m.swap(col, piv);
+            for i in 0..n {
+                if i != col {
+                    let f = m[i][col] / m[col][col];
+                    if f != 0.0 {
+                        for j in col..=n {
+                            m[i][j] -= f * m[col][j];
+                        }
+                    }
+                }
+            }
         }
-        let x0 = x1[..n].to_vec();
-        Some(match walk(c, rows, rhs, x0)? {
-            Ok((x, value, dual)) => Outcome::Optimal { x, value, dual },
-            Err(()) => Outcome::Unbounded,
-        })
+        Some((0..n).map(|i| m[i][n] / m[i][i]).collect())
     }
 
-    /// Least-squares multipliers `lam` of `c` on the active rows and the
-    /// projected gradient `d = c - A_W' lam` (so `A_W d = 0`).
-    fn project(c: &[f64], rows: &[Vec<f64>], active: &[usize]) -> (Vec<f64>, Vec<f64>) {
-        let n = c.len();
-        if active.is_empty() {
-            return (c.to_vec(), Vec::new());
-        }
-        let awt = DMatrix::from_fn(n, active.len(), |j, i| rows[active[i]][j]);
-        let svd = awt.clone().svd(true, true);
-        let lam = svd
-            .solve(&DVector::from_column_slice(c), 1e-12)
-            .unwrap_or_else(|_| DVector::zeros(active.len()));
-        let p = &awt * &lam;
-        (
-            (0..n).map(|j| c[j] - p[j]).collect(),
-            lam.iter().copied().collect(),
-        )
-    }
-
-    /// Primal active-set walk from a feasible `x`. `Err(())` = unbounded.
-    /// Bland's rule (lowest index) for both the row that blocks and the row
-    /// that leaves, against cycling at degenerate vertices.
-    #[allow(clippy::type_complexity)]
-    fn walk(
+    /// The dual simplex on `rows` plus the box. Also returns how much the
+    /// answer leans on the box: the largest box dual (optimum) or box weight
+    /// of the ray (infeasible). `box_scale`: the box is part of the problem's
+    /// scale (false for an artificial box, whose size must not loosen the
+    /// feasibility tolerance).
+    pub fn solve(
         c: &[f64],
         rows: &[Vec<f64>],
         rhs: &[f64],
-        mut x: Vec<f64>,
-    ) -> Option<Result<(Vec<f64>, f64, Vec<f64>), ()>> {
+        lo: &[f64],
+        hi: &[f64],
+        box_scale: bool,
+    ) -> (Dense, f64) {
         let n = c.len();
         let m = rows.len();
-        let mut active: Vec<usize> = Vec::new();
-        let mut in_w = vec![false; m];
-        let cn = dot(c, c).sqrt().max(1e-300);
-        let cap = 20 * (m + n) + 100;
-        for _ in 0..cap {
-            let (d, lam) = project(c, rows, &active);
-            if dot(&d, &d).sqrt() <= 1e-10 * cn {
-                match (0..lam.len())
-                    .filter(|&i| lam[i] < -1e-10 * cn)
-                    .min_by_key(|&i| active[i])
-                {
-                    None => {
-                        let mut dual = vec![0.0; m];
-                        for (i, &r) in active.iter().enumerate() {
-                            dual[r] = lam[i].max(0.0);
-                        }
-                        let value = dot(c, &x);
-                        return Some(Ok((x, value, dual)));
-                    }
-                    Some(i) => {
-                        in_w[active[i]] = false;
-                        active.remove(i);
-                        continue;
-                    }
-                }
+        // Constraint k < m is a row; m + j is x_j <= hi_j; m + n + j is -x_j <= -lo_j.
+        let row = |k: usize| -> (Vec<f64>, f64) {
+            if k < m {
+                (rows[k].clone(), rhs[k])
+            } else if k < m + n {
+                let mut r = vec![0.0; n];
+                r[k - m] = 1.0;
+                (r, hi[k - m])
+            } else {
+                let mut r = vec![0.0; n];
+                r[k - m - n] = -1.0;
+                (r, -lo[k - m - n])
             }
-            let dn = dot(&d, &d).sqrt();
-            let mut step = f64::INFINITY;
-            let mut block = None;
-            for i in 0..m {
-                if in_w[i] {
-                    continue;
-                }
-                let ad = dot(&rows[i], &d) / dn;
-                if ad > EPS {
-                    let t = (rhs[i] - dot(&rows[i], &x)).max(0.0) / (ad * dn);
-                    if t < step {
-                        step = t;
-                        block = Some(i);
-                    }
-                }
-            }
-            let Some(bi) = block else {
-                return Some(Err(()));
-            };
-            for j in 0..n {
-                x[j] += step * d[j];
-            }
-            if active.len() == n {
-                return None; // numerically dependent rows: let clarabel decide
-            }
-            in_w[bi] = true;
-            active.push(bi);
+        };
+        let norms: Vec<f64> = rows
+            .iter()
+            .map(|r| r.iter().map(|x| x * x).sum::<f64>().sqrt().max(1e-300))
+            .collect();
+        let mut basis: Vec<usize> = (0..n)
+            .map(|j| if c[j] >= 0.0 { m + j } else { m + n + j })
+            .collect();
+        let mut scale = 1.0 + rhs.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+        if box_scale {
+            scale += hi.iter().chain(lo).fold(0.0f64, |a, b| a.max(b.abs()));
         }
-        None
+        let feas = 1e-11 * scale;
+        for _iter in 0..(50 + 10 * (m + n)) {
+            let bm: Vec<Vec<f64>> = basis.iter().map(|&k| row(k).0).collect();
+            let bb: Vec<f64> = basis.iter().map(|&k| row(k).1).collect();
+            let Some(x) = solve_basis(&bm, &bb, false) else {
+                return (Dense::Stalled, 0.0);
+            };
+            let Some(y) = solve_basis(&bm, c, true) else {
+                return (Dense::Stalled, 0.0);
+            };
+            // Most violated constraint (rows scaled by their norm; box rows have norm 1).
+            let mut worst: Option<(usize, f64)> = None;
+            let mut consider = |k: usize, v: f64| {
+                if v > feas && !basis.contains(&k) && worst.is_none_or(|(_, w)| v > w) {
+                    worst = Some((k, v));
+                }
+            };
+            for k in 0..m {
+                let v =
+                    (rows[k].iter().zip(&x).map(|(p, q)| p * q).sum::<f64>() - rhs[k]) / norms[k];
+                consider(k, v);
+            }
+            for j in 0..n {
+                consider(m + j, x[j] - hi[j]);
+                consider(m + n + j, lo[j] - x[j]);
+            }
+            let Some((enter, _)) = worst else {
+                let mut dual = vec![0.0; m];
+                let mut leans = 0.0f64;
+                for (i, &k) in basis.iter().enumerate() {
+                    if k < m {
+                        dual[k] = y[i].max(0.0);
+                    } else {
+                        leans = leans.max(y[i].abs());
+                    }
+                }
+                let value = c.iter().zip(&x).map(|(p, q)| p * q).sum();
+                return (Dense::Optimal { x, value, dual }, leans);
+            };
+            // A_enter = sum u_i B_i; dual ratio test keeps y >= 0.
+            let (a_enter, _) = row(enter);
+            let Some(u) = solve_basis(&bm, &a_enter, true) else {
+                return (Dense::Stalled, 0.0);
+            };
+            let mut leave: Option<(usize, f64)> = None;
+            for i in 0..n {
+                if u[i] > 1e-12 {
+                    let t = y[i].max(0.0) / u[i];
+                    if leave.is_none_or(|(_, tb)| t < tb) {
+                        leave = Some((i, t));
+                    }
+                }
+            }
+            match leave {
+                Some((i, _)) => basis[i] = enter,
+                None => {
+                    // Farkas: e_enter - sum u_i e_{B_i} (all u_i <= 0), box rows folded out.
+                    let mut ray = vec![0.0; m];
+                    let mut leans = if enter < m { 0.0 } else { 1.0f64 };
+                    if enter < m {
+                        ray[enter] = 1.0;
+                    }
+                    for (i, &k) in basis.iter().enumerate() {
+                        if k < m {
+                            ray[k] += (-u[i]).max(0.0);
+                        } else {
+                            leans = leans.max((-u[i]).max(0.0));
+                        }
+                    }
+                    return (Dense::Infeasible { ray }, leans);
+                }
+            }
+        }
+        (Dense::Stalled, 0.0)
     }
 }
 
@@ -425,5 +490,107 @@ mod dense_tests {
                 _ => prop_assert!(false, "{:?} vs {:?}", a, d),
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod box_tests {
+    use super::*;
+
+    #[test]
+    fn box_lp_and_infeasible() {
+        let rows = vec![vec![1.0, 1.0], vec![-1.0, 2.0]];
+        let Dense::Optimal { x, value, dual } =
+            maximize_box(&[1.0, 1.0], &rows, &[1.5, 1.0], &[-1.0, -1.0], &[1.0, 1.0])
+        else {
+            panic!()
+        };
+        assert!((value - 1.5).abs() < 1e-12, "{x:?}");
+        let ub = upper_bound(
+            &[1.0, 1.0],
+            &rows,
+            &[1.5, 1.0],
+            &dual,
+            &[-1.0, -1.0],
+            &[1.0, 1.0],
+        );
+        assert!(ub >= 1.5 && ub < 1.5 + 1e-9, "{ub}");
+        // x0 >= 0.5 and x0 <= 0.2: empty
+        let rows = vec![vec![-1.0, 0.0], vec![1.0, 0.0]];
+        let Dense::Infeasible { ray } =
+            maximize_box(&[0.0, 1.0], &rows, &[-0.5, 0.2], &[-1.0, -1.0], &[1.0, 1.0])
+        else {
+            panic!()
+        };
+        assert!(
+            upper_bound(
+                &[0.0, 0.0],
+                &rows,
+                &[-0.5, 0.2],
+                &ray,
+                &[-1.0, -1.0],
+                &[1.0, 1.0]
+            ) < 0.0
+        );
+    }
+
+    #[test]
+    fn box_lp_agrees_with_clarabel_on_random_polytopes() {
+        let mut seed = 99u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for _ in 0..200 {
+            let n = 4;
+            let rows: Vec<Vec<f64>> = (0..30).map(|_| (0..n).map(|_| rnd()).collect()).collect();
+            let rhs: Vec<f64> = (0..30).map(|_| 0.3 + rnd()).collect();
+            let c: Vec<f64> = (0..n).map(|_| rnd()).collect();
+            let (lo, hi) = (vec![-10.0; n], vec![10.0; n]);
+            let mut all = rows.clone();
+            let mut all_rhs = rhs.clone();
+            for j in 0..n {
+                let mut r = vec![0.0; n];
+                r[j] = 1.0;
+                all.push(r.clone());
+                all_rhs.push(10.0);
+                r[j] = -1.0;
+                all.push(r);
+                all_rhs.push(10.0);
+            }
+            match (
+                maximize_box(&c, &rows, &rhs, &lo, &hi),
+                maximize(&c, &all, &all_rhs),
+            ) {
+                (Dense::Optimal { value, .. }, Outcome::Optimal { value: v2, .. }) => {
+                    assert!((value - v2).abs() < 1e-6, "{value} vs {v2}")
+                }
+                (Dense::Infeasible { .. }, Outcome::Infeasible) => {}
+                (Dense::Stalled, _) => {}
+                (_, r) => panic!("disagree with clarabel: {r:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn dense_without_box_detects_unbounded_and_infeasible() {
+        // max x s.t. -x <= 0: unbounded (the artificial box must not answer).
+        assert_eq!(
+            maximize_dense(&[1.0], &[vec![-1.0]], &[0.0]),
+            Outcome::Unbounded
+        );
+        let rows = vec![vec![1.0], vec![-1.0]];
+        assert_eq!(
+            maximize_dense(&[1.0], &rows, &[-1.0, -1.0]),
+            Outcome::Infeasible
+        );
+        // Bounded in the objective's direction only: an optimum.
+        let out = maximize_dense(&[1.0, 0.0], &[vec![1.0, 0.0]], &[2.0]);
+        assert!(
+            matches!(out, Outcome::Optimal { value, .. } if (value - 2.0).abs() < 1e-12),
+            "{out:?}"
+        );
     }
 }

@@ -34,8 +34,6 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-mod simplex;
-
 /// The native deployment code as a function of the state (replay).
 pub type Replay = Arc<dyn Fn(&[f64]) -> Result<f64, String> + Send + Sync>;
 
@@ -86,7 +84,7 @@ pub struct NetVerifyStats {
     /// Affine pieces (region x saturation case) checked.
     pub pieces: usize,
     pub lps: usize,
-    /// LPs the built-in simplex did not settle, solved by clarabel.
+    /// LPs the dense simplex (`lp::maximize_box`) did not settle, solved by clarabel.
     pub fallback_lps: usize,
     pub seconds: f64,
 }
@@ -258,8 +256,8 @@ impl Shared<'_> {
     /// Rigorous maximum of `f` over `p` (contained in the box `lo..hi`).
     fn maximize(&self, f: &Aff, p: &Poly, lo: &[f64], hi: &[f64]) -> Max {
         self.lps.fetch_add(1, Ordering::Relaxed);
-        match simplex::maximize(&f.c, &p.rows, &p.rhs, lo, hi) {
-            simplex::Lp::Optimal { x, value, dual } => {
+        match lp::maximize_box(&f.c, &p.rows, &p.rhs, lo, hi) {
+            lp::Dense::Optimal { x, value, dual } => {
                 let ub = lp::upper_bound(&f.c, &p.rows, &p.rhs, &dual, lo, hi);
                 return Max::Bound {
                     ub: ub + f.d + 4.0 * f64::EPSILON * f.d.abs(),
@@ -267,14 +265,14 @@ impl Shared<'_> {
                     x,
                 };
             }
-            simplex::Lp::Infeasible { ray } => {
+            lp::Dense::Infeasible { ray } => {
                 // Farkas: for every x in the box, ray'(rows x) > ray' rhs.
                 let zero = vec![0.0; f.c.len()];
                 if lp::upper_bound(&zero, &p.rows, &p.rhs, &ray, lo, hi) < 0.0 {
                     return Max::Empty;
                 }
             }
-            simplex::Lp::Stalled => {}
+            lp::Dense::Stalled => {}
         }
         self.slow_lps.fetch_add(1, Ordering::Relaxed);
         match lp::maximize(&f.c, &p.rows, &p.rhs) {
