@@ -1,6 +1,8 @@
-//! Linear and quadratic programs, solved with clarabel.
+//! Linear and quadratic programs: clarabel (general LPs and QPs) and one
+//! dense dual simplex ([`maximize_box`], [`maximize_dense`]) for the many
+//! small LPs of the safe-set engine and the network verifier.
 //!
-//! Interior-point optima are approximate. Decisions that soundness rests on
+//! Interior-point and simplex optima are approximate. Decisions that soundness rests on
 //! use [`upper_bound`]: a bound on `max c.x` that is valid whatever the
 //! solver's accuracy, built from any dual vector and a bounding box of the
 //! feasible set (weak duality with the residual charged to the box).
