@@ -124,7 +124,8 @@ pub fn law(g: f64, decoys: usize) -> Network {
     Network::new(inputs(), None, vec![relu(w, b), out(o, 0.0)])
 }
 
-/// `vhc()` as VHC and ODD files (km/h in the file, SI inside).
+/// `vhc()` as VHC and ODD files (km/h in the file, SI inside; 68.4 km/h is
+/// 19.000000000000004 m/s in f64, see `write_crate`).
 pub const VHC_TOML: &str = "name = \"nntest\"\nodd = \"odd.toml\"\nc1 = 0.95\nc2 = 0.1\n\
 t_cycle_s = 0.2\ndelay_steps = 0\na_min_mps2 = -4.0\na_max_mps2 = 2.0\n\
 w_min_mps2 = 0.0\nw_max_mps2 = 0.0\nh_max_m = 220.0\n";
@@ -172,8 +173,6 @@ reduced = \"nn/reduced.json\"\ntolerance = 1e-9\n",
         (v.a_max, w.a_max),
         (v.v_min, w.v_min),
         (v.v_max, w.v_max),
-        (v.v_t_min, w.v_t_min),
-        (v.v_t_max, w.v_t_max),
         (v.h_min, w.h_min),
         (v.h_max, w.h_max),
         (v.a_t_min, w.a_t_min),
@@ -184,7 +183,13 @@ reduced = \"nn/reduced.json\"\ntolerance = 1e-9\n",
         assert!((a - b).abs() <= 1e-12 * (1.0 + b.abs()), "{v:?}");
     }
     assert_eq!((v.k, v.lead_model), (w.k, w.lead_model));
+    assert!((v.v_t_min - w.v_t_min).abs() < 1e-12 && (v.v_t_max - w.v_t_max).abs() < 1e-12);
     let mut s = set();
+    // The lead-speed rows are the ODD's as parsed: S in the ODD exactly, and
+    // rows the speed-limited lead keeps by definition (the certificate).
+    s.b[0] = v.v_t_max;
+    s.b[1] = -v.v_t_min;
+    s.certificate.set_hash = safeset::set_hash(&s.a, &s.b);
     s.source_hash = v.source_hash();
     s.params = v
         .params()
