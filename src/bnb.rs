@@ -29,15 +29,31 @@
 //!    every direction. A box still undecided at the minimum size makes the
 //!    job INCONCLUSIVE.
 //!
-//! Rust entry points see `(v, v_T, h)` only (no previous commands), so the
-//! buffered commands keep their full range in every box; the LPs still
-//! range over the full state. State-only rows of `S` hold by its
-//! certificate (as in the C checker).
+//! **Affine mode** ([`BnbOptions::affine`], on by default): where the
+//! interval enclosure does not prove the box, the controller also runs in
+//! affine arithmetic (`portcheck_float::Affine`, one noise symbol per
+//! state coordinate it reads): every `f64` command on the box lies in
+//! `l.z + [d_lo, d_hi]`, so the dependency between state and command is
+//! kept. If that band lies inside the actuator range (then saturation is
+//! the identity on the box; elsewhere only the interval test applies), LPs
+//! give the widest `[lo_d, hi_d]` such that every saturated command `u`
+//! with `u - l.z` in it is admissible on the whole box ∩ S (each binding
+//! lifted row becomes `(coef + cmd l).z + cmd d <= rhs`, bounded rigorously:
+//! [`Geometry::affine_range`], shared with the C checker's affine mode);
+//! `[d_lo, d_hi]` inside it proves the box. A linear law then closes on
+//! large boxes where intervals, which see `l.z` as a range, need many.
+//!
+//! Entry points that declare previous commands (`rust.previous = j`,
+//! docs/metadata.md) get `a_1..a_j` and are split over them like over
+//! `(v, v_T, h)`; the other buffered commands keep their full range in
+//! every box, and the LPs range over the full state. State-only rows of
+//! `S` hold by its certificate (as in the C checker).
 
-use crate::cells::{Geometry, Outcome, Requirement};
+use crate::cells::{box_max, Geometry, Outcome, Requirement};
 use crate::check::JobResult;
 use crate::controller::Params;
 use crate::falsify::Rng;
+use crate::harness;
 use crate::model::Model;
 use crate::replay::{judge, Judgement};
 use crate::rust_entry::{Client, Driver, Enclosure, Point};
@@ -63,6 +79,8 @@ pub struct BnbOptions {
     pub max_cells: usize,
     /// Per driver request (one controller call or one box).
     pub timeout: Duration,
+    /// Try the affine enclosure where the interval one does not prove a box.
+    pub affine: bool,
 }
 
 impl Default for BnbOptions {
@@ -74,6 +92,7 @@ impl Default for BnbOptions {
             min_width: 1e-4,
             max_cells: 200_000,
             timeout: Duration::from_secs(10),
+            affine: true,
         }
     }
 }
@@ -104,6 +123,8 @@ struct Stats {
     enumerated: AtomicUsize,
     evaluations: AtomicUsize,
     enclosures: AtomicUsize,
+    affine_calls: AtomicUsize,
+    proved_affine: AtomicUsize,
 }
 
 struct Engine<'a> {
@@ -111,6 +132,8 @@ struct Engine<'a> {
     opts: &'a BnbOptions,
     geo: Geometry<'a>,
     scale: Vec<f64>,
+    /// Coordinates the controller reads: `(v, v_T, h)` and its previous commands.
+    split_dims: Vec<usize>,
     clients: Mutex<Vec<Client>>,
     stop: AtomicBool,
     stats: Stats,
@@ -127,17 +150,19 @@ pub fn check(job: &BnbJob, opts: &BnbOptions, progress: &(dyn Fn(&str) + Sync)) 
                 let s = &e.stats;
                 let l = |a: &AtomicUsize| a.load(Ordering::Relaxed);
                 notes.push(format!(
-                    "stats: seconds={:.2} cells={} cells_empty={} cells_proved={} cells_split={} ambiguous={} \
-                     enumerated_paths={} f64_calls={} interval_calls={} lps={}",
+                    "stats: seconds={:.2} cells={} cells_empty={} cells_proved={} cells_proved_affine={} cells_split={} \
+                     ambiguous={} enumerated_paths={} f64_calls={} interval_calls={} affine_calls={} lps={}",
                     t0.elapsed().as_secs_f64(),
                     l(&s.cells),
                     l(&s.empty),
                     l(&s.proved),
+                    l(&s.proved_affine),
                     l(&s.split),
                     l(&s.ambiguous),
                     l(&s.enumerated),
                     l(&s.evaluations),
                     l(&s.enclosures),
+                    l(&s.affine_calls),
                     l(&e.geo.lps)
                 ));
                 (l(&s.cells), l(&e.geo.lps))
@@ -161,6 +186,7 @@ pub fn check(job: &BnbJob, opts: &BnbOptions, progress: &(dyn Fn(&str) + Sync)) 
         opts,
         geo: Geometry::new(&job.model, &job.set),
         scale: job.model.scale(),
+        split_dims: (0..3 + job.driver.previous).collect(),
         clients: Mutex::new(Vec::new()),
         stop: AtomicBool::new(false),
         stats: Stats::default(),
@@ -189,6 +215,12 @@ fn validate(job: &BnbJob) -> Result<(), String> {
     }
     if !s.certificate.checked {
         return Err("the safe set has no checked certificate".into());
+    }
+    if job.driver.previous > m.vhc.k {
+        return Err(format!(
+            "`{}` reads a_1..a_{}, but {} has a delay of {} cycle(s)",
+            job.driver.function, job.driver.previous, m.vhc.name, m.vhc.k
+        ));
     }
     Ok(())
 }
@@ -343,19 +375,26 @@ impl Engine<'_> {
     }
 
     fn widest(&self, lo: &[f64], hi: &[f64]) -> Option<usize> {
-        let (j, w) = (0..3)
-            .map(|j| (j, (hi[j] - lo[j]) / self.scale[j]))
+        let (j, w) = self
+            .split_dims
+            .iter()
+            .map(|&j| (j, (hi[j] - lo[j]) / self.scale[j]))
             .max_by(|a, b| a.1.total_cmp(&b.1))?;
         (w > self.opts.min_width).then_some(j)
     }
 
     fn prove_box(&self, band: usize, lo: Vec<f64>, hi: Vec<f64>, ambiguous: u32) -> Outcome {
-        let (lo_req, hi_req, points) = match self.geo.requirement(band, &lo, &hi) {
+        let (lo_req, hi_req, binding, points) = match self.geo.requirement(band, &lo, &hi) {
             Requirement::Empty => {
                 self.stats.empty.fetch_add(1, Ordering::Relaxed);
                 return Outcome::Proved;
             }
-            Requirement::Range { lo, hi, points, .. } => (lo, hi, points),
+            Requirement::Range {
+                lo,
+                hi,
+                binding,
+                points,
+            } => (lo, hi, binding, points),
         };
         if lo_req > hi_req && self.geo.is_empty(&lo, &hi) {
             self.stats.empty.fetch_add(1, Ordering::Relaxed);
@@ -372,7 +411,7 @@ impl Engine<'_> {
             }
         };
         let (a_min, a_max) = (self.geo.adm.a_min, self.geo.adm.a_max);
-        let why = match enclosure {
+        let mut why = match enclosure {
             Enclosure::Within { lo: c_lo, hi: c_hi, paths } => {
                 if paths > 1 {
                     self.stats.enumerated.fetch_add(paths, Ordering::Relaxed);
@@ -403,7 +442,21 @@ impl Engine<'_> {
             Enclosure::NotGeneric => {
                 return Outcome::Undecided(NO_PROOF_BACKEND.into());
             }
+            Enclosure::Linear { .. } => {
+                return Outcome::Undecided(
+                    "tool defect: the driver answered an interval request with an affine form".into(),
+                )
+            }
         };
+        if self.opts.affine {
+            match self.affine(band, &lo, &hi, &binding, enumerate) {
+                Ok(()) => {
+                    self.stats.proved_affine.fetch_add(1, Ordering::Relaxed);
+                    return Outcome::Proved;
+                }
+                Err(w) => why = format!("{why}; affine: {w}"),
+            }
+        }
         // The real f64 instantiation on states of the box.
         for z in self.box_points(&lo, &hi, points) {
             match self.screen(&z) {
@@ -432,6 +485,50 @@ impl Engine<'_> {
             || self.prove(band, lo_b, hi, child_ambiguous),
         );
         x.join(y)
+    }
+
+    /// Affine mode (module docs): `Ok` when the box is proved.
+    fn affine(
+        &self,
+        band: usize,
+        lo: &[f64],
+        hi: &[f64],
+        binding: &[usize],
+        enumerate: bool,
+    ) -> Result<(), String> {
+        self.stats.affine_calls.fetch_add(1, Ordering::Relaxed);
+        let e = self
+            .client(|c| c.affine(lo, hi, enumerate))
+            .map_err(|e| format!("evaluation failed: {e}"))?;
+        let (l_read, d_lo, d_hi) = match e {
+            Enclosure::Linear { l, d_lo, d_hi, .. } => (l, d_lo, d_hi),
+            Enclosure::Ambiguous(_) => return Err("a comparison is ambiguous".into()),
+            other => return Err(format!("{other:?}")),
+        };
+        if !(d_lo.is_finite() && d_hi.is_finite()) || l_read.iter().any(|x| !x.is_finite()) {
+            return Err("no finite affine enclosure".into());
+        }
+        let n = self.job.model.n;
+        let mut l = vec![0.0; n];
+        l[..l_read.len()].copy_from_slice(&l_read);
+        // Saturation is the identity only if the whole band is in the actuator range.
+        let neg: Vec<f64> = l.iter().map(|x| -x).collect();
+        let c_hi = harness::next_up(d_hi + box_max(&l, lo, hi));
+        let c_lo = harness::next_down(d_lo - box_max(&neg, lo, hi));
+        let (a_min, a_max) = (self.geo.adm.a_min, self.geo.adm.a_max);
+        if !(c_lo >= a_min && c_hi <= a_max) {
+            return Err(format!(
+                "the band [{c_lo:e}, {c_hi:e}] is not inside the actuator range [{a_min:e}, {a_max:e}]"
+            ));
+        }
+        let (lo_d, hi_d) = self.geo.affine_range(band, lo, hi, &l, binding);
+        if d_lo >= lo_d && d_hi <= hi_d {
+            Ok(())
+        } else {
+            Err(format!(
+                "command - l.z in [{d_lo:e}, {d_hi:e}], admissible [{lo_d:e}, {hi_d:e}]"
+            ))
+        }
     }
 
     /// States of box ∩ S for the `f64` screen: LP maximisers, centre, random.

@@ -261,6 +261,51 @@ impl<'a> Geometry<'a> {
         }
     }
 
+    /// The widest `[lo_d, hi_d]` such that every saturated command `u` with
+    /// `u - l.z` in it is admissible on the whole cell, for the binding rows
+    /// (rigorous LP bounds, directed rounding; the rest admit any command).
+    /// `l` has one entry per coordinate of the state (zeros where unused).
+    pub fn affine_range(
+        &self,
+        band: usize,
+        lo: &[f64],
+        hi: &[f64],
+        l: &[f64],
+        binding: &[usize],
+    ) -> (f64, f64) {
+        let zmax: Vec<f64> = lo
+            .iter()
+            .zip(hi)
+            .map(|(a, b)| a.abs().max(b.abs()))
+            .collect();
+        let lz: f64 = l.iter().zip(&zmax).map(|(a, b)| a.abs() * b).sum();
+        let umax = self.adm.a_min.abs().max(self.adm.a_max.abs());
+        // Any d of a saturated command lies within these: bounds that never bind.
+        let (mut lo_d, mut hi_d) = (-(umax + lz) * 2.0 - 1.0, (umax + lz) * 2.0 + 1.0);
+        let (rows, rhs) = self.cell_rows(lo, hi);
+        for &k in binding {
+            let row = &self.adm.bands[band].rows[k];
+            // row: coef.z + cmd*u <= rhs with u = d + l.z: (coef + cmd l).z + cmd d <= rhs
+            let cz: Vec<f64> = row.z.iter().zip(l).map(|(a, b)| a + row.cmd * b).collect();
+            let margin = self.row_margin(row, &zmax) + ROW_REL * row.cmd.abs() * lz;
+            let mut u = box_max(&cz, lo, hi);
+            self.lps.fetch_add(1, Ordering::Relaxed);
+            if let lp::Outcome::Optimal { dual, .. } = lp::maximize(&cz, &rows, &rhs) {
+                u = u.min(lp::upper_bound(&cz, &rows, &rhs, &dual, lo, hi));
+            }
+            if row.cmd > 0.0 {
+                hi_d = hi_d.min(harness::next_down(harness::next_down(
+                    (row.rhs - u - margin) / row.cmd,
+                )));
+            } else {
+                lo_d = lo_d.max(harness::next_up(harness::next_up(
+                    (u - row.rhs + margin) / -row.cmd,
+                )));
+            }
+        }
+        (lo_d, hi_d)
+    }
+
     /// Bound on the rounding of a lifted row (see [`ROW_REL`]) over the box `|z| <= zmax`.
     pub fn row_margin(&self, row: &LiftedRow, zmax: &[f64]) -> f64 {
         let amax = self.adm.a_min.abs().max(self.adm.a_max.abs());

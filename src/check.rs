@@ -12,7 +12,7 @@
 //! that is admissible at *every* state of the cell
 //! (`lo_req = max` over the cell of every lower-bound row,
 //! `hi_req = min` over the cell of every upper-bound row, each bounded
-//! rigorously with [`lp::upper_bound`]). CBMC then answers a question about
+//! rigorously with [`crate::lp::upper_bound`]). CBMC then answers a question about
 //! the code only: on the box (with the rows of `S` that cut it as
 //! assumptions) the saturated command is finite and within `[lo_req,
 //! hi_req]`, with every run-time check on (*range mode*: CBMC only compares
@@ -84,10 +84,9 @@
 //! range over the full state).
 
 use crate::cbmc::{self, Cbmc, Property, RunOptions};
-use crate::cells::{box_max, dot, Geometry, Outcome, Requirement, ROW_REL};
+use crate::cells::{box_max, dot, Geometry, Outcome, Requirement};
 use crate::controller::{CUnit, Params};
 use crate::harness::{self, Meta, Row, StepState};
-use crate::lp;
 use crate::model::{Model, VT};
 use crate::replay::{judge, Judgement, Replay, Stop};
 use crate::safeset::SafeSet;
@@ -674,10 +673,6 @@ impl<'a> Engine<'a> {
         self.geo.is_empty(&c.lo, &c.hi)
     }
 
-    fn cell_rows(&self, c: &CellBox) -> (Vec<Vec<f64>>, Vec<f64>) {
-        self.geo.cell_rows(&c.lo, &c.hi)
-    }
-
     fn requirement(&self, c: &CellBox) -> Requirement {
         self.geo.requirement(c.band, &c.lo, &c.hi)
     }
@@ -830,7 +825,7 @@ impl<'a> Engine<'a> {
         // Affine mode: the controller minus a fitted l.z, within a range the LPs allow.
         if !range_ok && !binding.is_empty() {
             if let Some(l) = self.affine_fit(&sampled) {
-                let (lo_d, hi_d) = self.affine_range(&c, &l, &binding);
+                let (lo_d, hi_d) = self.geo.affine_range(c.band, &c.lo, &c.hi, &l, &binding);
                 let fits = lo_d <= hi_d
                     && sampled.iter().all(|(z, u)| {
                         let d = u - dot(&l, z);
@@ -894,43 +889,6 @@ impl<'a> Engine<'a> {
             l[d] = coef[j + 1] / self.scale[d];
         }
         l.iter().all(|v| v.is_finite()).then_some(l)
-    }
-
-    /// The widest `[lo_d, hi_d]` such that every saturated command `u` with
-    /// `u - l.z` in it is admissible on the whole cell, for the binding rows
-    /// (rigorous LP bounds, directed rounding; the rest admit any command).
-    fn affine_range(&self, c: &CellBox, l: &[f64], binding: &[usize]) -> (f64, f64) {
-        let zmax: Vec<f64> =
-            c.lo.iter()
-                .zip(&c.hi)
-                .map(|(a, b)| a.abs().max(b.abs()))
-                .collect();
-        let lz: f64 = l.iter().zip(&zmax).map(|(a, b)| a.abs() * b).sum();
-        let umax = self.geo.adm.a_min.abs().max(self.geo.adm.a_max.abs());
-        // Any d of a saturated command lies within these: bounds that never bind.
-        let (mut lo_d, mut hi_d) = (-(umax + lz) * 2.0 - 1.0, (umax + lz) * 2.0 + 1.0);
-        let (rows, rhs) = self.cell_rows(c);
-        for &k in binding {
-            let row = &self.geo.adm.bands[c.band].rows[k];
-            // row: coef.z + cmd*u <= rhs with u = d + l.z: (coef + cmd l).z + cmd d <= rhs
-            let cz: Vec<f64> = row.z.iter().zip(l).map(|(a, b)| a + row.cmd * b).collect();
-            let margin = self.row_margin(row, &zmax) + ROW_REL * row.cmd.abs() * lz;
-            let mut u = box_max(&cz, &c.lo, &c.hi);
-            self.geo.lps.fetch_add(1, Ordering::Relaxed);
-            if let lp::Outcome::Optimal { dual, .. } = lp::maximize(&cz, &rows, &rhs) {
-                u = u.min(lp::upper_bound(&cz, &rows, &rhs, &dual, &c.lo, &c.hi));
-            }
-            if row.cmd > 0.0 {
-                hi_d = hi_d.min(harness::next_down(harness::next_down(
-                    (row.rhs - u - margin) / row.cmd,
-                )));
-            } else {
-                lo_d = lo_d.max(harness::next_up(harness::next_up(
-                    (u - row.rhs + margin) / -row.cmd,
-                )));
-            }
-        }
-        (lo_d, hi_d)
     }
 
     /// One CBMC run on a cell harness: range mode (`range`) or row mode (`lifted` band rows).

@@ -171,6 +171,19 @@ pub fn plan(controllers: &[Controller], filter: &Filter) -> Result<Vec<Planned>,
                             vhc_path.display()
                         ))
                     })?;
+                if let Some(r) = c.rust.as_ref().filter(|r| r.previous > v.k) {
+                    return Err(PlanError(format!(
+                        "{}: the Rust entry point reads its previous commands a_1..a_{} (`rust.previous = {}`), but VHC {} \
+                         has a delay of {} cycle(s), so its state holds only {}; lower `previous` or check it against a VHC \
+                         with a longer delay",
+                        c.at(r.line),
+                        r.previous,
+                        r.previous,
+                        v.name,
+                        v.k,
+                        if v.k == 0 { "no previous commands".to_string() } else { format!("a_1..a_{}", v.k) }
+                    )));
+                }
                 let model = Model::new(v);
                 for params in c.combinations(class) {
                     // A Rust entry point has no C unit: the engine calls its driver.

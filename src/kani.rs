@@ -257,7 +257,7 @@ mod tests {
         syn::parse_file(&text).unwrap_or_else(|e| panic!("{e}\n{text}"));
         assert!(text.contains("#[kani::proof]") && text.contains("#[kani::unwind(4)]"));
         assert!(text.contains(&format!("fn {HARNESS}()")));
-        assert!(text.contains("super::f64_entry(z[0], z[1], z[2], &p)"));
+        assert!(text.contains("super::f64_entry(&z, &p)"));
         // One assumption and one assertion per row of S, numbers exact.
         assert_eq!(text.matches("portcheck.row.").count(), a.len());
         assert_eq!(text.matches("kani::assume(x(").count(), a.len());

@@ -136,8 +136,15 @@ pub struct RustEntry {
     /// `fn<T: portcheck_float::Float>(v: T, v_t: T, h: T, p: &Params<T>) -> T`
     /// (provable); `false`: `fn(f64, f64, f64, &Params<f64>) -> f64` (falsification only).
     pub generic: bool,
+    /// `previous = j`: the function reads its previous commands
+    /// `a_1..a_j` as a slice argument `prev: &[T]` before `p` (0: no slice).
+    pub previous: usize,
     pub line: usize,
 }
+
+/// Most previous commands a Rust entry point may read (the affine
+/// enclosure has `3 + MAX_PREVIOUS` noise symbols).
+pub const MAX_PREVIOUS: usize = portcheck_float::affine::MAX_SYMBOLS - 3;
 
 impl Controller {
     /// Line of a table entry in the manifest, for error messages.
@@ -217,6 +224,8 @@ struct RawRust {
     function: Spanned<String>,
     #[serde(default = "yes")]
     generic: bool,
+    #[serde(default)]
+    previous: Option<Spanned<i64>>,
 }
 
 fn yes() -> bool {
@@ -780,9 +789,26 @@ fn rust_entry(
             "a crate has either a network table or a Rust entry point, not both".into(),
         ));
     }
+    let previous = match &r.previous {
+        None => 0,
+        Some(p) => {
+            let j = *p.get_ref();
+            if !(0..=MAX_PREVIOUS as i64).contains(&j) {
+                return Err(err(
+                    p.span(),
+                    format!(
+                        "field `rust.previous`: {j} is not a number of previous commands; give 1..={MAX_PREVIOUS} \
+                         (the function then takes `prev: &[T]` with a_1..a_j before `p`), or remove the field"
+                    ),
+                ));
+            }
+            j as usize
+        }
+    };
     Ok(RustEntry {
         function: f.clone(),
         generic: r.generic,
+        previous,
         line: 0,
     })
 }

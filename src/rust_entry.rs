@@ -33,7 +33,8 @@ pub enum DriverError {
     #[error(
         "{manifest}: the generated driver for the Rust entry point `{function}` does not compile ({dir}):\n{stderr}\n\
          The entry point must be `pub fn f<T: portcheck_float::Float>(v: T, v_t: T, h: T, p: &portcheck_float::Params<T>) -> T` \
-         (or, with `generic = false`, the same with f64); see docs/metadata.md"
+         (with `previous = j`: `(v: T, v_t: T, h: T, prev: &[T], p: &Params<T>)`; with `generic = false`, the same with f64); \
+         see docs/metadata.md"
     )]
     Compile {
         manifest: String,
@@ -64,6 +65,8 @@ pub struct Driver {
     pub dir: PathBuf,
     pub function: String,
     pub generic: bool,
+    /// Previous commands `a_1..a_j` the entry point reads (`z[3..3 + j]`).
+    pub previous: usize,
 }
 
 fn env() -> Environment<'static> {
@@ -92,6 +95,7 @@ pub fn driver_source(package: &str, entry: &RustEntry) -> String {
             t.render(context! {
                 function => &entry.function,
                 generic => entry.generic,
+                previous => entry.previous,
                 package => package,
             })
         })
@@ -262,6 +266,7 @@ pub fn build(c: &Controller) -> Result<Driver, DriverError> {
         dir,
         function: entry.function.clone(),
         generic: entry.generic,
+        previous: entry.previous,
     })
 }
 
@@ -273,11 +278,19 @@ pub enum Point {
     Panic(String),
 }
 
-/// The interval instantiation's answer on a box.
+/// The interval or affine instantiation's answer on a box.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Enclosure {
     /// Every `f64` command on the box lies in `[lo, hi]` (`paths` decision paths run).
     Within { lo: f64, hi: f64, paths: usize },
+    /// Affine: every `f64` command at a state `z` of the box lies in
+    /// `l.z + [d_lo, d_hi]` (`l` over the coordinates sent; NaN `d`: no such form).
+    Linear {
+        l: Vec<f64>,
+        d_lo: f64,
+        d_hi: f64,
+        paths: usize,
+    },
     /// A comparison was ambiguous on the box (`count` of them seen).
     Ambiguous(usize),
     /// An operation without a sound interval version.
@@ -294,6 +307,8 @@ pub struct Client {
     stdin: ChildStdin,
     rx: Receiver<String>,
     timeout: Duration,
+    /// Coordinates of a state sent to the driver: `3 + previous`.
+    states: usize,
 }
 
 use portcheck_float::driver::{hex, unhex};
@@ -322,6 +337,7 @@ impl Client {
             stdin,
             rx,
             timeout,
+            states: 3 + d.previous,
         };
         let class = match p.class {
             ObjectClass::Car => 0,
@@ -357,9 +373,14 @@ impl Client {
         }
     }
 
-    /// The `f64` command at `z = [v, v_T, h, ..]`.
+    /// The `f64` command at `z = [v, v_T, h, a_1, ..]` (the coordinates the entry point reads).
     pub fn command(&mut self, z: &[f64]) -> Result<Point, String> {
-        let r = self.request(&format!("F {} {} {}", hex(z[0]), hex(z[1]), hex(z[2])))?;
+        let mut line = "F".to_string();
+        for x in &z[..self.states] {
+            line.push(' ');
+            line.push_str(&hex(*x));
+        }
+        let r = self.request(&line)?;
         match r.split_once(' ') {
             Some(("F", x)) => unhex(x)
                 .map(Point::Command)
@@ -369,7 +390,7 @@ impl Client {
         }
     }
 
-    /// The enclosure of the command on the box `[lo, hi]` of `(v, v_T, h)`;
+    /// The interval enclosure of the command on the box `[lo, hi]`;
     /// `enumerate`: run both sides of ambiguous comparisons instead of failing.
     pub fn enclosure(
         &mut self,
@@ -377,13 +398,29 @@ impl Client {
         hi: &[f64],
         enumerate: bool,
     ) -> Result<Enclosure, String> {
-        let mut line = format!("I {}", if enumerate { "E" } else { "S" });
-        for j in 0..3 {
+        self.boxed('I', lo, hi, enumerate)
+    }
+
+    /// The affine enclosure of the command on the box (`Enclosure::Linear`).
+    pub fn affine(&mut self, lo: &[f64], hi: &[f64], enumerate: bool) -> Result<Enclosure, String> {
+        self.boxed('X', lo, hi, enumerate)
+    }
+
+    fn boxed(
+        &mut self,
+        kind: char,
+        lo: &[f64],
+        hi: &[f64],
+        enumerate: bool,
+    ) -> Result<Enclosure, String> {
+        let mut line = format!("{kind} {}", if enumerate { "E" } else { "S" });
+        for j in 0..self.states {
             line.push_str(&format!(" {} {}", hex(lo[j]), hex(hi[j])));
         }
         let r = self.request(&line)?;
         let w: Vec<&str> = r.splitn(2, ' ').collect();
         let rest = w.get(1).copied().unwrap_or("");
+        let bad = || format!("bad driver answer {r:?}");
         Ok(match w[0] {
             "I" => {
                 let v: Vec<&str> = rest.split(' ').collect();
@@ -393,14 +430,43 @@ impl Client {
                     v.get(2).and_then(|s| s.parse().ok()),
                 ) {
                     (Some(lo), Some(hi), Some(paths)) => Enclosure::Within { lo, hi, paths },
-                    _ => return Err(format!("bad driver answer {r:?}")),
+                    _ => return Err(bad()),
+                }
+            }
+            "L" => {
+                let v: Vec<&str> = rest.split(' ').collect();
+                let (Some(d_lo), Some(d_hi), Some(paths)) = (
+                    v.first().and_then(|s| unhex(s)),
+                    v.get(1).and_then(|s| unhex(s)),
+                    v.get(2).and_then(|s| s.parse().ok()),
+                ) else {
+                    return Err(bad());
+                };
+                let l: Option<Vec<f64>> = v[3..].iter().map(|s| unhex(s)).collect();
+                let l = l.ok_or_else(bad)?;
+                if d_lo.is_nan() || d_hi.is_nan() {
+                    Enclosure::Linear {
+                        l: vec![0.0; self.states],
+                        d_lo: f64::NAN,
+                        d_hi: f64::NAN,
+                        paths,
+                    }
+                } else if l.len() != self.states {
+                    return Err(bad());
+                } else {
+                    Enclosure::Linear {
+                        l,
+                        d_lo,
+                        d_hi,
+                        paths,
+                    }
                 }
             }
             "A" => Enclosure::Ambiguous(rest.parse().unwrap_or(1)),
             "U" => Enclosure::Unsupported(rest.to_string()),
             "E" => Enclosure::Panic(rest.to_string()),
             "N" => Enclosure::NotGeneric,
-            _ => return Err(format!("bad driver answer {r:?}")),
+            _ => return Err(bad()),
         })
     }
 }
@@ -421,13 +487,30 @@ mod tests {
         let e = RustEntry {
             function: "acc_demo::ctl::control".into(),
             generic: true,
+            previous: 0,
             line: 1,
         };
         let text = driver_source("acc-demo", &e);
         syn::parse_file(&text).unwrap_or_else(|err| panic!("{err}\n{text}"));
-        assert!(text.contains("acc_demo::ctl::control::<f64>(v, v_t, h, p)"));
-        assert!(text.contains("acc_demo::ctl::control::<portcheck_float::Interval>(v, v_t, h, p)"));
-        assert!(text.contains("Some(interval_entry)"));
+        assert!(text.contains("acc_demo::ctl::control::<f64>(z[0], z[1], z[2], p)"));
+        assert!(text
+            .contains("acc_demo::ctl::control::<portcheck_float::Interval>(z[0], z[1], z[2], p)"));
+        assert!(
+            text.contains("acc_demo::ctl::control::<portcheck_float::Affine>(z[0], z[1], z[2], p)")
+        );
+        assert!(text.contains("const STATES: usize = 3;"));
+        assert!(text.contains("Some(interval_entry), Some(affine_entry)"));
+        // Previous commands: a slice of a_1..a_j before the parameters.
+        let prev = driver_source(
+            "acc-demo",
+            &RustEntry {
+                previous: 2,
+                ..e.clone()
+            },
+        );
+        syn::parse_file(&prev).unwrap_or_else(|err| panic!("{err}\n{prev}"));
+        assert!(prev.contains("const STATES: usize = 5;"));
+        assert!(prev.contains("acc_demo::ctl::control::<f64>(z[0], z[1], z[2], &z[3..STATES], p)"));
         let plain = driver_source(
             "acc-demo",
             &RustEntry {
@@ -436,9 +519,9 @@ mod tests {
             },
         );
         syn::parse_file(&plain).unwrap();
-        assert!(plain.contains("acc_demo::ctl::control(v, v_t, h, p)"));
-        assert!(plain.contains("serve(f64_entry, None)"));
-        assert!(!plain.contains("Interval>"));
+        assert!(plain.contains("acc_demo::ctl::control(z[0], z[1], z[2], p)"));
+        assert!(plain.contains("serve(STATES, f64_entry, None, None)"));
+        assert!(!plain.contains("Interval>") && !plain.contains("Affine>"));
     }
 
     #[test]

@@ -24,6 +24,10 @@ fn fixture() -> PathBuf {
 
 /// One driver per entry point, all in one target directory (built once each).
 fn driver(function: &str, generic: bool) -> Driver {
+    driver_prev(function, generic, 0)
+}
+
+fn driver_prev(function: &str, generic: bool, previous: usize) -> Driver {
     static BUILD: Mutex<()> = Mutex::new(());
     let _one_at_a_time = BUILD.lock().unwrap_or_else(|e| e.into_inner());
     let mut c = metadata::read("rust-ctl", &fixture().join("Cargo.toml")).unwrap();
@@ -39,10 +43,31 @@ fn driver(function: &str, generic: bool) -> Driver {
 
 fn run(function: &str, generic: bool, opts: BnbOptions) -> JobResult {
     let v = common::vhc();
+    run_on(driver(function, generic), &v, common::set(&v), opts)
+}
+
+/// On the hand-made set with one cycle of delay (`z = [v, v_T, h, a_1]`).
+fn run_delay(function: &str, previous: usize, opts: BnbOptions) -> JobResult {
+    let v = common::vhc_delay();
+    run_on(
+        driver_prev(function, true, previous),
+        &v,
+        common::set_delay(&v),
+        opts,
+    )
+}
+
+fn run_on(
+    driver: Driver,
+    v: &portcheck::vhc::Vhc,
+    set: portcheck::safeset::SafeSet,
+    opts: BnbOptions,
+) -> JobResult {
+    let function = driver.function.clone();
     let job = BnbJob {
-        driver: driver(function, generic),
-        model: Model::new(&v),
-        set: common::set(&v),
+        driver,
+        model: Model::new(v),
+        set,
         params: Params {
             v_d: 30.0,
             t_hd: 1.8,
@@ -70,6 +95,118 @@ fn stat(r: &JobResult, key: &str) -> usize {
         .unwrap()
         .parse()
         .unwrap()
+}
+
+// ---- previous commands (k = 1) --------------------------------------------
+
+/// `rust_ctl::delay` reads a_1 and acts on the predicted state: SAFE (slack
+/// 2, fixture docs), with the boxes split over a_1 as well (it is a
+/// coordinate the controller reads), in interval and in affine mode.
+#[test]
+fn delay_law_reading_a1_is_proved() {
+    for affine in [false, true] {
+        let r = run_delay(
+            "rust_ctl::delay",
+            1,
+            BnbOptions {
+                affine,
+                ..opts(200)
+            },
+        );
+        assert_eq!(r.verdict, Verdict::Safe, "affine {affine}: {:?}", r.notes);
+        assert!(stat(&r, "cells_proved") + stat(&r, "cells_proved_affine") >= 1);
+        if affine {
+            assert!(stat(&r, "cells_proved_affine") >= 1, "{:?}", r.notes);
+        }
+    }
+}
+
+/// The same law with the pending command's sign wrong: UNSAFE at a_1 = 8
+/// (fixture docs), also without falsification (the branch and bound's own
+/// screen), with a counterexample in S whose a_1 the command depends on.
+#[test]
+fn delay_law_with_a1_sign_error_is_unsafe() {
+    for samples in [0, 200] {
+        let r = run_delay("rust_ctl::delay_wrong_sign", 1, opts(samples));
+        let Verdict::Unsafe { counterexample: cx } = &r.verdict else {
+            panic!("{:?}", r.verdict)
+        };
+        assert!(cx.replayed && cx.state.len() == 4, "{cx:?}");
+        let v = common::vhc_delay();
+        assert!(common::set_delay(&v).contains(&cx.state, 1e-9), "{cx:?}");
+        // The command is the law's at this state, a_1 included.
+        let (e, a1) = (cx.state[0] - cx.state[1], cx.state[3]);
+        let g = cx.state[2] - e / 2.0;
+        let u = -(e - a1) + 0.1 * (g - e + a1 - 40.0);
+        assert!((cx.command - u).abs() < 1e-9, "{cx:?} vs {u}");
+        // Violated through a_1: with the sign right the same state is admissible.
+        assert!(a1.abs() > 0.5, "{cx:?}");
+    }
+}
+
+/// A law that ignores the pending command (previous = 0, the k = 0 safe law)
+/// is UNSAFE on the delayed plant: at e = -4, a_1 = 8, g = 60, e+' = 10 > 4.
+/// a_1 keeps its full range in every box.
+#[test]
+fn ignoring_the_pending_command_is_unsafe() {
+    let r = run_delay("rust_ctl::safe", 0, opts(0));
+    assert!(
+        matches!(r.verdict, Verdict::Unsafe { .. }),
+        "{:?}",
+        r.verdict
+    );
+}
+
+// ---- affine enclosures ------------------------------------------------------
+
+/// `rust_ctl::tight` is SAFE with slack 0.2 (fixture docs). Intervals see
+/// `u = -e + 0.19 (g - 40)` as a range over a box, so they need boxes much
+/// smaller than the set; the affine form `l.z + d` is exact up to rounding,
+/// so a box closes whenever its LPs do. Affine mode must prove it with at
+/// least 10 times fewer boxes than the interval mode needs (or than the
+/// cap at which the interval mode gives up).
+#[test]
+fn affine_mode_closes_a_linear_law_with_far_fewer_boxes() {
+    let affine = run("rust_ctl::tight", true, opts(0));
+    assert_eq!(affine.verdict, Verdict::Safe, "{:?}", affine.notes);
+    assert!(stat(&affine, "cells_proved_affine") >= 1);
+    let interval = run(
+        "rust_ctl::tight",
+        true,
+        BnbOptions {
+            affine: false,
+            max_cells: 20_000,
+            ..opts(0)
+        },
+    );
+    assert!(
+        matches!(
+            interval.verdict,
+            Verdict::Safe | Verdict::Inconclusive { .. }
+        ),
+        "{:?}",
+        interval.verdict
+    );
+    assert_eq!(stat(&interval, "cells_proved_affine"), 0);
+    assert!(
+        stat(&interval, "cells") >= 10 * stat(&affine, "cells"),
+        "interval {} boxes, affine {}",
+        stat(&interval, "cells"),
+        stat(&affine, "cells")
+    );
+}
+
+/// `rust_ctl::tight_unsafe` (`e+ = 0.21 (g - 40)`: beyond 4 for g > 59.05,
+/// below -4 for g < 20.95) stays UNSAFE in affine mode.
+#[test]
+fn affine_mode_keeps_an_unsafe_linear_law_unsafe() {
+    let r = run("rust_ctl::tight_unsafe", true, opts(0));
+    let Verdict::Unsafe { counterexample: cx } = &r.verdict else {
+        panic!("{:?}", r.verdict)
+    };
+    assert!(cx.replayed);
+    let g = cx.state[2] - (cx.state[0] - cx.state[1]) / 2.0;
+    assert!(!(20.9..=59.1).contains(&g), "{cx:?}");
 }
 
 #[test]

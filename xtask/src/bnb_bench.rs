@@ -38,6 +38,7 @@ fn driver(manifest: &str, package: &str, function: Option<&str>) -> Result<Drive
         c.rust = Some(RustEntry {
             function: f.into(),
             generic: true,
+            previous: 0,
             line: 1,
         });
     }

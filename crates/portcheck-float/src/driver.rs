@@ -4,26 +4,50 @@
 //! stdout, so the checker (a separate process) never links the controller
 //! and a crash of the controller cannot take the checker down.
 //!
-//! Numbers are the 16 hex digits of the `f64` bits (exact both ways).
+//! Numbers are the 16 hex digits of the `f64` bits (exact both ways). A
+//! state has `n` coordinates (`v, v_T, h` and the previous commands
+//! `a_1..a_j` the entry point declares, [`serve`]'s `states`).
 //!
 //! | request | answer |
 //! |---|---|
 //! | `P v_d t_hd class` (class 0 car, 1 pedestrian) | `P` |
-//! | `F v v_T h` | `F cmd` or `E message` (a panic) |
-//! | `I S|E vlo vhi vtlo vthi hlo hhi` | `I lo hi paths` (enclosure), `A count` (ambiguous), `U op` (no sound interval version), `E message`, `N` (entry not generic) |
+//! | `F z_1 .. z_n` | `F cmd` or `E message` (a panic) |
+//! | `I S|E lo_1 hi_1 .. lo_n hi_n` | `I lo hi paths` (interval enclosure), `A count` (ambiguous), `U op` (no sound version), `E message`, `N` (entry not generic) |
+//! | `X S|E lo_1 hi_1 .. lo_n hi_n` | `L d_lo d_hi paths l_1 .. l_n` (affine enclosure: `cmd` in `l.z + [d_lo, d_hi]` on the box; NaN `d`: none), or `A`/`U`/`E`/`N` as for `I` |
 //!
 //! `S` evaluates once and answers `A` at the first ambiguous comparison;
 //! `E` runs every path of decisions (see [`crate::interval`]) and answers
 //! the union, or `A` when a path needs more than
 //! [`crate::interval::MAX_DECISIONS`] of them.
 
+use crate::affine::{self, Affine};
 use crate::interval::{self, Ambiguous, Interval, Mode, Unsupported};
 use crate::{Class, Params};
 use std::io::{BufRead, Write};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
-/// The shape of an entry point: `(v, v_T, h, params) -> command`.
-pub type Entry<T> = fn(T, T, T, &Params<T>) -> T;
+/// The shape of an entry point as the driver calls it: `(z, params) -> command`
+/// with `z = [v, v_T, h, a_1 .. a_j]`.
+pub type Entry<T> = fn(&[T], &Params<T>) -> T;
+
+/// An enclosure type: the value of one decision path joined with another's.
+trait Enclosing: Copy {
+    fn join(self, o: Self) -> Self;
+}
+impl Enclosing for Interval {
+    fn join(self, a: Interval) -> Interval {
+        if self.may_be_nan() || a.may_be_nan() {
+            Interval::anything()
+        } else {
+            Interval::new(self.lo().min(a.lo()), self.hi().max(a.hi()))
+        }
+    }
+}
+impl Enclosing for Affine {
+    fn join(self, a: Affine) -> Affine {
+        Affine::join(self, a)
+    }
+}
 
 pub fn hex(x: f64) -> String {
     format!("{:016x}", x.to_bits())
@@ -41,28 +65,27 @@ fn message(p: &(dyn std::any::Any + Send)) -> String {
         .replace('\n', " ")
 }
 
-enum Eval {
-    Enclosure(Interval, usize),
+enum Eval<T> {
+    Enclosure(T, usize),
     Ambiguous(usize),
     Unsupported(&'static str),
     Panic(String),
 }
 
-fn eval_interval(f: Entry<Interval>, z: [Interval; 3], p: &Params<Interval>, mode: Mode) -> Eval {
+fn eval<T: Enclosing>(f: Entry<T>, z: &[T], p: &Params<T>, mode: Mode) -> Eval<T> {
     let mut script = Some(Vec::new());
-    let mut hull: Option<Interval> = None;
+    let mut hull: Option<T> = None;
     let mut paths = 0;
     while let Some(s) = script {
         interval::begin(mode, s);
-        let r = catch_unwind(AssertUnwindSafe(|| f(z[0], z[1], z[2], p)));
+        let r = catch_unwind(AssertUnwindSafe(|| f(z, p)));
         let (taken, ambiguous) = interval::end();
         match r {
             Ok(a) => {
                 paths += 1;
                 hull = Some(match hull {
                     None => a,
-                    Some(h) if h.may_be_nan() || a.may_be_nan() => Interval::anything(),
-                    Some(h) => Interval::new(h.lo().min(a.lo()), h.hi().max(a.hi())),
+                    Some(h) => h.join(a),
                 });
             }
             Err(e) if e.downcast_ref::<Ambiguous>().is_some() => return Eval::Ambiguous(ambiguous),
@@ -81,8 +104,22 @@ fn eval_interval(f: Entry<Interval>, z: [Interval; 3], p: &Params<Interval>, mod
     Eval::Enclosure(hull.expect("one path ran"), paths)
 }
 
-/// Serve requests until stdin closes.
-pub fn serve(f64_entry: Entry<f64>, interval_entry: Option<Entry<Interval>>) {
+fn answer<T>(e: Eval<T>, ok: impl FnOnce(T, usize) -> String) -> String {
+    match e {
+        Eval::Enclosure(a, paths) => ok(a, paths),
+        Eval::Ambiguous(n) => format!("A {n}"),
+        Eval::Unsupported(op) => format!("U {op}"),
+        Eval::Panic(m) => format!("E {m}"),
+    }
+}
+
+/// Serve requests until stdin closes; a state has `states` coordinates.
+pub fn serve(
+    states: usize,
+    f64_entry: Entry<f64>,
+    interval_entry: Option<Entry<Interval>>,
+    affine_entry: Option<Entry<Affine>>,
+) {
     // Panics are answers here, not noise on stderr.
     std::panic::set_hook(Box::new(|_| {}));
     let stdin = std::io::stdin();
@@ -110,31 +147,48 @@ pub fn serve(f64_entry: Entry<f64>, interval_entry: Option<Entry<Interval>>) {
                 };
                 "P".to_string()
             }
-            (Some("F"), 3) => match catch_unwind(|| f64_entry(nums[0], nums[1], nums[2], &p64)) {
-                Ok(a) => format!("F {}", hex(a)),
-                Err(e) => format!("E {}", message(&*e)),
-            },
-            (Some("I"), _) if w.len() == 8 => {
+            (Some("F"), n) if n == states && w.len() == states + 1 => {
+                match catch_unwind(|| f64_entry(&nums, &p64)) {
+                    Ok(a) => format!("F {}", hex(a)),
+                    Err(e) => format!("E {}", message(&*e)),
+                }
+            }
+            (Some(kind @ ("I" | "X")), _) if w.len() == 2 + 2 * states => {
                 let mode = if w[1] == "E" {
                     Mode::Enumerate
                 } else {
                     Mode::Split
                 };
-                let nums: Vec<f64> = w[2..].iter().filter_map(|s| unhex(s)).collect();
-                match (interval_entry, nums.len()) {
-                    (None, _) => "N".into(),
-                    (Some(f), 6) => {
-                        let z = [0, 1, 2].map(|i| Interval::new(nums[2 * i], nums[2 * i + 1]));
-                        match eval_interval(f, z, &p64.cast(), mode) {
-                            Eval::Enclosure(a, paths) => {
-                                format!("I {} {} {paths}", hex(a.lo()), hex(a.hi()))
-                            }
-                            Eval::Ambiguous(n) => format!("A {n}"),
-                            Eval::Unsupported(op) => format!("U {op}"),
-                            Eval::Panic(m) => format!("E {m}"),
-                        }
+                let b: Vec<f64> = w[2..].iter().filter_map(|s| unhex(s)).collect();
+                let ok = b.len() == 2 * states && (0..states).all(|i| b[2 * i] <= b[2 * i + 1]);
+                let lo: Vec<f64> = (0..states)
+                    .map(|i| b.get(2 * i).copied().unwrap_or(0.0))
+                    .collect();
+                let hi: Vec<f64> = (0..states)
+                    .map(|i| b.get(2 * i + 1).copied().unwrap_or(0.0))
+                    .collect();
+                match (kind, interval_entry, affine_entry) {
+                    _ if !ok => format!("E bad request: {line}"),
+                    ("I", Some(f), _) => {
+                        let z: Vec<Interval> =
+                            (0..states).map(|i| Interval::new(lo[i], hi[i])).collect();
+                        answer(eval(f, &z, &p64.cast(), mode), |a, paths| {
+                            format!("I {} {} {paths}", hex(a.lo()), hex(a.hi()))
+                        })
                     }
-                    _ => format!("E bad request: {line}"),
+                    ("X", _, Some(f)) if states <= affine::MAX_SYMBOLS => {
+                        let z = affine::inputs(&lo, &hi);
+                        answer(eval(f, &z, &p64.cast(), mode), |a, paths| {
+                            match a.linear() {
+                                Some((l, d_lo, d_hi)) => {
+                                    let l: Vec<String> = l.iter().map(|x| hex(*x)).collect();
+                                    format!("L {} {} {paths} {}", hex(d_lo), hex(d_hi), l.join(" "))
+                                }
+                                None => format!("L {} {} {paths}", hex(f64::NAN), hex(f64::NAN)),
+                            }
+                        })
+                    }
+                    _ => "N".into(),
                 }
             }
             _ => format!("E bad request: {line}"),

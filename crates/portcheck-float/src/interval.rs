@@ -100,8 +100,8 @@ pub fn next_script(mut taken: Vec<bool>) -> Option<Vec<bool>> {
     None
 }
 
-/// An ambiguous two-way decision.
-fn decide() -> bool {
+/// An ambiguous two-way decision (shared with [`crate::affine`]).
+pub(crate) fn decide() -> bool {
     let d = CTX.with(|c| {
         let mut c = c.borrow_mut();
         c.ambiguous += 1;
@@ -128,7 +128,13 @@ fn decide() -> bool {
     }
 }
 
-fn unsupported(op: &'static str) -> ! {
+/// A three-way comparison that is not decided: counted, then unwinds.
+pub(crate) fn ambiguous_ordering() -> ! {
+    CTX.with(|c| c.borrow_mut().ambiguous += 1);
+    std::panic::panic_any(Ambiguous)
+}
+
+pub(crate) fn unsupported(op: &'static str) -> ! {
     std::panic::panic_any(Unsupported(op))
 }
 
@@ -271,8 +277,7 @@ impl PartialOrd for Interval {
                 return Some(Equal);
             }
         }
-        CTX.with(|c| c.borrow_mut().ambiguous += 1);
-        std::panic::panic_any(Ambiguous)
+        ambiguous_ordering()
     }
     fn lt(&self, o: &Interval) -> bool {
         self.lt2(*o)

@@ -12,14 +12,17 @@
 //! ```
 //!
 //! ships as `control::<f64>`; portcheck also instantiates it with
-//! [`Interval`], a sound enclosure type (outward rounding on every
-//! operation), and proves containment in the safe set by branch and bound.
+//! [`Interval`] and [`Affine`], sound enclosure types (outward rounding on
+//! every operation; the affine one keeps the dependency on the state), and
+//! proves containment in the safe set by branch and bound.
 //! A comparison whose outcome is not the same on the whole box does not pick
 //! a side: it stops the evaluation (see [`interval`]) and the box is split.
 
+pub mod affine;
 pub mod driver;
 pub mod interval;
 
+pub use affine::Affine;
 pub use interval::Interval;
 pub use num_traits::Float;
 
@@ -41,7 +44,7 @@ pub struct Params<T> {
 }
 
 impl<T: Float> Params<T> {
-    /// The same parameters in another float type (exact for `f64` -> [`Interval`]).
+    /// The same parameters in another float type (exact for `f64` -> [`Interval`], [`Affine`]).
     pub fn cast<U: Float>(&self) -> Params<U> {
         let c = |x: T| U::from(x).expect("a parameter is representable");
         Params {

@@ -1,0 +1,892 @@
+//! A sound affine-arithmetic type for `f64` code: the enclosure keeps the
+//! dependency of a value on the inputs, which intervals lose.
+//!
+//! An evaluation on a box starts with [`inputs`]: input `i` is
+//! `m_i + δ_i` with `|δ_i| <= ρ_i` (`m` a point of the box, `ρ` a radius
+//! that covers it; both thread-local). A value is
+//! `c + Σ a_i δ_i + e` with `|e| <= r`: for every state of the box, the
+//! value the `f64` run computes there lies in it. Each operation
+//!
+//! * computes the new `c`, `a` in `f64` and adds a bound on their rounding
+//!   (times `ρ_i` for a coefficient) to `r`;
+//! * adds the nonlinear remainder (products: `(P_x + r_x)(P_y + r_y)` with
+//!   `P = Σ |a_i| ρ_i`; `1/y`, `min`, `max`: a linear relaxation with its
+//!   error band, valid for every slope);
+//! * adds the rounding of the operation in the `f64` run itself
+//!   (`ε |value| + tiny`, bounded over the whole range), except for exact
+//!   operations (negation, `min`/`max`, which return an operand).
+//!
+//! Every bound is rounded upward, so by induction the `f64` value at every
+//! state of the box lies in the form. Non-finite intermediate results make
+//! the value *anything* (NaN included), which propagates, as for
+//! [`Interval`].
+//!
+//! **Comparisons** follow the discipline of [`crate::interval`]: decided
+//! only when the range of `x - y` (an affine form: tighter than comparing
+//! two ranges) excludes the other outcome; otherwise a decision of the
+//! shared thread-local script ([`crate::interval::Mode`]), i.e. the box is
+//! split or both sides are run. Operations without a sound enclosure are
+//! [`crate::interval::Unsupported`] (the same list as for [`Interval`]);
+//! `sqrt`, `floor`, `ceil`, `round`, `trunc`, `signum` go through
+//! [`Interval`] (sound, but the result loses its linear part).
+
+use crate::interval::{self, next_down, next_up, Interval};
+use num_traits::{Float, Num, NumCast, One, ToPrimitive, Zero};
+use std::cell::RefCell;
+use std::num::FpCategory;
+use std::ops::{Add, Div, Mul, Neg, Rem, Sub};
+
+/// Most inputs (noise symbols) of one evaluation: `(v, v_T, h)` and up to
+/// nine previous commands.
+pub const MAX_SYMBOLS: usize = 12;
+
+const EPS: f64 = f64::EPSILON;
+/// Bound on an absolute rounding error below the normal range.
+const TINY: f64 = f64::MIN_POSITIVE;
+
+/// `c + Σ a_i δ_i + [-r, r]` (`c` NaN: anything; `c` infinite with `a = 0`,
+/// `r = 0`: that infinite point).
+#[derive(Debug, Clone, Copy)]
+pub struct Affine {
+    c: f64,
+    a: [f64; MAX_SYMBOLS],
+    r: f64,
+}
+
+struct Symbols {
+    n: usize,
+    mid: [f64; MAX_SYMBOLS],
+    rad: [f64; MAX_SYMBOLS],
+}
+
+thread_local! {
+    static SYM: RefCell<Symbols> = const {
+        RefCell::new(Symbols { n: 0, mid: [0.0; MAX_SYMBOLS], rad: [0.0; MAX_SYMBOLS] })
+    };
+}
+
+fn rad() -> [f64; MAX_SYMBOLS] {
+    SYM.with(|s| s.borrow().rad)
+}
+
+/// Upward-rounded `x + y` and `x * y` (non-negative operands).
+fn up_add(x: f64, y: f64) -> f64 {
+    next_up(x + y)
+}
+fn up_mul(x: f64, y: f64) -> f64 {
+    next_up(x * y)
+}
+
+/// The affine inputs of a box `[lo, hi]` (at most [`MAX_SYMBOLS`]
+/// coordinates); sets the thread's noise symbols for the evaluation.
+pub fn inputs(lo: &[f64], hi: &[f64]) -> Vec<Affine> {
+    assert!(lo.len() == hi.len() && lo.len() <= MAX_SYMBOLS);
+    SYM.with(|s| {
+        let mut s = s.borrow_mut();
+        s.n = lo.len();
+        s.mid = [0.0; MAX_SYMBOLS];
+        s.rad = [0.0; MAX_SYMBOLS];
+        for i in 0..lo.len() {
+            assert!(lo[i] <= hi[i], "empty box");
+            let m = (lo[i] + (hi[i] - lo[i]) / 2.0).clamp(lo[i], hi[i]);
+            s.mid[i] = m;
+            s.rad[i] = next_up((hi[i] - m).max(m - lo[i]));
+        }
+        (0..lo.len())
+            .map(|i| {
+                let mut a = [0.0; MAX_SYMBOLS];
+                a[i] = 1.0;
+                Affine {
+                    c: s.mid[i],
+                    a,
+                    r: 0.0,
+                }
+            })
+            .collect()
+    })
+}
+
+impl Affine {
+    pub fn point(x: f64) -> Affine {
+        if x.is_nan() {
+            return Affine::anything();
+        }
+        Affine {
+            c: x,
+            a: [0.0; MAX_SYMBOLS],
+            r: 0.0,
+        }
+    }
+    /// Any value, NaN included.
+    pub fn anything() -> Affine {
+        Affine {
+            c: f64::NAN,
+            a: [0.0; MAX_SYMBOLS],
+            r: f64::NAN,
+        }
+    }
+    pub fn may_be_nan(&self) -> bool {
+        self.c.is_nan()
+    }
+    fn is_point(&self) -> bool {
+        !self.may_be_nan() && self.r == 0.0 && self.a.iter().all(|x| *x == 0.0)
+    }
+    fn is_finite_form(&self) -> bool {
+        self.c.is_finite() && self.r.is_finite() && self.a.iter().all(|x| x.is_finite())
+    }
+    /// `P + r`: the largest distance from `c` (rounded up).
+    fn spread(&self) -> f64 {
+        let rad = rad();
+        let mut p = self.r;
+        for (a, r) in self.a.iter().zip(&rad) {
+            p = up_add(p, up_mul(a.abs(), *r));
+        }
+        p
+    }
+    /// The range over the box (NaN end points: anything).
+    pub fn range(&self) -> (f64, f64) {
+        if self.may_be_nan() {
+            return (f64::NAN, f64::NAN);
+        }
+        if self.is_point() {
+            return (self.c, self.c);
+        }
+        let s = self.spread();
+        (next_down(self.c - s), next_up(self.c + s))
+    }
+    pub fn to_interval(&self) -> Interval {
+        match self.range() {
+            (lo, _) if lo.is_nan() => Interval::anything(),
+            (lo, hi) => Interval::new(lo, hi),
+        }
+    }
+    /// The interval as a form without linear part.
+    pub fn from_interval(i: Interval) -> Affine {
+        if i.may_be_nan() || !i.lo().is_finite() || !i.hi().is_finite() {
+            if i.lo() == i.hi() && !i.may_be_nan() {
+                return Affine::point(i.lo());
+            }
+            return Affine::anything();
+        }
+        let c = (i.lo() + (i.hi() - i.lo()) / 2.0).clamp(i.lo(), i.hi());
+        let r = next_up((i.hi() - c).max(c - i.lo()));
+        Affine {
+            c,
+            a: [0.0; MAX_SYMBOLS],
+            r,
+        }
+    }
+    /// In the state coordinates: the value lies in `l.z + [d_lo, d_hi]` for
+    /// every `z` of the box (`l` has one entry per input). `None`: anything
+    /// or not finite.
+    pub fn linear(&self) -> Option<(Vec<f64>, f64, f64)> {
+        if !self.is_finite_form() {
+            return None;
+        }
+        let (n, mid) = SYM.with(|s| {
+            let s = s.borrow();
+            (s.n, s.mid)
+        });
+        // d = c - Σ a_i m_i ± r, with outward rounding.
+        let mut d = Interval::point(self.c);
+        for i in 0..n {
+            d = d - Interval::point(self.a[i]) * Interval::point(mid[i]);
+        }
+        d = d + Interval::new(-self.r, self.r);
+        if d.may_be_nan() || !d.lo().is_finite() || !d.hi().is_finite() {
+            return None;
+        }
+        Some((self.a[..n].to_vec(), d.lo(), d.hi()))
+    }
+
+    /// `α x + β y + γ + [-extra, extra]` in the reals (no rounding of the
+    /// `f64` run added), with the rounding of this computation bounded.
+    fn combine(alpha: f64, x: &Affine, beta: f64, y: &Affine, gamma: f64, extra: f64) -> Affine {
+        if x.may_be_nan() || y.may_be_nan() || !x.is_finite_form() || !y.is_finite_form() {
+            return Affine::anything();
+        }
+        let rad = rad();
+        // Three roundings per quantity, each at most EPS/2 of a partial sum
+        // bounded by |αp| + |βq| + |γ|: 4 EPS of that sum is a safe bound.
+        let err = |p: f64, q: f64, g: f64| -> f64 {
+            let s = up_add(
+                up_add(up_mul(alpha.abs(), p.abs()), up_mul(beta.abs(), q.abs())),
+                g.abs(),
+            );
+            up_add(up_mul(4.0 * EPS, s), 3.0 * TINY)
+        };
+        let c = alpha * x.c + beta * y.c + gamma;
+        let mut r = up_add(
+            up_add(up_mul(alpha.abs(), x.r), up_mul(beta.abs(), y.r)),
+            up_add(extra, err(x.c, y.c, gamma)),
+        );
+        let mut a = [0.0; MAX_SYMBOLS];
+        for i in 0..MAX_SYMBOLS {
+            if x.a[i] == 0.0 && y.a[i] == 0.0 {
+                continue;
+            }
+            a[i] = alpha * x.a[i] + beta * y.a[i];
+            r = up_add(r, up_mul(err(x.a[i], y.a[i], 0.0), rad[i]));
+        }
+        let out = Affine { c, a, r };
+        if out.is_finite_form() {
+            out
+        } else {
+            Affine::anything()
+        }
+    }
+
+    /// The rounding of one `f64` operation whose exact result is enclosed by `self`.
+    fn rounded(self) -> Affine {
+        if self.may_be_nan() || self.is_point() && !self.c.is_finite() {
+            return self;
+        }
+        if !self.is_finite_form() {
+            return Affine::anything();
+        }
+        let mag = up_add(self.c.abs(), self.spread());
+        Affine {
+            r: up_add(self.r, up_add(up_mul(EPS, mag), TINY)),
+            ..self
+        }
+    }
+
+    /// Exact-real product (the rounding of the `f64` run not added).
+    fn mul_real(self, o: Affine) -> Affine {
+        if self.is_point() && o.is_point() {
+            let (lo, hi) = (self.c * o.c, self.c * o.c);
+            if !lo.is_finite() {
+                return Affine::point(lo);
+            }
+            let e = up_add(up_mul(EPS, lo.abs()), TINY);
+            return Affine {
+                c: lo.min(hi),
+                a: [0.0; MAX_SYMBOLS],
+                r: e,
+            };
+        }
+        if !self.is_finite_form() || !o.is_finite_form() {
+            return Affine::from_interval(self.to_interval() * o.to_interval());
+        }
+        // xy = c_y X + c_x Y - c_x c_y + (L_x + e_x)(L_y + e_y)
+        let cc = self.c * o.c;
+        let cc_err = up_add(up_mul(EPS, cc.abs()), TINY);
+        let rem = up_mul(self.spread(), o.spread());
+        Affine::combine(o.c, &self, self.c, &o, -cc, up_add(rem, cc_err))
+    }
+
+    /// Exact-real `1/self` (min-range linearisation; anything if the range holds 0).
+    fn recip_real(self) -> Affine {
+        let (lo, hi) = self.range();
+        if lo.is_nan() || !(lo > 0.0 || hi < 0.0) {
+            return Affine::anything();
+        }
+        if self.is_point() {
+            let q = 1.0 / self.c;
+            return Affine {
+                c: q,
+                a: [0.0; MAX_SYMBOLS],
+                r: up_add(up_mul(EPS, q.abs()), TINY),
+            };
+        }
+        if hi < 0.0 {
+            return -(-self).recip_real();
+        }
+        if !hi.is_finite() {
+            return Affine::from_interval(Interval::one() / self.to_interval());
+        }
+        // 1/t = α t + g(t), g convex on t > 0: g >= 2 sqrt(-α) (AM-GM) and
+        // g <= max(g(lo), g(hi)); valid for the α actually used.
+        let alpha = -1.0 / (hi * hi);
+        if !(alpha < 0.0) || !alpha.is_finite() {
+            return Affine::from_interval(Interval::one() / self.to_interval());
+        }
+        let g = |t: f64| {
+            (Interval::one() / Interval::point(t) - Interval::point(alpha) * Interval::point(t))
+                .hi()
+        };
+        let g_hi = g(lo).max(g(hi));
+        let g_lo = next_down(next_down((-alpha).sqrt()) * 2.0);
+        if !(g_lo <= g_hi) || !g_hi.is_finite() {
+            return Affine::from_interval(Interval::one() / self.to_interval());
+        }
+        let gc = (g_lo + (g_hi - g_lo) / 2.0).clamp(g_lo, g_hi);
+        let gr = next_up((g_hi - gc).max(gc - g_lo));
+        Affine::combine(alpha, &self, 0.0, &Affine::zero(), gc, gr)
+    }
+
+    /// Range of `self - o` in the reals.
+    fn diff_range(&self, o: &Affine) -> (f64, f64) {
+        if self.is_point() && o.is_point() {
+            let d = Interval::point(self.c) - Interval::point(o.c);
+            return (d.lo(), d.hi());
+        }
+        let (a, b) = (self.range(), o.range());
+        if !(self.is_finite_form() && o.is_finite_form()) {
+            // Infinite points: compare the ranges.
+            if a.0.is_nan() || b.0.is_nan() {
+                return (f64::NAN, f64::NAN);
+            }
+            return (
+                (Interval::point(a.0) - Interval::point(b.1)).lo(),
+                (Interval::point(a.1) - Interval::point(b.0)).hi(),
+            );
+        }
+        Affine::combine(1.0, self, -1.0, o, 0.0, 0.0).range()
+    }
+
+    fn lt2(&self, o: &Affine) -> bool {
+        let (l, u) = self.diff_range(o);
+        if l.is_nan() {
+            interval::decide()
+        } else if u < 0.0 {
+            true
+        } else if l >= 0.0 {
+            false
+        } else {
+            interval::decide()
+        }
+    }
+    fn le2(&self, o: &Affine) -> bool {
+        let (l, u) = self.diff_range(o);
+        if l.is_nan() {
+            interval::decide()
+        } else if u <= 0.0 {
+            true
+        } else if l > 0.0 {
+            false
+        } else {
+            interval::decide()
+        }
+    }
+
+    /// Join with another path's value: the linear part of `self`, a band
+    /// covering both.
+    pub fn join(self, o: Affine) -> Affine {
+        if self.may_be_nan() || o.may_be_nan() || !self.is_finite_form() || !o.is_finite_form() {
+            return Affine::anything();
+        }
+        // o = self.L + (o - self.L): the second part's range.
+        let lin = Affine {
+            c: 0.0,
+            r: 0.0,
+            ..self
+        };
+        let (ol, oh) = Affine::combine(1.0, &o, -1.0, &lin, 0.0, 0.0).range();
+        let (sl, sh) = (next_down(self.c - self.r), next_up(self.c + self.r));
+        let (lo, hi) = (ol.min(sl), oh.max(sh));
+        let band = Affine::from_interval(Interval::new(lo, hi));
+        Affine {
+            c: band.c,
+            r: band.r,
+            ..self
+        }
+    }
+
+    /// `max` of the two `f64` values (one of them, no rounding): with
+    /// `d = x - y` in `[l, u]`, `max = y + relu(d)` and
+    /// `relu(d) - λ d` lies in `[0, max(-λ l, (1 - λ) u)]` for any `λ` in `[0, 1]`.
+    fn max_real(self, o: Affine) -> Affine {
+        if self.may_be_nan() || o.may_be_nan() {
+            return Affine::anything();
+        }
+        let (l, u) = self.diff_range(&o);
+        if l.is_nan() {
+            return Affine::anything();
+        }
+        if l >= 0.0 {
+            return self;
+        }
+        if u <= 0.0 {
+            return o;
+        }
+        if !(self.is_finite_form() && o.is_finite_form()) {
+            return Affine::from_interval(self.to_interval().max(o.to_interval()));
+        }
+        let lambda = (u / (u - l)).clamp(0.0, 1.0);
+        let mu = up_mul(lambda, -l).max(up_mul(next_up(1.0 - lambda), u));
+        let d = Affine::combine(1.0, &self, -1.0, &o, 0.0, 0.0);
+        let half = next_up(mu / 2.0);
+        Affine::combine(1.0, &o, lambda, &d, half, half)
+    }
+}
+
+impl PartialEq for Affine {
+    fn eq(&self, o: &Affine) -> bool {
+        if self.is_point() && o.is_point() {
+            return self.c == o.c;
+        }
+        let (l, u) = self.diff_range(o);
+        if !l.is_nan() && (l > 0.0 || u < 0.0) {
+            return false;
+        }
+        interval::decide()
+    }
+}
+
+impl PartialOrd for Affine {
+    fn partial_cmp(&self, o: &Affine) -> Option<std::cmp::Ordering> {
+        use std::cmp::Ordering::*;
+        if self.is_point() && o.is_point() {
+            return self
+                .c
+                .partial_cmp(&o.c)
+                .or_else(|| interval::ambiguous_ordering());
+        }
+        let (l, u) = self.diff_range(o);
+        if !l.is_nan() {
+            if u < 0.0 {
+                return Some(Less);
+            }
+            if l > 0.0 {
+                return Some(Greater);
+            }
+        }
+        interval::ambiguous_ordering()
+    }
+    fn lt(&self, o: &Affine) -> bool {
+        self.lt2(o)
+    }
+    fn le(&self, o: &Affine) -> bool {
+        self.le2(o)
+    }
+    fn gt(&self, o: &Affine) -> bool {
+        o.lt2(self)
+    }
+    fn ge(&self, o: &Affine) -> bool {
+        o.le2(self)
+    }
+}
+
+impl Add for Affine {
+    type Output = Affine;
+    fn add(self, o: Affine) -> Affine {
+        if self.is_point() && o.is_point() {
+            return Affine::from_interval(self.to_interval() + o.to_interval());
+        }
+        Affine::combine(1.0, &self, 1.0, &o, 0.0, 0.0).rounded()
+    }
+}
+impl Sub for Affine {
+    type Output = Affine;
+    fn sub(self, o: Affine) -> Affine {
+        if self.is_point() && o.is_point() {
+            return Affine::from_interval(self.to_interval() - o.to_interval());
+        }
+        Affine::combine(1.0, &self, -1.0, &o, 0.0, 0.0).rounded()
+    }
+}
+impl Mul for Affine {
+    type Output = Affine;
+    fn mul(self, o: Affine) -> Affine {
+        if self.is_point() && o.is_point() {
+            return Affine::from_interval(self.to_interval() * o.to_interval());
+        }
+        // By a point: no remainder.
+        if o.is_point() && o.c.is_finite() {
+            return Affine::combine(o.c, &self, 0.0, &Affine::zero(), 0.0, 0.0).rounded();
+        }
+        if self.is_point() && self.c.is_finite() {
+            return Affine::combine(self.c, &o, 0.0, &Affine::zero(), 0.0, 0.0).rounded();
+        }
+        self.mul_real(o).rounded()
+    }
+}
+impl Div for Affine {
+    type Output = Affine;
+    fn div(self, o: Affine) -> Affine {
+        if self.is_point() && o.is_point() {
+            return Affine::from_interval(self.to_interval() / o.to_interval());
+        }
+        let (lo, hi) = o.range();
+        if lo.is_nan() || !(lo > 0.0 || hi < 0.0) {
+            return Affine::anything();
+        }
+        if o.is_point() {
+            // x / p: each part divided, the rounding bounded relative to the quotient.
+            let q = 1.0 / o.c;
+            let rel = up_add(up_mul(4.0 * EPS, q.abs()), TINY);
+            let base = Affine::combine(q, &self, 0.0, &Affine::zero(), 0.0, 0.0);
+            let extra = up_mul(rel, self.spread().max(self.c.abs()) * 2.0);
+            return Affine {
+                r: up_add(base.r, extra),
+                ..base
+            }
+            .rounded()
+            .check();
+        }
+        self.mul_real(o.recip_real()).rounded()
+    }
+}
+impl Affine {
+    fn check(self) -> Affine {
+        if self.is_finite_form() || self.may_be_nan() {
+            self
+        } else {
+            Affine::anything()
+        }
+    }
+}
+impl Rem for Affine {
+    type Output = Affine;
+    fn rem(self, _: Affine) -> Affine {
+        interval::unsupported("% (remainder)")
+    }
+}
+impl Neg for Affine {
+    type Output = Affine;
+    fn neg(self) -> Affine {
+        let mut a = self.a;
+        for x in a.iter_mut() {
+            *x = -*x;
+        }
+        Affine {
+            c: -self.c,
+            a,
+            r: self.r,
+        }
+    }
+}
+
+impl Zero for Affine {
+    fn zero() -> Affine {
+        Affine::point(0.0)
+    }
+    fn is_zero(&self) -> bool {
+        *self == Affine::zero()
+    }
+}
+impl One for Affine {
+    fn one() -> Affine {
+        Affine::point(1.0)
+    }
+}
+impl Num for Affine {
+    type FromStrRadixErr = num_traits::ParseFloatError;
+    fn from_str_radix(s: &str, radix: u32) -> Result<Affine, Self::FromStrRadixErr> {
+        Interval::from_str_radix(s, radix).map(Affine::from_interval)
+    }
+}
+impl ToPrimitive for Affine {
+    fn to_i64(&self) -> Option<i64> {
+        self.to_f64().and_then(|x| x.to_i64())
+    }
+    fn to_u64(&self) -> Option<u64> {
+        self.to_f64().and_then(|x| x.to_u64())
+    }
+    fn to_f64(&self) -> Option<f64> {
+        if self.is_point() {
+            Some(self.c)
+        } else {
+            interval::unsupported("conversion of a non-degenerate enclosure to a primitive")
+        }
+    }
+    fn to_f32(&self) -> Option<f32> {
+        interval::unsupported("conversion to f32")
+    }
+}
+impl NumCast for Affine {
+    fn from<N: ToPrimitive>(n: N) -> Option<Affine> {
+        n.to_f64().map(Affine::point)
+    }
+}
+
+/// Through [`Interval`]: sound, without a linear part.
+fn via(x: Affine, f: impl Fn(Interval) -> Interval) -> Affine {
+    Affine::from_interval(f(x.to_interval()))
+}
+
+impl Float for Affine {
+    fn nan() -> Affine {
+        Affine::anything()
+    }
+    fn infinity() -> Affine {
+        Affine::point(f64::INFINITY)
+    }
+    fn neg_infinity() -> Affine {
+        Affine::point(f64::NEG_INFINITY)
+    }
+    fn neg_zero() -> Affine {
+        Affine::point(-0.0)
+    }
+    fn min_value() -> Affine {
+        Affine::point(f64::MIN)
+    }
+    fn min_positive_value() -> Affine {
+        Affine::point(f64::MIN_POSITIVE)
+    }
+    fn epsilon() -> Affine {
+        Affine::point(f64::EPSILON)
+    }
+    fn max_value() -> Affine {
+        Affine::point(f64::MAX)
+    }
+    fn is_nan(self) -> bool {
+        if self.may_be_nan() {
+            interval::decide()
+        } else {
+            false
+        }
+    }
+    fn is_infinite(self) -> bool {
+        self.to_interval().is_infinite()
+    }
+    fn is_finite(self) -> bool {
+        self.to_interval().is_finite()
+    }
+    fn is_normal(self) -> bool {
+        self.to_interval().is_normal()
+    }
+    fn classify(self) -> FpCategory {
+        interval::unsupported("classify")
+    }
+    fn floor(self) -> Affine {
+        via(self, Interval::floor)
+    }
+    fn ceil(self) -> Affine {
+        via(self, Interval::ceil)
+    }
+    fn round(self) -> Affine {
+        via(self, Interval::round)
+    }
+    fn trunc(self) -> Affine {
+        via(self, Interval::trunc)
+    }
+    fn fract(self) -> Affine {
+        interval::unsupported("fract")
+    }
+    fn abs(self) -> Affine {
+        self.max_real(-self)
+    }
+    fn signum(self) -> Affine {
+        via(self, Interval::signum)
+    }
+    fn is_sign_positive(self) -> bool {
+        self.to_interval().is_sign_positive()
+    }
+    fn is_sign_negative(self) -> bool {
+        !self.is_sign_positive()
+    }
+    /// `f64::mul_add` rounds once; product then sum (two roundings) encloses it.
+    fn mul_add(self, a: Affine, b: Affine) -> Affine {
+        self * a + b
+    }
+    fn recip(self) -> Affine {
+        Affine::one() / self
+    }
+    fn powi(self, n: i32) -> Affine {
+        if n == 0 {
+            return Affine::one();
+        }
+        let mut r = self;
+        for _ in 1..n.unsigned_abs() {
+            r = r * self;
+        }
+        if n < 0 {
+            r.recip()
+        } else {
+            r
+        }
+    }
+    fn powf(self, _: Affine) -> Affine {
+        interval::unsupported("powf")
+    }
+    fn sqrt(self) -> Affine {
+        via(self, Interval::sqrt)
+    }
+    fn exp(self) -> Affine {
+        interval::unsupported("exp")
+    }
+    fn exp2(self) -> Affine {
+        interval::unsupported("exp2")
+    }
+    fn ln(self) -> Affine {
+        interval::unsupported("ln")
+    }
+    fn log(self, _: Affine) -> Affine {
+        interval::unsupported("log")
+    }
+    fn log2(self) -> Affine {
+        interval::unsupported("log2")
+    }
+    fn log10(self) -> Affine {
+        interval::unsupported("log10")
+    }
+    fn max(self, o: Affine) -> Affine {
+        self.max_real(o)
+    }
+    fn min(self, o: Affine) -> Affine {
+        -((-self).max_real(-o))
+    }
+    /// Monotone in `self`: no comparison needed (the default would compare).
+    fn clamp(self, lo: Affine, hi: Affine) -> Affine {
+        self.max(lo).min(hi)
+    }
+    fn abs_sub(self, o: Affine) -> Affine {
+        (self - o).max(Affine::zero())
+    }
+    fn cbrt(self) -> Affine {
+        interval::unsupported("cbrt")
+    }
+    fn hypot(self, o: Affine) -> Affine {
+        (self * self + o * o).sqrt()
+    }
+    fn sin(self) -> Affine {
+        interval::unsupported("sin")
+    }
+    fn cos(self) -> Affine {
+        interval::unsupported("cos")
+    }
+    fn tan(self) -> Affine {
+        interval::unsupported("tan")
+    }
+    fn asin(self) -> Affine {
+        interval::unsupported("asin")
+    }
+    fn acos(self) -> Affine {
+        interval::unsupported("acos")
+    }
+    fn atan(self) -> Affine {
+        interval::unsupported("atan")
+    }
+    fn atan2(self, _: Affine) -> Affine {
+        interval::unsupported("atan2")
+    }
+    fn sin_cos(self) -> (Affine, Affine) {
+        interval::unsupported("sin_cos")
+    }
+    fn exp_m1(self) -> Affine {
+        interval::unsupported("exp_m1")
+    }
+    fn ln_1p(self) -> Affine {
+        interval::unsupported("ln_1p")
+    }
+    fn sinh(self) -> Affine {
+        interval::unsupported("sinh")
+    }
+    fn cosh(self) -> Affine {
+        interval::unsupported("cosh")
+    }
+    fn tanh(self) -> Affine {
+        interval::unsupported("tanh")
+    }
+    fn asinh(self) -> Affine {
+        interval::unsupported("asinh")
+    }
+    fn acosh(self) -> Affine {
+        interval::unsupported("acosh")
+    }
+    fn atanh(self) -> Affine {
+        interval::unsupported("atanh")
+    }
+    fn integer_decode(self) -> (u64, i16, i8) {
+        interval::unsupported("integer_decode")
+    }
+    fn to_degrees(self) -> Affine {
+        interval::unsupported("to_degrees")
+    }
+    fn to_radians(self) -> Affine {
+        interval::unsupported("to_radians")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::interval::{begin, end, Ambiguous, Mode};
+
+    fn rng(seed: &mut u64) -> f64 {
+        *seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (*seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// A program mixing every supported kind of operation.
+    fn program<T: Float>(x: T, y: T, z: T) -> T {
+        let k = |v: f64| T::from(v).unwrap();
+        let a = (x - y) * k(0.3) + z / k(3.0);
+        let b = a * x - y.max(z) + (x * x - y).min(k(1.5) * z);
+        // A divisor whose range holds 0 would be anything (sound, tested below).
+        let c = b / (z + k(10.0)) + (x - z).abs();
+        (c.mul_add(k(0.7), y) - k(1e-3) * x.powi(3)).clamp(k(-50.0), k(40.0))
+    }
+
+    /// For every sampled point of random boxes, the `f64` result lies in the
+    /// affine form's `l.z + [d_lo, d_hi]` and in its range.
+    #[test]
+    fn encloses_f64_results_at_every_point() {
+        let mut seed = 11u64;
+        for _ in 0..400 {
+            let mut lo = [0.0; 3];
+            let mut hi = [0.0; 3];
+            for i in 0..3 {
+                let (a, b) = (rng(&mut seed) * 8.0 - 4.0, rng(&mut seed) * 8.0 - 4.0);
+                let w = if rng(&mut seed) < 0.2 { 1e-9 } else { 1.0 };
+                lo[i] = a.min(b) * w;
+                hi[i] = a.max(b) * w;
+            }
+            let z = inputs(&lo, &hi);
+            begin(Mode::Enumerate, vec![]);
+            let f = program(z[0], z[1], z[2]);
+            let (r_lo, r_hi) = f.range();
+            let (l, d_lo, d_hi) = f.linear().expect("finite");
+            for _ in 0..50 {
+                let p: Vec<f64> = (0..3)
+                    .map(|i| (lo[i] + (hi[i] - lo[i]) * rng(&mut seed)).clamp(lo[i], hi[i]))
+                    .collect();
+                let v = program(p[0], p[1], p[2]);
+                assert!(
+                    r_lo <= v && v <= r_hi,
+                    "{v} not in [{r_lo}, {r_hi}] at {p:?}"
+                );
+                // l.z + d, evaluated with intervals so that the test itself is exact.
+                let mut s = Interval::new(d_lo, d_hi);
+                for i in 0..3 {
+                    s = s + Interval::point(l[i]) * Interval::point(p[i]);
+                }
+                assert!(s.lo() <= v && v <= s.hi(), "{v} not in {s:?} at {p:?}");
+            }
+        }
+    }
+
+    /// A linear expression keeps its exact slopes (interval arithmetic would
+    /// lose `x - x`); the band stays at rounding size.
+    #[test]
+    fn keeps_the_dependency_on_the_state() {
+        let z = inputs(&[0.0, 10.0], &[4.0, 20.0]);
+        let f = (z[0] - z[1] * Affine::point(0.5)) + z[1] * Affine::point(0.5) - z[0];
+        let (lo, hi) = f.range();
+        assert!(lo <= 0.0 && hi >= 0.0 && hi - lo < 1e-12, "[{lo}, {hi}]");
+        let g = z[0] * Affine::point(2.0) - z[1];
+        let (l, d_lo, d_hi) = g.linear().unwrap();
+        assert_eq!(l, vec![2.0, -1.0]);
+        assert!(d_lo <= 0.0 && d_hi >= 0.0 && d_hi - d_lo < 1e-12);
+        let iv = Interval::new(0.0, 4.0) - Interval::new(0.0, 4.0);
+        assert!(iv.hi() - iv.lo() >= 8.0);
+    }
+
+    /// Comparisons decide on the range of the difference and never pick a side.
+    #[test]
+    fn ambiguous_comparisons_never_pick_a_side() {
+        let z = inputs(&[1.0, 1.0], &[3.0, 3.0]);
+        begin(Mode::Split, vec![]);
+        // x + 1 > x on the whole box although the ranges [2, 4] and [1, 3] overlap.
+        assert!(z[0] + Affine::one() > z[0]);
+        assert!(!(z[0] < Affine::point(0.5)));
+        let r = std::panic::catch_unwind(|| z[0] < z[1]);
+        assert!(r.unwrap_err().downcast_ref::<Ambiguous>().is_some());
+        assert_eq!(end().1, 1);
+        let r = std::panic::catch_unwind(|| z[0].partial_cmp(&Affine::point(2.0)));
+        assert!(r.unwrap_err().downcast_ref::<Ambiguous>().is_some());
+        let r = std::panic::catch_unwind(|| z[0].exp());
+        assert_eq!(
+            r.unwrap_err()
+                .downcast_ref::<crate::interval::Unsupported>(),
+            Some(&crate::interval::Unsupported("exp"))
+        );
+        // Division by a form whose range holds 0: anything.
+        let z = inputs(&[-1.0], &[1.0]);
+        assert!((Affine::one() / z[0]).may_be_nan());
+    }
+}
