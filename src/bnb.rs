@@ -34,8 +34,9 @@
 //! affine arithmetic (`portcheck_float::Affine`, one noise symbol per
 //! state coordinate it reads): every `f64` command on the box lies in
 //! `l.z + [d_lo, d_hi]`, so the dependency between state and command is
-//! kept. If that band lies inside the actuator range (then saturation is
-//! the identity on the box; elsewhere only the interval test applies), LPs
+//! kept. If that band lies inside the actuator range at every state of
+//! box ∩ S (rigorous LP bounds on `l.z`; then saturation is the identity
+//! there; elsewhere only the interval test applies), LPs
 //! give the widest `[lo_d, hi_d]` such that every saturated command `u`
 //! with `u - l.z` in it is admissible on the whole box ∩ S (each binding
 //! lifted row becomes `(coef + cmd l).z + cmd d <= rhs`, bounded rigorously:
@@ -49,7 +50,7 @@
 //! every box, and the LPs range over the full state. State-only rows of
 //! `S` hold by its certificate (as in the C checker).
 
-use crate::cells::{box_max, Geometry, Outcome, Requirement};
+use crate::cells::{Geometry, Outcome, Requirement};
 use crate::check::JobResult;
 use crate::controller::Params;
 use crate::falsify::Rng;
@@ -511,10 +512,11 @@ impl Engine<'_> {
         let n = self.job.model.n;
         let mut l = vec![0.0; n];
         l[..l_read.len()].copy_from_slice(&l_read);
-        // Saturation is the identity only if the whole band is in the actuator range.
+        // Saturation is the identity only if the band is in the actuator range
+        // at every state of box ∩ S (rigorous LP bounds on l.z there).
         let neg: Vec<f64> = l.iter().map(|x| -x).collect();
-        let c_hi = harness::next_up(d_hi + box_max(&l, lo, hi));
-        let c_lo = harness::next_down(d_lo - box_max(&neg, lo, hi));
+        let c_hi = harness::next_up(d_hi + self.geo.max_over_cell(&l, lo, hi));
+        let c_lo = harness::next_down(d_lo - self.geo.max_over_cell(&neg, lo, hi));
         let (a_min, a_max) = (self.geo.adm.a_min, self.geo.adm.a_max);
         if !(c_lo >= a_min && c_hi <= a_max) {
             return Err(format!(

@@ -261,6 +261,17 @@ impl<'a> Geometry<'a> {
         }
     }
 
+    /// Rigorous upper bound on `c.z` over the box ∩ `S` (the box bound if the LP fails).
+    pub fn max_over_cell(&self, c: &[f64], lo: &[f64], hi: &[f64]) -> f64 {
+        let mut u = box_max(c, lo, hi);
+        let (rows, rhs) = self.cell_rows(lo, hi);
+        self.lps.fetch_add(1, Ordering::Relaxed);
+        if let lp::Outcome::Optimal { dual, .. } = lp::maximize(c, &rows, &rhs) {
+            u = u.min(lp::upper_bound(c, &rows, &rhs, &dual, lo, hi));
+        }
+        u
+    }
+
     /// The widest `[lo_d, hi_d]` such that every saturated command `u` with
     /// `u - l.z` in it is admissible on the whole cell, for the binding rows
     /// (rigorous LP bounds, directed rounding; the rest admit any command).

@@ -975,6 +975,29 @@ t_hd_s = [1.8]
             ),
         );
         assert!(!read("acc-demo", &m).unwrap().rust.unwrap().generic);
+        assert_eq!(c.rust.as_ref().unwrap().previous, 0);
+        let with = |p: &str| {
+            manifest(
+                d.path(),
+                &RUST_TABLE.replace(
+                    "function = \"acc_demo::control\"",
+                    &format!("function = \"acc_demo::control\"\nprevious = {p}"),
+                ),
+            )
+        };
+        assert_eq!(
+            read("acc-demo", &with("2")).unwrap().rust.unwrap().previous,
+            2
+        );
+        for bad in ["-1", "10"] {
+            let e = read("acc-demo", &with(bad)).unwrap_err().to_string();
+            assert!(
+                e.contains("Cargo.toml:9")
+                    && e.contains("rust.previous")
+                    && e.contains("prev: &[T]"),
+                "{bad}: {e}"
+            );
+        }
     }
 
     #[test]

@@ -36,6 +36,7 @@ fn driver_prev(function: &str, generic: bool, previous: usize) -> Driver {
     c.rust = Some(RustEntry {
         function: function.into(),
         generic,
+        previous,
         line: 1,
     });
     rust_entry::build(&c).unwrap_or_else(|e| panic!("{e}"))
@@ -213,7 +214,7 @@ fn affine_mode_keeps_an_unsafe_linear_law_unsafe() {
 fn safe_by_construction_is_proved() {
     let r = run("rust_ctl::safe", true, opts(200));
     assert_eq!(r.verdict, Verdict::Safe);
-    assert!(stat(&r, "cells_proved") >= 1);
+    assert!(stat(&r, "cells_proved") + stat(&r, "cells_proved_affine") >= 1);
     assert_eq!(stat(&r, "ambiguous"), 0);
 }
 

@@ -5,7 +5,10 @@
 //! safe set, once with the branch and bound alone (no falsification: the
 //! time the proof needs to decide) and once as `cargo portcheck` runs it
 //! (falsification first); and the known-answer controllers of
-//! `tests/fixtures/rust-ctl` on the hand-made set (SAFE proofs).
+//! `tests/fixtures/rust-ctl` on the hand-made sets (k = 0 and, for the
+//! laws reading a_1, k = 1). Each row runs in interval mode
+//! (`BnbOptions::affine = false`) and in affine mode (the default), `--runs`
+//! times each; boxes and seconds are medians.
 
 #[path = "../../tests/fixtures/engine/common.rs"]
 #[allow(dead_code)]
@@ -27,9 +30,17 @@ pub struct Args {
     /// Worker threads of the branch and bound.
     #[arg(long, default_value_t = 2)]
     threads: usize,
+    /// Runs per row and mode (medians are reported).
+    #[arg(long, default_value_t = 3)]
+    runs: usize,
 }
 
-fn driver(manifest: &str, package: &str, function: Option<&str>) -> Result<Driver> {
+fn driver(
+    manifest: &str,
+    package: &str,
+    function: Option<&str>,
+    previous: usize,
+) -> Result<Driver> {
     let root = crate::rcis::root();
     let mut c = metadata::read(package, &root.join(manifest))?;
     c.target_dir = root.join("target");
@@ -38,48 +49,89 @@ fn driver(manifest: &str, package: &str, function: Option<&str>) -> Result<Drive
         c.rust = Some(RustEntry {
             function: f.into(),
             generic: true,
-            previous: 0,
+            previous,
             line: 1,
         });
     }
     Ok(rust_entry::build(&c)?)
 }
 
-fn row(label: &str, vhc: &str, rows: usize, job: &BnbJob, opts: &BnbOptions) {
-    let t = Instant::now();
-    let r = bnb::check(job, opts, &|_| {});
-    let stats = r
-        .notes
-        .iter()
-        .find(|n| n.starts_with("stats:"))
-        .cloned()
-        .unwrap_or_default();
-    let get = |k: &str| {
-        stats
-            .split_whitespace()
-            .find_map(|kv| kv.strip_prefix(&format!("{k}=")))
-            .unwrap_or("-")
-            .to_string()
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// One mode of a row: the verdict (the same in every run, else "varies"),
+/// median boxes and seconds.
+fn measure(job: &BnbJob, opts: &BnbOptions, runs: usize) -> (String, f64, f64) {
+    let mut verdicts = Vec::new();
+    let (mut boxes, mut secs) = (Vec::new(), Vec::new());
+    for _ in 0..runs.max(1) {
+        let t = Instant::now();
+        let r = bnb::check(job, opts, &|_| {});
+        secs.push(t.elapsed().as_secs_f64());
+        let cells = r
+            .notes
+            .iter()
+            .find(|n| n.starts_with("stats:"))
+            .and_then(|n| {
+                n.split_whitespace()
+                    .find_map(|kv| kv.strip_prefix("cells="))
+                    .and_then(|x| x.parse().ok())
+            })
+            .unwrap_or(f64::NAN);
+        boxes.push(cells);
+        verdicts.push(r.verdict.label().to_string());
+    }
+    let v = if verdicts.iter().all(|v| v == &verdicts[0]) {
+        verdicts[0].clone()
+    } else {
+        "varies".into()
     };
+    (v, median(boxes), median(secs))
+}
+
+fn row(label: &str, vhc: &str, rows: usize, job: &BnbJob, opts: &BnbOptions, runs: usize) {
+    let (vi, bi, si) = measure(
+        job,
+        &BnbOptions {
+            affine: false,
+            ..opts.clone()
+        },
+        runs,
+    );
+    let (va, ba, sa) = measure(
+        job,
+        &BnbOptions {
+            affine: true,
+            ..opts.clone()
+        },
+        runs,
+    );
+    let verdict = if vi == va { vi } else { format!("{vi}/{va}") };
     println!(
-        "{:<22} {:<5} {:>5} {:>8} {:<13} {:>8} {:>8} {:>6} {:>9.2}",
-        label,
-        vhc,
-        rows,
-        opts.falsify_samples,
-        r.verdict.label(),
-        get("cells"),
-        get("lps"),
-        get("ambiguous"),
-        t.elapsed().as_secs_f64()
+        "{:<26} {:<7} {:>5} {:>8} {:<13} {:>9} {:>9.2} {:>9} {:>9.2}",
+        label, vhc, rows, opts.falsify_samples, verdict, bi, si, ba, sa
     );
 }
 
 pub fn run(a: Args) -> Result<()> {
-    let acc = driver("examples/acc-gap-rs/Cargo.toml", "acc-gap-rs", None)?;
+    let acc = driver("examples/acc-gap-rs/Cargo.toml", "acc-gap-rs", None, 0)?;
     println!(
-        "{:<22} {:<5} {:>5} {:>8} {:<13} {:>8} {:>8} {:>6} {:>9}",
-        "controller", "vhc", "rows", "falsify", "verdict", "boxes", "lps", "ambig", "seconds"
+        "{:<26} {:<7} {:>5} {:>8} {:<13} {:>9} {:>9} {:>9} {:>9}",
+        "controller",
+        "vhc",
+        "rows",
+        "falsify",
+        "verdict",
+        "int_boxes",
+        "int_s",
+        "aff_boxes",
+        "aff_s"
+    );
+    println!(
+        "(medians of {} runs per mode, {} threads)",
+        a.runs, a.threads
     );
     let params = |class| Params {
         v_d: 130.0 / 3.6,
@@ -116,15 +168,34 @@ pub fn run(a: Args) -> Result<()> {
                 falsify_samples: samples,
                 ..BnbOptions::default()
             };
-            row("acc-gap-rs", &v.name, set.a.len(), &job, &opts);
+            row("acc-gap-rs", &v.name, set.a.len(), &job, &opts, a.runs);
         }
     }
     let hand = common::vhc();
-    for f in ["rust_ctl::safe", "rust_ctl::ambiguous", "rust_ctl::sliver"] {
+    let delayed = common::vhc_delay();
+    for (f, previous) in [
+        ("rust_ctl::safe", 0),
+        ("rust_ctl::ambiguous", 0),
+        ("rust_ctl::sliver", 0),
+        ("rust_ctl::tight", 0),
+        ("rust_ctl::tight_unsafe", 0),
+        ("rust_ctl::delay", 1),
+        ("rust_ctl::delay_wrong_sign", 1),
+    ] {
+        let (v, set) = if previous == 0 {
+            (&hand, common::set(&hand))
+        } else {
+            (&delayed, common::set_delay(&delayed))
+        };
         let job = BnbJob {
-            driver: driver("tests/fixtures/rust-ctl/Cargo.toml", "rust-ctl", Some(f))?,
-            model: Model::new(&hand),
-            set: common::set(&hand),
+            driver: driver(
+                "tests/fixtures/rust-ctl/Cargo.toml",
+                "rust-ctl",
+                Some(f),
+                previous,
+            )?,
+            model: Model::new(v),
+            set,
             params: params(ObjectClass::Car),
         };
         let opts = BnbOptions {
@@ -132,7 +203,7 @@ pub fn run(a: Args) -> Result<()> {
             falsify_samples: 0,
             ..BnbOptions::default()
         };
-        row(f, &hand.name, job.set.a.len(), &job, &opts);
+        row(f, &v.name, job.set.a.len(), &job, &opts, a.runs);
     }
     Ok(())
 }
