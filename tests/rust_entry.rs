@@ -403,3 +403,88 @@ fn a_hang_is_inconclusive() {
         v => panic!("{v:?}"),
     }
 }
+
+/// `rust.previous` through `cargo portcheck` on the committed vhc1 (delay 1):
+/// `previous = 2` is an input error naming the VHC's delay; `previous = 1`
+/// passes a_1 to the entry point. The law is acc-gap-rs's, except that it
+/// returns NaN (a violation) when `a_1 >= 0`, which S allows: UNSAFE either
+/// way, and the reported command is the law's at the reported state *with
+/// its a_1* (recomputed here).
+#[test]
+fn previous_commands_through_cargo_portcheck() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let d = tempfile::tempdir().unwrap();
+    std::fs::create_dir_all(d.path().join("src")).unwrap();
+    std::fs::create_dir_all(d.path().join("vhc")).unwrap();
+    let law = "use portcheck_float::{Float, Params};\n\
+        pub fn control<T: Float>(v: T, v_t: T, h: T, prev: &[T], p: &Params<T>) -> T {\n\
+            assert_eq!(prev.len(), 1);\n\
+            if prev[0] >= T::zero() { return T::nan(); }\n\
+            let k = |x: f64| T::from(x).unwrap();\n\
+            (k(0.4) * (p.v_d - v)).min(k(0.23) * (h - (k(5.0) + p.t_hd * v)) + k(0.6) * (v_t - v)).max(k(-3.5)).min(k(2.0))\n\
+        }\n";
+    std::fs::write(d.path().join("src/lib.rs"), law).unwrap();
+    for f in [
+        "vhc1.toml",
+        "odd.toml",
+        "vhc1.car.safeset.json",
+        "vhc1.pedestrian.safeset.json",
+    ] {
+        std::fs::copy(root.join("vhc").join(f), d.path().join("vhc").join(f)).unwrap();
+    }
+    std::fs::copy(root.join("Cargo.lock"), d.path().join("Cargo.lock")).unwrap();
+    let support = toml::Value::String(root.join("crates/portcheck-float").display().to_string());
+    let manifest = |previous: usize| {
+        std::fs::write(
+            d.path().join("Cargo.toml"),
+            format!(
+                "[package]\nname = \"acc-prev\"\nversion = \"0.1.0\"\nedition = \"2021\"\n[workspace]\n\
+                 [dependencies]\nportcheck-float = {{ path = {support} }}\n\
+                 [package.metadata.portcheck]\nvhc = [\"vhc/vhc1.toml\"]\n\
+                 [package.metadata.portcheck.rust]\nfunction = \"acc_prev::control\"\nprevious = {previous}\n\
+                 [package.metadata.portcheck.params]\nv_d_kmh = [130.0]\nt_hd_s = [1.8]\n"
+            ),
+        )
+        .unwrap();
+    };
+    let json = d.path().join("out.json");
+    let check = || {
+        std::process::Command::new(env!("CARGO_BIN_EXE_cargo-portcheck"))
+            .args(["portcheck", "check", "-q", "--format", "json", "--output"])
+            .arg(&json)
+            .arg("--manifest-path")
+            .arg(d.path().join("Cargo.toml"))
+            .output()
+            .unwrap()
+    };
+    manifest(2);
+    let out = check();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("a_1..a_2") && err.contains("vhc1") && err.contains("delay of 1"),
+        "{err}"
+    );
+    manifest(1);
+    let out = check();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(10), "{err}");
+    let r =
+        portcheck::report::Results::from_json(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let cx = r.jobs[0].counterexample.as_ref().unwrap();
+    assert!(cx.replayed && cx.state.len() == 4, "{cx:?}");
+    let (v, vt, h, a1) = (cx.state[0], cx.state[1], cx.state[2], cx.state[3]);
+    let p = (r.jobs[0].params.v_d, r.jobs[0].params.t_hd);
+    let expect = if a1 >= 0.0 {
+        f64::NAN
+    } else {
+        (0.4 * (p.0 - v))
+            .min(0.23 * (h - (5.0 + p.1 * v)) + 0.6 * (vt - v))
+            .max(-3.5)
+            .min(2.0)
+    };
+    assert!(
+        expect.to_bits() == cx.command.to_bits() || (expect.is_nan() && cx.command.is_nan()),
+        "{cx:?}: the law gives {expect}"
+    );
+}
