@@ -189,8 +189,8 @@ impl Affine {
         });
         // d = c - Σ a_i m_i ± r, with outward rounding.
         let mut d = Interval::point(self.c);
-        for i in 0..n {
-            d = d - Interval::point(self.a[i]) * Interval::point(mid[i]);
+        for (a, m) in self.a.iter().zip(&mid).take(n) {
+            d = d - Interval::point(*a) * Interval::point(*m);
         }
         d = d + Interval::new(-self.r, self.r);
         if d.may_be_nan() || !d.lo().is_finite() || !d.hi().is_finite() {
@@ -298,7 +298,7 @@ impl Affine {
         // 1/t = α t + g(t), g convex on t > 0: g >= 2 sqrt(-α) (AM-GM) and
         // g <= max(g(lo), g(hi)); valid for the α actually used.
         let alpha = -1.0 / (hi * hi);
-        if !(alpha < 0.0) || !alpha.is_finite() {
+        if alpha >= 0.0 || !alpha.is_finite() {
             return Affine::from_interval(Interval::one() / self.to_interval());
         }
         let g = |t: f64| {
@@ -307,7 +307,7 @@ impl Affine {
         };
         let g_hi = g(lo).max(g(hi));
         let g_lo = next_down(next_down((-alpha).sqrt()) * 2.0);
-        if !(g_lo <= g_hi) || !g_hi.is_finite() {
+        if g_lo.is_nan() || g_lo > g_hi || !g_hi.is_finite() {
             return Affine::from_interval(Interval::one() / self.to_interval());
         }
         let gc = (g_lo + (g_hi - g_lo) / 2.0).clamp(g_lo, g_hi);
