@@ -139,8 +139,15 @@ pub struct RustEntry {
     /// `fn<T: portcheck_float::Float>(v: T, v_t: T, h: T, p: &Params<T>) -> T`
     /// (provable); `false`: `fn(f64, f64, f64, &Params<f64>) -> f64` (falsification only).
     pub generic: bool,
+    /// `previous = j`: the function reads its previous commands
+    /// `a_1..a_j` as a slice argument `prev: &[T]` before `p` (0: no slice).
+    pub previous: usize,
     pub line: usize,
 }
+
+/// Most previous commands a Rust entry point may read (the affine
+/// enclosure has `3 + MAX_PREVIOUS` noise symbols).
+pub const MAX_PREVIOUS: usize = portcheck_float::affine::MAX_SYMBOLS - 3;
 
 impl Controller {
     /// Line of a table entry in the manifest, for error messages.
@@ -220,6 +227,8 @@ struct RawRust {
     function: Spanned<String>,
     #[serde(default = "yes")]
     generic: bool,
+    #[serde(default)]
+    previous: Option<Spanned<i64>>,
 }
 
 fn yes() -> bool {
@@ -802,9 +811,26 @@ fn rust_entry(
             "a crate has either a network table or a Rust entry point, not both".into(),
         ));
     }
+    let previous = match &r.previous {
+        None => 0,
+        Some(p) => {
+            let j = *p.get_ref();
+            if !(0..=MAX_PREVIOUS as i64).contains(&j) {
+                return Err(err(
+                    p.span(),
+                    format!(
+                        "field `rust.previous`: {j} is not a number of previous commands; give 1..={MAX_PREVIOUS} \
+                         (the function then takes `prev: &[T]` with a_1..a_j before `p`), or remove the field"
+                    ),
+                ));
+            }
+            j as usize
+        }
+    };
     Ok(RustEntry {
         function: f.clone(),
         generic: r.generic,
+        previous,
         line: 0,
     })
 }
@@ -971,6 +997,29 @@ t_hd_s = [1.8]
             ),
         );
         assert!(!read("acc-demo", &m).unwrap().rust.unwrap().generic);
+        assert_eq!(c.rust.as_ref().unwrap().previous, 0);
+        let with = |p: &str| {
+            manifest(
+                d.path(),
+                &RUST_TABLE.replace(
+                    "function = \"acc_demo::control\"",
+                    &format!("function = \"acc_demo::control\"\nprevious = {p}"),
+                ),
+            )
+        };
+        assert_eq!(
+            read("acc-demo", &with("2")).unwrap().rust.unwrap().previous,
+            2
+        );
+        for bad in ["-1", "10"] {
+            let e = read("acc-demo", &with(bad)).unwrap_err().to_string();
+            assert!(
+                e.contains("Cargo.toml:9")
+                    && e.contains("rust.previous")
+                    && e.contains("prev: &[T]"),
+                "{bad}: {e}"
+            );
+        }
     }
 
     #[test]
