@@ -207,8 +207,14 @@ pub fn plan(controllers: &[Controller], filter: &Filter) -> Result<Vec<Planned>,
                             reads_previous: false,
                         },
                         Some(binding) => {
-                            let unit = adapter::generate(c, binding, &params, v.k, &v.name)
+                            let mut unit = adapter::generate(c, binding, &params, v.k, &v.name)
                                 .map_err(PlanError::from)?;
+                            // Per-vehicle code (a supervisor per VHC) selects itself on these
+                            // (docs/metadata.md); names are C identifiers (vhc::is_identifier).
+                            unit.defines
+                                .push((format!("PORTCHECK_VHC_{}", v.name), None));
+                            unit.defines
+                                .push((format!("PORTCHECK_CLASS_{}", class.as_str()), None));
                             if first {
                                 // The sources must agree with the header the adapter was generated from.
                                 adapter::preflight(&unit, &c.header, &work)

@@ -6,6 +6,8 @@ fn main() {
         "c/acc_supervised.h",
         "c/sup_vhc1_car.c",
         "c/sup_vhc1_car.h",
+        "c/sup_vhc2_car.c",
+        "c/sup_vhc2_car.h",
         "../acc-gap/c/acc.c",
         "../acc-gap/c/acc.h",
     ] {
@@ -14,6 +16,7 @@ fn main() {
     cc::Build::new()
         .file("c/acc_supervised.c")
         .file("c/sup_vhc1_car.c")
+        .file("c/sup_vhc2_car.c")
         .file("../acc-gap/c/acc.c")
         .include("c")
         .include("../acc-gap/c")
