@@ -40,6 +40,7 @@ pub const ENGINE: &[(&str, &str)] = &[
     ("src/cells.rs", include_str!("cells.rs")),
     ("src/check.rs", include_str!("check.rs")),
     ("src/controller.rs", include_str!("controller.rs")),
+    ("src/engine.rs", include_str!("engine.rs")),
     ("src/falsify.rs", include_str!("falsify.rs")),
     ("src/harness.rs", include_str!("harness.rs")),
     ("src/jobs.rs", include_str!("jobs.rs")),
@@ -376,6 +377,9 @@ mod tests {
             "src/junit.rs",
             "src/sarif.rs",
             "src/shard.rs",
+            // Run orchestration: which jobs, in what order, from the cache or not.
+            "src/session.rs",
+            "src/gate.rs",
             // The HTML report and the supervisor generator read results and
             // sets; no verdict depends on them.
             "src/html_report.rs",

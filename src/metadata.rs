@@ -126,6 +126,17 @@ pub struct Controller {
     /// `[package.metadata.portcheck.rust]`: a Rust entry point instead of C
     /// (then `entry` is its path, `header` empty and `roles` empty).
     pub rust: Option<RustEntry>,
+    /// `[package.metadata.portcheck.gate]`: the build-time gate's policy (docs/build-gate.md).
+    pub gate: GatePolicy,
+}
+
+/// `[package.metadata.portcheck.gate]`.
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct GatePolicy {
+    /// Let `cargo build` pass on INCONCLUSIVE verdicts (they still warn).
+    #[serde(default)]
+    pub allow_inconclusive: bool,
 }
 
 /// A Rust entry point (docs/metadata.md, "Rust entry points").
@@ -246,6 +257,8 @@ struct RawTable {
     #[serde(default)]
     params: BTreeMap<String, Spanned<Vec<f64>>>,
     network: Option<toml::Value>,
+    #[serde(default)]
+    gate: GatePolicy,
 }
 
 /// Which packages to check.
@@ -730,6 +743,7 @@ pub fn parse(package: &str, manifest: &Path, text: &str) -> Result<Controller, M
             .network
             .map(|v| serde_json::to_value(v).expect("TOML values are JSON values")),
         rust,
+        gate: t.gate.clone(),
     })
 }
 

@@ -5,10 +5,11 @@
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use portcheck::cache::Cache;
+use portcheck::engine::EngineOptions;
 use portcheck::jobs::{self, Engine, Filter, Progress};
 use portcheck::metadata::{self, Selection};
-use portcheck::report::{Record, Results, ShardInfo};
+use portcheck::report::{Results, ShardInfo};
+use portcheck::session::{self, SessionOptions};
 use portcheck::verdict::exit;
 use portcheck::vhc::ObjectClass;
 use std::io::IsTerminal;
@@ -140,13 +141,13 @@ struct CheckArgs {
     #[arg(long, value_parser = parse_class)]
     class: Option<ObjectClass>,
     /// Loop unwinding bound of CBMC (with unwinding assertions).
-    #[arg(long, value_name = "N", default_value_t = 64)]
+    #[arg(long, value_name = "N", default_value_t = portcheck::engine::DEFAULT_UNWIND)]
     unwind: u32,
     /// External SAT solver for CBMC (e.g. `cadical`, `kissat`).
     #[arg(long, value_name = "NAME")]
     solver: Option<String>,
     /// Random states of the native falsification pass.
-    #[arg(long, value_name = "N", default_value_t = 2000)]
+    #[arg(long, value_name = "N", default_value_t = portcheck::engine::DEFAULT_FALSIFY_SAMPLES)]
     falsify_samples: usize,
     /// Validate everything and list the jobs without running them.
     #[arg(long)]
@@ -280,56 +281,8 @@ fn check(g: &Global, a: CheckArgs) -> Result<i32> {
         }
         return Ok(exit::SAFE);
     }
-    let engine = engine::make(&a, 1)?;
-    let run_key = portcheck::cache::RunKey {
-        cbmc_version: engine.version(),
-        cc_version: portcheck::cache::cc_version(),
-        timeout_s: a.timeout,
-        unwind: a.unwind,
-        solver: a.solver.clone(),
-        falsify_samples: a.falsify_samples,
-    };
-    // One cache per target directory (every controller of one workspace shares it).
-    let caches: Vec<(String, Cache)> = controllers
-        .iter()
-        .map(|c| (c.name.clone(), Cache::new(&c.target_dir)))
-        .collect();
-    let cache_of = |j: &jobs::Planned| {
-        caches
-            .iter()
-            .find(|(n, _)| *n == j.controller)
-            .map(|(_, c)| c)
-    };
-    let keys: Vec<Option<String>> = planned
-        .iter()
-        .map(|(_, j)| portcheck::cache::key(j, &run_key))
-        .collect();
-    let mut records: Vec<Option<Record>> = vec![None; planned.len()];
-    if !a.no_cache {
-        for (slot, ((_, j), k)) in records.iter_mut().zip(planned.iter().zip(&keys)) {
-            if let (Some(k), Some(c)) = (k, cache_of(j)) {
-                if let Some(out) = c.get(k) {
-                    let seconds = out.seconds;
-                    let mut r = jobs::record(j, out, seconds, &engine.version());
-                    r.cached = true;
-                    *slot = Some(r);
-                }
-            }
-        }
-    }
-    let todo: Vec<usize> = (0..planned.len())
-        .filter(|&i| records[i].is_none())
-        .collect();
-    let cores = std::thread::available_parallelism()
-        .map(|n| n.get())
-        .unwrap_or(1);
-    let parallel = a
-        .jobs
-        .map(usize::from)
-        .unwrap_or(cores)
-        .min(todo.len())
-        .max(1);
-    let engine = engine.with_threads((cores / parallel).max(1));
+    let engine = portcheck::engine::Checker::new(&engine_options(&a))?;
+    let version = engine.version();
     let progress = if g.quiet {
         Progress::Quiet
     } else if g.verbose > 0 {
@@ -339,72 +292,58 @@ fn check(g: &Global, a: CheckArgs) -> Result<i32> {
             tty: std::io::stderr().is_terminal(),
         }
     };
-    if !g.quiet {
-        let shard = a
-            .shard
-            .map(|s| format!(" (shard {s} of {total} planned)"))
-            .unwrap_or_default();
-        eprintln!(
-            "portcheck: {} job(s){shard}, {} answered from the cache, {} to check on {} ({} at a time)",
-            planned.len(),
-            planned.len() - todo.len(),
-            todo.len(),
-            engine.version_line(),
-            parallel
-        );
-    }
-    let run: Vec<jobs::Planned> = todo.iter().map(|&i| planned[i].1.clone()).collect();
-    let fresh = jobs::run(&run, &engine, parallel, progress);
-    for (&i, r) in todo.iter().zip(fresh) {
-        if let (Some(k), Some(c)) = (&keys[i], cache_of(&planned[i].1)) {
-            let job = &planned[i].1;
-            let out = jobs::Outcome {
-                verdict: r.to_verdict(),
-                seconds: r.seconds,
-                cbmc_runs: r.cbmc_runs,
-                cells: r.cells,
-                notes: r.notes[job.notes.len().min(r.notes.len())..].to_vec(),
-            };
-            if let Err(e) = c.put(k, &job.id(), &out) {
-                eprintln!(
-                    "warning: cannot write the cache entry of {} under {}: {e}",
-                    job.label(),
-                    c.dir.display()
-                );
-            }
+    let opts = SessionOptions {
+        no_cache: a.no_cache,
+        jobs: a.jobs.map(usize::from),
+        progress,
+    };
+    let records = session::run(&controllers, &planned, engine, &opts, |s| {
+        if !g.quiet {
+            let shard = a
+                .shard
+                .map(|s| format!(" (shard {s} of {total} planned)"))
+                .unwrap_or_default();
+            eprintln!(
+                "portcheck: {} job(s){shard}, {} answered from the cache, {} to check on {} ({} at a time)",
+                s.jobs, s.cached, s.to_check, s.engine, s.parallel
+            );
         }
-        records[i] = Some(r);
-    }
-    let locations: Vec<(String, Option<portcheck::location::Location>)> = controllers
-        .iter()
-        .map(|c| {
-            (
-                c.name.clone(),
-                portcheck::location::entry(&c.sources, &c.header, &c.entry),
-            )
-        })
-        .collect();
-    let records: Vec<Record> = records
-        .into_iter()
-        .zip(&planned)
-        .map(|(r, (index, _))| {
-            let mut r = r.expect("every job has a record");
-            r.plan_index = *index;
-            r.entry_location = locations
-                .iter()
-                .find(|(n, _)| *n == r.controller)
-                .and_then(|(_, l)| l.clone());
-            r
-        })
-        .collect();
-    let mut results = Results::new(records, Some(engine.version()));
+    });
+    let mut results = Results::new(records, Some(version));
     results.shard = a.shard.map(|s| ShardInfo {
         index: s.index,
         count: s.count,
         planned: total,
     });
+    // For `cargo portcheck explain` (best effort: the report below is what counts).
+    if let Some(c) = controllers.first() {
+        store_last(&results, &session::last_results_path(&c.target_dir));
+    }
     emit(g, &results, a.format, a.output.as_deref())?;
     Ok(results.exit_code)
+}
+
+fn engine_options(a: &CheckArgs) -> EngineOptions {
+    EngineOptions {
+        timeout_s: a.timeout,
+        unwind: a.unwind,
+        solver: a.solver.clone(),
+        falsify_samples: a.falsify_samples,
+    }
+}
+
+/// Keep a copy of the results where `explain` finds them; failing to is only a warning.
+fn store_last(results: &Results, path: &std::path::Path) {
+    let stored = path
+        .parent()
+        .map_or(Ok(()), std::fs::create_dir_all)
+        .and_then(|()| std::fs::write(path, results.to_json()));
+    if let Err(e) = stored {
+        eprintln!(
+            "warning: cannot keep the results in {} for `cargo portcheck explain`: {e}",
+            path.display()
+        );
+    }
 }
 
 /// `cargo portcheck merge`: one report and one exit status from shard results.
@@ -482,7 +421,7 @@ fn rcis(g: &Global, a: RcisArgs) -> Result<i32> {
     } else {
         a.vhc.clone()
     };
-    engine::rcis(
+    rcis_run(
         &files,
         a.out.as_deref(),
         a.verify.as_deref(),
@@ -620,7 +559,7 @@ fn find_vhc(g: &Global, name: &str) -> Result<PathBuf> {
 
 fn doctor() -> Result<i32> {
     let mut ok = true;
-    let (cbmc_ok, line) = engine::doctor_cbmc();
+    let (cbmc_ok, line) = portcheck::engine::doctor_cbmc();
     ok &= cbmc_ok;
     println!("cbmc:     {line}");
     let dir = tempfile_dir()?;
@@ -679,347 +618,96 @@ fn tempfile_dir() -> Result<PathBuf> {
     Ok(d)
 }
 
-/// The engines behind the front end: the CBMC checker and the safe-set computation.
-mod engine {
-    use super::*;
-    use portcheck::cbmc::Cbmc;
-    use portcheck::check::{self, CheckOptions, Job};
-    use portcheck::jobs::{Outcome, Planned};
-    use std::time::Duration;
-
-    /// Default per-CBMC-run timeout when neither `--timeout` nor `timeout-s` is given.
-    const DEFAULT_TIMEOUT_S: f64 = 300.0;
-    /// Default tolerance when the table gives none.
-    const DEFAULT_TOL: f64 = 1e-9;
-
-    pub struct Checker {
-        cbmc: Cbmc,
-        timeout: Option<Duration>,
-        threads: usize,
-        unwind: u32,
-        solver: Option<String>,
-        falsify_samples: usize,
-    }
-
-    impl Checker {
-        /// CBMC threads per job.
-        pub fn with_threads(self, threads: usize) -> Checker {
-            Checker { threads, ..self }
-        }
-
-        pub fn version_line(&self) -> String {
-            format!("cbmc {} ({})", self.version(), self.cbmc.path.display())
-        }
-    }
-
-    impl Engine for Checker {
-        fn version(&self) -> String {
-            let (a, b, c) = self.cbmc.version;
-            format!("{a}.{b}.{c}")
-        }
-        fn run(&self, job: &Planned, progress: &(dyn Fn(&str) + Sync)) -> Outcome {
-            let timeout = self
-                .timeout
-                .or(job.timeout_s.map(Duration::from_secs_f64))
-                .unwrap_or(Duration::from_secs_f64(DEFAULT_TIMEOUT_S));
-            let opts = CheckOptions {
-                cbmc: self.cbmc.clone(),
-                timeout,
-                threads: self.threads,
-                unwind: self.unwind,
-                solver: self.solver.clone(),
-                tol: job.tolerance.unwrap_or(DEFAULT_TOL),
-                falsify_samples: self.falsify_samples,
-                work_dir: job.work_dir.clone(),
-            };
-            let j = Job {
-                unit: job.unit.clone(),
-                model: job.model.clone(),
-                set: job.set.clone(),
-                params: job.params.clone(),
-            };
-            if let Some(manifest) = &job.network_manifest {
-                return self.run_network(job, manifest, timeout);
+/// `cargo portcheck rcis`: compute (and certify) the safe set of every class
+/// of each VHC file, or verify one safe-set file against its VHC.
+fn rcis_run(
+    files: &[PathBuf],
+    out: Option<&std::path::Path>,
+    verify: Option<&std::path::Path>,
+    max_iterations: Option<usize>,
+    quiet: bool,
+) -> Result<i32> {
+    use portcheck::rcis::{self, RcisOptions};
+    use portcheck::safeset::{self, SafeSet};
+    use portcheck::vhc;
+    if let Some(path) = verify {
+        let set = SafeSet::load(path)?;
+        let candidates: Vec<PathBuf> = if files.is_empty() {
+            vec![path
+                .parent()
+                .unwrap_or(std::path::Path::new("."))
+                .join(format!("{}.toml", set.vhc))]
+        } else {
+            files.to_vec()
+        };
+        for f in &candidates {
+            if !f.exists() {
+                continue;
             }
-            if let Some(driver) = &job.rust {
-                return self.run_rust(job, driver, timeout, opts.tol, progress);
-            }
-            let r = check::check(&j, &opts, progress);
-            Outcome {
-                verdict: r.verdict,
-                seconds: r.seconds,
-                cbmc_runs: r.cbmc_runs,
-                cells: r.cells,
-                notes: r.notes,
-            }
-        }
-    }
-
-    impl Checker {
-        /// A Rust entry point: the interval branch and bound (generic entry
-        /// points) after falsification; Kani, when installed, for what the
-        /// branch and bound leaves undecided.
-        fn run_rust(
-            &self,
-            job: &Planned,
-            driver: &portcheck::rust_entry::Driver,
-            timeout: Duration,
-            tol: f64,
-            progress: &(dyn Fn(&str) + Sync),
-        ) -> Outcome {
-            use portcheck::bnb::{self, BnbJob, BnbOptions};
-            use portcheck::verdict::Verdict;
-            let t0 = std::time::Instant::now();
-            let opts = BnbOptions {
-                threads: self.threads,
-                tol,
-                falsify_samples: self.falsify_samples,
-                // One controller call or one box: seconds at most, unless it hangs.
-                timeout: timeout.min(Duration::from_secs(10)),
-                ..BnbOptions::default()
-            };
-            let bj = BnbJob {
-                driver: driver.clone(),
-                model: job.model.clone(),
-                set: job.set.clone(),
-                params: job.params.clone(),
-            };
-            let r = bnb::check(&bj, &opts, progress);
-            let mut notes = r.notes;
-            let mut verdict = r.verdict;
-            if matches!(verdict, Verdict::Inconclusive { .. }) && portcheck::kani::available() {
-                progress("kani: running the closed-loop harness");
-                let text = portcheck::kani::harness(
-                    &driver.function,
-                    &job.model,
-                    &job.set,
-                    &job.params,
-                    self.unwind,
-                );
-                let k = portcheck::kani::run(&driver.dir, &text, timeout);
-                notes.push(format!("kani: {}", k.label()));
-                if k == Verdict::Safe {
-                    verdict = k;
-                } else if let (
-                    Verdict::Inconclusive { reason },
-                    Verdict::Inconclusive { reason: kr },
-                ) = (&verdict, &k)
-                {
-                    verdict = Verdict::Inconclusive {
-                        reason: format!("{reason}; {kr}"),
-                    };
-                }
-            }
-            Outcome {
-                verdict,
-                seconds: t0.elapsed().as_secs_f64(),
-                cbmc_runs: 0,
-                cells: r.cells,
-                notes,
-            }
-        }
-
-        /// The three-step network check (integration, CBMC on the deployment
-        /// code with the reduced network, the exact verifier): SAFE only if all three are.
-        fn run_network(
-            &self,
-            job: &Planned,
-            manifest: &std::path::Path,
-            timeout: Duration,
-        ) -> Outcome {
-            use portcheck::netverify::{
-                cbmc_code_check, three_step, NetVerifyOptions, NetworkCrate,
-            };
-            let t0 = std::time::Instant::now();
-            let net = match NetworkCrate::load(manifest) {
-                Ok(n) => n,
-                Err(e) => {
-                    return Outcome {
-                        verdict: portcheck::verdict::Verdict::Inconclusive {
-                            reason: format!("network table: {e}"),
-                        },
-                        seconds: t0.elapsed().as_secs_f64(),
-                        cbmc_runs: 0,
-                        cells: 0,
-                        notes: vec![],
-                    }
-                }
-            };
-            let engine = cbmc_code_check(
-                self.cbmc.clone(),
-                job.set.clone(),
-                self.unwind,
-                timeout,
-                job.work_dir.join("cbmc"),
-            );
-            let opts = NetVerifyOptions {
-                timeout,
-                ..NetVerifyOptions::default()
-            };
-            let r = three_step(
-                &net.job(&job.model, &job.set, &job.params, &job.work_dir, opts),
-                Some(&engine),
-            );
-            let step = |name: &str, s: &portcheck::netverify::StepOutcome| {
-                format!(
-                    "{name}: {} in {:.2} s {}",
-                    s.verdict.label(),
-                    s.seconds,
-                    s.note
-                )
-            };
-            Outcome {
-                verdict: r.verdict,
-                seconds: t0.elapsed().as_secs_f64(),
-                cbmc_runs: 1,
-                cells: 0,
-                notes: vec![
-                    step("step 1 (integration)", &r.integration),
-                    step("step 2 (CBMC, reduced network)", &r.code_level),
-                    format!(
-                        "step 3 (verifier): {} in {:.2} s",
-                        r.verifier.verdict.label(),
-                        r.verifier.stats.seconds
-                    ),
-                ],
-            }
-        }
-    }
-
-    /// An explicitly set PORTCHECK_CBMC that does not exist is an error, not a reason to look elsewhere.
-    fn locate() -> Result<Cbmc> {
-        if let Some(p) = std::env::var_os("PORTCHECK_CBMC").filter(|p| !p.is_empty()) {
-            let p = PathBuf::from(p);
-            if !p.is_file() {
-                bail!(
-                    "PORTCHECK_CBMC={} does not exist: point it at a cbmc binary (>= 5.95) or unset it to search PATH; \
-                     install CBMC with `bash .ci/install-cbmc.sh`",
-                    p.display()
-                );
-            }
-        }
-        Ok(Cbmc::locate()?)
-    }
-
-    pub fn make(a: &CheckArgs, threads: usize) -> Result<Checker> {
-        Ok(Checker {
-            cbmc: locate()?,
-            timeout: a.timeout.map(Duration::from_secs_f64),
-            threads,
-            unwind: a.unwind,
-            solver: a.solver.clone(),
-            falsify_samples: a.falsify_samples,
-        })
-    }
-
-    pub fn doctor_cbmc() -> (bool, String) {
-        match locate() {
-            Ok(c) => {
-                let (x, y, z) = c.version;
-                (
-                    true,
-                    format!(
-                        "ok: {} (CBMC {x}.{y}.{z}, found via {})",
-                        c.path.display(),
-                        c.source
-                    ),
-                )
-            }
-            Err(e) => (false, format!("NOT usable: {e:#}")),
-        }
-    }
-
-    /// `cargo portcheck rcis`: compute (and certify) the safe set of every class
-    /// of each VHC file, or verify one safe-set file against its VHC.
-    pub fn rcis(
-        files: &[PathBuf],
-        out: Option<&std::path::Path>,
-        verify: Option<&std::path::Path>,
-        max_iterations: Option<usize>,
-        quiet: bool,
-    ) -> Result<i32> {
-        use portcheck::rcis::{self, RcisOptions};
-        use portcheck::safeset::{self, SafeSet};
-        use portcheck::vhc;
-        if let Some(path) = verify {
-            let set = SafeSet::load(path)?;
-            let candidates: Vec<PathBuf> = if files.is_empty() {
-                vec![path
-                    .parent()
-                    .unwrap_or(std::path::Path::new("."))
-                    .join(format!("{}.toml", set.vhc))]
-            } else {
-                files.to_vec()
-            };
-            for f in &candidates {
-                if !f.exists() {
-                    continue;
-                }
-                let file = vhc::load(f)?;
-                if file.name != set.vhc {
-                    continue;
-                }
-                let v = file.class(set.class).with_context(|| {
-                    format!(
-                        "{}: VHC {} has no `{}` class, but {} is its safe set",
-                        f.display(),
-                        file.name,
-                        set.class,
-                        path.display()
-                    )
-                })?;
-                set.matches(path, v)?;
-                let cert = rcis::verify(&set, v)?;
-                println!(
-                    "{}: certified safe set of ({}, {}): {} inequalities, margin {:.3e}, worst slack {:.3e}",
-                    path.display(),
-                    set.vhc,
-                    set.class,
-                    set.a.len(),
-                    cert.margin,
-                    cert.worst_slack
-                );
-                return Ok(exit::SAFE);
-            }
-            bail!(
-                "no VHC file named `{}` among {}; pass it: `cargo portcheck rcis --verify {} path/to/{}.toml`",
-                set.vhc,
-                candidates.iter().map(|c| c.display().to_string()).collect::<Vec<_>>().join(", "),
-                path.display(),
-                set.vhc
-            );
-        }
-        if files.is_empty() {
-            bail!("no VHC file given: `cargo portcheck rcis path/to/vhc.toml ...` (or run it in a controller crate)");
-        }
-        let mut opts = RcisOptions::default();
-        if let Some(n) = max_iterations {
-            opts.max_iterations = n;
-        }
-        for f in files {
             let file = vhc::load(f)?;
-            for v in file.classes.values() {
-                let set = rcis::compute(v, &opts)?;
-                let dir = out.map(|d| d.to_path_buf()).unwrap_or_else(|| {
-                    f.parent()
-                        .unwrap_or(std::path::Path::new("."))
-                        .to_path_buf()
-                });
-                let p = dir.join(safeset::file_name(&v.name, v.class));
-                set.write(&p)?;
-                if !quiet {
-                    eprintln!(
-                        "{}: ({}, {}) {} inequalities after {} iterations, {:.1} s",
-                        p.display(),
-                        v.name,
-                        v.class,
-                        set.a.len(),
-                        set.stats.iterations,
-                        set.stats.seconds
-                    );
-                }
+            if file.name != set.vhc {
+                continue;
+            }
+            let v = file.class(set.class).with_context(|| {
+                format!(
+                    "{}: VHC {} has no `{}` class, but {} is its safe set",
+                    f.display(),
+                    file.name,
+                    set.class,
+                    path.display()
+                )
+            })?;
+            set.matches(path, v)?;
+            let cert = rcis::verify(&set, v)?;
+            println!(
+                "{}: certified safe set of ({}, {}): {} inequalities, margin {:.3e}, worst slack {:.3e}",
+                path.display(),
+                set.vhc,
+                set.class,
+                set.a.len(),
+                cert.margin,
+                cert.worst_slack
+            );
+            return Ok(exit::SAFE);
+        }
+        bail!(
+            "no VHC file named `{}` among {}; pass it: `cargo portcheck rcis --verify {} path/to/{}.toml`",
+            set.vhc,
+            candidates.iter().map(|c| c.display().to_string()).collect::<Vec<_>>().join(", "),
+            path.display(),
+            set.vhc
+        );
+    }
+    if files.is_empty() {
+        bail!("no VHC file given: `cargo portcheck rcis path/to/vhc.toml ...` (or run it in a controller crate)");
+    }
+    let mut opts = RcisOptions::default();
+    if let Some(n) = max_iterations {
+        opts.max_iterations = n;
+    }
+    for f in files {
+        let file = vhc::load(f)?;
+        for v in file.classes.values() {
+            let set = rcis::compute(v, &opts)?;
+            let dir = out.map(|d| d.to_path_buf()).unwrap_or_else(|| {
+                f.parent()
+                    .unwrap_or(std::path::Path::new("."))
+                    .to_path_buf()
+            });
+            let p = dir.join(safeset::file_name(&v.name, v.class));
+            set.write(&p)?;
+            if !quiet {
+                eprintln!(
+                    "{}: ({}, {}) {} inequalities after {} iterations, {:.1} s",
+                    p.display(),
+                    v.name,
+                    v.class,
+                    set.a.len(),
+                    set.stats.iterations,
+                    set.stats.seconds
+                );
             }
         }
-        Ok(exit::SAFE)
     }
+    Ok(exit::SAFE)
 }
