@@ -380,6 +380,7 @@ mod tests {
             // Run orchestration: which jobs, in what order, from the cache or not.
             "src/session.rs",
             "src/gate.rs",
+            "src/explain.rs",
             // The HTML report and the supervisor generator read results and
             // sets; no verdict depends on them.
             "src/html_report.rs",

@@ -13,6 +13,7 @@ pub mod cells;
 pub mod check;
 pub mod controller;
 pub mod engine;
+pub mod explain;
 pub mod falsify;
 pub mod gate;
 pub mod harness;

@@ -88,6 +88,27 @@ enum Cmd {
     Report(ReportArgs),
     /// Combine the JSON results of `--shard` runs into one report and one exit status.
     Merge(MergeArgs),
+    /// Print one job's counterexample and replay it natively again.
+    Explain(ExplainArgs),
+    /// Print a shell completion script (e.g. `cargo portcheck completions bash > ~/.local/share/bash-completion/completions/cargo-portcheck`).
+    Completions(CompletionsArgs),
+}
+
+#[derive(Args, Debug, Clone)]
+struct ExplainArgs {
+    /// The job: its id as in the JSON (`controller/vhc/class/v_d=../t_hd=..`) or any part of it naming one job.
+    #[arg(value_name = "JOB")]
+    job: String,
+    /// Results JSON (default: the last `check` run's, <target>/portcheck/last-results.json).
+    #[arg(long, value_name = "FILE")]
+    results: Option<PathBuf>,
+}
+
+#[derive(Args, Debug, Clone)]
+struct CompletionsArgs {
+    /// The shell.
+    #[arg(value_enum)]
+    shell: clap_complete::Shell,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -244,6 +265,14 @@ fn run(cli: Cli) -> Result<i32> {
         Some(Cmd::Report(a)) => report(&g, a),
         Some(Cmd::Check(a)) => check(&g, a),
         Some(Cmd::Merge(a)) => merge(&g, a),
+        Some(Cmd::Explain(a)) => explain(&g, a),
+        Some(Cmd::Completions(a)) => {
+            use clap::CommandFactory;
+            let mut out = Vec::new();
+            clap_complete::generate(a.shell, &mut Cli::command(), "cargo-portcheck", &mut out);
+            print_out(&String::from_utf8_lossy(&out))?;
+            Ok(exit::SAFE)
+        }
         None => check(&g, cli.check),
     }
 }
@@ -343,6 +372,76 @@ fn store_last(results: &Results, path: &std::path::Path) {
             "warning: cannot keep the results in {} for `cargo portcheck explain`: {e}",
             path.display()
         );
+    }
+}
+
+/// `cargo portcheck explain JOB`: exit 10 when the replay still shows the
+/// violation, 1 when it no longer does (or cannot run), the job's own
+/// status (0 SAFE, 20 INCONCLUSIVE) when it has no counterexample.
+fn explain(g: &Global, a: ExplainArgs) -> Result<i32> {
+    use portcheck::explain;
+    let controllers = metadata::discover(&selection(g));
+    let file = match (&a.results, &controllers) {
+        (Some(f), _) => f.clone(),
+        (None, Ok(c)) if !c.is_empty() => session::last_results_path(&c[0].target_dir),
+        (None, Err(e)) => bail!("{e}; pass the results file: `cargo portcheck explain --results FILE JOB`"),
+        (None, Ok(_)) => bail!("no controller crate here; pass the results file: `cargo portcheck explain --results FILE JOB`"),
+    };
+    let text = std::fs::read_to_string(&file).with_context(|| {
+        format!(
+            "cannot read {}; run `cargo portcheck check` first, or pass `--results FILE` (written by `--format json --output FILE`)",
+            file.display()
+        )
+    })?;
+    let results =
+        Results::from_json(&text).map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
+    let r = explain::find(&results, &a.job, &file.display().to_string())?;
+    let state_names: Vec<String> = portcheck::vhc::load(&r.vhc_file)
+        .ok()
+        .and_then(|f| f.class(r.class).map(|v| v.state_names()))
+        .unwrap_or_default();
+    let Some(cx) = &r.counterexample else {
+        print_out(&explain::render(r, &state_names, None))?;
+        return Ok(portcheck::verdict::exit_code([&r.to_verdict()]));
+    };
+    // The job as planned now, to replay on the controller's current sources.
+    let only = Filter {
+        vhc: vec![r.vhc.clone()],
+        class: Some(r.class),
+    };
+    let planned = match controllers {
+        Ok(c) => jobs::plan(&c, &only)
+            .map_err(|e| {
+                if !g.quiet {
+                    eprintln!("portcheck: cannot plan the job to replay it: {e}");
+                }
+            })
+            .unwrap_or_default(),
+        Err(_) => vec![],
+    };
+    let job = planned.iter().find(|p| p.id() == r.id());
+    let tol = job
+        .and_then(|j| j.tolerance)
+        .unwrap_or(portcheck::engine::DEFAULT_TOL);
+    let again = job.map(|j| (explain::replay(j, cx, tol), j));
+    print_out(&explain::render(
+        r,
+        &state_names,
+        again.as_ref().map(|(a, j)| (a, *j)),
+    ))?;
+    match &again {
+        Some((a, _)) if a.reproduces() => Ok(exit::UNSAFE),
+        Some(_) => bail!(
+            "the counterexample of {} does not show a violation on the controller as it is now: the sources \
+             changed since {} was written (run `cargo portcheck check` again), or it is a portcheck defect",
+            r.id(),
+            file.display()
+        ),
+        None => bail!(
+            "cannot replay {}: its controller crate was not found or its job no longer exists; run in the \
+             controller crate or pass --manifest-path",
+            r.id()
+        ),
     }
 }
 
