@@ -1,0 +1,143 @@
+//! `cargo portcheck explain JOB` and `cargo portcheck completions SHELL`
+//! with the binary.
+//!
+//! The explain fixture is tests/fixtures/acc-hand with `hand_full` (always
+//! full throttle: e+ = e + 8 > 4 on the whole set, UNSAFE by construction):
+//! `check` keeps its results in target/portcheck/last-results.json, `explain`
+//! reads them, prints the counterexample and replays it again (exit 10).
+//! Once the C source is changed to the safe controller the same
+//! counterexample no longer replays: exit 1, never a silent pass.
+
+mod common;
+#[path = "fixtures/engine/common.rs"]
+mod engine;
+
+use common::*;
+use portcheck::vhc::{self, ObjectClass};
+
+fn unsafe_crate() -> Crate {
+    let c = Crate::bare("acc-hand");
+    let file = vhc::load(&c.path("vhc/hand.toml")).unwrap();
+    engine::set(file.class(ObjectClass::Car).unwrap())
+        .write(&c.path("vhc/hand.car.safeset.json"))
+        .unwrap();
+    c.edit(
+        "Cargo.toml",
+        "entry = \"hand_safe\"",
+        "entry = \"hand_full\"",
+    );
+    c
+}
+
+fn text(o: &std::process::Output) -> String {
+    format!(
+        "stdout: {}\nstderr: {}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+#[test]
+fn explain_prints_and_replays_the_counterexample_of_the_last_run() {
+    let c = unsafe_crate();
+    let out = c.run(&["check", "-q"], &[]);
+    assert_eq!(out.status.code(), Some(10), "{}", text(&out));
+    let last = c.path("target/portcheck/last-results.json");
+    let results =
+        portcheck::report::Results::from_json(&std::fs::read_to_string(&last).unwrap()).unwrap();
+    let id = results.jobs[0].id();
+    assert!(id.starts_with("acc_hand/hand/car/"), "{id}");
+
+    // By full id, from the default results file.
+    let out = c.run(&["explain", &id], &[]);
+    let t = text(&out);
+    assert_eq!(out.status.code(), Some(10), "{t}");
+    for needle in [
+        id.as_str(),
+        "verdict:    UNSAFE",
+        "counterexample: safe-set row",
+        "replayed again natively: command = 8.0 (bit-identical to the report)",
+        "still a violation",
+        "closed loop from the counterexample",
+    ] {
+        assert!(t.contains(needle), "missing {needle:?}: {t}");
+    }
+    // The state components are named after the VHC's state.
+    assert!(t.contains("  v    = ") && t.contains("  h    = "), "{t}");
+
+    // By a unique part of the id, from an explicit file.
+    let copy = c.path("results-copy.json");
+    std::fs::copy(&last, &copy).unwrap();
+    let out = c.run(
+        &["explain", "--results", copy.to_str().unwrap(), "hand/car"],
+        &[],
+    );
+    assert_eq!(out.status.code(), Some(10), "{}", text(&out));
+
+    // An unknown job: an error listing the ids.
+    let out = c.run(&["explain", "no/such/job"], &[]);
+    assert_error(&out, &["no job `no/such/job`", &id]);
+
+    // The controller fixed (full throttle replaced by the safe law): the old
+    // counterexample no longer shows a violation, and explain says so (exit 1).
+    c.edit(
+        "c/hand.c",
+        "(void)v; (void)vt; (void)h; (void)v_set;\n    return 8.0;",
+        "(void)v_set;\n    return base(v, vt, h);",
+    );
+    let out = c.run(&["explain", &id], &[]);
+    let line = assert_error(&out, &["does not show a violation", &id]);
+    assert!(line.contains("run `cargo portcheck check` again"), "{line}");
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains("no longer a violation"),
+        "{}",
+        text(&out)
+    );
+}
+
+#[test]
+fn explain_without_results_says_what_to_run() {
+    let c = unsafe_crate();
+    let out = c.run(&["explain", "hand"], &[]);
+    assert_error(&out, &["last-results.json", "cargo portcheck check"]);
+}
+
+#[test]
+fn bash_completions_name_every_subcommand() {
+    let out = std::process::Command::new(BIN)
+        .args(["portcheck", "completions", "bash"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out));
+    let s = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        s.contains("complete -F"),
+        "not a bash completion script: {s}"
+    );
+    for sub in [
+        "check",
+        "rcis",
+        "doctor",
+        "supervisor",
+        "report",
+        "merge",
+        "explain",
+        "completions",
+    ] {
+        assert!(
+            s.contains(&format!("cargo__portcheck__{sub}"))
+                || s.contains(&format!("cargo-portcheck__{sub}")),
+            "bash completions do not mention `{sub}`"
+        );
+    }
+    assert!(
+        s.contains("--shard") && s.contains("--results"),
+        "flags missing"
+    );
+    // An unknown shell is a usage error.
+    let out = std::process::Command::new(BIN)
+        .args(["portcheck", "completions", "tcsh"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+}
