@@ -102,18 +102,40 @@ fn explain_without_results_says_what_to_run() {
     assert_error(&out, &["last-results.json", "cargo portcheck check"]);
 }
 
+/// The bash script is sourced in a real bash and asked for completions the
+/// way bash asks (COMP_WORDS, COMP_CWORD, the function's three arguments).
 #[test]
-fn bash_completions_name_every_subcommand() {
+fn bash_completions_complete_subcommands_and_their_flags() {
     let out = std::process::Command::new(BIN)
         .args(["portcheck", "completions", "bash"])
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(0), "{}", text(&out));
-    let s = String::from_utf8_lossy(&out.stdout);
+    let script = String::from_utf8_lossy(&out.stdout).to_string();
     assert!(
-        s.contains("complete -F"),
-        "not a bash completion script: {s}"
+        script.contains("complete -F _cargo_portcheck") && script.contains(" cargo-portcheck\n"),
+        "not a bash completion script for cargo-portcheck: {script}"
     );
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("cargo-portcheck.bash");
+    std::fs::write(&file, &script).unwrap();
+    let complete = |words: &[&str]| -> String {
+        let probe = format!(
+            "source {}; COMP_WORDS=({}); COMP_CWORD={}; _cargo_portcheck cargo-portcheck '{}' '{}'; echo \"${{COMPREPLY[*]}}\"",
+            file.display(),
+            words.iter().map(|w| format!("'{w}'")).collect::<Vec<_>>().join(" "),
+            words.len() - 1,
+            words[words.len() - 1],
+            words[words.len() - 2],
+        );
+        let o = std::process::Command::new("bash")
+            .args(["--norc", "-c", &probe])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", text(&o));
+        String::from_utf8_lossy(&o.stdout).trim().to_string()
+    };
+    let subs = complete(&["cargo-portcheck", ""]);
     for sub in [
         "check",
         "rcis",
@@ -125,16 +147,29 @@ fn bash_completions_name_every_subcommand() {
         "completions",
     ] {
         assert!(
-            s.contains(&format!("cargo__portcheck__{sub}"))
-                || s.contains(&format!("cargo-portcheck__{sub}")),
-            "bash completions do not mention `{sub}`"
+            subs.split_whitespace().any(|w| w == sub),
+            "`{sub}` not offered: {subs}"
         );
     }
-    assert!(
-        s.contains("--shard") && s.contains("--results"),
-        "flags missing"
+    assert_eq!(complete(&["cargo-portcheck", "ex"]), "explain");
+    assert_eq!(
+        complete(&["cargo-portcheck", "explain", "--res"]),
+        "--results"
     );
-    // An unknown shell is a usage error.
+    assert_eq!(complete(&["cargo-portcheck", "check", "--sha"]), "--shard");
+    assert!(complete(&["cargo-portcheck", "completions", "z"]).contains("zsh"));
+    // Other shells are generated too; an unknown one is a usage error.
+    for shell in ["zsh", "fish", "elvish", "powershell"] {
+        let o = std::process::Command::new(BIN)
+            .args(["portcheck", "completions", shell])
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(0), "{shell}: {}", text(&o));
+        assert!(
+            String::from_utf8_lossy(&o.stdout).contains("explain"),
+            "{shell}"
+        );
+    }
     let out = std::process::Command::new(BIN)
         .args(["portcheck", "completions", "tcsh"])
         .output()
