@@ -51,6 +51,7 @@ fn explain_prints_and_replays_the_counterexample_of_the_last_run() {
     // By full id, from the default results file.
     let out = c.run(&["explain", &id], &[]);
     let t = text(&out);
+    println!("{t}");
     assert_eq!(out.status.code(), Some(10), "{t}");
     for needle in [
         id.as_str(),
