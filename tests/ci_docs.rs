@@ -3,7 +3,7 @@
 //! read, and the portcheck commands they run work as written: the shard
 //! matrix's `check --shard I/4` lines and the gate job's `merge` lines are
 //! taken from the YAML, `${{ matrix.shard }}` substituted, and run on a small
-//! fleet (tests/common `fleet`: 4 jobs, UNSAFE by construction on box sets,
+//! fleet (tests/common `fleet`: 2 jobs, so 2 of the 4 shards are empty; UNSAFE by construction on box sets,
 //! found natively). The merged gate must give the unsharded run's exit status.
 
 mod common;
@@ -144,8 +144,8 @@ fn github_workflow_parses_and_its_shard_and_merge_commands_work() {
         "the matrix has 4 shards: {check_script}"
     );
 
-    // A fleet of 4 jobs; the unsharded run is the reference.
-    let c = fleet("[100.0, 130.0]");
+    // A fleet of 2 jobs (two shards empty); the unsharded run is the reference.
+    let c = fleet("[130.0]");
     let dir = c.dir.path();
     let whole = run_line(dir, "cargo portcheck check -q");
     assert_eq!(whole.status.code(), Some(10), "{}", text(&whole));
@@ -173,7 +173,7 @@ fn github_workflow_parses_and_its_shard_and_merge_commands_work() {
         serde_json::from_str(&std::fs::read_to_string(dir.join("portcheck.sarif")).unwrap())
             .unwrap();
     assert_eq!(sarif["version"], "2.1.0");
-    assert_eq!(sarif["runs"][0]["results"].as_array().unwrap().len(), 4);
+    assert_eq!(sarif["runs"][0]["results"].as_array().unwrap().len(), 2);
     let junit = std::fs::read_to_string(dir.join("portcheck.xml")).unwrap();
     roxmltree::Document::parse(&junit).unwrap();
     let gate_line = step(&gate["steps"], "Gate")["run"].as_str().unwrap();
