@@ -3,12 +3,17 @@
 //! read, and the portcheck commands they run work as written: the shard
 //! matrix's `check --shard I/4` lines and the gate job's `merge` lines are
 //! taken from the YAML, `${{ matrix.shard }}` substituted, and run on a small
-//! fleet (tests/common `fleet`: 2 jobs, so 2 of the 4 shards are empty; UNSAFE by construction on box sets,
-//! found natively). The merged gate must give the unsharded run's exit status.
+//! fleet: tests/fixtures/acc-hand on its two hand-made VHCs (hand, hand5)
+//! with `hand_full` (full throttle, UNSAFE by construction on both, found
+//! natively), so 2 of the 4 shards are empty. The merged gate must give the
+//! unsharded run's exit status.
 
 mod common;
+#[path = "fixtures/engine/common.rs"]
+mod engine;
 
 use common::*;
+use portcheck::vhc::{self, ObjectClass};
 use std::path::Path;
 use std::process::{Command, Output};
 use yaml_rust2::{Yaml, YamlLoader};
@@ -86,6 +91,28 @@ fn run_line(dir: &Path, line: &str) -> Output {
         .unwrap()
 }
 
+/// Two jobs, each UNSAFE (see the module docs).
+fn fleet() -> Crate {
+    let c = Crate::bare("acc-hand");
+    for name in ["hand", "hand5"] {
+        let file = vhc::load(&c.path(&format!("vhc/{name}.toml"))).unwrap();
+        engine::set(file.class(ObjectClass::Car).unwrap())
+            .write(&c.path(&format!("vhc/{name}.car.safeset.json")))
+            .unwrap();
+    }
+    c.edit(
+        "Cargo.toml",
+        "entry = \"hand_safe\"",
+        "entry = \"hand_full\"",
+    );
+    c.edit(
+        "Cargo.toml",
+        "vhc = [\"vhc/hand.toml\"]",
+        "vhc = [\"vhc/hand.toml\", \"vhc/hand5.toml\"]",
+    );
+    c
+}
+
 fn text(o: &Output) -> String {
     format!(
         "stdout: {}\nstderr: {}",
@@ -145,7 +172,7 @@ fn github_workflow_parses_and_its_shard_and_merge_commands_work() {
     );
 
     // A fleet of 2 jobs (two shards empty); the unsharded run is the reference.
-    let c = fleet("[130.0]");
+    let c = fleet();
     let dir = c.dir.path();
     let whole = run_line(dir, "cargo portcheck check -q");
     assert_eq!(whole.status.code(), Some(10), "{}", text(&whole));
@@ -218,7 +245,7 @@ fn pre_commit_hook_parses_and_its_entry_runs_the_check() {
     // the check's exit status blocks the commit.
     let entry: Vec<&str> = h["entry"].as_str().unwrap().split_whitespace().collect();
     assert_eq!(entry[0], "cargo-portcheck");
-    let c = fleet("[130.0]");
+    let c = fleet();
     let out = Command::new(BIN)
         .args(&entry[1..])
         .current_dir(c.dir.path())
