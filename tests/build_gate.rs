@@ -130,6 +130,7 @@ fn cargo_build_passes_when_safe_and_fails_when_unsafe() {
         "entry = \"hand_full\"",
     );
     let (out, err) = build(&c, &[]);
+    println!("{err}");
     assert!(!out.status.success(), "an UNSAFE controller built: {err}");
     assert!(
         err.contains("not proved safe on 1 job(s)") && err.contains("acc_gate hand car"),
@@ -160,4 +161,66 @@ fn cargo_build_passes_when_safe_and_fails_when_unsafe() {
         text.contains("UNSAFE") && text.contains("replayed again"),
         "{text}"
     );
+}
+
+/// The INCONCLUSIVE policy through the library API (no cargo build): a CBMC
+/// that fails on every run leaves the SAFE-by-construction job undecided
+/// (falsification off, so nothing but CBMC could decide it). The gate fails
+/// by default and passes only when allowed (builder or table); UNSAFE fails
+/// even then.
+#[test]
+fn inconclusive_fails_the_gate_unless_allowed_and_unsafe_always_fails() {
+    use portcheck::engine::EngineOptions;
+    use portcheck::gate::Gate;
+    let c = gate_crate();
+    let fake = c.path("broken-cbmc");
+    std::fs::write(
+        &fake,
+        "#!/bin/sh\nif [ \"$1\" = --version ]; then echo '6.6.0 (cbmc-6.6.0)'; exit 0; fi\necho 'no' >&2\nexit 6\n",
+    )
+    .unwrap();
+    std::fs::set_permissions(&fake, std::fs::Permissions::from_mode(0o755)).unwrap();
+    // Only this test reads it in-process; the cargo builds above remove it.
+    std::env::set_var("PORTCHECK_CBMC", &fake);
+    // A target directory of its own: no cached verdict of the real CBMC.
+    let target = c.path("gate-target");
+    let gate = || {
+        Gate::new("acc-gate", &c.path("Cargo.toml"), &target).options(EngineOptions {
+            falsify_samples: 0,
+            ..EngineOptions::default()
+        })
+    };
+    let out = gate().run().unwrap();
+    assert_eq!(out.results.jobs.len(), 1);
+    assert_eq!(
+        out.results.jobs[0].verdict, "INCONCLUSIVE",
+        "{:?}",
+        out.results.jobs[0]
+    );
+    assert!(!out.passed);
+    let e = gate().check().unwrap_err().to_string();
+    assert!(
+        e.contains("INCONCLUSIVE") && e.contains("PORTCHECK_GATE_ALLOW_INCONCLUSIVE=1"),
+        "{e}"
+    );
+    assert!(out.results_file.is_file());
+    assert!(gate().allow_inconclusive(true).check().unwrap().passed);
+
+    // The table's key.
+    let manifest = c.path("Cargo.toml");
+    let mut text = std::fs::read_to_string(&manifest).unwrap();
+    text.push_str("\n[package.metadata.portcheck.gate]\nallow-inconclusive = true\n");
+    std::fs::write(&manifest, &text).unwrap();
+    assert!(gate().check().unwrap().passed);
+
+    // UNSAFE (found natively) is never allowed.
+    c.edit(
+        "Cargo.toml",
+        "entry = \"hand_safe\"",
+        "entry = \"hand_full\"",
+    );
+    let unsafe_gate = Gate::new("acc-gate", &manifest, &target);
+    let e = unsafe_gate.check().unwrap_err().to_string();
+    assert!(e.contains(": UNSAFE"), "{e}");
+    std::env::remove_var("PORTCHECK_CBMC");
 }
