@@ -281,6 +281,9 @@ impl Results {
                 crate::adapter::params_label(&r.params),
                 r.reason.as_deref().unwrap_or("no reason given")
             ));
+            if r.counterexample.is_some() {
+                out.push_str(&format!("  cargo portcheck explain {}\n", r.id()));
+            }
         }
         let s = &self.summary;
         out.push_str(&format!(

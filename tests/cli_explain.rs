@@ -47,6 +47,12 @@ fn explain_prints_and_replays_the_counterexample_of_the_last_run() {
         portcheck::report::Results::from_json(&std::fs::read_to_string(&last).unwrap()).unwrap();
     let id = results.jobs[0].id();
     assert!(id.starts_with("acc_hand/hand/car/"), "{id}");
+    // The summary names the command for each counterexample.
+    let summary = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        summary.contains(&format!("  cargo portcheck explain {id}\n")),
+        "{summary}"
+    );
 
     // By full id, from the default results file.
     let out = c.run(&["explain", &id], &[]);
