@@ -4,8 +4,8 @@
 //!
 //! The crate adds portcheck as a build-dependency and calls it from `build.rs`:
 //!
-//! ```no_run
-//! // build.rs
+//! ```ignore
+//! // build.rs (a build script's `main`)
 //! fn main() {
 //!     portcheck::gate::main();
 //! }
@@ -80,6 +80,8 @@ pub struct Gate {
     jobs: Option<usize>,
     filter: Filter,
     allow_inconclusive: Option<bool>,
+    /// `allow_inconclusive` came from the environment.
+    env_allow: bool,
     skip: bool,
 }
 
@@ -151,6 +153,7 @@ impl Gate {
                 })
             }
         };
+        let allow_inconclusive = flag(ENV_ALLOW_INCONCLUSIVE)?;
         Ok(Gate {
             package,
             manifest: dir.join("Cargo.toml"),
@@ -158,12 +161,14 @@ impl Gate {
             options: EngineOptions::default(),
             jobs: None,
             filter: Filter::default(),
-            allow_inconclusive: flag(ENV_ALLOW_INCONCLUSIVE)?,
+            allow_inconclusive,
+            env_allow: allow_inconclusive.is_some(),
             skip,
         })
     }
 
-    /// The gate of a given manifest with its files under `target_dir` (tests, tools).
+    /// The gate of a given manifest with its files under `target_dir` (tests,
+    /// tools); unlike [`Gate::from_env`] it reads no `PORTCHECK_GATE*` variable.
     pub fn new(package: &str, manifest: &Path, target_dir: &Path) -> Gate {
         Gate {
             package: package.into(),
@@ -173,6 +178,7 @@ impl Gate {
             jobs: None,
             filter: Filter::default(),
             allow_inconclusive: None,
+            env_allow: false,
             skip: false,
         }
     }
@@ -207,9 +213,10 @@ impl Gate {
         self
     }
 
-    /// Let INCONCLUSIVE pass (overrides the table; the environment variable overrides this).
+    /// Let INCONCLUSIVE pass (overrides the table; with [`Gate::from_env`] a
+    /// set `PORTCHECK_GATE_ALLOW_INCONCLUSIVE` overrides this).
     pub fn allow_inconclusive(mut self, yes: bool) -> Gate {
-        if flag(ENV_ALLOW_INCONCLUSIVE).ok().flatten().is_none() {
+        if !self.env_allow {
             self.allow_inconclusive = Some(yes);
         }
         self
