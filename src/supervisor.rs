@@ -3,11 +3,13 @@
 //! The filter takes the current state `z = [v, v_T, h, a_1..a_k]` (the
 //! buffered commands are the ones the filter itself issued) and a proposed
 //! command, and returns the proposed command clamped into the admissible
-//! interval of [`Admissible::interval`] at `z`: every lead-speed band that
-//! contains `v_T`, every lifted row, intersected with `[a_min, a_max]`. When
-//! the interval is empty or `z` is outside `S` it returns the strongest
-//! braking `a_min`; a proposal that is not a number gives the interval's
-//! lower end (the strongest admissible braking).
+//! interval of [`Admissible::interval`] at `z` for the target `S` shrunk by
+//! half its certified margin ([`target_rhs`]): every lead-speed band that
+//! contains `v_T`, every lifted row, intersected with `[a_min, a_max]`. The
+//! certificate of `S` shows this interval is never empty on `S`. When `z` is
+//! outside `S` it returns the strongest braking `a_min`; a proposal that is
+//! not a number gives the interval's lower end (the strongest admissible
+//! braking).
 //!
 //! # What is embedded
 //!
@@ -21,9 +23,8 @@
 //!   state of `S`, in real arithmetic); likewise for lower bounds and for
 //!   state-only rows, which are dropped when they hold on the whole of
 //!   `S` and the band. Outside `S` the filter falls back anyway. A
-//!   state-only row fails only beyond the membership tolerance: no command
-//!   changes it, and the certificate of `S` allows rounding-level misses
-//!   (vhc1 / car, z = (0.62, 0.31, 85.3, -3.27): row 3 missed by 5.6e-19).
+//!   state-only row holds on `S` with the half margin to spare (certificate);
+//!   it is tested with the membership tolerance all the same.
 //!
 //! # The inward margin
 //!
@@ -39,15 +40,13 @@
 //! 1e-5 m/s^2 of authority. `margin_rel = 0` gives the exact interval (used to
 //! test the generated code against [`Admissible::interval`]).
 //!
-//! Where the exact interval is thinner than the two margins (at corners of
-//! `S` it is: on vhc1 / car, at `h = h_min` with `a_1 = a_min` it is
-//! `[2 - 3e-11, 2]`), the filter returns its midpoint instead: falling back
-//! to `a_min` there would leave `S` (the checker found exactly that). The
-//! same where it is empty by less than the margins: the safe set's
-//! certificate allows the next state to exceed a facet by 1e-7 (scaled), so
-//! at some states of `S` the best command misses by a rounding error (vhc1 /
-//! car, z = (11.86, 30.44, 88.77, -0.95): lower bound `2 + 4.7e-14 > a_max`);
-//! the midpoint of the two crossing bounds misses both by half of that.
+//! Where the exact interval is thinner than the two margins, or empty by
+//! less than them, the filter returns the midpoint of its bounds, and
+//! `a_min` where it is empty by more. On `S` neither happens: the target
+//! keeps half the certified margin (about 2e-6 m/s^2 of command on vhc1),
+//! three orders above the inward margin. Before the sets carried a robustness
+//! margin (session 3) both did, at corners of `S` found by the checker's
+//! falsifier (tests/supervisor_proof.rs keeps those states as tests).
 
 use crate::admissible::{Admissible, LiftedRow};
 use crate::harness::hexf;
@@ -56,6 +55,7 @@ use crate::model::{Model, VT};
 use crate::safeset::SafeSet;
 use minijinja::{context, Environment};
 use serde::Serialize;
+use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 /// Default relative inward margin of every bound (module docs).
@@ -112,6 +112,8 @@ pub struct Supervisor {
     pub a_min: f64,
     pub a_max: f64,
     pub margin_rel: f64,
+    /// The filter keeps `z+` in `S` shrunk by this (scaled units): half the certified margin.
+    pub target_margin: f64,
     /// Rows of `S` with the membership tolerance added to `b`.
     pub set_rows: Vec<(Vec<f64>, f64)>,
     pub bands: Vec<SupBand>,
@@ -132,6 +134,123 @@ pub enum SupervisorError {
     Name(String),
     #[error("margin_rel must be finite and >= 0, got {0}")]
     Margin(f64),
+    #[error("{file}: {reason}")]
+    Io { file: PathBuf, reason: String },
+    #[error(
+        "{file}: not the supervisor portcheck generates for ({vhc}, {class}) from {set}: {what}. A supervisor is \
+         checked through its contract only when it is exactly the generator's output for the certified set; \
+         regenerate it with `cargo portcheck supervisor --vhc {vhc} --class {class} --lang c --margin {margin} --out {dir}`"
+    )]
+    Stale {
+        file: PathBuf,
+        vhc: String,
+        class: String,
+        set: String,
+        what: String,
+        margin: String,
+        dir: String,
+    },
+}
+
+/// A generated C supervisor that a controller crate wraps
+/// (`supervisors` in its metadata), matched to one (VHC, class) and found
+/// byte-identical to what [`Supervisor::render`] makes of the certified
+/// set. Its contract (module docs): for every `z` in `S` and any proposal,
+/// `<prefix>_filter(z, p)` is in `[a_min, a_max]` and keeps `z+` in `S`.
+/// The checker then proves only that the controller returns the filter's
+/// result at the current state ([`crate::harness::contract`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Contract {
+    /// The supervisor's `.c` file (left out of the modular harness).
+    pub file: PathBuf,
+    /// `sup_<vhc>_<class>`.
+    pub prefix: String,
+    /// The header's file name, `sup_<vhc>_<class>.h`.
+    pub header: String,
+}
+
+/// The supervisor among `files` generated for this model's (VHC, class), if
+/// any, checked against a fresh generation from `set` (which must be
+/// certified). `Err` when a file for this (VHC, class) differs from it.
+pub fn contract_for(
+    model: &Model,
+    set: &SafeSet,
+    set_path: &Path,
+    files: &[PathBuf],
+) -> Result<Option<Contract>, SupervisorError> {
+    let v = &model.vhc;
+    let tag = format!(" * VHC {}, object class {}.", v.name, v.class.as_str());
+    for file in files {
+        let io = |e: std::io::Error, f: &Path| SupervisorError::Io {
+            file: f.to_path_buf(),
+            reason: e.to_string(),
+        };
+        let text = std::fs::read_to_string(file).map_err(|e| io(e, file))?;
+        if text.lines().nth(1).is_none_or(|l| !l.starts_with(&tag)) {
+            continue;
+        }
+        let dir = file.parent().unwrap_or(Path::new("."));
+        let stale = |what: String, margin: &str| SupervisorError::Stale {
+            file: file.clone(),
+            vhc: v.name.clone(),
+            class: v.class.as_str().to_string(),
+            set: set_path.display().to_string(),
+            what,
+            margin: margin.to_string(),
+            dir: dir.display().to_string(),
+        };
+        // The margin it was generated with is in its header comment.
+        let margin_text = text
+            .split_once("(relative ")
+            .and_then(|(_, r)| r.split_once(')'))
+            .map(|(m, _)| m.trim().to_string())
+            .unwrap_or_default();
+        let margin_rel: f64 = margin_text.parse().map_err(|_| {
+            stale(
+                "its header comment does not state the relative margin".into(),
+                &format!("{DEFAULT_MARGIN_REL:e}"),
+            )
+        })?;
+        let sup = Supervisor::new(model, set, margin_rel)?;
+        for (name, want) in sup.render(Lang::C) {
+            let path = dir.join(&name);
+            let have = std::fs::read_to_string(&path).map_err(|e| io(e, &path))?;
+            if have != want {
+                let line = have
+                    .lines()
+                    .zip(want.lines())
+                    .position(|(a, b)| a != b)
+                    .map_or(have.lines().count().min(want.lines().count()), |i| i)
+                    + 1;
+                return Err(stale(
+                    format!("{} differs from it from line {line} on", path.display()),
+                    &margin_text,
+                ));
+            }
+        }
+        if file.file_name().and_then(|f| f.to_str()) != Some(&format!("{}.c", sup.prefix())) {
+            return Err(stale(
+                format!("the file must be named {}.c", sup.prefix()),
+                &margin_text,
+            ));
+        }
+        return Ok(Some(Contract {
+            file: file.clone(),
+            prefix: sup.prefix(),
+            header: format!("{}.h", sup.prefix()),
+        }));
+    }
+    Ok(None)
+}
+
+/// The right-hand sides of the set the filter keeps `z+` in: `S` shrunk by
+/// half its certified margin ([`Model::shrunk_rhs`]). The certificate shows
+/// that from every state of `S` some command keeps `z+` in `S` shrunk by the
+/// whole margin, so this interval is never empty on `S`, and its bounds are
+/// a quarter of a micro-unit (scaled) away from those of `S` itself: far
+/// above any rounding of the filter's arithmetic.
+pub fn target_rhs(model: &Model, set: &SafeSet) -> Vec<f64> {
+    model.shrunk_rhs(&set.a, &set.b, 0.5 * set.certificate.margin)
 }
 
 /// Magnitude bounds of the coordinates over the ODD.
@@ -173,7 +292,7 @@ impl Supervisor {
         let v = &model.vhc;
         let zm = zmax(model);
         let amax = v.a_min.abs().max(v.a_max.abs());
-        let adm = Admissible::new(model, &set.a, &set.b);
+        let adm = Admissible::new(model, &set.a, &target_rhs(model, set));
         let set_rows = set
             .a
             .iter()
@@ -266,6 +385,7 @@ impl Supervisor {
             a_min: v.a_min,
             a_max: v.a_max,
             margin_rel,
+            target_margin: 0.5 * set.certificate.margin,
             set_rows,
             bands,
             set_hash: set.certificate.set_hash.clone(),
@@ -456,6 +576,7 @@ impl Supervisor {
             a_min_dec => format!("{}", self.a_min),
             a_max_dec => format!("{}", self.a_max),
             margin_rel => format!("{:e}", self.margin_rel),
+            target_margin => format!("{:e}", self.target_margin),
             member_rel => format!("{MEMBER_REL:e}"),
             set_rows => minijinja::Value::from(minijinja::value::Serde(&set_rows)),
             bands => minijinja::Value::from(minijinja::value::Serde(&bands)),
