@@ -1,3 +1,17 @@
+//! Benchmarks that print a table (the numbers depend on the machine: never
+//! a timed test).
+//!
+//! `cargo xtask bench check [--runs N] [--timeout S] [--solver NAME]..
+//! [--only TEXT]`: the C checker ([`portcheck::check`]) in-process, per case
+//! the verdict, cells, CBMC runs and the median wall time of N runs: (a) the
+//! case-study C controllers (examples/acc-gap, examples/acc-mpc) on every
+//! VHC with a committed car safe set, as `cargo portcheck` runs them
+//! (falsification first): the time to a counterexample; (b) controllers
+//! that are SAFE by construction on the hand-made sets of the tests
+//! (tests/fixtures/engine/common.rs: 3-D, and 4-D with one cycle of delay):
+//! proof times, per SAT solver (MiniSat built into CBMC, and external
+//! CaDiCaL when `cadical` is on PATH).
+//!
 //! `cargo xtask bench load [--jobs N] [--entry E] [-j P]`: many jobs through
 //! the release binary and the real CBMC, with the resources they take.
 //!
@@ -11,7 +25,10 @@
 //! (ru_maxrss). A table, not a timed test: the numbers depend on the machine.
 
 use anyhow::{bail, Context, Result};
-use portcheck::safeset::{self, Certificate, SafeSet, Stats};
+use portcheck::check::{self, CheckOptions, Job};
+use portcheck::controller::Params;
+use portcheck::model::Model;
+use portcheck::safeset::{self, SafeSet};
 use portcheck::vhc::{self, ObjectClass};
 use std::path::Path;
 use std::process::Command;
@@ -19,8 +36,21 @@ use std::time::{Duration, Instant};
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// What to measure (only `load`).
+    /// What to measure: `check` (C checker: counterexample and proof times) or `load`.
     what: String,
+    /// `check`: runs per case; the table shows the median wall time.
+    #[arg(long, default_value_t = 3)]
+    runs: usize,
+    /// `check`: timeout of one CBMC run, seconds.
+    #[arg(long, default_value_t = 120)]
+    timeout: u64,
+    /// `check`: SAT solvers for the proof cases (repeatable; default
+    /// `minisat`, plus `cadical` when it is on PATH).
+    #[arg(long)]
+    solver: Vec<String>,
+    /// `check`: only the cases whose controller or set name contains this.
+    #[arg(long)]
+    only: Option<String>,
     /// Number of jobs (generated VHC variants).
     #[arg(long, default_value_t = 200)]
     jobs: usize,
@@ -36,44 +66,17 @@ pub struct Args {
 }
 
 /// The set S of tests/fixtures/engine/common.rs (invariant by hand, see
-/// tests/soundness.rs): |v - v_T| <= 4, 10 <= v_T <= 10.25, 20 <= h - (v - v_T)/2 <= 60.
+/// tests/soundness.rs), stamped with the VHC's parameters as a file needs.
 fn hand_set(v: &portcheck::vhc::Vhc) -> SafeSet {
-    let a = vec![
-        vec![1.0, -1.0, 0.0],
-        vec![-1.0, 1.0, 0.0],
-        vec![0.0, 1.0, 0.0],
-        vec![0.0, -1.0, 0.0],
-        vec![-0.5, 0.5, 1.0],
-        vec![0.5, -0.5, -1.0],
-    ];
-    let b = vec![4.0, 4.0, 10.25, -10.0, 60.0, -20.0];
-    SafeSet {
-        schema: safeset::SCHEMA.into(),
-        vhc: v.name.clone(),
-        class: v.class,
-        lead_model: v.lead_model,
-        state: v.state_names(),
-        certificate: Certificate {
-            checked: true,
-            margin: 0.0,
-            worst_slack: 0.0,
-            method: "invariant by hand (tests/soundness.rs); re-certified when planned".into(),
-            set_hash: safeset::set_hash(&a, &b),
-        },
-        a,
-        b,
-        params: v
-            .params()
-            .into_iter()
-            .map(|(k, x)| (k.to_string(), x))
-            .collect(),
-        source_hash: v.source_hash(),
-        stats: Stats {
-            iterations: 0,
-            seconds: 0.0,
-            inequalities: 6,
-        },
-    }
+    let mut s = crate::common::set(v);
+    s.certificate.method =
+        "invariant by hand (tests/soundness.rs); re-certified when planned".into();
+    s.params = v
+        .params()
+        .into_iter()
+        .map(|(k, x)| (k.to_string(), x))
+        .collect();
+    s
 }
 
 fn copy_dir(from: &Path, to: &Path) -> Result<()> {
@@ -151,12 +154,16 @@ fn children_usage() -> (f64, u64) {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    if a.what != "load" {
-        bail!(
-            "unknown benchmark {:?}; the one there is: `cargo xtask bench load`",
-            a.what
-        );
+    match a.what.as_str() {
+        "load" => load(a),
+        "check" => check_bench(a),
+        other => bail!(
+            "unknown benchmark {other:?}; the ones there are: `cargo xtask bench check`, `cargo xtask bench load`"
+        ),
     }
+}
+
+fn load(a: Args) -> Result<()> {
     let root = crate::rcis::root();
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let ok = Command::new(&cargo)
@@ -286,4 +293,180 @@ fn proc_tree_cpu(root: u32) -> f64 {
             .sum();
         Some((f[1].parse::<u32>().unwrap_or(0), t / tick))
     })
+}
+
+/// One row group of `bench check`: a job and how to label it.
+struct Case {
+    controller: String,
+    set: String,
+    /// SAFE by construction: a proof time (run per solver).
+    proof: bool,
+    job: Job,
+}
+
+/// The case-study C controllers on every VHC with a committed car safe set,
+/// planned exactly as `cargo portcheck` plans them.
+fn case_study_cases(root: &Path) -> Result<Vec<Case>> {
+    let mut cases = Vec::new();
+    for package in ["acc-gap", "acc-mpc"] {
+        let manifest = root.join("examples").join(package).join("Cargo.toml");
+        let mut c = portcheck::metadata::read(package, &manifest)?;
+        c.target_dir = root.join("target");
+        let filter = portcheck::jobs::Filter {
+            vhc: vec![],
+            class: Some(ObjectClass::Car),
+        };
+        // A VHC without a committed set is left out (plan would refuse the controller).
+        c.vhc.retain(|p| {
+            vhc::load(p).is_ok_and(|f| {
+                f.class(ObjectClass::Car)
+                    .is_some_and(|v| portcheck::jobs::safe_set_path(p, v).exists())
+            })
+        });
+        for p in portcheck::jobs::plan(&[c], &filter)? {
+            cases.push(Case {
+                controller: package.into(),
+                set: p.vhc.name.clone(),
+                proof: false,
+                job: Job {
+                    unit: p.unit,
+                    model: p.model,
+                    set: p.set,
+                    params: p.params,
+                },
+            });
+        }
+    }
+    Ok(cases)
+}
+
+/// Controllers that are SAFE by construction on the hand-made sets of the
+/// engine tests (the arguments are in tests/engine_verdicts.rs and
+/// tests/soundness.rs).
+fn known_answer_cases() -> Vec<Case> {
+    use crate::common;
+    let params = Params {
+        v_d: 30.0,
+        t_hd: 1.8,
+        class: ObjectClass::Car,
+        extra: Default::default(),
+    };
+    let hand = common::vhc();
+    // The same S with a in [-5, 5]: ctl_safe's commands up to 6 saturate, still admissible.
+    let hand5 = vhc::Vhc {
+        name: "hand5".into(),
+        a_min: -5.0,
+        a_max: 5.0,
+        ..common::vhc()
+    };
+    let delay = common::vhc_delay();
+    let case = |controller: &str, unit, v: &vhc::Vhc, set| Case {
+        controller: controller.into(),
+        set: format!("{} (hand-made)", v.name),
+        proof: true,
+        job: Job {
+            unit,
+            model: Model::new(v),
+            set,
+            params: params.clone(),
+        },
+    };
+    vec![
+        case("ctl_safe", common::unit("ctl_safe"), &hand, common::set(&hand)),
+        case("ctl_safe", common::unit("ctl_safe"), &hand5, common::set(&hand5)),
+        case("ctl_delay", common::unit_delay(), &delay, common::set_delay(&delay)),
+    ]
+}
+
+fn on_path(name: &str) -> bool {
+    std::env::var_os("PATH")
+        .is_some_and(|p| std::env::split_paths(&p).any(|d| d.join(name).is_file()))
+}
+
+fn median(xs: &mut [f64]) -> f64 {
+    xs.sort_by(f64::total_cmp);
+    let n = xs.len();
+    if n % 2 == 1 {
+        xs[n / 2]
+    } else {
+        0.5 * (xs[n / 2 - 1] + xs[n / 2])
+    }
+}
+
+fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_else(|_| "?".into())
+}
+
+fn check_bench(a: Args) -> Result<()> {
+    let root = crate::rcis::root();
+    let cbmc = portcheck::cbmc::Cbmc::locate()?;
+    let solvers: Vec<String> = if a.solver.is_empty() {
+        let mut s = vec!["minisat".to_string()];
+        if on_path("cadical") {
+            s.push("cadical".into());
+        }
+        s
+    } else {
+        a.solver.clone()
+    };
+    let runs = a.runs.max(1);
+    let mut cases = case_study_cases(&root)?;
+    cases.extend(known_answer_cases());
+    if let Some(only) = &a.only {
+        cases.retain(|c| c.controller.contains(only.as_str()) || c.set.contains(only.as_str()));
+    }
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let load0 = load_average();
+    let (x, y, z) = cbmc.version;
+    println!(
+        "bench check: CBMC {x}.{y}.{z}, 2 checker threads, {cores} cores, {runs} runs per row (median wall time), \
+         CBMC timeout {} s; load average at start {load0}",
+        a.timeout
+    );
+    println!("| controller | VHC / set | rows | dim | solver | verdict | cells | CBMC runs | seconds (median) | min-max |");
+    println!("|---|---|---:|---:|---|---|---:|---:|---:|---:|");
+    for c in &cases {
+        // Counterexample rows: CBMC only confirms a concrete state; the solver hardly matters.
+        let row_solvers = if c.proof { &solvers[..] } else { &solvers[..1] };
+        for solver in row_solvers {
+            let opts = CheckOptions {
+                cbmc: cbmc.clone(),
+                timeout: Duration::from_secs(a.timeout),
+                threads: 2,
+                unwind: 64,
+                solver: (solver != "minisat").then(|| solver.clone()),
+                tol: 1e-9,
+                falsify_samples: 2000,
+                work_dir: root.join("target/portcheck/bench-check"),
+            };
+            let mut secs = Vec::new();
+            let mut last = None;
+            for _ in 0..runs {
+                let t = Instant::now();
+                let r = check::check(&c.job, &opts, &|_| {});
+                secs.push(t.elapsed().as_secs_f64());
+                last = Some(r);
+            }
+            let r = last.expect("at least one run");
+            let (lo, hi) = (secs.iter().copied().fold(f64::INFINITY, f64::min), secs.iter().copied().fold(0.0, f64::max));
+            println!(
+                "| {} | {} | {} | {} | {solver} | {} | {} | {} | {:.2} | {lo:.2}-{hi:.2} |",
+                c.controller,
+                c.set,
+                c.job.set.a.len(),
+                c.job.model.n,
+                r.verdict.label(),
+                r.cells,
+                r.cbmc_runs,
+                median(&mut secs),
+            );
+            if let portcheck::verdict::Verdict::Inconclusive { reason } = &r.verdict {
+                eprintln!("  {} / {}: {reason}", c.controller, c.set);
+            }
+        }
+    }
+    println!("load average at end: {}", load_average());
+    Ok(())
 }

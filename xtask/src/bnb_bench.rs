@@ -7,10 +7,7 @@
 //! (falsification first); and the known-answer controllers of
 //! `tests/fixtures/rust-ctl` on the hand-made set (SAFE proofs).
 
-#[path = "../../tests/fixtures/engine/common.rs"]
-#[allow(dead_code)]
-mod common;
-
+use crate::common;
 use anyhow::{Context, Result};
 use portcheck::bnb::{self, BnbJob, BnbOptions};
 use portcheck::controller::Params;

@@ -6,6 +6,9 @@ use clap::{Parser, Subcommand};
 
 mod bench;
 mod bnb_bench;
+/// The hand-made VHCs, sets and controller units of the engine tests (known answers).
+#[path = "../../tests/fixtures/engine/common.rs"]
+mod common;
 mod demo;
 mod failure_modes;
 mod mpc;
@@ -25,7 +28,7 @@ enum Cmd {
     BenchBnb(bnb_bench::Args),
     /// The case study: check every example controller on every VHC with a safe set (paper Table II).
     Demo,
-    /// Benchmarks that print a table: `load` (many generated VHC jobs: memory and CPU use).
+    /// Benchmarks that print a table: `check` (C checker: counterexample and proof times), `load` (many generated VHC jobs: memory and CPU use).
     Bench(bench::Args),
     /// Splice the rows the fault/bad-input tests observed into docs/failure-modes.md (or check it).
     FailureModes(failure_modes::Args),
