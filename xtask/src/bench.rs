@@ -372,9 +372,24 @@ fn known_answer_cases() -> Vec<Case> {
         },
     };
     vec![
-        case("ctl_safe", common::unit("ctl_safe"), &hand, common::set(&hand)),
-        case("ctl_safe", common::unit("ctl_safe"), &hand5, common::set(&hand5)),
-        case("ctl_delay", common::unit_delay(), &delay, common::set_delay(&delay)),
+        case(
+            "ctl_safe",
+            common::unit("ctl_safe"),
+            &hand,
+            common::set(&hand),
+        ),
+        case(
+            "ctl_safe",
+            common::unit("ctl_safe"),
+            &hand5,
+            common::set(&hand5),
+        ),
+        case(
+            "ctl_delay",
+            common::unit_delay(),
+            &delay,
+            common::set_delay(&delay),
+        ),
     ]
 }
 
@@ -425,8 +440,8 @@ fn check_bench(a: Args) -> Result<()> {
          CBMC timeout {} s; load average at start {load0}",
         a.timeout
     );
-    println!("| controller | VHC / set | rows | dim | solver | verdict | cells | CBMC runs | seconds (median) | min-max |");
-    println!("|---|---|---:|---:|---|---|---:|---:|---:|---:|");
+    println!("| controller | VHC / set | rows | dim | solver | verdict | cells | CBMC runs | falsify s | CBMC s | seconds (median) | min-max |");
+    println!("|---|---|---:|---:|---|---|---:|---:|---:|---:|---:|---:|");
     for c in &cases {
         // Counterexample rows: CBMC only confirms a concrete state; the solver hardly matters.
         let row_solvers = if c.proof { &solvers[..] } else { &solvers[..1] };
@@ -447,12 +462,34 @@ fn check_bench(a: Args) -> Result<()> {
                 let t = Instant::now();
                 let r = check::check(&c.job, &opts, &|_| {});
                 secs.push(t.elapsed().as_secs_f64());
+                // An INCONCLUSIVE time is a chain of timeouts, not worth repeating.
+                let stop = matches!(r.verdict, portcheck::verdict::Verdict::Inconclusive { .. });
                 last = Some(r);
+                if stop {
+                    break;
+                }
             }
             let r = last.expect("at least one run");
-            let (lo, hi) = (secs.iter().copied().fold(f64::INFINITY, f64::min), secs.iter().copied().fold(0.0, f64::max));
+            // The engine's own split of the time (last run), from its stats note.
+            let stats = r
+                .notes
+                .iter()
+                .find(|n| n.starts_with("stats:"))
+                .cloned()
+                .unwrap_or_default();
+            let stat = |k: &str| {
+                stats
+                    .split_whitespace()
+                    .find_map(|kv| kv.strip_prefix(&format!("{k}=")))
+                    .unwrap_or("-")
+                    .to_string()
+            };
+            let (lo, hi) = (
+                secs.iter().copied().fold(f64::INFINITY, f64::min),
+                secs.iter().copied().fold(0.0, f64::max),
+            );
             println!(
-                "| {} | {} | {} | {} | {solver} | {} | {} | {} | {:.2} | {lo:.2}-{hi:.2} |",
+                "| {} | {} | {} | {} | {solver} | {} | {} | {} | {} | {} | {:.2} | {lo:.2}-{hi:.2} ({} runs) |",
                 c.controller,
                 c.set,
                 c.job.set.a.len(),
@@ -460,7 +497,10 @@ fn check_bench(a: Args) -> Result<()> {
                 r.verdict.label(),
                 r.cells,
                 r.cbmc_runs,
+                stat("falsify_seconds"),
+                stat("cbmc_seconds"),
                 median(&mut secs),
+                secs.len(),
             );
             if let portcheck::verdict::Verdict::Inconclusive { reason } = &r.verdict {
                 eprintln!("  {} / {}: {reason}", c.controller, c.set);
