@@ -360,12 +360,20 @@ fn known_answer_cases() -> Vec<Case> {
         ..common::vhc()
     };
     let delay = common::vhc_delay();
-    let case = |controller: &str, unit, v: &vhc::Vhc, set| Case {
+    // common.rs names its fixtures relative to the crate it is compiled in (here xtask/).
+    let here = common::fixtures();
+    let there = crate::rcis::root().join("tests/fixtures/engine");
+    let at_root = |p: &std::path::PathBuf| there.join(p.strip_prefix(&here).unwrap_or(p));
+    let case = |controller: &str, unit: portcheck::controller::CUnit, v: &vhc::Vhc, set| Case {
         controller: controller.into(),
         set: format!("{} (hand-made)", v.name),
         proof: true,
         job: Job {
-            unit,
+            unit: portcheck::controller::CUnit {
+                sources: unit.sources.iter().map(at_root).collect(),
+                include_dirs: unit.include_dirs.iter().map(at_root).collect(),
+                ..unit
+            },
             model: Model::new(v),
             set,
             params: params.clone(),
