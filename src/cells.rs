@@ -126,6 +126,37 @@ impl<'a> Geometry<'a> {
         cells
     }
 
+    /// The box shrunk to rigorous LP bounds of each coordinate over the box
+    /// intersected with `S` (the intersection is unchanged, the box has
+    /// fewer rows of `S` cutting it); the box itself if an LP fails or the
+    /// bounds cross (then [`Geometry::is_empty`] decides).
+    pub fn tighten(&self, lo: &[f64], hi: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let n = self.model.n;
+        let (rows, rhs) = self.cell_rows(lo, hi);
+        let (mut l, mut h) = (lo.to_vec(), hi.to_vec());
+        for j in 0..n {
+            for sign in [1.0, -1.0] {
+                let mut c = vec![0.0; n];
+                c[j] = sign;
+                self.lps.fetch_add(1, Ordering::Relaxed);
+                let lp::Outcome::Optimal { dual, .. } = lp::maximize(&c, &rows, &rhs) else {
+                    return (lo.to_vec(), hi.to_vec());
+                };
+                let ub = lp::upper_bound(&c, &rows, &rhs, &dual, lo, hi);
+                if sign > 0.0 {
+                    h[j] = h[j].min(ub);
+                } else {
+                    l[j] = l[j].max(-ub);
+                }
+            }
+        }
+        if (0..n).all(|j| l[j] <= h[j]) {
+            (l, h)
+        } else {
+            (lo.to_vec(), hi.to_vec())
+        }
+    }
+
     /// Rigorous: the cell contains no point of `S`. Maximise `t` subject to
     /// `A z + t <= b` on the box with `t >= -T`; if even the bound is < 0,
     /// no `z` of the box satisfies `A z <= b`.

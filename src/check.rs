@@ -793,7 +793,8 @@ impl<'a> Engine<'a> {
         points
     }
 
-    fn prove_cell(&self, c: CellBox) -> Outcome {
+    fn prove_cell(&self, mut c: CellBox) -> Outcome {
+        (c.lo, c.hi) = self.geo.tighten(&c.lo, &c.hi);
         let (lo_req, hi_req, binding, points) = match self.requirement(&c) {
             Requirement::Empty => {
                 self.stats.cells_empty.fetch_add(1, Ordering::Relaxed);
@@ -852,16 +853,31 @@ impl<'a> Engine<'a> {
             format!("no single command range fits the cell (lo_req {lo_req:e}, hi_req {hi_req:e})");
         // Affine mode: the controller minus a fitted l.z, within a range the LPs allow.
         if !range_ok && !binding.is_empty() {
-            if let Some(l) = self.affine_fit(&sampled) {
-                let (lo_d, hi_d) = self.affine_range(&c, &l, &binding);
-                let fits = lo_d <= hi_d
-                    && sampled.iter().all(|(z, u)| {
-                        let d = u - dot(&l, z);
-                        d >= lo_d && d <= hi_d
-                    });
+            if let Some(fitted) = self.affine_fit(&sampled) {
+                // Products by powers of two are exact and cheap for CBMC: try
+                // that l first, the fitted one if it does not fit.
+                let cheap = powers_of_two(&fitted);
+                let mut candidates = vec![cheap];
+                if candidates[0] != fitted {
+                    candidates.push(fitted);
+                }
+                let mut found = None;
+                for l in candidates {
+                    let (lo_d, hi_d) = self.affine_range(&c, &l, &binding);
+                    let fits = lo_d <= hi_d
+                        && sampled.iter().all(|(z, u)| {
+                            let d = u - dot(&l, z);
+                            d >= lo_d && d <= hi_d
+                        });
+                    found = Some((l, lo_d, hi_d, fits));
+                    if fits {
+                        break;
+                    }
+                }
+                let (l, lo_d, hi_d, fits) = found.expect("one candidate");
                 if fits {
                     self.stats.cells_affine.fetch_add(1, Ordering::Relaxed);
-                    match self.run_cell(&c, Some((lo_d, hi_d)), Some(&l), &[]) {
+                    match self.run_mode(&c, Some((lo_d, hi_d)), Some(&l), &[]) {
                         CellRun::Proved => return Outcome::Proved,
                         CellRun::Decided(o) => return o,
                         CellRun::Admissible(w) => why = w,
@@ -874,7 +890,7 @@ impl<'a> Engine<'a> {
         }
         if range_ok {
             self.stats.cells_range.fetch_add(1, Ordering::Relaxed);
-            match self.run_cell(&c, Some((lo_req, hi_req)), None, &[]) {
+            match self.run_mode(&c, Some((lo_req, hi_req)), None, &[]) {
                 CellRun::Proved => return Outcome::Proved,
                 CellRun::Decided(o) => return o,
                 CellRun::Admissible(w) => why = w,
@@ -883,7 +899,7 @@ impl<'a> Engine<'a> {
         }
         if !binding.is_empty() && binding.len() <= MAX_LIFTED && self.can_split(&c).is_none() {
             self.stats.cells_rows.fetch_add(1, Ordering::Relaxed);
-            match self.run_cell(&c, None, None, &binding) {
+            match self.run_mode(&c, None, None, &binding) {
                 CellRun::Proved => return Outcome::Proved,
                 CellRun::Decided(o) => return o,
                 CellRun::Admissible(w) => why = w,
@@ -956,13 +972,72 @@ impl<'a> Engine<'a> {
         (lo_d, hi_d)
     }
 
-    /// One CBMC run on a cell harness: range mode (`range`) or row mode (`lifted` band rows).
+    /// Range or affine mode on the box alone first (no rows of `S` assumed:
+    /// CBMC proves the question on a superset of the cell, and the row
+    /// assumptions cost it several times the controller's own arithmetic)
+    /// when the command at the box's corners and random points already
+    /// answers it; with the rows that cut the box if that fails or CBMC
+    /// refutes it outside `S`.
+    fn run_mode(
+        &self,
+        c: &CellBox,
+        range: Option<(f64, f64)>,
+        affine: Option<&[f64]>,
+        lifted: &[usize],
+    ) -> CellRun {
+        if let Some(range) = range.filter(|r| self.box_answers(c, *r, affine)) {
+            match self.run_cell(c, Some(range), affine, lifted, false) {
+                CellRun::Admissible(_) => {}
+                other => return other,
+            }
+        }
+        self.run_cell(c, range, affine, lifted, true)
+    }
+
+    /// The native command at the corners and random points of the whole box
+    /// (in `S` or not) satisfies `lo <= sat(a) - l.z <= hi`.
+    fn box_answers(&self, c: &CellBox, (lo, hi): (f64, f64), affine: Option<&[f64]>) -> bool {
+        let n = c.lo.len();
+        if n > 12 {
+            return false;
+        }
+        let mut pts: Vec<Vec<f64>> = (0..1usize << n)
+            .map(|m| {
+                (0..n)
+                    .map(|j| if m >> j & 1 == 1 { c.hi[j] } else { c.lo[j] })
+                    .collect()
+            })
+            .collect();
+        let mut rng = crate::falsify::Rng::new(pts.len() as u64 ^ 0xb0c5);
+        for _ in 0..PRESCREEN_POINTS {
+            pts.push(
+                c.lo.iter()
+                    .zip(&c.hi)
+                    .map(|(l, h)| l + (h - l) * rng.unit())
+                    .collect(),
+            );
+        }
+        let Ok(batch) = self.replay.run(&pts, self.opts.timeout) else {
+            return false;
+        };
+        matches!(batch.stop, Stop::Done)
+            && pts.iter().zip(&batch.commands).all(|(z, &a)| {
+                let d = self.model().sat(a) - affine.map_or(0.0, |l| dot(l, z));
+                // A margin for the rounding the harness's bounds account for.
+                let m = 1e-9 * (1.0 + lo.abs().max(hi.abs()));
+                d >= lo + m && d <= hi - m
+            })
+    }
+
+    /// One CBMC run on a cell harness: range mode (`range`) or row mode
+    /// (`lifted` band rows); `with_rows`: assume the rows of `S` that cut the box.
     fn run_cell(
         &self,
         c: &CellBox,
         range: Option<(f64, f64)>,
         affine: Option<&[f64]>,
         lifted: &[usize],
+        with_rows: bool,
     ) -> CellRun {
         let set = &self.job.set;
         let rows: Vec<Row> = set
@@ -970,7 +1045,7 @@ impl<'a> Engine<'a> {
             .iter()
             .zip(&set.b)
             .enumerate()
-            .filter(|(_, (r, b))| box_max(r, &c.lo, &c.hi) > **b)
+            .filter(|(_, (r, b))| with_rows && box_max(r, &c.lo, &c.hi) > **b)
             .map(|(i, (r, b))| Row {
                 index: i,
                 coef: r,
@@ -1018,7 +1093,11 @@ impl<'a> Engine<'a> {
                 lifted,
             },
         );
-        let path = self.dir.join("cells").join(format!("{}-{mode}.c", c.id));
+        let rows_tag = if with_rows { "" } else { "-box" };
+        let path = self
+            .dir
+            .join("cells")
+            .join(format!("{}-{mode}{rows_tag}.c", c.id));
         if let Err(e) = std::fs::write(&path, text) {
             return CellRun::Decided(Outcome::Undecided(format!("{}: {e}", path.display())));
         }
@@ -1139,6 +1218,21 @@ impl<'a> Engine<'a> {
             )),
         }
     }
+}
+
+/// `l` with every coefficient rounded to the nearest power of two (in
+/// log scale; zero stays zero): the harness's `l.z` then has no rounding in
+/// its products. Any `l` is sound (see `affine_fit`).
+fn powers_of_two(l: &[f64]) -> Vec<f64> {
+    l.iter()
+        .map(|&x| {
+            if x == 0.0 || !x.is_finite() {
+                0.0
+            } else {
+                x.signum() * 2f64.powi(x.abs().log2().round() as i32)
+            }
+        })
+        .collect()
 }
 
 /// The result of one CBMC run on a cell.
