@@ -34,12 +34,22 @@
 //!    proves `sat(a) - l.z` in `[lo_d, hi_d]`, the double evaluation
 //!    tightened by its rounding bound. Range mode is the case `l = 0`; a
 //!    linear controller closes on large cells, at the price of a few float
-//!    products in the harness.
+//!    products in the harness. `l` rounded to powers of two is tried first
+//!    (its products are exact and cheap for CBMC), the fitted `l` if that
+//!    does not fit.
 //! 5. *Row mode* (CBMC), only for cells at the minimum size with at most
 //!    [`MAX_LIFTED`] binding rows: the binding lifted rows themselves are
 //!    asserted (`z.coef + cmd*sat(a) <= rhs`, the worst `a_T` and `w` of the
 //!    band folded in offline), tightened by their rounding bound.
 //! 6. Otherwise bisect the widest scaled dimension and recurse.
+//!
+//! Before step 1 the cell's box is shrunk to rigorous LP bounds of each
+//! coordinate over the box intersected with `S`. Range and affine harnesses
+//! are first run on the box alone, without the rows of `S` (CBMC then
+//! proves the question on a superset of the cell), when the native command
+//! at the box's corners and random points already answers it; if CBMC
+//! refutes that harness outside `S`, the harness with the rows that cut the
+//! box follows.
 //!
 //! A refuting point that replays natively as a real violation is a
 //! counterexample; one that is admissible makes the cell finer. A CBMC
@@ -47,17 +57,25 @@
 //! job is INCONCLUSIVE.
 //!
 //! Measured (CBMC 6.6, MiniSat, 2 cores shared with other work) on the
-//! hand-made 3-D 6-row set of `tests/engine_verdicts.rs`: range mode alone
+//! hand-made 3-D 6-row set of `tests/engine_verdicts.rs`, before the
+//! powers-of-two `l` and the box-alone harness: range mode alone
 //! needed 75 cells / 68 CBMC runs (78 s wall); row mode on the whole set 1
 //! run (13-26 s); affine mode 1 run (13-20 s). On one harness: all checks
 //! 24 s, without the float-overflow/NaN checks 13 s, no checks 10 s;
 //! external CaDiCaL 35 s; `--slice-formula` 21 s; no S-row assumptions 9 s.
-//! Whole jobs: `cargo xtask bench check` (table in the README).
+//! With both, `ctl_safe` on that set is one affine cell on the box alone
+//! (`l = (-1, 1, 1/8)`): 6.1 s median for the whole job against 16.9 s
+//! before (`cargo xtask bench check`, similar load), 14.5 s against 47.4 s
+//! with `a` in `[-5, 5]`; external CaDiCaL 11.0 s and 24.4 s (before: both
+//! INCONCLUSIVE, 60 s timeouts). Table in the README.
 //!
 //! The 4-D (k = 1) set of the same test (12 rows; the 4 lifted rows that
 //! carry the command all bind: `e+'` and `g+'` within their bounds), with
 //! `ctl_delay`, which is exactly linear (`a = -1.15 v + 1.15 v_T + 0.1 h -
-//! 1.1 a_1 - 4`), is still undecided (machine load 8-10 while measuring):
+//! 1.1 a_1 - 4`), is still undecided (machine load 8-13 while measuring;
+//! with the powers-of-two `l` too: the box alone is not enough, the
+//! command saturates at its corners, and the whole set and both halves time
+//! out with the rows assumed):
 //! the whole set is one affine cell (the fitted `l` is that gradient, `d`
 //! must lie in `[-6, -2]` and is `-4` up to rounding) on which CBMC runs
 //! past 120 s; it is split on `a_1` (the widest scaled coordinate) and both
@@ -95,7 +113,9 @@
 //! the union of the cells is always the whole of `S`. A cell is *proved*
 //! only when (a) a rigorous LP bound shows it contains no point of `S`, or
 //! (b) CBMC proved every property of its harness; a harness assumes a
-//! superset of the cell (loosened rows, see [`harness`]) and asserts a range
+//! superset of the cell (loosened rows, see [`harness`], or the box alone;
+//! shrinking a box to rigorous bounds of its intersection with `S` keeps
+//! that intersection) and asserts a range
 //! that the rigorous LP bounds place inside every state's admissible
 //! interval. At a band border both adjacent bands' rows are exact (the lead
 //! interval is continuous). Any cell that times out, fails, or reaches the
