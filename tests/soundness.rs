@@ -162,12 +162,10 @@ fn unsafe_only_through_the_saturation() {
     );
 }
 
-/// Known answer SAFE, but its affine cells time out at 60 s of CBMC each
-/// on the shared 2-core machine (measured: INCONCLUSIVE after 183 s, load
-/// average 10): the kink of the raw command costs CBMC more than the plain
-/// controller. Run with `cargo test --release --test soundness -- --ignored`.
+/// Known answer SAFE. Once INCONCLUSIVE after 183 s (affine cells timing
+/// out at 60 s); with the affine harness on the box alone and `l` rounded
+/// to powers of two (src/check.rs) it is one CBMC run: 21 s, machine loaded.
 #[test]
-#[ignore = "slow: affine cells of the kinked command time out at 60 s under load"]
 fn safe_only_through_the_saturation() {
     let (code, r) = one(&suite_crate("hand_kink", "hand5"));
     assert_eq!((code, r.verdict.as_str()), (Some(0), "SAFE"), "{r:?}");
