@@ -34,12 +34,22 @@
 //!    proves `sat(a) - l.z` in `[lo_d, hi_d]`, the double evaluation
 //!    tightened by its rounding bound. Range mode is the case `l = 0`; a
 //!    linear controller closes on large cells, at the price of a few float
-//!    products in the harness.
+//!    products in the harness. `l` rounded to powers of two is tried first
+//!    (its products are exact and cheap for CBMC), the fitted `l` if that
+//!    does not fit.
 //! 5. *Row mode* (CBMC), only for cells at the minimum size with at most
 //!    [`MAX_LIFTED`] binding rows: the binding lifted rows themselves are
 //!    asserted (`z.coef + cmd*sat(a) <= rhs`, the worst `a_T` and `w` of the
 //!    band folded in offline), tightened by their rounding bound.
 //! 6. Otherwise bisect the widest scaled dimension and recurse.
+//!
+//! Before step 1 the cell's box is shrunk to rigorous LP bounds of each
+//! coordinate over the box intersected with `S`. Range and affine harnesses
+//! are first run on the box alone, without the rows of `S` (CBMC then
+//! proves the question on a superset of the cell), when the native command
+//! at the box's corners and random points already answers it; if CBMC
+//! refutes that harness outside `S`, the harness with the rows that cut the
+//! box follows.
 //!
 //! A refuting point that replays natively as a real violation is a
 //! counterexample; one that is admissible makes the cell finer. A CBMC
@@ -47,12 +57,43 @@
 //! job is INCONCLUSIVE.
 //!
 //! Measured (CBMC 6.6, MiniSat, 2 cores shared with other work) on the
-//! hand-made 3-D 6-row set of `tests/engine_verdicts.rs`: range mode alone
+//! hand-made 3-D 6-row set of `tests/engine_verdicts.rs`, before the
+//! powers-of-two `l` and the box-alone harness: range mode alone
 //! needed 75 cells / 68 CBMC runs (78 s wall); row mode on the whole set 1
 //! run (13-26 s); affine mode 1 run (13-20 s). On one harness: all checks
 //! 24 s, without the float-overflow/NaN checks 13 s, no checks 10 s;
 //! external CaDiCaL 35 s; `--slice-formula` 21 s; no S-row assumptions 9 s.
-//! The 4-D (k = 1) set: affine cells time out at 120 s. CBMC's cost is the
+//! With both, `ctl_safe` on that set is one affine cell on the box alone
+//! (`l = (-1, 1, 1/8)`): 6.1 s median for the whole job against 16.9 s
+//! before (`cargo xtask bench check`, similar load), 14.5 s against 47.4 s
+//! with `a` in `[-5, 5]`; external CaDiCaL 11.0 s and 24.4 s (before: both
+//! INCONCLUSIVE, 60 s timeouts). Table in the README.
+//!
+//! The 4-D (k = 1) set of the same test (12 rows; the 4 lifted rows that
+//! carry the command all bind: `e+'` and `g+'` within their bounds), with
+//! `ctl_delay`, which is exactly linear (`a = -1.15 v + 1.15 v_T + 0.1 h -
+//! 1.1 a_1 - 4`), is still undecided (machine load 8-13 while measuring;
+//! with the powers-of-two `l` too: the box alone is not enough, the
+//! command saturates at its corners, and the whole set and both halves time
+//! out with the rows assumed):
+//! the whole set is one affine cell (the fitted `l` is that gradient, `d`
+//! must lie in `[-6, -2]` and is `-4` up to rounding) on which CBMC runs
+//! past 120 s; it is split on `a_1` (the widest scaled coordinate) and both
+//! halves, then a quarter, time out too: INCONCLUSIVE after 361 s, 5 CBMC
+//! runs, 600 s of CBMC. One harness on the whole 4-D set, one run each: the
+//! range question alone 3.9 s on the box without rows, 15 s with the 12 row
+//! assumptions; affine with the fitted `l` (4 products) 74 s without rows
+//! (over 150 s in a second run), over 200 s with them; `l` rounded to 2-bit
+//! mantissas over 150 s, to powers of two (with rows) over 200 s; unit
+//! coefficients (no products, no rows) 15 s; row mode (the 4 lifted rows
+//! asserted) over 200 s; on the affine harness without rows
+//! `--refine-arithmetic`, `--slice-formula` and external CaDiCaL each over
+//! 150 s. So what CBMC pays for is a relation between two float circuits
+//! (the controller's command against `l.z`, or against a lifted row): a
+//! range question about the controller alone is cheap even on the whole box,
+//! but range mode needs cells about 1 wide in `e' = e + a_1` (the admissible
+//! interval moves one to one with `e'`, the command's slack is 2), i.e. some
+//! hundreds of cells for this set by the same estimate. CBMC's cost is the
 //! bit-precise double arithmetic of controller and harness, so the number of
 //! CBMC runs and the arithmetic per run are what to minimise.
 //!
@@ -72,7 +113,9 @@
 //! the union of the cells is always the whole of `S`. A cell is *proved*
 //! only when (a) a rigorous LP bound shows it contains no point of `S`, or
 //! (b) CBMC proved every property of its harness; a harness assumes a
-//! superset of the cell (loosened rows, see [`harness`]) and asserts a range
+//! superset of the cell (loosened rows, see [`harness`], or the box alone;
+//! shrinking a box to rigorous bounds of its intersection with `S` keeps
+//! that intersection) and asserts a range
 //! that the rigorous LP bounds place inside every state's admissible
 //! interval. At a band border both adjacent bands' rows are exact (the lead
 //! interval is continuous). Any cell that times out, fails, or reaches the
@@ -848,7 +891,8 @@ impl<'a> Engine<'a> {
         points
     }
 
-    fn prove_cell(&self, c: CellBox) -> Outcome {
+    fn prove_cell(&self, mut c: CellBox) -> Outcome {
+        (c.lo, c.hi) = self.geo.tighten(&c.lo, &c.hi);
         let (lo_req, hi_req, binding, points) = match self.requirement(&c) {
             Requirement::Empty => {
                 self.stats.cells_empty.fetch_add(1, Ordering::Relaxed);
@@ -907,16 +951,31 @@ impl<'a> Engine<'a> {
             format!("no single command range fits the cell (lo_req {lo_req:e}, hi_req {hi_req:e})");
         // Affine mode: the controller minus a fitted l.z, within a range the LPs allow.
         if !range_ok && !binding.is_empty() {
-            if let Some(l) = self.affine_fit(&sampled) {
-                let (lo_d, hi_d) = self.geo.affine_range(c.band, &c.lo, &c.hi, &l, &binding);
-                let fits = lo_d <= hi_d
-                    && sampled.iter().all(|(z, u)| {
-                        let d = u - dot(&l, z);
-                        d >= lo_d && d <= hi_d
-                    });
+            if let Some(fitted) = self.affine_fit(&sampled) {
+                // Products by powers of two are exact and cheap for CBMC: try
+                // that l first, the fitted one if it does not fit.
+                let cheap = powers_of_two(&fitted);
+                let mut candidates = vec![cheap];
+                if candidates[0] != fitted {
+                    candidates.push(fitted);
+                }
+                let mut found = None;
+                for l in candidates {
+                    let (lo_d, hi_d) = self.geo.affine_range(c.band, &c.lo, &c.hi, &l, &binding);
+                    let fits = lo_d <= hi_d
+                        && sampled.iter().all(|(z, u)| {
+                            let d = u - dot(&l, z);
+                            d >= lo_d && d <= hi_d
+                        });
+                    found = Some((l, lo_d, hi_d, fits));
+                    if fits {
+                        break;
+                    }
+                }
+                let (l, lo_d, hi_d, fits) = found.expect("one candidate");
                 if fits {
                     self.stats.cells_affine.fetch_add(1, Ordering::Relaxed);
-                    match self.run_cell(&c, Some((lo_d, hi_d)), Some(&l), &[]) {
+                    match self.run_mode(&c, Some((lo_d, hi_d)), Some(&l), &[]) {
                         CellRun::Proved => return Outcome::Proved,
                         CellRun::Decided(o) => return o,
                         CellRun::Admissible(w) => why = w,
@@ -929,7 +988,7 @@ impl<'a> Engine<'a> {
         }
         if range_ok {
             self.stats.cells_range.fetch_add(1, Ordering::Relaxed);
-            match self.run_cell(&c, Some((lo_req, hi_req)), None, &[]) {
+            match self.run_mode(&c, Some((lo_req, hi_req)), None, &[]) {
                 CellRun::Proved => return Outcome::Proved,
                 CellRun::Decided(o) => return o,
                 CellRun::Admissible(w) => why = w,
@@ -938,7 +997,7 @@ impl<'a> Engine<'a> {
         }
         if !binding.is_empty() && binding.len() <= MAX_LIFTED && self.can_split(&c).is_none() {
             self.stats.cells_rows.fetch_add(1, Ordering::Relaxed);
-            match self.run_cell(&c, None, None, &binding) {
+            match self.run_mode(&c, None, None, &binding) {
                 CellRun::Proved => return Outcome::Proved,
                 CellRun::Decided(o) => return o,
                 CellRun::Admissible(w) => why = w,
@@ -974,13 +1033,72 @@ impl<'a> Engine<'a> {
         l.iter().all(|v| v.is_finite()).then_some(l)
     }
 
-    /// One CBMC run on a cell harness: range mode (`range`) or row mode (`lifted` band rows).
+    /// Range or affine mode on the box alone first (no rows of `S` assumed:
+    /// CBMC proves the question on a superset of the cell, and the row
+    /// assumptions cost it several times the controller's own arithmetic)
+    /// when the command at the box's corners and random points already
+    /// answers it; with the rows that cut the box if that fails or CBMC
+    /// refutes it outside `S`.
+    fn run_mode(
+        &self,
+        c: &CellBox,
+        range: Option<(f64, f64)>,
+        affine: Option<&[f64]>,
+        lifted: &[usize],
+    ) -> CellRun {
+        if let Some(range) = range.filter(|r| self.box_answers(c, *r, affine)) {
+            match self.run_cell(c, Some(range), affine, lifted, false) {
+                CellRun::Admissible(_) => {}
+                other => return other,
+            }
+        }
+        self.run_cell(c, range, affine, lifted, true)
+    }
+
+    /// The native command at the corners and random points of the whole box
+    /// (in `S` or not) satisfies `lo <= sat(a) - l.z <= hi`.
+    fn box_answers(&self, c: &CellBox, (lo, hi): (f64, f64), affine: Option<&[f64]>) -> bool {
+        let n = c.lo.len();
+        if n > 12 {
+            return false;
+        }
+        let mut pts: Vec<Vec<f64>> = (0..1usize << n)
+            .map(|m| {
+                (0..n)
+                    .map(|j| if m >> j & 1 == 1 { c.hi[j] } else { c.lo[j] })
+                    .collect()
+            })
+            .collect();
+        let mut rng = crate::falsify::Rng::new(pts.len() as u64 ^ 0xb0c5);
+        for _ in 0..PRESCREEN_POINTS {
+            pts.push(
+                c.lo.iter()
+                    .zip(&c.hi)
+                    .map(|(l, h)| l + (h - l) * rng.unit())
+                    .collect(),
+            );
+        }
+        let Ok(batch) = self.replay.run(&pts, self.opts.timeout) else {
+            return false;
+        };
+        matches!(batch.stop, Stop::Done)
+            && pts.iter().zip(&batch.commands).all(|(z, &a)| {
+                let d = self.model().sat(a) - affine.map_or(0.0, |l| dot(l, z));
+                // A margin for the rounding the harness's bounds account for.
+                let m = 1e-9 * (1.0 + lo.abs().max(hi.abs()));
+                d >= lo + m && d <= hi - m
+            })
+    }
+
+    /// One CBMC run on a cell harness: range mode (`range`) or row mode
+    /// (`lifted` band rows); `with_rows`: assume the rows of `S` that cut the box.
     fn run_cell(
         &self,
         c: &CellBox,
         range: Option<(f64, f64)>,
         affine: Option<&[f64]>,
         lifted: &[usize],
+        with_rows: bool,
     ) -> CellRun {
         let set = &self.job.set;
         let rows: Vec<Row> = set
@@ -988,7 +1106,7 @@ impl<'a> Engine<'a> {
             .iter()
             .zip(&set.b)
             .enumerate()
-            .filter(|(_, (r, b))| box_max(r, &c.lo, &c.hi) > **b)
+            .filter(|(_, (r, b))| with_rows && box_max(r, &c.lo, &c.hi) > **b)
             .map(|(i, (r, b))| Row {
                 index: i,
                 coef: r,
@@ -1036,7 +1154,11 @@ impl<'a> Engine<'a> {
                 lifted,
             },
         );
-        let path = self.dir.join("cells").join(format!("{}-{mode}.c", c.id));
+        let rows_tag = if with_rows { "" } else { "-box" };
+        let path = self
+            .dir
+            .join("cells")
+            .join(format!("{}-{mode}{rows_tag}.c", c.id));
         if let Err(e) = std::fs::write(&path, text) {
             return CellRun::Decided(Outcome::Undecided(format!("{}: {e}", path.display())));
         }
@@ -1157,6 +1279,21 @@ impl<'a> Engine<'a> {
             )),
         }
     }
+}
+
+/// `l` with every coefficient rounded to the nearest power of two (in
+/// log scale; zero stays zero): the harness's `l.z` then has no rounding in
+/// its products. Any `l` is sound (see `affine_fit`).
+fn powers_of_two(l: &[f64]) -> Vec<f64> {
+    l.iter()
+        .map(|&x| {
+            if x == 0.0 || !x.is_finite() {
+                0.0
+            } else {
+                x.signum() * 2f64.powi(x.abs().log2().round() as i32)
+            }
+        })
+        .collect()
 }
 
 /// The result of one CBMC run on a cell.

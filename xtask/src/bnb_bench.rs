@@ -10,10 +10,7 @@
 //! (`BnbOptions::affine = false`) and in affine mode (the default), `--runs`
 //! times each; boxes and seconds are medians.
 
-#[path = "../../tests/fixtures/engine/common.rs"]
-#[allow(dead_code)]
-mod common;
-
+use crate::common;
 use anyhow::{Context, Result};
 use portcheck::bnb::{self, BnbJob, BnbOptions};
 use portcheck::controller::Params;
