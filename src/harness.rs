@@ -173,6 +173,19 @@ struct RowCtx {
     margin: String,
 }
 
+/// The nondeterministic coordinates of a box `[lo, hi]`.
+fn box_coords(names: &[String], lo: &[f64], hi: &[f64]) -> Vec<Coord> {
+    (0..lo.len())
+        .map(|j| Coord {
+            name: safe_name(&names[j]),
+            lo: hexf(lo[j]),
+            hi: hexf(hi[j]),
+            value: None,
+            dec: String::new(),
+        })
+        .collect()
+}
+
 /// A row `coef . z <= rhs` of the safe set, by its index in `S`.
 #[derive(Debug, Clone, Copy)]
 pub struct Row<'a> {
@@ -231,15 +244,7 @@ pub fn cell(meta: &Meta, c: &Cell) -> String {
             .zip(c.hi)
             .map(|(l, h)| l.abs().max(h.abs()))
             .collect();
-    let coords: Vec<Coord> = (0..c.lo.len())
-        .map(|j| Coord {
-            name: safe_name(&c.names[j]),
-            lo: hexf(c.lo[j]),
-            hi: hexf(c.hi[j]),
-            value: None,
-            dec: String::new(),
-        })
-        .collect();
+    let coords = box_coords(c.names, c.lo, c.hi);
     let rows: Vec<RowCtx> = c.rows.iter().map(|r| assumed_row(r, &zmax)).collect();
     let umax = c.a_min.abs().max(c.a_max.abs());
     let lifted: Vec<RowCtx> = c
@@ -322,15 +327,7 @@ pub fn step(meta: &Meta, model: &Model, a: &[Vec<f64>], b: &[f64], state: &StepS
                 .zip(hi.iter())
                 .map(|(l, h)| l.abs().max(h.abs()))
                 .collect(),
-            (0..n)
-                .map(|j| Coord {
-                    name: safe_name(&names[j]),
-                    lo: hexf(lo[j]),
-                    hi: hexf(hi[j]),
-                    value: None,
-                    dec: String::new(),
-                })
-                .collect(),
+            box_coords(&names[..n], lo, hi),
             "Nondeterministic state in a box and in S (every row assumed).".into(),
         ),
     };
@@ -431,15 +428,7 @@ pub fn contract(
     a: (f64, f64),
     c: &crate::supervisor::Contract,
 ) -> String {
-    let coords: Vec<Coord> = (0..lo.len())
-        .map(|j| Coord {
-            name: safe_name(&names[j]),
-            lo: hexf(lo[j]),
-            hi: hexf(hi[j]),
-            value: None,
-            dec: String::new(),
-        })
-        .collect();
+    let coords = box_coords(names, lo, hi);
     render(
         "contract.c.j2",
         context! {
