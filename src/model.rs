@@ -247,17 +247,20 @@ impl Model {
                 if r.iter().enumerate().all(|(i, x)| i == VT || *x == 0.0) {
                     *b
                 } else {
-                    let norm = r
-                        .iter()
-                        .zip(&s)
-                        .map(|(x, si)| (x * si).powi(2))
-                        .sum::<f64>()
-                        .sqrt();
-                    b - margin * norm
+                    b - margin * scaled_norm(r, &s)
                 }
             })
             .collect()
     }
+}
+
+/// Euclidean length of a row in the coordinates scaled by `s` ([`Model::scale`]).
+pub fn scaled_norm(row: &[f64], s: &[f64]) -> f64 {
+    row.iter()
+        .zip(s)
+        .map(|(x, si)| (x * si).powi(2))
+        .sum::<f64>()
+        .sqrt()
 }
 
 #[cfg(test)]

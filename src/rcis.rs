@@ -550,13 +550,7 @@ pub fn verify(set: &SafeSet, vhc: &Vhc) -> Result<Certificate, RcisError> {
             (l - w - 1.0, h + w + 1.0)
         })
         .unzip();
-    let scaled_norm = |row: &[f64]| {
-        row.iter()
-            .zip(&s)
-            .map(|(r, si)| (r * si).powi(2))
-            .sum::<f64>()
-            .sqrt()
-    };
+    let scaled_norm = |row: &[f64]| crate::model::scaled_norm(row, &s);
 
     // Every check: rigorous max of `row` over `rows`, compared with `rhs`
     // relative to the row's scaled length. Returns the slack (>= 0 passes).
