@@ -190,6 +190,17 @@ pub fn upper_bound(
 mod tests {
     use super::*;
 
+    /// x >= 1 and x + y <= 0.5 with y >= 0 has no point; dropping y >= 0
+    /// leaves points (x = 1, y = -1), which the box [-2, 2]^2 holds.
+    #[test]
+    fn empty_region_is_certified_only_when_empty() {
+        let (lo, hi) = (vec![-2.0, -2.0], vec![2.0, 2.0]);
+        let rows = vec![vec![-1.0, 0.0], vec![1.0, 1.0], vec![0.0, -1.0]];
+        let rhs = vec![-1.0, 0.5, 0.0];
+        assert!(certify_empty(&rows, &rhs, &lo, &hi));
+        assert!(!certify_empty(&rows[..2], &rhs[..2], &lo, &hi));
+    }
+
     #[test]
     fn box_lp_and_rigorous_bound() {
         let rows = vec![
@@ -268,6 +279,16 @@ pub enum Dense {
 /// through [`upper_bound`] with the dual (optimum) or the ray (empty).
 pub fn maximize_box(c: &[f64], rows: &[Vec<f64>], rhs: &[f64], lo: &[f64], hi: &[f64]) -> Dense {
     simplex::solve(c, rows, rhs, lo, hi, true).0
+}
+
+/// Rigorous: no point of the box `[lo, hi]` satisfies `rows . x <= rhs`
+/// (a Farkas ray of the dense simplex, checked by [`upper_bound`]). `false`
+/// means "not shown", never "not empty". A caller may use it to accept an
+/// empty region only when the box contains every feasible point.
+pub fn certify_empty(rows: &[Vec<f64>], rhs: &[f64], lo: &[f64], hi: &[f64]) -> bool {
+    let zero = vec![0.0; lo.len()];
+    matches!(maximize_box(&zero, rows, rhs, lo, hi),
+        Dense::Infeasible { ray } if upper_bound(&zero, rows, rhs, &ray, lo, hi) < 0.0)
 }
 
 /// How often [`maximize_dense`] fell back to clarabel (diagnostics).

@@ -567,8 +567,16 @@ pub fn verify(set: &SafeSet, vhc: &Vhc) -> Result<Certificate, RcisError> {
         }
         let ub = match lp::maximize_dense(row, rows, rhs_v) {
             Outcome::Optimal { dual, .. } => lp::upper_bound(row, rows, rhs_v, &dual, blo, bhi),
-            Outcome::Infeasible => return Ok(f64::INFINITY),
-            other => return Err(format!("LP {other:?}")),
+            // The clarabel fallback's "infeasible" carries no certificate:
+            // an empty region passes only with one (the box holds the region).
+            Outcome::Infeasible if lp::certify_empty(rows, rhs_v, blo, bhi) => {
+                return Ok(f64::INFINITY)
+            }
+            other => {
+                return Err(format!(
+                    "LP {other:?} (an empty region needs a certificate)"
+                ))
+            }
         };
         Ok((rhs - ub) / norm)
     };
@@ -664,7 +672,9 @@ pub fn verify(set: &SafeSet, vhc: &Vhc) -> Result<Certificate, RcisError> {
             }
             match lp::maximize_dense(r, &rows, &rhs) {
                 Outcome::Optimal { dual, .. } => lp::upper_bound(r, &rows, &rhs, &dual, &lo, &hi),
-                Outcome::Infeasible => f64::NEG_INFINITY,
+                Outcome::Infeasible if lp::certify_empty(&rows, &rhs, &lo, &hi) => {
+                    f64::NEG_INFINITY
+                }
                 _ => f64::INFINITY,
             }
         };
