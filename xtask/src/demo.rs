@@ -13,18 +13,34 @@ use portcheck::report::Results;
 use portcheck::safeset::{self, SafeSet};
 use portcheck::vhc::ObjectClass;
 use std::fmt::Write as _;
+use std::path::Path;
 use std::process::Command;
 
-/// C and Rust controllers, checked through `cargo portcheck`.
-const CONTROLLERS: [&str; 3] = ["acc-gap", "acc-gap-rs", "acc-mpc"];
+/// C and Rust controllers, checked through `cargo portcheck` on every VHC
+/// with a safe set: (row, crates).
+const CONTROLLERS: [(&str, &[&str]); 3] = [
+    ("acc-gap", &["acc-gap"]),
+    ("acc-gap-rs", &["acc-gap-rs"]),
+    ("acc-mpc", &["acc-mpc"]),
+];
+/// acc-gap behind its generated runtime supervisors: one crate per supervisor
+/// delay, each checked on the VHCs its manifest names (the supervisor is
+/// generated per VHC, so it exists only for those).
+const SUPERVISED: (&str, &[&str]) = (
+    "acc-gap + supervisor",
+    &["acc-gap-supervised", "acc-gap-supervised-vhc3"],
+);
 /// Network controllers (crate, v_d, t_hd), checked by the three-step network check.
 const NETWORKS: [(&str, f64, f64); 2] =
     [("acc-nn", 130.0 / 3.6, 1.8), ("arch-comp-acc", 30.0, 1.4)];
 
-/// One row of the matrix: per VHC the verdict, its time and (if not SAFE) why.
+/// Per VHC the verdict, its time and (if not SAFE) why.
+type Cell = (String, String, f64, Option<String>);
+
+/// One row of the matrix.
 struct Row {
     name: String,
-    cells: Vec<(String, String, f64, Option<String>)>,
+    cells: Vec<Cell>,
 }
 
 pub fn run() -> Result<()> {
@@ -72,48 +88,23 @@ pub fn run() -> Result<()> {
         .collect();
 
     let mut rows: Vec<Row> = Vec::new();
-    for c in CONTROLLERS {
-        let manifest = root.join("examples").join(c).join("Cargo.toml");
-        let json = out_dir.join(format!("{c}.json"));
-        let mut cmd = Command::new(&bin);
-        cmd.args([
-            "portcheck",
-            "check",
-            "-q",
-            "--class",
-            "car",
-            "--format",
-            "json",
-            "--output",
-        ])
-        .arg(&json)
-        .arg("--manifest-path")
-        .arg(&manifest);
-        for v in &with_sets {
-            cmd.args(["--vhc", v]);
+    let matrix = CONTROLLERS
+        .iter()
+        .map(|&(row, crates)| (row, crates, true))
+        .chain([(SUPERVISED.0, SUPERVISED.1, false)]);
+    for (row, crates, every_vhc) in matrix {
+        let mut cells = Vec::new();
+        for &c in crates {
+            cells.extend(check_crate(
+                &bin,
+                &root,
+                &out_dir,
+                c,
+                every_vhc.then_some(&with_sets[..]),
+            )?);
         }
-        println!("demo: checking {c} on {} ...", with_sets.join(", "));
-        let status = cmd
-            .status()
-            .with_context(|| format!("running {}", bin.display()))?;
-        if !matches!(status.code(), Some(0 | 10 | 20)) {
-            bail!("cargo portcheck failed on {c} (exit {status})");
-        }
-        let r = Results::from_json(&std::fs::read_to_string(&json)?).map_err(anyhow::Error::msg)?;
-        let cells = r
-            .jobs
-            .iter()
-            .map(|j| {
-                (
-                    j.vhc.clone(),
-                    j.verdict.clone(),
-                    j.seconds,
-                    j.reason.clone(),
-                )
-            })
-            .collect();
         rows.push(Row {
-            name: c.to_string(),
+            name: row.to_string(),
             cells,
         });
     }
@@ -228,4 +219,54 @@ pub fn run() -> Result<()> {
     }
     println!("\nreport: {}", report.display());
     Ok(())
+}
+
+/// One crate through `cargo portcheck check`: its cells (VHC, verdict,
+/// seconds, reason). `vhcs`: these VHCs; `None`: the ones its manifest names.
+fn check_crate(
+    bin: &Path,
+    root: &Path,
+    out_dir: &Path,
+    c: &str,
+    vhcs: Option<&[String]>,
+) -> Result<Vec<Cell>> {
+    let manifest = root.join("examples").join(c).join("Cargo.toml");
+    let json = out_dir.join(format!("{c}.json"));
+    let mut cmd = Command::new(bin);
+    cmd.args([
+        "portcheck",
+        "check",
+        "-q",
+        "--class",
+        "car",
+        "--format",
+        "json",
+        "--output",
+    ])
+    .arg(&json)
+    .arg("--manifest-path")
+    .arg(&manifest);
+    for v in vhcs.unwrap_or_default() {
+        cmd.args(["--vhc", v]);
+    }
+    let on = vhcs.map_or("the VHCs of its manifest".into(), |v| v.join(", "));
+    println!("demo: checking {c} on {on} ...");
+    let status = cmd
+        .status()
+        .with_context(|| format!("running {}", bin.display()))?;
+    if !matches!(status.code(), Some(0 | 10 | 20)) {
+        bail!("cargo portcheck failed on {c} (exit {status})");
+    }
+    let r = Results::from_json(&std::fs::read_to_string(&json)?).map_err(anyhow::Error::msg)?;
+    Ok(r.jobs
+        .iter()
+        .map(|j| {
+            (
+                j.vhc.clone(),
+                j.verdict.clone(),
+                j.seconds,
+                j.reason.clone(),
+            )
+        })
+        .collect())
 }
