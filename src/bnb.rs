@@ -385,22 +385,16 @@ impl Engine<'_> {
     }
 
     fn prove_box(&self, band: usize, lo: Vec<f64>, hi: Vec<f64>, ambiguous: u32) -> Outcome {
-        let (lo_req, hi_req, binding, points) = match self.geo.requirement(band, &lo, &hi) {
-            Requirement::Empty => {
-                self.stats.empty.fetch_add(1, Ordering::Relaxed);
-                return Outcome::Proved;
-            }
-            Requirement::Range {
-                lo,
-                hi,
-                binding,
-                points,
-            } => (lo, hi, binding, points),
-        };
-        if lo_req > hi_req && self.geo.is_empty(&lo, &hi) {
+        let Some(Requirement {
+            lo: lo_req,
+            hi: hi_req,
+            binding,
+            points,
+        }) = self.geo.requirement(band, &lo, &hi)
+        else {
             self.stats.empty.fetch_add(1, Ordering::Relaxed);
             return Outcome::Proved;
-        }
+        };
         let split_dim = self.widest(&lo, &hi);
         self.stats.enclosures.fetch_add(1, Ordering::Relaxed);
         let enumerate = split_dim.is_none() || ambiguous >= AMBIGUOUS_SPLITS;

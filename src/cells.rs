@@ -20,19 +20,15 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 pub const ROW_REL: f64 = 1e-12;
 
 /// What the LPs say about a cell.
-pub enum Requirement {
-    /// No point of `S` in the cell (rigorous).
-    Empty,
-    /// Every saturated command in `[lo, hi]` is admissible on the whole cell;
-    /// `binding` are the band rows that some command in `[a_min, a_max]`
-    /// violates somewhere in the cell, `points` the LP maximisers (the worst
-    /// states of those rows, for the native pre-screen).
-    Range {
-        lo: f64,
-        hi: f64,
-        binding: Vec<usize>,
-        points: Vec<Vec<f64>>,
-    },
+/// Every saturated command in `[lo, hi]` is admissible on the whole cell;
+/// `binding` are the band rows that some command in `[a_min, a_max]`
+/// violates somewhere in the cell, `points` the LP maximisers (the worst
+/// states of those rows, for the native pre-screen).
+pub struct Requirement {
+    pub lo: f64,
+    pub hi: f64,
+    pub binding: Vec<usize>,
+    pub points: Vec<Vec<f64>>,
 }
 
 /// The ODD box of the state (DESIGN.md section 2).
@@ -231,8 +227,9 @@ impl<'a> Geometry<'a> {
         (rows, rhs)
     }
 
-    /// `[lo_req, hi_req]` for the cell (module docs), or `Empty`.
-    pub fn requirement(&self, band: usize, lo: &[f64], hi: &[f64]) -> Requirement {
+    /// `[lo_req, hi_req]` for the cell (module docs), or `None` when no
+    /// point of `S` is in the cell (rigorous).
+    pub fn requirement(&self, band: usize, lo: &[f64], hi: &[f64]) -> Option<Requirement> {
         let (a_min, a_max) = (self.adm.a_min, self.adm.a_max);
         let (mut lo_req, mut hi_req) = (a_min, a_max);
         let zmax: Vec<f64> = lo
@@ -270,7 +267,7 @@ impl<'a> Geometry<'a> {
                     u = u.min(lp::upper_bound(&row.z, rows, rhs, &dual, lo, hi));
                     points.push(x);
                 }
-                lp::Outcome::Infeasible if self.is_empty(lo, hi) => return Requirement::Empty,
+                lp::Outcome::Infeasible if self.is_empty(lo, hi) => return None,
                 _ => {}
             }
             let b = bound_of(u);
@@ -284,12 +281,16 @@ impl<'a> Geometry<'a> {
                 lo_req = lo_req.max(b);
             }
         }
-        Requirement::Range {
+        // No command fits: unless the cell misses `S` altogether.
+        if lo_req > hi_req && self.is_empty(lo, hi) {
+            return None;
+        }
+        Some(Requirement {
             lo: lo_req,
             hi: hi_req,
             binding,
             points,
-        }
+        })
     }
 
     /// Rigorous upper bound on `c.z` over the box ∩ `S` (the box bound if the LP fails).

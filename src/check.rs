@@ -795,11 +795,7 @@ impl<'a> Engine<'a> {
             .collect()
     }
 
-    fn is_empty(&self, c: &CellBox) -> bool {
-        self.geo.is_empty(&c.lo, &c.hi)
-    }
-
-    fn requirement(&self, c: &CellBox) -> Requirement {
+    fn requirement(&self, c: &CellBox) -> Option<Requirement> {
         self.geo.requirement(c.band, &c.lo, &c.hi)
     }
 
@@ -893,22 +889,16 @@ impl<'a> Engine<'a> {
 
     fn prove_cell(&self, mut c: CellBox) -> Outcome {
         (c.lo, c.hi) = self.geo.tighten(&c.lo, &c.hi);
-        let (lo_req, hi_req, binding, points) = match self.requirement(&c) {
-            Requirement::Empty => {
-                self.stats.cells_empty.fetch_add(1, Ordering::Relaxed);
-                return Outcome::Proved;
-            }
-            Requirement::Range {
-                lo,
-                hi,
-                binding,
-                points,
-            } => (lo, hi, binding, points),
-        };
-        if lo_req > hi_req && self.is_empty(&c) {
+        let Some(Requirement {
+            lo: lo_req,
+            hi: hi_req,
+            binding,
+            points,
+        }) = self.requirement(&c)
+        else {
             self.stats.cells_empty.fetch_add(1, Ordering::Relaxed);
             return Outcome::Proved;
-        }
+        };
         // Native pre-screen: a real violation is a counterexample; a command
         // outside [lo_req, hi_req] means range mode would be refuted anyway.
         let pts = self.cell_points(&c, points);
