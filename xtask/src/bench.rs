@@ -165,16 +165,7 @@ pub fn run(a: Args) -> Result<()> {
 
 fn load(a: Args) -> Result<()> {
     let root = crate::rcis::root();
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let ok = Command::new(&cargo)
-        .args(["build", "--release", "--quiet", "--bin", "cargo-portcheck"])
-        .current_dir(&root)
-        .status()?
-        .success();
-    if !ok {
-        bail!("building cargo-portcheck failed");
-    }
-    let bin = root.join("target/release/cargo-portcheck");
+    let bin = crate::release_binary()?;
     let work = root.join("target/portcheck/bench-load");
     let _ = std::fs::remove_dir_all(&work);
     let krate = work.join("crate");

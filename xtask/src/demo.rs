@@ -55,16 +55,7 @@ pub fn run() -> Result<()> {
             bail!("could not provision CBMC; see .ci/install-cbmc.sh");
         }
     }
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let ok = Command::new(&cargo)
-        .args(["build", "--release", "--quiet", "--bin", "cargo-portcheck"])
-        .current_dir(&root)
-        .status()?
-        .success();
-    if !ok {
-        bail!("building cargo-portcheck failed");
-    }
-    let bin = root.join("target/release/cargo-portcheck");
+    let bin = crate::release_binary()?;
     let out_dir = root.join("target/portcheck/demo");
     std::fs::create_dir_all(&out_dir)?;
 

@@ -1,8 +1,10 @@
 //! Project automation (`cargo xtask <command>`): precomputed safe sets,
 //! benchmarks, the case-study demo.
 
-use anyhow::Result;
+use anyhow::{bail, Result};
 use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::Command;
 
 mod bench;
 mod bnb_bench;
@@ -50,4 +52,22 @@ fn main() -> Result<()> {
         Cmd::NnTrain(a) => nn_train::run(a),
         Cmd::Rcis(a) => rcis::run(a),
     }
+}
+
+/// Builds the release `cargo-portcheck` (the demo and the benchmarks run the
+/// real binary) and returns its path, in `CARGO_TARGET_DIR` if that is set.
+pub fn release_binary() -> Result<PathBuf> {
+    let root = rcis::root();
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let ok = Command::new(&cargo)
+        .args(["build", "--release", "--quiet", "--bin", "cargo-portcheck"])
+        .current_dir(&root)
+        .status()?
+        .success();
+    if !ok {
+        bail!("building cargo-portcheck failed");
+    }
+    let target =
+        std::env::var_os("CARGO_TARGET_DIR").map_or_else(|| root.join("target"), PathBuf::from);
+    Ok(target.join("release/cargo-portcheck"))
 }
