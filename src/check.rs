@@ -269,6 +269,8 @@ struct Engine<'a> {
     meta: Meta,
     replay: Replay,
     checked: OnceLock<Result<Replay, String>>,
+    /// The controller's writable statics, read when a violation needs them.
+    internal: OnceLock<Result<Vec<cbmc::StaticObject>, String>>,
     run_opts: RunOptions,
     split_dims: Vec<usize>,
     scale: Vec<f64>,
@@ -369,6 +371,7 @@ impl<'a> Engine<'a> {
             adapter,
             replay,
             checked: OnceLock::new(),
+            internal: OnceLock::new(),
             run_opts: RunOptions {
                 cancel: Some(stop.clone()),
                 ..RunOptions::new(opts.timeout, opts.unwind, opts.solver.clone())
@@ -641,10 +644,81 @@ impl<'a> Engine<'a> {
             .map_err(|e| e.clone())
     }
 
+    /// The controller's internal state (writable statics of its sources),
+    /// as a phrase for a reason, or `None` if it has none. CBMC proves every
+    /// cell for every value of it (`--nondet-static`); a counterexample must
+    /// hold on the controller's first call, the one state the native replay
+    /// can reproduce.
+    fn internal_state(&self) -> Option<String> {
+        let found = self.internal.get_or_init(|| {
+            let input = cbmc::Input {
+                files: self.job.unit.sources.clone(),
+                include_dirs: self.job.unit.include_dirs.clone(),
+                defines: self.job.unit.defines.clone(),
+                entry: String::new(),
+            };
+            self.opts.cbmc.writable_statics(&input, self.opts.timeout)
+        });
+        match found {
+            Ok(v) if v.is_empty() => None,
+            Ok(v) => Some(format!(
+                "the controller keeps internal state in {} (static or global, not const)",
+                v.iter()
+                    .map(|s| s.to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )),
+            Err(e) => Some(format!(
+                "the controller's internal state could not be read ({e})"
+            )),
+        }
+    }
+
+    /// Why a violation seen only after other calls, or only by CBMC with
+    /// some value of the internal state, is not a counterexample.
+    fn needs_internal_state(&self, state: &str, z: &[f64], seen: &str) -> Outcome {
+        Outcome::Undecided(format!(
+            "{state}: {seen} at z = {z:?}, but its first call at z keeps the next state in S. \
+             portcheck checks a controller as a function of the state and its declared previous commands \
+             (DESIGN.md section 1), so the proof covers every value of that state and this violation \
+             cannot be replayed; make the state an input (roles a_1..a_k) or declare constants `const`"
+        ))
+    }
+
     /// A state where the native command violates `S`: confirm it with CBMC
     /// on the concrete state. CBMC proving the concrete step contradicts the
     /// replay: a tool defect, reported as INCONCLUSIVE.
     fn confirm_violation(&self, z: &[f64], command: f64, j: Judgement) -> Outcome {
+        let Judgement::Violated { violated, a_t, w } = j else {
+            return Outcome::Undecided("internal: confirmation of an admissible command".into());
+        };
+        // With internal state, a command of a batch replay came after other
+        // calls: only the first call at z (a fresh process) is a counterexample.
+        if let Some(state) = self.internal_state() {
+            let batch = match self.replay.run(&[z.to_vec()], self.opts.timeout) {
+                Ok(b) => b,
+                Err(e) => return Outcome::Undecided(format!("native replay failed: {e}")),
+            };
+            let Some(&first) = batch.commands.first() else {
+                return match batch.stop {
+                    Stop::Crashed { message, .. } => self.confirm_runtime(z, Some(&message)),
+                    _ => self.confirm_runtime(z, None),
+                };
+            };
+            return match judge(self.model(), &self.geo.adm, z, first, self.opts.tol) {
+                j @ Judgement::Violated { .. } => self.confirm_violation_first(z, first, j),
+                _ => self.needs_internal_state(
+                    &state,
+                    z,
+                    &format!("after earlier calls its command {command:e} violates the safe set ({violated:?})"),
+                ),
+            };
+        }
+        self.confirm_violation_first(z, command, Judgement::Violated { violated, a_t, w })
+    }
+
+    /// [`Self::confirm_violation`] of the command of the controller's first call at `z`.
+    fn confirm_violation_first(&self, z: &[f64], command: f64, j: Judgement) -> Outcome {
         let Judgement::Violated { violated, a_t, w } = j else {
             return Outcome::Undecided("internal: confirmation of an admissible command".into());
         };
@@ -1228,11 +1302,18 @@ impl<'a> Engine<'a> {
                 Ok(b) => match b.stop {
                     Stop::Crashed { message, .. } => self.confirm_runtime(&z, Some(&message)),
                     Stop::Hung { .. } => self.confirm_runtime(&z, None),
-                    Stop::Done => Outcome::Undecided(format!(
-                        "CBMC reports {} ({}) at z = {z:?}, which the native replay with sanitizers and FP traps does \
-                         not reproduce (command {:e}); not reported as UNSAFE",
-                        p.description, p.id, b.commands[0]
-                    )),
+                    Stop::Done => match self.internal_state() {
+                        Some(state) => self.needs_internal_state(
+                            &state,
+                            &z,
+                            &format!("CBMC reports {} ({}) with some value of it", p.description, p.id),
+                        ),
+                        None => Outcome::Undecided(format!(
+                            "CBMC reports {} ({}) at z = {z:?}, which the native replay with sanitizers and FP traps \
+                             does not reproduce (command {:e}); not reported as UNSAFE",
+                            p.description, p.id, b.commands[0]
+                        )),
+                    },
                 },
                 Err(e) => Outcome::Undecided(format!("native replay failed: {e}")),
             });
@@ -1263,10 +1344,18 @@ impl<'a> Engine<'a> {
                  numerically undecided",
                 self.opts.tol
             ))),
-            Judgement::Admissible => CellRun::Admissible(format!(
-                "CBMC refuted {} at z = {z:?} (command {command:e}), which is admissible there",
-                p.description
-            )),
+            Judgement::Admissible => match self.internal_state() {
+                // CBMC's counterexample needs some value of the internal state.
+                Some(state) => CellRun::Decided(self.needs_internal_state(
+                    &state,
+                    &z,
+                    &format!("CBMC refutes {} with some value of it", p.description),
+                )),
+                None => CellRun::Admissible(format!(
+                    "CBMC refuted {} at z = {z:?} (command {command:e}), which is admissible there",
+                    p.description
+                )),
+            },
         }
     }
 }
