@@ -425,17 +425,36 @@ impl Float for Interval {
             false
         }
     }
+    /// The end points alone do not decide these: `[-inf, inf]` holds finite
+    /// values, `[-1, 1]` holds 0 (not normal). Decided only when the whole
+    /// interval lies in one class.
     fn is_infinite(self) -> bool {
-        self.all_or_none(f64::is_infinite)
+        !self.is_finite()
     }
     fn is_finite(self) -> bool {
-        self.all_or_none(f64::is_finite)
+        if self.may_be_nan() {
+            return decide();
+        }
+        if self.lo.is_finite() && self.hi.is_finite() {
+            true
+        } else if self.lo == self.hi {
+            false // a single infinity
+        } else {
+            decide()
+        }
     }
     fn is_normal(self) -> bool {
-        if !self.may_be_nan() && (self.lo > 0.0 || self.hi < 0.0) {
-            return self.abs().all_or_none(f64::is_normal);
+        if self.may_be_nan() {
+            return decide();
         }
-        self.all_or_none(f64::is_normal)
+        let (m, big) = (f64::MIN_POSITIVE, f64::MAX);
+        if (m <= self.lo && self.hi <= big) || (-big <= self.lo && self.hi <= -m) {
+            true
+        } else if (-m < self.lo && self.hi < m) || (self.lo == self.hi && self.lo.is_infinite()) {
+            false
+        } else {
+            decide()
+        }
     }
     fn classify(self) -> FpCategory {
         unsupported("classify")
@@ -665,6 +684,54 @@ mod tests {
                 assert!(contains(x.powi(2), px.powi(2)));
             }
         }
+    }
+
+    /// Split mode: `Some(answer)` if decided, `None` if it unwound as ambiguous.
+    fn decided<R>(f: impl FnOnce() -> R + std::panic::UnwindSafe) -> Option<R> {
+        begin(Mode::Split, vec![]);
+        match std::panic::catch_unwind(f) {
+            Ok(r) => Some(r),
+            Err(e) => {
+                assert!(e.downcast_ref::<Ambiguous>().is_some());
+                None
+            }
+        }
+    }
+
+    /// Known answers: `[-inf, inf]` holds finite values, `[-1, 1]` and
+    /// `[tiny, inf]` hold both normal and non-normal ones; end points alone
+    /// do not decide (they did: `is_finite` was false on `[-inf, inf]`).
+    #[test]
+    fn classification_is_decided_on_the_whole_interval() {
+        let inf = f64::INFINITY;
+        let huge = Interval::new(-1e200, 1e200);
+        let wide = huge * huge; // overflows to [-inf, inf]; 0 is a finite value in it
+        assert!(wide.lo() == -inf && wide.hi() == inf);
+        assert_eq!(decided(|| wide.is_finite()), None);
+        assert_eq!(decided(|| wide.is_infinite()), None);
+        assert_eq!(decided(|| Interval::new(-inf, 1.0).is_finite()), None);
+        assert_eq!(decided(|| Interval::new(-3.0, 1.0).is_finite()), Some(true));
+        assert_eq!(
+            decided(|| Interval::new(-3.0, 1.0).is_infinite()),
+            Some(false)
+        );
+        assert_eq!(decided(|| Interval::point(inf).is_finite()), Some(false));
+        assert_eq!(decided(|| Interval::point(-inf).is_infinite()), Some(true));
+        assert_eq!(decided(|| Interval::anything().is_finite()), None);
+        // is_normal
+        assert_eq!(decided(|| Interval::new(-1.0, 1.0).is_normal()), None);
+        assert_eq!(decided(|| Interval::new(5e-324, inf).is_normal()), None);
+        assert_eq!(decided(|| Interval::new(1.0, 2.0).is_normal()), Some(true));
+        assert_eq!(
+            decided(|| Interval::new(-2.0, -1.0).is_normal()),
+            Some(true)
+        );
+        assert_eq!(
+            decided(|| Interval::new(-1e-310, 1e-310).is_normal()),
+            Some(false)
+        );
+        assert_eq!(decided(|| Interval::point(inf).is_normal()), Some(false));
+        assert_eq!(decided(|| Interval::new(1.0, inf).is_normal()), None);
     }
 
     #[test]
