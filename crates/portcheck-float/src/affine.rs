@@ -373,6 +373,10 @@ impl Affine {
             ..self
         };
         let (ol, oh) = Affine::combine(1.0, &o, -1.0, &lin, 0.0, 0.0).range();
+        // No bound (the difference overflows): f64::min/max would drop the NaN.
+        if ol.is_nan() || oh.is_nan() {
+            return Affine::anything();
+        }
         let (sl, sh) = (next_down(self.c - self.r), next_up(self.c + self.r));
         let (lo, hi) = (ol.min(sl), oh.max(sh));
         let band = Affine::from_interval(Interval::new(lo, hi));
@@ -848,6 +852,30 @@ mod tests {
                 assert!(s.lo() <= v && v <= s.hi(), "{v} not in {s:?} at {p:?}");
             }
         }
+    }
+
+    /// Known answer: the join of two paths holds both values. With slopes
+    /// of opposite sign near `f64::MAX` the difference of the forms
+    /// overflows; the join used to drop it (NaN ignored by `min`/`max`) and
+    /// returned the first path's band, which misses the second's value.
+    #[test]
+    fn join_holds_both_paths_even_when_their_difference_overflows() {
+        let z = inputs(&[0.0], &[1.0]);
+        let s = z[0] * Affine::point(1.5e308);
+        let o = z[0] * Affine::point(-1.5e308);
+        assert!(s.is_finite_form() && o.is_finite_form());
+        let j = s.join(o);
+        let (lo, hi) = j.range();
+        // o at x = 1 is -1.5e308, s at x = 1 is 1.5e308.
+        assert!(
+            j.may_be_nan() || (lo <= -1.5e308 && hi >= 1.5e308),
+            "[{lo:e}, {hi:e}]"
+        );
+        // The ordinary case keeps the first path's slope.
+        let a = z[0] * Affine::point(2.0);
+        let b = z[0] * Affine::point(2.0) + Affine::point(1.0);
+        let (l, d_lo, d_hi) = a.join(b).linear().unwrap();
+        assert!(l == vec![2.0] && d_lo <= 0.0 && d_hi >= 1.0 && d_hi < 1.0 + 1e-9);
     }
 
     /// A linear expression keeps its exact slopes (interval arithmetic would
