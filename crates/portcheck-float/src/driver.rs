@@ -21,7 +21,7 @@
 //! [`crate::interval::MAX_DECISIONS`] of them.
 
 use crate::affine::{self, Affine};
-use crate::interval::{self, Ambiguous, Interval, Mode, Unsupported};
+use crate::interval::{self, Ambiguous, Interval, Mode, Raised, Unsupported};
 use crate::{Class, Params};
 use std::io::{BufRead, Write};
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -72,6 +72,11 @@ enum Eval<T> {
     Panic(String),
 }
 
+/// The evaluation ended with one of portcheck's own unwinds.
+fn is_ours<T>(r: &std::thread::Result<T>) -> bool {
+    matches!(r, Err(e) if e.downcast_ref::<Ambiguous>().is_some() || e.downcast_ref::<Unsupported>().is_some())
+}
+
 fn eval<T: Enclosing>(f: Entry<T>, z: &[T], p: &Params<T>, mode: Mode) -> Eval<T> {
     let mut script = Some(Vec::new());
     let mut hull: Option<T> = None;
@@ -80,6 +85,13 @@ fn eval<T: Enclosing>(f: Entry<T>, z: &[T], p: &Params<T>, mode: Mode) -> Eval<T
         interval::begin(mode, s);
         let r = catch_unwind(AssertUnwindSafe(|| f(z, p)));
         let (taken, ambiguous) = interval::end();
+        // An unwind of ours that the controller caught (or replaced by its
+        // own panic): the value, if any, is not an enclosure.
+        match (interval::raised(), &r) {
+            (Some(Raised::Ambiguous), _) if !is_ours(&r) => return Eval::Ambiguous(ambiguous),
+            (Some(Raised::Unsupported(op)), _) if !is_ours(&r) => return Eval::Unsupported(op),
+            _ => {}
+        }
         match r {
             Ok(a) => {
                 paths += 1;
@@ -196,5 +208,66 @@ pub fn serve(
         if writeln!(out, "{answer}").and_then(|_| out.flush()).is_err() {
             break;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Float;
+
+    /// A controller with a fall-back command: on any panic of its law it brakes.
+    fn fallback<T: Float + std::panic::RefUnwindSafe>(z: &[T], _: &Params<T>) -> T {
+        std::panic::catch_unwind(|| {
+            if z[0] < T::from(10.0).unwrap() {
+                z[0]
+            } else {
+                z[0] - T::from(100.0).unwrap()
+            }
+        })
+        .unwrap_or_else(|_| T::from(-3.0).unwrap())
+    }
+    fn fallback_sqrt<T: Float + std::panic::RefUnwindSafe>(z: &[T], _: &Params<T>) -> T {
+        std::panic::catch_unwind(|| z[0].exp()).unwrap_or_else(|_| T::from(-3.0).unwrap())
+    }
+
+    fn params<T: Float>() -> Params<T> {
+        Params {
+            v_d: T::from(30.0).unwrap(),
+            t_hd: T::from(1.8).unwrap(),
+            class: Class::Car,
+        }
+    }
+
+    /// Known answer: on `v` in [5, 15] the `f64` command is `v` (v < 10) or
+    /// `v - 100`, never -3. The caught unwind of the ambiguous comparison
+    /// used to yield the enclosure [-3, -3].
+    #[test]
+    fn a_caught_unwind_is_no_enclosure() {
+        let z = [Interval::new(5.0, 15.0)];
+        let p = params::<Interval>();
+        assert!(matches!(
+            eval(fallback::<Interval>, &z, &p, Mode::Split),
+            Eval::Ambiguous(_)
+        ));
+        // Enumerating does not unwind: both branches, no fall-back.
+        match eval(fallback::<Interval>, &z, &p, Mode::Enumerate) {
+            Eval::Enclosure(e, 2) => assert!(e.lo() <= -95.0 && e.hi() >= 9.0, "{e:?}"),
+            _ => panic!("expected two paths"),
+        }
+        // Decided comparisons: the value stands.
+        let z = [Interval::new(1.0, 2.0)];
+        assert!(
+            matches!(eval(fallback::<Interval>, &z, &p, Mode::Split), Eval::Enclosure(e, 1) if e.lo() <= 1.0 && e.hi() >= 2.0)
+        );
+        assert!(matches!(
+            eval(fallback_sqrt::<Interval>, &z, &p, Mode::Split),
+            Eval::Unsupported("exp")
+        ));
+        let za = affine::inputs(&[5.0], &[15.0]);
+        assert!(matches!(
+            eval(fallback::<Affine>, &za, &params::<Affine>(), Mode::Split),
+            Eval::Ambiguous(_)
+        ));
     }
 }

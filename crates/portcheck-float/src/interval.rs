@@ -62,10 +62,19 @@ struct Ctx {
     script: Vec<bool>,
     pos: usize,
     ambiguous: usize,
+    /// The first unwind raised in this evaluation (see [`raised`]).
+    raised: Option<Raised>,
+}
+
+/// An unwind portcheck started during an evaluation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Raised {
+    Ambiguous,
+    Unsupported(&'static str),
 }
 
 thread_local! {
-    static CTX: RefCell<Ctx> = const { RefCell::new(Ctx { mode: Mode::Split, script: Vec::new(), pos: 0, ambiguous: 0 }) };
+    static CTX: RefCell<Ctx> = const { RefCell::new(Ctx { mode: Mode::Split, script: Vec::new(), pos: 0, ambiguous: 0, raised: None }) };
 }
 
 /// Start an evaluation: set the mode and the decision script.
@@ -76,6 +85,22 @@ pub fn begin(mode: Mode, script: Vec<bool>) {
         c.script = script;
         c.pos = 0;
         c.ambiguous = 0;
+        c.raised = None;
+    });
+}
+
+/// The first [`Ambiguous`] / [`Unsupported`] unwind of the evaluation, if
+/// any. An evaluation that returns a value although one was raised caught
+/// it (`catch_unwind` in the controller, e.g. a fall-back command): that
+/// value is not an enclosure of the `f64` run, which took a branch.
+pub fn raised() -> Option<Raised> {
+    CTX.with(|c| c.borrow().raised)
+}
+
+fn raise(r: Raised) {
+    CTX.with(|c| {
+        let mut c = c.borrow_mut();
+        c.raised = c.raised.or(Some(r));
     });
 }
 
@@ -124,17 +149,22 @@ pub(crate) fn decide() -> bool {
     });
     match d {
         Some(d) => d,
-        None => std::panic::panic_any(Ambiguous),
+        None => {
+            raise(Raised::Ambiguous);
+            std::panic::panic_any(Ambiguous)
+        }
     }
 }
 
 /// A three-way comparison that is not decided: counted, then unwinds.
 pub(crate) fn ambiguous_ordering() -> ! {
     CTX.with(|c| c.borrow_mut().ambiguous += 1);
+    raise(Raised::Ambiguous);
     std::panic::panic_any(Ambiguous)
 }
 
 pub(crate) fn unsupported(op: &'static str) -> ! {
+    raise(Raised::Unsupported(op));
     std::panic::panic_any(Unsupported(op))
 }
 
