@@ -723,7 +723,10 @@ impl Float for Affine {
         -((-self).max_real(-o))
     }
     /// Monotone in `self`: no comparison needed (the default would compare).
+    /// `f64::clamp` panics unless `lo <= hi`: so does this, where it may
+    /// (decided, else split / both sides).
     fn clamp(self, lo: Affine, hi: Affine) -> Affine {
+        assert!(lo <= hi, "min > max, or either was NaN (f64::clamp panics)");
         self.max(lo).min(hi)
     }
     fn abs_sub(self, o: Affine) -> Affine {

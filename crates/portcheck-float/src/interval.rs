@@ -607,7 +607,10 @@ impl Float for Interval {
         }
     }
     /// Monotone in `self`: no comparison needed (the default would compare).
+    /// `f64::clamp` panics unless `lo <= hi`: so does this, where it may
+    /// (decided, else split / both sides).
     fn clamp(self, lo: Interval, hi: Interval) -> Interval {
+        assert!(lo <= hi, "min > max, or either was NaN (f64::clamp panics)");
         self.max(lo).min(hi)
     }
     fn abs_sub(self, o: Interval) -> Interval {
@@ -762,6 +765,31 @@ mod tests {
         );
         assert_eq!(decided(|| Interval::point(inf).is_normal()), Some(false));
         assert_eq!(decided(|| Interval::new(1.0, inf).is_normal()), None);
+    }
+
+    /// Known answer: `f64::clamp(x, 3, 0)` panics (the controller crashes);
+    /// the enclosure used to be a value.
+    #[test]
+    fn clamp_panics_where_the_f64_one_does() {
+        let x = Interval::new(1.0, 2.0);
+        begin(Mode::Split, vec![]);
+        let r = std::panic::catch_unwind(|| x.clamp(Interval::point(3.0), Interval::point(0.0)));
+        let e = r.unwrap_err();
+        assert!(
+            e.downcast_ref::<Ambiguous>().is_none() && e.downcast_ref::<Unsupported>().is_none()
+        );
+        // Bounds that may cross: ambiguous.
+        assert_eq!(
+            decided(|| x.clamp(Interval::new(0.0, 3.0), Interval::point(2.0)).lo()),
+            None
+        );
+        let c = x.clamp(Interval::point(1.5), Interval::point(1.8));
+        assert!(c.lo() == 1.5 && c.hi() == 1.8);
+        let a = crate::affine::inputs(&[1.0], &[2.0]);
+        let r = std::panic::catch_unwind(|| {
+            a[0].clamp(crate::Affine::point(3.0), crate::Affine::point(0.0))
+        });
+        assert!(r.unwrap_err().downcast_ref::<Ambiguous>().is_none());
     }
 
     #[test]
