@@ -735,8 +735,10 @@ impl Float for Affine {
     fn cbrt(self) -> Affine {
         interval::unsupported("cbrt")
     }
-    fn hypot(self, o: Affine) -> Affine {
-        (self * self + o * o).sqrt()
+    /// `f64::hypot` is the C library's, without a documented error bound:
+    /// `sqrt(x*x + y*y)` encloses the exact value, not necessarily libm's.
+    fn hypot(self, _: Affine) -> Affine {
+        interval::unsupported("hypot")
     }
     fn sin(self) -> Affine {
         interval::unsupported("sin")

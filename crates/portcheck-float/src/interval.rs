@@ -23,9 +23,10 @@
 //! conversions to primitives of non-degenerate intervals are not
 //! enumerable: they unwind ([`Ambiguous`] / [`Unsupported`]).
 //!
-//! Transcendental functions are [`Unsupported`] (their `f64` implementations
-//! are not correctly rounded, so no sound enclosure without a libm error
-//! bound); `sqrt` is correctly rounded by IEEE 754 and supported.
+//! Transcendental functions and `hypot` are [`Unsupported`] (their `f64`
+//! implementations are libm's, not correctly rounded, so no sound enclosure
+//! without a libm error bound); `sqrt` and `mul_add` are correctly rounded
+//! by IEEE 754 and supported.
 
 use num_traits::{Float, Num, NumCast, One, ToPrimitive, Zero};
 use std::cell::RefCell;
@@ -619,8 +620,10 @@ impl Float for Interval {
     fn cbrt(self) -> Interval {
         unsupported("cbrt")
     }
-    fn hypot(self, o: Interval) -> Interval {
-        (self * self + o * o).sqrt()
+    /// `f64::hypot` is the C library's, without a documented error bound:
+    /// `sqrt(x*x + y*y)` encloses the exact value, not necessarily libm's.
+    fn hypot(self, _: Interval) -> Interval {
+        unsupported("hypot")
     }
     fn sin(self) -> Interval {
         unsupported("sin")
@@ -790,6 +793,23 @@ mod tests {
             a[0].clamp(crate::Affine::point(3.0), crate::Affine::point(0.0))
         });
         assert!(r.unwrap_err().downcast_ref::<Ambiguous>().is_none());
+    }
+
+    /// `hypot` is libm's (no error bound): no enclosure, for both types.
+    #[test]
+    fn libm_functions_are_unsupported() {
+        let x = Interval::new(1.0, 2.0);
+        let r = std::panic::catch_unwind(|| x.hypot(x));
+        assert_eq!(
+            r.unwrap_err().downcast_ref::<Unsupported>(),
+            Some(&Unsupported("hypot"))
+        );
+        let a = crate::affine::inputs(&[1.0], &[2.0]);
+        let r = std::panic::catch_unwind(|| a[0].hypot(a[0]));
+        assert_eq!(
+            r.unwrap_err().downcast_ref::<Unsupported>(),
+            Some(&Unsupported("hypot"))
+        );
     }
 
     #[test]
