@@ -60,6 +60,7 @@ use crate::replay::{judge, Judgement};
 use crate::rust_entry::{Client, Driver, Enclosure, Point};
 use crate::safeset::SafeSet;
 use crate::verdict::{Counterexample, Verdict, Violated};
+use portcheck_float::Interval;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
@@ -296,7 +297,11 @@ impl Engine<'_> {
         );
         (self.progress)(&format!("falsify: {} states of S", states.len()));
         for z in &states {
-            match self.screen(z) {
+            let out = match self.screen(z) {
+                (Outcome::Proved, Some(cmd)) => self.cross_check(z, cmd),
+                (out, _) => out,
+            };
+            match out {
                 Outcome::Proved | Outcome::Stopped => {}
                 Outcome::Unsafe(cx) => return Some(Verdict::Unsafe { counterexample: cx }),
                 Outcome::Undecided(reason) => return Some(Verdict::Inconclusive { reason }),
@@ -305,20 +310,72 @@ impl Engine<'_> {
         None
     }
 
+    /// The proof is about the interval and affine instantiations of the
+    /// entry point; it says something about the shipped `f64` one only if
+    /// they enclose its command. At a state `z` (a degenerate box) they
+    /// must: otherwise the entry point computes differently per float type
+    /// (code that depends on `T` beyond `Float`) or `portcheck_float` has a
+    /// defect. Either way no proof: INCONCLUSIVE.
+    fn cross_check(&self, z: &[f64], cmd: f64) -> Outcome {
+        if !self.job.driver.generic {
+            return Outcome::Proved;
+        }
+        for affine in [false, true] {
+            let e = self.client(|c| {
+                if affine {
+                    c.affine(z, z, false)
+                } else {
+                    c.enclosure(z, z, false)
+                }
+            });
+            let band = match e {
+                Ok(Enclosure::Within { lo, hi, .. }) if lo <= hi => Interval::new(lo, hi),
+                Ok(Enclosure::Linear { l, d_lo, d_hi, .. }) if d_lo <= d_hi => {
+                    let mut s = Interval::new(d_lo, d_hi);
+                    for (a, x) in l.iter().zip(z) {
+                        s = s + Interval::point(*a) * Interval::point(*x);
+                    }
+                    s
+                }
+                // No enclosure at this state (anything, ambiguous, unsupported, ...):
+                // nothing to compare; the proof meets it on its boxes.
+                Ok(_) => continue,
+                Err(e) => return Outcome::Undecided(format!("at z = {z:?}: {e}")),
+            };
+            if !band.may_be_nan() && !(band.lo() <= cmd && cmd <= band.hi()) {
+                return Outcome::Undecided(self.disagreement(z, cmd, band, affine));
+            }
+        }
+        Outcome::Proved
+    }
+
+    fn disagreement(&self, z: &[f64], cmd: f64, band: Interval, affine: bool) -> String {
+        format!(
+            "the {} instantiation of `{}` does not enclose its f64 command {cmd:e} at z = {z:?} (enclosure \
+             [{:e}, {:e}]): a proof would not be about the f64 controller. The entry point must compute the same \
+             for every float type (no code that depends on T beyond the Float trait); otherwise this is a defect of \
+             portcheck_float, please report it",
+            if affine { "affine" } else { "interval" },
+            self.job.driver.function,
+            band.lo(),
+            band.hi()
+        )
+    }
+
     /// The `f64` instantiation at a state of `S`: `Proved` means admissible
-    /// (or within the tolerance) at this state only.
-    fn screen(&self, z: &[f64]) -> Outcome {
+    /// (or within the tolerance) at this state only; with the command.
+    fn screen(&self, z: &[f64]) -> (Outcome, Option<f64>) {
         let point = match self.command(z) {
             Ok(p) => p,
-            Err(e) => return Outcome::Undecided(format!("at z = {z:?}: {e}")),
+            Err(e) => return (Outcome::Undecided(format!("at z = {z:?}: {e}")), None),
         };
-        match point {
+        let out = match point {
             Point::Command(cmd) => {
-                match judge(&self.job.model, &self.geo.adm, z, cmd, self.opts.tol) {
+                return match judge(&self.job.model, &self.geo.adm, z, cmd, self.opts.tol) {
                     Judgement::Violated { violated, a_t, w } => {
-                        self.confirm(z, cmd, violated, a_t, w)
+                        (self.confirm(z, cmd, violated, a_t, w), Some(cmd))
                     }
-                    _ => Outcome::Proved,
+                    _ => (Outcome::Proved, Some(cmd)),
                 }
             }
             Point::Panic(msg) => self.confirm(
@@ -331,7 +388,8 @@ impl Engine<'_> {
                 0.0,
                 0.0,
             ),
-        }
+        };
+        (out, None)
     }
 
     /// Replay a violation on a fresh driver process: the same answer, or a tool defect.
@@ -406,8 +464,11 @@ impl Engine<'_> {
             }
         };
         let (a_min, a_max) = (self.geo.adm.a_min, self.geo.adm.a_max);
+        // The interval enclosure on the box, to check the f64 screen against.
+        let mut within = None;
         let mut why = match enclosure {
             Enclosure::Within { lo: c_lo, hi: c_hi, paths } => {
+                within = Some((c_lo, c_hi));
                 if paths > 1 {
                     self.stats.enumerated.fetch_add(paths, Ordering::Relaxed);
                 }
@@ -454,9 +515,20 @@ impl Engine<'_> {
         }
         // The real f64 instantiation on states of the box.
         for z in self.box_points(&lo, &hi, points) {
+            // (an LP maximiser may lie a rounding error outside the box)
+            let in_box = (0..z.len()).all(|j| lo[j] <= z[j] && z[j] <= hi[j]);
             match self.screen(&z) {
-                Outcome::Proved => {}
-                other => return other,
+                (Outcome::Proved, Some(cmd)) => match within {
+                    Some((c_lo, c_hi))
+                        if in_box && c_lo <= c_hi && !(c_lo <= cmd && cmd <= c_hi) =>
+                    {
+                        let band = Interval::new(c_lo, c_hi);
+                        return Outcome::Undecided(self.disagreement(&z, cmd, band, false));
+                    }
+                    _ => {}
+                },
+                (Outcome::Proved, None) => {}
+                (other, _) => return other,
             }
         }
         let Some(j) = split_dim else {

@@ -274,6 +274,27 @@ fn f64_only_entry_is_never_safe() {
     );
 }
 
+/// `rust_ctl::type_dependent`: the interval and affine instantiations
+/// compute the safe law (they would prove every box), the f64 one is unsafe
+/// on a sliver the sampling misses. The enclosures at the sampled states do
+/// not hold the f64 command: INCONCLUSIVE (it was SAFE), naming the cause.
+#[test]
+fn an_entry_point_whose_f64_instantiation_differs_is_never_safe() {
+    let r = run("rust_ctl::type_dependent", true, opts(200));
+    match &r.verdict {
+        Verdict::Inconclusive { reason } => assert!(
+            reason.contains("does not enclose its f64 command")
+                && reason.contains("type_dependent"),
+            "{reason}"
+        ),
+        Verdict::Unsafe { counterexample } => {
+            // Also a correct answer (the sliver), but not the one this test is about.
+            panic!("the sampling hit the sliver: {counterexample:?}")
+        }
+        v => panic!("{v:?}"),
+    }
+}
+
 #[test]
 fn a_panic_in_s_is_a_runtime_error() {
     let r = run("rust_ctl::panics", true, opts(500));
