@@ -324,21 +324,38 @@ impl PartialOrd for Interval {
     }
 }
 
+// The end-point formulas pair `lo` with `lo` (add) or `lo` with `hi`
+// (sub): `inf + -inf`, `inf - inf` and `0 * inf` at other pairs of points
+// give NaN in the `f64` run that the end points do not show.
 impl Add for Interval {
     type Output = Interval;
     fn add(self, o: Interval) -> Interval {
+        let inf = f64::INFINITY;
+        if (self.hi == inf && o.lo == -inf) || (self.lo == -inf && o.hi == inf) {
+            return Interval::anything();
+        }
         Interval::outward(self.lo + o.lo, self.hi + o.hi)
     }
 }
 impl Sub for Interval {
     type Output = Interval;
     fn sub(self, o: Interval) -> Interval {
+        let inf = f64::INFINITY;
+        if (self.hi == inf && o.hi == inf) || (self.lo == -inf && o.lo == -inf) {
+            return Interval::anything();
+        }
         Interval::outward(self.lo - o.hi, self.hi - o.lo)
     }
 }
 impl Mul for Interval {
     type Output = Interval;
     fn mul(self, o: Interval) -> Interval {
+        let zero_inf = |x: Interval, y: Interval| {
+            x.lo <= 0.0 && x.hi >= 0.0 && (y.lo.is_infinite() || y.hi.is_infinite())
+        };
+        if zero_inf(self, o) || zero_inf(o, self) {
+            return Interval::anything();
+        }
         Interval::hull([
             self.lo * o.lo,
             self.lo * o.hi,
@@ -810,6 +827,98 @@ mod tests {
             r.unwrap_err().downcast_ref::<Unsupported>(),
             Some(&Unsupported("hypot"))
         );
+    }
+
+    /// Special values: every pair of intervals with end points among
+    /// signed zeros, tiny, normal, huge and infinite values; at every point
+    /// of a small sample of each (end points, zeros, 1), the `f64` result
+    /// lies in the interval result, or it is NaN and the interval may be NaN.
+    #[test]
+    fn encloses_f64_results_on_special_values() {
+        let inf = f64::INFINITY;
+        // Known answers: NaN at interior pairs of points (was [-inf, inf], "never NaN").
+        assert!((Interval::new(0.0, inf) + Interval::new(-inf, 0.0)).may_be_nan()); // inf + -inf
+        assert!((Interval::new(0.0, inf) - Interval::new(1.0, inf)).may_be_nan()); // inf - inf
+        assert!((Interval::new(-1.0, 1.0) * Interval::new(1.0, inf)).may_be_nan()); // 0 * inf
+        assert_eq!(
+            decided(|| (Interval::new(-1.0, 1.0) * Interval::new(1.0, inf)).is_nan()),
+            None
+        );
+        let vals = [
+            -inf,
+            -f64::MAX,
+            -1e300,
+            -3.0,
+            -1.0,
+            -5e-324,
+            -0.0,
+            0.0,
+            5e-324,
+            0.5,
+            1.0,
+            7.0,
+            1e300,
+            f64::MAX,
+            inf,
+        ];
+        let mut boxes = vec![];
+        for &a in &vals {
+            for &b in &vals {
+                if a <= b {
+                    boxes.push(Interval::new(a, b));
+                }
+            }
+        }
+        let points = |i: Interval| {
+            let mut p = vec![i.lo, i.hi];
+            for x in [-0.0, 0.0, 1.0, -1.0] {
+                if i.lo <= x && x <= i.hi {
+                    p.push(x);
+                }
+            }
+            p
+        };
+        let holds = |i: Interval, v: f64, what: &str| {
+            if v.is_nan() {
+                assert!(i.may_be_nan(), "{what}: NaN not in {i:?}");
+            } else {
+                assert!(
+                    i.may_be_nan() || (i.lo <= v && v <= i.hi),
+                    "{what}: {v:e} not in {i:?}"
+                );
+            }
+        };
+        for &x in &boxes {
+            for px in points(x) {
+                holds(x.abs(), px.abs(), "abs");
+                holds(x.sqrt(), px.sqrt(), "sqrt");
+                holds(x.floor(), px.floor(), "floor");
+                holds(x.round(), px.round(), "round");
+                holds(x.signum(), px.signum(), "signum");
+                holds(Float::recip(x), px.recip(), "recip");
+                holds(-x, -px, "neg");
+                for n in [2, 3, -1, -2] {
+                    holds(x.powi(n), px.powi(n), "powi");
+                }
+                for &y in &boxes {
+                    for py in points(y) {
+                        let w = format!("({px:e}, {py:e}) in {x:?}, {y:?}");
+                        holds(x + y, px + py, &format!("add {w}"));
+                        holds(x - y, px - py, &format!("sub {w}"));
+                        holds(x * y, px * py, &format!("mul {w}"));
+                        holds(x / y, px / py, &format!("div {w}"));
+                        holds(x.max(y), px.max(py), &format!("max {w}"));
+                        holds(x.min(y), px.min(py), &format!("min {w}"));
+                        holds(x.mul_add(y, y), px.mul_add(py, py), &format!("mul_add {w}"));
+                        holds(
+                            x.abs_sub(y),
+                            Float::abs_sub(px, py),
+                            &format!("abs_sub {w}"),
+                        );
+                    }
+                }
+            }
+        }
     }
 
     #[test]
