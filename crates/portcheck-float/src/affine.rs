@@ -126,7 +126,8 @@ impl Affine {
         }
     }
     pub fn may_be_nan(&self) -> bool {
-        self.c.is_nan()
+        // (r is NaN after 0 * inf with an unbounded input radius)
+        self.c.is_nan() || self.r.is_nan()
     }
     fn is_point(&self) -> bool {
         !self.may_be_nan() && self.r == 0.0 && self.a.iter().all(|x| *x == 0.0)
@@ -881,6 +882,89 @@ mod tests {
         let b = z[0] * Affine::point(2.0) + Affine::point(1.0);
         let (l, d_lo, d_hi) = a.join(b).linear().unwrap();
         assert!(l == vec![2.0] && d_lo <= 0.0 && d_hi >= 1.0 && d_hi < 1.0 + 1e-9);
+    }
+
+    /// Special values: forms on boxes (tiny to huge) combined with each
+    /// other and with special constants (signed zeros, huge, infinite); at
+    /// the end points and the centre of the box, the `f64` result lies in
+    /// the form's range, or it is NaN and the form may be NaN.
+    #[test]
+    fn encloses_f64_results_on_special_values() {
+        let inf = f64::INFINITY;
+        let consts = [
+            -inf,
+            -f64::MAX,
+            -1e300,
+            -1.0,
+            -0.0,
+            0.0,
+            5e-324,
+            1.0,
+            1e300,
+            f64::MAX,
+            inf,
+        ];
+        let boxes = [
+            (-1.0, 1.0),
+            (0.0, 0.0),
+            (1e300, 1e308),
+            (-f64::MAX, f64::MAX),
+            (5e-324, 1e-300),
+            (-3.0, -2.0),
+        ];
+        let holds = |f: Affine, v: f64, what: &str| {
+            let (lo, hi) = f.range();
+            if v.is_nan() {
+                assert!(f.may_be_nan(), "{what}: NaN not in {f:?}");
+            } else {
+                assert!(
+                    f.may_be_nan() || (lo <= v && v <= hi),
+                    "{what}: {v:e} not in [{lo:e}, {hi:e}]"
+                );
+            }
+        };
+        for &(l0, h0) in &boxes {
+            for &(l1, h1) in &boxes {
+                let z = inputs(&[l0, l1], &[h0, h1]);
+                let pts = [
+                    (l0, l1),
+                    (h0, h1),
+                    (l0, h1),
+                    (h0, l1),
+                    (l0 + (h0 - l0) / 2.0, l1 + (h1 - l1) / 2.0),
+                ];
+                for &(px, py) in &pts {
+                    let (x, y) = (z[0], z[1]);
+                    let w =
+                        format!("x = {px:e} in [{l0:e}, {h0:e}], y = {py:e} in [{l1:e}, {h1:e}]");
+                    holds(x + y, px + py, &format!("add {w}"));
+                    holds(x - y, px - py, &format!("sub {w}"));
+                    holds(x * y, px * py, &format!("mul {w}"));
+                    holds(x / y, px / py, &format!("div {w}"));
+                    holds(x.max(y), px.max(py), &format!("max {w}"));
+                    holds(x.min(y), px.min(py), &format!("min {w}"));
+                    holds(x.abs(), px.abs(), &format!("abs {w}"));
+                    holds(x.sqrt(), px.sqrt(), &format!("sqrt {w}"));
+                    holds(x.mul_add(y, x), px.mul_add(py, px), &format!("mul_add {w}"));
+                    holds(x.powi(2), px.powi(2), &format!("powi {w}"));
+                    holds(x.recip(), px.recip(), &format!("recip {w}"));
+                    for &c in &consts {
+                        let k = Affine::point(c);
+                        let w = format!("{w}, c = {c:e}");
+                        holds(x + k, px + c, &format!("add {w}"));
+                        holds(x - k, px - c, &format!("sub {w}"));
+                        holds(k - x, c - px, &format!("rsub {w}"));
+                        holds(x * k, px * c, &format!("mul {w}"));
+                        holds(x / k, px / c, &format!("div {w}"));
+                        holds(k / x, c / px, &format!("rdiv {w}"));
+                        holds(x.max(k), px.max(c), &format!("max {w}"));
+                        holds(x.min(k), px.min(c), &format!("min {w}"));
+                        holds(x.mul_add(k, y), px.mul_add(c, py), &format!("mul_add {w}"));
+                        holds((x * y) + k, (px * py) + c, &format!("mul add {w}"));
+                    }
+                }
+            }
+        }
     }
 
     /// A linear expression keeps its exact slopes (interval arithmetic would
