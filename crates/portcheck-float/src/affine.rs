@@ -579,6 +579,13 @@ impl ToPrimitive for Affine {
     fn to_u64(&self) -> Option<u64> {
         self.to_f64().and_then(|x| x.to_u64())
     }
+    // The defaults go through i64/u64 (None beyond 2^64); f64's do not.
+    fn to_i128(&self) -> Option<i128> {
+        self.to_f64().and_then(|x| x.to_i128())
+    }
+    fn to_u128(&self) -> Option<u128> {
+        self.to_f64().and_then(|x| x.to_u128())
+    }
     fn to_f64(&self) -> Option<f64> {
         if self.is_point() {
             Some(self.c)

@@ -422,6 +422,13 @@ impl ToPrimitive for Interval {
     fn to_u64(&self) -> Option<u64> {
         self.to_f64().and_then(|x| x.to_u64())
     }
+    // The defaults go through i64/u64 (None beyond 2^64); f64's do not.
+    fn to_i128(&self) -> Option<i128> {
+        self.to_f64().and_then(|x| x.to_i128())
+    }
+    fn to_u128(&self) -> Option<u128> {
+        self.to_f64().and_then(|x| x.to_u128())
+    }
     /// Only a degenerate interval has one `f64` value; anything else would
     /// leave the enclosure.
     fn to_f64(&self) -> Option<f64> {
@@ -918,6 +925,23 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    /// Known answer: a point converts to every primitive as its `f64` does
+    /// (`to_i128` of 1e20 was None through the i64 default, Some in f64).
+    #[test]
+    fn point_conversions_match_f64() {
+        for x in [1e20, -1e20, 3.7, -0.5, 1e40, -1.0] {
+            let (i, a) = (Interval::point(x), crate::Affine::point(x));
+            assert_eq!(i.to_i128(), x.to_i128(), "{x}");
+            assert_eq!(i.to_u128(), x.to_u128(), "{x}");
+            assert_eq!(a.to_i128(), x.to_i128(), "{x}");
+            assert_eq!(a.to_u128(), x.to_u128(), "{x}");
+            assert_eq!(i.to_i64(), x.to_i64());
+            assert_eq!(i.to_u32(), x.to_u32());
+            assert_eq!(i.to_i8(), x.to_i8());
+            assert_eq!(a.to_usize(), x.to_usize());
         }
     }
 
