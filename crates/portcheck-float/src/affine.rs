@@ -686,14 +686,26 @@ impl Float for Affine {
     fn recip(self) -> Affine {
         Affine::one() / self
     }
+    /// The products of `f64::powi` (binary powering, see [`Interval`]'s).
     fn powi(self, n: i32) -> Affine {
         if n == 0 {
             return Affine::one();
         }
-        let mut r = self;
-        for _ in 1..n.unsigned_abs() {
-            r = r * self;
+        let (mut b, mut a, mut r) = (n.unsigned_abs(), self, None::<Affine>);
+        loop {
+            if b & 1 == 1 {
+                r = Some(match r {
+                    None => a,
+                    Some(r) => r * a,
+                });
+            }
+            b >>= 1;
+            if b == 0 {
+                break;
+            }
+            a = a * a;
         }
+        let r = r.expect("n != 0 has a set bit");
         if n < 0 {
             r.recip()
         } else {

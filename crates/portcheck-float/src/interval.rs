@@ -568,15 +568,32 @@ impl Float for Interval {
     fn recip(self) -> Interval {
         Interval::one() / self
     }
+    /// `f64::powi` is `llvm.powi`: binary powering (compiler-rt's
+    /// `__powidf2`, and LLVM's expansion for a constant `n`: `r *= a` for
+    /// each set bit, `a *= a` in between), then `1 / r` for `n < 0`. The
+    /// same products, each enclosed, enclose that `f64` result by induction
+    /// (a different order of roundings would not, in principle).
     fn powi(self, n: i32) -> Interval {
         if n == 0 {
             return Interval::one();
         }
-        let base = if n % 2 == 0 { self.abs() } else { self };
-        let mut r = base;
-        for _ in 1..n.unsigned_abs() {
-            r = r * base;
+        // x * x = |x| * |x| exactly, and the square of an interval is >= 0.
+        let sqr = |a: Interval| a.abs() * a.abs();
+        let (mut b, mut a, mut r) = (n.unsigned_abs(), self, None::<Interval>);
+        loop {
+            if b & 1 == 1 {
+                r = Some(match r {
+                    None => a,
+                    Some(r) => r * a,
+                });
+            }
+            b >>= 1;
+            if b == 0 {
+                break;
+            }
+            a = sqr(a);
         }
+        let r = r.expect("n != 0 has a set bit");
         if n < 0 {
             r.recip()
         } else {
@@ -943,6 +960,45 @@ mod tests {
             assert_eq!(i.to_i8(), x.to_i8());
             assert_eq!(a.to_usize(), x.to_usize());
         }
+    }
+
+    /// powi at random points of random intervals, exponents -40..=40: the
+    /// `f64` result (binary powering) lies in the enclosure.
+    #[test]
+    fn powi_encloses_f64_powi() {
+        let mut seed = 5u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..20000 {
+            let (a, b) = (rnd() * 4.0 - 2.0, rnd() * 4.0 - 2.0);
+            let x = if rnd() < 0.3 {
+                Interval::point(a)
+            } else {
+                Interval::new(a.min(b), a.max(b))
+            };
+            let t = rnd();
+            let p = (x.lo + (x.hi - x.lo) * t).clamp(x.lo, x.hi);
+            let n = (rnd() * 81.0) as i32 - 40;
+            let v = std::hint::black_box(p).powi(std::hint::black_box(n));
+            let e = x.powi(n);
+            let a = crate::affine::inputs(&[x.lo], &[x.hi])[0].powi(n);
+            let (alo, ahi) = a.range();
+            assert!(
+                e.may_be_nan() || (e.lo <= v && v <= e.hi),
+                "{p:e}^{n} = {v:e} not in {e:?}"
+            );
+            assert!(
+                a.may_be_nan() || (alo <= v && v <= ahi),
+                "{p:e}^{n} = {v:e} not in [{alo:e}, {ahi:e}]"
+            );
+        }
+        // Even powers of an interval holding 0 stay >= 0 (up to the outward ulp).
+        let e = Interval::new(-1.0, 2.0).powi(4);
+        assert!(e.lo() > -1e-300 && e.hi() >= 16.0);
     }
 
     #[test]
