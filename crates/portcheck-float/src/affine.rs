@@ -126,7 +126,8 @@ impl Affine {
         }
     }
     pub fn may_be_nan(&self) -> bool {
-        self.c.is_nan()
+        // (r is NaN after 0 * inf with an unbounded input radius)
+        self.c.is_nan() || self.r.is_nan()
     }
     fn is_point(&self) -> bool {
         !self.may_be_nan() && self.r == 0.0 && self.a.iter().all(|x| *x == 0.0)
@@ -373,6 +374,10 @@ impl Affine {
             ..self
         };
         let (ol, oh) = Affine::combine(1.0, &o, -1.0, &lin, 0.0, 0.0).range();
+        // No bound (the difference overflows): f64::min/max would drop the NaN.
+        if ol.is_nan() || oh.is_nan() {
+            return Affine::anything();
+        }
         let (sl, sh) = (next_down(self.c - self.r), next_up(self.c + self.r));
         let (lo, hi) = (ol.min(sl), oh.max(sh));
         let band = Affine::from_interval(Interval::new(lo, hi));
@@ -574,6 +579,13 @@ impl ToPrimitive for Affine {
     fn to_u64(&self) -> Option<u64> {
         self.to_f64().and_then(|x| x.to_u64())
     }
+    // The defaults go through i64/u64 (None beyond 2^64); f64's do not.
+    fn to_i128(&self) -> Option<i128> {
+        self.to_f64().and_then(|x| x.to_i128())
+    }
+    fn to_u128(&self) -> Option<u128> {
+        self.to_f64().and_then(|x| x.to_u128())
+    }
     fn to_f64(&self) -> Option<f64> {
         if self.is_point() {
             Some(self.c)
@@ -674,14 +686,26 @@ impl Float for Affine {
     fn recip(self) -> Affine {
         Affine::one() / self
     }
+    /// The products of `f64::powi` (binary powering, see [`Interval`]'s).
     fn powi(self, n: i32) -> Affine {
         if n == 0 {
             return Affine::one();
         }
-        let mut r = self;
-        for _ in 1..n.unsigned_abs() {
-            r = r * self;
+        let (mut b, mut a, mut r) = (n.unsigned_abs(), self, None::<Affine>);
+        loop {
+            if b & 1 == 1 {
+                r = Some(match r {
+                    None => a,
+                    Some(r) => r * a,
+                });
+            }
+            b >>= 1;
+            if b == 0 {
+                break;
+            }
+            a = a * a;
         }
+        let r = r.expect("n != 0 has a set bit");
         if n < 0 {
             r.recip()
         } else {
@@ -719,7 +743,10 @@ impl Float for Affine {
         -((-self).max_real(-o))
     }
     /// Monotone in `self`: no comparison needed (the default would compare).
+    /// `f64::clamp` panics unless `lo <= hi`: so does this, where it may
+    /// (decided, else split / both sides).
     fn clamp(self, lo: Affine, hi: Affine) -> Affine {
+        assert!(lo <= hi, "min > max, or either was NaN (f64::clamp panics)");
         self.max(lo).min(hi)
     }
     fn abs_sub(self, o: Affine) -> Affine {
@@ -728,8 +755,10 @@ impl Float for Affine {
     fn cbrt(self) -> Affine {
         interval::unsupported("cbrt")
     }
-    fn hypot(self, o: Affine) -> Affine {
-        (self * self + o * o).sqrt()
+    /// `f64::hypot` is the C library's, without a documented error bound:
+    /// `sqrt(x*x + y*y)` encloses the exact value, not necessarily libm's.
+    fn hypot(self, _: Affine) -> Affine {
+        interval::unsupported("hypot")
     }
     fn sin(self) -> Affine {
         interval::unsupported("sin")
@@ -846,6 +875,113 @@ mod tests {
                     s = s + Interval::point(l[i]) * Interval::point(p[i]);
                 }
                 assert!(s.lo() <= v && v <= s.hi(), "{v} not in {s:?} at {p:?}");
+            }
+        }
+    }
+
+    /// Known answer: the join of two paths holds both values. With slopes
+    /// of opposite sign near `f64::MAX` the difference of the forms
+    /// overflows; the join used to drop it (NaN ignored by `min`/`max`) and
+    /// returned the first path's band, which misses the second's value.
+    #[test]
+    fn join_holds_both_paths_even_when_their_difference_overflows() {
+        let z = inputs(&[0.0], &[1.0]);
+        let s = z[0] * Affine::point(1.5e308);
+        let o = z[0] * Affine::point(-1.5e308);
+        assert!(s.is_finite_form() && o.is_finite_form());
+        let j = s.join(o);
+        let (lo, hi) = j.range();
+        // o at x = 1 is -1.5e308, s at x = 1 is 1.5e308.
+        assert!(
+            j.may_be_nan() || (lo <= -1.5e308 && hi >= 1.5e308),
+            "[{lo:e}, {hi:e}]"
+        );
+        // The ordinary case keeps the first path's slope.
+        let a = z[0] * Affine::point(2.0);
+        let b = z[0] * Affine::point(2.0) + Affine::point(1.0);
+        let (l, d_lo, d_hi) = a.join(b).linear().unwrap();
+        assert!(l == vec![2.0] && d_lo <= 0.0 && d_hi >= 1.0 && d_hi < 1.0 + 1e-9);
+    }
+
+    /// Special values: forms on boxes (tiny to huge) combined with each
+    /// other and with special constants (signed zeros, huge, infinite); at
+    /// the end points and the centre of the box, the `f64` result lies in
+    /// the form's range, or it is NaN and the form may be NaN.
+    #[test]
+    fn encloses_f64_results_on_special_values() {
+        let inf = f64::INFINITY;
+        let consts = [
+            -inf,
+            -f64::MAX,
+            -1e300,
+            -1.0,
+            -0.0,
+            0.0,
+            5e-324,
+            1.0,
+            1e300,
+            f64::MAX,
+            inf,
+        ];
+        let boxes = [
+            (-1.0, 1.0),
+            (0.0, 0.0),
+            (1e300, 1e308),
+            (-f64::MAX, f64::MAX),
+            (5e-324, 1e-300),
+            (-3.0, -2.0),
+        ];
+        let holds = |f: Affine, v: f64, what: &str| {
+            let (lo, hi) = f.range();
+            if v.is_nan() {
+                assert!(f.may_be_nan(), "{what}: NaN not in {f:?}");
+            } else {
+                assert!(
+                    f.may_be_nan() || (lo <= v && v <= hi),
+                    "{what}: {v:e} not in [{lo:e}, {hi:e}]"
+                );
+            }
+        };
+        for &(l0, h0) in &boxes {
+            for &(l1, h1) in &boxes {
+                let z = inputs(&[l0, l1], &[h0, h1]);
+                let pts = [
+                    (l0, l1),
+                    (h0, h1),
+                    (l0, h1),
+                    (h0, l1),
+                    (l0 + (h0 - l0) / 2.0, l1 + (h1 - l1) / 2.0),
+                ];
+                for &(px, py) in &pts {
+                    let (x, y) = (z[0], z[1]);
+                    let w =
+                        format!("x = {px:e} in [{l0:e}, {h0:e}], y = {py:e} in [{l1:e}, {h1:e}]");
+                    holds(x + y, px + py, &format!("add {w}"));
+                    holds(x - y, px - py, &format!("sub {w}"));
+                    holds(x * y, px * py, &format!("mul {w}"));
+                    holds(x / y, px / py, &format!("div {w}"));
+                    holds(x.max(y), px.max(py), &format!("max {w}"));
+                    holds(x.min(y), px.min(py), &format!("min {w}"));
+                    holds(x.abs(), px.abs(), &format!("abs {w}"));
+                    holds(x.sqrt(), px.sqrt(), &format!("sqrt {w}"));
+                    holds(x.mul_add(y, x), px.mul_add(py, px), &format!("mul_add {w}"));
+                    holds(x.powi(2), px.powi(2), &format!("powi {w}"));
+                    holds(x.recip(), px.recip(), &format!("recip {w}"));
+                    for &c in &consts {
+                        let k = Affine::point(c);
+                        let w = format!("{w}, c = {c:e}");
+                        holds(x + k, px + c, &format!("add {w}"));
+                        holds(x - k, px - c, &format!("sub {w}"));
+                        holds(k - x, c - px, &format!("rsub {w}"));
+                        holds(x * k, px * c, &format!("mul {w}"));
+                        holds(x / k, px / c, &format!("div {w}"));
+                        holds(k / x, c / px, &format!("rdiv {w}"));
+                        holds(x.max(k), px.max(c), &format!("max {w}"));
+                        holds(x.min(k), px.min(c), &format!("min {w}"));
+                        holds(x.mul_add(k, y), px.mul_add(c, py), &format!("mul_add {w}"));
+                        holds((x * y) + k, (px * py) + c, &format!("mul add {w}"));
+                    }
+                }
             }
         }
     }

@@ -23,9 +23,10 @@
 //! conversions to primitives of non-degenerate intervals are not
 //! enumerable: they unwind ([`Ambiguous`] / [`Unsupported`]).
 //!
-//! Transcendental functions are [`Unsupported`] (their `f64` implementations
-//! are not correctly rounded, so no sound enclosure without a libm error
-//! bound); `sqrt` is correctly rounded by IEEE 754 and supported.
+//! Transcendental functions and `hypot` are [`Unsupported`] (their `f64`
+//! implementations are libm's, not correctly rounded, so no sound enclosure
+//! without a libm error bound); `sqrt` and `mul_add` are correctly rounded
+//! by IEEE 754 and supported.
 
 use num_traits::{Float, Num, NumCast, One, ToPrimitive, Zero};
 use std::cell::RefCell;
@@ -62,10 +63,19 @@ struct Ctx {
     script: Vec<bool>,
     pos: usize,
     ambiguous: usize,
+    /// The first unwind raised in this evaluation (see [`raised`]).
+    raised: Option<Raised>,
+}
+
+/// An unwind portcheck started during an evaluation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Raised {
+    Ambiguous,
+    Unsupported(&'static str),
 }
 
 thread_local! {
-    static CTX: RefCell<Ctx> = const { RefCell::new(Ctx { mode: Mode::Split, script: Vec::new(), pos: 0, ambiguous: 0 }) };
+    static CTX: RefCell<Ctx> = const { RefCell::new(Ctx { mode: Mode::Split, script: Vec::new(), pos: 0, ambiguous: 0, raised: None }) };
 }
 
 /// Start an evaluation: set the mode and the decision script.
@@ -76,6 +86,22 @@ pub fn begin(mode: Mode, script: Vec<bool>) {
         c.script = script;
         c.pos = 0;
         c.ambiguous = 0;
+        c.raised = None;
+    });
+}
+
+/// The first [`Ambiguous`] / [`Unsupported`] unwind of the evaluation, if
+/// any. An evaluation that returns a value although one was raised caught
+/// it (`catch_unwind` in the controller, e.g. a fall-back command): that
+/// value is not an enclosure of the `f64` run, which took a branch.
+pub fn raised() -> Option<Raised> {
+    CTX.with(|c| c.borrow().raised)
+}
+
+fn raise(r: Raised) {
+    CTX.with(|c| {
+        let mut c = c.borrow_mut();
+        c.raised = c.raised.or(Some(r));
     });
 }
 
@@ -124,17 +150,22 @@ pub(crate) fn decide() -> bool {
     });
     match d {
         Some(d) => d,
-        None => std::panic::panic_any(Ambiguous),
+        None => {
+            raise(Raised::Ambiguous);
+            std::panic::panic_any(Ambiguous)
+        }
     }
 }
 
 /// A three-way comparison that is not decided: counted, then unwinds.
 pub(crate) fn ambiguous_ordering() -> ! {
     CTX.with(|c| c.borrow_mut().ambiguous += 1);
+    raise(Raised::Ambiguous);
     std::panic::panic_any(Ambiguous)
 }
 
 pub(crate) fn unsupported(op: &'static str) -> ! {
+    raise(Raised::Unsupported(op));
     std::panic::panic_any(Unsupported(op))
 }
 
@@ -293,21 +324,38 @@ impl PartialOrd for Interval {
     }
 }
 
+// The end-point formulas pair `lo` with `lo` (add) or `lo` with `hi`
+// (sub): `inf + -inf`, `inf - inf` and `0 * inf` at other pairs of points
+// give NaN in the `f64` run that the end points do not show.
 impl Add for Interval {
     type Output = Interval;
     fn add(self, o: Interval) -> Interval {
+        let inf = f64::INFINITY;
+        if (self.hi == inf && o.lo == -inf) || (self.lo == -inf && o.hi == inf) {
+            return Interval::anything();
+        }
         Interval::outward(self.lo + o.lo, self.hi + o.hi)
     }
 }
 impl Sub for Interval {
     type Output = Interval;
     fn sub(self, o: Interval) -> Interval {
+        let inf = f64::INFINITY;
+        if (self.hi == inf && o.hi == inf) || (self.lo == -inf && o.lo == -inf) {
+            return Interval::anything();
+        }
         Interval::outward(self.lo - o.hi, self.hi - o.lo)
     }
 }
 impl Mul for Interval {
     type Output = Interval;
     fn mul(self, o: Interval) -> Interval {
+        let zero_inf = |x: Interval, y: Interval| {
+            x.lo <= 0.0 && x.hi >= 0.0 && (y.lo.is_infinite() || y.hi.is_infinite())
+        };
+        if zero_inf(self, o) || zero_inf(o, self) {
+            return Interval::anything();
+        }
         Interval::hull([
             self.lo * o.lo,
             self.lo * o.hi,
@@ -374,6 +422,13 @@ impl ToPrimitive for Interval {
     fn to_u64(&self) -> Option<u64> {
         self.to_f64().and_then(|x| x.to_u64())
     }
+    // The defaults go through i64/u64 (None beyond 2^64); f64's do not.
+    fn to_i128(&self) -> Option<i128> {
+        self.to_f64().and_then(|x| x.to_i128())
+    }
+    fn to_u128(&self) -> Option<u128> {
+        self.to_f64().and_then(|x| x.to_u128())
+    }
     /// Only a degenerate interval has one `f64` value; anything else would
     /// leave the enclosure.
     fn to_f64(&self) -> Option<f64> {
@@ -425,17 +480,36 @@ impl Float for Interval {
             false
         }
     }
+    /// The end points alone do not decide these: `[-inf, inf]` holds finite
+    /// values, `[-1, 1]` holds 0 (not normal). Decided only when the whole
+    /// interval lies in one class.
     fn is_infinite(self) -> bool {
-        self.all_or_none(f64::is_infinite)
+        !self.is_finite()
     }
     fn is_finite(self) -> bool {
-        self.all_or_none(f64::is_finite)
+        if self.may_be_nan() {
+            return decide();
+        }
+        if self.lo.is_finite() && self.hi.is_finite() {
+            true
+        } else if self.lo == self.hi {
+            false // a single infinity
+        } else {
+            decide()
+        }
     }
     fn is_normal(self) -> bool {
-        if !self.may_be_nan() && (self.lo > 0.0 || self.hi < 0.0) {
-            return self.abs().all_or_none(f64::is_normal);
+        if self.may_be_nan() {
+            return decide();
         }
-        self.all_or_none(f64::is_normal)
+        let (m, big) = (f64::MIN_POSITIVE, f64::MAX);
+        if (m <= self.lo && self.hi <= big) || (-big <= self.lo && self.hi <= -m) {
+            true
+        } else if (-m < self.lo && self.hi < m) || (self.lo == self.hi && self.lo.is_infinite()) {
+            false
+        } else {
+            decide()
+        }
     }
     fn classify(self) -> FpCategory {
         unsupported("classify")
@@ -494,15 +568,32 @@ impl Float for Interval {
     fn recip(self) -> Interval {
         Interval::one() / self
     }
+    /// `f64::powi` is `llvm.powi`: binary powering (compiler-rt's
+    /// `__powidf2`, and LLVM's expansion for a constant `n`: `r *= a` for
+    /// each set bit, `a *= a` in between), then `1 / r` for `n < 0`. The
+    /// same products, each enclosed, enclose that `f64` result by induction
+    /// (a different order of roundings would not, in principle).
     fn powi(self, n: i32) -> Interval {
         if n == 0 {
             return Interval::one();
         }
-        let base = if n % 2 == 0 { self.abs() } else { self };
-        let mut r = base;
-        for _ in 1..n.unsigned_abs() {
-            r = r * base;
+        // x * x = |x| * |x| exactly, and the square of an interval is >= 0.
+        let sqr = |a: Interval| a.abs() * a.abs();
+        let (mut b, mut a, mut r) = (n.unsigned_abs(), self, None::<Interval>);
+        loop {
+            if b & 1 == 1 {
+                r = Some(match r {
+                    None => a,
+                    Some(r) => r * a,
+                });
+            }
+            b >>= 1;
+            if b == 0 {
+                break;
+            }
+            a = sqr(a);
         }
+        let r = r.expect("n != 0 has a set bit");
         if n < 0 {
             r.recip()
         } else {
@@ -558,7 +649,10 @@ impl Float for Interval {
         }
     }
     /// Monotone in `self`: no comparison needed (the default would compare).
+    /// `f64::clamp` panics unless `lo <= hi`: so does this, where it may
+    /// (decided, else split / both sides).
     fn clamp(self, lo: Interval, hi: Interval) -> Interval {
+        assert!(lo <= hi, "min > max, or either was NaN (f64::clamp panics)");
         self.max(lo).min(hi)
     }
     fn abs_sub(self, o: Interval) -> Interval {
@@ -567,8 +661,10 @@ impl Float for Interval {
     fn cbrt(self) -> Interval {
         unsupported("cbrt")
     }
-    fn hypot(self, o: Interval) -> Interval {
-        (self * self + o * o).sqrt()
+    /// `f64::hypot` is the C library's, without a documented error bound:
+    /// `sqrt(x*x + y*y)` encloses the exact value, not necessarily libm's.
+    fn hypot(self, _: Interval) -> Interval {
+        unsupported("hypot")
     }
     fn sin(self) -> Interval {
         unsupported("sin")
@@ -665,6 +761,244 @@ mod tests {
                 assert!(contains(x.powi(2), px.powi(2)));
             }
         }
+    }
+
+    /// Split mode: `Some(answer)` if decided, `None` if it unwound as ambiguous.
+    fn decided<R>(f: impl FnOnce() -> R + std::panic::UnwindSafe) -> Option<R> {
+        begin(Mode::Split, vec![]);
+        match std::panic::catch_unwind(f) {
+            Ok(r) => Some(r),
+            Err(e) => {
+                assert!(e.downcast_ref::<Ambiguous>().is_some());
+                None
+            }
+        }
+    }
+
+    /// Known answers: `[-inf, inf]` holds finite values, `[-1, 1]` and
+    /// `[tiny, inf]` hold both normal and non-normal ones; end points alone
+    /// do not decide (they did: `is_finite` was false on `[-inf, inf]`).
+    #[test]
+    fn classification_is_decided_on_the_whole_interval() {
+        let inf = f64::INFINITY;
+        let huge = Interval::new(-1e200, 1e200);
+        let wide = huge * huge; // overflows to [-inf, inf]; 0 is a finite value in it
+        assert!(wide.lo() == -inf && wide.hi() == inf);
+        assert_eq!(decided(|| wide.is_finite()), None);
+        assert_eq!(decided(|| wide.is_infinite()), None);
+        assert_eq!(decided(|| Interval::new(-inf, 1.0).is_finite()), None);
+        assert_eq!(decided(|| Interval::new(-3.0, 1.0).is_finite()), Some(true));
+        assert_eq!(
+            decided(|| Interval::new(-3.0, 1.0).is_infinite()),
+            Some(false)
+        );
+        assert_eq!(decided(|| Interval::point(inf).is_finite()), Some(false));
+        assert_eq!(decided(|| Interval::point(-inf).is_infinite()), Some(true));
+        assert_eq!(decided(|| Interval::anything().is_finite()), None);
+        // is_normal
+        assert_eq!(decided(|| Interval::new(-1.0, 1.0).is_normal()), None);
+        assert_eq!(decided(|| Interval::new(5e-324, inf).is_normal()), None);
+        assert_eq!(decided(|| Interval::new(1.0, 2.0).is_normal()), Some(true));
+        assert_eq!(
+            decided(|| Interval::new(-2.0, -1.0).is_normal()),
+            Some(true)
+        );
+        assert_eq!(
+            decided(|| Interval::new(-1e-310, 1e-310).is_normal()),
+            Some(false)
+        );
+        assert_eq!(decided(|| Interval::point(inf).is_normal()), Some(false));
+        assert_eq!(decided(|| Interval::new(1.0, inf).is_normal()), None);
+    }
+
+    /// Known answer: `f64::clamp(x, 3, 0)` panics (the controller crashes);
+    /// the enclosure used to be a value.
+    #[test]
+    fn clamp_panics_where_the_f64_one_does() {
+        let x = Interval::new(1.0, 2.0);
+        begin(Mode::Split, vec![]);
+        let r = std::panic::catch_unwind(|| x.clamp(Interval::point(3.0), Interval::point(0.0)));
+        let e = r.unwrap_err();
+        assert!(
+            e.downcast_ref::<Ambiguous>().is_none() && e.downcast_ref::<Unsupported>().is_none()
+        );
+        // Bounds that may cross: ambiguous.
+        assert_eq!(
+            decided(|| x.clamp(Interval::new(0.0, 3.0), Interval::point(2.0)).lo()),
+            None
+        );
+        let c = x.clamp(Interval::point(1.5), Interval::point(1.8));
+        assert!(c.lo() == 1.5 && c.hi() == 1.8);
+        let a = crate::affine::inputs(&[1.0], &[2.0]);
+        let r = std::panic::catch_unwind(|| {
+            a[0].clamp(crate::Affine::point(3.0), crate::Affine::point(0.0))
+        });
+        assert!(r.unwrap_err().downcast_ref::<Ambiguous>().is_none());
+    }
+
+    /// `hypot` is libm's (no error bound): no enclosure, for both types.
+    #[test]
+    fn libm_functions_are_unsupported() {
+        let x = Interval::new(1.0, 2.0);
+        let r = std::panic::catch_unwind(|| x.hypot(x));
+        assert_eq!(
+            r.unwrap_err().downcast_ref::<Unsupported>(),
+            Some(&Unsupported("hypot"))
+        );
+        let a = crate::affine::inputs(&[1.0], &[2.0]);
+        let r = std::panic::catch_unwind(|| a[0].hypot(a[0]));
+        assert_eq!(
+            r.unwrap_err().downcast_ref::<Unsupported>(),
+            Some(&Unsupported("hypot"))
+        );
+    }
+
+    /// Special values: every pair of intervals with end points among
+    /// signed zeros, tiny, normal, huge and infinite values; at every point
+    /// of a small sample of each (end points, zeros, 1), the `f64` result
+    /// lies in the interval result, or it is NaN and the interval may be NaN.
+    #[test]
+    fn encloses_f64_results_on_special_values() {
+        let inf = f64::INFINITY;
+        // Known answers: NaN at interior pairs of points (was [-inf, inf], "never NaN").
+        assert!((Interval::new(0.0, inf) + Interval::new(-inf, 0.0)).may_be_nan()); // inf + -inf
+        assert!((Interval::new(0.0, inf) - Interval::new(1.0, inf)).may_be_nan()); // inf - inf
+        assert!((Interval::new(-1.0, 1.0) * Interval::new(1.0, inf)).may_be_nan()); // 0 * inf
+        assert_eq!(
+            decided(|| (Interval::new(-1.0, 1.0) * Interval::new(1.0, inf)).is_nan()),
+            None
+        );
+        let vals = [
+            -inf,
+            -f64::MAX,
+            -1e300,
+            -3.0,
+            -1.0,
+            -5e-324,
+            -0.0,
+            0.0,
+            5e-324,
+            0.5,
+            1.0,
+            7.0,
+            1e300,
+            f64::MAX,
+            inf,
+        ];
+        let mut boxes = vec![];
+        for &a in &vals {
+            for &b in &vals {
+                if a <= b {
+                    boxes.push(Interval::new(a, b));
+                }
+            }
+        }
+        let points = |i: Interval| {
+            let mut p = vec![i.lo, i.hi];
+            for x in [-0.0, 0.0, 1.0, -1.0] {
+                if i.lo <= x && x <= i.hi {
+                    p.push(x);
+                }
+            }
+            p
+        };
+        let holds = |i: Interval, v: f64, what: &str| {
+            if v.is_nan() {
+                assert!(i.may_be_nan(), "{what}: NaN not in {i:?}");
+            } else {
+                assert!(
+                    i.may_be_nan() || (i.lo <= v && v <= i.hi),
+                    "{what}: {v:e} not in {i:?}"
+                );
+            }
+        };
+        for &x in &boxes {
+            for px in points(x) {
+                holds(x.abs(), px.abs(), "abs");
+                holds(x.sqrt(), px.sqrt(), "sqrt");
+                holds(x.floor(), px.floor(), "floor");
+                holds(x.round(), px.round(), "round");
+                holds(x.signum(), px.signum(), "signum");
+                holds(Float::recip(x), px.recip(), "recip");
+                holds(-x, -px, "neg");
+                for n in [2, 3, -1, -2] {
+                    holds(x.powi(n), px.powi(n), "powi");
+                }
+                for &y in &boxes {
+                    for py in points(y) {
+                        let w = format!("({px:e}, {py:e}) in {x:?}, {y:?}");
+                        holds(x + y, px + py, &format!("add {w}"));
+                        holds(x - y, px - py, &format!("sub {w}"));
+                        holds(x * y, px * py, &format!("mul {w}"));
+                        holds(x / y, px / py, &format!("div {w}"));
+                        holds(x.max(y), px.max(py), &format!("max {w}"));
+                        holds(x.min(y), px.min(py), &format!("min {w}"));
+                        holds(x.mul_add(y, y), px.mul_add(py, py), &format!("mul_add {w}"));
+                        holds(
+                            x.abs_sub(y),
+                            Float::abs_sub(px, py),
+                            &format!("abs_sub {w}"),
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    /// Known answer: a point converts to every primitive as its `f64` does
+    /// (`to_i128` of 1e20 was None through the i64 default, Some in f64).
+    #[test]
+    fn point_conversions_match_f64() {
+        for x in [1e20, -1e20, 3.7, -0.5, 1e40, -1.0] {
+            let (i, a) = (Interval::point(x), crate::Affine::point(x));
+            assert_eq!(i.to_i128(), x.to_i128(), "{x}");
+            assert_eq!(i.to_u128(), x.to_u128(), "{x}");
+            assert_eq!(a.to_i128(), x.to_i128(), "{x}");
+            assert_eq!(a.to_u128(), x.to_u128(), "{x}");
+            assert_eq!(i.to_i64(), x.to_i64());
+            assert_eq!(i.to_u32(), x.to_u32());
+            assert_eq!(i.to_i8(), x.to_i8());
+            assert_eq!(a.to_usize(), x.to_usize());
+        }
+    }
+
+    /// powi at random points of random intervals, exponents -40..=40: the
+    /// `f64` result (binary powering) lies in the enclosure.
+    #[test]
+    fn powi_encloses_f64_powi() {
+        let mut seed = 5u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..20000 {
+            let (a, b) = (rnd() * 4.0 - 2.0, rnd() * 4.0 - 2.0);
+            let x = if rnd() < 0.3 {
+                Interval::point(a)
+            } else {
+                Interval::new(a.min(b), a.max(b))
+            };
+            let t = rnd();
+            let p = (x.lo + (x.hi - x.lo) * t).clamp(x.lo, x.hi);
+            let n = (rnd() * 81.0) as i32 - 40;
+            let v = std::hint::black_box(p).powi(std::hint::black_box(n));
+            let e = x.powi(n);
+            let a = crate::affine::inputs(&[x.lo], &[x.hi])[0].powi(n);
+            let (alo, ahi) = a.range();
+            assert!(
+                e.may_be_nan() || (e.lo <= v && v <= e.hi),
+                "{p:e}^{n} = {v:e} not in {e:?}"
+            );
+            assert!(
+                a.may_be_nan() || (alo <= v && v <= ahi),
+                "{p:e}^{n} = {v:e} not in [{alo:e}, {ahi:e}]"
+            );
+        }
+        // Even powers of an interval holding 0 stay >= 0 (up to the outward ulp).
+        let e = Interval::new(-1.0, 2.0).powi(4);
+        assert!(e.lo() > -1e-300 && e.hi() >= 16.0);
     }
 
     #[test]
