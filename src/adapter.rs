@@ -10,7 +10,7 @@
 use crate::controller::{CUnit, Params};
 use crate::metadata::{Controller, Role};
 use crate::prototype::{ArgPlan, Binding, CommandPlan, Scalar, Slot};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 const TEMPLATE: &str = include_str!("../templates/adapter.c.j2");
@@ -263,7 +263,7 @@ pub fn preflight(unit: &CUnit, header: &Path, work: &Path) -> Result<(), Adapter
     for (src, force) in inputs {
         // A source that includes the header itself is checked against it by the
         // compiler; forcing it in again would break headers without guards.
-        let force = force && !includes(&cc, unit, &src, header);
+        let force = force && !includes(unit, &src, header);
         let (ok, errors) = compile(&src, force)?;
         if ok {
             continue;
@@ -280,22 +280,74 @@ pub fn preflight(unit: &CUnit, header: &Path, work: &Path) -> Result<(), Adapter
 }
 
 /// Whether `src` includes `header` (from the preprocessor's dependency list).
-fn includes(cc: &std::ffi::OsStr, unit: &CUnit, src: &Path, header: &Path) -> bool {
-    let Ok(out) = Command::new(cc)
-        .arg("-M")
-        .args(flags(unit))
-        .arg(src)
-        .output()
-    else {
-        return false;
-    };
+fn includes(unit: &CUnit, src: &Path, header: &Path) -> bool {
     let want = header
         .canonicalize()
         .unwrap_or_else(|_| header.to_path_buf());
-    String::from_utf8_lossy(&out.stdout)
-        .split_whitespace()
-        .filter(|t| *t != "\\")
-        .any(|t| Path::new(t).canonicalize().is_ok_and(|p| p == want))
+    dependencies(unit, Some(src)).is_some_and(|deps| {
+        deps.iter()
+            .any(|t| t.canonicalize().is_ok_and(|p| p == want))
+    })
+}
+
+/// Every file the C preprocessor reads for `src` (the unit's adapter text
+/// when `None`) with the unit's include directories and defines, from
+/// `$CC -M`: the file and every header it includes, transitively, system
+/// headers too. `None` when the compiler cannot list them.
+pub fn dependencies(unit: &CUnit, src: Option<&Path>) -> Option<Vec<PathBuf>> {
+    let mut cmd = Command::new(c_compiler());
+    cmd.args(["-M", "-MT", "portcheck-deps"]).args(flags(unit));
+    let out = match src {
+        Some(src) => cmd.arg(src).output().ok()?,
+        None => {
+            use std::io::Write;
+            let mut child = cmd
+                .args(["-x", "c", "-"])
+                .stdin(std::process::Stdio::piped())
+                .stdout(std::process::Stdio::piped())
+                .stderr(std::process::Stdio::null())
+                .spawn()
+                .ok()?;
+            // Dropping stdin ends the input; the listing is printed at the end.
+            let written = child
+                .stdin
+                .take()
+                .map(|mut i| i.write_all(unit.adapter.as_bytes()));
+            let out = child.wait_with_output().ok()?;
+            written?.ok()?;
+            out
+        }
+    };
+    if !out.status.success() {
+        return None;
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    Some(make_prerequisites(text.split_once(':')?.1))
+}
+
+/// The prerequisites of a make rule as `cc -M` writes them (`\ ` and `\#`
+/// escape a space and `#`, `$$` is `$`, backslash-newline continues the line).
+fn make_prerequisites(rule: &str) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    let mut cur = String::new();
+    let mut chars = rule.chars().peekable();
+    while let Some(ch) = chars.next() {
+        match ch {
+            '\\' if matches!(chars.peek(), Some(' ' | '#')) => cur.extend(chars.next()),
+            '\\' if matches!(chars.peek(), Some('\n' | '\r')) => {}
+            '$' if chars.peek() == Some(&'$') => cur.extend(chars.next()),
+            c if c.is_whitespace() => {
+                if !cur.is_empty() {
+                    out.push(PathBuf::from(std::mem::take(&mut cur)));
+                }
+            }
+            c => cur.push(c),
+        }
+    }
+    if !cur.is_empty() {
+        out.push(PathBuf::from(cur));
+    }
+    out
 }
 
 #[cfg(test)]
@@ -313,5 +365,15 @@ mod tests {
             "0x0.8000000000000p-1022"
         );
         assert_eq!(hex_float(0.1), "0x1.999999999999ap-4");
+    }
+
+    #[test]
+    fn make_prerequisites_unescape_what_cc_escapes() {
+        assert_eq!(
+            make_prerequisites(" a.c /usr/include/x.h \\\n  c\\ d/e.h f$$g.h \\#h.h\n"),
+            ["a.c", "/usr/include/x.h", "c d/e.h", "f$g.h", "#h.h"]
+                .map(PathBuf::from)
+                .to_vec()
+        );
     }
 }

@@ -1,9 +1,11 @@
 //! Content-addressed verdict cache under `<target>/portcheck/cache`.
 //!
 //! A job's key is the SHA-256 of everything its verdict depends on: the
-//! controller's sources, every file under its include directories, its
-//! header, defines and the generated adapter (which fixes the entry point
-//! and the parameter combination); the parsed VHC and the safe-set file's
+//! controller's sources, every file under its include directories, every
+//! file the preprocessor reads for the sources and the adapter (`$CC -M`:
+//! the header and whatever it and the sources include, wherever it lives),
+//! defines and the generated adapter (which fixes the entry point and the
+//! parameter combination); the parsed VHC and the safe-set file's
 //! bytes; the portcheck version and the text of the engine's own sources
 //! and harness templates ([`ENGINE`]); the CBMC version string and the C
 //! compiler's version line; and the check options (timeout, unwind, solver,
@@ -210,6 +212,11 @@ pub fn key(job: &Planned, run: &RunKey) -> Option<String> {
     for s in &u.sources {
         field(&mut h, "source", &std::fs::read(s).ok()?);
     }
+    // Headers wherever they live (beside a source, `../`, system): `-I` below
+    // covers only the include directories.
+    for f in included(u)? {
+        field(&mut h, "included-bytes", &std::fs::read(&f).ok()?);
+    }
     for d in &u.include_dirs {
         let mut files = Vec::new();
         files_below(d, &mut files).ok()?;
@@ -252,6 +259,23 @@ pub fn key(job: &Planned, run: &RunKey) -> Option<String> {
         network(&mut h, manifest)?;
     }
     Some(format!("sha256:{}", hex(h.finalize())))
+}
+
+/// Every file the preprocessor reads for the unit's sources and its adapter
+/// (the controller's header included), transitively, each once in first-read
+/// order; `None` when the compiler cannot list them (the job is not cached).
+/// The build-time gate watches them too.
+pub fn included(u: &crate::controller::CUnit) -> Option<Vec<PathBuf>> {
+    let mut all: Vec<PathBuf> = Vec::new();
+    let inputs = u.sources.iter().map(|s| Some(s.as_path())).chain([None]);
+    for input in inputs {
+        for f in crate::adapter::dependencies(u, input)? {
+            if !all.contains(&f) {
+                all.push(f);
+            }
+        }
+    }
+    Some(all)
 }
 
 /// What a network job's verdict depends on beyond the C unit: the network

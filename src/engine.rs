@@ -243,15 +243,20 @@ impl Checker {
 impl Checker {
     /// The checker on the CBMC [`locate`] finds, one CBMC thread per job.
     pub fn new(opts: &EngineOptions) -> Result<Checker, EngineError> {
-        Ok(Checker {
-            cbmc: locate()?,
+        Ok(Checker::on(locate()?, opts))
+    }
+
+    /// The checker on a given CBMC (not the one [`locate`] finds).
+    pub fn on(cbmc: Cbmc, opts: &EngineOptions) -> Checker {
+        Checker {
+            cbmc,
             timeout: opts.timeout_s.map(Duration::from_secs_f64),
             timeout_s: opts.timeout_s,
             threads: 1,
             unwind: opts.unwind,
             solver: opts.solver.clone(),
             falsify_samples: opts.falsify_samples,
-        })
+        }
     }
 
     /// What every job of a run on this checker shares in its cache key.

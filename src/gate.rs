@@ -20,6 +20,7 @@
 //! `allow-inconclusive = true` in `[package.metadata.portcheck.gate]` or
 //! `PORTCHECK_GATE_ALLOW_INCONCLUSIVE=1` (it still warns).
 
+use crate::cbmc::Cbmc;
 use crate::engine::{Checker, EngineError, EngineOptions};
 use crate::jobs::{self, Filter, PlanError, Progress};
 use crate::metadata::{self, Controller, MetadataError};
@@ -83,6 +84,8 @@ pub struct Gate {
     /// `allow_inconclusive` came from the environment.
     env_allow: bool,
     skip: bool,
+    /// A CBMC binary given to [`Gate::cbmc`] (else [`crate::engine::locate`]).
+    cbmc: Option<PathBuf>,
 }
 
 /// What the gate found (the build passes iff `passed`).
@@ -164,6 +167,7 @@ impl Gate {
             allow_inconclusive,
             env_allow: allow_inconclusive.is_some(),
             skip,
+            cbmc: None,
         })
     }
 
@@ -180,6 +184,7 @@ impl Gate {
             allow_inconclusive: None,
             env_allow: false,
             skip: false,
+            cbmc: None,
         }
     }
 
@@ -192,6 +197,14 @@ impl Gate {
     /// All check options at once (as `cargo portcheck check` flags).
     pub fn options(mut self, options: EngineOptions) -> Gate {
         self.options = options;
+        self
+    }
+
+    /// Check with this CBMC binary instead of the one `PORTCHECK_CBMC`,
+    /// `PATH` or the provisioned prefix give (without touching the
+    /// process environment, which other threads may read).
+    pub fn cbmc(mut self, path: &Path) -> Gate {
+        self.cbmc = Some(path.into());
         self
     }
 
@@ -253,13 +266,29 @@ impl Gate {
         }
         let planned = jobs::plan(std::slice::from_ref(&c), &self.filter)?;
         // Safe sets are found beside their VHC files: watch those too.
-        let mut sets: Vec<&Path> = planned.iter().map(|j| j.set_path.as_path()).collect();
-        sets.dedup();
-        for s in sets {
-            println!("cargo:rerun-if-changed={}", s.display());
+        // ... and every header the sources and adapters include, wherever it lives.
+        let mut watched: Vec<PathBuf> = Vec::new();
+        for j in &planned {
+            // A compiler that cannot list them: the sources' directories, whole.
+            let included = crate::cache::included(&j.unit).unwrap_or_else(|| {
+                let dirs = j.unit.sources.iter().filter_map(|s| s.parent());
+                dirs.map(Path::to_path_buf).collect()
+            });
+            for p in std::iter::once(j.set_path.clone()).chain(included) {
+                if !watched.contains(&p) {
+                    println!("cargo:rerun-if-changed={}", p.display());
+                    watched.push(p);
+                }
+            }
         }
         let planned: Vec<(usize, jobs::Planned)> = planned.into_iter().enumerate().collect();
-        let engine = Checker::new(&self.options)?;
+        let engine = match &self.cbmc {
+            Some(p) => Checker::on(
+                Cbmc::probe(p, "Gate::cbmc").map_err(EngineError::from)?,
+                &self.options,
+            ),
+            None => Checker::new(&self.options)?,
+        };
         let version = crate::jobs::Engine::version(&engine);
         let opts = SessionOptions {
             no_cache: false,

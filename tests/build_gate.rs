@@ -34,6 +34,15 @@ fn gate_crate() -> Crate {
     engine::set(file.class(ObjectClass::Car).unwrap())
         .write(&c.path("vhc/hand.car.safeset.json"))
         .unwrap();
+    // A header outside `include-dirs` (found relative to the source): the
+    // build script must still re-run when it changes.
+    std::fs::create_dir_all(c.path("common")).unwrap();
+    std::fs::write(c.path("common/note.h"), "/* note */\n").unwrap();
+    c.edit(
+        "c/hand.c",
+        "#include \"hand.h\"\n",
+        "#include \"hand.h\"\n#include \"../common/note.h\"\n",
+    );
     let root = env!("CARGO_MANIFEST_DIR");
     c.edit("Cargo.toml", "@PORTCHECK@", root);
     // The versions portcheck is tested with (and no registry lookup).
@@ -123,6 +132,31 @@ fn cargo_build_passes_when_safe_and_fails_when_unsafe() {
     assert!(w[0].contains(": SAFE (cached)"), "{err}");
     assert!(!mark.exists(), "a cached build called CBMC");
 
+    // 3b. A changed header that only a source includes (outside the include
+    // directories): the build script re-runs and checks the job again. (A
+    // build with the real CBMC first: the changed PORTCHECK_CBMC alone re-runs it.)
+    let (out, err) = build(&c, &[]);
+    assert!(out.status.success(), "{err}");
+    let (out, err) = build(&c, &[]);
+    assert!(
+        out.status.success() && !err.contains("Compiling acc-gate"),
+        "{err}"
+    );
+    std::thread::sleep(std::time::Duration::from_millis(1100));
+    std::fs::write(c.path("common/note.h"), "/* note, edited */\n").unwrap();
+    let (out, err) = build(&c, &[]);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("Compiling acc-gate"),
+        "an edited included header did not re-run the gate: {err}"
+    );
+    let w = warnings(&err);
+    assert_eq!(w.len(), 1, "{err}");
+    assert!(
+        w[0].contains(": SAFE") && !w[0].contains("(cached)"),
+        "{err}"
+    );
+
     // 4. UNSAFE: full throttle. The build fails and names the VHC and the verdict.
     c.edit(
         "Cargo.toml",
@@ -180,15 +214,15 @@ fn inconclusive_fails_the_gate_unless_allowed_and_unsafe_always_fails() {
     )
     .unwrap();
     std::fs::set_permissions(&fake, std::fs::Permissions::from_mode(0o755)).unwrap();
-    // Only this test reads it in-process; the cargo builds above remove it.
-    std::env::set_var("PORTCHECK_CBMC", &fake);
     // A target directory of its own: no cached verdict of the real CBMC.
     let target = c.path("gate-target");
     let gate = || {
-        Gate::new("acc-gate", &c.path("Cargo.toml"), &target).options(EngineOptions {
-            falsify_samples: 0,
-            ..EngineOptions::default()
-        })
+        Gate::new("acc-gate", &c.path("Cargo.toml"), &target)
+            .cbmc(&fake)
+            .options(EngineOptions {
+                falsify_samples: 0,
+                ..EngineOptions::default()
+            })
     };
     let out = gate().run().unwrap();
     assert_eq!(out.results.jobs.len(), 1);
@@ -219,8 +253,7 @@ fn inconclusive_fails_the_gate_unless_allowed_and_unsafe_always_fails() {
         "entry = \"hand_safe\"",
         "entry = \"hand_full\"",
     );
-    let unsafe_gate = Gate::new("acc-gate", &manifest, &target);
+    let unsafe_gate = Gate::new("acc-gate", &manifest, &target).cbmc(&fake);
     let e = unsafe_gate.check().unwrap_err().to_string();
     assert!(e.contains(": UNSAFE"), "{e}");
-    std::env::remove_var("PORTCHECK_CBMC");
 }

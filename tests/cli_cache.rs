@@ -6,6 +6,8 @@
 //! the three steps; a changed weight file or reduced weight file re-runs.
 
 mod common;
+#[path = "fixtures/engine/common.rs"]
+mod hand;
 mod network_support;
 use common::*;
 use portcheck::report::{Record, Results};
@@ -217,4 +219,44 @@ fn network_jobs_answer_from_the_cache_until_a_weight_file_changes() {
     std::fs::write(&h, format!("{text}\n/* edited */\n")).unwrap();
     let sixth = check_json(&c, &[], &env, 10);
     assert!(!sixth.jobs[0].cached);
+}
+
+/// A header the source includes from its own directory (no `include-dirs`),
+/// which includes another one: editing the inner header must check the job
+/// again, never answer the old SAFE from the cache. `hand_safe` with the gain
+/// `-e` is SAFE, with `-2.5 e` UNSAFE (tests/fixtures/acc-hand/c/hand.c).
+#[test]
+fn an_edited_header_included_from_a_source_is_checked_again() {
+    let c = Crate::bare("acc-hand");
+    let file = portcheck::vhc::load(&c.path("vhc/hand.toml")).unwrap();
+    hand::set(file.class(portcheck::vhc::ObjectClass::Car).unwrap())
+        .write(&c.path("vhc/hand.car.safeset.json"))
+        .unwrap();
+    c.edit("Cargo.toml", "include-dirs = [\"c\"]\n", "");
+    std::fs::create_dir_all(c.path("c/tune")).unwrap();
+    std::fs::write(c.path("c/gain.h"), "#include \"tune/k.h\"\n").unwrap();
+    std::fs::write(c.path("c/tune/k.h"), "#define HAND_KE 1.0\n").unwrap();
+    c.edit(
+        "c/hand.c",
+        "#include \"hand.h\"\n",
+        "#include \"hand.h\"\n#include \"gain.h\"\n",
+    );
+    c.edit(
+        "c/hand.c",
+        "return -e + 0.1 * (g - 40.0);",
+        "return -HAND_KE * e + 0.1 * (g - 40.0);",
+    );
+    let first = check_json(&c, &[], &[], 0);
+    assert!(first.jobs.iter().all(|j| j.verdict == "SAFE" && !j.cached));
+    let second = check_json(&c, &[], &[], 0);
+    assert!(
+        second.jobs.iter().all(|j| j.cached),
+        "{:?}",
+        cached(&second)
+    );
+
+    std::fs::write(c.path("c/tune/k.h"), "#define HAND_KE 2.5\n").unwrap();
+    let third = check_json(&c, &[], &[], 10);
+    let j = &third.jobs[0];
+    assert!(!j.cached && j.verdict == "UNSAFE", "stale verdict: {j:?}");
 }
