@@ -157,13 +157,17 @@ pub struct Results {
 }
 
 /// Which share of the planned jobs a sharded run checked.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct ShardInfo {
     /// 1-based shard index.
     pub index: usize,
     pub count: usize,
     /// Jobs planned before sharding (the same for every shard of one run).
     pub planned: usize,
+    /// `sha256:` of the planned job ids ([`crate::shard::plan_digest`]): the
+    /// merged jobs must be exactly these. Absent in files of older versions.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plan: Option<String>,
 }
 
 impl Results {

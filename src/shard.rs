@@ -60,6 +60,21 @@ impl Shard {
     }
 }
 
+/// The identity of a plan: SHA-256 of its job ids, sorted (order-independent
+/// like the assignment). Shards of one run carry the same digest.
+pub fn plan_digest(ids: &[String]) -> String {
+    let mut sorted: Vec<&str> = ids.iter().map(String::as_str).collect();
+    sorted.sort_unstable();
+    let mut h = Sha256::new();
+    for id in sorted {
+        // Length-prefixed: no two id lists hash alike.
+        h.update((id.len() as u64).to_le_bytes());
+        h.update(id.as_bytes());
+    }
+    let hex: String = h.finalize().iter().map(|b| format!("{b:02x}")).collect();
+    format!("sha256:{hex}")
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum MergeError {
     #[error("{path}: {message}")]
@@ -120,8 +135,20 @@ pub fn merge(inputs: &[Input]) -> Result<(Results, Vec<String>), MergeError> {
             jobs.push(r.clone());
         }
     }
-    let shards: Vec<(&PathBuf, Option<ShardInfo>)> =
-        inputs.iter().map(|i| (&i.path, i.results.shard)).collect();
+    if jobs.is_empty() {
+        return Err(MergeError::Inconsistent(format!(
+            "{} hold(s) no job: nothing was checked, which is not SAFE; merge the results of a run that planned jobs",
+            inputs
+                .iter()
+                .map(|i| i.path.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )));
+    }
+    let shards: Vec<(&PathBuf, Option<&ShardInfo>)> = inputs
+        .iter()
+        .map(|i| (&i.path, i.results.shard.as_ref()))
+        .collect();
     if let Some((_, Some(s0))) = shards.iter().find(|(_, s)| s.is_some()) {
         let mut have: BTreeMap<usize, &PathBuf> = BTreeMap::new();
         for (path, s) in &shards {
@@ -132,6 +159,15 @@ pub fn merge(inputs: &[Input]) -> Result<(Results, Vec<String>), MergeError> {
                     s0.count
                 )));
             };
+            if s.plan != s0.plan && s.count == s0.count && s.planned == s0.planned {
+                return Err(MergeError::Inconsistent(format!(
+                    "{} is shard {}/{} of another plan than the other files (other jobs: another commit, VHC \
+                     files or --vhc/--class filters): merge only the shards of one run",
+                    path.display(),
+                    s.index,
+                    s.count
+                )));
+            }
             if (s.count, s.planned) != (s0.count, s0.planned) {
                 return Err(MergeError::Inconsistent(format!(
                     "{} is shard {}/{} of {} planned jobs, another file is of {}/{} of {} jobs: \
@@ -172,6 +208,14 @@ pub fn merge(inputs: &[Input]) -> Result<(Results, Vec<String>), MergeError> {
                 s0.planned
             )));
         }
+        let ids: Vec<String> = jobs.iter().map(|r| r.id()).collect();
+        if s0.plan.as_ref().is_some_and(|p| *p != plan_digest(&ids)) {
+            return Err(MergeError::Inconsistent(
+                "the shards' jobs are not the jobs that were planned (a shard file was edited, or its jobs \
+                 were replaced): check the shards again"
+                    .into(),
+            ));
+        }
     }
     let first = &inputs[0].results;
     for inp in &inputs[1..] {
@@ -208,6 +252,7 @@ pub fn merge(inputs: &[Input]) -> Result<(Results, Vec<String>), MergeError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::report::Record;
 
     #[test]
     fn shards_partition_and_balance_independently_of_order() {
@@ -242,5 +287,67 @@ mod tests {
         for bad in ["0/4", "5/4", "4", "a/b", "1/0", ""] {
             assert!(bad.parse::<Shard>().is_err(), "{bad}");
         }
+    }
+
+    /// The results of shard `index`/`count` of the plan with these desired speeds.
+    fn shard_file(v_ds: &[f64], index: usize, count: usize) -> Input {
+        use crate::report::tests::record;
+        let recs: Vec<Record> = v_ds
+            .iter()
+            .enumerate()
+            .map(|(i, &v_d)| {
+                let mut r = record(&crate::verdict::Verdict::Safe);
+                r.params.v_d = v_d;
+                r.plan_index = i;
+                r
+            })
+            .collect();
+        let ids: Vec<String> = recs.iter().map(Record::id).collect();
+        let s = Shard { index, count };
+        let mine = s.select(&ids).into_iter().map(|i| recs[i].clone());
+        let mut results = Results::new(mine.collect(), None);
+        results.shard = Some(ShardInfo {
+            index,
+            count,
+            planned: ids.len(),
+            plan: Some(plan_digest(&ids)),
+        });
+        Input {
+            path: format!("plan-{}-shard-{index}.json", v_ds[v_ds.len() - 1]).into(),
+            results,
+        }
+    }
+
+    /// Shards of two plans of the same size (one job replaced by another)
+    /// that add up to the planned count: the replaced job was never checked
+    /// by either, so the merge must not come out SAFE.
+    #[test]
+    fn shards_of_different_plans_do_not_merge() {
+        let a = [10.0, 20.0, 30.0, 40.0];
+        let ok = merge(&[shard_file(&a, 1, 2), shard_file(&a, 2, 2)]).unwrap();
+        assert_eq!((ok.0.jobs.len(), ok.0.exit_code), (4, 0));
+        let mixed = (41..200).map(f64::from).find_map(|x| {
+            let b = [10.0, 20.0, 30.0, x];
+            let (one, two) = (shard_file(&a, 1, 2), shard_file(&b, 2, 2));
+            let n = one.results.jobs.len() + two.results.jobs.len();
+            let ids: Vec<String> = one.results.jobs.iter().map(Record::id).collect();
+            let disjoint = two.results.jobs.iter().all(|r| !ids.contains(&r.id()));
+            (n == 4 && disjoint).then_some([one, two])
+        });
+        let mixed = mixed.expect("some replacement job splits disjointly");
+        let e = merge(&mixed).unwrap_err().to_string();
+        assert!(e.contains("another plan"), "{e}");
+        // The same plan, but a job of one shard replaced in its file.
+        let mut edited = [shard_file(&a, 1, 2), shard_file(&a, 2, 2)];
+        edited[1].results.jobs[0].params.v_d = 99.0;
+        let e = merge(&edited).unwrap_err().to_string();
+        assert!(e.contains("not the jobs that were planned"), "{e}");
+        // No job at all (an unsharded file without jobs): not a vacuous SAFE.
+        let empty = Input {
+            path: "empty.json".into(),
+            results: Results::new(vec![], None),
+        };
+        let e = merge(&[empty]).unwrap_err().to_string();
+        assert!(e.contains("no job"), "{e}");
     }
 }

@@ -84,6 +84,7 @@ fn merged_shards_equal_the_unsharded_run() {
         );
         let s = r.shard.expect("a sharded run records its shard");
         assert_eq!((s.index, s.count, s.planned), (i, 5, 4));
+        assert!(s.plan.as_ref().is_some_and(|p| p.starts_with("sha256:")));
         sizes.push(r.jobs.len());
         let f = c.path(&format!("shard-{i}.json"));
         std::fs::copy(c.path("results.json"), &f).unwrap();

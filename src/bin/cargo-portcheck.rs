@@ -340,6 +340,7 @@ fn check(g: &Global, a: CheckArgs) -> Result<i32> {
         index: s.index,
         count: s.count,
         planned: total,
+        plan: Some(portcheck::shard::plan_digest(&ids)),
     });
     // For `cargo portcheck explain` (best effort: the report below is what counts).
     if let Some(c) = controllers.first() {
