@@ -90,6 +90,17 @@ pub fn run(
     for (&i, r) in todo.iter().zip(fresh) {
         if let (Some(k), Some(c)) = (&keys[i], cache_of(&planned[i].1)) {
             let job = &planned[i].1;
+            // An input edited while the job ran: the verdict may be of neither
+            // version, so it must not answer for the one the key was taken of.
+            if crate::cache::key(job, &run_key).as_ref() != Some(k) {
+                eprintln!(
+                    "warning: the inputs of {} changed while it was checked: its verdict is not cached; \
+                     run the check again",
+                    job.label()
+                );
+                records[i] = Some(r);
+                continue;
+            }
             let out = jobs::Outcome {
                 verdict: r.to_verdict(),
                 seconds: r.seconds,

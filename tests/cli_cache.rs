@@ -260,3 +260,43 @@ fn an_edited_header_included_from_a_source_is_checked_again() {
     let j = &third.jobs[0];
     assert!(!j.cached && j.verdict == "UNSAFE", "stale verdict: {j:?}");
 }
+
+/// An input edited while its job is being checked (here by the CBMC wrapper
+/// itself, on every call): the verdict is not stored under the key of the
+/// inputs as they were when the run started, so restoring them does not
+/// answer from the cache a verdict that was computed on other contents.
+#[test]
+fn a_header_edited_during_the_check_does_not_cache_its_verdict() {
+    let c = Crate::bare("acc-hand");
+    let file = portcheck::vhc::load(&c.path("vhc/hand.toml")).unwrap();
+    hand::set(file.class(portcheck::vhc::ObjectClass::Car).unwrap())
+        .write(&c.path("vhc/hand.car.safeset.json"))
+        .unwrap();
+    let header = c.path("c/hand.h");
+    let original = std::fs::read_to_string(&header).unwrap();
+    let real = portcheck::cbmc::Cbmc::locate()
+        .expect("CBMC installed")
+        .path;
+    let script = c.path("cbmc-editing");
+    std::fs::write(
+        &script,
+        format!(
+            "#!/bin/sh\ncase \"$1\" in --version) ;; *) echo '/* edited */' >> '{}' ;; esac\nexec '{}' \"$@\"\n",
+            header.display(),
+            real.display()
+        ),
+    )
+    .unwrap();
+    std::fs::set_permissions(&script, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let env = [("PORTCHECK_CBMC", script.to_str().unwrap())];
+    let first = check_json(&c, &[], &env, 0);
+    assert!(first.jobs.iter().all(|j| j.verdict == "SAFE" && !j.cached));
+    assert_ne!(std::fs::read_to_string(&header).unwrap(), original);
+    std::fs::write(&header, &original).unwrap();
+    let second = check_json(&c, &[], &[], 0);
+    assert!(
+        second.jobs.iter().all(|j| !j.cached),
+        "a verdict of edited inputs answered: {:?}",
+        cached(&second)
+    );
+}
