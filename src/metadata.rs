@@ -7,7 +7,7 @@
 //! identifiers here, before anything else sees them.
 
 use crate::controller::Params;
-use crate::vhc::{is_identifier, ObjectClass};
+use crate::vhc::{is_identifier, ConfigError, ObjectClass};
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::ops::Range;
@@ -24,18 +24,9 @@ pub const DEFAULT_T_HD: f64 = 1.8;
 pub enum MetadataError {
     #[error("`cargo metadata` failed for {manifest}: {message}")]
     Cargo { manifest: String, message: String },
-    #[error("{path}: cannot read: {source}")]
-    Io {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
-    #[error("{path}:{line}: {message}")]
-    Invalid {
-        path: PathBuf,
-        line: usize,
-        message: String,
-    },
+    /// The manifest cannot be read, or its table is wrong (file and line).
+    #[error(transparent)]
+    Config(#[from] ConfigError),
     #[error("{0}")]
     Selection(String),
 }
@@ -383,7 +374,7 @@ fn line_of(text: &str, span: Range<usize>) -> usize {
 
 /// Read and validate the portcheck table of one manifest.
 pub fn read(package: &str, manifest: &Path) -> Result<Controller, MetadataError> {
-    let text = std::fs::read_to_string(manifest).map_err(|source| MetadataError::Io {
+    let text = std::fs::read_to_string(manifest).map_err(|source| ConfigError::Io {
         path: manifest.to_path_buf(),
         source,
     })?;
@@ -391,10 +382,12 @@ pub fn read(package: &str, manifest: &Path) -> Result<Controller, MetadataError>
 }
 
 pub fn parse(package: &str, manifest: &Path, text: &str) -> Result<Controller, MetadataError> {
-    let err = |span: Range<usize>, message: String| MetadataError::Invalid {
-        path: manifest.to_path_buf(),
-        line: line_of(text, span),
-        message,
+    let err = |span: Range<usize>, message: String| {
+        MetadataError::from(ConfigError::Invalid {
+            path: manifest.to_path_buf(),
+            line: line_of(text, span),
+            message,
+        })
     };
     let raw: Manifest = toml::from_str(text).map_err(|e| {
         err(
@@ -410,7 +403,7 @@ pub fn parse(package: &str, manifest: &Path, text: &str) -> Result<Controller, M
         .and_then(|p| p.metadata)
         .and_then(|m| m.portcheck)
     else {
-        return Err(MetadataError::Invalid {
+        return Err(ConfigError::Invalid {
             path: manifest.to_path_buf(),
             line: 1,
             message: format!(
@@ -418,7 +411,8 @@ pub fn parse(package: &str, manifest: &Path, text: &str) -> Result<Controller, M
                  naming the C entry point, its header and sources, the role of each argument and the VHC files \
                  (see docs/metadata.md), or select the controller crate with --manifest-path/--package"
             ),
-        });
+        }
+.into());
     };
     let table_span = table.span();
     let t = table.into_inner();
@@ -696,7 +690,7 @@ pub fn parse(package: &str, manifest: &Path, text: &str) -> Result<Controller, M
     for (r, name) in [(Role::VD, "v_d"), (Role::THd, "t_hd")] {
         if let Some(m) = roles.iter().find(|m| m.role == r) {
             if !params.contains_key(name) {
-                return Err(MetadataError::Invalid {
+                return Err(ConfigError::Invalid {
                     path: manifest.to_path_buf(),
                     line: m.line,
                     message: format!(
@@ -705,7 +699,8 @@ pub fn parse(package: &str, manifest: &Path, text: &str) -> Result<Controller, M
                         m.target,
                         if name == "v_d" { "v_d_kmh = [130.0]" } else { "t_hd_s = [1.8]" }
                     ),
-                });
+                }
+.into());
             }
         }
     }

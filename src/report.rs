@@ -350,24 +350,13 @@ pub(crate) mod tests {
 
     #[test]
     fn json_round_trips_and_exit_code_follows_verdicts() {
-        let cex = Counterexample {
-            state: vec![10.0, 5.0, 20.0, 0.0],
-            a_t: -1.0,
-            w: 0.05,
-            command: 2.0,
-            violated: Violated::Containment {
-                row: 7,
-                excess: 0.25,
-            },
-            replayed: true,
-        };
         let jobs = vec![
             record(&Verdict::Safe),
             record(&Verdict::Inconclusive {
                 reason: "timeout".into(),
             }),
             record(&Verdict::Unsafe {
-                counterexample: Box::new(cex),
+                counterexample: Box::new(cex()),
             }),
         ];
         let r = Results::new(jobs, Some("6.6.0".into()));
