@@ -66,6 +66,21 @@ fn draw_err<E: std::fmt::Debug>(what: &str) -> impl Fn(E) -> DrawError + '_ {
     }
 }
 
+/// The legend of a chart's labelled series, in a white box at `pos`.
+fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    pos: SeriesLabelPosition,
+    title: &str,
+) -> Result<(), DrawError> {
+    chart
+        .configure_series_labels()
+        .position(pos)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(draw_err(title))
+}
+
 /// Text for HTML/XML content and attributes.
 pub fn escape(s: &str) -> String {
     let mut o = String::with_capacity(s.len());
@@ -220,13 +235,7 @@ fn slice_figure(
                 .label(label.clone())
                 .legend(|(x, y)| Circle::new((x + 9, y), 5, CX.filled()));
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
-            .map_err(draw_err(title))?;
+        legend(&mut chart, SeriesLabelPosition::UpperLeft, title)?;
         Ok(())
     })?;
     let mut attrs = String::new();
@@ -285,13 +294,7 @@ fn cuts_3d(sv: &SetView, cuts: &[(f64, Slice)]) -> Result<String, DrawError> {
                     PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
                 });
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
-            .map_err(draw_err(&title))?;
+        legend(&mut chart, SeriesLabelPosition::UpperRight, &title)?;
         Ok(())
     })?;
     Ok(format!(
@@ -374,13 +377,7 @@ fn trajectory_figure(title: &str, tr: &Trajectory) -> Result<String, DrawError> 
                     .draw_series(line.iter().map(|p| Circle::new(*p, 2, c.filled())))
                     .map_err(draw_err(title))?;
             }
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .draw()
-                .map_err(draw_err(title))?;
+            legend(&mut chart, SeriesLabelPosition::UpperRight, title)?;
         }
         Ok(())
     })?;
