@@ -157,13 +157,17 @@ pub struct Results {
 }
 
 /// Which share of the planned jobs a sharded run checked.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct ShardInfo {
     /// 1-based shard index.
     pub index: usize,
     pub count: usize,
     /// Jobs planned before sharding (the same for every shard of one run).
     pub planned: usize,
+    /// `sha256:` of the planned job ids ([`crate::shard::plan_digest`]): the
+    /// merged jobs must be exactly these. Absent in files of older versions.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plan: Option<String>,
 }
 
 impl Results {
@@ -346,24 +350,13 @@ pub(crate) mod tests {
 
     #[test]
     fn json_round_trips_and_exit_code_follows_verdicts() {
-        let cex = Counterexample {
-            state: vec![10.0, 5.0, 20.0, 0.0],
-            a_t: -1.0,
-            w: 0.05,
-            command: 2.0,
-            violated: Violated::Containment {
-                row: 7,
-                excess: 0.25,
-            },
-            replayed: true,
-        };
         let jobs = vec![
             record(&Verdict::Safe),
             record(&Verdict::Inconclusive {
                 reason: "timeout".into(),
             }),
             record(&Verdict::Unsafe {
-                counterexample: Box::new(cex),
+                counterexample: Box::new(cex()),
             }),
         ];
         let r = Results::new(jobs, Some("6.6.0".into()));
