@@ -89,6 +89,10 @@ pub const ENGINE: &[(&str, &str)] = &[
         "templates/contract.c.j2",
         include_str!("../templates/contract.c.j2"),
     ),
+    (
+        "templates/program_end.c.j2",
+        include_str!("../templates/program_end.c.j2"),
+    ),
     // Step 2 writes the reduced network's weights header from this template.
     (
         "templates/network_weights.h.j2",

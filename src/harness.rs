@@ -54,6 +54,11 @@ fn env() -> &'static Environment<'static> {
             .expect("replay template parses");
         env.add_template("contract.c.j2", include_str!("../templates/contract.c.j2"))
             .expect("contract template parses");
+        env.add_template(
+            "program_end.c.j2",
+            include_str!("../templates/program_end.c.j2"),
+        )
+        .expect("program_end template parses");
         env
     })
 }

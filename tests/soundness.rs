@@ -270,3 +270,41 @@ fn unsafe_only_through_a_nan() {
         &["NaN", "division by zero"],
     );
 }
+
+/// The program ends (no command) on the `hand_tiny` box only: falsification
+/// misses it, and CBMC's models of `abort()`/`exit()` end the path without a
+/// property, so before the harnesses defined them as failures the job was
+/// SAFE. A controller that stops the program has no command: UNSAFE.
+fn program_end(entry: &str, id: &str, word: &str) {
+    let (code, r) = one(&suite_crate(entry, "hand"));
+    let z = assert_unsafe(
+        &r,
+        |v| matches!(v, Violated::RuntimeError { description, .. } if description.contains(word)),
+    );
+    assert!(
+        z[0] > 11.09
+            && z[0] < 11.11
+            && z[1] > 10.09
+            && z[1] < 10.11
+            && z[2] > 30.49
+            && z[2] < 30.51,
+        "{z:?}"
+    );
+    assert_eq!(code, Some(10));
+    observe(
+        id,
+        &format!("{word}() on the 0.02 x 0.02 x 0.02 box of hand_tiny only"),
+        "UNSAFE (run-time error), replayed",
+        code,
+    );
+}
+
+#[test]
+fn unsafe_only_through_an_abort() {
+    program_end("hand_abort", "sound.abort", "abort");
+}
+
+#[test]
+fn unsafe_only_through_an_exit() {
+    program_end("hand_exit", "sound.exit", "exit");
+}
