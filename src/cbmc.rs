@@ -153,6 +153,9 @@ impl Cbmc {
         }
         cmd.args(["--function", &input.entry, "--json-ui"]);
         cmd.args(opts.check_flags());
+        if opts.nondet_static {
+            cmd.arg("--nondet-static");
+        }
         cmd.args([
             "--unwind",
             &opts.unwind.to_string(),
@@ -242,6 +245,11 @@ pub struct RunOptions {
     pub unwind: u32,
     pub solver: Option<String>,
     pub checks: Checks,
+    /// `--nondet-static`: every non-const variable of static lifetime starts
+    /// with any value, so a proof covers every call of a long-running
+    /// program, not only the first one after start-up (a controller that
+    /// keeps state between calls is then refuted, not proved).
+    pub nondet_static: bool,
     /// Set by another thread when the answer is no longer needed (another
     /// cell already decided the job): the run is killed and reports
     /// [`RunStatus::Cancelled`], so a counterexample is not held back by a
@@ -257,6 +265,7 @@ impl RunOptions {
             unwind,
             solver,
             checks: Checks::default(),
+            nondet_static: true,
             cancel: None,
         }
     }

@@ -1249,12 +1249,15 @@ impl<'a> Engine<'a> {
                 _ => self.confirm_runtime(&z, None),
             });
         };
-        if let Some(a) = p.last_double(harness::ENTRY, "pc_a") {
-            if a.to_bits() != command.to_bits() && !(a.is_nan() && command.is_nan()) {
-                self.note(format!(
-                    "CBMC's command {a:e} and the native {command:e} differ at z = {z:?}"
-                ));
-            }
+        // CBMC's command at z (from any static state, --nondet-static) and
+        // the native one (fresh process) should be the same double.
+        let cbmc_a = p
+            .last_double(harness::ENTRY, "pc_a")
+            .filter(|a| *a != command && !(a.is_nan() && command.is_nan()));
+        if let Some(a) = cbmc_a {
+            self.note(format!(
+                "CBMC's command {a:e} and the native {command:e} differ at z = {z:?}"
+            ));
         }
         match judge(self.model(), &self.geo.adm, &z, command, self.opts.tol) {
             j @ Judgement::Violated { .. } => CellRun::Decided(self.confirm_violation(&z, command, j)),
@@ -1262,6 +1265,15 @@ impl<'a> Engine<'a> {
                 "at z = {z:?} the command {command:e} violates row {row} of S by {excess:e}, within the tolerance {:e}: \
                  numerically undecided",
                 self.opts.tol
+            ))),
+            // A smaller cell does not change the command CBMC sees at z.
+            Judgement::Admissible if cbmc_a.is_some() => CellRun::Decided(Outcome::Undecided(format!(
+                "CBMC refuted {} at z = {z:?} with the command {:e}, natively {command:e} (admissible): the command \
+                 is not a function of the state alone (static or global state kept between calls, uninitialised \
+                 memory, or a library function CBMC models differently), which portcheck cannot prove [{}]",
+                p.description,
+                cbmc_a.unwrap_or(f64::NAN),
+                path.display()
             ))),
             Judgement::Admissible => CellRun::Admissible(format!(
                 "CBMC refuted {} at z = {z:?} (command {command:e}), which is admissible there",

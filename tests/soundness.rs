@@ -308,3 +308,25 @@ fn unsafe_only_through_an_abort() {
 fn unsafe_only_through_an_exit() {
     program_end("hand_exit", "sound.exit", "exit");
 }
+
+/// A controller with a call counter (full throttle from the millionth call):
+/// before CBMC ran with `--nondet-static` it proved the first call only and
+/// the job was SAFE; the command is not a function of the state, so the
+/// contract (DESIGN.md section 1) cannot be proved: INCONCLUSIVE, naming why.
+#[test]
+fn static_state_is_not_safe() {
+    let (code, r) = one(&suite_crate("hand_wear", "hand"));
+    assert_eq!(
+        (code, r.verdict.as_str()),
+        (Some(20), "INCONCLUSIVE"),
+        "{r:?}"
+    );
+    let reason = r.reason.as_deref().unwrap_or("");
+    assert!(reason.contains("static"), "{reason}");
+    observe(
+        "sound.static-state",
+        "full throttle from the millionth call on (a static call counter)",
+        "INCONCLUSIVE (the command depends on static state)",
+        code,
+    );
+}
