@@ -330,3 +330,25 @@ fn static_state_is_not_safe() {
         code,
     );
 }
+
+/// A project's own stub `nondet_double` (for native runs of its CBMC
+/// harnesses) among the sources: when portcheck's harnesses used that name,
+/// CBMC took the project's body (0.0 here), every box assumption was
+/// infeasible and hand_tiny, UNSAFE by construction, was SAFE.
+#[test]
+fn a_project_nondet_double_does_not_feed_the_harness() {
+    let c = suite_crate("hand_tiny", "hand");
+    let src = c.path("c/hand.c");
+    let mut text = std::fs::read_to_string(&src).unwrap();
+    text.push_str("\ndouble nondet_double(void);\ndouble nondet_double(void) { return 0.0; }\n");
+    std::fs::write(&src, text).unwrap();
+    let (code, r) = one(&c);
+    assert_unsafe(&r, |v| matches!(v, Violated::Containment { row: 0, .. }));
+    assert_eq!(code, Some(10));
+    observe(
+        "sound.nondet-name",
+        "the sources define their own nondet_double() (returns 0.0); hand_tiny",
+        "UNSAFE in the box, replayed",
+        code,
+    );
+}
