@@ -309,6 +309,11 @@ fn unsafe_only_through_an_exit() {
     program_end("hand_exit", "sound.exit", "exit");
 }
 
+#[test]
+fn unsafe_only_through_a_thread_exit() {
+    program_end("hand_thread_exit", "sound.thread-exit", "pthread_exit");
+}
+
 /// A controller with a call counter (full throttle from the millionth call):
 /// before CBMC ran with `--nondet-static` it proved the first call only and
 /// the job was SAFE; the command is not a function of the state, so the
