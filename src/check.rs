@@ -348,6 +348,16 @@ impl<'a> Engine<'a> {
             .map_err(|e| format!("{}: {e}", adapter.display()))?;
         let replay = Replay::build(&job.unit, model.n, &dir.join("replay"), false)
             .map_err(|e| e.to_string())?;
+        let weak = crate::replay::weak_overrides(&job.unit, &dir.join("weak"))
+            .map_err(|e| e.to_string())?;
+        if !weak.is_empty() {
+            return Err(format!(
+                "{} defined weak and again among the sources: the linker takes the strong definition, CBMC the \
+                 weak one, so CBMC would check another program than the one that runs; give each function one \
+                 definition in the sources portcheck checks",
+                weak.join(", ")
+            ));
+        }
         let geo = Geometry::new(model, set);
         let split_dims = if job.unit.reads_previous {
             (0..model.n).collect()

@@ -210,6 +210,73 @@ impl Replay {
     }
 }
 
+/// Symbols that a source of `unit` defines weak (`__attribute__((weak))`,
+/// `#pragma weak`) and that are defined more than once among the sources.
+/// The linker takes the strong definition; CBMC 6.6 keeps the weak body
+/// whatever the file order (measured), so it would check another program
+/// than the one that runs. Each source is compiled to an object under `dir`
+/// and read with `nm`.
+pub fn weak_overrides(unit: &CUnit, dir: &Path) -> Result<Vec<String>, ReplayError> {
+    use std::collections::BTreeMap;
+    std::fs::create_dir_all(dir).map_err(io(dir))?;
+    let cc = compiler()?;
+    // symbol -> (definitions, any of them weak)
+    let mut defs: BTreeMap<String, (usize, bool)> = BTreeMap::new();
+    for (i, src) in unit.sources.iter().enumerate() {
+        let obj = dir.join(format!("weak-{i}.o"));
+        let mut cmd = cc.to_command();
+        for d in &unit.include_dirs {
+            cmd.arg("-I").arg(d);
+        }
+        for (name, value) in &unit.defines {
+            cmd.arg(match value {
+                Some(v) => format!("-D{name}={v}"),
+                None => format!("-D{name}"),
+            });
+        }
+        cmd.arg("-c").arg("-o").arg(&obj).arg(src);
+        let out = cmd
+            .output()
+            .map_err(|e| ReplayError::NoCompiler(e.to_string()))?;
+        if !out.status.success() {
+            return Err(ReplayError::Compile {
+                command: format!("{cmd:?}"),
+                stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+            });
+        }
+        let nm = Command::new("nm").arg(&obj).output().map_err(|e| {
+            ReplayError::NoCompiler(format!(
+                "`nm` (binutils) is needed to find weak symbols: {e}; install binutils"
+            ))
+        })?;
+        if !nm.status.success() {
+            return Err(ReplayError::Compile {
+                command: format!("nm {}", obj.display()),
+                stderr: String::from_utf8_lossy(&nm.stderr).into_owned(),
+            });
+        }
+        for line in String::from_utf8_lossy(&nm.stdout).lines() {
+            let f: Vec<&str> = line.split_whitespace().collect();
+            let (ty, name) = match f.as_slice() {
+                [_, ty, name] => (*ty, *name),
+                _ => continue, // undefined symbols have no address
+            };
+            let weak = matches!(ty, "W" | "V");
+            if weak || matches!(ty, "T" | "D" | "B" | "R" | "C" | "G" | "S") {
+                let e = defs.entry(name.to_string()).or_default();
+                e.0 += 1;
+                e.1 |= weak;
+            }
+        }
+        let _ = std::fs::remove_file(&obj);
+    }
+    Ok(defs
+        .into_iter()
+        .filter(|(_, (n, weak))| *weak && *n > 1)
+        .map(|(s, _)| s)
+        .collect())
+}
+
 /// What a command at a state means for the safe set.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Judgement {

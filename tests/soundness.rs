@@ -357,3 +357,39 @@ fn a_project_nondet_double_does_not_feed_the_harness() {
         code,
     );
 }
+
+/// A weak default overridden by a strong definition in another source: the
+/// native program takes the override (full throttle on the hand_tiny box),
+/// CBMC 6.6 the weak body; before the check refused that, the job was SAFE.
+#[test]
+fn weak_symbol_overridden_is_not_safe() {
+    let c = suite_crate("hand_weak", "hand");
+    std::fs::write(
+        c.path("c/strong.c"),
+        "double hand_weak_extra(double v, double vt, double h)\n{\n    \
+         return (v > 11.09 && v < 11.11 && vt > 10.09 && vt < 10.11 && h > 30.49 && h < 30.51) ? 8.0 : 0.0;\n}\n",
+    )
+    .unwrap();
+    c.edit(
+        "Cargo.toml",
+        "sources = [\"c/hand.c\"]",
+        "sources = [\"c/hand.c\", \"c/strong.c\"]",
+    );
+    let (code, r) = one(&c);
+    assert_eq!(
+        (code, r.verdict.as_str()),
+        (Some(20), "INCONCLUSIVE"),
+        "{r:?}"
+    );
+    let reason = r.reason.as_deref().unwrap_or("");
+    assert!(
+        reason.contains("hand_weak_extra") && reason.contains("weak"),
+        "{reason}"
+    );
+    observe(
+        "sound.weak-symbol",
+        "a weak function overridden in a second source (the override: full throttle on the hand_tiny box)",
+        "INCONCLUSIVE (weak and strong definitions)",
+        code,
+    );
+}
