@@ -121,6 +121,17 @@
 //! interval is continuous). Any cell that times out, fails, or reaches the
 //! minimum size undecided makes the job INCONCLUSIVE, never SAFE.
 //!
+//! # Where CBMC's program could differ from the native one
+//!
+//! The harnesses define `abort`, `exit`, `_Exit`, `quick_exit` and
+//! `pthread_exit` as failures (CBMC's own models end the path without a
+//! property, so every assertion after such a call would hold); CBMC runs
+//! with `--nondet-static` (a proof covers every call, not only the first
+//! after start-up); the harness's inputs come from `nondet_portcheck_double`
+//! (a project may define its own `nondet_double`); a weak function that the
+//! sources define again is refused (CBMC keeps the weak body, the linker the
+//! strong one); a function without body is a failed `no-body` property.
+//!
 //! Controllers that do not read their previous commands
 //! (`CUnit::reads_previous == false`) are split over `(v, v_T, h)` only; the
 //! buffered commands keep their full range in every cell (the LPs still

@@ -9,7 +9,9 @@
 //!
 //! The batch runs all states in one process: a controller that keeps static
 //! state between calls is outside the contract (a command is a function of
-//! `z`), and is not detected here.
+//! `z`), and is not detected here; CBMC runs with `--nondet-static`, so such
+//! a controller is not proved ([`crate::check`] reports INCONCLUSIVE when
+//! CBMC's command at a state differs from the native one).
 
 use crate::admissible::Admissible;
 use crate::cbmc::{run_limited, ExitKind};
