@@ -1287,15 +1287,23 @@ impl<'a> Engine<'a> {
                  numerically undecided",
                 self.opts.tol
             ))),
-            // A smaller cell does not change the command CBMC sees at z.
-            Judgement::Admissible if cbmc_a.is_some() => CellRun::Decided(Outcome::Undecided(format!(
-                "CBMC refuted {} at z = {z:?} with the command {:e}, natively {command:e} (admissible): the command \
-                 is not a function of the state alone (static or global state kept between calls, uninitialised \
-                 memory, or a library function CBMC models differently), which portcheck cannot prove [{}]",
-                p.description,
-                cbmc_a.unwrap_or(f64::NAN),
-                path.display()
-            ))),
+            // CBMC's own command is not admissible at z: every cell that
+            // contains z is refuted with it again, splitting cannot help.
+            Judgement::Admissible
+                if cbmc_a.is_some_and(|a| {
+                    judge(self.model(), &self.geo.adm, &z, a, self.opts.tol) != Judgement::Admissible
+                }) =>
+            {
+                CellRun::Decided(Outcome::Undecided(format!(
+                    "CBMC refuted {} at z = {z:?} with the command {:e} (not admissible there), natively \
+                     {command:e} (admissible): the command is not a function of the state alone (static or global \
+                     state kept between calls, uninitialised memory, or a library function CBMC models \
+                     differently), which portcheck cannot prove [{}]",
+                    p.description,
+                    cbmc_a.unwrap_or(f64::NAN),
+                    path.display()
+                )))
+            }
             Judgement::Admissible => CellRun::Admissible(format!(
                 "CBMC refuted {} at z = {z:?} (command {command:e}), which is admissible there",
                 p.description
