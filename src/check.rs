@@ -130,7 +130,8 @@
 //! after start-up); the harness's inputs come from `nondet_portcheck_double`
 //! (a project may define its own `nondet_double`); a weak function that the
 //! sources define again is refused (CBMC keeps the weak body, the linker the
-//! strong one); a function without body is a failed `no-body` property.
+//! strong one), and so is inline assembly (CBMC skips it); a function
+//! without body is a failed `no-body` property.
 //!
 //! Controllers that do not read their previous commands
 //! (`CUnit::reads_previous == false`) are split over `(v, v_T, h)` only; the
@@ -359,14 +360,21 @@ impl<'a> Engine<'a> {
             .map_err(|e| format!("{}: {e}", adapter.display()))?;
         let replay = Replay::build(&job.unit, model.n, &dir.join("replay"), false)
             .map_err(|e| e.to_string())?;
-        let weak = crate::replay::weak_overrides(&job.unit, &dir.join("weak"))
-            .map_err(|e| e.to_string())?;
-        if !weak.is_empty() {
+        let hz =
+            crate::replay::hazards(&job.unit, &dir.join("hazards")).map_err(|e| e.to_string())?;
+        if !hz.weak.is_empty() {
             return Err(format!(
                 "{} defined weak and again among the sources: the linker takes the strong definition, CBMC the \
                  weak one, so CBMC would check another program than the one that runs; give each function one \
                  definition in the sources portcheck checks",
-                weak.join(", ")
+                hz.weak.join(", ")
+            ));
+        }
+        if let Some(f) = hz.inline_asm.first() {
+            return Err(format!(
+                "{} contains inline assembly, which CBMC does not execute (an asm statement's outputs keep their \
+                 old values), so CBMC would check another program than the one that runs; write it in C",
+                f.display()
             ));
         }
         let geo = Geometry::new(model, set);

@@ -212,20 +212,27 @@ impl Replay {
     }
 }
 
-/// Symbols that a source of `unit` defines weak (`__attribute__((weak))`,
-/// `#pragma weak`) and that are defined more than once among the sources.
-/// The linker takes the strong definition; CBMC 6.6 keeps the weak body
-/// whatever the file order (measured), so it would check another program
-/// than the one that runs. Each source is compiled to an object under `dir`
-/// and read with `nm`.
-pub fn weak_overrides(unit: &CUnit, dir: &Path) -> Result<Vec<String>, ReplayError> {
+/// What in the sources makes CBMC's program differ from the native one.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Hazards {
+    /// Functions a source defines weak (`__attribute__((weak))`, `#pragma
+    /// weak`) and that are defined again among the sources: the linker takes
+    /// the strong definition, CBMC 6.6 the weak body whatever the file order
+    /// (measured).
+    pub weak: Vec<String>,
+    /// Sources with inline assembly: CBMC 6.6 skips a GNU `asm` statement
+    /// with output operands silently (the outputs keep their old values).
+    pub inline_asm: Vec<PathBuf>,
+}
+
+/// The [`Hazards`] of `unit`'s sources: each is compiled to assembly (GCC and
+/// Clang mark inline assembly with `APP` comments) and to an object read with
+/// `nm`, under `dir`.
+pub fn hazards(unit: &CUnit, dir: &Path) -> Result<Hazards, ReplayError> {
     use std::collections::BTreeMap;
     std::fs::create_dir_all(dir).map_err(io(dir))?;
     let cc = compiler()?;
-    // symbol -> (definitions, any of them weak)
-    let mut defs: BTreeMap<String, (usize, bool)> = BTreeMap::new();
-    for (i, src) in unit.sources.iter().enumerate() {
-        let obj = dir.join(format!("weak-{i}.o"));
+    let compile = |src: &Path, out: &Path, mode: &str| -> Result<(), ReplayError> {
         let mut cmd = cc.to_command();
         for d in &unit.include_dirs {
             cmd.arg("-I").arg(d);
@@ -236,16 +243,35 @@ pub fn weak_overrides(unit: &CUnit, dir: &Path) -> Result<Vec<String>, ReplayErr
                 None => format!("-D{name}"),
             });
         }
-        cmd.arg("-c").arg("-o").arg(&obj).arg(src);
-        let out = cmd
+        cmd.arg(mode).arg("-o").arg(out).arg(src);
+        let o = cmd
             .output()
             .map_err(|e| ReplayError::NoCompiler(e.to_string()))?;
-        if !out.status.success() {
+        if !o.status.success() {
             return Err(ReplayError::Compile {
                 command: format!("{cmd:?}"),
-                stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+                stderr: String::from_utf8_lossy(&o.stderr).into_owned(),
             });
         }
+        Ok(())
+    };
+    let mut found = Hazards::default();
+    // symbol -> (definitions, any of them weak)
+    let mut defs: BTreeMap<String, (usize, bool)> = BTreeMap::new();
+    for (i, src) in unit.sources.iter().enumerate() {
+        let asm = dir.join(format!("src-{i}.s"));
+        compile(src, &asm, "-S")?;
+        let text = std::fs::read_to_string(&asm).map_err(io(&asm))?;
+        if text.lines().any(|l| {
+            l.trim_start_matches(|c: char| c.is_whitespace() || "#@/;".contains(c))
+                .trim_end()
+                == "APP"
+        }) {
+            found.inline_asm.push(src.clone());
+        }
+        let _ = std::fs::remove_file(&asm);
+        let obj = dir.join(format!("src-{i}.o"));
+        compile(src, &obj, "-c")?;
         let nm = Command::new("nm").arg(&obj).output().map_err(|e| {
             ReplayError::NoCompiler(format!(
                 "`nm` (binutils) is needed to find weak symbols: {e}; install binutils"
@@ -272,11 +298,12 @@ pub fn weak_overrides(unit: &CUnit, dir: &Path) -> Result<Vec<String>, ReplayErr
         }
         let _ = std::fs::remove_file(&obj);
     }
-    Ok(defs
+    found.weak = defs
         .into_iter()
         .filter(|(_, (n, weak))| *weak && *n > 1)
         .map(|(s, _)| s)
-        .collect())
+        .collect();
+    Ok(found)
 }
 
 /// What a command at a state means for the safe set.

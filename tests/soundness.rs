@@ -393,3 +393,50 @@ fn weak_symbol_overridden_is_not_safe() {
         code,
     );
 }
+
+/// Inline assembly moves full throttle into the hand_tiny box; CBMC 6.6
+/// skips the asm statement (its output keeps 0.0), so the job was SAFE.
+/// (x86-64 assembly: the test runs there only.)
+#[cfg(target_arch = "x86_64")]
+#[test]
+fn inline_assembly_is_not_safe() {
+    let c = suite_crate("hand_asm", "hand");
+    // Its own source: a file with inline assembly is refused as a whole.
+    std::fs::write(
+        c.path("c/asm.c"),
+        r#"double hand_asm(double v, double vt, double h, double v_set)
+{
+    double e = v - vt, g = h - 0.5 * e, extra = 0.0;
+    (void)v_set;
+    if (v > 11.09 && v < 11.11 && vt > 10.09 && vt < 10.11 && h > 30.49 && h < 30.51)
+        __asm__("movsd %1, %0" : "=x"(extra) : "x"(8.0));
+    return -e + 0.1 * (g - 40.0) + extra;
+}
+"#,
+    )
+    .unwrap();
+    c.edit(
+        "c/hand.h",
+        "#endif",
+        "double hand_asm(double v, double vt, double h, double v_set);\n#endif",
+    );
+    c.edit(
+        "Cargo.toml",
+        "sources = [\"c/hand.c\"]",
+        "sources = [\"c/hand.c\", \"c/asm.c\"]",
+    );
+    let (code, r) = one(&c);
+    assert_eq!(
+        (code, r.verdict.as_str()),
+        (Some(20), "INCONCLUSIVE"),
+        "{r:?}"
+    );
+    let reason = r.reason.as_deref().unwrap_or("");
+    assert!(reason.contains("inline assembly"), "{reason}");
+    observe(
+        "sound.inline-asm",
+        "inline assembly sets full throttle on the hand_tiny box only",
+        "INCONCLUSIVE (inline assembly)",
+        code,
+    );
+}
