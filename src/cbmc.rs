@@ -155,16 +155,13 @@ impl Cbmc {
     }
 
     /// Run CBMC on `files` (harness first), entry point `entry`.
-    ///
-    /// Every object of static lifetime that is not `const` starts from any
-    /// value (`--nondet-static`): a controller's `static` or global variables
-    /// carry state from one cycle to the next, so a proof from their initial
-    /// values would cover its first cycle only. CBMC's own variables (the
-    /// rounding mode) keep theirs; a harness sets its own before use.
     pub fn run(&self, input: &Input, opts: &RunOptions) -> RunOutcome {
         let mut cmd = self.command(input);
-        cmd.args(["--function", &input.entry, "--json-ui", "--nondet-static"]);
+        cmd.args(["--function", &input.entry, "--json-ui"]);
         cmd.args(opts.check_flags());
+        if opts.nondet_static {
+            cmd.arg("--nondet-static");
+        }
         cmd.args([
             "--unwind",
             &opts.unwind.to_string(),
@@ -340,6 +337,13 @@ pub struct RunOptions {
     pub unwind: u32,
     pub solver: Option<String>,
     pub checks: Checks,
+    /// `--nondet-static`: every non-const variable of static lifetime starts
+    /// with any value, so a proof covers every call of a long-running
+    /// program, not only the first one after start-up (a controller that
+    /// keeps state between calls is then refuted, not proved). CBMC's own
+    /// variables (the rounding mode) keep their values; a harness sets its
+    /// own before use.
+    pub nondet_static: bool,
     /// Set by another thread when the answer is no longer needed (another
     /// cell already decided the job): the run is killed and reports
     /// [`RunStatus::Cancelled`], so a counterexample is not held back by a
@@ -355,6 +359,7 @@ impl RunOptions {
             unwind,
             solver,
             checks: Checks::default(),
+            nondet_static: true,
             cancel: None,
         }
     }

@@ -121,6 +121,18 @@
 //! interval is continuous). Any cell that times out, fails, or reaches the
 //! minimum size undecided makes the job INCONCLUSIVE, never SAFE.
 //!
+//! # Where CBMC's program could differ from the native one
+//!
+//! The harnesses define `abort`, `exit`, `_Exit`, `quick_exit` and
+//! `pthread_exit` as failures (CBMC's own models end the path without a
+//! property, so every assertion after such a call would hold); CBMC runs
+//! with `--nondet-static` (a proof covers every call, not only the first
+//! after start-up); the harness's inputs come from `nondet_portcheck_double`
+//! (a project may define its own `nondet_double`); a weak function that the
+//! sources define again is refused (CBMC keeps the weak body, the linker the
+//! strong one), and so is inline assembly (CBMC skips it); a function
+//! without body is a failed `no-body` property.
+//!
 //! Controllers that do not read their previous commands
 //! (`CUnit::reads_previous == false`) are split over `(v, v_T, h)` only; the
 //! buffered commands keep their full range in every cell (the LPs still
@@ -350,6 +362,23 @@ impl<'a> Engine<'a> {
             .map_err(|e| format!("{}: {e}", adapter.display()))?;
         let replay = Replay::build(&job.unit, model.n, &dir.join("replay"), false)
             .map_err(|e| e.to_string())?;
+        let hz =
+            crate::replay::hazards(&job.unit, &dir.join("hazards")).map_err(|e| e.to_string())?;
+        if !hz.weak.is_empty() {
+            return Err(format!(
+                "{} defined weak and again among the sources: the linker takes the strong definition, CBMC the \
+                 weak one, so CBMC would check another program than the one that runs; give each function one \
+                 definition in the sources portcheck checks",
+                hz.weak.join(", ")
+            ));
+        }
+        if let Some(f) = hz.inline_asm.first() {
+            return Err(format!(
+                "{} contains inline assembly, which CBMC does not execute (an asm statement's outputs keep their \
+                 old values), so CBMC would check another program than the one that runs; write it in C",
+                f.display()
+            ));
+        }
         let geo = Geometry::new(model, set);
         let split_dims = if job.unit.reads_previous {
             (0..model.n).collect()
@@ -1330,12 +1359,15 @@ impl<'a> Engine<'a> {
                 _ => self.confirm_runtime(&z, None),
             });
         };
-        if let Some(a) = p.last_double(harness::ENTRY, "pc_a") {
-            if a.to_bits() != command.to_bits() && !(a.is_nan() && command.is_nan()) {
-                self.note(format!(
-                    "CBMC's command {a:e} and the native {command:e} differ at z = {z:?}"
-                ));
-            }
+        // CBMC's command at z (from any static state, --nondet-static) and
+        // the native one (fresh process) should be the same double.
+        let cbmc_a = p
+            .last_double(harness::ENTRY, "pc_a")
+            .filter(|a| *a != command && !(a.is_nan() && command.is_nan()));
+        if let Some(a) = cbmc_a {
+            self.note(format!(
+                "CBMC's command {a:e} and the native {command:e} differ at z = {z:?}"
+            ));
         }
         match judge(self.model(), &self.geo.adm, &z, command, self.opts.tol) {
             j @ Judgement::Violated { .. } => CellRun::Decided(self.confirm_violation(&z, command, j)),
@@ -1344,18 +1376,30 @@ impl<'a> Engine<'a> {
                  numerically undecided",
                 self.opts.tol
             ))),
-            Judgement::Admissible => match self.internal_state() {
-                // CBMC's counterexample needs some value of the internal state.
-                Some(state) => CellRun::Decided(self.needs_internal_state(
-                    &state,
-                    &z,
-                    &format!("CBMC refutes {} with some value of it", p.description),
-                )),
-                None => CellRun::Admissible(format!(
-                    "CBMC refuted {} at z = {z:?} (command {command:e}), which is admissible there",
-                    p.description
-                )),
-            },
+            Judgement::Admissible => {
+                // CBMC's own command is not admissible at z: every cell that
+                // contains z is refuted with it again, splitting cannot help.
+                let inadmissible = cbmc_a
+                    .filter(|&a| judge(self.model(), &self.geo.adm, &z, a, self.opts.tol) != Judgement::Admissible);
+                match (inadmissible, self.internal_state()) {
+                    (Some(a), Some(state)) => CellRun::Decided(self.needs_internal_state(
+                        &state,
+                        &z,
+                        &format!("CBMC refutes {} with some value of it (command {a:e})", p.description),
+                    )),
+                    (Some(a), None) => CellRun::Decided(Outcome::Undecided(format!(
+                        "CBMC refuted {} at z = {z:?} with the command {a:e} (not admissible there), natively \
+                         {command:e} (admissible): the command is not a function of the state alone (uninitialised \
+                         memory, or a library function CBMC models differently), which portcheck cannot prove [{}]",
+                        p.description,
+                        path.display()
+                    ))),
+                    (None, _) => CellRun::Admissible(format!(
+                        "CBMC refuted {} at z = {z:?} (command {command:e}), which is admissible there",
+                        p.description
+                    )),
+                }
+            }
         }
     }
 }

@@ -54,8 +54,19 @@ fn env() -> &'static Environment<'static> {
             .expect("replay template parses");
         env.add_template("contract.c.j2", include_str!("../templates/contract.c.j2"))
             .expect("contract template parses");
+        env.add_template(
+            "program_end.c.j2",
+            include_str!("../templates/program_end.c.j2"),
+        )
+        .expect("program_end template parses");
         env
     })
+}
+
+/// The definitions that make ending the program (`abort`, `exit`, ...) a
+/// failure, for a harness that is not one of the templates here.
+pub fn program_end() -> String {
+    render("program_end.c.j2", minijinja::context! {})
 }
 
 fn render(name: &str, ctx: Value) -> String {

@@ -1411,9 +1411,12 @@ pub fn cbmc_code_check(
     move |unit: &crate::controller::CUnit| {
         let n = set.dim();
         let mut h = String::from("/* portcheck step 2: run-time checks of the deployment code on S */\n#include <math.h>\n");
-        h.push_str(&format!("double {}(const double *z);\ndouble nondet_double(void);\nint main(void)\n{{\n    double z[{n}];\n", crate::controller::ADAPTER_FN));
+        // Ending the program is a failure, and the inputs come from a name no
+        // project defines (as in the checker's harnesses).
+        h.push_str(&crate::harness::program_end());
+        h.push_str(&format!("double {}(const double *z);\ndouble nondet_portcheck_double(void);\nint main(void)\n{{\n    double z[{n}];\n", crate::controller::ADAPTER_FN));
         for i in 0..n {
-            h.push_str(&format!("    z[{i}] = nondet_double();\n"));
+            h.push_str(&format!("    z[{i}] = nondet_portcheck_double();\n"));
         }
         // A box around S (rigorous LP bounds, widened): a superset keeps the
         // check sound, and box assumptions cost CBMC no float arithmetic

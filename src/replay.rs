@@ -9,7 +9,9 @@
 //!
 //! The batch runs all states in one process: a controller that keeps static
 //! state between calls is outside the contract (a command is a function of
-//! `z`), and is not detected here.
+//! `z`), and is not detected here; CBMC runs with `--nondet-static`, so such
+//! a controller is not proved ([`crate::check`] reports INCONCLUSIVE when
+//! CBMC's command at a state differs from the native one).
 
 use crate::admissible::Admissible;
 use crate::cbmc::{run_limited, ExitKind};
@@ -208,6 +210,100 @@ impl Replay {
         };
         Ok(Batch { commands, stop })
     }
+}
+
+/// What in the sources makes CBMC's program differ from the native one.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Hazards {
+    /// Functions a source defines weak (`__attribute__((weak))`, `#pragma
+    /// weak`) and that are defined again among the sources: the linker takes
+    /// the strong definition, CBMC 6.6 the weak body whatever the file order
+    /// (measured).
+    pub weak: Vec<String>,
+    /// Sources with inline assembly: CBMC 6.6 skips a GNU `asm` statement
+    /// with output operands silently (the outputs keep their old values).
+    pub inline_asm: Vec<PathBuf>,
+}
+
+/// The [`Hazards`] of `unit`'s sources: each is compiled to assembly (GCC and
+/// Clang mark inline assembly with `APP` comments) and to an object read with
+/// `nm`, under `dir`.
+pub fn hazards(unit: &CUnit, dir: &Path) -> Result<Hazards, ReplayError> {
+    use std::collections::BTreeMap;
+    std::fs::create_dir_all(dir).map_err(io(dir))?;
+    let cc = compiler()?;
+    let compile = |src: &Path, out: &Path, mode: &str| -> Result<(), ReplayError> {
+        let mut cmd = cc.to_command();
+        for d in &unit.include_dirs {
+            cmd.arg("-I").arg(d);
+        }
+        for (name, value) in &unit.defines {
+            cmd.arg(match value {
+                Some(v) => format!("-D{name}={v}"),
+                None => format!("-D{name}"),
+            });
+        }
+        cmd.arg(mode).arg("-o").arg(out).arg(src);
+        let o = cmd
+            .output()
+            .map_err(|e| ReplayError::NoCompiler(e.to_string()))?;
+        if !o.status.success() {
+            return Err(ReplayError::Compile {
+                command: format!("{cmd:?}"),
+                stderr: String::from_utf8_lossy(&o.stderr).into_owned(),
+            });
+        }
+        Ok(())
+    };
+    let mut found = Hazards::default();
+    // symbol -> (definitions, any of them weak)
+    let mut defs: BTreeMap<String, (usize, bool)> = BTreeMap::new();
+    for (i, src) in unit.sources.iter().enumerate() {
+        let asm = dir.join(format!("src-{i}.s"));
+        compile(src, &asm, "-S")?;
+        let text = std::fs::read_to_string(&asm).map_err(io(&asm))?;
+        if text.lines().any(|l| {
+            l.trim_start_matches(|c: char| c.is_whitespace() || "#@/;".contains(c))
+                .trim_end()
+                == "APP"
+        }) {
+            found.inline_asm.push(src.clone());
+        }
+        let _ = std::fs::remove_file(&asm);
+        let obj = dir.join(format!("src-{i}.o"));
+        compile(src, &obj, "-c")?;
+        let nm = Command::new("nm").arg(&obj).output().map_err(|e| {
+            ReplayError::NoCompiler(format!(
+                "`nm` (binutils) is needed to find weak symbols: {e}; install binutils"
+            ))
+        })?;
+        if !nm.status.success() {
+            return Err(ReplayError::Compile {
+                command: format!("nm {}", obj.display()),
+                stderr: String::from_utf8_lossy(&nm.stderr).into_owned(),
+            });
+        }
+        for line in String::from_utf8_lossy(&nm.stdout).lines() {
+            let f: Vec<&str> = line.split_whitespace().collect();
+            let (ty, name) = match f.as_slice() {
+                [_, ty, name] => (*ty, *name),
+                _ => continue, // undefined symbols have no address
+            };
+            let weak = matches!(ty, "W" | "V");
+            if weak || matches!(ty, "T" | "D" | "B" | "R" | "C" | "G" | "S") {
+                let e = defs.entry(name.to_string()).or_default();
+                e.0 += 1;
+                e.1 |= weak;
+            }
+        }
+        let _ = std::fs::remove_file(&obj);
+    }
+    found.weak = defs
+        .into_iter()
+        .filter(|(_, (n, weak))| *weak && *n > 1)
+        .map(|(s, _)| s)
+        .collect();
+    Ok(found)
 }
 
 /// What a command at a state means for the safe set.

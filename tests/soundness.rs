@@ -270,3 +270,173 @@ fn unsafe_only_through_a_nan() {
         &["NaN", "division by zero"],
     );
 }
+
+/// The program ends (no command) on the `hand_tiny` box only: falsification
+/// misses it, and CBMC's models of `abort()`/`exit()` end the path without a
+/// property, so before the harnesses defined them as failures the job was
+/// SAFE. A controller that stops the program has no command: UNSAFE.
+fn program_end(entry: &str, id: &str, word: &str) {
+    let (code, r) = one(&suite_crate(entry, "hand"));
+    let z = assert_unsafe(
+        &r,
+        |v| matches!(v, Violated::RuntimeError { description, .. } if description.contains(word)),
+    );
+    assert!(
+        z[0] > 11.09
+            && z[0] < 11.11
+            && z[1] > 10.09
+            && z[1] < 10.11
+            && z[2] > 30.49
+            && z[2] < 30.51,
+        "{z:?}"
+    );
+    assert_eq!(code, Some(10));
+    observe(
+        id,
+        &format!("{word}() on the 0.02 x 0.02 x 0.02 box of hand_tiny only"),
+        "UNSAFE (run-time error), replayed",
+        code,
+    );
+}
+
+#[test]
+fn unsafe_only_through_an_abort() {
+    program_end("hand_abort", "sound.abort", "abort");
+}
+
+#[test]
+fn unsafe_only_through_an_exit() {
+    program_end("hand_exit", "sound.exit", "exit");
+}
+
+#[test]
+fn unsafe_only_through_a_thread_exit() {
+    program_end("hand_thread_exit", "sound.thread-exit", "pthread_exit");
+}
+
+/// A controller with a call counter (full throttle from the millionth call):
+/// before CBMC ran with `--nondet-static` it proved the first call only and
+/// the job was SAFE; the command is not a function of the state, so the
+/// contract (DESIGN.md section 1) cannot be proved: INCONCLUSIVE, naming why.
+#[test]
+fn static_state_is_not_safe() {
+    let (code, r) = one(&suite_crate("hand_wear", "hand"));
+    assert_eq!(
+        (code, r.verdict.as_str()),
+        (Some(20), "INCONCLUSIVE"),
+        "{r:?}"
+    );
+    let reason = r.reason.as_deref().unwrap_or("");
+    assert!(reason.contains("static"), "{reason}");
+    observe(
+        "sound.static-state",
+        "full throttle from the millionth call on (a static call counter)",
+        "INCONCLUSIVE (the command depends on static state)",
+        code,
+    );
+}
+
+/// A project's own stub `nondet_double` (for native runs of its CBMC
+/// harnesses) among the sources: when portcheck's harnesses used that name,
+/// CBMC took the project's body (0.0 here), every box assumption was
+/// infeasible and hand_tiny, UNSAFE by construction, was SAFE.
+#[test]
+fn a_project_nondet_double_does_not_feed_the_harness() {
+    let c = suite_crate("hand_tiny", "hand");
+    let src = c.path("c/hand.c");
+    let mut text = std::fs::read_to_string(&src).unwrap();
+    text.push_str("\ndouble nondet_double(void);\ndouble nondet_double(void) { return 0.0; }\n");
+    std::fs::write(&src, text).unwrap();
+    let (code, r) = one(&c);
+    assert_unsafe(&r, |v| matches!(v, Violated::Containment { row: 0, .. }));
+    assert_eq!(code, Some(10));
+    observe(
+        "sound.nondet-name",
+        "the sources define their own nondet_double() (returns 0.0); hand_tiny",
+        "UNSAFE in the box, replayed",
+        code,
+    );
+}
+
+/// A weak default overridden by a strong definition in another source: the
+/// native program takes the override (full throttle on the hand_tiny box),
+/// CBMC 6.6 the weak body; before the check refused that, the job was SAFE.
+#[test]
+fn weak_symbol_overridden_is_not_safe() {
+    let c = suite_crate("hand_weak", "hand");
+    std::fs::write(
+        c.path("c/strong.c"),
+        "double hand_weak_extra(double v, double vt, double h)\n{\n    \
+         return (v > 11.09 && v < 11.11 && vt > 10.09 && vt < 10.11 && h > 30.49 && h < 30.51) ? 8.0 : 0.0;\n}\n",
+    )
+    .unwrap();
+    c.edit(
+        "Cargo.toml",
+        "sources = [\"c/hand.c\"]",
+        "sources = [\"c/hand.c\", \"c/strong.c\"]",
+    );
+    let (code, r) = one(&c);
+    assert_eq!(
+        (code, r.verdict.as_str()),
+        (Some(20), "INCONCLUSIVE"),
+        "{r:?}"
+    );
+    let reason = r.reason.as_deref().unwrap_or("");
+    assert!(
+        reason.contains("hand_weak_extra") && reason.contains("weak"),
+        "{reason}"
+    );
+    observe(
+        "sound.weak-symbol",
+        "a weak function overridden in a second source (the override: full throttle on the hand_tiny box)",
+        "INCONCLUSIVE (weak and strong definitions)",
+        code,
+    );
+}
+
+/// Inline assembly moves full throttle into the hand_tiny box; CBMC 6.6
+/// skips the asm statement (its output keeps 0.0), so the job was SAFE.
+/// (x86-64 assembly: the test runs there only.)
+#[cfg(target_arch = "x86_64")]
+#[test]
+fn inline_assembly_is_not_safe() {
+    let c = suite_crate("hand_asm", "hand");
+    // Its own source: a file with inline assembly is refused as a whole.
+    std::fs::write(
+        c.path("c/asm.c"),
+        r#"double hand_asm(double v, double vt, double h, double v_set)
+{
+    double e = v - vt, g = h - 0.5 * e, extra = 0.0;
+    (void)v_set;
+    if (v > 11.09 && v < 11.11 && vt > 10.09 && vt < 10.11 && h > 30.49 && h < 30.51)
+        __asm__("movsd %1, %0" : "=x"(extra) : "x"(8.0));
+    return -e + 0.1 * (g - 40.0) + extra;
+}
+"#,
+    )
+    .unwrap();
+    c.edit(
+        "c/hand.h",
+        "#endif",
+        "double hand_asm(double v, double vt, double h, double v_set);\n#endif",
+    );
+    c.edit(
+        "Cargo.toml",
+        "sources = [\"c/hand.c\"]",
+        "sources = [\"c/hand.c\", \"c/asm.c\"]",
+    );
+    let (code, r) = one(&c);
+    assert_eq!(
+        (code, r.verdict.as_str()),
+        (Some(20), "INCONCLUSIVE"),
+        "{r:?}"
+    );
+    let reason = r.reason.as_deref().unwrap_or("");
+    assert!(reason.contains("inline assembly"), "{reason}");
+    observe(
+        "sound.inline-asm",
+        "inline assembly sets full throttle on the hand_tiny box only",
+        "INCONCLUSIVE (inline assembly)",
+        code,
+    );
+}
