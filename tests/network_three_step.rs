@@ -298,4 +298,20 @@ fn code_level_step_runs_cbmc_on_the_deployment_code() {
         matches!(&v, Verdict::Inconclusive { reason } if reason.contains("refutes")),
         "{v:?}"
     );
+
+    // Code that ends the program: CBMC's model of abort() ends the path
+    // silently, which proved "the command is finite" (SAFE) before the
+    // harness defined it as a failure.
+    let ends = portcheck::controller::CUnit {
+        name: "ends".into(),
+        adapter: "#include <stdlib.h>\n#include \"nn_cmd.h\"\ndouble portcheck_command(const double *z) { abort(); return nn_cmd(z[0], z[1], z[2], 30.0, 1.4); }\n".into(),
+        sources: vec![code.join("nn_cmd.c")],
+        include_dirs: vec![code.clone()],
+        ..unit
+    };
+    let v = engine(&ends);
+    assert!(
+        matches!(&v, Verdict::Inconclusive { reason } if reason.contains("refutes") && reason.contains("abort")),
+        "{v:?}"
+    );
 }
