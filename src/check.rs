@@ -707,7 +707,7 @@ impl<'a> Engine<'a> {
     /// some value of the internal state, is not a counterexample.
     fn needs_internal_state(&self, state: &str, z: &[f64], seen: &str) -> Outcome {
         Outcome::Undecided(format!(
-            "{state}: {seen} at z = {z:?}, but its first call at z keeps the next state in S. \
+            "{state}: {seen} at z = {z:?}, but its first call at z (a fresh native replay) does not show it. \
              portcheck checks a controller as a function of the state and its declared previous commands \
              (DESIGN.md section 1), so the proof covers every value of that state and this violation \
              cannot be replayed; make the state an input (roles a_1..a_k) or declare constants `const`"

@@ -112,8 +112,8 @@ fn state_that_does_not_reach_the_command_is_safe() {
     assert_eq!(r.verdict, Verdict::Safe, "{:?}", r.notes);
 }
 
-/// Safe on every first call: proved from the initial `calls = 0` this
-/// was SAFE before CBMC started statics from any value.
+/// Safe on every first call, unsafe on every later one: the native batch
+/// sees it, no single fresh call does.
 #[test]
 fn safe_only_on_its_first_call_is_never_safe() {
     // Without falsification the cell's native pre-screen (a batch) finds it;
@@ -124,7 +124,7 @@ fn safe_only_on_its_first_call_is_never_safe() {
         assert!(
             why.contains("`ctl_state_later::1::calls` (ctl_state.c:17)")
                 && why.contains("after earlier calls")
-                && why.contains("its first call at z keeps the next state in S")
+                && why.contains("its first call at z (a fresh native replay) does not show it")
                 && why.contains("make the state an input"),
             "samples={samples}: {why}"
         );
