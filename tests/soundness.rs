@@ -122,19 +122,16 @@ fn safe_by_construction() {
     );
 }
 
+/// `z` is in hand_tiny's 0.02 x 0.02 x 0.02 box around (11.1, 10.1, 30.5).
+fn in_tiny_box(z: &[f64]) -> bool {
+    z[0] > 11.09 && z[0] < 11.11 && z[1] > 10.09 && z[1] < 10.11 && z[2] > 30.49 && z[2] < 30.51
+}
+
 #[test]
 fn unsafe_on_a_tiny_part_of_the_set() {
     let (code, r) = one(&suite_crate("hand_tiny", "hand"));
     let z = assert_unsafe(&r, |v| matches!(v, Violated::Containment { row: 0, .. }));
-    assert!(
-        z[0] > 11.09
-            && z[0] < 11.11
-            && z[1] > 10.09
-            && z[1] < 10.11
-            && z[2] > 30.49
-            && z[2] < 30.51,
-        "{z:?}"
-    );
+    assert!(in_tiny_box(&z), "{z:?}");
     assert_eq!(code, Some(10));
     observe(
         "sound.tiny-region",
@@ -281,15 +278,7 @@ fn program_end(entry: &str, id: &str, word: &str) {
         &r,
         |v| matches!(v, Violated::RuntimeError { description, .. } if description.contains(word)),
     );
-    assert!(
-        z[0] > 11.09
-            && z[0] < 11.11
-            && z[1] > 10.09
-            && z[1] < 10.11
-            && z[2] > 30.49
-            && z[2] < 30.51,
-        "{z:?}"
-    );
+    assert!(in_tiny_box(&z), "{z:?}");
     assert_eq!(code, Some(10));
     observe(
         id,
