@@ -92,6 +92,16 @@ fn one(c: &Crate) -> (Option<i32>, Record) {
     (code, jobs.into_iter().next().unwrap())
 }
 
+/// INCONCLUSIVE with exit 20; its reason.
+fn assert_inconclusive(code: Option<i32>, r: &Record) -> &str {
+    assert_eq!(
+        (code, r.verdict.as_str()),
+        (Some(20), "INCONCLUSIVE"),
+        "{r:?}"
+    );
+    r.reason.as_deref().unwrap_or("")
+}
+
 /// An UNSAFE record with a replayed counterexample inside S (checked here,
 /// against the rows, not by the tool) whose violation `ok` accepts.
 fn assert_unsafe(r: &Record, ok: impl Fn(&Violated) -> bool) -> Vec<f64> {
@@ -310,12 +320,7 @@ fn unsafe_only_through_a_thread_exit() {
 #[test]
 fn static_state_is_not_safe() {
     let (code, r) = one(&suite_crate("hand_wear", "hand"));
-    assert_eq!(
-        (code, r.verdict.as_str()),
-        (Some(20), "INCONCLUSIVE"),
-        "{r:?}"
-    );
-    let reason = r.reason.as_deref().unwrap_or("");
+    let reason = assert_inconclusive(code, &r);
     assert!(reason.contains("static"), "{reason}");
     observe(
         "sound.static-state",
@@ -365,12 +370,7 @@ fn weak_symbol_overridden_is_not_safe() {
         "sources = [\"c/hand.c\", \"c/strong.c\"]",
     );
     let (code, r) = one(&c);
-    assert_eq!(
-        (code, r.verdict.as_str()),
-        (Some(20), "INCONCLUSIVE"),
-        "{r:?}"
-    );
-    let reason = r.reason.as_deref().unwrap_or("");
+    let reason = assert_inconclusive(code, &r);
     assert!(
         reason.contains("hand_weak_extra") && reason.contains("weak"),
         "{reason}"
@@ -415,12 +415,7 @@ fn inline_assembly_is_not_safe() {
         "sources = [\"c/hand.c\", \"c/asm.c\"]",
     );
     let (code, r) = one(&c);
-    assert_eq!(
-        (code, r.verdict.as_str()),
-        (Some(20), "INCONCLUSIVE"),
-        "{r:?}"
-    );
-    let reason = r.reason.as_deref().unwrap_or("");
+    let reason = assert_inconclusive(code, &r);
     assert!(reason.contains("inline assembly"), "{reason}");
     observe(
         "sound.inline-asm",
