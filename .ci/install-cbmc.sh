@@ -15,6 +15,11 @@ if [ -x "$prefix/bin/cbmc" ] && "$prefix/bin/cbmc" --version >/dev/null 2>&1; th
   exit 0
 fi
 
+mkdir -p "$(dirname "$prefix")" 2>/dev/null && [ -w "$(dirname "$prefix")" ] || {
+  echo "install-cbmc.sh: cannot write $(dirname "$prefix"); pass a writable PREFIX or set PORTCHECK_CBMC_PREFIX" >&2
+  exit 1
+}
+
 # Use the mirror the machine's own apt sources use (uncommented lines only).
 uri=$(cat /etc/apt/sources.list /etc/apt/sources.list.d/*.sources /etc/apt/sources.list.d/*.list 2>/dev/null \
   | grep -vE '^[[:space:]]*#' | grep -oE 'https?://[^ ]*/debian/?( |$)' | grep -v security | head -n1 | tr -d ' ' || true)

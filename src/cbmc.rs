@@ -19,7 +19,7 @@ pub const MIN_VERSION: (u32, u32, u32) = (5, 95, 0);
 
 /// What to do when CBMC is missing, in one sentence.
 pub const INSTALL_HINT: &str =
-    "install it with `bash .ci/install-cbmc.sh` (provisions CBMC 6.6 into \
+    "provision it without root with `cargo portcheck setup` (CBMC 6.6 into \
 ~/.local/share/portcheck/cbmc), or point PORTCHECK_CBMC at a cbmc >= 5.95 binary";
 
 /// A located CBMC binary.
@@ -93,8 +93,8 @@ impl Cbmc {
             }
         }
         tried.push("cbmc on PATH (none)".into());
-        if let Some(home) = std::env::var_os("HOME") {
-            let p = PathBuf::from(home).join(".local/share/portcheck/cbmc/bin/cbmc");
+        if let Some(prefix) = portcheck_build::prefix::of(portcheck_build::prefix::Tool::Cbmc) {
+            let p = prefix.join("bin/cbmc");
             if p.is_file() {
                 return Cbmc::probe(&p, "the provisioned prefix");
             }
@@ -816,13 +816,16 @@ mod tests {
         let e = Cbmc::probe(&dir.path().join("nope"), "PORTCHECK_CBMC")
             .unwrap_err()
             .to_string();
-        assert!(e.contains("nope") && e.contains("install-cbmc.sh"), "{e}");
+        assert!(
+            e.contains("nope") && e.contains("cargo portcheck setup"),
+            "{e}"
+        );
         let old = dir.path().join("cbmc");
         std::fs::write(&old, "#!/bin/sh\necho '5.12.0 (cbmc-5.12.0)'\n").unwrap();
         std::fs::set_permissions(&old, std::fs::Permissions::from_mode(0o755)).unwrap();
         let e = Cbmc::probe(&old, "PATH").unwrap_err().to_string();
         assert!(
-            e.contains("5.12.0") && e.contains(">= 5.95.0") && e.contains("install-cbmc.sh"),
+            e.contains("5.12.0") && e.contains(">= 5.95.0") && e.contains("cargo portcheck setup"),
             "{e}"
         );
         let e = CbmcError::NotFound {

@@ -14,7 +14,7 @@ use std::time::Duration;
 pub enum EngineError {
     #[error(
         "PORTCHECK_CBMC={0} does not exist: point it at a cbmc binary (>= 5.95) or unset it to search PATH; \
-         install CBMC with `bash .ci/install-cbmc.sh`"
+         provision CBMC with `cargo portcheck setup`"
     )]
     MissingCbmc(PathBuf),
     #[error(transparent)]

@@ -209,12 +209,11 @@ pub fn plan(controllers: &[Controller], filter: &Filter) -> Result<Vec<Planned>,
                         Some(binding) => {
                             let mut unit = adapter::generate(c, binding, &params, v.k, &v.name)
                                 .map_err(PlanError::from)?;
-                            // Per-vehicle code (a supervisor per VHC) selects itself on these
-                            // (docs/metadata.md); names are C identifiers (vhc::is_identifier).
+                            // Per-vehicle code (a supervisor per VHC) selects itself on this macro,
+                            // which the crate's build defines too (portcheck-build, `PORTCHECK_VHC`;
+                            // docs/metadata.md); names are C identifiers (vhc::is_identifier).
                             unit.defines
-                                .push((format!("PORTCHECK_VHC_{}", v.name), None));
-                            unit.defines
-                                .push((format!("PORTCHECK_CLASS_{}", class.as_str()), None));
+                                .push((portcheck_build::c_library::vhc_macro(&v.name), None));
                             if first {
                                 // The sources must agree with the header the adapter was generated from.
                                 adapter::preflight(&unit, &c.header, &work)

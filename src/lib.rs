@@ -36,6 +36,7 @@ pub mod rust_entry;
 pub mod safeset;
 pub mod sarif;
 pub mod session;
+pub mod setup;
 pub mod shard;
 pub mod slice;
 pub mod supervisor;

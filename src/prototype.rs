@@ -126,7 +126,10 @@ impl HeaderSpec {
 
 /// Read the prototype of `entry` from the header.
 pub fn read(spec: &HeaderSpec, entry: &str) -> Result<Prototype, PrototypeError> {
+    // bindgen panics when it cannot load libclang: load it first, and say what to do.
+    portcheck_build::libclang::load().map_err(PrototypeError::Header)?;
     let mut b = bindgen::Builder::default()
+        .clang_args(portcheck_build::libclang::clang_args())
         .header(spec.header.display().to_string())
         .allowlist_function(format!("^{entry}$"))
         .c_naming(true)

@@ -97,8 +97,9 @@ impl Replay {
         std::fs::write(&main, crate::harness::replay_main(&unit.name, n)).map_err(io(&main))?;
         let exe = dir.join(if checked { "replay_checked" } else { "replay" });
         let mut cmd = compiler()?.to_command();
-        // No FMA contraction: the native doubles must be CBMC's IEEE doubles.
-        cmd.arg("-ffp-contract=off");
+        // No FMA contraction: the native doubles must be CBMC's IEEE doubles
+        // (the same flags as the crate's own build, portcheck-build).
+        cmd.args(portcheck_build::c_library::FP_FLAGS);
         if checked {
             cmd.args([
                 "-g",

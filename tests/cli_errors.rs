@@ -153,7 +153,7 @@ fn missing_safe_set() {
 fn missing_cbmc() {
     let c = Crate::new("acc-scalar");
     let out = c.run(&["check"], &[("PORTCHECK_CBMC", "/nonexistent/cbmc")]);
-    assert_error(&out, &["cbmc", "install-cbmc.sh"]);
+    assert_error(&out, &["cbmc", "cargo portcheck setup"]);
 }
 
 #[test]
@@ -165,7 +165,7 @@ fn too_old_cbmc() {
     use std::os::unix::fs::PermissionsExt;
     std::fs::set_permissions(&fake, std::fs::Permissions::from_mode(0o755)).unwrap();
     let out = c.run(&["check"], &[("PORTCHECK_CBMC", fake.to_str().unwrap())]);
-    assert_error(&out, &["5.10.0", "install-cbmc.sh"]);
+    assert_error(&out, &["5.10.0", "cargo portcheck setup"]);
 }
 
 #[test]
@@ -212,7 +212,7 @@ fn doctor_reports_the_tools() {
     let text = String::from_utf8_lossy(&out.stdout);
     assert_eq!(out.status.code(), Some(1), "{text}");
     assert!(
-        text.contains("cbmc:") && text.contains("install-cbmc.sh"),
+        text.contains("cbmc:") && text.contains("cargo portcheck setup"),
         "{text}"
     );
     assert!(text.contains("libclang: ok"), "{text}");

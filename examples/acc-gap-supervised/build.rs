@@ -1,28 +1,6 @@
-//! Compile the conventional ACC of acc-gap and the generated supervisor.
+//! Compile the conventional ACC of acc-gap and the generated supervisors
+//! from the metadata table portcheck checks.
 
 fn main() {
-    for f in [
-        "c/acc_supervised.c",
-        "c/acc_supervised.h",
-        "c/sup_vhc1_car.c",
-        "c/sup_vhc1_car.h",
-        "c/sup_vhc2_car.c",
-        "c/sup_vhc2_car.h",
-        "../acc-gap/c/acc.c",
-        "../acc-gap/c/acc.h",
-    ] {
-        println!("cargo:rerun-if-changed={f}");
-    }
-    cc::Build::new()
-        .file("c/acc_supervised.c")
-        .file("c/sup_vhc1_car.c")
-        .file("c/sup_vhc2_car.c")
-        .file("../acc-gap/c/acc.c")
-        .include("c")
-        .include("../acc-gap/c")
-        // The doubles portcheck checked: no fused multiply-add.
-        .flag_if_supported("-ffp-contract=off")
-        .warnings(true)
-        .extra_warnings(true)
-        .compile("acc_gap_supervised");
+    portcheck_build::c_library::compile("acc_gap_supervised");
 }

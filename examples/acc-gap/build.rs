@@ -1,19 +1,14 @@
-//! Compile the C controller and generate its Rust bindings from the header,
-//! the way a production C controller is wrapped.
+//! Compile the C controller from the metadata table portcheck checks and
+//! generate its Rust bindings from the header, the way a production C
+//! controller is wrapped.
 
 use std::path::PathBuf;
 
 fn main() {
-    println!("cargo:rerun-if-changed=c/acc.h");
-    println!("cargo:rerun-if-changed=c/acc.c");
-    cc::Build::new()
-        .file("c/acc.c")
-        .include("c")
-        .warnings(true)
-        .extra_warnings(true)
-        .compile("acc_gap");
+    portcheck_build::c_library::compile("acc_gap");
     let bindings = bindgen::Builder::default()
         .header("c/acc.h")
+        .clang_args(portcheck_build::libclang::require())
         .allowlist_function("acc_step")
         .allowlist_var("ACC_A_.*")
         .generate()

@@ -1,18 +1,13 @@
-//! Compile the generated explicit MPC and bind its entry point.
+//! Compile the generated explicit MPC from the metadata table portcheck
+//! checks and bind its entry point.
 
 use std::path::PathBuf;
 
 fn main() {
-    println!("cargo:rerun-if-changed=c/acc_mpc.h");
-    println!("cargo:rerun-if-changed=c/acc_mpc.c");
-    cc::Build::new()
-        .file("c/acc_mpc.c")
-        .include("c")
-        .warnings(true)
-        .extra_warnings(true)
-        .compile("acc_mpc");
+    portcheck_build::c_library::compile("acc_mpc");
     let bindings = bindgen::Builder::default()
         .header("c/acc_mpc.h")
+        .clang_args(portcheck_build::libclang::require())
         .allowlist_function("acc_mpc_step")
         .allowlist_var("ACC_MPC_.*")
         .generate()

@@ -1,3 +1,6 @@
+//! Compile the generated network deployment code from the metadata table
+//! portcheck checks, once it exists.
+
 use std::path::Path;
 
 fn main() {
@@ -6,11 +9,7 @@ fn main() {
     // The C is generated from nn/weights.json (PORTCHECK_BLESS=1 cargo test
     // --test network_deploy); before the network is trained there is none.
     if Path::new("c/acc_nn_command.c").exists() && Path::new("c/nn_weights.h").exists() {
-        cc::Build::new()
-            .file("c/acc_nn_command.c")
-            .include("c")
-            .flag_if_supported("-ffp-contract=off")
-            .compile("acc_nn");
+        portcheck_build::c_library::compile("acc_nn");
         println!("cargo:rustc-cfg=acc_nn_deployed");
     }
 }

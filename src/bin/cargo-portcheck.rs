@@ -82,6 +82,9 @@ enum Cmd {
     Rcis(RcisArgs),
     /// Report the tools portcheck needs (CBMC, libclang, a C compiler).
     Doctor,
+    /// Provision CBMC and libclang without root (into ~/.local/share/portcheck, or PORTCHECK_CBMC_PREFIX /
+    /// PORTCHECK_LIBCLANG_PREFIX), then run `doctor`.
+    Setup,
     /// Generate a runtime supervisor (safety filter) from a VHC's safe set.
     Supervisor(SupervisorArgs),
     /// Write the HTML report (safe-set slices, counterexamples) of a results JSON file.
@@ -239,6 +242,8 @@ fn main() -> ExitCode {
     if args.get(1).is_some_and(|a| a == "portcheck") {
         args.remove(1);
     }
+    // Before any thread starts: the provisioned libclang becomes bindgen's.
+    portcheck_build::libclang::prepare();
     let cli = match Cli::try_parse_from(args) {
         Ok(c) => c,
         Err(e) => {
@@ -260,6 +265,7 @@ fn run(cli: Cli) -> Result<i32> {
     let g = cli.global;
     match cli.cmd {
         Some(Cmd::Doctor) => doctor(),
+        Some(Cmd::Setup) => setup(),
         Some(Cmd::Rcis(a)) => rcis(&g, a),
         Some(Cmd::Supervisor(a)) => supervisor(&g, a),
         Some(Cmd::Report(a)) => report(&g, a),
@@ -693,13 +699,13 @@ fn doctor() -> Result<i32> {
     println!("cbmc:     {line}");
     let dir = tempfile_dir()?;
     match portcheck::prototype::libclang_works(&dir) {
-        Ok(()) => println!("libclang: ok (bindgen reads C headers)"),
+        Ok(()) => println!(
+            "libclang: ok (bindgen reads C headers; from {})",
+            portcheck_build::libclang::source().describe()
+        ),
         Err(e) => {
             ok = false;
-            println!(
-                "libclang: NOT usable ({e}); install it with `apt-get install libclang-dev` or point LIBCLANG_PATH \
-                 at the directory holding libclang.so"
-            );
+            println!("libclang: NOT usable: {e}");
         }
     }
     let _ = std::fs::remove_dir_all(&dir);
@@ -739,6 +745,16 @@ fn doctor() -> Result<i32> {
         }
     );
     Ok(if ok { exit::SAFE } else { exit::ERROR })
+}
+
+/// `cargo portcheck setup`: provision CBMC and libclang, then check every tool.
+fn setup() -> Result<i32> {
+    use portcheck_build::prefix::Tool;
+    for tool in [Tool::Cbmc, Tool::Libclang] {
+        let prefix = portcheck::setup::provision(tool)?;
+        println!("{}: provisioned in {}", tool.name(), prefix.display());
+    }
+    doctor()
 }
 
 fn tempfile_dir() -> Result<PathBuf> {

@@ -12,6 +12,7 @@ use anyhow::{bail, Context, Result};
 use portcheck::report::Results;
 use portcheck::safeset::{self, SafeSet};
 use portcheck::vhc::ObjectClass;
+use portcheck_build::prefix::Tool;
 use std::fmt::Write as _;
 use std::path::Path;
 use std::process::Command;
@@ -45,15 +46,14 @@ struct Row {
 
 pub fn run() -> Result<()> {
     let root = root();
+    // The tools a fresh machine lacks, provisioned without root (`cargo portcheck setup`).
     if portcheck::cbmc::Cbmc::locate().is_err() {
-        println!("demo: provisioning CBMC (bash .ci/install-cbmc.sh)");
-        let ok = Command::new("bash")
-            .arg(root.join(".ci/install-cbmc.sh"))
-            .status()?
-            .success();
-        if !ok {
-            bail!("could not provision CBMC; see .ci/install-cbmc.sh");
-        }
+        println!("demo: provisioning CBMC");
+        portcheck::setup::provision(Tool::Cbmc)?;
+    }
+    if portcheck_build::libclang::load().is_err() {
+        println!("demo: provisioning libclang");
+        portcheck::setup::provision(Tool::Libclang)?;
     }
     let bin = crate::release_binary()?;
     let out_dir = root.join("target/portcheck/demo");

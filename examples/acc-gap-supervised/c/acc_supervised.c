@@ -2,8 +2,8 @@
 #include "acc.h"
 
 /* One generated supervisor per vehicle: the build for a VHC selects its own
- * (cargo portcheck defines PORTCHECK_VHC_<name> for each job; the crate's
- * own build, without it, is the vhc1 one). */
+ * on PORTCHECK_VHC_<name>, which cargo portcheck defines for each job and the
+ * crate's build defines for PORTCHECK_VHC=<name> cargo build. */
 #if defined(PORTCHECK_VHC_vhc2)
 #include "sup_vhc2_car.h"
 #define SUP_N SUP_VHC2_CAR_N

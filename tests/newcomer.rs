@@ -1,0 +1,142 @@
+//! A new user's machine: the tools portcheck needs are missing one at a
+//! time, or HOME cannot be written. Every case is an error (exit 1) that
+//! names the fix, never a panic (exit 101), and `doctor` lists each tool.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+mod common;
+use common::*;
+
+/// The real toolchain homes, so that `cargo` (a rustup proxy) still runs
+/// when HOME is replaced.
+fn toolchain_env(cmd: &mut Command) {
+    let home = PathBuf::from(std::env::var_os("HOME").expect("HOME is set for the tests"));
+    for (var, default) in [("RUSTUP_HOME", ".rustup"), ("CARGO_HOME", ".cargo")] {
+        let dir = std::env::var_os(var).map_or_else(|| home.join(default), PathBuf::from);
+        cmd.env(var, dir);
+    }
+}
+
+/// A HOME in which nothing can be created: `.local` is a file (so even
+/// root, for whom permission bits do not count, cannot make a prefix there),
+/// and the directory itself is read-only.
+fn home_nothing_can_be_created_in(dir: &Path) -> PathBuf {
+    let home = dir.join("home");
+    std::fs::create_dir_all(&home).unwrap();
+    std::fs::write(home.join(".local"), "not a directory\n").unwrap();
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(&home, std::fs::Permissions::from_mode(0o555)).unwrap();
+    home
+}
+
+fn doctor(env: &[(&str, &str)], home: &Path) -> (Output, String) {
+    let mut cmd = Command::new(BIN);
+    cmd.args(["portcheck", "doctor"]).env("HOME", home);
+    toolchain_env(&mut cmd);
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    let out = cmd.output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    (out, text)
+}
+
+/// `libclang` missing: `doctor` says so with the fix, `check` of a C crate
+/// is an error naming the fix (bindgen would panic if it were reached).
+#[test]
+fn missing_libclang_is_an_error_with_the_fix() {
+    let d = tempfile::tempdir().unwrap();
+    let empty = d.path().join("no-libclang");
+    std::fs::create_dir_all(&empty).unwrap();
+    let env = [
+        ("LIBCLANG_PATH", empty.to_str().unwrap()),
+        ("PORTCHECK_LIBCLANG_PREFIX", empty.to_str().unwrap()),
+    ];
+    let (out, text) = doctor(&env, d.path());
+    assert_eq!(out.status.code(), Some(1), "{text}");
+    assert!(
+        text.contains("libclang: NOT usable") && text.contains("cargo portcheck setup"),
+        "{text}"
+    );
+    assert!(text.contains("cbmc:") && text.contains("cc:"), "{text}");
+
+    let c = Crate::new("acc-scalar");
+    let out = c.run(&["check"], &env);
+    assert_error(
+        &out,
+        &["libclang", "cargo portcheck setup", "LIBCLANG_PATH"],
+    );
+}
+
+/// No C compiler: `doctor` names it; `check` stops with an error.
+#[test]
+fn missing_c_compiler_is_an_error_with_the_fix() {
+    let d = tempfile::tempdir().unwrap();
+    let env = [("CC", "/nonexistent/cc")];
+    let (out, text) = doctor(&env, d.path());
+    assert_eq!(out.status.code(), Some(1), "{text}");
+    assert!(text.contains("cc:       NOT found"), "{text}");
+    assert!(text.contains("set CC"), "{text}");
+
+    let c = Crate::new("acc-scalar");
+    let out = c.run(&["check"], &env);
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("error: ") && err.contains("/nonexistent/cc"),
+        "{err}"
+    );
+}
+
+/// An unwritable HOME: `setup` fails at once naming the variable that
+/// moves the prefix; with the tools given explicitly, checking writes
+/// nothing into HOME and works.
+#[test]
+fn an_unwritable_home_is_an_error_for_setup_only() {
+    let d = tempfile::tempdir().unwrap();
+    let home = home_nothing_can_be_created_in(d.path());
+    let mut cmd = Command::new(BIN);
+    cmd.args(["portcheck", "setup"])
+        .env("HOME", &home)
+        .env_remove("PORTCHECK_CBMC_PREFIX")
+        .env_remove("PORTCHECK_LIBCLANG_PREFIX");
+    toolchain_env(&mut cmd);
+    let out = cmd.output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("PORTCHECK_CBMC_PREFIX"), "{err}");
+
+    // The tools of this machine, named explicitly.
+    let cbmc =
+        portcheck::cbmc::Cbmc::locate().expect("CBMC is provisioned (cargo portcheck setup)");
+    let libclang = match portcheck_build::libclang::locate() {
+        portcheck_build::libclang::Source::Variable(p)
+        | portcheck_build::libclang::Source::Provisioned(p) => p,
+        portcheck_build::libclang::Source::System => {
+            panic!("libclang is provisioned for the tests (cargo portcheck setup)")
+        }
+    };
+    let c = Crate::new("acc-scalar");
+    let mut cmd = Command::new(BIN);
+    cmd.arg("portcheck")
+        .args(["check", "--manifest-path"])
+        .arg(c.path("Cargo.toml"))
+        .env("CARGO_TARGET_DIR", c.path("target"))
+        .env("HOME", &home)
+        .env("PORTCHECK_CBMC", &cbmc.path)
+        .env("LIBCLANG_PATH", &libclang);
+    toolchain_env(&mut cmd);
+    let out = cmd.output().unwrap();
+    let code = out.status.code();
+    assert!(
+        matches!(code, Some(0 | 10 | 20)),
+        "a verdict, not an error: {code:?}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
