@@ -276,7 +276,101 @@ pub fn preflight(unit: &CUnit, header: &Path, work: &Path) -> Result<(), Adapter
             errors.iter().take(3).cloned().collect::<Vec<_>>().join(" | "),
         )));
     }
-    Ok(())
+    link_check(unit, header, &adapter, work)
+}
+
+/// Link the adapter and the sources with the C library and libm: a function
+/// that is declared and called (the entry point above all) but defined
+/// nowhere is an input error naming its declaration, found here before any
+/// checker runs.
+fn link_check(
+    unit: &CUnit,
+    header: &Path,
+    adapter: &Path,
+    work: &Path,
+) -> Result<(), AdapterError> {
+    let main = work.join("portcheck_link_main.c");
+    std::fs::write(&main, "int main(void) { return 0; }\n")
+        .map_err(|e| AdapterError::Compile(format!("{}: cannot write: {e}", main.display())))?;
+    let mut cmd = Command::new(c_compiler());
+    cmd.arg("-std=gnu11")
+        .args(flags(unit))
+        .arg("-o")
+        .arg(work.join("portcheck_link_check"))
+        .arg(&main)
+        .arg(adapter)
+        .args(&unit.sources)
+        .arg("-lm");
+    let out = cmd.output().map_err(|e| {
+        AdapterError::Compile(format!(
+            "cannot run the C compiler {:?}: {e}; install one (`apt-get install gcc`) or set CC",
+            c_compiler()
+        ))
+    })?;
+    if out.status.success() {
+        return Ok(());
+    }
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let mut missing: Vec<&str> = stderr
+        .lines()
+        .filter_map(|l| {
+            l.split_once("undefined reference to `")?
+                .1
+                .split_once('\'')
+                .map(|(n, _)| n)
+        })
+        .collect();
+    missing.sort_unstable();
+    missing.dedup();
+    let sources = unit
+        .sources
+        .iter()
+        .map(|s| s.display().to_string())
+        .collect::<Vec<_>>()
+        .join(", ");
+    if missing.is_empty() {
+        let first = stderr
+            .lines()
+            .find(|l| l.contains("error"))
+            .unwrap_or("")
+            .trim();
+        return Err(AdapterError::Compile(format!(
+            "the sources [{sources}] do not link with the C library and libm ({first}); fix the sources or \
+             include-dirs/defines in [package.metadata.portcheck]"
+        )));
+    }
+    let files: Vec<&Path> = std::iter::once(header)
+        .chain(unit.sources.iter().map(PathBuf::as_path))
+        .collect();
+    let named = missing
+        .iter()
+        .map(|name| match declaration(&files, name) {
+            Some(at) => format!("`{name}` (declared at {at})"),
+            None => format!("`{name}`"),
+        })
+        .collect::<Vec<_>>()
+        .join(", ");
+    Err(AdapterError::Compile(format!(
+        "{named} is called but defined in none of the sources [{sources}]; add its definition to a file listed \
+         in `sources` of [package.metadata.portcheck] (or fix `entry`)"
+    )))
+}
+
+/// `file:line` of the first line of `files` that names `name(`: where a
+/// function that is called but never defined is declared.
+fn declaration(files: &[&Path], name: &str) -> Option<String> {
+    let is_ident = |c: char| c.is_ascii_alphanumeric() || c == '_';
+    files.iter().find_map(|f| {
+        let text = std::fs::read_to_string(f).ok()?;
+        text.lines().enumerate().find_map(|(i, line)| {
+            let names_it = line.match_indices(name).any(|(at, _)| {
+                let before = line[..at].chars().next_back();
+                let after = line[at + name.len()..].trim_start();
+                !before.is_some_and(is_ident) && after.starts_with('(')
+            });
+            names_it.then(|| format!("{}:{}", f.display(), i + 1))
+        })
+    })
 }
 
 /// Whether `src` includes `header` (from the preprocessor's dependency list).

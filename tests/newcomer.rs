@@ -140,3 +140,34 @@ fn an_unwritable_home_is_an_error_for_setup_only() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// An entry point that the header declares and no source defines is an
+/// input error naming the declaration, before any checker runs.
+#[test]
+fn a_declared_but_undefined_entry_is_an_input_error() {
+    let c = Crate::new("acc-scalar");
+    c.edit(
+        "c/acc.c",
+        "double acc_step(double v_ego",
+        "double acc_step_impl(double v_ego",
+    );
+    let line = assert_error(
+        &c.run(&["check"], &[]),
+        &["`acc_step`", "c/acc.h:4", "sources"],
+    );
+    assert!(line.contains("defined in none of the sources"), "{line}");
+}
+
+/// The same for a function the entry point calls: declared in a project
+/// header, defined nowhere.
+#[test]
+fn a_called_but_undefined_function_is_an_input_error() {
+    let c = Crate::new("acc-scalar");
+    c.edit("c/acc.h", "#endif", "double acc_limit(double a);\n#endif");
+    c.edit(
+        "c/acc.c",
+        "return a_gap < a_speed ? a_gap : a_speed;",
+        "return acc_limit(a_gap < a_speed ? a_gap : a_speed);",
+    );
+    assert_error(&c.run(&["check"], &[]), &["`acc_limit`", "c/acc.h:5"]);
+}
