@@ -6,12 +6,12 @@
 //! of similar geometry (see `stand_in`, marked `stand-in*`). Enumeration is exhaustive (it does not stop at
 //! the first counterexample) so the time is that of a full proof attempt.
 
+use portcheck::config::model::Model;
+use portcheck::config::vhc::{self, ObjectClass};
 use portcheck::controller::Params;
-use portcheck::model::Model;
-use portcheck::netverify::{verify, NetVerifyOptions};
+use portcheck::network::verify::{verify, NetVerifyOptions};
 use portcheck::network::{Format, Network, NetworkMeta};
 use portcheck::safeset::{self, SafeSet};
-use portcheck::vhc::{self, ObjectClass};
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::Duration;
@@ -104,12 +104,12 @@ fn main() {
                 r.verdict.label()
             );
             match &first.verdict {
-                portcheck::verdict::Verdict::Unsafe { counterexample: c } => notes.push(format!(
+                portcheck_results::verdict::Verdict::Unsafe { counterexample: c } => notes.push(format!(
                     "{name} {v} ({label}): z = {:?}, a_T = {:.3}, w = {:.3}, command {:.4} m/s^2, {:?}",
                     c.state, c.a_t, c.w, c.command, c.violated
                 )),
-                portcheck::verdict::Verdict::Inconclusive { reason } => notes.push(format!("{name} {v} ({label}): {reason}")),
-                portcheck::verdict::Verdict::Safe => {}
+                portcheck_results::verdict::Verdict::Inconclusive { reason } => notes.push(format!("{name} {v} ({label}): {reason}")),
+                portcheck_results::verdict::Verdict::Safe => {}
             }
         }
     }
@@ -124,7 +124,7 @@ fn main() {
 /// so that the geometry (dozens of rows, every row near some states) is
 /// like a safe set's. NOT a safe set: verdicts on it mean nothing, the time
 /// of the enumeration does.
-fn stand_in(v: &portcheck::vhc::Vhc, model: &Model) -> SafeSet {
+fn stand_in(v: &portcheck::config::vhc::Vhc, model: &Model) -> SafeSet {
     let (mut a, mut b) = model.odd();
     let n = model.n;
     let brake = v.a_min.abs();
@@ -267,7 +267,7 @@ fn cbmc_table(root: &Path) {
 /// `--step2`: the three steps on the committed network crates and certified
 /// sets, with the CBMC code-level step (reduced network), time per step.
 fn step2_table(root: &Path) {
-    use portcheck::netverify::{cbmc_code_check, three_step, NetworkCrate};
+    use portcheck::network::verify::{cbmc_code_check, three_step, NetworkCrate};
     let cbmc = portcheck::cbmc::Cbmc::locate().expect("CBMC (set PORTCHECK_CBMC)");
     println!("| crate | VHC | step 1 s | step 2 s (CBMC, reduced) | step 3 s | verdict |");
     println!("|---|---|---|---|---|---|");

@@ -13,7 +13,7 @@
 //!
 //! or, to set options, `Gate::from_env()?.timeout_s(120.0).run()`. The gate
 //! plans and runs the same jobs on the same engine as `cargo portcheck check`
-//! ([`crate::jobs::plan`], [`crate::session::run`], [`crate::engine::Checker`]),
+//! ([`crate::run::plan::plan`], [`crate::run::session::run`], [`crate::run::engine::Checker`]),
 //! prints one `cargo:warning=` line per verdict and `cargo:rerun-if-changed=`
 //! for every input of a verdict, and answers unchanged jobs from the verdict
 //! cache. UNSAFE always fails the build; INCONCLUSIVE fails it too unless
@@ -21,12 +21,12 @@
 //! `PORTCHECK_GATE_ALLOW_INCONCLUSIVE=1` (it still warns).
 
 use crate::cbmc::Cbmc;
-use crate::engine::{Checker, EngineError, EngineOptions};
-use crate::jobs::{self, Filter, PlanError, Progress};
-use crate::metadata::{self, Controller, MetadataError};
+use crate::config::vhc::ObjectClass;
+use crate::controller::metadata::{self, Controller, MetadataError};
 use crate::report::{Record, Results};
-use crate::session::{self, SessionOptions};
-use crate::vhc::ObjectClass;
+use crate::run::engine::{Checker, EngineError, EngineOptions};
+use crate::run::plan::{self, Filter, PlanError, Progress};
+use crate::run::session::{self, SessionOptions};
 use std::path::{Path, PathBuf};
 
 /// `1`/`true`/`yes` lets INCONCLUSIVE verdicts pass the build (`0`/`false`/`no`: they fail it).
@@ -84,7 +84,7 @@ pub struct Gate {
     /// `allow_inconclusive` came from the environment.
     env_allow: bool,
     skip: bool,
-    /// A CBMC binary given to [`Gate::cbmc`] (else [`crate::engine::locate`]).
+    /// A CBMC binary given to [`Gate::cbmc`] (else [`crate::run::engine::locate`]).
     cbmc: Option<PathBuf>,
 }
 
@@ -264,13 +264,13 @@ impl Gate {
                 results_file,
             });
         }
-        let planned = jobs::plan(std::slice::from_ref(&c), &self.filter)?;
+        let planned = plan::plan(std::slice::from_ref(&c), &self.filter)?;
         // Safe sets are found beside their VHC files: watch those too.
         // ... and every header the sources and adapters include, wherever it lives.
         let mut watched: Vec<PathBuf> = Vec::new();
         for j in &planned {
             // A compiler that cannot list them: the sources' directories, whole.
-            let included = crate::cache::included(&j.unit).unwrap_or_else(|| {
+            let included = crate::run::cache::included(&j.unit).unwrap_or_else(|| {
                 let dirs = j.unit.sources.iter().filter_map(|s| s.parent());
                 dirs.map(Path::to_path_buf).collect()
             });
@@ -281,7 +281,7 @@ impl Gate {
                 }
             }
         }
-        let planned: Vec<(usize, jobs::Planned)> = planned.into_iter().enumerate().collect();
+        let planned: Vec<(usize, plan::Planned)> = planned.into_iter().enumerate().collect();
         let engine = match &self.cbmc {
             Some(p) => Checker::on(
                 Cbmc::probe(p, "Gate::cbmc").map_err(EngineError::from)?,
@@ -289,7 +289,7 @@ impl Gate {
             ),
             None => Checker::new(&self.options)?,
         };
-        let version = crate::jobs::Engine::version(&engine);
+        let version = crate::run::plan::Engine::version(&engine);
         let opts = SessionOptions {
             no_cache: false,
             jobs: self.jobs,
@@ -369,7 +369,7 @@ fn verdict_line(r: &Record) -> String {
         r.controller,
         r.vhc,
         r.class,
-        crate::adapter::params_label(&r.params),
+        crate::controller::adapter::params_label(&r.params),
         r.verdict
     );
     if r.cached {

@@ -48,10 +48,10 @@
 //! margin (session 3) both did, at corners of `S` found by the checker's
 //! falsifier (tests/supervisor_proof.rs keeps those states as tests).
 
-use crate::admissible::{Admissible, LiftedRow};
-use crate::harness::hexf;
-use crate::lp;
-use crate::model::{Model, VT};
+use crate::codegen::c_lit::hexf;
+use crate::config::model::{Model, VT};
+use crate::geometry::admissible::{Admissible, LiftedRow};
+use crate::geometry::lp;
 use crate::safeset::SafeSet;
 use minijinja::{context, Environment};
 use serde::Serialize;
@@ -158,7 +158,7 @@ pub enum SupervisorError {
 /// set. Its contract (module docs): for every `z` in `S` and any proposal,
 /// `<prefix>_filter(z, p)` is in `[a_min, a_max]` and keeps `z+` in `S`.
 /// The checker then proves only that the controller returns the filter's
-/// result at the current state ([`crate::harness::contract`]).
+/// result at the current state ([`crate::check::harness::contract`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Contract {
     /// The supervisor's `.c` file (left out of the modular harness).
@@ -282,7 +282,7 @@ impl Supervisor {
                 model: model.n,
             });
         }
-        if !crate::vhc::is_identifier(&model.vhc.name) {
+        if !crate::config::vhc::is_identifier(&model.vhc.name) {
             return Err(SupervisorError::Name(model.vhc.name.clone()));
         }
         if !(margin_rel.is_finite() && margin_rel >= 0.0) {

@@ -10,8 +10,8 @@ mod engine;
 
 use common::failure_modes::observe;
 use common::*;
+use portcheck::config::vhc::{self, ObjectClass};
 use portcheck::safeset::{self, SafeSet};
-use portcheck::vhc::{self, ObjectClass};
 use proptest::prelude::*;
 use std::path::Path;
 
@@ -131,7 +131,7 @@ fn fuzz_vhc_files() {
                 for v in f.classes.values() {
                     // Accepted values are usable: finite, ordered, and a model builds.
                     prop_assert!(v.t_s > 0.0 && v.a_min < v.a_max && v.v_min < v.v_max);
-                    let m = portcheck::model::Model::new(v);
+                    let m = portcheck::config::model::Model::new(v);
                     prop_assert_eq!(m.n, 3 + v.k);
                     let _ = v.source_hash();
                 }
@@ -187,7 +187,7 @@ fn fuzz_metadata_table() {
     let c = Crate::bare("acc-struct");
     let manifest = c.path("Cargo.toml");
     let text = std::fs::read_to_string(&manifest).unwrap();
-    portcheck::metadata::parse("acc-struct", &manifest, &text).unwrap();
+    portcheck::controller::metadata::parse("acc-struct", &manifest, &text).unwrap();
     let table = text.find("[package.metadata.portcheck]").unwrap();
     let (head, tail) = text.split_at(table);
     proptest!(config(), |(edits in proptest::collection::vec(edit(), 1..4),
@@ -201,7 +201,7 @@ fn fuzz_metadata_table() {
                 &format!("[package.metadata.portcheck.roles]\n{role} = {target:?}\n"),
             );
         }
-        match portcheck::metadata::parse("acc-struct", &manifest, &t) {
+        match portcheck::controller::metadata::parse("acc-struct", &manifest, &t) {
             Ok(ctl) => {
                 prop_assert!(vhc::is_identifier(&ctl.entry));
                 for (n, v) in &ctl.defines {

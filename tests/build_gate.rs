@@ -18,7 +18,7 @@ mod common;
 mod engine;
 
 use common::*;
-use portcheck::vhc::{self, ObjectClass};
+use portcheck::config::vhc::{self, ObjectClass};
 use std::os::unix::fs::PermissionsExt;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -204,8 +204,8 @@ fn cargo_build_passes_when_safe_and_fails_when_unsafe() {
 /// even then.
 #[test]
 fn inconclusive_fails_the_gate_unless_allowed_and_unsafe_always_fails() {
-    use portcheck::engine::EngineOptions;
     use portcheck::gate::Gate;
+    use portcheck::run::engine::EngineOptions;
     let c = gate_crate();
     let fake = c.path("broken-cbmc");
     std::fs::write(

@@ -13,7 +13,7 @@ mod common;
 mod engine;
 
 use common::*;
-use portcheck::vhc::{self, ObjectClass};
+use portcheck::config::vhc::{self, ObjectClass};
 use std::path::Path;
 use std::process::{Command, Output};
 use yaml_rust2::{Yaml, YamlLoader};

@@ -2,11 +2,11 @@
 //! command the controller computes, for scalar arguments with a returned
 //! command, and for a float struct in / double struct out through pointers.
 
-use portcheck::adapter;
+use portcheck::config::vhc::ObjectClass;
+use portcheck::controller::adapter;
+use portcheck::controller::metadata;
+use portcheck::controller::prototype;
 use portcheck::controller::Params;
-use portcheck::metadata;
-use portcheck::prototype;
-use portcheck::vhc::ObjectClass;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;

@@ -228,10 +228,13 @@ fn network_jobs_answer_from_the_cache_until_a_weight_file_changes() {
 #[test]
 fn an_edited_header_included_from_a_source_is_checked_again() {
     let c = Crate::bare("acc-hand");
-    let file = portcheck::vhc::load(&c.path("vhc/hand.toml")).unwrap();
-    hand::set(file.class(portcheck::vhc::ObjectClass::Car).unwrap())
-        .write(&c.path("vhc/hand.car.safeset.json"))
-        .unwrap();
+    let file = portcheck::config::vhc::load(&c.path("vhc/hand.toml")).unwrap();
+    hand::set(
+        file.class(portcheck::config::vhc::ObjectClass::Car)
+            .unwrap(),
+    )
+    .write(&c.path("vhc/hand.car.safeset.json"))
+    .unwrap();
     c.edit("Cargo.toml", "include-dirs = [\"c\"]\n", "");
     std::fs::create_dir_all(c.path("c/tune")).unwrap();
     std::fs::write(c.path("c/gain.h"), "#include \"tune/k.h\"\n").unwrap();
@@ -268,10 +271,13 @@ fn an_edited_header_included_from_a_source_is_checked_again() {
 #[test]
 fn a_header_edited_during_the_check_does_not_cache_its_verdict() {
     let c = Crate::bare("acc-hand");
-    let file = portcheck::vhc::load(&c.path("vhc/hand.toml")).unwrap();
-    hand::set(file.class(portcheck::vhc::ObjectClass::Car).unwrap())
-        .write(&c.path("vhc/hand.car.safeset.json"))
-        .unwrap();
+    let file = portcheck::config::vhc::load(&c.path("vhc/hand.toml")).unwrap();
+    hand::set(
+        file.class(portcheck::config::vhc::ObjectClass::Car)
+            .unwrap(),
+    )
+    .write(&c.path("vhc/hand.car.safeset.json"))
+    .unwrap();
     let header = c.path("c/hand.h");
     let original = std::fs::read_to_string(&header).unwrap();
     let real = portcheck::cbmc::Cbmc::locate()

@@ -13,7 +13,7 @@ mod common;
 mod engine;
 
 use common::*;
-use portcheck::vhc::{self, ObjectClass};
+use portcheck::config::vhc::{self, ObjectClass};
 
 fn unsafe_crate() -> Crate {
     let c = Crate::bare("acc-hand");

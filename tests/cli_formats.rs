@@ -7,7 +7,7 @@
 mod common;
 use common::*;
 use portcheck::report::Results;
-use portcheck::verdict::Verdict;
+use portcheck_results::verdict::Verdict;
 use quick_xml::events::{BytesStart, Event};
 use quick_xml::Reader;
 use std::collections::BTreeMap;
@@ -147,7 +147,9 @@ fn junit_sarif_and_json_of_a_real_unsafe_job() {
     assert_eq!(f.len(), 1);
     let cex = job.counterexample.as_ref().unwrap();
     let want = match &cex.violated {
-        portcheck::verdict::Violated::Containment { row, .. } => format!("row {row} of A z <= b"),
+        portcheck_results::verdict::Violated::Containment { row, .. } => {
+            format!("row {row} of A z <= b")
+        }
         other => panic!("box-set counterexample should be a containment violation: {other:?}"),
     };
     assert!(f[0].1["message"].contains(&want), "{:?}", f[0].1);
@@ -166,7 +168,7 @@ fn junit_sarif_and_json_of_a_real_unsafe_job() {
     let text = run_format(&c, "sarif");
     let v: serde_json::Value = serde_json::from_str(&text).unwrap();
     assert_eq!(v["version"], "2.1.0");
-    assert_eq!(v["$schema"], portcheck::sarif::SCHEMA_URI);
+    assert_eq!(v["$schema"], portcheck::report::sarif::SCHEMA_URI);
     let run = &v["runs"][0];
     assert_eq!(run["tool"]["driver"]["name"], "cargo-portcheck");
     let res = run["results"].as_array().unwrap();
@@ -206,7 +208,7 @@ fn junit_sarif_and_json_of_a_real_unsafe_job() {
     });
     inc.vhc = "vhc2".into();
     let both = Results::new(vec![safe, inc], r.cbmc_version.clone());
-    let els = parse_xml(&portcheck::junit::render(&both));
+    let els = parse_xml(&portcheck::report::junit::render(&both));
     assert_eq!(all(&els, "testsuite").len(), 2);
     assert!(all(&els, "failure").is_empty());
     let e = all(&els, "error");
@@ -214,8 +216,11 @@ fn junit_sarif_and_json_of_a_real_unsafe_job() {
     assert_eq!(e[0].1["type"], "INCONCLUSIVE");
     assert_eq!(e[0].1["message"], "CBMC timeout after 60 s <&> \"quoted\"");
     assert_eq!(els[0].1["errors"], "1");
-    let v: serde_json::Value =
-        serde_json::from_str(&portcheck::sarif::render(&both, std::path::Path::new("/"))).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&portcheck::report::sarif::render(
+        &both,
+        std::path::Path::new("/"),
+    ))
+    .unwrap();
     let res = v["runs"][0]["results"].as_array().unwrap();
     assert_eq!(res.len(), 1, "SAFE jobs give no SARIF result");
     assert_eq!(res[0]["ruleId"], "portcheck/inconclusive");

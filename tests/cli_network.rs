@@ -80,7 +80,7 @@ fn unsafe_network_is_unsafe_with_a_replayed_counterexample() {
     // its next state leaves S (independent one-step evaluation).
     let delta = cex.state[0] - cex.state[1];
     assert!((delta.abs() - D).abs() < 1e-3 * D, "{:?}", cex.state);
-    let m = portcheck::model::Model::new(&vhc());
+    let m = portcheck::config::model::Model::new(&vhc());
     let cmd = net.command(&cex.state, &params());
     assert!((cmd - cex.command).abs() < 1e-9, "{cmd} vs {}", cex.command);
     let next = m.step(&cex.state, m.sat(cmd), cex.a_t, cex.w);

@@ -9,8 +9,8 @@ mod common;
 
 use common::{set, unit, vhc};
 use portcheck::cbmc::{Cbmc, Input, RunOptions};
-use portcheck::harness::{self, Meta, StepState};
-use portcheck::model::Model;
+use portcheck::check::harness::{self, Meta, StepState};
+use portcheck::config::model::Model;
 use std::time::Duration;
 
 fn run_step(entry: &str, state: &StepState) -> portcheck::cbmc::RunOutcome {

@@ -21,10 +21,10 @@ mod common;
 use common::{set, set_delay, unit, unit_delay, vhc, vhc_delay};
 use portcheck::cbmc::Cbmc;
 use portcheck::check::{check, CheckOptions, Job, JobResult};
+use portcheck::config::model::Model;
+use portcheck::config::vhc::ObjectClass;
 use portcheck::controller::Params;
-use portcheck::model::Model;
-use portcheck::verdict::{Verdict, Violated};
-use portcheck::vhc::ObjectClass;
+use portcheck_results::verdict::{Verdict, Violated};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Duration;
@@ -49,7 +49,7 @@ fn run(entry: &str, o: &CheckOptions) -> JobResult {
 
 fn run_job(
     unit: portcheck::controller::CUnit,
-    v: &portcheck::vhc::Vhc,
+    v: &portcheck::config::vhc::Vhc,
     set: portcheck::safeset::SafeSet,
     o: &CheckOptions,
 ) -> JobResult {

@@ -20,8 +20,8 @@ mod engine;
 
 use common::failure_modes::observe;
 use common::*;
+use portcheck::config::vhc::{self, ObjectClass};
 use portcheck::report::{Record, Results};
-use portcheck::vhc::{self, ObjectClass};
 use std::os::unix::fs::PermissionsExt;
 use std::path::{Path, PathBuf};
 use std::process::Output;
@@ -352,7 +352,7 @@ int main(int argc, char **argv)
     )
     .unwrap();
     let exe = c.path("cbmc-oom");
-    let st = std::process::Command::new(portcheck::adapter::c_compiler())
+    let st = std::process::Command::new(portcheck::controller::adapter::c_compiler())
         .arg("-o")
         .arg(&exe)
         .arg(&src)

@@ -7,13 +7,13 @@
 
 mod common;
 
-use portcheck::admissible::Admissible;
-use portcheck::jobs::{self, Filter};
-use portcheck::metadata::{self, Selection};
+use portcheck::config::vhc::ObjectClass;
+use portcheck::controller::metadata::{self, Selection};
+use portcheck::geometry::admissible::Admissible;
 use portcheck::report::{Record, Results};
+use portcheck::run::plan::{self, Filter};
 use portcheck::safeset::SafeSet;
-use portcheck::verdict::{Counterexample, Verdict};
-use portcheck::vhc::ObjectClass;
+use portcheck_results::verdict::{Counterexample, Verdict};
 use std::path::PathBuf;
 use std::process::Command;
 use std::time::Duration;
@@ -26,7 +26,7 @@ fn acc_gap_counterexample() -> (Results, SafeSet) {
         workspace: false,
     })
     .unwrap();
-    let planned = jobs::plan(
+    let planned = plan::plan(
         &controllers,
         &Filter {
             vhc: vec!["vhc1".into()],
@@ -36,10 +36,11 @@ fn acc_gap_counterexample() -> (Results, SafeSet) {
     .unwrap();
     let p = &planned[0];
     let dir = tempfile::tempdir().unwrap();
-    let replay = portcheck::replay::Replay::build(&p.unit, p.model.n, dir.path(), false).unwrap();
+    let replay =
+        portcheck::check::replay::Replay::build(&p.unit, p.model.n, dir.path(), false).unwrap();
     let adm = Admissible::new(&p.model, &p.set.a, &p.set.b);
-    let states = portcheck::falsify::samples(&p.model, &p.set.a, &p.set.b, 2000, 0x5eed);
-    let found = portcheck::falsify::search(
+    let states = portcheck::check::falsify::samples(&p.model, &p.set.a, &p.set.b, 2000, 0x5eed);
+    let found = portcheck::check::falsify::search(
         &p.model,
         &adm,
         &replay,
@@ -49,10 +50,10 @@ fn acc_gap_counterexample() -> (Results, SafeSet) {
     )
     .unwrap()
     .expect("acc-gap violates the vhc1 car set (README)");
-    let portcheck::falsify::Finding::Violation {
+    let portcheck::check::falsify::Finding::Violation {
         state,
         command,
-        judgement: portcheck::replay::Judgement::Violated { violated, a_t, w },
+        judgement: portcheck::check::replay::Judgement::Violated { violated, a_t, w },
     } = found
     else {
         panic!("{found:?}");

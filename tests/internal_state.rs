@@ -16,10 +16,10 @@ mod common;
 use common::{fixtures, set, vhc};
 use portcheck::cbmc::{Cbmc, Input};
 use portcheck::check::{check, CheckOptions, Job, JobResult};
+use portcheck::config::model::Model;
+use portcheck::config::vhc::ObjectClass;
 use portcheck::controller::{CUnit, Params};
-use portcheck::model::Model;
-use portcheck::verdict::{Verdict, Violated};
-use portcheck::vhc::ObjectClass;
+use portcheck_results::verdict::{Verdict, Violated};
 use std::path::PathBuf;
 use std::time::Duration;
 

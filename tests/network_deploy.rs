@@ -132,7 +132,7 @@ fn native_code_matches_rust_evaluation() {
             let p = portcheck::controller::Params {
                 v_d: x[3],
                 t_hd: x[4],
-                class: portcheck::vhc::ObjectClass::Car,
+                class: portcheck::config::vhc::ObjectClass::Car,
                 extra: Default::default(),
             };
             let want = net.command(&x[..3], &p);

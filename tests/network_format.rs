@@ -73,7 +73,7 @@ fn polar_reads_the_arch_comp_network() {
     let p = portcheck::controller::Params {
         v_d: 30.0,
         t_hd: 1.4,
-        class: portcheck::vhc::ObjectClass::Car,
+        class: portcheck::config::vhc::ObjectClass::Car,
         extra: Default::default(),
     };
     assert_eq!(

@@ -5,11 +5,11 @@
 mod network_support;
 
 use network_support::*;
-use portcheck::model::Model;
-use portcheck::netverify::{three_step, NetVerifyOptions, ThreeStep};
+use portcheck::config::model::Model;
 use portcheck::network::deploy;
+use portcheck::network::verify::{three_step, NetVerifyOptions, ThreeStep};
 use portcheck::network::Network;
-use portcheck::verdict::{Verdict, Violated};
+use portcheck_results::verdict::{Verdict, Violated};
 use std::path::Path;
 
 fn job<'a>(
@@ -130,7 +130,7 @@ fn unsafe_network_is_replayed_natively() {
 
 #[test]
 fn network_crates_load_for_the_three_step_check() {
-    use portcheck::netverify::NetworkCrate;
+    use portcheck::network::verify::NetworkCrate;
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let c = NetworkCrate::load(&root.join("examples/arch-comp-acc/Cargo.toml")).unwrap();
     assert_eq!(c.entry, "arch_comp_acc_command");
@@ -145,11 +145,11 @@ fn network_crates_load_for_the_three_step_check() {
 /// stand-in for the set: only step 1 is asserted here).
 #[test]
 fn committed_network_crates_pass_integration_on_vhc1() {
-    use portcheck::netverify::{representative_states, NetworkCrate};
+    use portcheck::network::verify::{representative_states, NetworkCrate};
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let file = portcheck::vhc::load(&root.join("vhc/vhc1.toml")).unwrap();
+    let file = portcheck::config::vhc::load(&root.join("vhc/vhc1.toml")).unwrap();
     let car = file
-        .class(portcheck::vhc::ObjectClass::Car)
+        .class(portcheck::config::vhc::ObjectClass::Car)
         .unwrap()
         .clone();
     let m = Model::new(&car);
@@ -174,7 +174,7 @@ fn committed_network_crates_pass_integration_on_vhc1() {
         let p = portcheck::controller::Params {
             v_d: vd,
             t_hd: thd,
-            class: portcheck::vhc::ObjectClass::Car,
+            class: portcheck::config::vhc::ObjectClass::Car,
             extra: Default::default(),
         };
         let mut opts = NetVerifyOptions::default();
@@ -194,20 +194,20 @@ fn committed_network_crates_pass_integration_on_vhc1() {
 /// S in an independent one-step evaluation.
 #[test]
 fn arch_comp_network_on_certified_sets_is_consistent() {
-    use portcheck::netverify::NetworkCrate;
+    use portcheck::network::verify::NetworkCrate;
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let c = NetworkCrate::load(&root.join("examples/arch-comp-acc/Cargo.toml")).unwrap();
     let p = portcheck::controller::Params {
         v_d: 30.0,
         t_hd: 1.4,
-        class: portcheck::vhc::ObjectClass::Car,
+        class: portcheck::config::vhc::ObjectClass::Car,
         extra: Default::default(),
     };
     let mut checked = 0;
     for v in ["vhc1", "vhc2", "vhc3"] {
-        let file = portcheck::vhc::load(&root.join(format!("vhc/{v}.toml"))).unwrap();
+        let file = portcheck::config::vhc::load(&root.join(format!("vhc/{v}.toml"))).unwrap();
         let car = file
-            .class(portcheck::vhc::ObjectClass::Car)
+            .class(portcheck::config::vhc::ObjectClass::Car)
             .unwrap()
             .clone();
         let Ok(s) = portcheck::safeset::SafeSet::load_for(
@@ -249,7 +249,7 @@ fn arch_comp_network_on_certified_sets_is_consistent() {
 /// weights header lies about the sizes (out-of-bounds reads) is not.
 #[test]
 fn code_level_step_runs_cbmc_on_the_deployment_code() {
-    use portcheck::netverify::cbmc_code_check;
+    use portcheck::network::verify::cbmc_code_check;
     let Ok(cbmc) = portcheck::cbmc::Cbmc::locate() else {
         panic!("CBMC not found: run .ci/install-cbmc.sh or set PORTCHECK_CBMC");
     };

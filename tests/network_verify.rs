@@ -12,12 +12,12 @@
 mod network_support;
 
 use network_support::*;
-use portcheck::model::Model;
-use portcheck::netverify::{verify, NetVerifyOptions};
+use portcheck::config::model::Model;
+use portcheck::network::verify::{verify, NetVerifyOptions};
 use portcheck::network::Network;
-use portcheck::verdict::{Verdict, Violated};
+use portcheck_results::verdict::{Verdict, Violated};
 
-fn run(net: &Network) -> portcheck::netverify::NetVerifyResult {
+fn run(net: &Network) -> portcheck::network::verify::NetVerifyResult {
     let m = Model::new(&vhc());
     verify(
         net,
@@ -107,7 +107,7 @@ fn narrow_bump_is_found_where_random_sampling_misses_it() {
     let m = Model::new(&vhc());
     let s = set();
     assert!(s.contains(&c, 0.0));
-    let adm = portcheck::admissible::Admissible::new(&m, &s.a, &s.b);
+    let adm = portcheck::geometry::admissible::Admissible::new(&m, &s.a, &s.b);
     assert!(
         adm.violation(&m, &c, m.sat(net.eval(&c)), 1e-6).is_some(),
         "the bump centre must be unsafe by construction"

@@ -6,14 +6,14 @@
 #[path = "fixtures/engine/common.rs"]
 mod common;
 
-use portcheck::bnb::{self, BnbJob, BnbOptions};
 use portcheck::check::JobResult;
+use portcheck::config::model::Model;
+use portcheck::config::vhc::ObjectClass;
+use portcheck::controller::metadata::{self, RustEntry};
 use portcheck::controller::Params;
-use portcheck::metadata::{self, RustEntry};
-use portcheck::model::Model;
-use portcheck::rust_entry::{self, Driver};
-use portcheck::verdict::{Verdict, Violated};
-use portcheck::vhc::ObjectClass;
+use portcheck::rust::bnb::{self, BnbJob, BnbOptions};
+use portcheck::rust::driver::{self, Driver};
+use portcheck_results::verdict::{Verdict, Violated};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::Mutex;
@@ -39,7 +39,7 @@ fn driver_prev(function: &str, generic: bool, previous: usize) -> Driver {
         previous,
         line: 1,
     });
-    rust_entry::build(&c).unwrap_or_else(|e| panic!("{e}"))
+    driver::build(&c).unwrap_or_else(|e| panic!("{e}"))
 }
 
 fn run(function: &str, generic: bool, opts: BnbOptions) -> JobResult {
@@ -60,7 +60,7 @@ fn run_delay(function: &str, previous: usize, opts: BnbOptions) -> JobResult {
 
 fn run_on(
     driver: Driver,
-    v: &portcheck::vhc::Vhc,
+    v: &portcheck::config::vhc::Vhc,
     set: portcheck::safeset::SafeSet,
     opts: BnbOptions,
 ) -> JobResult {

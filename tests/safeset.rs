@@ -1,9 +1,9 @@
 //! The committed case-study safe sets: probe states from physical reasoning,
 //! the certificate, tampering, and a fresh computation.
 
-use portcheck::rcis::{self, RcisOptions};
+use portcheck::config::vhc::{self, ObjectClass, Vhc};
+use portcheck::safeset::compute::{self, RcisOptions};
 use portcheck::safeset::{self, SafeSet};
-use portcheck::vhc::{self, ObjectClass, Vhc};
 use std::path::{Path, PathBuf};
 
 fn root() -> PathBuf {
@@ -65,7 +65,7 @@ fn committed_vhc1_and_vhc3_sets_pass_the_independent_certificate() {
     for name in ["vhc1", "vhc3"] {
         let v = vhc(name, ObjectClass::Car);
         let set = set_of(&v).expect("car set committed");
-        let cert = rcis::verify(&set, &v).unwrap();
+        let cert = compute::verify(&set, &v).unwrap();
         assert!(cert.checked && cert.worst_slack >= 0.0, "{name}");
     }
 }
@@ -85,7 +85,7 @@ fn tampered_sets_are_rejected() {
     // Re-hashing by hand does not help: the certificate check fails, because
     // relaxing a facet of a tight invariant set breaks invariance or the ODD.
     set.certificate.set_hash = safeset::set_hash(&set.a, &set.b);
-    let relaxed = rcis::verify(&set, &v);
+    let relaxed = compute::verify(&set, &v);
     assert!(relaxed.is_err(), "a relaxed set must not certify");
     // A VHC that changed is caught by source_hash.
     let mut other = v.clone();
@@ -109,25 +109,25 @@ fn a_set_without_robustness_margin_is_rejected() {
     let mut set = SafeSet::load_for(&path, &v).unwrap();
     // Its ODD rows went through scaling and back: add them verbatim, so that
     // `S ⊆ ODD` holds without an LP and the invariance check is reached.
-    let (odd, odd_rhs) = portcheck::model::Model::new(&v).odd();
+    let (odd, odd_rhs) = portcheck::config::model::Model::new(&v).odd();
     set.a.extend(odd);
     set.b.extend(odd_rhs);
     set.certificate.set_hash = safeset::set_hash(&set.a, &set.b);
-    let err = rcis::verify(&set, &v).unwrap_err().to_string();
+    let err = compute::verify(&set, &v).unwrap_err().to_string();
     assert!(
         err.contains("no admissible command") && err.contains("not invariant"),
         "{err}"
     );
     // The recomputed set of the same VHC passes.
     let fresh = set_of(&v).expect("pedestrian set committed");
-    assert!(rcis::verify(&fresh, &v).unwrap().worst_slack >= 0.0);
+    assert!(compute::verify(&fresh, &v).unwrap().worst_slack >= 0.0);
 }
 
 #[test]
 fn fresh_computation_is_certified_and_deterministic() {
     let v = vhc("vhc1", ObjectClass::Pedestrian);
-    let a = rcis::compute(&v, &RcisOptions::default()).unwrap();
-    let b = rcis::compute(&v, &RcisOptions::default()).unwrap();
+    let a = compute::compute(&v, &RcisOptions::default()).unwrap();
+    let b = compute::compute(&v, &RcisOptions::default()).unwrap();
     assert!(a.certificate.checked);
     assert_eq!((&a.a, &a.b), (&b.a, &b.b), "same inputs, same inequalities");
     // The pedestrian is walking: creeping 10 m behind is safe, 20 m/s at 30 m
@@ -145,7 +145,7 @@ fn an_impossible_vhc_gives_an_error_not_a_file() {
     v.a_min = -0.5;
     v.a_t_min = -10.0;
     v.v_t_max = 30.0;
-    let err = rcis::compute(
+    let err = compute::compute(
         &v,
         &RcisOptions {
             max_iterations: 200,

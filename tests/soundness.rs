@@ -27,9 +27,9 @@ mod engine;
 
 use common::failure_modes::observe;
 use common::*;
+use portcheck::config::vhc::{self, ObjectClass};
 use portcheck::report::{Record, Results};
-use portcheck::verdict::Violated;
-use portcheck::vhc::{self, ObjectClass};
+use portcheck_results::verdict::Violated;
 
 /// The hand crate checking `entry` on VHC `vhc` (hand or hand5).
 fn suite_crate(entry: &str, vhc_name: &str) -> Crate {

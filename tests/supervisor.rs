@@ -2,11 +2,11 @@
 //! reference filter, the generated Rust (compiled with rustc) and the
 //! generated C (compiled with cc) on many states of the committed safe sets.
 
-use portcheck::admissible::Admissible;
-use portcheck::model::Model;
+use portcheck::config::model::Model;
+use portcheck::config::vhc::{self, ObjectClass};
+use portcheck::geometry::admissible::Admissible;
 use portcheck::safeset::{self, SafeSet};
 use portcheck::supervisor::{self, Lang, Supervisor, DEFAULT_MARGIN_REL};
-use portcheck::vhc::{self, ObjectClass};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -25,8 +25,8 @@ fn load(name: &str, class: ObjectClass) -> (Model, SafeSet) {
 /// States of `S` (falsification samples, on facets and inside), a few
 /// states just outside it, and proposals across (and beyond) the command range.
 fn cases(model: &Model, set: &SafeSet, count: usize) -> Vec<(Vec<f64>, f64)> {
-    let states = portcheck::falsify::samples(model, &set.a, &set.b, count, 7);
-    let mut rng = portcheck::falsify::Rng::new(99);
+    let states = portcheck::check::falsify::samples(model, &set.a, &set.b, count, 7);
+    let mut rng = portcheck::check::falsify::Rng::new(99);
     let (a_min, a_max) = (model.vhc.a_min, model.vhc.a_max);
     let mut out = Vec::new();
     for (i, z) in states.iter().enumerate() {
@@ -221,7 +221,7 @@ fn generated_c_matches_reference() {
     )
     .unwrap();
     let exe = dir.path().join("sup-c");
-    let cc = portcheck::replay::compiler().unwrap();
+    let cc = portcheck::check::replay::compiler().unwrap();
     let mut cmd = cc.to_command();
     cmd.args([
         "-O2",

@@ -17,12 +17,12 @@
 //! the whole supervisor (197 membership rows and 356 lifted rows as straight
 //! double arithmetic). See docs/supervisor.md.
 
-use portcheck::admissible::Admissible;
 use portcheck::cbmc::{Cbmc, Input, RunOptions};
-use portcheck::harness::{self, Meta, StepState};
-use portcheck::jobs::{self, Filter, Planned};
-use portcheck::metadata::{self, Selection};
-use portcheck::replay::Replay;
+use portcheck::check::harness::{self, Meta, StepState};
+use portcheck::check::replay::Replay;
+use portcheck::controller::metadata::{self, Selection};
+use portcheck::geometry::admissible::Admissible;
+use portcheck::run::plan::{self, Filter, Planned};
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -41,11 +41,11 @@ fn plan_on(example: &str, vhc: &str) -> Planned {
         workspace: false,
     })
     .unwrap();
-    let mut p = jobs::plan(
+    let mut p = plan::plan(
         &c,
         &Filter {
             vhc: vec![vhc.into()],
-            class: Some(portcheck::vhc::ObjectClass::Car),
+            class: Some(portcheck::config::vhc::ObjectClass::Car),
         },
     )
     .unwrap();
@@ -90,8 +90,8 @@ fn worst_state(p: &Planned, count: usize) -> Option<Vec<f64>> {
     let dir = tempfile::tempdir().unwrap();
     let replay = Replay::build(&p.unit, p.model.n, dir.path(), false).unwrap();
     let adm = Admissible::new(&p.model, &p.set.a, &p.set.b);
-    let states = portcheck::falsify::samples(&p.model, &p.set.a, &p.set.b, count, 0x5eed);
-    let found = portcheck::falsify::search(
+    let states = portcheck::check::falsify::samples(&p.model, &p.set.a, &p.set.b, count, 0x5eed);
+    let found = portcheck::check::falsify::search(
         &p.model,
         &adm,
         &replay,
@@ -101,7 +101,7 @@ fn worst_state(p: &Planned, count: usize) -> Option<Vec<f64>> {
     )
     .unwrap();
     found.map(|f| match f {
-        portcheck::falsify::Finding::Violation { state, .. } => state,
+        portcheck::check::falsify::Finding::Violation { state, .. } => state,
         other => panic!("{other:?}"),
     })
 }
@@ -143,13 +143,13 @@ fn supervised_acc_passes_native_falsification() {
     let b = replay.run(&states, Duration::from_secs(60)).unwrap();
     assert_eq!(
         b.stop,
-        portcheck::replay::Stop::Done,
+        portcheck::check::replay::Stop::Done,
         "sanitizers and FP traps"
     );
     for (z, a) in states.iter().zip(&b.commands) {
-        let j = portcheck::replay::judge(&sup.model, &adm, z, *a, 1e-9);
+        let j = portcheck::check::replay::judge(&sup.model, &adm, z, *a, 1e-9);
         assert!(
-            !matches!(j, portcheck::replay::Judgement::Violated { .. }),
+            !matches!(j, portcheck::check::replay::Judgement::Violated { .. }),
             "z={z:?} a={a}: {j:?}"
         );
     }
@@ -299,7 +299,7 @@ fn supervised_acc_is_safe_on_vhc1_vhc2_vhc3() {
         );
         assert_eq!(
             r.verdict,
-            portcheck::verdict::Verdict::Safe,
+            portcheck_results::verdict::Verdict::Safe,
             "{vhc}: {:?}",
             r.notes
         );
@@ -337,7 +337,7 @@ fn glue_that_breaks_the_contract_is_not_safe() {
         opts.falsify_samples = 0;
         let r = portcheck::check::check(&job, &opts, &|m| eprintln!("[{tag}] {m}"));
         match &r.verdict {
-            portcheck::verdict::Verdict::Inconclusive { reason } => {
+            portcheck_results::verdict::Verdict::Inconclusive { reason } => {
                 assert!(reason.contains(property), "{tag}: {reason}")
             }
             other => panic!("{tag}: {other:?}"),

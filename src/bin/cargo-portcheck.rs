@@ -5,13 +5,13 @@
 
 use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use portcheck::engine::EngineOptions;
-use portcheck::jobs::{self, Engine, Filter, Progress};
-use portcheck::metadata::{self, Selection};
+use portcheck::config::vhc::ObjectClass;
+use portcheck::controller::metadata::{self, Selection};
 use portcheck::report::{Results, ShardInfo};
-use portcheck::session::{self, SessionOptions};
-use portcheck::verdict::exit;
-use portcheck::vhc::ObjectClass;
+use portcheck::run::engine::EngineOptions;
+use portcheck::run::plan::{self, Engine, Filter, Progress};
+use portcheck::run::session::{self, SessionOptions};
+use portcheck_results::verdict::exit;
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -162,13 +162,13 @@ struct CheckArgs {
     #[arg(long, value_parser = parse_class)]
     class: Option<ObjectClass>,
     /// Loop unwinding bound of CBMC (with unwinding assertions).
-    #[arg(long, value_name = "N", default_value_t = portcheck::engine::DEFAULT_UNWIND)]
+    #[arg(long, value_name = "N", default_value_t = portcheck::run::engine::DEFAULT_UNWIND)]
     unwind: u32,
     /// External SAT solver for CBMC (e.g. `cadical`, `kissat`).
     #[arg(long, value_name = "NAME")]
     solver: Option<String>,
     /// Random states of the native falsification pass.
-    #[arg(long, value_name = "N", default_value_t = portcheck::engine::DEFAULT_FALSIFY_SAMPLES)]
+    #[arg(long, value_name = "N", default_value_t = portcheck::run::engine::DEFAULT_FALSIFY_SAMPLES)]
     falsify_samples: usize,
     /// Validate everything and list the jobs without running them.
     #[arg(long)]
@@ -178,7 +178,7 @@ struct CheckArgs {
     no_cache: bool,
     /// Run only shard I of N (1-based) of the planned jobs; merge the shards' JSON with `cargo portcheck merge`.
     #[arg(long, value_name = "I/N")]
-    shard: Option<portcheck::shard::Shard>,
+    shard: Option<portcheck::run::shard::Shard>,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -288,16 +288,16 @@ fn check(g: &Global, a: CheckArgs) -> Result<i32> {
         vhc: a.vhc.clone(),
         class: a.class,
     };
-    let all = jobs::plan(&controllers, &filter)?;
+    let all = plan::plan(&controllers, &filter)?;
     let total = all.len();
     let ids: Vec<String> = all.iter().map(|j| j.id()).collect();
     let keep: Vec<usize> = match a.shard {
         Some(s) => s.select(&ids),
         None => (0..total).collect(),
     };
-    let mut all: Vec<Option<jobs::Planned>> = all.into_iter().map(Some).collect();
+    let mut all: Vec<Option<plan::Planned>> = all.into_iter().map(Some).collect();
     // (position in the full plan, job)
-    let planned: Vec<(usize, jobs::Planned)> = keep
+    let planned: Vec<(usize, plan::Planned)> = keep
         .iter()
         .map(|&i| (i, all[i].take().expect("each job selected once")))
         .collect();
@@ -307,7 +307,7 @@ fn check(g: &Global, a: CheckArgs) -> Result<i32> {
         }
         return Ok(exit::SAFE);
     }
-    let engine = portcheck::engine::Checker::new(&engine_options(&a))?;
+    let engine = portcheck::run::engine::Checker::new(&engine_options(&a))?;
     let version = engine.version();
     let progress = if g.quiet {
         Progress::Quiet
@@ -340,7 +340,7 @@ fn check(g: &Global, a: CheckArgs) -> Result<i32> {
         index: s.index,
         count: s.count,
         planned: total,
-        plan: Some(portcheck::shard::plan_digest(&ids)),
+        plan: Some(portcheck::run::shard::plan_digest(&ids)),
     });
     // For `cargo portcheck explain` (best effort: the report below is what counts).
     if let Some(c) = controllers.first() {
@@ -409,7 +409,7 @@ fn completions(shell: clap_complete::Shell) -> String {
 /// violation, 1 when it no longer does (or cannot run), the job's own
 /// status (0 SAFE, 20 INCONCLUSIVE) when it has no counterexample.
 fn explain(g: &Global, a: ExplainArgs) -> Result<i32> {
-    use portcheck::explain;
+    use portcheck::report::explain;
     let controllers = metadata::discover(&selection(g));
     let file = match (&a.results, &controllers) {
         (Some(f), _) => f.clone(),
@@ -426,13 +426,13 @@ fn explain(g: &Global, a: ExplainArgs) -> Result<i32> {
     let results =
         Results::from_json(&text).map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
     let r = explain::find(&results, &a.job, &file.display().to_string())?;
-    let state_names: Vec<String> = portcheck::vhc::load(&r.vhc_file)
+    let state_names: Vec<String> = portcheck::config::vhc::load(&r.vhc_file)
         .ok()
         .and_then(|f| f.class(r.class).map(|v| v.state_names()))
         .unwrap_or_default();
     let Some(cx) = &r.counterexample else {
         print_out(&explain::render(r, &state_names, None))?;
-        return Ok(portcheck::verdict::exit_code([&r.to_verdict()]));
+        return Ok(portcheck_results::verdict::exit_code([&r.to_verdict()]));
     };
     // The job as planned now, to replay on the controller's current sources.
     let only = Filter {
@@ -440,7 +440,7 @@ fn explain(g: &Global, a: ExplainArgs) -> Result<i32> {
         class: Some(r.class),
     };
     let planned = match controllers {
-        Ok(c) => jobs::plan(&c, &only)
+        Ok(c) => plan::plan(&c, &only)
             .map_err(|e| {
                 if !g.quiet {
                     eprintln!("portcheck: cannot plan the job to replay it: {e}");
@@ -452,7 +452,7 @@ fn explain(g: &Global, a: ExplainArgs) -> Result<i32> {
     let job = planned.iter().find(|p| p.id() == r.id());
     let tol = job
         .and_then(|j| j.tolerance)
-        .unwrap_or(portcheck::engine::DEFAULT_TOL);
+        .unwrap_or(portcheck::run::engine::DEFAULT_TOL);
     let again = job.map(|j| (explain::replay(j, cx, tol), j));
     print_out(&explain::render(
         r,
@@ -480,9 +480,9 @@ fn merge(g: &Global, a: MergeArgs) -> Result<i32> {
     let inputs = a
         .files
         .iter()
-        .map(|f| portcheck::shard::read(f))
+        .map(|f| portcheck::run::shard::read(f))
         .collect::<Result<Vec<_>, _>>()?;
-    let (results, warnings) = portcheck::shard::merge(&inputs)?;
+    let (results, warnings) = portcheck::run::shard::merge(&inputs)?;
     for w in warnings {
         eprintln!("warning: {w}");
     }
@@ -506,10 +506,10 @@ fn emit(
     let text = match format {
         Format::Human => results.to_human(color && output.is_none()),
         Format::Json => results.to_json(),
-        Format::Junit => portcheck::junit::render(results),
+        Format::Junit => portcheck::report::junit::render(results),
         Format::Sarif => {
             let root = std::env::current_dir().context("cannot read the current directory")?;
-            portcheck::sarif::render(results, &root)
+            portcheck::report::sarif::render(results, &root)
         }
     };
     match output {
@@ -578,7 +578,7 @@ fn report(g: &Global, a: ReportArgs) -> Result<i32> {
     }
     let planned = match metadata::discover(&selection(g))
         .map_err(anyhow::Error::from)
-        .and_then(|c| Ok(jobs::plan(&c, &only)?))
+        .and_then(|c| Ok(plan::plan(&c, &only)?))
     {
         Ok(p) => p,
         Err(e) => {
@@ -590,8 +590,8 @@ fn report(g: &Global, a: ReportArgs) -> Result<i32> {
             vec![]
         }
     };
-    let input = portcheck::html_report::prepare(&results, &planned, a.cycles);
-    let html = portcheck::html_report::render(&input)?;
+    let input = portcheck::report::html::prepare(&results, &planned, a.cycles);
+    let html = portcheck::report::html::render(&input)?;
     if let Some(dir) = a.output.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     }
@@ -606,7 +606,7 @@ fn report(g: &Global, a: ReportArgs) -> Result<i32> {
 fn supervisor(g: &Global, a: SupervisorArgs) -> Result<i32> {
     use portcheck::supervisor::{Lang, Supervisor};
     let file = find_vhc(g, &a.vhc)?;
-    let vhc_file = portcheck::vhc::load(&file)?;
+    let vhc_file = portcheck::config::vhc::load(&file)?;
     let v = vhc_file.class(a.class).with_context(|| {
         format!(
             "{}: VHC {} has no `{}` class; pass --class with one it defines",
@@ -615,7 +615,7 @@ fn supervisor(g: &Global, a: SupervisorArgs) -> Result<i32> {
             a.class
         )
     })?;
-    let set_path = jobs::safe_set_path(&file, v);
+    let set_path = plan::safe_set_path(&file, v);
     let set = portcheck::safeset::SafeSet::load_for(&set_path, v).with_context(|| {
         format!(
             "no usable safe set for ({}, {}); compute it with `cargo portcheck rcis {}`",
@@ -624,7 +624,7 @@ fn supervisor(g: &Global, a: SupervisorArgs) -> Result<i32> {
             file.display()
         )
     })?;
-    let model = portcheck::model::Model::new(v);
+    let model = portcheck::config::model::Model::new(v);
     let sup = Supervisor::new(&model, &set, a.margin)?;
     let lang = match a.lang {
         SupLang::C => Lang::C,
@@ -661,7 +661,7 @@ fn find_vhc(g: &Global, name: &str) -> Result<PathBuf> {
     if p.is_file() {
         return Ok(p);
     }
-    if !portcheck::vhc::is_identifier(name) {
+    if !portcheck::config::vhc::is_identifier(name) {
         bail!("--vhc {name:?}: no such file, and not a VHC name (a C identifier)");
     }
     let mut tried = Vec::new();
@@ -688,11 +688,11 @@ fn find_vhc(g: &Global, name: &str) -> Result<PathBuf> {
 
 fn doctor() -> Result<i32> {
     let mut ok = true;
-    let (cbmc_ok, line) = portcheck::engine::doctor_cbmc();
+    let (cbmc_ok, line) = portcheck::run::engine::doctor_cbmc();
     ok &= cbmc_ok;
     println!("cbmc:     {line}");
     let dir = tempfile_dir()?;
-    match portcheck::prototype::libclang_works(&dir) {
+    match portcheck::controller::prototype::libclang_works(&dir) {
         Ok(()) => println!("libclang: ok (bindgen reads C headers)"),
         Err(e) => {
             ok = false;
@@ -703,7 +703,7 @@ fn doctor() -> Result<i32> {
         }
     }
     let _ = std::fs::remove_dir_all(&dir);
-    let cc = portcheck::adapter::c_compiler();
+    let cc = portcheck::controller::adapter::c_compiler();
     match std::process::Command::new(&cc).arg("--version").output() {
         Ok(o) if o.status.success() => {
             let first = String::from_utf8_lossy(&o.stdout)
@@ -724,7 +724,7 @@ fn doctor() -> Result<i32> {
     // Optional: Rust entry points are proved by the interval branch and bound without it.
     println!(
         "kani:     {}",
-        if portcheck::kani::available() {
+        if portcheck::rust::kani::available() {
             "found (`cargo kani`): Rust jobs the branch and bound leaves undecided also go to Kani"
         } else {
             "not found (optional): Rust entry points use the interval branch and bound only"
@@ -756,9 +756,9 @@ fn rcis_run(
     max_iterations: Option<usize>,
     quiet: bool,
 ) -> Result<i32> {
-    use portcheck::rcis::{self, RcisOptions};
+    use portcheck::config::vhc;
+    use portcheck::safeset::compute::{self, RcisOptions};
     use portcheck::safeset::{self, SafeSet};
-    use portcheck::vhc;
     if let Some(path) = verify {
         let set = SafeSet::load(path)?;
         let candidates: Vec<PathBuf> = if files.is_empty() {
@@ -787,7 +787,7 @@ fn rcis_run(
                 )
             })?;
             set.matches(path, v)?;
-            let cert = rcis::verify(&set, v)?;
+            let cert = compute::verify(&set, v)?;
             println!(
                 "{}: certified safe set of ({}, {}): {} inequalities, margin {:.3e}, worst slack {:.3e}",
                 path.display(),
@@ -817,7 +817,7 @@ fn rcis_run(
     for f in files {
         let file = vhc::load(f)?;
         for v in file.classes.values() {
-            let set = rcis::compute(v, &opts)?;
+            let set = compute::compute(v, &opts)?;
             let dir = out.map(|d| d.to_path_buf()).unwrap_or_else(|| {
                 f.parent()
                     .unwrap_or(std::path::Path::new("."))

@@ -112,7 +112,7 @@ pub fn files(
     entry: &str,
     source: &str,
 ) -> Result<Vec<(String, String)>, DeployError> {
-    if !crate::vhc::is_identifier(entry) {
+    if !crate::config::vhc::is_identifier(entry) {
         return Err(DeployError::BadName(entry.into()));
     }
     Ok(vec![

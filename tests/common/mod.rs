@@ -2,8 +2,8 @@
 //! directory, with safe-set files consistent with their VHC files.
 #![allow(dead_code)]
 
+use portcheck::config::vhc::{self, ObjectClass};
 use portcheck::safeset::{self, Certificate, SafeSet, Stats};
-use portcheck::vhc::{self, ObjectClass};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 

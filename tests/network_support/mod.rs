@@ -2,10 +2,10 @@
 //! tests/network_verify.rs for the argument) and small networks on it.
 #![allow(dead_code)]
 
+use portcheck::config::vhc::{LeadModel, ObjectClass, Vhc};
 use portcheck::controller::Params;
 use portcheck::network::{Activation, Layer, Network};
 use portcheck::safeset::{self, Certificate, SafeSet, Stats};
-use portcheck::vhc::{LeadModel, ObjectClass, Vhc};
 use std::collections::BTreeMap;
 
 pub const TS: f64 = 0.2;
@@ -162,7 +162,7 @@ reduced = \"nn/reduced.json\"\ntolerance = 1e-9\n",
     std::fs::write(dir.join("nn/reduced.json"), net.reduced(2).to_json()).unwrap();
     std::fs::write(dir.join("vhc/nntest.toml"), VHC_TOML).unwrap();
     std::fs::write(dir.join("vhc/odd.toml"), ODD_TOML).unwrap();
-    let file = portcheck::vhc::load(&dir.join("vhc/nntest.toml")).unwrap();
+    let file = portcheck::config::vhc::load(&dir.join("vhc/nntest.toml")).unwrap();
     let v = file.class(ObjectClass::Car).unwrap();
     // The files describe `vhc()` (up to the km/h conversion).
     let w = vhc();

@@ -26,10 +26,10 @@
 
 use anyhow::{bail, Context, Result};
 use portcheck::check::{self, CheckOptions, Job};
+use portcheck::config::model::Model;
+use portcheck::config::vhc::{self, ObjectClass};
 use portcheck::controller::Params;
-use portcheck::model::Model;
 use portcheck::safeset::{self, SafeSet};
-use portcheck::vhc::{self, ObjectClass};
 use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -67,7 +67,7 @@ pub struct Args {
 
 /// The set S of tests/fixtures/engine/common.rs (invariant by hand, see
 /// tests/soundness.rs), stamped with the VHC's parameters as a file needs.
-fn hand_set(v: &portcheck::vhc::Vhc) -> SafeSet {
+fn hand_set(v: &portcheck::config::vhc::Vhc) -> SafeSet {
     let mut s = crate::common::set(v);
     s.certificate.method =
         "invariant by hand (tests/soundness.rs); re-certified when planned".into();
@@ -307,9 +307,9 @@ fn case_study_cases(root: &Path) -> Result<Vec<Case>> {
         "acc-gap-supervised-vhc3",
     ] {
         let manifest = root.join("examples").join(package).join("Cargo.toml");
-        let mut c = portcheck::metadata::read(package, &manifest)?;
+        let mut c = portcheck::controller::metadata::read(package, &manifest)?;
         c.target_dir = root.join("target");
-        let filter = portcheck::jobs::Filter {
+        let filter = portcheck::run::plan::Filter {
             vhc: vec![],
             class: Some(ObjectClass::Car),
         };
@@ -317,10 +317,10 @@ fn case_study_cases(root: &Path) -> Result<Vec<Case>> {
         c.vhc.retain(|p| {
             vhc::load(p).is_ok_and(|f| {
                 f.class(ObjectClass::Car)
-                    .is_some_and(|v| portcheck::jobs::safe_set_path(p, v).exists())
+                    .is_some_and(|v| portcheck::run::plan::safe_set_path(p, v).exists())
             })
         });
-        for p in portcheck::jobs::plan(&[c], &filter)? {
+        for p in portcheck::run::plan::plan(&[c], &filter)? {
             cases.push(Case {
                 controller: package.into(),
                 set: p.vhc.name.clone(),
@@ -470,7 +470,10 @@ fn check_bench(a: Args) -> Result<()> {
                 let r = check::check(&c.job, &opts, &|_| {});
                 secs.push(t.elapsed().as_secs_f64());
                 // An INCONCLUSIVE time is a chain of timeouts, not worth repeating.
-                let stop = matches!(r.verdict, portcheck::verdict::Verdict::Inconclusive { .. });
+                let stop = matches!(
+                    r.verdict,
+                    portcheck_results::verdict::Verdict::Inconclusive { .. }
+                );
                 last = Some(r);
                 if stop {
                     break;
@@ -509,7 +512,7 @@ fn check_bench(a: Args) -> Result<()> {
                 median(&mut secs),
                 secs.len(),
             );
-            if let portcheck::verdict::Verdict::Inconclusive { reason } = &r.verdict {
+            if let portcheck_results::verdict::Verdict::Inconclusive { reason } = &r.verdict {
                 eprintln!("  {} / {}: {reason}", c.controller, c.set);
             }
         }

@@ -12,13 +12,13 @@
 
 use crate::common;
 use anyhow::{Context, Result};
-use portcheck::bnb::{self, BnbJob, BnbOptions};
+use portcheck::config::model::Model;
+use portcheck::config::vhc::ObjectClass;
+use portcheck::controller::metadata::{self, RustEntry};
 use portcheck::controller::Params;
-use portcheck::metadata::{self, RustEntry};
-use portcheck::model::Model;
-use portcheck::rust_entry::{self, Driver};
+use portcheck::rust::bnb::{self, BnbJob, BnbOptions};
+use portcheck::rust::driver::{self, Driver};
 use portcheck::safeset::SafeSet;
-use portcheck::vhc::ObjectClass;
 use std::collections::BTreeMap;
 use std::time::Instant;
 
@@ -50,7 +50,7 @@ fn driver(
             line: 1,
         });
     }
-    Ok(rust_entry::build(&c)?)
+    Ok(driver::build(&c)?)
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -137,11 +137,11 @@ pub fn run(a: Args) -> Result<()> {
         extra: BTreeMap::new(),
     };
     for path in crate::rcis::vhc_files()? {
-        let file = portcheck::vhc::load(&path)?;
+        let file = portcheck::config::vhc::load(&path)?;
         let Some(v) = file.class(ObjectClass::Car) else {
             continue;
         };
-        let set_path = portcheck::jobs::safe_set_path(&path, v);
+        let set_path = portcheck::run::plan::safe_set_path(&path, v);
         if !set_path.exists() {
             println!(
                 "{:<22} {:<5} no safe set ({})",

@@ -9,9 +9,9 @@
 
 use crate::rcis::{root, vhc_files};
 use anyhow::{bail, Context, Result};
+use portcheck::config::vhc::ObjectClass;
 use portcheck::report::Results;
 use portcheck::safeset::{self, SafeSet};
-use portcheck::vhc::ObjectClass;
 use std::fmt::Write as _;
 use std::path::Path;
 use std::process::Command;
@@ -62,7 +62,7 @@ pub fn run() -> Result<()> {
     // Safe sets: one column per VHC of the case study.
     let mut columns = Vec::new();
     for path in vhc_files()? {
-        let file = portcheck::vhc::load(&path)?;
+        let file = portcheck::config::vhc::load(&path)?;
         let set_path = path
             .parent()
             .unwrap()
@@ -101,7 +101,9 @@ pub fn run() -> Result<()> {
     }
     let cbmc = portcheck::cbmc::Cbmc::locate()?;
     for (c, v_d, t_hd) in NETWORKS {
-        use portcheck::netverify::{cbmc_code_check, three_step, NetVerifyOptions, NetworkCrate};
+        use portcheck::network::verify::{
+            cbmc_code_check, three_step, NetVerifyOptions, NetworkCrate,
+        };
         let net = NetworkCrate::load(&root.join("examples").join(c).join("Cargo.toml"))?;
         let params = portcheck::controller::Params {
             v_d,
@@ -113,9 +115,10 @@ pub fn run() -> Result<()> {
         for (name, set) in &columns {
             let Some(set) = set else { continue };
             println!("demo: three-step network check of {c} on {name} ...");
-            let file = portcheck::vhc::load(&root.join("vhc").join(format!("{name}.toml")))?;
+            let file =
+                portcheck::config::vhc::load(&root.join("vhc").join(format!("{name}.toml")))?;
             let vhc = file.class(ObjectClass::Car).expect("car class").clone();
-            let model = portcheck::model::Model::new(&vhc);
+            let model = portcheck::config::model::Model::new(&vhc);
             let work = out_dir.join(c).join(name);
             let engine = cbmc_code_check(
                 cbmc.clone(),
@@ -130,20 +133,24 @@ pub fn run() -> Result<()> {
                 Some(&engine),
             );
             let reason = match &r.verdict {
-                portcheck::verdict::Verdict::Safe => None,
-                portcheck::verdict::Verdict::Inconclusive { reason } => Some(reason.clone()),
-                portcheck::verdict::Verdict::Unsafe { counterexample: cx } => Some(format!(
-                    "z = {:?}, a_T = {:.3}, w = {:.3}, command = {:.4}, {:?} (replayed: {})",
-                    cx.state
-                        .iter()
-                        .map(|x| (x * 1000.0).round() / 1000.0)
-                        .collect::<Vec<_>>(),
-                    cx.a_t,
-                    cx.w,
-                    cx.command,
-                    cx.violated,
-                    cx.replayed
-                )),
+                portcheck_results::verdict::Verdict::Safe => None,
+                portcheck_results::verdict::Verdict::Inconclusive { reason } => {
+                    Some(reason.clone())
+                }
+                portcheck_results::verdict::Verdict::Unsafe { counterexample: cx } => {
+                    Some(format!(
+                        "z = {:?}, a_T = {:.3}, w = {:.3}, command = {:.4}, {:?} (replayed: {})",
+                        cx.state
+                            .iter()
+                            .map(|x| (x * 1000.0).round() / 1000.0)
+                            .collect::<Vec<_>>(),
+                        cx.a_t,
+                        cx.w,
+                        cx.command,
+                        cx.violated,
+                        cx.replayed
+                    ))
+                }
             };
             cells.push((
                 name.clone(),

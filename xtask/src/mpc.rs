@@ -31,9 +31,9 @@
 
 use anyhow::{bail, Context, Result};
 use nalgebra::{DMatrix, DVector};
-use portcheck::lp::{self, Outcome, Problem};
-use portcheck::model::{Model, H, V};
-use portcheck::vhc::{self, ObjectClass, Vhc};
+use portcheck::config::model::{Model, H, V};
+use portcheck::config::vhc::{self, ObjectClass, Vhc};
+use portcheck::geometry::lp::{self, Outcome, Problem};
 use std::collections::{HashSet, VecDeque};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};

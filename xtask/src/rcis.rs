@@ -5,7 +5,7 @@
 //! byte differs, i.e. when a committed set is stale.
 
 use anyhow::{bail, Context, Result};
-use portcheck::rcis::{self, RcisOptions};
+use portcheck::safeset::compute::{self, RcisOptions};
 use portcheck::safeset::{self, SafeSet};
 use std::path::{Path, PathBuf};
 
@@ -57,7 +57,7 @@ pub fn run(args: Args) -> Result<()> {
         "vhc", "class", "iters", "rows", "seconds", "worst_slack"
     );
     for path in vhc_files()? {
-        let file = portcheck::vhc::load(&path)?;
+        let file = portcheck::config::vhc::load(&path)?;
         if !args.only.is_empty() && !args.only.contains(&file.name) {
             continue;
         }
@@ -69,7 +69,7 @@ pub fn run(args: Args) -> Result<()> {
             {
                 continue;
             }
-            let set = rcis::compute(vhc, &RcisOptions::default())?;
+            let set = compute::compute(vhc, &RcisOptions::default())?;
             println!(
                 "{:<6} {:<11} {:>6} {:>6} {:>9.2} {:>12.3e}",
                 vhc.name,

@@ -1,0 +1,396 @@
+//! The geometry of a cell proof, shared by the C checker ([`crate::check`])
+//! and the Rust branch and bound ([`crate::rust::bnb`]): the initial boxes that
+//! cover `S`, the rigorous emptiness test of a box, and the range of
+//! saturated commands that is admissible on the whole of a box intersected
+//! with `S` (rigorous LP bounds on the lifted rows of [`Admissible`]). See
+//! the module docs of [`crate::check`] for why the boxes cover `S` and why
+//! the state-only rows need no check.
+
+use crate::check::harness;
+use crate::config::model::{Model, VT};
+use crate::geometry::admissible::{Admissible, LiftedRow};
+use crate::geometry::lp;
+use crate::safeset::SafeSet;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// Relative bound on the rounding of the lifted rows (each entry is a sum of
+/// at most `2n + 4` double products of model and set coefficients, an error
+/// below `(2n + 6) u` relative to the row's magnitude, i.e. < 1e-14 for
+/// `n <= 11`); 1e-12 leaves a wide margin.
+pub const ROW_REL: f64 = 1e-12;
+
+/// What the LPs say about a cell.
+/// Every saturated command in `[lo, hi]` is admissible on the whole cell;
+/// `binding` are the band rows that some command in `[a_min, a_max]`
+/// violates somewhere in the cell, `points` the LP maximisers (the worst
+/// states of those rows, for the native pre-screen).
+pub struct Requirement {
+    pub lo: f64,
+    pub hi: f64,
+    pub binding: Vec<usize>,
+    pub points: Vec<Vec<f64>>,
+}
+
+/// The ODD box of the state (DESIGN.md section 2).
+pub fn odd_box(model: &Model) -> (Vec<f64>, Vec<f64>) {
+    let v = &model.vhc;
+    let mut lo = vec![v.v_min, v.v_t_min, v.h_min];
+    let mut hi = vec![v.v_max, v.v_t_max, v.h_max];
+    lo.extend(std::iter::repeat_n(v.a_min, v.k));
+    hi.extend(std::iter::repeat_n(v.a_max, v.k));
+    (lo, hi)
+}
+
+/// Interval bound on `max coef.z` over a box, with a rounding guard.
+pub fn box_max(coef: &[f64], lo: &[f64], hi: &[f64]) -> f64 {
+    let mut s = 0.0;
+    let mut mag = 0.0;
+    for ((c, l), h) in coef.iter().zip(lo).zip(hi) {
+        let t = if *c >= 0.0 { c * h } else { c * l };
+        s += t;
+        mag += t.abs();
+    }
+    s + (coef.len() + 2) as f64 * f64::EPSILON * mag + f64::MIN_POSITIVE
+}
+
+pub fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// A safe set with its lifted rows and ODD box, and an LP counter.
+pub struct Geometry<'a> {
+    pub model: &'a Model,
+    pub set: &'a SafeSet,
+    pub adm: Admissible,
+    pub odd_lo: Vec<f64>,
+    pub odd_hi: Vec<f64>,
+    /// LPs solved so far.
+    pub lps: AtomicUsize,
+}
+
+impl<'a> Geometry<'a> {
+    pub fn new(model: &'a Model, set: &'a SafeSet) -> Geometry<'a> {
+        let (odd_lo, odd_hi) = odd_box(model);
+        Geometry {
+            model,
+            set,
+            adm: Admissible::new(model, &set.a, &set.b),
+            odd_lo,
+            odd_hi,
+            lps: AtomicUsize::new(0),
+        }
+    }
+
+    /// `z` is in `S` and in the ODD box.
+    pub fn in_set(&self, z: &[f64]) -> bool {
+        self.set.violation(z).1 <= 0.0
+            && z.iter()
+                .zip(self.odd_lo.iter().zip(&self.odd_hi))
+                .all(|(x, (l, h))| x >= l && x <= h)
+    }
+
+    /// The ODD box tightened to `S` (rigorous bounds), cut at the band borders.
+    pub fn initial_boxes(&self) -> Vec<(usize, Vec<f64>, Vec<f64>)> {
+        let n = self.model.n;
+        let set = &self.set;
+        let (mut lo, mut hi) = (self.odd_lo.clone(), self.odd_hi.clone());
+        for j in 0..n {
+            for sign in [1.0, -1.0] {
+                let mut c = vec![0.0; n];
+                c[j] = sign;
+                self.lps.fetch_add(1, Ordering::Relaxed);
+                if let lp::Outcome::Optimal { dual, .. } = lp::maximize(&c, &set.a, &set.b) {
+                    let ub = lp::upper_bound(&c, &set.a, &set.b, &dual, &self.odd_lo, &self.odd_hi);
+                    if sign > 0.0 {
+                        hi[j] = hi[j].min(ub);
+                    } else {
+                        lo[j] = lo[j].max(-ub);
+                    }
+                }
+            }
+        }
+        let mut cells = Vec::new();
+        for (b, band) in self.adm.bands.iter().enumerate() {
+            let mut l = lo.clone();
+            let mut h = hi.clone();
+            l[VT] = l[VT].max(band.band.v_t_lo);
+            h[VT] = h[VT].min(band.band.v_t_hi);
+            if (0..n).all(|j| l[j] <= h[j]) {
+                cells.push((b, l, h));
+            }
+        }
+        cells
+    }
+
+    /// The box shrunk to rigorous LP bounds of each coordinate over the box
+    /// intersected with `S` (the intersection is unchanged, the box has
+    /// fewer rows of `S` cutting it); the box itself if an LP fails or the
+    /// bounds cross (then [`Geometry::is_empty`] decides).
+    pub fn tighten(&self, lo: &[f64], hi: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let n = self.model.n;
+        let (rows, rhs) = self.cell_rows(lo, hi);
+        let (mut l, mut h) = (lo.to_vec(), hi.to_vec());
+        for j in 0..n {
+            for sign in [1.0, -1.0] {
+                let mut c = vec![0.0; n];
+                c[j] = sign;
+                self.lps.fetch_add(1, Ordering::Relaxed);
+                let lp::Outcome::Optimal { dual, .. } = lp::maximize(&c, &rows, &rhs) else {
+                    return (lo.to_vec(), hi.to_vec());
+                };
+                let ub = lp::upper_bound(&c, &rows, &rhs, &dual, lo, hi);
+                if sign > 0.0 {
+                    h[j] = h[j].min(ub);
+                } else {
+                    l[j] = l[j].max(-ub);
+                }
+            }
+        }
+        if (0..n).all(|j| l[j] <= h[j]) {
+            (l, h)
+        } else {
+            (lo.to_vec(), hi.to_vec())
+        }
+    }
+
+    /// Rigorous: the cell contains no point of `S`. Maximise `t` subject to
+    /// `A z + t <= b` on the box with `t >= -T`; if even the bound is < 0,
+    /// no `z` of the box satisfies `A z <= b`.
+    pub fn is_empty(&self, lo: &[f64], hi: &[f64]) -> bool {
+        let set = &self.set;
+        let n = self.model.n;
+        let big = set
+            .a
+            .iter()
+            .zip(&set.b)
+            .map(|(r, b)| box_max(r, lo, hi) - b)
+            .fold(0.0f64, f64::max)
+            + 1.0;
+        // t <= b_i - A_i z <= b_i - min_box A_i z = b_i + max_box (-A_i) z
+        let t_hi = set
+            .a
+            .iter()
+            .zip(&set.b)
+            .map(|(r, b)| b + box_max(&r.iter().map(|x| -x).collect::<Vec<_>>(), lo, hi))
+            .fold(f64::INFINITY, f64::min);
+        if t_hi < 0.0 {
+            return true;
+        }
+        let mut rows: Vec<Vec<f64>> = set
+            .a
+            .iter()
+            .map(|r| r.iter().copied().chain([1.0]).collect())
+            .collect();
+        let mut rhs = set.b.clone();
+        let mut add = |r: Vec<f64>, v: f64| {
+            rows.push(r);
+            rhs.push(v);
+        };
+        for j in 0..n {
+            let mut e = vec![0.0; n + 1];
+            e[j] = 1.0;
+            add(e.clone(), hi[j]);
+            e[j] = -1.0;
+            add(e, -lo[j]);
+        }
+        let mut e = vec![0.0; n + 1];
+        e[n] = -1.0;
+        add(e, big);
+        let mut obj = vec![0.0; n + 1];
+        obj[n] = 1.0;
+        self.lps.fetch_add(1, Ordering::Relaxed);
+        let lp::Outcome::Optimal { dual, .. } = lp::maximize(&obj, &rows, &rhs) else {
+            return false;
+        };
+        let mut l = lo.to_vec();
+        l.push(-big);
+        let mut h = hi.to_vec();
+        h.push(t_hi.max(-big));
+        lp::upper_bound(&obj, &rows, &rhs, &dual, &l, &h) < 0.0
+    }
+
+    /// The cell's polytope for the LPs: rows of `S` and the box.
+    pub fn cell_rows(&self, lo: &[f64], hi: &[f64]) -> (Vec<Vec<f64>>, Vec<f64>) {
+        let set = &self.set;
+        let n = self.model.n;
+        let mut rows = set.a.clone();
+        let mut rhs = set.b.clone();
+        for j in 0..n {
+            let mut e = vec![0.0; n];
+            e[j] = 1.0;
+            rows.push(e.clone());
+            rhs.push(hi[j]);
+            e[j] = -1.0;
+            rows.push(e);
+            rhs.push(-lo[j]);
+        }
+        (rows, rhs)
+    }
+
+    /// `[lo_req, hi_req]` for the cell (module docs), or `None` when no
+    /// point of `S` is in the cell (rigorous).
+    pub fn requirement(&self, band: usize, lo: &[f64], hi: &[f64]) -> Option<Requirement> {
+        let (a_min, a_max) = (self.adm.a_min, self.adm.a_max);
+        let (mut lo_req, mut hi_req) = (a_min, a_max);
+        let zmax: Vec<f64> = lo
+            .iter()
+            .zip(hi)
+            .map(|(l, h)| l.abs().max(h.abs()))
+            .collect();
+        let mut lp_rows: Option<(Vec<Vec<f64>>, Vec<f64>)> = None;
+        let mut binding = Vec::new();
+        let mut points = Vec::new();
+        for (k, row) in self.adm.bands[band].rows.iter().enumerate() {
+            if row.cmd == 0.0 {
+                continue; // state-only: covered by the safe set's certificate
+            }
+            let margin = self.row_margin(row, &zmax);
+            let bound_of = |u: f64| -> f64 {
+                // cmd > 0: a <= (rhs - u - m)/cmd ; cmd < 0: a >= (u - rhs + m)/(-cmd)
+                if row.cmd > 0.0 {
+                    harness::next_down(harness::next_down((row.rhs - u - margin) / row.cmd))
+                } else {
+                    harness::next_up(harness::next_up((u - row.rhs + margin) / -row.cmd))
+                }
+            };
+            // Binding: some saturated command in [a_min, a_max] violates the row in the cell.
+            let binds = |b: f64| if row.cmd > 0.0 { b < a_max } else { b > a_min };
+            let mut u = box_max(&row.z, lo, hi);
+            if !binds(bound_of(u)) {
+                continue;
+            }
+            // The box alone is not enough: the LP over the cell.
+            let (rows, rhs) = lp_rows.get_or_insert_with(|| self.cell_rows(lo, hi));
+            self.lps.fetch_add(1, Ordering::Relaxed);
+            match lp::maximize(&row.z, rows, rhs) {
+                lp::Outcome::Optimal { dual, x, .. } => {
+                    u = u.min(lp::upper_bound(&row.z, rows, rhs, &dual, lo, hi));
+                    points.push(x);
+                }
+                lp::Outcome::Infeasible if self.is_empty(lo, hi) => return None,
+                _ => {}
+            }
+            let b = bound_of(u);
+            if !binds(b) {
+                continue;
+            }
+            binding.push(k);
+            if row.cmd > 0.0 {
+                hi_req = hi_req.min(b);
+            } else {
+                lo_req = lo_req.max(b);
+            }
+        }
+        // No command fits: unless the cell misses `S` altogether.
+        if lo_req > hi_req && self.is_empty(lo, hi) {
+            return None;
+        }
+        Some(Requirement {
+            lo: lo_req,
+            hi: hi_req,
+            binding,
+            points,
+        })
+    }
+
+    /// Rigorous upper bound on `c.z` over the box ∩ `S` (the box bound if the LP fails).
+    pub fn max_over_cell(&self, c: &[f64], lo: &[f64], hi: &[f64]) -> f64 {
+        let mut u = box_max(c, lo, hi);
+        let (rows, rhs) = self.cell_rows(lo, hi);
+        self.lps.fetch_add(1, Ordering::Relaxed);
+        if let lp::Outcome::Optimal { dual, .. } = lp::maximize(c, &rows, &rhs) {
+            u = u.min(lp::upper_bound(c, &rows, &rhs, &dual, lo, hi));
+        }
+        u
+    }
+
+    /// The widest `[lo_d, hi_d]` such that every saturated command `u` with
+    /// `u - l.z` in it is admissible on the whole cell, for the binding rows
+    /// (rigorous LP bounds, directed rounding; the rest admit any command).
+    /// `l` has one entry per coordinate of the state (zeros where unused).
+    pub fn affine_range(
+        &self,
+        band: usize,
+        lo: &[f64],
+        hi: &[f64],
+        l: &[f64],
+        binding: &[usize],
+    ) -> (f64, f64) {
+        let zmax: Vec<f64> = lo
+            .iter()
+            .zip(hi)
+            .map(|(a, b)| a.abs().max(b.abs()))
+            .collect();
+        let lz: f64 = l.iter().zip(&zmax).map(|(a, b)| a.abs() * b).sum();
+        let umax = self.adm.a_min.abs().max(self.adm.a_max.abs());
+        // Any d of a saturated command lies within these: bounds that never bind.
+        let (mut lo_d, mut hi_d) = (-(umax + lz) * 2.0 - 1.0, (umax + lz) * 2.0 + 1.0);
+        let (rows, rhs) = self.cell_rows(lo, hi);
+        for &k in binding {
+            let row = &self.adm.bands[band].rows[k];
+            // row: coef.z + cmd*u <= rhs with u = d + l.z: (coef + cmd l).z + cmd d <= rhs
+            let cz: Vec<f64> = row.z.iter().zip(l).map(|(a, b)| a + row.cmd * b).collect();
+            let margin = self.row_margin(row, &zmax) + ROW_REL * row.cmd.abs() * lz;
+            let mut u = box_max(&cz, lo, hi);
+            self.lps.fetch_add(1, Ordering::Relaxed);
+            if let lp::Outcome::Optimal { dual, .. } = lp::maximize(&cz, &rows, &rhs) {
+                u = u.min(lp::upper_bound(&cz, &rows, &rhs, &dual, lo, hi));
+            }
+            if row.cmd > 0.0 {
+                hi_d = hi_d.min(harness::next_down(harness::next_down(
+                    (row.rhs - u - margin) / row.cmd,
+                )));
+            } else {
+                lo_d = lo_d.max(harness::next_up(harness::next_up(
+                    (u - row.rhs + margin) / -row.cmd,
+                )));
+            }
+        }
+        (lo_d, hi_d)
+    }
+
+    /// Bound on the rounding of a lifted row (see [`ROW_REL`]) over the box `|z| <= zmax`.
+    pub fn row_margin(&self, row: &LiftedRow, zmax: &[f64]) -> f64 {
+        let amax = self.adm.a_min.abs().max(self.adm.a_max.abs());
+        ROW_REL
+            * (row.rhs.abs()
+                + dot(&row.z.iter().map(|x| x.abs()).collect::<Vec<_>>(), zmax)
+                + row.cmd.abs() * amax)
+    }
+}
+
+/// The outcome of a cell (or of the whole proof), for every engine that
+/// covers the safe set with cells.
+#[derive(Debug, Clone)]
+pub(crate) enum Outcome {
+    Proved,
+    Unsafe(Box<portcheck_results::verdict::Counterexample>),
+    Undecided(String),
+    /// Not looked at because another cell already decided the job.
+    Stopped,
+}
+
+impl Outcome {
+    /// UNSAFE wins over undecided, undecided over stopped, stopped over proved.
+    pub(crate) fn join(self, other: Outcome) -> Outcome {
+        match (self, other) {
+            (u @ Outcome::Unsafe(_), _) | (_, u @ Outcome::Unsafe(_)) => u,
+            (u @ Outcome::Undecided(_), _) | (_, u @ Outcome::Undecided(_)) => u,
+            (Outcome::Stopped, _) | (_, Outcome::Stopped) => Outcome::Stopped,
+            _ => Outcome::Proved,
+        }
+    }
+
+    /// The job's verdict: SAFE only when every cell was proved.
+    pub(crate) fn verdict(self) -> portcheck_results::verdict::Verdict {
+        use portcheck_results::verdict::Verdict;
+        match self {
+            Outcome::Proved => Verdict::Safe,
+            Outcome::Unsafe(cx) => Verdict::Unsafe { counterexample: cx },
+            Outcome::Undecided(reason) => Verdict::Inconclusive { reason },
+            Outcome::Stopped => Verdict::Inconclusive {
+                reason: "the proof was stopped".into(),
+            },
+        }
+    }
+}

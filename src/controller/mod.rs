@@ -1,0 +1,57 @@
+//! A controller under check, as the checking engines see it.
+//!
+//! The front end (crate metadata + the C prototype read with bindgen) turns
+//! a controller crate into a [`CUnit`]: the C sources plus a generated
+//! *adapter* with one uniform signature,
+//!
+//! ```c
+//! double portcheck_command(const double *z);   /* z = [v, v_T, h, a_1..a_k] */
+//! ```
+//!
+//! which fills the controller's own arguments or structs (converting to
+//! `float` where the prototype says so), fixes the parameter combination of
+//! the job, calls the entry point and returns its command as a double. The
+//! engines (CBMC harness, native replay, falsification) only ever call the
+//! adapter, so they do not depend on the controller's calling convention.
+
+pub mod adapter;
+pub mod ident;
+pub mod location;
+pub mod metadata;
+pub mod prototype;
+
+use crate::config::vhc::ObjectClass;
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+/// Name of the adapter function every engine calls.
+pub const ADAPTER_FN: &str = "portcheck_command";
+
+/// One parameter combination of a job (driver inputs and object class).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Params {
+    /// Desired speed [m/s].
+    pub v_d: f64,
+    /// Desired time gap [s].
+    pub t_hd: f64,
+    pub class: ObjectClass,
+    /// Further named parameters of the controller, SI units.
+    #[serde(default)]
+    pub extra: BTreeMap<String, f64>,
+}
+
+/// C code ready for an engine: sources, flags and the adapter.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CUnit {
+    /// Short name for file names and reports (a C identifier).
+    pub name: String,
+    pub sources: Vec<PathBuf>,
+    pub include_dirs: Vec<PathBuf>,
+    /// `-D` defines: name and optional value.
+    pub defines: Vec<(String, Option<String>)>,
+    /// C source of the adapter (includes the controller's header itself).
+    pub adapter: String,
+    /// Whether the controller reads its previous commands `a_1..a_k`
+    /// (otherwise the adapter ignores `z[3..]`).
+    pub reads_previous: bool,
+}

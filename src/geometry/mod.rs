@@ -1,0 +1,8 @@
+//! Geometry: linear programs ([`lp`]), polytopes ([`polytope`]), the
+//! admissible sets of the model ([`admissible`]) and 2-D slices for plots
+//! ([`slice`]).
+
+pub mod admissible;
+pub mod lp;
+pub mod polytope;
+pub mod slice;

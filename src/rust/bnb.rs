@@ -1,0 +1,643 @@
+//! Branch and bound with interval arithmetic: the proof for Rust entry
+//! points generic over the float type ([`crate::rust::driver`]).
+//!
+//! The safe set is covered by the boxes of [`Geometry::initial_boxes`] (one
+//! per band of lead speeds; they cover `S`, see [`crate::check`]). For a box:
+//!
+//! 1. The LPs of [`Geometry::requirement`] give `[lo_req, hi_req]`: every
+//!    saturated command in it keeps `z+` in `S` for every admissible
+//!    `(a_T, w)`, at every state of the box intersected with `S` (the worst
+//!    lead and disturbance are folded into the lifted rows; the `z` part is
+//!    bounded rigorously over box ∩ S). A box that misses `S` is done.
+//! 2. The controller runs on the box in interval arithmetic
+//!    (`portcheck_float::Interval`, outward rounding): `[c_lo, c_hi]`
+//!    encloses the command of the `f64` instantiation at every state of the
+//!    box. If it is finite and `sat([c_lo, c_hi])` lies in
+//!    `[lo_req, hi_req]`, the box is proved.
+//! 3. Otherwise the real `f64` instantiation runs at the LP maximisers, the
+//!    box centre and random states of box ∩ S; a violation there (or a
+//!    panic, a non-finite command) is UNSAFE with its counterexample, which
+//!    is replayed on a fresh driver process before it is reported.
+//! 4. Otherwise the box is bisected along its widest scaled coordinate of
+//!    `(v, v_T, h)`. A comparison that is ambiguous on the box (the
+//!    interval evaluation stopped, `Enclosure::Ambiguous`) also splits it.
+//!    After [`AMBIGUOUS_SPLITS`] such splits, and at the minimum size,
+//!    ambiguous comparisons are enumerated instead (both sides,
+//!    `portcheck_float::interval::Mode::Enumerate`, the union of the paths'
+//!    enclosures): a switching surface of the controller then costs boxes
+//!    around it only down to that depth, not down to the minimum size in
+//!    every direction. A box still undecided at the minimum size makes the
+//!    job INCONCLUSIVE.
+//!
+//! **Affine mode** ([`BnbOptions::affine`], on by default): where the
+//! interval enclosure does not prove the box, the controller also runs in
+//! affine arithmetic (`portcheck_float::Affine`, one noise symbol per
+//! state coordinate it reads): every `f64` command on the box lies in
+//! `l.z + [d_lo, d_hi]`, so the dependency between state and command is
+//! kept. If that band lies inside the actuator range at every state of
+//! box ∩ S (rigorous LP bounds on `l.z`; then saturation is the identity
+//! there; elsewhere only the interval test applies), LPs
+//! give the widest `[lo_d, hi_d]` such that every saturated command `u`
+//! with `u - l.z` in it is admissible on the whole box ∩ S (each binding
+//! lifted row becomes `(coef + cmd l).z + cmd d <= rhs`, bounded rigorously:
+//! [`Geometry::affine_range`], shared with the C checker's affine mode);
+//! `[d_lo, d_hi]` inside it proves the box. A linear law then closes on
+//! large boxes where intervals, which see `l.z` as a range, need many.
+//!
+//! Entry points that declare previous commands (`rust.previous = j`,
+//! docs/metadata.md) get `a_1..a_j` and are split over them like over
+//! `(v, v_T, h)`; the other buffered commands keep their full range in
+//! every box, and the LPs range over the full state. State-only rows of
+//! `S` hold by its certificate (as in the C checker).
+
+use crate::check::cells::{Geometry, Outcome, Requirement};
+use crate::check::falsify::Rng;
+use crate::check::harness;
+use crate::check::replay::{judge, Judgement};
+use crate::check::JobResult;
+use crate::config::model::Model;
+use crate::controller::Params;
+use crate::rust::driver::{Client, Driver, Enclosure, Point};
+use crate::safeset::SafeSet;
+use portcheck_float::Interval;
+use portcheck_results::verdict::{Counterexample, Verdict, Violated};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+/// The reason given for an entry point that only the falsification can run on.
+pub const NO_PROOF_BACKEND: &str = "no proof back-end for this entry point";
+
+#[derive(Debug, Clone)]
+pub struct BnbOptions {
+    pub threads: usize,
+    /// A violation larger than this is real (units of the safe-set rows).
+    pub tol: f64,
+    /// Random states of `S` evaluated before the proof (0: none).
+    pub falsify_samples: usize,
+    /// Smallest box width, relative to the ODD magnitude of each coordinate.
+    pub min_width: f64,
+    /// Give up (INCONCLUSIVE) beyond this many boxes.
+    pub max_cells: usize,
+    /// Per driver request (one controller call or one box).
+    pub timeout: Duration,
+    /// Try the affine enclosure where the interval one does not prove a box.
+    pub affine: bool,
+}
+
+impl Default for BnbOptions {
+    fn default() -> Self {
+        BnbOptions {
+            threads: 1,
+            tol: 1e-9,
+            falsify_samples: 2000,
+            min_width: 1e-4,
+            max_cells: 200_000,
+            timeout: Duration::from_secs(10),
+            affine: true,
+        }
+    }
+}
+
+/// A box on which a comparison is ambiguous is split this many times
+/// (along its widest coordinate) before both sides are run on it.
+const AMBIGUOUS_SPLITS: u32 = 6;
+/// Random states per undecided box for the `f64` screen.
+const SCREEN_POINTS: usize = 4;
+const SCREEN_TRIES: usize = 40;
+
+/// One (Rust controller, VHC and class, parameter combination).
+#[derive(Debug, Clone)]
+pub struct BnbJob {
+    pub driver: Driver,
+    pub model: Model,
+    pub set: SafeSet,
+    pub params: Params,
+}
+
+#[derive(Default)]
+struct Stats {
+    cells: AtomicUsize,
+    empty: AtomicUsize,
+    proved: AtomicUsize,
+    split: AtomicUsize,
+    ambiguous: AtomicUsize,
+    enumerated: AtomicUsize,
+    evaluations: AtomicUsize,
+    enclosures: AtomicUsize,
+    affine_calls: AtomicUsize,
+    proved_affine: AtomicUsize,
+}
+
+struct Engine<'a> {
+    job: &'a BnbJob,
+    opts: &'a BnbOptions,
+    geo: Geometry<'a>,
+    scale: Vec<f64>,
+    /// Coordinates the controller reads: `(v, v_T, h)` and its previous commands.
+    split_dims: Vec<usize>,
+    clients: Mutex<Vec<Client>>,
+    stop: AtomicBool,
+    stats: Stats,
+    progress: &'a (dyn Fn(&str) + Sync),
+}
+
+/// Check one job: falsification, then (generic entry points) the proof.
+pub fn check(job: &BnbJob, opts: &BnbOptions, progress: &(dyn Fn(&str) + Sync)) -> JobResult {
+    let t0 = Instant::now();
+    let result = |verdict: Verdict, e: Option<&Engine>| {
+        let mut notes = Vec::new();
+        let (cells, lps) = match e {
+            Some(e) => {
+                let s = &e.stats;
+                let l = |a: &AtomicUsize| a.load(Ordering::Relaxed);
+                notes.push(format!(
+                    "stats: seconds={:.2} cells={} cells_empty={} cells_proved={} cells_proved_affine={} cells_split={} \
+                     ambiguous={} enumerated_paths={} f64_calls={} interval_calls={} affine_calls={} lps={}",
+                    t0.elapsed().as_secs_f64(),
+                    l(&s.cells),
+                    l(&s.empty),
+                    l(&s.proved),
+                    l(&s.proved_affine),
+                    l(&s.split),
+                    l(&s.ambiguous),
+                    l(&s.enumerated),
+                    l(&s.evaluations),
+                    l(&s.enclosures),
+                    l(&s.affine_calls),
+                    l(&e.geo.lps)
+                ));
+                (l(&s.cells), l(&e.geo.lps))
+            }
+            None => (0, 0),
+        };
+        let _ = lps;
+        JobResult {
+            verdict,
+            seconds: t0.elapsed().as_secs_f64(),
+            cbmc_runs: 0,
+            cells,
+            notes,
+        }
+    };
+    if let Err(reason) = validate(job) {
+        return result(Verdict::Inconclusive { reason }, None);
+    }
+    let e = Engine {
+        job,
+        opts,
+        geo: Geometry::new(&job.model, &job.set),
+        scale: job.model.scale(),
+        split_dims: (0..3 + job.driver.previous).collect(),
+        clients: Mutex::new(Vec::new()),
+        stop: AtomicBool::new(false),
+        stats: Stats::default(),
+        progress,
+    };
+    let verdict = e.run();
+    result(verdict, Some(&e))
+}
+
+fn validate(job: &BnbJob) -> Result<(), String> {
+    let (m, s) = (&job.model, &job.set);
+    if s.dim() != m.n {
+        return Err(format!(
+            "the safe set has {} coordinates, the model of {} has {} (delay k = {})",
+            s.dim(),
+            m.vhc.name,
+            m.n,
+            m.vhc.k
+        ));
+    }
+    if s.vhc != m.vhc.name || s.class != m.vhc.class || s.lead_model != m.vhc.lead_model {
+        return Err(format!(
+            "the safe set is for ({}, {}), the job for ({}, {})",
+            s.vhc, s.class, m.vhc.name, m.vhc.class
+        ));
+    }
+    if !s.certificate.checked {
+        return Err("the safe set has no checked certificate".into());
+    }
+    if job.driver.previous > m.vhc.k {
+        return Err(format!(
+            "`{}` reads a_1..a_{}, but {} has a delay of {} cycle(s)",
+            job.driver.function, job.driver.previous, m.vhc.name, m.vhc.k
+        ));
+    }
+    Ok(())
+}
+
+impl Engine<'_> {
+    fn client<R>(&self, f: impl FnOnce(&mut Client) -> Result<R, String>) -> Result<R, String> {
+        let c = self.clients.lock().unwrap().pop();
+        let mut c = match c {
+            Some(c) => c,
+            None => Client::spawn(&self.job.driver, &self.job.params, self.opts.timeout)?,
+        };
+        let r = f(&mut c);
+        // A client whose request failed may be dead or hung: drop it.
+        if r.is_ok() {
+            self.clients.lock().unwrap().push(c);
+        }
+        r
+    }
+
+    fn command(&self, z: &[f64]) -> Result<Point, String> {
+        self.stats.evaluations.fetch_add(1, Ordering::Relaxed);
+        self.client(|c| c.command(z))
+    }
+
+    fn run(&self) -> Verdict {
+        if let Some(v) = self.falsify() {
+            return v;
+        }
+        if !self.job.driver.generic {
+            return Verdict::Inconclusive {
+                reason: format!(
+                    "{NO_PROOF_BACKEND} (`{}` is not generic over the float type; falsification on {} states of S \
+                     found no counterexample)",
+                    self.job.driver.function, self.opts.falsify_samples
+                ),
+            };
+        }
+        let pool = match rayon::ThreadPoolBuilder::new()
+            .num_threads(self.opts.threads.max(1))
+            .build()
+        {
+            Ok(p) => p,
+            Err(e) => {
+                return Verdict::Inconclusive {
+                    reason: format!("cannot start worker threads: {e}"),
+                }
+            }
+        };
+        let boxes = self.geo.initial_boxes();
+        (self.progress)(&format!("branch and bound: {} initial boxes", boxes.len()));
+        let out = pool.install(|| {
+            use rayon::prelude::*;
+            boxes
+                .into_par_iter()
+                .map(|(band, lo, hi)| self.prove(band, lo, hi, 0))
+                .reduce(|| Outcome::Proved, Outcome::join)
+        });
+        out.verdict()
+    }
+
+    fn falsify(&self) -> Option<Verdict> {
+        if self.opts.falsify_samples == 0 {
+            return None;
+        }
+        let set = &self.job.set;
+        let states = crate::check::falsify::samples(
+            &self.job.model,
+            &set.a,
+            &set.b,
+            self.opts.falsify_samples,
+            0x5eed,
+        );
+        (self.progress)(&format!("falsify: {} states of S", states.len()));
+        for z in &states {
+            let out = match self.screen(z) {
+                (Outcome::Proved, Some(cmd)) => self.cross_check(z, cmd),
+                (out, _) => out,
+            };
+            match out {
+                Outcome::Proved | Outcome::Stopped => {}
+                Outcome::Unsafe(cx) => return Some(Verdict::Unsafe { counterexample: cx }),
+                Outcome::Undecided(reason) => return Some(Verdict::Inconclusive { reason }),
+            }
+        }
+        None
+    }
+
+    /// The proof is about the interval and affine instantiations of the
+    /// entry point; it says something about the shipped `f64` one only if
+    /// they enclose its command. At a state `z` (a degenerate box) they
+    /// must: otherwise the entry point computes differently per float type
+    /// (code that depends on `T` beyond `Float`) or `portcheck_float` has a
+    /// defect. Either way no proof: INCONCLUSIVE.
+    fn cross_check(&self, z: &[f64], cmd: f64) -> Outcome {
+        if !self.job.driver.generic {
+            return Outcome::Proved;
+        }
+        for affine in [false, true] {
+            let e = self.client(|c| {
+                if affine {
+                    c.affine(z, z, false)
+                } else {
+                    c.enclosure(z, z, false)
+                }
+            });
+            let band = match e {
+                Ok(Enclosure::Within { lo, hi, .. }) if lo <= hi => Interval::new(lo, hi),
+                Ok(Enclosure::Linear { l, d_lo, d_hi, .. }) if d_lo <= d_hi => {
+                    let mut s = Interval::new(d_lo, d_hi);
+                    for (a, x) in l.iter().zip(z) {
+                        s = s + Interval::point(*a) * Interval::point(*x);
+                    }
+                    s
+                }
+                // No enclosure at this state (anything, ambiguous, unsupported, ...):
+                // nothing to compare; the proof meets it on its boxes.
+                Ok(_) => continue,
+                Err(e) => return Outcome::Undecided(format!("at z = {z:?}: {e}")),
+            };
+            if !band.may_be_nan() && !(band.lo() <= cmd && cmd <= band.hi()) {
+                return Outcome::Undecided(self.disagreement(z, cmd, band, affine));
+            }
+        }
+        Outcome::Proved
+    }
+
+    fn disagreement(&self, z: &[f64], cmd: f64, band: Interval, affine: bool) -> String {
+        format!(
+            "the {} instantiation of `{}` does not enclose its f64 command {cmd:e} at z = {z:?} (enclosure \
+             [{:e}, {:e}]): a proof would not be about the f64 controller. The entry point must compute the same \
+             for every float type (no code that depends on T beyond the Float trait); otherwise this is a defect of \
+             portcheck_float, please report it",
+            if affine { "affine" } else { "interval" },
+            self.job.driver.function,
+            band.lo(),
+            band.hi()
+        )
+    }
+
+    /// The `f64` instantiation at a state of `S`: `Proved` means admissible
+    /// (or within the tolerance) at this state only; with the command.
+    fn screen(&self, z: &[f64]) -> (Outcome, Option<f64>) {
+        let point = match self.command(z) {
+            Ok(p) => p,
+            Err(e) => return (Outcome::Undecided(format!("at z = {z:?}: {e}")), None),
+        };
+        let out = match point {
+            Point::Command(cmd) => {
+                return match judge(&self.job.model, &self.geo.adm, z, cmd, self.opts.tol) {
+                    Judgement::Violated { violated, a_t, w } => {
+                        (self.confirm(z, cmd, violated, a_t, w), Some(cmd))
+                    }
+                    _ => (Outcome::Proved, Some(cmd)),
+                }
+            }
+            Point::Panic(msg) => self.confirm(
+                z,
+                f64::NAN,
+                Violated::RuntimeError {
+                    property: "rust.panic".into(),
+                    description: msg,
+                },
+                0.0,
+                0.0,
+            ),
+        };
+        (out, None)
+    }
+
+    /// Replay a violation on a fresh driver process: the same answer, or a tool defect.
+    fn confirm(&self, z: &[f64], cmd: f64, violated: Violated, a_t: f64, w: f64) -> Outcome {
+        let again = Client::spawn(&self.job.driver, &self.job.params, self.opts.timeout)
+            .and_then(|mut c| c.command(z));
+        let same = match (&again, &violated) {
+            (Ok(Point::Panic(_)), Violated::RuntimeError { .. }) => true,
+            (Ok(Point::Command(c)), _) => c.to_bits() == cmd.to_bits(),
+            _ => false,
+        };
+        if !same {
+            return Outcome::Undecided(format!(
+                "tool defect: the controller's answer at z = {z:?} did not replay ({cmd:e} / {violated:?}, then {again:?}); \
+                 please report this"
+            ));
+        }
+        Outcome::Unsafe(Box::new(Counterexample {
+            state: z.to_vec(),
+            a_t,
+            w,
+            command: cmd,
+            violated,
+            replayed: true,
+        }))
+    }
+
+    /// `ambiguous`: splits of ancestors forced by an ambiguous comparison.
+    fn prove(&self, band: usize, lo: Vec<f64>, hi: Vec<f64>, ambiguous: u32) -> Outcome {
+        if self.stop.load(Ordering::Relaxed) {
+            return Outcome::Stopped;
+        }
+        let n = self.stats.cells.fetch_add(1, Ordering::Relaxed) + 1;
+        if n % 1000 == 0 {
+            (self.progress)(&format!("branch and bound: {n} boxes"));
+        }
+        let out = self.prove_box(band, lo, hi, ambiguous);
+        if !matches!(out, Outcome::Proved | Outcome::Stopped) {
+            self.stop.store(true, Ordering::Relaxed);
+        }
+        out
+    }
+
+    fn widest(&self, lo: &[f64], hi: &[f64]) -> Option<usize> {
+        let (j, w) = self
+            .split_dims
+            .iter()
+            .map(|&j| (j, (hi[j] - lo[j]) / self.scale[j]))
+            .max_by(|a, b| a.1.total_cmp(&b.1))?;
+        (w > self.opts.min_width).then_some(j)
+    }
+
+    fn prove_box(&self, band: usize, lo: Vec<f64>, hi: Vec<f64>, ambiguous: u32) -> Outcome {
+        let Some(Requirement {
+            lo: lo_req,
+            hi: hi_req,
+            binding,
+            points,
+        }) = self.geo.requirement(band, &lo, &hi)
+        else {
+            self.stats.empty.fetch_add(1, Ordering::Relaxed);
+            return Outcome::Proved;
+        };
+        let split_dim = self.widest(&lo, &hi);
+        self.stats.enclosures.fetch_add(1, Ordering::Relaxed);
+        let enumerate = split_dim.is_none() || ambiguous >= AMBIGUOUS_SPLITS;
+        let mut child_ambiguous = ambiguous;
+        let enclosure = match self.client(|c| c.enclosure(&lo, &hi, enumerate)) {
+            Ok(e) => e,
+            Err(e) => {
+                return Outcome::Undecided(format!("interval evaluation on {lo:?} .. {hi:?}: {e}"))
+            }
+        };
+        let (a_min, a_max) = (self.geo.adm.a_min, self.geo.adm.a_max);
+        // The interval enclosure on the box, to check the f64 screen against.
+        let mut within = None;
+        let mut why = match enclosure {
+            Enclosure::Within { lo: c_lo, hi: c_hi, paths } => {
+                within = Some((c_lo, c_hi));
+                if paths > 1 {
+                    self.stats.enumerated.fetch_add(paths, Ordering::Relaxed);
+                }
+                // Saturation is monotone; a non-finite command is a violation.
+                let (s_lo, s_hi) = (c_lo.clamp(a_min, a_max), c_hi.clamp(a_min, a_max));
+                if c_lo.is_finite() && c_hi.is_finite() && s_lo >= lo_req && s_hi <= hi_req {
+                    self.stats.proved.fetch_add(1, Ordering::Relaxed);
+                    return Outcome::Proved;
+                }
+                format!(
+                    "the command enclosure [{c_lo:e}, {c_hi:e}] (saturated [{s_lo:e}, {s_hi:e}]) is not inside the \
+                     admissible range [{lo_req:e}, {hi_req:e}]"
+                )
+            }
+            Enclosure::Ambiguous(k) => {
+                self.stats.ambiguous.fetch_add(k.max(1), Ordering::Relaxed);
+                child_ambiguous += 1;
+                "a comparison of the controller is ambiguous on the box".to_string()
+            }
+            Enclosure::Unsupported(op) => {
+                return Outcome::Undecided(format!(
+                    "the controller uses {op}, which has no sound interval version in portcheck_float::Interval; \
+                     the proof cannot run (rewrite it with arithmetic, min/max/abs/sqrt and comparisons)"
+                ))
+            }
+            Enclosure::Panic(m) => format!("the interval evaluation panicked: {m}"),
+            Enclosure::NotGeneric => {
+                return Outcome::Undecided(NO_PROOF_BACKEND.into());
+            }
+            Enclosure::Linear { .. } => {
+                return Outcome::Undecided(
+                    "tool defect: the driver answered an interval request with an affine form".into(),
+                )
+            }
+        };
+        if self.opts.affine {
+            match self.affine(band, &lo, &hi, &binding, enumerate) {
+                Ok(()) => {
+                    self.stats.proved_affine.fetch_add(1, Ordering::Relaxed);
+                    return Outcome::Proved;
+                }
+                Err(w) => why = format!("{why}; affine: {w}"),
+            }
+        }
+        // The real f64 instantiation on states of the box.
+        for z in self.box_points(&lo, &hi, points) {
+            // (an LP maximiser may lie a rounding error outside the box)
+            let in_box = (0..z.len()).all(|j| lo[j] <= z[j] && z[j] <= hi[j]);
+            match self.screen(&z) {
+                (Outcome::Proved, Some(cmd)) => match within {
+                    Some((c_lo, c_hi))
+                        if in_box && c_lo <= c_hi && !(c_lo <= cmd && cmd <= c_hi) =>
+                    {
+                        let band = Interval::new(c_lo, c_hi);
+                        return Outcome::Undecided(self.disagreement(&z, cmd, band, false));
+                    }
+                    _ => {}
+                },
+                (Outcome::Proved, None) => {}
+                (other, _) => return other,
+            }
+        }
+        let Some(j) = split_dim else {
+            return Outcome::Undecided(format!(
+                "box (band {band}) {lo:?} .. {hi:?} reached the minimum size undecided: {why}"
+            ));
+        };
+        if self.stats.cells.load(Ordering::Relaxed) >= self.opts.max_cells {
+            return Outcome::Undecided(format!(
+                "more than {} boxes needed; last: {why}",
+                self.opts.max_cells
+            ));
+        }
+        self.stats.split.fetch_add(1, Ordering::Relaxed);
+        let mid = lo[j] + (hi[j] - lo[j]) / 2.0;
+        let (mut hi_a, mut lo_b) = (hi.clone(), lo.clone());
+        hi_a[j] = mid;
+        lo_b[j] = mid;
+        let (x, y) = rayon::join(
+            || self.prove(band, lo, hi_a, child_ambiguous),
+            || self.prove(band, lo_b, hi, child_ambiguous),
+        );
+        x.join(y)
+    }
+
+    /// Affine mode (module docs): `Ok` when the box is proved.
+    fn affine(
+        &self,
+        band: usize,
+        lo: &[f64],
+        hi: &[f64],
+        binding: &[usize],
+        enumerate: bool,
+    ) -> Result<(), String> {
+        self.stats.affine_calls.fetch_add(1, Ordering::Relaxed);
+        let e = self
+            .client(|c| c.affine(lo, hi, enumerate))
+            .map_err(|e| format!("evaluation failed: {e}"))?;
+        let (l_read, d_lo, d_hi) = match e {
+            Enclosure::Linear { l, d_lo, d_hi, .. } => (l, d_lo, d_hi),
+            Enclosure::Ambiguous(_) => return Err("a comparison is ambiguous".into()),
+            other => return Err(format!("{other:?}")),
+        };
+        if !(d_lo.is_finite() && d_hi.is_finite()) || l_read.iter().any(|x| !x.is_finite()) {
+            return Err("no finite affine enclosure".into());
+        }
+        let n = self.job.model.n;
+        let mut l = vec![0.0; n];
+        l[..l_read.len()].copy_from_slice(&l_read);
+        // Saturation is the identity only if the band is in the actuator range
+        // at every state of box ∩ S (rigorous LP bounds on l.z there).
+        let neg: Vec<f64> = l.iter().map(|x| -x).collect();
+        let c_hi = harness::next_up(d_hi + self.geo.max_over_cell(&l, lo, hi));
+        let c_lo = harness::next_down(d_lo - self.geo.max_over_cell(&neg, lo, hi));
+        let (a_min, a_max) = (self.geo.adm.a_min, self.geo.adm.a_max);
+        if !(c_lo >= a_min && c_hi <= a_max) {
+            return Err(format!(
+                "the band [{c_lo:e}, {c_hi:e}] is not inside the actuator range [{a_min:e}, {a_max:e}]"
+            ));
+        }
+        let (lo_d, hi_d) = self.geo.affine_range(band, lo, hi, &l, binding);
+        if d_lo >= lo_d && d_hi <= hi_d {
+            Ok(())
+        } else {
+            Err(format!(
+                "command - l.z in [{d_lo:e}, {d_hi:e}], admissible [{lo_d:e}, {hi_d:e}]"
+            ))
+        }
+    }
+
+    /// States of box ∩ S for the `f64` screen: LP maximisers, centre, random.
+    fn box_points(&self, lo: &[f64], hi: &[f64], mut points: Vec<Vec<f64>>) -> Vec<Vec<f64>> {
+        let centre: Vec<f64> = lo.iter().zip(hi).map(|(l, h)| l + (h - l) / 2.0).collect();
+        // LP maximisers may lie a rounding error outside S: pull them toward the centre.
+        let mut points: Vec<Vec<f64>> = points
+            .drain(..)
+            .filter_map(|x| {
+                [0.0, 1e-9, 1e-6, 1e-3].iter().find_map(|t| {
+                    let z: Vec<f64> = x
+                        .iter()
+                        .zip(&centre)
+                        .map(|(a, c)| a + t * (c - a))
+                        .collect();
+                    self.geo.in_set(&z).then_some(z)
+                })
+            })
+            .collect();
+        if self.geo.in_set(&centre) {
+            points.push(centre);
+        }
+        let seed = lo.iter().fold(0x9e37_79b9_7f4a_7c15u64, |h, x| {
+            (h ^ x.to_bits()).wrapping_mul(0x100_0000_01b3)
+        });
+        let mut rng = Rng::new(seed);
+        let mut found = 0;
+        for _ in 0..SCREEN_TRIES {
+            let z: Vec<f64> = lo
+                .iter()
+                .zip(hi)
+                .map(|(l, h)| l + (h - l) * rng.unit())
+                .collect();
+            if self.geo.in_set(&z) {
+                points.push(z);
+                found += 1;
+                if found == SCREEN_POINTS {
+                    break;
+                }
+            }
+        }
+        points
+    }
+}

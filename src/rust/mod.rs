@@ -1,0 +1,6 @@
+//! Rust controllers: the generated driver crate ([`driver`]), the
+//! branch-and-bound engine over it ([`bnb`]) and the Kani back end ([`kani`]).
+
+pub mod bnb;
+pub mod driver;
+pub mod kani;
