@@ -23,7 +23,7 @@
 use crate::cbmc::Cbmc;
 use crate::config::vhc::ObjectClass;
 use crate::controller::metadata::{self, Controller, MetadataError};
-use crate::report::{Record, Results};
+use crate::results::{Record, Results};
 use crate::run::engine::{Checker, EngineError, EngineOptions};
 use crate::run::plan::{self, Filter, PlanError, Progress};
 use crate::run::session::{self, SessionOptions};

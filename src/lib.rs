@@ -19,6 +19,7 @@ pub mod gate;
 pub mod geometry;
 pub mod network;
 pub mod report;
+pub mod results;
 pub mod run;
 pub mod rust;
 pub mod safeset;

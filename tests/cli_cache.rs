@@ -10,7 +10,7 @@ mod common;
 mod hand;
 mod network_support;
 use common::*;
-use portcheck::report::{Record, Results};
+use portcheck::results::{Record, Results};
 use portcheck::safeset::SafeSet;
 use std::os::unix::fs::PermissionsExt;
 

@@ -13,7 +13,7 @@
 
 mod common;
 use common::*;
-use portcheck::report::Results;
+use portcheck::results::Results;
 
 #[test]
 

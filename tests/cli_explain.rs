@@ -44,7 +44,7 @@ fn explain_prints_and_replays_the_counterexample_of_the_last_run() {
     assert_eq!(out.status.code(), Some(10), "{}", text(&out));
     let last = c.path("target/portcheck/last-results.json");
     let results =
-        portcheck::report::Results::from_json(&std::fs::read_to_string(&last).unwrap()).unwrap();
+        portcheck::results::Results::from_json(&std::fs::read_to_string(&last).unwrap()).unwrap();
     let id = results.jobs[0].id();
     assert!(id.starts_with("acc_hand/hand/car/"), "{id}");
     // The summary names the command for each counterexample.

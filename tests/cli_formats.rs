@@ -6,7 +6,7 @@
 
 mod common;
 use common::*;
-use portcheck::report::Results;
+use portcheck::results::Results;
 use portcheck_results::verdict::Verdict;
 use quick_xml::events::{BytesStart, Event};
 use quick_xml::Reader;

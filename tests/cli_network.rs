@@ -18,7 +18,7 @@ mod network_support;
 use common::*;
 use network_support::*;
 use portcheck::network::Network;
-use portcheck::report::Record;
+use portcheck::results::Record;
 
 fn crate_with(net: &Network, shipped: &Network) -> Crate {
     let c = Crate {

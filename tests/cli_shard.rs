@@ -108,8 +108,8 @@ fn merged_shards_equal_the_unsharded_run() {
         String::from_utf8_lossy(&out.stderr)
     );
     let m =
-        portcheck::report::Results::from_json(&std::fs::read_to_string(&merged).unwrap()).unwrap();
-    let key = |r: &portcheck::report::Results| -> Vec<(String, String, Option<String>)> {
+        portcheck::results::Results::from_json(&std::fs::read_to_string(&merged).unwrap()).unwrap();
+    let key = |r: &portcheck::results::Results| -> Vec<(String, String, Option<String>)> {
         r.jobs
             .iter()
             .map(|j| (j.id(), j.verdict.clone(), j.reason.clone()))

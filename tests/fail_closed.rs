@@ -21,7 +21,7 @@ mod engine;
 use common::failure_modes::observe;
 use common::*;
 use portcheck::config::vhc::{self, ObjectClass};
-use portcheck::report::{Record, Results};
+use portcheck::results::{Record, Results};
 use std::os::unix::fs::PermissionsExt;
 use std::path::{Path, PathBuf};
 use std::process::Output;

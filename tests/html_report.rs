@@ -10,7 +10,7 @@ mod common;
 use portcheck::config::vhc::ObjectClass;
 use portcheck::controller::metadata::{self, Selection};
 use portcheck::geometry::admissible::Admissible;
-use portcheck::report::{Record, Results};
+use portcheck::results::{Record, Results};
 use portcheck::run::plan::{self, Filter};
 use portcheck::safeset::SafeSet;
 use portcheck_results::verdict::{Counterexample, Verdict};

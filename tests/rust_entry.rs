@@ -343,7 +343,7 @@ fn case_study_rust_controller_is_unsafe_on_vhc1_like_c() {
         String::from_utf8_lossy(&out.stderr)
     );
     let r =
-        portcheck::report::Results::from_json(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        portcheck::results::Results::from_json(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let job = &r.jobs[0];
     assert_eq!(
         (
@@ -491,7 +491,7 @@ fn previous_commands_through_cargo_portcheck() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(10), "{err}");
     let r =
-        portcheck::report::Results::from_json(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        portcheck::results::Results::from_json(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let cx = r.jobs[0].counterexample.as_ref().unwrap();
     assert!(cx.replayed && cx.state.len() == 4, "{cx:?}");
     let (v, vt, h, a1) = (cx.state[0], cx.state[1], cx.state[2], cx.state[3]);

@@ -28,7 +28,7 @@ mod engine;
 use common::failure_modes::observe;
 use common::*;
 use portcheck::config::vhc::{self, ObjectClass};
-use portcheck::report::{Record, Results};
+use portcheck::results::{Record, Results};
 use portcheck_results::verdict::Violated;
 
 /// The hand crate checking `entry` on VHC `vhc` (hand or hand5).

@@ -7,7 +7,7 @@ use anyhow::{bail, Context, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use portcheck::config::vhc::ObjectClass;
 use portcheck::controller::metadata::{self, Selection};
-use portcheck::report::{Results, ShardInfo};
+use portcheck::results::{Results, ShardInfo};
 use portcheck::run::engine::EngineOptions;
 use portcheck::run::plan::{self, Engine, Filter, Progress};
 use portcheck::run::session::{self, SessionOptions};

@@ -11,7 +11,7 @@
 
 use crate::check::replay::{judge, Judgement, Replay, Stop};
 use crate::geometry::admissible::Admissible;
-use crate::report::{describe, Record, Results};
+use crate::results::{describe, Record, Results};
 use crate::run::plan::Planned;
 use portcheck_results::verdict::{Counterexample, Violated};
 use std::fmt::Write;

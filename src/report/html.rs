@@ -21,7 +21,7 @@ use crate::config::model::{Model, H, V, VT};
 use crate::config::vhc::ObjectClass;
 use crate::geometry::slice::{slice, Slice};
 use crate::report::trajectory::Trajectory;
-use crate::report::{describe, Results};
+use crate::results::{describe, Results};
 use crate::safeset::SafeSet;
 use plotters::coord::Shift;
 use plotters::prelude::*;

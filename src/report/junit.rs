@@ -7,7 +7,7 @@
 //! reason: it is not a pass (nothing was proved), and `skipped` would show
 //! green in most CI front ends.
 
-use crate::report::{describe, Record, Results};
+use crate::results::{describe, Record, Results};
 use portcheck_results::verdict::Violated;
 use quick_xml::events::{BytesDecl, BytesText, Event};
 use quick_xml::Writer;

@@ -11,7 +11,7 @@
 //! below it.
 
 use crate::report::junit::violated;
-use crate::report::{describe, Record, Results};
+use crate::results::{describe, Record, Results};
 use portcheck_results::verdict::Violated;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
@@ -234,7 +234,7 @@ pub fn render(results: &Results, root: &Path) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::report::tests::{cex, record};
+    use crate::results::tests::{cex, record};
     use portcheck_results::verdict::Verdict;
 
     #[test]

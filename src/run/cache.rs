@@ -64,6 +64,10 @@ pub const ENGINE: &[(&str, &str)] = &[
         include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/src/check/replay.rs")),
     ),
     (
+        "src/codegen/c_lit.rs",
+        include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/src/codegen/c_lit.rs")),
+    ),
+    (
         "src/codegen/mod.rs",
         include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/src/codegen/mod.rs")),
     ),
@@ -84,6 +88,13 @@ pub const ENGINE: &[(&str, &str)] = &[
         include_str!(concat!(
             env!("CARGO_MANIFEST_DIR"),
             "/src/controller/adapter.rs"
+        )),
+    ),
+    (
+        "src/controller/ident.rs",
+        include_str!(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/src/controller/ident.rs"
         )),
     ),
     (
@@ -621,10 +632,12 @@ mod tests {
             "src/lib.rs",
             "src/report/explain.rs",
             "src/report/html.rs",
+            "src/report/human.rs",
             "src/report/junit.rs",
             "src/report/mod.rs",
             "src/report/sarif.rs",
             "src/report/trajectory.rs",
+            "src/results.rs",
             "src/run/cache.rs",
             "src/run/session.rs",
             "src/run/shard.rs",

@@ -11,7 +11,7 @@ use crate::config::vhc::{self, ObjectClass, Vhc};
 use crate::controller::metadata::Controller;
 use crate::controller::{adapter, prototype};
 use crate::controller::{CUnit, Params};
-use crate::report::Record;
+use crate::results::Record;
 use crate::safeset::{self, SafeSet};
 use portcheck_results::verdict::Verdict;
 use rayon::prelude::*;
@@ -62,7 +62,7 @@ pub struct Planned {
 impl Planned {
     /// Stable identity of the job (`report::job_id`), for shards and merging.
     pub fn id(&self) -> String {
-        crate::report::job_id(
+        crate::results::job_id(
             &self.controller,
             &self.vhc.name,
             self.vhc.class,

@@ -4,7 +4,7 @@
 //! `cargo portcheck check` and the build-time gate ([`crate::gate`]) share it.
 
 use crate::controller::metadata::Controller;
-use crate::report::Record;
+use crate::results::Record;
 use crate::run::cache::Cache;
 use crate::run::engine::Checker;
 use crate::run::plan::{self, Engine, Planned, Progress};

@@ -1,13 +1,13 @@
 //! Fleet scale: a deterministic share of the planned jobs per machine
 //! (`--shard I/N`), and merging the shards' JSON results into one.
 //!
-//! Assignment: the job ids ([`crate::report::job_id`]) are sorted by their
+//! Assignment: the job ids ([`crate::results::job_id`]) are sorted by their
 //! SHA-256 (ties by id) and dealt round-robin, the job of rank `r` going to
 //! shard `r mod N + 1`. So the shards partition the planned jobs whatever
 //! order they were planned in, their sizes differ by at most one, and every
 //! machine computes the same assignment from the same crate and filters.
 
-use crate::report::{Results, ShardInfo};
+use crate::results::{Results, ShardInfo};
 use sha2::{Digest, Sha256};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -252,7 +252,7 @@ pub fn merge(inputs: &[Input]) -> Result<(Results, Vec<String>), MergeError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::report::Record;
+    use crate::results::Record;
 
     #[test]
     fn shards_partition_and_balance_independently_of_order() {
@@ -291,7 +291,7 @@ mod tests {
 
     /// The results of shard `index`/`count` of the plan with these desired speeds.
     fn shard_file(v_ds: &[f64], index: usize, count: usize) -> Input {
-        use crate::report::tests::record;
+        use crate::results::tests::record;
         let recs: Vec<Record> = v_ds
             .iter()
             .enumerate()

@@ -273,7 +273,7 @@ pub fn check_json(
     extra: &[&str],
     env: &[(&str, &str)],
     code: i32,
-) -> portcheck::report::Results {
+) -> portcheck::results::Results {
     let json = c.path("results.json");
     let _ = std::fs::remove_file(&json);
     let mut args = vec![
@@ -295,5 +295,5 @@ pub fn check_json(
         String::from_utf8_lossy(&out.stderr),
         String::from_utf8_lossy(&out.stdout)
     );
-    portcheck::report::Results::from_json(&std::fs::read_to_string(&json).unwrap()).unwrap()
+    portcheck::results::Results::from_json(&std::fs::read_to_string(&json).unwrap()).unwrap()
 }

@@ -245,7 +245,7 @@ fn load(a: Args) -> Result<()> {
     let cpu = cpu1 - cpu0;
     let text =
         std::fs::read_to_string(&report).with_context(|| format!("no report (exit {status})"))?;
-    let r = portcheck::report::Results::from_json(&text).map_err(anyhow::Error::msg)?;
+    let r = portcheck::results::Results::from_json(&text).map_err(anyhow::Error::msg)?;
     let count = |v: &str| r.jobs.iter().filter(|j| j.verdict == v).count();
     println!("| jobs | entry | verdicts (SAFE/UNSAFE/INCONCLUSIVE) | exit | wall s | CPU s | CPU / (wall x cores) | samples >= 1.5 cores busy | peak RSS of the tree | largest process |");
     println!("|---|---|---|---|---|---|---|---|---|---|");

@@ -10,7 +10,7 @@
 use crate::rcis::{root, vhc_files};
 use anyhow::{bail, Context, Result};
 use portcheck::config::vhc::ObjectClass;
-use portcheck::report::Results;
+use portcheck::results::Results;
 use portcheck::safeset::{self, SafeSet};
 use std::fmt::Write as _;
 use std::path::Path;
