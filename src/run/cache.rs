@@ -626,6 +626,8 @@ mod tests {
         const NOT_VERDICT: &[&str] = &[
             "src/cli/mod.rs",
             "src/controller/location.rs",
+            "src/controller/metadata/tests.rs",
+            "src/controller/prototype/tests.rs",
             "src/gate.rs",
             "src/geometry/polytope.rs",
             "src/geometry/slice.rs",
