@@ -267,7 +267,7 @@ fn cbmc_table(root: &Path) {
 /// `--step2`: the three steps on the committed network crates and certified
 /// sets, with the CBMC code-level step (reduced network), time per step.
 fn step2_table(root: &Path) {
-    use portcheck::network::verify::{cbmc_code_check, three_step, NetworkCrate};
+    use portcheck::network::three_step::{cbmc_code_check, three_step, NetworkCrate};
     let cbmc = portcheck::cbmc::Cbmc::locate().expect("CBMC (set PORTCHECK_CBMC)");
     println!("| crate | VHC | step 1 s | step 2 s (CBMC, reduced) | step 3 s | verdict |");
     println!("|---|---|---|---|---|---|");

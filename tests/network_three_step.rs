@@ -7,7 +7,8 @@ mod network_support;
 use network_support::*;
 use portcheck::config::model::Model;
 use portcheck::network::deploy;
-use portcheck::network::verify::{three_step, NetVerifyOptions, ThreeStep};
+use portcheck::network::three_step::{three_step, ThreeStep};
+use portcheck::network::verify::NetVerifyOptions;
 use portcheck::network::Network;
 use portcheck_results::verdict::{Verdict, Violated};
 use std::path::Path;
@@ -130,7 +131,7 @@ fn unsafe_network_is_replayed_natively() {
 
 #[test]
 fn network_crates_load_for_the_three_step_check() {
-    use portcheck::network::verify::NetworkCrate;
+    use portcheck::network::three_step::NetworkCrate;
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let c = NetworkCrate::load(&root.join("examples/arch-comp-acc/Cargo.toml")).unwrap();
     assert_eq!(c.entry, "arch_comp_acc_command");
@@ -145,7 +146,7 @@ fn network_crates_load_for_the_three_step_check() {
 /// stand-in for the set: only step 1 is asserted here).
 #[test]
 fn committed_network_crates_pass_integration_on_vhc1() {
-    use portcheck::network::verify::{representative_states, NetworkCrate};
+    use portcheck::network::three_step::{representative_states, NetworkCrate};
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let file = portcheck::config::vhc::load(&root.join("vhc/vhc1.toml")).unwrap();
     let car = file
@@ -194,7 +195,7 @@ fn committed_network_crates_pass_integration_on_vhc1() {
 /// S in an independent one-step evaluation.
 #[test]
 fn arch_comp_network_on_certified_sets_is_consistent() {
-    use portcheck::network::verify::NetworkCrate;
+    use portcheck::network::three_step::NetworkCrate;
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let c = NetworkCrate::load(&root.join("examples/arch-comp-acc/Cargo.toml")).unwrap();
     let p = portcheck::controller::Params {
@@ -249,7 +250,7 @@ fn arch_comp_network_on_certified_sets_is_consistent() {
 /// weights header lies about the sizes (out-of-bounds reads) is not.
 #[test]
 fn code_level_step_runs_cbmc_on_the_deployment_code() {
-    use portcheck::network::verify::cbmc_code_check;
+    use portcheck::network::three_step::cbmc_code_check;
     let Ok(cbmc) = portcheck::cbmc::Cbmc::locate() else {
         panic!("CBMC not found: run .ci/install-cbmc.sh or set PORTCHECK_CBMC");
     };

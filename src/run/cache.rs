@@ -149,10 +149,24 @@ pub const ENGINE: &[(&str, &str)] = &[
         include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/src/network/onnx.rs")),
     ),
     (
-        "src/network/verify.rs",
+        "src/network/three_step.rs",
         include_str!(concat!(
             env!("CARGO_MANIFEST_DIR"),
-            "/src/network/verify.rs"
+            "/src/network/three_step.rs"
+        )),
+    ),
+    (
+        "src/network/verify/explore.rs",
+        include_str!(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/src/network/verify/explore.rs"
+        )),
+    ),
+    (
+        "src/network/verify/mod.rs",
+        include_str!(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/src/network/verify/mod.rs"
         )),
     ),
     (
@@ -433,7 +447,7 @@ pub fn included(u: &crate::controller::CUnit) -> Option<Vec<PathBuf>> {
 /// name and every file of the deployment code's directory (step 1 compiles
 /// it with that directory on the include path; step 2 copies `<entry>.c/.h`).
 fn network(h: &mut Sha256, manifest: &Path) -> Option<()> {
-    let c = crate::network::verify::NetworkCrate::load(manifest).ok()?;
+    let c = crate::network::three_step::NetworkCrate::load(manifest).ok()?;
     let m = &c.meta;
     field(h, "network-entry", c.entry.as_bytes());
     field(h, "network-format", format!("{:?}", m.format).as_bytes());

@@ -183,7 +183,8 @@ impl Checker {
     /// The three-step network check (integration, CBMC on the deployment
     /// code with the reduced network, the exact verifier): SAFE only if all three are.
     fn run_network(&self, job: &Planned, manifest: &std::path::Path, timeout: Duration) -> Outcome {
-        use crate::network::verify::{cbmc_code_check, three_step, NetVerifyOptions, NetworkCrate};
+        use crate::network::three_step::{cbmc_code_check, three_step, NetworkCrate};
+        use crate::network::verify::NetVerifyOptions;
         let t0 = std::time::Instant::now();
         let net = match NetworkCrate::load(manifest) {
             Ok(n) => n,
@@ -214,7 +215,7 @@ impl Checker {
             &net.job(&job.model, &job.set, &job.params, &job.work_dir, opts),
             Some(&engine),
         );
-        let step = |name: &str, s: &crate::network::verify::StepOutcome| {
+        let step = |name: &str, s: &crate::network::three_step::StepOutcome| {
             format!(
                 "{name}: {} in {:.2} s {}",
                 s.verdict.label(),

@@ -101,9 +101,8 @@ pub fn run() -> Result<()> {
     }
     let cbmc = portcheck::cbmc::Cbmc::locate()?;
     for (c, v_d, t_hd) in NETWORKS {
-        use portcheck::network::verify::{
-            cbmc_code_check, three_step, NetVerifyOptions, NetworkCrate,
-        };
+        use portcheck::network::three_step::{cbmc_code_check, three_step, NetworkCrate};
+        use portcheck::network::verify::NetVerifyOptions;
         let net = NetworkCrate::load(&root.join("examples").join(c).join("Cargo.toml"))?;
         let params = portcheck::controller::Params {
             v_d,
