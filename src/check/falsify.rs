@@ -9,11 +9,14 @@
 //! violation at a state of `S`. Nothing found proves nothing: the proof is
 //! [`crate::check`].
 
+use crate::check::cells::Outcome;
 use crate::check::replay::{judge, Judgement, Replay, ReplayError, Stop};
 use crate::config::model::{Model, VT};
 use crate::geometry::admissible::Admissible;
 use crate::geometry::lp;
-use std::time::Duration;
+use portcheck_results::verdict::Verdict;
+use std::sync::atomic::Ordering;
+use std::time::{Duration, Instant};
 
 /// A small deterministic generator (SplitMix64): reproducible samples.
 #[derive(Debug, Clone)]
@@ -251,6 +254,94 @@ pub fn search(
             state: states[at].clone(),
         }),
     })
+}
+
+/// Falsification as the first stage of [`super::check`].
+impl<'a> super::Engine<'a> {
+    pub(super) fn falsify(&self) -> Option<Verdict> {
+        if self.opts.falsify_samples == 0 {
+            return None;
+        }
+        let t = Instant::now();
+        let set = &self.job.set;
+        let states = crate::check::falsify::samples(
+            self.model(),
+            &set.a,
+            &set.b,
+            self.opts.falsify_samples,
+            0x5eed,
+        );
+        self.stats
+            .falsify_states
+            .store(states.len(), Ordering::Relaxed);
+        (self.progress)(&format!("falsify: {} states of S", states.len()));
+        // The whole batch may take a while for a slow controller: one timeout per 1000 states.
+        let budget = self.opts.timeout * (1 + states.len() as u32 / 1000);
+        let found = crate::check::falsify::search(
+            self.model(),
+            &self.geo.adm,
+            &self.replay,
+            &states,
+            self.opts.tol,
+            budget,
+        );
+        // Nothing wrong with the plain build: the same states under the
+        // sanitizers and FP traps find run-time errors natively in seconds.
+        let found = match found {
+            Ok(None) => match self.checked_replay() {
+                Ok(checked) => crate::check::falsify::search(
+                    self.model(),
+                    &self.geo.adm,
+                    checked,
+                    &states,
+                    self.opts.tol,
+                    budget * 4,
+                ),
+                Err(e) => {
+                    self.note(format!("falsify: no sanitizing replay ({e})"));
+                    Ok(None)
+                }
+            },
+            other => other,
+        };
+        *self.stats.falsify_seconds.lock().unwrap() = t.elapsed().as_secs_f64();
+        let finding = match found {
+            Ok(f) => f?,
+            Err(e) => {
+                return Some(Verdict::Inconclusive {
+                    reason: format!("native replay failed: {e}"),
+                })
+            }
+        };
+        self.note(format!("falsify: found {finding:?}"));
+        Some(match finding {
+            crate::check::falsify::Finding::Violation {
+                state,
+                command,
+                judgement,
+            } => match self.confirm_violation(&state, command, judgement) {
+                Outcome::Unsafe(cx) => Verdict::Unsafe { counterexample: cx },
+                Outcome::Undecided(r) => Verdict::Inconclusive { reason: r },
+                Outcome::Proved | Outcome::Stopped => unreachable!("a confirmation never proves"),
+            },
+            crate::check::falsify::Finding::Crash { state, message } => {
+                match self.confirm_runtime(&state, Some(&message)) {
+                    Outcome::Unsafe(cx) => Verdict::Unsafe { counterexample: cx },
+                    Outcome::Undecided(r) => Verdict::Inconclusive { reason: r },
+                    Outcome::Proved | Outcome::Stopped => unreachable!(),
+                }
+            }
+            crate::check::falsify::Finding::Hang { state } => {
+                match self.confirm_runtime(&state, None) {
+                    Outcome::Unsafe(cx) => Verdict::Unsafe { counterexample: cx },
+                    Outcome::Undecided(r) => Verdict::Inconclusive { reason: r },
+                    Outcome::Proved | Outcome::Stopped => unreachable!(),
+                }
+            }
+        })
+    }
+
+    // ---- supervised controllers -------------------------------------------------
 }
 
 #[cfg(test)]

@@ -48,6 +48,17 @@ pub const ENGINE: &[(&str, &str)] = &[
         include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/src/check/cells.rs")),
     ),
     (
+        "src/check/confirm.rs",
+        include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/src/check/confirm.rs")),
+    ),
+    (
+        "src/check/contract.rs",
+        include_str!(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/src/check/contract.rs"
+        )),
+    ),
+    (
         "src/check/falsify.rs",
         include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/src/check/falsify.rs")),
     ),
@@ -58,6 +69,14 @@ pub const ENGINE: &[(&str, &str)] = &[
     (
         "src/check/mod.rs",
         include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/src/check/mod.rs")),
+    ),
+    (
+        "src/check/prove.rs",
+        include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/src/check/prove.rs")),
+    ),
+    (
+        "src/check/refute.rs",
+        include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/src/check/refute.rs")),
     ),
     (
         "src/check/replay.rs",

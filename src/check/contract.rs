@@ -1,0 +1,72 @@
+//! The modular check of a supervised controller: the supervisor contract
+//! proved on the controller alone.
+
+use super::*;
+
+impl<'a> Engine<'a> {
+    /// The modular proof of a controller that wraps a generated supervisor:
+    /// the supervisor's contract holds by construction (it is byte-identical
+    /// to the generator's output for this certified set), so it remains to
+    /// prove, on a box containing `S`, that the controller returns the
+    /// filter's result at the current state, with every run-time check of its
+    /// own code on. One CBMC run; any failure is INCONCLUSIVE (the contract
+    /// does not apply), and real violations are found by the falsification
+    /// that ran before, with the real supervisor compiled in.
+    pub(super) fn contract(&self, c: &crate::supervisor::Contract) -> Verdict {
+        let boxes = self.geo.initial_boxes();
+        let n = self.model().n;
+        let (mut lo, mut hi) = (vec![f64::INFINITY; n], vec![f64::NEG_INFINITY; n]);
+        for (_, l, h) in &boxes {
+            for j in 0..n {
+                lo[j] = lo[j].min(l[j]);
+                hi[j] = hi[j].max(h[j]);
+            }
+        }
+        if boxes.is_empty() {
+            return Verdict::Inconclusive {
+                reason: "the safe set meets no lead-speed band".into(),
+            };
+        }
+        let v = &self.model().vhc;
+        let text = harness::contract(
+            &self.meta,
+            &v.state_names(),
+            &lo,
+            &hi,
+            (v.a_min, v.a_max),
+            c,
+        );
+        let path = self.dir.join("contract.c");
+        if let Err(e) = std::fs::write(&path, text) {
+            return Verdict::Inconclusive {
+                reason: format!("{}: {e}", path.display()),
+            };
+        }
+        (self.progress)(&format!(
+            "proof: modular, through the contract of {}",
+            c.prefix
+        ));
+        let out = self.cbmc_with(&path, Some(&c.file));
+        if out.proved() {
+            return Verdict::Safe;
+        }
+        let why = match out.failures().first() {
+            Some(p) => format!("{} ({})", p.description, p.id),
+            None => out
+                .problem()
+                .unwrap_or_else(|| "CBMC neither proved nor refuted".into()),
+        };
+        Verdict::Inconclusive {
+            reason: format!(
+                "the modular proof through the supervisor {} does not go through: {why} [{}]; the controller must \
+                 call {}_filter once with the current state (its previous commands included) and return its result \
+                 unmodified",
+                c.prefix,
+                path.display(),
+                c.prefix
+            ),
+        }
+    }
+
+    // ---- CBMC -----------------------------------------------------------------
+}
