@@ -15,7 +15,8 @@
 //! Plain Rust: splitmix64 seed, He initialisation, Adam, fixed-order
 //! mini-batches, one thread: the weights file is reproducible byte for byte.
 
-use crate::mpc::{workspace_root, Design, Explicit, Rng};
+use crate::mpc::regions::Rng;
+use crate::mpc::{workspace_root, Design, Explicit};
 use anyhow::{bail, Context, Result};
 use serde_json::json;
 use std::fmt::Write as _;
