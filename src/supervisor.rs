@@ -46,7 +46,7 @@
 //! keeps half the certified margin (about 2e-6 m/s^2 of command on vhc1),
 //! three orders above the inward margin. Before the sets carried a robustness
 //! margin (session 3) both did, at corners of `S` found by the checker's
-//! falsifier (tests/supervisor_proof.rs keeps those states as tests).
+//! falsifier (tests/integration/supervisor_proof.rs keeps those states as tests).
 
 use crate::codegen::c_lit::hexf;
 use crate::config::model::{Model, VT};

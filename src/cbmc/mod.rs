@@ -687,7 +687,7 @@ fn parse_assignment(step: &serde_json::Value) -> Option<Assignment> {
 
 /// The [`RunOutcome`] of a CBMC process that ended with exit `code` (or was
 /// killed by `signal` when `code` is `None`) and printed `stdout`/`stderr`:
-/// the output parser on its own, for the fuzz tests (tests/bad_input.rs).
+/// the output parser on its own, for the fuzz tests (tests/integration/bad_input.rs).
 pub fn parse_run(code: Option<i32>, signal: i32, stdout: &[u8], stderr: &[u8]) -> RunOutcome {
     let kind = code.map_or(ExitKind::Signal(signal), ExitKind::Code);
     interpret(kind, stdout, stderr, 0.0)

@@ -57,7 +57,7 @@
 //! job is INCONCLUSIVE.
 //!
 //! Measured (CBMC 6.6, MiniSat, 2 cores shared with other work) on the
-//! hand-made 3-D 6-row set of `tests/engine_verdicts.rs`, before the
+//! hand-made 3-D 6-row set of `tests/integration/engine_verdicts.rs`, before the
 //! powers-of-two `l` and the box-alone harness: range mode alone
 //! needed 75 cells / 68 CBMC runs (78 s wall); row mode on the whole set 1
 //! run (13-26 s); affine mode 1 run (13-20 s). On one harness: all checks

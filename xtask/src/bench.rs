@@ -66,11 +66,11 @@ pub struct Args {
 }
 
 /// The set S of tests/fixtures/engine/common.rs (invariant by hand, see
-/// tests/soundness.rs), stamped with the VHC's parameters as a file needs.
+/// tests/integration/soundness.rs), stamped with the VHC's parameters as a file needs.
 fn hand_set(v: &portcheck::config::vhc::Vhc) -> SafeSet {
     let mut s = crate::common::set(v);
     s.certificate.method =
-        "invariant by hand (tests/soundness.rs); re-certified when planned".into();
+        "invariant by hand (tests/integration/soundness.rs); re-certified when planned".into();
     s.params = v
         .params()
         .into_iter()
@@ -339,8 +339,8 @@ fn case_study_cases(root: &Path) -> Result<Vec<Case>> {
 }
 
 /// Controllers that are SAFE by construction on the hand-made sets of the
-/// engine tests (the arguments are in tests/engine_verdicts.rs and
-/// tests/soundness.rs).
+/// engine tests (the arguments are in tests/integration/engine_verdicts.rs and
+/// tests/integration/soundness.rs).
 fn known_answer_cases() -> Vec<Case> {
     use crate::common;
     let params = Params {

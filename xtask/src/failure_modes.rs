@@ -1,5 +1,5 @@
 //! `cargo xtask failure-modes [--check]`: the table of docs/failure-modes.md
-//! from the rows the tests observed (tests/common/failure_modes.rs writes one
+//! from the rows the tests observed (tests/integration/common/failure_modes.rs writes one
 //! file per row to target/tmp/failure-modes/).
 //!
 //! Every row is also checked by the test that observes it, so a stale row
@@ -32,7 +32,7 @@ pub fn run(a: Args) -> Result<()> {
     let mut observed = BTreeMap::new();
     for e in std::fs::read_dir(&dir).with_context(|| {
         format!(
-            "{}: no observed rows; run `PORTCHECK_BLESS=1 cargo test --test fail_closed --test bad_input --test soundness` first",
+            "{}: no observed rows; run `PORTCHECK_BLESS=1 cargo test --test integration -- fail_closed:: bad_input:: soundness::` first",
             dir.display()
         )
     })? {
@@ -94,7 +94,7 @@ pub fn run(a: Args) -> Result<()> {
             return Ok(());
         }
         bail!(
-            "{} is stale:\n{}\nrefresh: PORTCHECK_BLESS=1 cargo test --test fail_closed --test bad_input --test soundness; cargo xtask failure-modes",
+            "{} is stale:\n{}\nrefresh: PORTCHECK_BLESS=1 cargo test --test integration -- fail_closed:: bad_input:: soundness::; cargo xtask failure-modes",
             doc_path.display(),
             problems.join("\n")
         );

@@ -38,7 +38,7 @@ mod tests {
     #[test]
     fn outside_the_set_it_brakes_hardest() {
         // 30 m/s towards a lead at 10 m/s, 40 m ahead: outside every car set
-        // (tests/safeset.rs), so the filter falls back to a_min of vhc3.
+        // (tests/integration/safeset.rs), so the filter falls back to a_min of vhc3.
         let a = acc_supervised_k2_step(30.0, 10.0, 40.0, 130.0 / 3.6, 1.8, 0.0, 0.0);
         assert_eq!(a, -4.0);
     }

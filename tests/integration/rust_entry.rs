@@ -1,10 +1,9 @@
 //! Rust entry points: the generated driver, the interval branch and bound,
 //! and falsification-only entry points, on controllers whose answer is known
 //! by construction (tests/fixtures/rust-ctl/src/lib.rs, the hand-made set of
-//! tests/fixtures/engine; argument in tests/engine_verdicts.rs).
+//! tests/fixtures/engine; argument in tests/integration/engine_verdicts.rs).
 
-#[path = "fixtures/engine/common.rs"]
-mod common;
+use crate::engine as common;
 
 use portcheck::check::JobResult;
 use portcheck::config::model::Model;

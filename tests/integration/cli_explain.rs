@@ -8,9 +8,8 @@
 //! Once the C source is changed to the safe controller the same
 //! counterexample no longer replays: exit 1, never a silent pass.
 
-mod common;
-#[path = "fixtures/engine/common.rs"]
-mod engine;
+use crate::common;
+use crate::engine;
 
 use common::*;
 use portcheck::config::vhc::{self, ObjectClass};

@@ -4,16 +4,16 @@
 //! exact verifier) and the JSON report carries the combined verdict, the
 //! counterexample and a note per step.
 //!
-//! Known answers by construction (the argument is in tests/network_verify.rs,
-//! the set and the networks in tests/network_support): the network equal to
+//! Known answers by construction (the argument is in tests/integration/network_verify.rs,
+//! the set and the networks in tests/integration/network_support): the network equal to
 //! the contracting affine law `u = -kappa (v - v_T)` keeps the set (SAFE, exit
 //! 0); the expanding law `u = +kappa (v - v_T)` leaves it at `|v - v_T| = D`
 //! (UNSAFE, exit 10, replayed by the crate's C); deployment code generated from
 //! other weights than the weight file fails step 1 (UNSAFE at the state that
 //! shows the difference).
 
-mod common;
-mod network_support;
+use crate::common;
+use crate::network_support;
 
 use common::*;
 use network_support::*;

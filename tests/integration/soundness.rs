@@ -21,9 +21,8 @@
 //! and make a wild raw command safe; both are here. The controllers are in
 //! tests/fixtures/acc-hand/c/hand.c, each with its argument.
 
-mod common;
-#[path = "fixtures/engine/common.rs"]
-mod engine;
+use crate::common;
+use crate::engine;
 
 use common::failure_modes::observe;
 use common::*;

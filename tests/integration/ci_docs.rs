@@ -8,9 +8,8 @@
 //! natively), so 2 of the 4 shards are empty. The merged gate must give the
 //! unsharded run's exit status.
 
-mod common;
-#[path = "fixtures/engine/common.rs"]
-mod engine;
+use crate::common;
+use crate::engine;
 
 use common::*;
 use portcheck::config::vhc::{self, ObjectClass};

@@ -13,9 +13,8 @@
 //! reused by later runs of this test: only the first one compiles portcheck
 //! as a build-dependency.
 
-mod common;
-#[path = "fixtures/engine/common.rs"]
-mod engine;
+use crate::common;
+use crate::engine;
 
 use common::*;
 use portcheck::config::vhc::{self, ObjectClass};

@@ -5,10 +5,9 @@
 //! Network jobs too: a second run answers from the cache without CBMC or
 //! the three steps; a changed weight file or reduced weight file re-runs.
 
-mod common;
-#[path = "fixtures/engine/common.rs"]
-mod hand;
-mod network_support;
+use crate::common;
+use crate::engine as hand;
+use crate::network_support;
 use common::*;
 use portcheck::results::{Record, Results};
 use portcheck::safeset::SafeSet;

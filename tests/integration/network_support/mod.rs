@@ -1,5 +1,5 @@
 //! Shared by the network tests: the safe set built by reasoning (see
-//! tests/network_verify.rs for the argument) and small networks on it.
+//! tests/integration/network_verify.rs for the argument) and small networks on it.
 #![allow(dead_code)]
 
 use portcheck::config::vhc::{LeadModel, ObjectClass, Vhc};

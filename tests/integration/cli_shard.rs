@@ -3,7 +3,7 @@
 //! and the merge of all shards (checked with the real CBMC) equals the
 //! unsharded run, with one exit status; inconsistent shard sets are errors.
 
-mod common;
+use crate::common;
 use common::*;
 use std::collections::BTreeSet;
 

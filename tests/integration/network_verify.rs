@@ -9,7 +9,7 @@
 //! `|delta| <= D, |sigma - s0| <= Sm, v_T in [19, 21]` is kept: SAFE. The
 //! opposite sign grows `delta`: UNSAFE at `|delta| = D`.
 
-mod network_support;
+use crate::network_support;
 
 use network_support::*;
 use portcheck::config::model::Model;

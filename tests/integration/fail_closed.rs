@@ -3,7 +3,7 @@
 //! 20) or an error (exit 1), never in SAFE (DESIGN.md section 4).
 //!
 //! The crate is tests/fixtures/acc-hand: the hand-made VHC and safe set of
-//! tests/engine_verdicts.rs with the controller that is SAFE by construction,
+//! tests/integration/engine_verdicts.rs with the controller that is SAFE by construction,
 //! so the native passes find nothing and the verdict rests on CBMC alone.
 //! `real_cbmc_proves_the_fixture_safe` is the positive control: with the real
 //! CBMC the same job is SAFE, so each fault below is what turns it into
@@ -12,11 +12,10 @@
 //! a proof). The verdict-cache faults at the end use the real CBMC: a
 //! damaged, foreign or stale entry must be checked again, an unwritable
 //! cache must leave the verdict as it is. Every observation becomes a row of
-//! docs/failure-modes.md (tests/common/failure_modes.rs).
+//! docs/failure-modes.md (tests/integration/common/failure_modes.rs).
 
-mod common;
-#[path = "fixtures/engine/common.rs"]
-mod engine;
+use crate::common;
+use crate::engine;
 
 use common::failure_modes::observe;
 use common::*;

@@ -7,11 +7,10 @@
 //! value (`--nondet-static`): SAFE then holds whatever they hold. A
 //! violation is a counterexample only on the controller's first call at the
 //! state (what a fresh native replay reproduces). Every controller of
-//! `ctl_state.c` is `ctl_safe` (SAFE by construction, tests/engine_verdicts.rs)
+//! `ctl_state.c` is `ctl_safe` (SAFE by construction, tests/integration/engine_verdicts.rs)
 //! on its first call, except `ctl_state_accel` (always +8: UNSAFE).
 
-#[path = "fixtures/engine/common.rs"]
-mod common;
+use crate::engine as common;
 
 use common::{fixtures, set, vhc};
 use portcheck::cbmc::{Cbmc, Input};

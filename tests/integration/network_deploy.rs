@@ -1,6 +1,6 @@
 //! The C deployment code: generated from the weight file, committed in the
 //! controller crates, compiled natively, and equal to the Rust evaluation.
-//! `PORTCHECK_BLESS=1 cargo test --test network_deploy` regenerates the
+//! `PORTCHECK_BLESS=1 cargo test --test integration network_deploy::` regenerates the
 //! committed C after a weight file changed.
 
 use portcheck::network::deploy::{self, Native};
@@ -36,7 +36,7 @@ fn check_crate(dir: &str, entry: &str) {
         let have = std::fs::read_to_string(&path).unwrap_or_default();
         assert!(
             have == text,
-            "{} is stale: regenerate with PORTCHECK_BLESS=1 cargo test --test network_deploy",
+            "{} is stale: regenerate with PORTCHECK_BLESS=1 cargo test --test integration network_deploy::",
             path.display()
         );
     }

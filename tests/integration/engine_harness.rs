@@ -1,11 +1,10 @@
 //! The full closed-loop step harness (DESIGN.md section 1) under the real
-//! CBMC, on the hand-made set of tests/engine_verdicts.rs: the safe
+//! CBMC, on the hand-made set of tests/integration/engine_verdicts.rs: the safe
 //! controller is proved on the whole set with every row assumed and
 //! asserted, the always-accelerating one is refuted at a state of S, and the
 //! concrete-state harness confirms that state.
 
-#[path = "fixtures/engine/common.rs"]
-mod common;
+use crate::engine as common;
 
 use common::{set, unit, vhc};
 use portcheck::cbmc::{Cbmc, Input, RunOptions};

@@ -15,8 +15,7 @@
 //! The other controllers add a run-time error (out-of-bounds read, NaN, a
 //! loop that does not end) on part of the set: never SAFE.
 
-#[path = "fixtures/engine/common.rs"]
-mod common;
+use crate::engine as common;
 
 use common::{set, set_delay, unit, unit_delay, vhc, vhc_delay};
 use portcheck::cbmc::Cbmc;
@@ -180,7 +179,7 @@ fn tiny_timeout_is_inconclusive() {
 /// more than 120 s of CBMC (measured: the whole set, both halves in `a_1`
 /// and a quarter time out, INCONCLUSIVE after 361 s and 5 CBMC runs; the
 /// harness variants tried are in the module docs of src/check.rs). Kept as
-/// the target of that work: `cargo test --release --test engine_verdicts --
+/// the target of that work: `cargo test --release --test integration engine_verdicts:: --
 /// --ignored`; `cargo xtask bench check --only ctl_delay` measures it.
 #[test]
 #[ignore = "undecided: 4-D affine cells take > 120 s of CBMC each (src/check.rs, Measured)"]

@@ -5,7 +5,7 @@
 //! The counterexample is real: the native falsifier finds it for the
 //! conventional ACC of examples/acc-gap on vhc1 / car (no CBMC needed).
 
-mod common;
+use crate::common;
 
 use portcheck::config::vhc::ObjectClass;
 use portcheck::controller::metadata::{self, Selection};

@@ -244,7 +244,7 @@ pub fn list(dir: &Path, args: &[&str]) -> (Option<i32>, String, String) {
 
 /// A copy of `acc-scalar` with a second VHC (`vhc2`, a copy of vhc1 with
 /// another name) and the desired speeds `v_d_kmh`: 2 x len(v_d_kmh) jobs,
-/// each UNSAFE on the box sets (see tests/cli_check.rs), found fast.
+/// each UNSAFE on the box sets (see tests/integration/cli_check.rs), found fast.
 pub fn fleet(v_d_kmh: &str) -> Crate {
     let c = Crate::new("acc-scalar");
     let v1 = std::fs::read_to_string(c.path("vhc/vhc1.toml")).unwrap();

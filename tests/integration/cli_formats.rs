@@ -1,10 +1,10 @@
 //! `--format junit|sarif|json` through the real binary and the real CBMC,
 //! each output parsed back with a real parser (quick-xml, serde_json).
 //! The UNSAFE verdict of acc-scalar on the box set is the known answer
-//! (tests/cli_check.rs); SAFE and INCONCLUSIVE records are rendered through
+//! (tests/integration/cli_check.rs); SAFE and INCONCLUSIVE records are rendered through
 //! the library from that real record with the verdict replaced.
 
-mod common;
+use crate::common;
 use common::*;
 use portcheck::results::Results;
 use portcheck_results::verdict::Verdict;

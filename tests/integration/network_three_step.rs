@@ -1,8 +1,8 @@
-//! The three-step driver on the constructed set of tests/network_verify.rs:
+//! The three-step driver on the constructed set of tests/integration/network_verify.rs:
 //! real generated C, compiled natively; step 2's CBMC engine is injected by
 //! the caller (here a recorder that checks the unit it is handed).
 
-mod network_support;
+use crate::network_support;
 
 use network_support::*;
 use portcheck::config::model::Model;

@@ -4,9 +4,8 @@
 //! or field) and exits 1 before any verdict; nothing is checked against a
 //! set that is not certified. Rows go to docs/failure-modes.md.
 
-mod common;
-#[path = "fixtures/engine/common.rs"]
-mod engine;
+use crate::common;
+use crate::engine;
 
 use common::failure_modes::observe;
 use common::*;

@@ -2,16 +2,16 @@
 //! controller crate into jobs, the checker decides them, the report carries
 //! the verdict and the exit code follows DESIGN.md section 4.
 //!
-//! The safe set is the committed certified set of vhc1 (tests/common). The
+//! The safe set is the committed certified set of vhc1 (tests/integration/common). The
 //! fixture's gap controller accelerates at up to 2.66 m/s^2 (saturated to
 //! a_max = 2) when it is far behind a slow lead: at z = [30.8, 0.5, 181, 1.0]
 //! (lead braking, a_T = -1) no braking is left in time, so UNSAFE with a
 //! natively replayed counterexample is the answer. (A box over the ODD is no
-//! longer accepted: it fails the certificate, see tests/bad_input.rs.)
+//! longer accepted: it fails the certificate, see tests/integration/bad_input.rs.)
 //! The timeout bounds CBMC's confirmation of the concrete state; the verdict
 //! stands on the native replay either way.
 
-mod common;
+use crate::common;
 use common::*;
 use portcheck::results::Results;
 
