@@ -37,16 +37,16 @@
 //! above the rounding, so a clamped command is inside the exact interval
 //! whatever the C compiler does with the rounding (no FMA assumed), and the
 //! proof by `cargo portcheck` does not hinge on the last bits. It costs about
-//! 1e-5 m/s^2 of authority. `margin_rel = 0` gives the exact interval (used to
-//! test the generated code against [`Admissible::interval`]).
+//! 1e-5 m/s^2 of authority. `margin_rel = 0` gives the exact interval (the
+//! tests hold the generated code against [`Admissible::interval`] with it).
 //!
 //! Where the exact interval is thinner than the two margins, or empty by
 //! less than them, the filter returns the midpoint of its bounds, and
 //! `a_min` where it is empty by more. On `S` neither happens: the target
 //! keeps half the certified margin (about 2e-6 m/s^2 of command on vhc1),
-//! three orders above the inward margin. Before the sets carried a robustness
-//! margin (session 3) both did, at corners of `S` found by the checker's
-//! falsifier (tests/integration/supervisor_proof.rs keeps those states as tests).
+//! three orders above the inward margin. On a set without a robustness margin
+//! both happen, at corners of `S` that the checker's falsifier finds
+//! (tests/integration/supervisor_proof.rs keeps such states as tests).
 
 use crate::codegen::c_lit::hexf;
 use crate::config::model::{Model, VT};

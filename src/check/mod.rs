@@ -56,46 +56,7 @@
 //! timeout splits the cell at most [`MAX_TIMEOUT_SPLITS`] times, then the
 //! job is INCONCLUSIVE.
 //!
-//! Measured (CBMC 6.6, MiniSat, 2 cores shared with other work) on the
-//! hand-made 3-D 6-row set of `tests/integration/engine_verdicts.rs`, before the
-//! powers-of-two `l` and the box-alone harness: range mode alone
-//! needed 75 cells / 68 CBMC runs (78 s wall); row mode on the whole set 1
-//! run (13-26 s); affine mode 1 run (13-20 s). On one harness: all checks
-//! 24 s, without the float-overflow/NaN checks 13 s, no checks 10 s;
-//! external CaDiCaL 35 s; `--slice-formula` 21 s; no S-row assumptions 9 s.
-//! With both, `ctl_safe` on that set is one affine cell on the box alone
-//! (`l = (-1, 1, 1/8)`): 6.1 s median for the whole job against 16.9 s
-//! before (`cargo xtask bench check`, similar load), 14.5 s against 47.4 s
-//! with `a` in `[-5, 5]`; external CaDiCaL 11.0 s and 24.4 s (before: both
-//! INCONCLUSIVE, 60 s timeouts). Table in the README.
-//!
-//! The 4-D (k = 1) set of the same test (12 rows; the 4 lifted rows that
-//! carry the command all bind: `e+'` and `g+'` within their bounds), with
-//! `ctl_delay`, which is exactly linear (`a = -1.15 v + 1.15 v_T + 0.1 h -
-//! 1.1 a_1 - 4`), is still undecided (machine load 8-13 while measuring;
-//! with the powers-of-two `l` too: the box alone is not enough, the
-//! command saturates at its corners, and the whole set and both halves time
-//! out with the rows assumed):
-//! the whole set is one affine cell (the fitted `l` is that gradient, `d`
-//! must lie in `[-6, -2]` and is `-4` up to rounding) on which CBMC runs
-//! past 120 s; it is split on `a_1` (the widest scaled coordinate) and both
-//! halves, then a quarter, time out too: INCONCLUSIVE after 361 s, 5 CBMC
-//! runs, 600 s of CBMC. One harness on the whole 4-D set, one run each: the
-//! range question alone 3.9 s on the box without rows, 15 s with the 12 row
-//! assumptions; affine with the fitted `l` (4 products) 74 s without rows
-//! (over 150 s in a second run), over 200 s with them; `l` rounded to 2-bit
-//! mantissas over 150 s, to powers of two (with rows) over 200 s; unit
-//! coefficients (no products, no rows) 15 s; row mode (the 4 lifted rows
-//! asserted) over 200 s; on the affine harness without rows
-//! `--refine-arithmetic`, `--slice-formula` and external CaDiCaL each over
-//! 150 s. So what CBMC pays for is a relation between two float circuits
-//! (the controller's command against `l.z`, or against a lifted row): a
-//! range question about the controller alone is cheap even on the whole box,
-//! but range mode needs cells about 1 wide in `e' = e + a_1` (the admissible
-//! interval moves one to one with `e'`, the command's slack is 2), i.e. some
-//! hundreds of cells for this set by the same estimate. CBMC's cost is the
-//! bit-precise double arithmetic of controller and harness, so the number of
-//! CBMC runs and the arithmetic per run are what to minimise.
+//! What CBMC pays for, measured per harness kind: docs/check-engine.md.
 //!
 //! Rows of `S` whose lifted command coefficient is zero constrain the next
 //! state independently of the controller: they hold for every `z` in `S`

@@ -175,14 +175,14 @@ fn tiny_timeout_is_inconclusive() {
     assert!(reason.contains("timed out"), "{reason}");
 }
 
-/// Known answer SAFE, but not decided today: every 4-D affine cell takes
+/// Known answer SAFE, but not decided by the engine: every 4-D affine cell takes
 /// more than 120 s of CBMC (measured: the whole set, both halves in `a_1`
 /// and a quarter time out, INCONCLUSIVE after 361 s and 5 CBMC runs; the
-/// harness variants tried are in the module docs of src/check.rs). Kept as
+/// harness variants tried are in docs/check-engine.md). Kept as
 /// the target of that work: `cargo test --release --test integration engine_verdicts:: --
 /// --ignored`; `cargo xtask bench check --only ctl_delay` measures it.
 #[test]
-#[ignore = "undecided: 4-D affine cells take > 120 s of CBMC each (src/check.rs, Measured)"]
+#[ignore = "undecided: 4-D affine cells take > 120 s of CBMC each (docs/check-engine.md)"]
 fn delay_controller_reading_its_pending_command_is_safe() {
     let v = vhc_delay();
     let r = run_job(

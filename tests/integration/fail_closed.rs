@@ -446,7 +446,7 @@ fn stdout_on_a_full_disk_is_an_error() {
     );
 }
 
-// The verdict cache (src/cache.rs) under damage, version skew, changed
+// The verdict cache (src/run/cache.rs) under damage, version skew, changed
 // sources and unwritable directories, all with the real CBMC. The unsafe
 // job is the fixture's controller plus a constant +8 m/s^2 (e+ >= 6 > 4
 // everywhere in S), which CBMC refutes in its first cell.

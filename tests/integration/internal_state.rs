@@ -131,7 +131,7 @@ fn safe_only_on_its_first_call_is_never_safe() {
 }
 
 /// Unsafe from the millionth call on, which no native batch reaches: from
-/// the initial `calls = 0` CBMC proved this SAFE (before `--nondet-static`).
+/// the initial `calls = 0` CBMC proves this SAFE (without `--nondet-static`).
 #[test]
 fn unsafe_after_a_million_calls_is_never_safe() {
     let why = reason(&run("ctl_state_rare", 300)).to_string();

@@ -301,8 +301,8 @@ fn code_level_step_runs_cbmc_on_the_deployment_code() {
     );
 
     // Code that ends the program: CBMC's model of abort() ends the path
-    // silently, which proved "the command is finite" (SAFE) before the
-    // harness defined it as a failure.
+    // silently, which proves "the command is finite" (SAFE) unless the
+    // harness defines it as a failure.
     let ends = portcheck::controller::CUnit {
         name: "ends".into(),
         adapter: "#include <stdlib.h>\n#include \"nn_cmd.h\"\ndouble portcheck_command(const double *z) { abort(); return nn_cmd(z[0], z[1], z[2], 30.0, 1.4); }\n".into(),

@@ -94,7 +94,7 @@ fn tampered_sets_are_rejected() {
     assert!(err.to_string().contains("source_hash"), "{err}");
 }
 
-/// The vhc1 / pedestrian set as committed before session 3: computed without
+/// A vhc1 / pedestrian set computed without
 /// a robustness margin, so at its corners the best command puts the next state
 /// exactly on a facet (LP bounds showed misses of up to 2e-12, scaled). It is
 /// invariant at best, never robustly so: the certificate, which asks every

@@ -168,9 +168,10 @@ fn unsafe_only_through_the_saturation() {
     );
 }
 
-/// Known answer SAFE. Once INCONCLUSIVE after 183 s (affine cells timing
-/// out at 60 s); with the affine harness on the box alone and `l` rounded
-/// to powers of two (src/check.rs) it is one CBMC run: 21 s, machine loaded.
+/// Known answer SAFE. Affine cells with the rows of `S` time out at 60 s
+/// (INCONCLUSIVE after 183 s); with the affine harness on the box alone and
+/// `l` rounded to powers of two (src/check/prove.rs) it is one CBMC run: 21 s,
+/// machine loaded.
 #[test]
 fn safe_only_through_the_saturation() {
     let (code, r) = one(&suite_crate("hand_kink", "hand5"));
@@ -279,7 +280,7 @@ fn unsafe_only_through_a_nan() {
 
 /// The program ends (no command) on the `hand_tiny` box only: falsification
 /// misses it, and CBMC's models of `abort()`/`exit()` end the path without a
-/// property, so before the harnesses defined them as failures the job was
+/// property, so a harness that does not define them as failures answers
 /// SAFE. A controller that stops the program has no command: UNSAFE.
 fn program_end(entry: &str, id: &str, word: &str) {
     let (code, r) = one(&suite_crate(entry, "hand"));

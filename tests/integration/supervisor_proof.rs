@@ -108,9 +108,9 @@ fn worst_state(p: &Planned, count: usize) -> Option<Vec<f64>> {
 
 /// acc-gap's counterexample state is found natively; with the supervisor the
 /// falsifier finds nothing on ten times as many states, and the supervised
-/// command is admissible at the corner states where earlier versions of the
-/// supervisor failed (thin interval, interval empty by rounding, state-only
-/// row missed by rounding).
+/// command is admissible at the corner states where a careless filter fails
+/// (thin interval, interval empty by rounding, state-only row missed by
+/// rounding).
 #[test]
 fn supervised_acc_passes_native_falsification() {
     let plain = plan("acc-gap");
@@ -131,9 +131,9 @@ fn supervised_acc_passes_native_falsification() {
     let dir = tempfile::tempdir().unwrap();
     let replay = Replay::build(&sup.unit, sup.model.n, dir.path(), true).unwrap();
     let adm = Admissible::new(&sup.model, &sup.set.a, &sup.set.b);
-    // The corner states were found on the sets before they carried a
-    // robustness margin; each is taken to the boundary of today's S along the
-    // segment to an interior state (bisection), which keeps them corners.
+    // The corner states come from a set without a robustness margin; each is
+    // taken to the boundary of the committed S along the segment to an
+    // interior state (bisection), which keeps them corners.
     let inner = vec![20.0, 20.0, 60.0, 0.0];
     assert!(sup.set.contains(&inner, 0.0));
     let states: Vec<Vec<f64>> = corner_states()

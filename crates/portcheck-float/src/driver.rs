@@ -240,8 +240,8 @@ mod tests {
     }
 
     /// Known answer: on `v` in [5, 15] the `f64` command is `v` (v < 10) or
-    /// `v - 100`, never -3. The caught unwind of the ambiguous comparison
-    /// used to yield the enclosure [-3, -3].
+    /// `v - 100`, never -3. A caught unwind of the ambiguous comparison must
+    /// not yield an enclosure such as [-3, -3].
     #[test]
     fn a_caught_unwind_is_no_enclosure() {
         let z = [Interval::new(5.0, 15.0)];

@@ -60,8 +60,8 @@ fn encloses_f64_results_at_every_point() {
 
 /// Known answer: the join of two paths holds both values. With slopes
 /// of opposite sign near `f64::MAX` the difference of the forms
-/// overflows; the join used to drop it (NaN ignored by `min`/`max`) and
-/// returned the first path's band, which misses the second's value.
+/// overflows; a join that drops it (NaN ignored by `min`/`max`) returns
+/// the first path's band, which misses the second's value.
 #[test]
 fn join_holds_both_paths_even_when_their_difference_overflows() {
     let z = inputs(&[0.0], &[1.0]);

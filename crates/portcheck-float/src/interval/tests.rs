@@ -85,7 +85,7 @@ fn classification_is_decided_on_the_whole_interval() {
 }
 
 /// Known answer: `f64::clamp(x, 3, 0)` panics (the controller crashes);
-/// the enclosure used to be a value.
+/// the enclosure must not be a value.
 #[test]
 fn clamp_panics_where_the_f64_one_does() {
     let x = Interval::new(1.0, 2.0);
