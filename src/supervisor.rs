@@ -37,21 +37,21 @@
 //! above the rounding, so a clamped command is inside the exact interval
 //! whatever the C compiler does with the rounding (no FMA assumed), and the
 //! proof by `cargo portcheck` does not hinge on the last bits. It costs about
-//! 1e-5 m/s^2 of authority. `margin_rel = 0` gives the exact interval (used to
-//! test the generated code against [`Admissible::interval`]).
+//! 1e-5 m/s^2 of authority. `margin_rel = 0` gives the exact interval (the
+//! tests hold the generated code against [`Admissible::interval`] with it).
 //!
 //! Where the exact interval is thinner than the two margins, or empty by
 //! less than them, the filter returns the midpoint of its bounds, and
 //! `a_min` where it is empty by more. On `S` neither happens: the target
 //! keeps half the certified margin (about 2e-6 m/s^2 of command on vhc1),
-//! three orders above the inward margin. Before the sets carried a robustness
-//! margin (session 3) both did, at corners of `S` found by the checker's
-//! falsifier (tests/supervisor_proof.rs keeps those states as tests).
+//! three orders above the inward margin. On a set without a robustness margin
+//! both happen, at corners of `S` that the checker's falsifier finds
+//! (tests/integration/supervisor_proof.rs keeps such states as tests).
 
-use crate::admissible::{Admissible, LiftedRow};
-use crate::harness::hexf;
-use crate::lp;
-use crate::model::{Model, VT};
+use crate::codegen::c_lit::hexf;
+use crate::config::model::{Model, VT};
+use crate::geometry::admissible::{Admissible, LiftedRow};
+use crate::geometry::lp;
 use crate::safeset::SafeSet;
 use minijinja::{context, Environment};
 use serde::Serialize;
@@ -158,7 +158,7 @@ pub enum SupervisorError {
 /// set. Its contract (module docs): for every `z` in `S` and any proposal,
 /// `<prefix>_filter(z, p)` is in `[a_min, a_max]` and keeps `z+` in `S`.
 /// The checker then proves only that the controller returns the filter's
-/// result at the current state ([`crate::harness::contract`]).
+/// result at the current state ([`crate::check::harness::contract`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Contract {
     /// The supervisor's `.c` file (left out of the modular harness).
@@ -282,7 +282,7 @@ impl Supervisor {
                 model: model.n,
             });
         }
-        if !crate::vhc::is_identifier(&model.vhc.name) {
+        if !crate::config::vhc::is_identifier(&model.vhc.name) {
             return Err(SupervisorError::Name(model.vhc.name.clone()));
         }
         if !(margin_rel.is_finite() && margin_rel >= 0.0) {
