@@ -218,9 +218,14 @@ impl Cbmc {
             .and_then(|msgs| msgs.iter().find_map(|m| m.get("symbolTable")))
             .and_then(|t| t.as_object())
             .ok_or("CBMC printed no symbol table")?;
+        // A natively preprocessed `.i` stands for the project files its line markers name.
         let ours: Vec<PathBuf> = input
             .files
             .iter()
+            .flat_map(|f| match f.extension().and_then(|e| e.to_str()) {
+                Some("i") => crate::c_front::project_files(f),
+                _ => vec![f.clone()],
+            })
             .filter_map(|f| f.canonicalize().ok())
             .collect();
         let flag =

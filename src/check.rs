@@ -277,7 +277,8 @@ struct Engine<'a> {
     progress: &'a (dyn Fn(&str) + Sync),
     geo: Geometry<'a>,
     dir: PathBuf,
-    adapter: PathBuf,
+    /// The natively preprocessed files CBMC reads.
+    front: crate::c_front::Front,
     meta: Meta,
     replay: Replay,
     checked: OnceLock<Result<Replay, String>>,
@@ -379,6 +380,10 @@ impl<'a> Engine<'a> {
                 f.display()
             ));
         }
+        // CBMC reads the natively preprocessed units, refused constructs end here.
+        let goto = crate::c_front::GotoTools::locate(&opts.cbmc.path)?;
+        let front = crate::c_front::Front::prepare(&job.unit, &adapter, &dir.join("front"), &goto)?;
+        let front_note = format!("c front: {:.3} s before CBMC", front.seconds);
         let geo = Geometry::new(model, set);
         let split_dims = if job.unit.reads_previous {
             (0..model.n).collect()
@@ -397,7 +402,7 @@ impl<'a> Engine<'a> {
                 class: model.vhc.class.to_string(),
             },
             dir,
-            adapter,
+            front,
             replay,
             checked: OnceLock::new(),
             internal: OnceLock::new(),
@@ -409,7 +414,7 @@ impl<'a> Engine<'a> {
             scale: model.scale(),
             stop,
             stats: Stats::default(),
-            notes: Mutex::new(vec![]),
+            notes: Mutex::new(vec![front_note]),
         })
     }
 
@@ -583,6 +588,9 @@ impl<'a> Engine<'a> {
         if out.proved() {
             return Verdict::Safe;
         }
+        if let Some(v) = self.contract_counterexample(&out) {
+            return v;
+        }
         let why = match out.failures().first() {
             Some(p) => format!("{} ({})", p.description, p.id),
             None => out
@@ -601,6 +609,39 @@ impl<'a> Engine<'a> {
         }
     }
 
+    /// A refutation of the contract harness at a state of `S` where the
+    /// native controller (real supervisor compiled in) violates the safe set
+    /// or crashes: a counterexample, confirmed as any other.
+    fn contract_counterexample(&self, out: &cbmc::RunOutcome) -> Option<Verdict> {
+        let n = self.model().n;
+        for p in out.failures() {
+            let Some(z) = (0..n)
+                .map(|j| p.last_double(harness::ENTRY, &format!("pc_z{j}")))
+                .collect::<Option<Vec<f64>>>()
+            else {
+                continue;
+            };
+            if !self.in_set(&z) {
+                continue;
+            }
+            let Ok(batch) = self.replay.run(std::slice::from_ref(&z), self.opts.timeout) else {
+                continue;
+            };
+            let outcome = match (batch.commands.first(), batch.stop) {
+                (Some(&a), _) => match judge(self.model(), &self.geo.adm, &z, a, self.opts.tol) {
+                    j @ Judgement::Violated { .. } => self.confirm_violation(&z, a, j),
+                    _ => continue,
+                },
+                (None, Stop::Crashed { message, .. }) => self.confirm_runtime(&z, Some(&message)),
+                (None, _) => continue,
+            };
+            if let Outcome::Unsafe(counterexample) = outcome {
+                return Some(Verdict::Unsafe { counterexample });
+            }
+        }
+        None
+    }
+
     // ---- CBMC -----------------------------------------------------------------
 
     fn cbmc(&self, harness_file: &Path) -> cbmc::RunOutcome {
@@ -610,18 +651,22 @@ impl<'a> Engine<'a> {
     /// CBMC on the harness, the adapter and the controller's sources except
     /// `without` (a supervisor that the harness defines as its contract).
     fn cbmc_with(&self, harness_file: &Path, without: Option<&Path>) -> cbmc::RunOutcome {
-        let unit = &self.job.unit;
-        let mut files = vec![harness_file.to_path_buf(), self.adapter.clone()];
-        files.extend(
-            unit.sources
-                .iter()
-                .filter(|f| Some(f.as_path()) != without)
-                .cloned(),
-        );
+        let files = match self.front.files(harness_file, without) {
+            Ok(f) => f,
+            Err(e) => {
+                return cbmc::RunOutcome {
+                    status: cbmc::RunStatus::Crashed(e),
+                    properties: vec![],
+                    seconds: 0.0,
+                    messages: vec![],
+                }
+            }
+        };
+        // Preprocessed natively: no include dirs or defines for CBMC.
         let input = cbmc::Input {
             files,
-            include_dirs: unit.include_dirs.clone(),
-            defines: unit.defines.clone(),
+            include_dirs: vec![],
+            defines: vec![],
             entry: harness::ENTRY.into(),
         };
         let out = self.opts.cbmc.run(&input, &self.run_opts);
@@ -681,9 +726,9 @@ impl<'a> Engine<'a> {
     fn internal_state(&self) -> Option<String> {
         let found = self.internal.get_or_init(|| {
             let input = cbmc::Input {
-                files: self.job.unit.sources.clone(),
-                include_dirs: self.job.unit.include_dirs.clone(),
-                defines: self.job.unit.defines.clone(),
+                files: self.front.sources(),
+                include_dirs: vec![],
+                defines: vec![],
                 entry: String::new(),
             };
             self.opts.cbmc.writable_statics(&input, self.opts.timeout)

@@ -7,6 +7,8 @@
 pub mod adapter;
 pub mod admissible;
 pub mod bnb;
+pub mod c_calls;
+pub mod c_front;
 pub mod cache;
 pub mod cbmc;
 pub mod cells;

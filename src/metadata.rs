@@ -530,6 +530,20 @@ pub fn parse(package: &str, manifest: &Path, text: &str) -> Result<Controller, M
                 format!("field `defines`: {name:?} is not a C identifier"),
             ));
         }
+        if let Some(why) = crate::c_front::reserved_define(name) {
+            return Err(err(value.span(), format!("field `defines.{name}`: {why}")));
+        }
+        if let DefineValue::Str(s) = value.get_ref() {
+            if let Some(id) = crate::c_front::reserved_in(s) {
+                return Err(err(
+                    value.span(),
+                    format!(
+                        "field `defines.{name}`: the value uses `{id}`, a name that belongs to CBMC or \
+                         portcheck's harness; remove it"
+                    ),
+                ));
+            }
+        }
         let v = match value.get_ref() {
             DefineValue::Str(s) => {
                 if s.chars().any(|c| c.is_control()) {

@@ -590,14 +590,16 @@ fn commands_are_argument_vectors_and_generated_files_stay_under_target() {
     );
     assert!(!c.path("pwned").exists() && !Path::new("pwned").exists());
     let args = std::fs::read_to_string(&log).unwrap();
-    assert!(
-        args.lines()
-            .any(|l| l == "HOSTILE=1 ; touch pwned $(touch pwned) `touch pwned`"),
-        "{args}"
-    );
+    // CBMC reads natively preprocessed files: the define went to `cc -E` as
+    // one argument (nothing ran) and CBMC gets no -D at all.
+    assert!(!args.lines().any(|l| l == "-D"), "{args}");
+    assert!(args.lines().any(|l| l.ends_with(".i")), "{args}");
     let target = c.path("target").canonicalize().unwrap();
     let crate_dir = c.dir.path().canonicalize().unwrap();
-    for a in args.lines().filter(|l| l.ends_with(".c")) {
+    for a in args
+        .lines()
+        .filter(|l| l.ends_with(".c") || l.ends_with(".i"))
+    {
         let p = Path::new(a).canonicalize().unwrap();
         assert!(
             p.starts_with(&target) || p == crate_dir.join("c/hand.c"),

@@ -1,0 +1,339 @@
+//! The functions a controller calls without a body, from CBMC's own view of
+//! the program, against an allow-list of functions whose CBMC 6.6 model is
+//! the C library's function.
+//!
+//! The preprocessed translation units ([`crate::c_front`]) are linked by
+//! `goto-cc` (CBMC's compiler, without CBMC's library) and the goto program
+//! is read back with `goto-instrument --show-goto-functions --json-ui`.
+//! Every function symbol referenced from a function with a body (a call or
+//! its address) whose definition is not in the sources is listed with the
+//! file:line of the instruction that refers to it. Every function of the
+//! program counts, not only those reachable from the entry point (an
+//! over-approximation: a helper that is never called but uses `printf` is
+//! refused too).
+//!
+//! The allow-list ([`ALLOWED`]) was read off CBMC 6.6's library
+//! (`cbmc --show-goto-functions` on a file that calls each candidate):
+//! * exact IEEE models: `fabs`, `sqrt` (correctly rounded), `fmin`/`fmax`,
+//!   `floor`, `ceil`, `round`, `trunc`, `nearbyint`, `rint`, `lround`,
+//!   `llround`, `lrint`, `fmod` (`floatbv_mod`), `copysign`, `fdim`, `modf`,
+//!   their `float` versions, `abs`/`labs`, `memcpy`/`memset`/`memmove`/`memcmp`;
+//! * sound enclosures: `sin`/`cos` (any value in [-1, 1], NaN for an
+//!   infinite or NaN argument, exact at 0): a proof holds for glibc's value.
+//!
+//! Not allowed although CBMC has a body for them: `exp`, `log`, `pow`,
+//! `exp2`, `log2`, `log10` (approximations, not shown to enclose glibc's
+//! results), `fma` (CBMC 6.6 rounds the product first: not fused),
+//! `remainder` (an approximation), `sleep`, `thrd_exit`, `getenv`, `rand`,
+//! `printf`, `signal`, `setjmp`/`longjmp`, `__errno_location` (errno),
+//! `fesetround`/`fesetenv` (the rounding mode is state outside the check) and
+//! everything without a model (`tan`, `atan2`, `hypot`, ...): CBMC either
+//! returns at once, ends the path silently or assumes nothing the library
+//! guarantees, so a proof would not be about the program that runs. The
+//! harness defines `abort`, `exit`, `_Exit`, `quick_exit` and `pthread_exit`
+//! as failures, so they are allowed here.
+
+use crate::c_front::GotoTools;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// Functions the controller may call without a body in its sources.
+pub const ALLOWED: &[&str] = &[
+    "fabs",
+    "fabsf",
+    "sqrt",
+    "sqrtf",
+    "fmin",
+    "fmax",
+    "fminf",
+    "fmaxf",
+    "floor",
+    "ceil",
+    "round",
+    "trunc",
+    "floorf",
+    "ceilf",
+    "roundf",
+    "truncf",
+    "nearbyint",
+    "nearbyintf",
+    "rint",
+    "lround",
+    "llround",
+    "lrint",
+    "fmod",
+    "fmodf",
+    "copysign",
+    "fdim",
+    "modf",
+    "sin",
+    "cos",
+    "sinf",
+    "cosf",
+    "abs",
+    "labs",
+    "memcpy",
+    "memset",
+    "memmove",
+    "memcmp",
+    "__builtin_huge_val",
+    "__builtin_huge_valf",
+    "__builtin_inf",
+    "__builtin_inff",
+    "__builtin_nan",
+    "__builtin_nanf",
+    "isnanf",
+    "isinff", // the harness's program-end failures
+    "abort",
+    "exit",
+    "_Exit",
+    "quick_exit",
+    "pthread_exit",
+];
+
+pub fn allowed(name: &str) -> bool {
+    ALLOWED.contains(&name)
+}
+
+/// The fix for a refused call, in one sentence.
+pub fn fix(name: &str) -> String {
+    match name {
+        "__errno_location" => "errno is state outside the check (and CBMC's library sets it where glibc does \
+                               not): do not read or write errno"
+            .into(),
+        "fesetround" | "fesetenv" | "feupdateenv" | "fesetexceptflag" | "feholdexcept" | "fegetround"
+        | "fegetenv" | "feclearexcept" | "fetestexcept" | "feraiseexcept" => {
+            "the floating-point environment is state outside the check: do not read or change it".into()
+        }
+        "sleep" | "usleep" | "nanosleep" | "thrd_exit" | "thrd_sleep" | "signal" | "raise" | "setjmp"
+        | "_setjmp" | "longjmp" | "getenv" | "rand" | "srand" | "time" | "clock" => format!(
+            "CBMC's model of `{name}` does not behave as the C library does (it returns at once, ends the \
+             path or ignores state), so CBMC would check another program: a controller computes its \
+             command from its inputs only; remove the call"
+        ),
+        _ => format!(
+            "`{name}` is not on portcheck's list of library functions whose CBMC model is the C library's \
+             (docs/failure-modes.md); define it in the sources or remove the call"
+        ),
+    }
+}
+
+/// A function referenced without a body, and where.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Call {
+    pub name: String,
+    pub file: String,
+    pub line: u32,
+}
+
+/// The body-less functions referenced by the functions of `files` (linked
+/// into `out` with goto-cc), each with its first reference.
+pub fn body_less(goto: &GotoTools, files: &[PathBuf], out: &Path) -> Result<Vec<Call>, String> {
+    let o = Command::new(&goto.goto_cc)
+        .args(files)
+        .arg("-o")
+        .arg(out)
+        .output()
+        .map_err(|e| format!("cannot run {}: {e}", goto.goto_cc.display()))?;
+    if !o.status.success() {
+        return Err(format!(
+            "goto-cc could not compile the controller ({}): {}",
+            o.status,
+            String::from_utf8_lossy(&o.stderr)
+                .lines()
+                .chain(String::from_utf8_lossy(&o.stdout).lines())
+                .filter(|l| !l.trim().is_empty())
+                .take(6)
+                .collect::<Vec<_>>()
+                .join(" | ")
+        ));
+    }
+    let o = Command::new(&goto.goto_instrument)
+        .args(["--show-goto-functions", "--json-ui"])
+        .arg(out)
+        .output()
+        .map_err(|e| format!("cannot run {}: {e}", goto.goto_instrument.display()))?;
+    if !o.status.success() {
+        return Err(format!(
+            "goto-instrument could not list the controller's functions ({})",
+            o.status
+        ));
+    }
+    parse(&o.stdout)
+}
+
+/// [`body_less`] on the JSON of `goto-instrument --show-goto-functions --json-ui`.
+pub fn parse(json: &[u8]) -> Result<Vec<Call>, String> {
+    let v: serde_json::Value = serde_json::from_slice(json)
+        .map_err(|e| format!("goto-instrument's output is not JSON: {e}"))?;
+    let functions: Vec<&serde_json::Value> = v
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(|m| m.get("functions").and_then(|f| f.as_array()))
+        .flatten()
+        .collect();
+    if functions.is_empty() {
+        return Err("goto-instrument listed no functions".into());
+    }
+    let with_body: std::collections::BTreeSet<&str> = functions
+        .iter()
+        .filter(|f| f["isBodyAvailable"].as_bool() == Some(true))
+        .filter_map(|f| f["name"].as_str())
+        .collect();
+    let mut found: Vec<Call> = Vec::new();
+    for f in functions
+        .iter()
+        .filter(|f| f["isBodyAvailable"].as_bool() == Some(true))
+    {
+        for ins in f["instructions"].as_array().into_iter().flatten() {
+            let mut names = Vec::new();
+            code_symbols(&ins["operands"], &mut names);
+            for name in names {
+                if with_body.contains(name.as_str())
+                    || name.starts_with("__CPROVER")
+                    || found.iter().any(|c| c.name == name)
+                {
+                    continue;
+                }
+                let loc = &ins["sourceLocation"];
+                found.push(Call {
+                    name,
+                    file: loc["file"].as_str().unwrap_or("?").to_string(),
+                    line: loc["line"]
+                        .as_str()
+                        .and_then(|l| l.parse().ok())
+                        .unwrap_or(0),
+                });
+            }
+        }
+    }
+    Ok(found)
+}
+
+/// Identifiers of symbols of function type in an operand tree.
+fn code_symbols(v: &serde_json::Value, out: &mut Vec<String>) {
+    match v {
+        serde_json::Value::Array(a) => a.iter().for_each(|x| code_symbols(x, out)),
+        serde_json::Value::Object(o) => {
+            if o.get("id").and_then(|i| i.as_str()) == Some("symbol") {
+                let ns = &o["namedSub"];
+                if ns["type"]["id"] == "code" {
+                    if let Some(id) = ns["identifier"]["id"].as_str() {
+                        out.push(id.to_string());
+                    }
+                }
+            }
+            for (k, x) in o {
+                if k != "type" {
+                    code_symbols(x, out);
+                }
+            }
+        }
+        _ => {}
+    }
+}
+
+/// Objects of static lifetime of the project (not system headers, not
+/// `const` as a whole) whose type holds a `const` member: CBMC 6.6's
+/// `--nondet-static` leaves such an object at its initial value (measured),
+/// so its writable members would be checked on the first call only. Read
+/// from the symbol table of the goto binary `gb` that [`body_less`] wrote.
+pub fn const_member_statics(goto: &GotoTools, gb: &Path) -> Result<Vec<Call>, String> {
+    let o = Command::new(&goto.goto_instrument)
+        .args(["--show-symbol-table", "--json-ui"])
+        .arg(gb)
+        .output()
+        .map_err(|e| format!("cannot run {}: {e}", goto.goto_instrument.display()))?;
+    if !o.status.success() {
+        return Err(format!(
+            "goto-instrument could not print the controller's symbol table ({})",
+            o.status
+        ));
+    }
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout)
+        .map_err(|e| format!("goto-instrument's symbol table is not JSON: {e}"))?;
+    let table = v
+        .as_array()
+        .and_then(|m| m.iter().find_map(|x| x.get("symbolTable")))
+        .and_then(|t| t.as_object())
+        .ok_or("goto-instrument printed no symbol table")?;
+    let flag = |s: &serde_json::Value, k: &str| s[k].as_bool().unwrap_or(false);
+    let mut found = Vec::new();
+    for s in table.values() {
+        if !flag(s, "isStaticLifetime") || !flag(s, "isLvalue") || flag(s, "isType") {
+            continue;
+        }
+        let name = s["prettyName"]
+            .as_str()
+            .or(s["name"].as_str())
+            .unwrap_or("?");
+        if name.starts_with("__CPROVER") {
+            continue;
+        }
+        let ty = &s["type"];
+        if is_const(ty) || !has_const_member(ty, table, 0) {
+            continue;
+        }
+        let loc = &s["location"]["namedSub"];
+        let file = loc["file"]["id"].as_str().unwrap_or("?");
+        if file.starts_with("/usr/") || file.starts_with('<') {
+            continue;
+        }
+        found.push(Call {
+            name: name.to_string(),
+            file: file.to_string(),
+            line: loc["line"]["id"]
+                .as_str()
+                .and_then(|l| l.parse().ok())
+                .unwrap_or(0),
+        });
+    }
+    found.sort_by(|a, b| (&a.file, a.line).cmp(&(&b.file, b.line)));
+    Ok(found)
+}
+
+fn is_const(ty: &serde_json::Value) -> bool {
+    let mut t = ty;
+    while t["id"] == "array" {
+        t = &t["sub"][0];
+    }
+    t["namedSub"]["#constant"]["id"] == "1"
+}
+
+/// A struct or union type (through arrays and tags) with a `const` member.
+fn has_const_member(
+    ty: &serde_json::Value,
+    table: &serde_json::Map<String, serde_json::Value>,
+    depth: usize,
+) -> bool {
+    if depth > 32 {
+        return true; // fail closed on a pathological nesting
+    }
+    let mut t = ty;
+    while t["id"] == "array" {
+        t = &t["sub"][0];
+    }
+    let resolved;
+    if matches!(t["id"].as_str(), Some("struct_tag" | "union_tag")) {
+        let Some(tag) = t["namedSub"]["identifier"]["id"].as_str() else {
+            return true;
+        };
+        let Some(sym) = table.get(tag) else {
+            return true;
+        };
+        resolved = sym["type"].clone();
+        t = &resolved;
+    }
+    if !matches!(t["id"].as_str(), Some("struct" | "union")) {
+        return false;
+    }
+    t["namedSub"]["components"]["sub"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .any(|c| {
+            let ct = &c["namedSub"]["type"];
+            is_const(ct) || has_const_member(ct, table, depth + 1)
+        })
+}
