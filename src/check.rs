@@ -131,7 +131,12 @@
 //! (a project may define its own `nondet_double`); a weak function that the
 //! sources define again is refused (CBMC keeps the weak body, the linker the
 //! strong one), and so is inline assembly (CBMC skips it); a function
-//! without body is a failed `no-body` property.
+//! without body is a failed `no-body` property. CBMC reads the units as the
+//! native compiler preprocessed them, and constructs it does not model as the
+//! build runs them (flags, pragmas, attributes, `long double`, reserved
+//! names, body-less calls off an allow-list) make the job INCONCLUSIVE before
+//! any CBMC run ([`crate::c_front`], [`crate::c_calls`]). A refuted contract
+//! harness at a state where the native controller violates `S` is UNSAFE.
 //!
 //! Controllers that do not read their previous commands
 //! (`CUnit::reads_previous == false`) are split over `(v, v_T, h)` only; the

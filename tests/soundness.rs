@@ -342,12 +342,16 @@ fn a_project_nondet_double_does_not_feed_the_harness() {
     text.push_str("\ndouble nondet_double(void);\ndouble nondet_double(void) { return 0.0; }\n");
     std::fs::write(&src, text).unwrap();
     let (code, r) = one(&c);
-    assert_unsafe(&r, |v| matches!(v, Violated::Containment { row: 0, .. }));
-    assert_eq!(code, Some(10));
+    // `nondet_` names belong to CBMC (src/c_front.rs): refused, naming the line.
+    let reason = assert_inconclusive(code, &r);
+    assert!(
+        reason.contains("`nondet_double`") && reason.contains("hand.c:"),
+        "{reason}"
+    );
     observe(
         "sound.nondet-name",
         "the sources define their own nondet_double() (returns 0.0); hand_tiny",
-        "UNSAFE in the box, replayed",
+        "INCONCLUSIVE (identifier `nondet_double`, hand.c:line)",
         code,
     );
 }
