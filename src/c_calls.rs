@@ -148,6 +148,34 @@ pub fn body_less(goto: &GotoTools, files: &[PathBuf], out: &Path) -> Result<Vec<
                 .join(" | ")
         ));
     }
+    // The cheap list first (names only); the goto program as JSON (large for
+    // generated supervisors) only to locate a refused function.
+    let o = Command::new(&goto.goto_instrument)
+        .arg("--list-undefined-functions")
+        .arg(out)
+        .output()
+        .map_err(|e| format!("cannot run {}: {e}", goto.goto_instrument.display()))?;
+    if !o.status.success() {
+        return Err(format!(
+            "goto-instrument could not list the controller's undefined functions ({})",
+            o.status
+        ));
+    }
+    let listed: Vec<String> = String::from_utf8_lossy(&o.stdout)
+        .lines()
+        .map(|l| l.trim().to_string())
+        .filter(|l| !l.is_empty() && !l.contains(' ') && !l.starts_with("__CPROVER"))
+        .collect();
+    if listed.iter().all(|n| allowed(n)) {
+        return Ok(listed
+            .into_iter()
+            .map(|name| Call {
+                name,
+                file: String::new(),
+                line: 0,
+            })
+            .collect());
+    }
     let o = Command::new(&goto.goto_instrument)
         .args(["--show-goto-functions", "--json-ui"])
         .arg(out)
@@ -159,7 +187,17 @@ pub fn body_less(goto: &GotoTools, files: &[PathBuf], out: &Path) -> Result<Vec<
             o.status
         ));
     }
-    parse(&o.stdout)
+    let mut found = parse(&o.stdout)?;
+    for name in listed {
+        if !found.iter().any(|c| c.name == name) {
+            found.push(Call {
+                name,
+                file: "?".into(),
+                line: 0,
+            });
+        }
+    }
+    Ok(found)
 }
 
 /// [`body_less`] on the JSON of `goto-instrument --show-goto-functions --json-ui`.
