@@ -50,6 +50,9 @@ impl<'a> Engine<'a> {
         if out.proved() {
             return Verdict::Safe;
         }
+        if let Some(v) = self.contract_counterexample(&out) {
+            return v;
+        }
         let why = match out.failures().first() {
             Some(p) => format!("{} ({})", p.description, p.id),
             None => out
@@ -68,5 +71,36 @@ impl<'a> Engine<'a> {
         }
     }
 
-    // ---- CBMC -----------------------------------------------------------------
+    /// A refutation of the contract harness at a state of `S` where the
+    /// native controller (real supervisor compiled in) violates the safe set
+    /// or crashes: a counterexample, confirmed as any other.
+    fn contract_counterexample(&self, out: &cbmc::RunOutcome) -> Option<Verdict> {
+        let n = self.model().n;
+        for p in out.failures() {
+            let Some(z) = (0..n)
+                .map(|j| p.last_double(harness::ENTRY, &format!("pc_z{j}")))
+                .collect::<Option<Vec<f64>>>()
+            else {
+                continue;
+            };
+            if !self.in_set(&z) {
+                continue;
+            }
+            let Ok(batch) = self.replay.run(std::slice::from_ref(&z), self.opts.timeout) else {
+                continue;
+            };
+            let outcome = match (batch.commands.first(), batch.stop) {
+                (Some(&a), _) => match judge(self.model(), &self.geo.adm, &z, a, self.opts.tol) {
+                    j @ Judgement::Violated { .. } => self.confirm_violation(&z, a, j),
+                    _ => continue,
+                },
+                (None, Stop::Crashed { message, .. }) => self.confirm_runtime(&z, Some(&message)),
+                (None, _) => continue,
+            };
+            if let Outcome::Unsafe(counterexample) = outcome {
+                return Some(Verdict::Unsafe { counterexample });
+            }
+        }
+        None
+    }
 }

@@ -92,7 +92,12 @@
 //! (a project may define its own `nondet_double`); a weak function that the
 //! sources define again is refused (CBMC keeps the weak body, the linker the
 //! strong one), and so is inline assembly (CBMC skips it); a function
-//! without body is a failed `no-body` property.
+//! without body is a failed `no-body` property. CBMC reads the units as the
+//! native compiler preprocessed them, and constructs it does not model as the
+//! build runs them (flags, pragmas, attributes, `long double`, reserved
+//! names, body-less calls off an allow-list) make the job INCONCLUSIVE before
+//! any CBMC run ([`front`], [`crate::cbmc::calls`]). A refuted contract
+//! harness at a state where the native controller violates `S` is UNSAFE.
 //!
 //! Controllers that do not read their previous commands
 //! (`CUnit::reads_previous == false`) are split over `(v, v_T, h)` only; the
@@ -103,6 +108,7 @@ pub mod cells;
 mod confirm;
 mod contract;
 pub mod falsify;
+pub mod front;
 pub mod harness;
 mod prove;
 mod refute;
@@ -247,7 +253,8 @@ struct Engine<'a> {
     progress: &'a (dyn Fn(&str) + Sync),
     geo: Geometry<'a>,
     dir: PathBuf,
-    adapter: PathBuf,
+    /// The natively preprocessed files CBMC reads.
+    front: front::Front,
     meta: Meta,
     replay: Replay,
     checked: OnceLock<Result<Replay, String>>,
@@ -349,6 +356,10 @@ impl<'a> Engine<'a> {
                 f.display()
             ));
         }
+        // CBMC reads the natively preprocessed units, refused constructs end here.
+        let goto = front::GotoTools::locate(&opts.cbmc.path)?;
+        let front = front::Front::prepare(&job.unit, &adapter, &dir.join("front"), &goto)?;
+        let front_note = format!("c front: {:.3} s before CBMC", front.seconds);
         let geo = Geometry::new(model, set);
         let split_dims = if job.unit.reads_previous {
             (0..model.n).collect()
@@ -367,7 +378,7 @@ impl<'a> Engine<'a> {
                 class: model.vhc.class.to_string(),
             },
             dir,
-            adapter,
+            front,
             replay,
             checked: OnceLock::new(),
             internal: OnceLock::new(),
@@ -379,7 +390,7 @@ impl<'a> Engine<'a> {
             scale: model.scale(),
             stop,
             stats: Stats::default(),
-            notes: Mutex::new(vec![]),
+            notes: Mutex::new(vec![front_note]),
         })
     }
 
@@ -431,18 +442,22 @@ impl<'a> Engine<'a> {
     /// CBMC on the harness, the adapter and the controller's sources except
     /// `without` (a supervisor that the harness defines as its contract).
     fn cbmc_with(&self, harness_file: &Path, without: Option<&Path>) -> cbmc::RunOutcome {
-        let unit = &self.job.unit;
-        let mut files = vec![harness_file.to_path_buf(), self.adapter.clone()];
-        files.extend(
-            unit.sources
-                .iter()
-                .filter(|f| Some(f.as_path()) != without)
-                .cloned(),
-        );
+        let files = match self.front.files(harness_file, without) {
+            Ok(f) => f,
+            Err(e) => {
+                return cbmc::RunOutcome {
+                    status: cbmc::RunStatus::Crashed(e),
+                    properties: vec![],
+                    seconds: 0.0,
+                    messages: vec![],
+                }
+            }
+        };
+        // Preprocessed natively: no include dirs or defines for CBMC.
         let input = cbmc::Input {
             files,
-            include_dirs: unit.include_dirs.clone(),
-            defines: unit.defines.clone(),
+            include_dirs: vec![],
+            defines: vec![],
             entry: harness::ENTRY.into(),
         };
         let out = self.opts.cbmc.run(&input, &self.run_opts);
@@ -502,9 +517,9 @@ impl<'a> Engine<'a> {
     fn internal_state(&self) -> Option<String> {
         let found = self.internal.get_or_init(|| {
             let input = cbmc::Input {
-                files: self.job.unit.sources.clone(),
-                include_dirs: self.job.unit.include_dirs.clone(),
-                defines: self.job.unit.defines.clone(),
+                files: self.front.sources(),
+                include_dirs: vec![],
+                defines: vec![],
                 entry: String::new(),
             };
             self.opts.cbmc.writable_statics(&input, self.opts.timeout)

@@ -19,6 +19,8 @@ pub mod ident;
 pub mod location;
 pub mod metadata;
 pub mod prototype;
+pub mod reserved;
+pub mod tokens;
 
 use crate::config::vhc::ObjectClass;
 use std::collections::BTreeMap;

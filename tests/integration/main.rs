@@ -9,6 +9,7 @@ mod network_support;
 
 mod bad_input;
 mod build_gate;
+mod c_front;
 mod ci_docs;
 mod cli_adapter;
 mod cli_cache;

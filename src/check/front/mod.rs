@@ -1,0 +1,423 @@
+//! The C front end of the checker: CBMC reads the translation units that the
+//! native compiler builds, and only constructs whose meaning CBMC models.
+//!
+//! # One preprocessor
+//!
+//! Every file CBMC reads (the controller's sources, the adapter and each
+//! harness) is preprocessed by the native C compiler with the flags of the
+//! native replay build ([`crate::check::replay::compiler`] plus `-ffp-contract=off`,
+//! the unit's include directories and defines), keeping GCC's line markers,
+//! and handed to CBMC as a `.i` file, which CBMC parses without preprocessing
+//! it again. So `#ifdef __CPROVER__`, `__GNUC__`, `__x86_64__` and every
+//! other predefined macro take the values of the build that runs, and CBMC
+//! gets no `-I`/`-D` (and runs no preprocessor of its own). Line markers keep
+//! CBMC's file:line pointing into the original sources.
+//!
+//! The optimisation level of the shipped build is not known to portcheck
+//! (cargo's profile picks it for `build.rs`), and it changes predefined
+//! macros (`__OPTIMIZE__`, `__OPTIMIZE_SIZE__`, `__NO_INLINE__`). The
+//! project's code is therefore preprocessed at the replay's `-O1` (the text
+//! CBMC reads) and again at `-O0` and `-Os`; when the tokens that come from
+//! the project's files (not system headers) differ, the job is INCONCLUSIVE
+//! naming the first difference: the checked code must not depend on the
+//! optimisation level.
+//!
+//! # What is refused (INCONCLUSIVE, naming the construct, file:line, the fix)
+//!
+//! * Compiler flags outside [`flag_allowed`] (e.g. `-ffast-math`, `-Ofast`,
+//!   `-ffp-contract=fast`, `-mfpmath=387`, `-Wp,...`) in the native
+//!   compiler's command (`CC`, `CFLAGS`).
+//! * In the project's tokens of the preprocessed text (comments and string
+//!   literals never match): a `#pragma` outside [`pragma_allowed`] (`GCC
+//!   optimize`, `STDC FP_CONTRACT ON`, `clang fp`, ...); an attribute outside
+//!   [`ATTRIBUTES`] (`optimize`, `constructor`, `destructor`, `target`,
+//!   `cleanup`, ...); `long double` or another extended floating type, or a
+//!   floating literal with an `L` suffix; `asm` labels; a `__builtin_` outside
+//!   [`BUILTINS`] (`__builtin_constant_p` depends on the optimiser,
+//!   `__builtin_unreachable` is an assumption CBMC would believe);
+//!   identifiers beginning with `__CPROVER`, `__VERIFIER_`, `nondet_` or
+//!   `portcheck_` (they belong to CBMC and the harness).
+//! * Defines whose name is reserved for CBMC or the harness, or a C keyword
+//!   (the harness is preprocessed with the same defines): an input error
+//!   already in [`crate::metadata`], checked here again per job.
+//! * Functions called without a body that are not on
+//!   [`crate::cbmc::calls::ALLOWED`] ([`crate::c_calls`]).
+//!
+//! The harness's own nondeterministic input function gets a per-run
+//! suffix that the project cannot know ([`Front::files`]).
+
+mod scan;
+#[cfg(test)]
+mod tests;
+
+pub use crate::controller::tokens::{tokens, Kind, Token};
+pub use scan::{pragma_allowed, scan, Finding, ATTRIBUTES, BUILTINS};
+
+pub use crate::cbmc::goto::GotoTools;
+use crate::controller::reserved::{reserved_define, HARNESS_NONDET};
+use crate::controller::CUnit;
+use std::ffi::OsString;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// Compiler flags (of `CC`/`CFLAGS` as the native replay's compiler carries
+/// them) whose meaning CBMC models. An allow-list: anything else is refused.
+pub fn flag_allowed(flag: &str) -> bool {
+    const EXACT: &[&str] = &[
+        "-O0",
+        "-O1",
+        "-O2",
+        "-O3",
+        "-Os",
+        "-Og",
+        "-O",
+        "-g",
+        "-w",
+        "-pipe",
+        "-m64",
+        // The baseline x86-64 ISA (SSE2 doubles, no FMA instructions); cc adds it.
+        "-march=x86-64",
+        "-fPIC",
+        "-fpic",
+        "-fPIE",
+        "-fpie",
+        "-fno-PIE",
+        "-fno-pie",
+        "-ffunction-sections",
+        "-fdata-sections",
+        "-fstrict-aliasing",
+        "-fno-strict-aliasing",
+        "-fno-omit-frame-pointer",
+        "-fomit-frame-pointer",
+        "-fno-common",
+        "-fwrapv",
+        "-fno-builtin",
+        "-ffp-contract=off",
+        "-fno-fast-math",
+        "-fexcess-precision=standard",
+        "-fstack-protector",
+        "-fstack-protector-strong",
+        "-fstack-protector-all",
+        "-fno-stack-protector",
+        "-fsigned-char",
+        "-pedantic",
+        "-fdiagnostics-color=always",
+        "-fdiagnostics-color=never",
+    ];
+    if EXACT.contains(&flag) {
+        return true;
+    }
+    let prefixed = |p: &str| flag.starts_with(p) && flag.len() > p.len();
+    // -W<warning> but not -Wa, / -Wl, / -Wp, (options passed to other tools).
+    (prefixed("-W") && !["-Wa,", "-Wl,", "-Wp,"].iter().any(|p| flag.starts_with(p)))
+        || prefixed("-I")
+        || prefixed("-D")
+        || prefixed("-U")
+        || prefixed("-std=")
+        || prefixed("-g")
+        || prefixed("-mtune=")
+        || prefixed("--target=")
+        || prefixed("-fdebug-prefix-map=")
+        || prefixed("-ffile-prefix-map=")
+}
+
+/// A controller unit preprocessed natively and found to use only what CBMC
+/// models: the files CBMC reads.
+#[derive(Debug, Clone)]
+pub struct Front {
+    /// The preprocessor command: compiler, its flags, include dirs, defines.
+    pp: Vec<OsString>,
+    dir: PathBuf,
+    adapter: PathBuf,
+    /// (original source, its preprocessed `.i`)
+    sources: Vec<(PathBuf, PathBuf)>,
+    /// Per-run suffix of the harness-owned symbols.
+    suffix: String,
+    /// Seconds spent in [`Front::prepare`] (for the job's notes).
+    pub seconds: f64,
+}
+
+fn define_arg(name: &str, value: &Option<String>) -> String {
+    match value {
+        Some(v) => format!("-D{name}={v}"),
+        None => format!("-D{name}"),
+    }
+}
+
+impl Front {
+    /// Check the native compiler's flags and the defines, preprocess the
+    /// adapter (`adapter_c`) and the sources of `unit` under `dir`, and scan
+    /// them ([`scan`], the optimisation level, [`crate::c_calls`]). `Err` is
+    /// the reason the job is INCONCLUSIVE.
+    pub fn prepare(
+        unit: &CUnit,
+        adapter_c: &Path,
+        dir: &Path,
+        goto: &GotoTools,
+    ) -> Result<Front, String> {
+        let started = std::time::Instant::now();
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        let cc = crate::check::replay::compiler().map_err(|e| e.to_string())?;
+        let bad: Vec<String> = cc
+            .args()
+            .iter()
+            .filter_map(|a| a.to_str().map(String::from).or(Some("<not UTF-8>".into())))
+            .filter(|a| !flag_allowed(a))
+            .collect();
+        if !bad.is_empty() {
+            return Err(format!(
+                "the native C compiler ({}) runs with {}, whose semantics CBMC does not model (fast-math, FMA \
+                 contraction, x87 or target options change the doubles the controller computes); remove them \
+                 from CC/CFLAGS (portcheck allows -I, -D, -U, -std=, -O0..3/-Os/-Og, -W<warning>, -g, \
+                 -f(no-)strict-aliasing, -fPIC and section/debug/stack-protector options)",
+                cc.path().display(),
+                bad.iter()
+                    .map(|b| format!("`{b}`"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ));
+        }
+        for (name, _) in &unit.defines {
+            if let Some(why) = reserved_define(name) {
+                return Err(format!("the define `{name}`: {why}"));
+            }
+        }
+        let mut pp: Vec<OsString> = vec![cc.path().as_os_str().to_owned()];
+        pp.extend(cc.args().iter().cloned());
+        pp.push("-ffp-contract=off".into());
+        for d in &unit.include_dirs {
+            pp.push("-I".into());
+            pp.push(d.as_os_str().to_owned());
+        }
+        for (name, value) in &unit.defines {
+            pp.push(define_arg(name, value).into());
+        }
+        let suffix = {
+            use std::hash::{BuildHasher, Hasher};
+            let s = std::collections::hash_map::RandomState::new();
+            let mut h = s.build_hasher();
+            h.write_u128(
+                std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .map_or(0, |d| d.as_nanos()),
+            );
+            h.write_u32(std::process::id());
+            format!("{:016x}", h.finish())
+        };
+        let mut front = Front {
+            pp,
+            dir: dir.to_path_buf(),
+            adapter: dir.join("adapter.i"),
+            sources: vec![],
+            suffix,
+            seconds: 0.0,
+        };
+        let mut findings = Vec::new();
+        let mut all = vec![(adapter_c.to_path_buf(), front.adapter.clone())];
+        for (i, src) in unit.sources.iter().enumerate() {
+            let stem = src
+                .file_stem()
+                .and_then(|s| s.to_str())
+                .filter(|s| crate::config::vhc::is_identifier(s))
+                .unwrap_or("src");
+            let out = dir.join(format!("{i}-{stem}.i"));
+            front.sources.push((src.clone(), out.clone()));
+            all.push((src.clone(), out));
+        }
+        let adapter_name = adapter_c.to_string_lossy().into_owned();
+        for (src, out) in &all {
+            let text = front.preprocess(src, out, &[])?;
+            let toks = tokens(&text);
+            findings.extend(scan(&toks, Some(adapter_name.as_str())));
+            for level in ["-O0", "-Os"] {
+                let other = front.preprocess(src, &out.with_extension(&level[1..]), &[level])?;
+                if let Some(f) = first_difference(&toks, &tokens(&other), level) {
+                    findings.push(f);
+                }
+                let _ = std::fs::remove_file(out.with_extension(&level[1..]));
+            }
+        }
+        findings.dedup();
+        if !findings.is_empty() {
+            return Err(refusal(&findings));
+        }
+        let files: Vec<PathBuf> = all.iter().map(|(_, o)| o.clone()).collect();
+        let gb = dir.join("unit.gb");
+        let calls = crate::cbmc::calls::body_less(goto, &files, &gb);
+        let statics = calls
+            .is_ok()
+            .then(|| crate::cbmc::calls::const_member_statics(goto, &gb));
+        let _ = std::fs::remove_file(&gb);
+        let calls = calls?;
+        if let Some(statics) = statics {
+            let statics = statics?;
+            if !statics.is_empty() {
+                let f: Vec<Finding> = statics
+                    .iter()
+                    .map(|s| Finding {
+                        what: format!("the static `{}`, a struct with a const member", s.name),
+                        file: s.file.clone(),
+                        line: s.line,
+                        fix: "CBMC's --nondet-static leaves an object with a const member at its initial \
+                              value, so its other members would be checked on the first call only; make the \
+                              whole object const or move the const members out"
+                            .into(),
+                    })
+                    .collect();
+                return Err(refusal(&f));
+            }
+        }
+        let refused: Vec<Finding> = calls
+            .iter()
+            .filter(|c| !crate::cbmc::calls::allowed(&c.name))
+            .map(|c| Finding {
+                what: format!("a call of `{}`, which has no body in the sources", c.name),
+                file: c.file.clone(),
+                line: c.line,
+                fix: crate::cbmc::calls::fix(&c.name),
+            })
+            .collect();
+        if !refused.is_empty() {
+            return Err(refusal(&refused));
+        }
+        front.seconds = started.elapsed().as_secs_f64();
+        Ok(front)
+    }
+
+    /// `cc -E` of `src` into `out` with the unit's flags (and `extra` last).
+    fn preprocess(&self, src: &Path, out: &Path, extra: &[&str]) -> Result<String, String> {
+        let mut cmd = Command::new(&self.pp[0]);
+        cmd.args(&self.pp[1..])
+            .args(extra)
+            .arg("-E")
+            .arg("-o")
+            .arg(out)
+            .arg(src);
+        let o = cmd
+            .output()
+            .map_err(|e| format!("cannot run the C preprocessor {:?}: {e}", self.pp[0]))?;
+        if !o.status.success() {
+            return Err(format!(
+                "the native C preprocessor failed on {} ({cmd:?}):\n{}",
+                src.display(),
+                String::from_utf8_lossy(&o.stderr).trim()
+            ));
+        }
+        std::fs::read_to_string(out).map_err(|e| format!("{}: {e}", out.display()))
+    }
+
+    /// The preprocessed sources (the text CBMC reads), in the unit's order.
+    pub fn sources(&self) -> Vec<PathBuf> {
+        self.sources.iter().map(|(_, i)| i.clone()).collect()
+    }
+
+    /// The files of one CBMC run: `harness` preprocessed natively (its
+    /// harness-owned symbols renamed with the per-run suffix), the adapter
+    /// and the sources except `without` (an original source path).
+    pub fn files(&self, harness: &Path, without: Option<&Path>) -> Result<Vec<PathBuf>, String> {
+        let out = harness.with_extension("i");
+        let text = self.preprocess(harness, &out, &[])?;
+        let renamed = rename_ident(
+            &text,
+            HARNESS_NONDET,
+            &format!("{HARNESS_NONDET}_{}", self.suffix),
+        );
+        std::fs::write(&out, renamed).map_err(|e| format!("{}: {e}", out.display()))?;
+        let mut files = vec![out, self.adapter.clone()];
+        files.extend(
+            self.sources
+                .iter()
+                .filter(|(s, _)| Some(s.as_path()) != without)
+                .map(|(_, i)| i.clone()),
+        );
+        Ok(files)
+    }
+
+    /// The directory of the preprocessed files.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+}
+
+/// Replace the identifier `from` by `to` outside literals (a token-level edit).
+fn rename_ident(text: &str, from: &str, to: &str) -> String {
+    let mut out = String::with_capacity(text.len() + 64);
+    let b = text.as_bytes();
+    let mut i = 0;
+    let mut quote: Option<u8> = None;
+    while i < b.len() {
+        let c = b[i];
+        if let Some(q) = quote {
+            out.push(c as char);
+            if c == b'\\' && i + 1 < b.len() {
+                out.push(b[i + 1] as char);
+                i += 2;
+                continue;
+            }
+            if c == q || c == b'\n' {
+                quote = None;
+            }
+            i += 1;
+            continue;
+        }
+        if c == b'"' || c == b'\'' {
+            quote = Some(c);
+            out.push(c as char);
+            i += 1;
+            continue;
+        }
+        if c.is_ascii_alphabetic() || c == b'_' {
+            let start = i;
+            while i < b.len() && (b[i].is_ascii_alphanumeric() || b[i] == b'_') {
+                i += 1;
+            }
+            let w = &text[start..i];
+            out.push_str(if w == from { to } else { w });
+            continue;
+        }
+        // Multi-byte UTF-8 is copied byte-wise through the char boundary.
+        let ch = text[i..].chars().next().unwrap_or(' ');
+        out.push(ch);
+        i += ch.len_utf8().max(1);
+    }
+    out
+}
+
+/// The first project token where two preprocessings differ.
+fn first_difference(reference: &[Token], other: &[Token], level: &str) -> Option<Finding> {
+    let ours = |t: &&Token| !t.system;
+    let a: Vec<&Token> = reference.iter().filter(ours).collect();
+    let b: Vec<&Token> = other.iter().filter(ours).collect();
+    let at = a
+        .iter()
+        .zip(&b)
+        .position(|(x, y)| x.text != y.text || x.file != y.file)
+        .or((a.len() != b.len()).then_some(a.len().min(b.len())))?;
+    let t = a.get(at).or(b.get(at)).or(a.last())?;
+    Some(Finding {
+        what: format!(
+            "code that depends on the optimisation level (the preprocessed text differs at {level} from the \
+             checked -O1, here at `{}`)",
+            t.text
+        ),
+        file: t.file.clone(),
+        line: t.line,
+        fix: "the shipped build's -O is not known to portcheck: do not test __OPTIMIZE__, \
+              __OPTIMIZE_SIZE__ or __NO_INLINE__ in the controller's code"
+            .into(),
+    })
+}
+
+fn refusal(findings: &[Finding]) -> String {
+    let shown: Vec<String> = findings.iter().take(5).map(|f| f.to_string()).collect();
+    let more = if findings.len() > 5 {
+        format!(" (and {} more)", findings.len() - 5)
+    } else {
+        String::new()
+    };
+    format!(
+        "the controller uses what CBMC does not model as the native build runs it, so CBMC would check \
+         another program than the one that ships: {}{more}",
+        shown.join("; ")
+    )
+}
