@@ -7,7 +7,7 @@
 //! defines and the generated adapter (which fixes the entry point and the
 //! parameter combination); the parsed VHC and the safe-set file's
 //! bytes; the portcheck version and the text of the engine's own sources
-//! and harness templates ([`ENGINE`]); the CBMC version string and the C
+//! and harness templates ([`ENGINE_DIGEST`]); the CBMC version string and the C
 //! compiler's version line; and the check options (timeout, unwind, solver,
 //! falsification samples, tolerance). Paths are not in the key, contents are.
 //!
@@ -18,7 +18,7 @@
 //! (format, tolerance, input names and map), the bytes of the weight file
 //! and of the reduced weight file, and every file of the deployment code's
 //! directory; the verifier's sources and the network templates are in
-//! [`ENGINE`], the `--timeout` and `--unwind` in the run key. Rust entry points
+//! [`ENGINE_DIGEST`], the `--timeout` and `--unwind` in the run key. Rust entry points
 //! (`[package.metadata.portcheck.rust]`) are not cached: their verdict
 //! depends on the crate's whole dependency graph.
 //!
@@ -36,257 +36,11 @@ use std::path::{Path, PathBuf};
 pub const SCHEMA: &str = "portcheck.cache/1";
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 
-/// Sources of the modules and templates a verdict depends on: a build with a
-/// changed engine never reuses verdicts of the old one, even at the same version.
-pub const ENGINE: &[(&str, &str)] = &[
-    (
-        "src/cbmc/mod.rs",
-        include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/src/cbmc/mod.rs")),
-    ),
-    (
-        "src/check/cells.rs",
-        include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/src/check/cells.rs")),
-    ),
-    (
-        "src/check/confirm.rs",
-        include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/src/check/confirm.rs")),
-    ),
-    (
-        "src/check/contract.rs",
-        include_str!(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/src/check/contract.rs"
-        )),
-    ),
-    (
-        "src/check/falsify.rs",
-        include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/src/check/falsify.rs")),
-    ),
-    (
-        "src/check/harness.rs",
-        include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/src/check/harness.rs")),
-    ),
-    (
-        "src/check/mod.rs",
-        include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/src/check/mod.rs")),
-    ),
-    (
-        "src/check/prove.rs",
-        include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/src/check/prove.rs")),
-    ),
-    (
-        "src/check/refute.rs",
-        include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/src/check/refute.rs")),
-    ),
-    (
-        "src/check/replay.rs",
-        include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/src/check/replay.rs")),
-    ),
-    (
-        "src/codegen/c_lit.rs",
-        include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/src/codegen/c_lit.rs")),
-    ),
-    (
-        "src/codegen/mod.rs",
-        include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/src/codegen/mod.rs")),
-    ),
-    (
-        "src/config/mod.rs",
-        include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/src/config/mod.rs")),
-    ),
-    (
-        "src/config/model.rs",
-        include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/src/config/model.rs")),
-    ),
-    (
-        "src/config/vhc.rs",
-        include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/src/config/vhc.rs")),
-    ),
-    (
-        "src/controller/adapter.rs",
-        include_str!(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/src/controller/adapter.rs"
-        )),
-    ),
-    (
-        "src/controller/ident.rs",
-        include_str!(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/src/controller/ident.rs"
-        )),
-    ),
-    (
-        "src/controller/metadata.rs",
-        include_str!(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/src/controller/metadata.rs"
-        )),
-    ),
-    (
-        "src/controller/mod.rs",
-        include_str!(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/src/controller/mod.rs"
-        )),
-    ),
-    (
-        "src/controller/prototype.rs",
-        include_str!(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/src/controller/prototype.rs"
-        )),
-    ),
-    (
-        "src/geometry/admissible.rs",
-        include_str!(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/src/geometry/admissible.rs"
-        )),
-    ),
-    (
-        "src/geometry/lp.rs",
-        include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/src/geometry/lp.rs")),
-    ),
-    (
-        "src/geometry/mod.rs",
-        include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/src/geometry/mod.rs")),
-    ),
-    (
-        "src/network/deploy.rs",
-        include_str!(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/src/network/deploy.rs"
-        )),
-    ),
-    (
-        "src/network/mod.rs",
-        include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/src/network/mod.rs")),
-    ),
-    (
-        "src/network/onnx.rs",
-        include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/src/network/onnx.rs")),
-    ),
-    (
-        "src/network/three_step.rs",
-        include_str!(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/src/network/three_step.rs"
-        )),
-    ),
-    (
-        "src/network/verify/explore.rs",
-        include_str!(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/src/network/verify/explore.rs"
-        )),
-    ),
-    (
-        "src/network/verify/mod.rs",
-        include_str!(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/src/network/verify/mod.rs"
-        )),
-    ),
-    (
-        "src/run/engine.rs",
-        include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/src/run/engine.rs")),
-    ),
-    (
-        "src/run/mod.rs",
-        include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/src/run/mod.rs")),
-    ),
-    (
-        "src/run/plan.rs",
-        include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/src/run/plan.rs")),
-    ),
-    (
-        "src/safeset/mod.rs",
-        include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/src/safeset/mod.rs")),
-    ),
-    (
-        "src/supervisor.rs",
-        include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/src/supervisor.rs")),
-    ),
-    (
-        "crates/portcheck-results/src/verdict.rs",
-        include_str!(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/crates/portcheck-results/src/verdict.rs"
-        )),
-    ),
-    (
-        "templates/supervisor.c.j2",
-        include_str!(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/templates/supervisor.c.j2"
-        )),
-    ),
-    (
-        "templates/supervisor.h.j2",
-        include_str!(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/templates/supervisor.h.j2"
-        )),
-    ),
-    (
-        "templates/adapter.c.j2",
-        include_str!(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/templates/adapter.c.j2"
-        )),
-    ),
-    (
-        "templates/cell.c.j2",
-        include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/templates/cell.c.j2")),
-    ),
-    (
-        "templates/step.c.j2",
-        include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/templates/step.c.j2")),
-    ),
-    (
-        "templates/replay.c.j2",
-        include_str!(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/templates/replay.c.j2"
-        )),
-    ),
-    (
-        "templates/contract.c.j2",
-        include_str!(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/templates/contract.c.j2"
-        )),
-    ),
-    (
-        "templates/program_end.c.j2",
-        include_str!(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/templates/program_end.c.j2"
-        )),
-    ),
-    (
-        "templates/network_weights.h.j2",
-        include_str!(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/templates/network_weights.h.j2"
-        )),
-    ),
-    (
-        "templates/network.c.j2",
-        include_str!(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/templates/network.c.j2"
-        )),
-    ),
-    (
-        "templates/network.h.j2",
-        include_str!(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/templates/network.h.j2"
-        )),
-    ),
-];
+/// The engine's fingerprint: SHA-256 over every file of the library's
+/// sources, the templates and the workspace crates (the build script): a
+/// build with any changed engine file never reuses verdicts of the old one,
+/// even at the same version.
+pub const ENGINE_DIGEST: &str = env!("PORTCHECK_ENGINE_DIGEST");
 
 /// What every job of one run shares in its key.
 #[derive(Debug, Clone, Serialize)]
@@ -385,9 +139,7 @@ pub fn key(job: &Planned, run: &RunKey) -> Option<String> {
     let mut h = Sha256::new();
     field(&mut h, "schema", SCHEMA.as_bytes());
     field(&mut h, "portcheck", VERSION.as_bytes());
-    for (name, text) in ENGINE {
-        field(&mut h, name, text.as_bytes());
-    }
+    field(&mut h, "engine", ENGINE_DIGEST.as_bytes());
     field(&mut h, "run", serde_json::to_string(run).ok()?.as_bytes());
     let u = &job.unit;
     field(&mut h, "unit", u.name.as_bytes());
@@ -655,47 +407,15 @@ mod tests {
     /// Every module is either part of the engine fingerprint or declared
     /// irrelevant to verdicts here: a new module must be classified.
     #[test]
-    fn engine_fingerprint_covers_the_verdict_modules() {
-        const NOT_VERDICT: &[&str] = &[
-            "src/cli/mod.rs",
-            "src/controller/location.rs",
-            "src/controller/metadata/tests.rs",
-            "src/controller/prototype/tests.rs",
-            "src/gate.rs",
-            "src/geometry/polytope.rs",
-            "src/geometry/slice.rs",
-            "src/lib.rs",
-            "src/report/explain.rs",
-            "src/report/html.rs",
-            "src/report/human.rs",
-            "src/report/junit.rs",
-            "src/report/mod.rs",
-            "src/report/sarif.rs",
-            "src/report/trajectory.rs",
-            "src/results.rs",
-            "src/run/cache.rs",
-            "src/run/session.rs",
-            "src/run/shard.rs",
-            "src/rust/bnb.rs",
-            "src/rust/driver.rs",
-            "src/rust/kani.rs",
-            "src/rust/mod.rs",
-            "src/safeset/compute.rs",
-        ];
+    fn engine_fingerprint_covers_every_source_file() {
         let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-        // Submodules (src/network/*.rs, ...) too; the binary is not the engine.
         let mut all = Vec::new();
-        files_below(&root.join("src"), &mut all).unwrap();
-        for f in all {
-            let name = f.strip_prefix(root).unwrap().to_string_lossy().to_string();
-            if !name.ends_with(".rs") || name.starts_with("src/bin/") {
-                continue;
-            }
-            let listed = ENGINE.iter().any(|(n, _)| *n == name);
-            assert!(
-                listed || NOT_VERDICT.contains(&name.as_str()),
-                "{name} is neither in cache::ENGINE nor declared verdict-irrelevant: add it to one of them"
-            );
+        for t in ["src", "templates"] {
+            files_below(&root.join(t), &mut all).unwrap();
         }
+        let n: usize = env!("PORTCHECK_ENGINE_FILES").parse().unwrap();
+        assert!(n >= all.len(), "{n} files fingerprinted, {} below src/ and templates/", all.len());
+        assert_eq!(ENGINE_DIGEST.len(), 64);
+        assert!(ENGINE_DIGEST.bytes().all(|b| b.is_ascii_hexdigit()));
     }
 }
