@@ -260,6 +260,11 @@ impl Engine<'_> {
                 ),
             };
         }
+        if let Some(reason) = &self.job.driver.refused {
+            return Verdict::Inconclusive {
+                reason: reason.clone(),
+            };
+        }
         let pool = match rayon::ThreadPoolBuilder::new()
             .num_threads(self.opts.threads.max(1))
             .build()

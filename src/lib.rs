@@ -32,6 +32,7 @@ pub mod prototype;
 pub mod rcis;
 pub mod replay;
 pub mod report;
+pub mod rust_allow;
 pub mod rust_entry;
 pub mod safeset;
 pub mod sarif;

@@ -67,6 +67,10 @@ pub struct Driver {
     pub generic: bool,
     /// Previous commands `a_1..a_j` the entry point reads (`z[3..3 + j]`).
     pub previous: usize,
+    /// Why the branch and bound may not prove this entry point: the
+    /// construct outside the allow-list of [`crate::rust_allow`] (generic
+    /// entry points only).
+    pub refused: Option<String>,
 }
 
 fn env() -> Environment<'static> {
@@ -261,12 +265,14 @@ pub fn build(c: &Controller) -> Result<Driver, DriverError> {
             exe.display()
         )));
     }
+    let refused = crate::rust_allow::check_entry(c, entry);
     Ok(Driver {
         exe,
         dir,
         function: entry.function.clone(),
         generic: entry.generic,
         previous: entry.previous,
+        refused,
     })
 }
 
