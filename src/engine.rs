@@ -150,7 +150,10 @@ impl Checker {
         let r = bnb::check(&bj, &opts, progress);
         let mut notes = r.notes;
         let mut verdict = r.verdict;
-        if matches!(verdict, Verdict::Inconclusive { .. }) && crate::kani::available() {
+        if matches!(verdict, Verdict::Inconclusive { .. })
+            && driver.refused.is_none()
+            && crate::kani::available()
+        {
             progress("kani: running the closed-loop harness");
             let text = crate::kani::harness(
                 &driver.function,

@@ -1265,6 +1265,9 @@ impl Crate {
         match s {
             Stmt::Local(l) => {
                 self.attrs(ctx, &l.attrs)?;
+                if let Pat::Type(pt) = &l.pat {
+                    self.ty(ctx, &pt.ty, scope, found)?;
+                }
                 if let Some(init) = &l.init {
                     self.expr(ctx, &init.expr, scope, found)?;
                     if let Some((_, d)) = &init.diverge {

@@ -53,7 +53,7 @@ pub fn observe(id: &str, input: &str, observed: &str, exit: Option<i32>) {
     assert!(
         text.lines().any(|l| l == line),
         "{DOC} is stale: it does not contain the observed row\n{line}\n\
-         refresh it: PORTCHECK_BLESS=1 cargo test --test fail_closed --test bad_input --test soundness; \
+         refresh it: PORTCHECK_BLESS=1 cargo test --test fail_closed --test bad_input --test soundness --test rust_allow; \
          cargo xtask failure-modes"
     );
 }

@@ -32,7 +32,7 @@ pub fn run(a: Args) -> Result<()> {
     let mut observed = BTreeMap::new();
     for e in std::fs::read_dir(&dir).with_context(|| {
         format!(
-            "{}: no observed rows; run `PORTCHECK_BLESS=1 cargo test --test fail_closed --test bad_input --test soundness` first",
+            "{}: no observed rows; run `PORTCHECK_BLESS=1 cargo test --test fail_closed --test bad_input --test soundness --test rust_allow` first",
             dir.display()
         )
     })? {
@@ -94,7 +94,7 @@ pub fn run(a: Args) -> Result<()> {
             return Ok(());
         }
         bail!(
-            "{} is stale:\n{}\nrefresh: PORTCHECK_BLESS=1 cargo test --test fail_closed --test bad_input --test soundness; cargo xtask failure-modes",
+            "{} is stale:\n{}\nrefresh: PORTCHECK_BLESS=1 cargo test --test fail_closed --test bad_input --test soundness --test rust_allow; cargo xtask failure-modes",
             doc_path.display(),
             problems.join("\n")
         );
