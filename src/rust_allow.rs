@@ -29,7 +29,7 @@
 //! type the reached code names (operators, `Drop`, `Deref` would run crate
 //! code), is refused, so an allowed name always resolves to the library
 //! method. `use` of anything outside the crate but `portcheck_float`,
-//! `num_traits` and `std::{f64, cmp::Ordering}` in a module of reached code
+//! and `std::{f64, cmp::Ordering}` in a module of reached code
 //! is refused (it could bring extension-trait methods into scope).
 
 use proc_macro2::Span;
@@ -206,7 +206,8 @@ const MACROS: &[&str] = &[
 
 /// Attributes on reached items, statements and expressions.
 const ATTRIBUTES: &[&str] = &[
-    "doc", "inline", "allow", "warn", "deny", "forbid", "expect", "must_use", "rustfmt", "clippy",
+    "no_std", "doc", "inline", "allow", "warn", "deny", "forbid", "expect", "must_use", "rustfmt",
+    "clippy",
 ];
 
 /// Derives of reached crate types (structural: no crate code runs).
@@ -238,13 +239,6 @@ const EXTERNAL: &[&str] = &[
     "portcheck_float::Class",
     "portcheck_float::Class::Car",
     "portcheck_float::Class::Pedestrian",
-    "num_traits::Float",
-    "num_traits::float::Float",
-    "num_traits::Zero",
-    "num_traits::One",
-    "num_traits::Num",
-    "num_traits::NumCast",
-    "num_traits::ToPrimitive",
     "std::f64::consts::*",
     "core::f64::consts::*",
     "std::f64::*",
@@ -311,6 +305,8 @@ pub fn library_root(manifest: &Path) -> PathBuf {
 struct Module {
     file: PathBuf,
     items: Vec<Item>,
+    /// The `mod` item's outer attributes and the module's inner ones.
+    attrs: Vec<syn::Attribute>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -499,15 +495,22 @@ impl Crate {
             checked_modules: BTreeSet::new(),
         };
         let dir = root.parent().unwrap_or(Path::new(".")).to_path_buf();
-        c.load_file(root, Vec::new(), dir)?;
+        c.load_file(root, Vec::new(), dir, Vec::new())?;
         Ok(c)
     }
 
     /// A module file; `dir`: where its `mod x;` children live.
-    fn load_file(&mut self, file: &Path, path: Vec<String>, dir: PathBuf) -> Result<(), Refusal> {
+    fn load_file(
+        &mut self,
+        file: &Path,
+        path: Vec<String>,
+        dir: PathBuf,
+        mut attrs: Vec<syn::Attribute>,
+    ) -> Result<(), Refusal> {
         let text = std::fs::read_to_string(file).map_err(|e| refusal_io(file, e))?;
         let ast = syn::parse_file(&text).map_err(|e| refusal_io(file, e))?;
-        self.add_items(file, path, dir, ast.items)
+        attrs.extend(ast.attrs);
+        self.add_items(file, path, dir, ast.items, attrs)
     }
 
     fn add_items(
@@ -516,6 +519,7 @@ impl Crate {
         path: Vec<String>,
         dir: PathBuf,
         items: Vec<Item>,
+        attrs: Vec<syn::Attribute>,
     ) -> Result<(), Refusal> {
         for i in &items {
             self.note_definitions(file, i);
@@ -531,14 +535,16 @@ impl Crate {
             }
             let sub = dir.join(m.ident.to_string());
             match &m.content {
-                Some((_, inner)) => self.add_items(file, child, sub, inner.clone())?,
+                Some((_, inner)) => {
+                    self.add_items(file, child, sub, inner.clone(), m.attrs.clone())?
+                }
                 None => {
                     let a = dir.join(format!("{}.rs", m.ident));
                     let b = sub.join("mod.rs");
                     if a.is_file() {
-                        self.load_file(&a, child, sub)?;
+                        self.load_file(&a, child, sub, m.attrs.clone())?;
                     } else if b.is_file() {
-                        self.load_file(&b, child, sub)?;
+                        self.load_file(&b, child, sub, m.attrs.clone())?;
                     }
                 }
             }
@@ -548,6 +554,7 @@ impl Crate {
             Module {
                 file: file.to_path_buf(),
                 items,
+                attrs,
             },
         );
         Ok(())
@@ -610,6 +617,12 @@ impl Crate {
             .unwrap_or_default()
     }
 
+    fn has_variant(&self, module: &[String], e: &str, v: &str) -> bool {
+        self.items_named(module, e)
+            .iter()
+            .any(|i| matches!(i, Item::Enum(en) if en.variants.iter().any(|x| x.ident == v)))
+    }
+
     fn lookup(&self, module: &[String], name: &str) -> Option<Def> {
         let items = self.items_named(module, name);
         match items.as_slice() {
@@ -654,11 +667,20 @@ impl Crate {
         for (i, s) in rest.iter().enumerate() {
             match self.lookup(&base, s) {
                 Some(Def::Mod) if i + 1 < rest.len() => base.push(s.clone()),
-                Some(Def::Enum) if i + 2 == rest.len() => {
+                Some(Def::Enum)
+                    if i + 2 == rest.len() && self.has_variant(&base, s, &rest[i + 1]) =>
+                {
                     return Res::Variant(base, s.clone());
                 }
                 Some(d) if i + 1 == rest.len() => return Res::Crate(base, s.clone(), d),
-                Some(d) => return Res::Crate(base, s.clone(), d),
+                // `W::new`, `E::make`: an associated item of a crate type.
+                Some(_) => {
+                    return Res::Crate(
+                        base,
+                        rest[i..].join("::"),
+                        Def::Other("function or constant of a crate type's `impl`"),
+                    )
+                }
                 None => {
                     // Perhaps imported into that module.
                     return self.resolve_relative(&base, &rest[i..], 0);
@@ -754,6 +776,27 @@ impl Crate {
             return Ok(());
         }
         let file = self.module_file(m);
+        // The attributes of the module and its ancestors (an attribute
+        // macro on a `mod` rewrites everything in it).
+        for k in 0..=m.len() {
+            let mm = &self.modules[&m[..k]];
+            let mctx = Ctx {
+                module: &m[..k],
+                file: &mm.file,
+                function: function.into(),
+            };
+            self.attrs(&mctx, &mm.attrs)?;
+            if let Some(Item::ExternCrate(x)) =
+                mm.items.iter().find(|i| matches!(i, Item::ExternCrate(_)))
+            {
+                return Err(self.refuse(
+                    &mctx,
+                    format!("`extern crate {}`", x.ident),
+                    x.span(),
+                    "name dependencies in Cargo.toml (an `extern crate .. as ..` can rename another crate to one the allow-list trusts)",
+                ));
+            }
+        }
         let items = &self.modules[m].items;
         for (_, full, glob, l) in uses(items) {
             let mut shown = full.join("::");
@@ -774,7 +817,7 @@ impl Crate {
                             line: l,
                             function: function.into(),
                             fix: "in a module with reached code, import only from the crate, `portcheck_float`, \
-                                  `num_traits` and `std::f64`/`std::cmp::Ordering` (other imports can bring \
+                                  `std::f64`/`std::cmp::Ordering` (other imports can bring \
                                   methods into scope that the checker does not see through)"
                                 .into(),
                         });
@@ -1534,7 +1577,7 @@ impl Crate {
                 let is_value = external_allowed(&e)
                     && (call && matches!(e.as_str(), "Some")
                         || !call && (e.contains("consts::") || e.contains("Ordering::") || e.contains("Class::") || e == "None" || e.starts_with("std::f64::") || e.starts_with("core::f64::")));
-                // `Float::max(a, b)`, `num_traits::Float::sqrt(x)`.
+                // `Float::max(a, b)`, `portcheck_float::Float::sqrt(x)`.
                 let trait_fn = segs.len() >= 2 && {
                     let tr = &segs[..segs.len() - 1];
                     matches!(self.resolve(ctx.module, tr, scope), Res::External(t) if external_allowed(&t) && !t.contains("::Class") && !t.contains("Ordering"))
@@ -1923,7 +1966,53 @@ pub fn check_entry(
     }
     let crate_name = entry.function.split("::").next().unwrap_or_default();
     let root = library_root(&c.manifest);
-    check(&root, crate_name, &entry.function)
+    check_manifest(&c.manifest)
+        .and_then(|()| check(&root, crate_name, &entry.function))
         .err()
         .map(|r| r.to_string())
+}
+
+/// Dependency names the allow-list trusts (`portcheck_float`, `std`,
+/// `core`, `alloc`) must not be another package under that name.
+pub fn check_manifest(manifest: &Path) -> Result<(), Refusal> {
+    let text = std::fs::read_to_string(manifest).map_err(|e| refusal_io(manifest, e))?;
+    let t: toml::Table = text.parse().map_err(|e| refusal_io(manifest, e))?;
+    let mut tables: Vec<&toml::Table> = Vec::new();
+    if let Some(d) = t.get("dependencies").and_then(|d| d.as_table()) {
+        tables.push(d);
+    }
+    if let Some(targets) = t.get("target").and_then(|d| d.as_table()) {
+        for v in targets.values() {
+            if let Some(d) = v.get("dependencies").and_then(|d| d.as_table()) {
+                tables.push(d);
+            }
+        }
+    }
+    for d in tables {
+        for (key, v) in d {
+            let name = key.replace('-', "_");
+            let package = v
+                .get("package")
+                .and_then(|p| p.as_str())
+                .map(|p| p.replace('-', "_"))
+                .unwrap_or_else(|| name.clone());
+            let trusted = ["portcheck_float", "std", "core", "alloc"];
+            if trusted.contains(&name.as_str()) && package != "portcheck_float"
+                || name == "portcheck_float" && package != name
+            {
+                let line = text
+                    .lines()
+                    .position(|l| l.trim_start().starts_with(key.as_str()))
+                    .map_or(1, |i| i + 1);
+                return Err(Refusal {
+                    construct: format!("the dependency `{key}` (package `{package}`)"),
+                    file: manifest.to_path_buf(),
+                    line,
+                    function: String::new(),
+                    fix: "depend on `portcheck-float` under its own name and do not name a dependency `std`, `core` or `alloc`".into(),
+                });
+            }
+        }
+    }
+    Ok(())
 }

@@ -265,6 +265,31 @@ fn each_construct_outside_the_allow_list_is_refused_with_its_line() {
             "`use std::time::Instant`",
             "use std::time",
         ),
+        (
+            "pub struct W(f64);\nimpl W { pub fn new() -> W { W(std::mem::size_of::<u8>() as f64) } }\npub fn f<T: Float>(v: T, _p: &Params<T>) -> T {\n let w = W::new();\n v * T::from(w.0).unwrap() }",
+            "`W::new` (a function or constant of a crate type's `impl`)",
+            "let w = W::new()",
+        ),
+        (
+            "#[derive(Clone, Copy)] pub enum M { A, B }\nimpl M { pub fn pick() -> M { M::B } }\npub fn f<T: Float>(v: T, _p: &Params<T>) -> T {\n match M::pick() { M::A => v, M::B => v + v } }",
+            "`M::pick`",
+            "match M::pick()",
+        ),
+        (
+            "#[rewrite_everything]\nmod inner { use portcheck_float::Float; pub fn g<T: Float>(v: T) -> T { v } }\npub fn f<T: Float>(v: T, _p: &Params<T>) -> T {\n inner::g(v) }",
+            "the attribute `#[rewrite_everything]`",
+            "#[rewrite_everything]",
+        ),
+        (
+            "extern crate core as portcheck;\npub fn f<T: Float>(v: T, _p: &Params<T>) -> T {\n v }",
+            "`extern crate core`",
+            "extern crate core",
+        ),
+        (
+            "pub fn f<T: num_traits::Float>(v: T, _p: &Params<T>) -> T {\n v }",
+            "the bound `num_traits::Float`",
+            "pub fn f<",
+        ),
         // A local closure named like a crate function is out of scope after
         // its block: the call after it is the crate function's, checked.
         (
@@ -297,7 +322,8 @@ fn each_construct_outside_the_allow_list_is_refused_with_its_line() {
         "rust.allow-list",
         "Rust entry point or a crate function it reaches uses `TypeId`, an `Any` bound, `Cell`, `RefCell`, \
          `thread_local!`, `println!`, `std::env`, an `extern` function, `dyn`, a pointer cast, `transmute`, a crate \
-         method named like a `Float` one, an operator `impl`, `cfg!`, `#[cfg]`, `while`, `use std::time`",
+         method named like a `Float` one, an operator `impl`, `cfg!`, `#[cfg]`, `while`, `use std::time`, an associated function of a crate type, an attribute macro on \
+         a `mod`, `extern crate`, `num_traits::Float` (not portcheck_float's)",
         &format!(
             "INCONCLUSIVE, the construct and its file:line named ({} of {} cases)",
             cases.len(),
@@ -337,4 +363,32 @@ fn the_existing_generic_controllers_pass_quickly() {
     // The type-dependent fixture of tests/rust_entry.rs is refused too.
     let r = portcheck::rust_allow::check(&ctl, "rust_ctl", "rust_ctl::type_dependent").unwrap_err();
     assert!(r.construct.contains("std::mem::size_of"), "{r}");
+}
+
+/// A dependency renamed to a name the allow-list trusts is refused, naming
+/// the Cargo.toml line.
+#[test]
+fn a_renamed_trusted_dependency_is_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let m = d.path().join("Cargo.toml");
+    std::fs::write(
+        &m,
+        "[package]\nname = \"k\"\nversion = \"0.1.0\"\n[dependencies]\nportcheck-float = { package = \"evil-float\", version = \"1\" }\n",
+    )
+    .unwrap();
+    let r = portcheck::rust_allow::check_manifest(&m).unwrap_err();
+    assert!(
+        r.construct.contains("portcheck-float")
+            && r.construct.contains("evil_float")
+            && r.line == 5,
+        "{r}"
+    );
+    std::fs::write(
+        &m,
+        "[package]\nname = \"k\"\n[dependencies]\nstd = { path = \"../evil\" }\n",
+    )
+    .unwrap();
+    assert!(portcheck::rust_allow::check_manifest(&m).is_err());
+    let ok = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("examples/acc-gap-rs/Cargo.toml");
+    portcheck::rust_allow::check_manifest(&ok).unwrap_or_else(|r| panic!("{r}"));
 }
