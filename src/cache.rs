@@ -501,6 +501,7 @@ mod tests {
             "src/bnb.rs",
             "src/kani.rs",
             "src/rust_entry.rs",
+            "src/rust_allow.rs",
         ];
         let root = Path::new(env!("CARGO_MANIFEST_DIR"));
         // Submodules (src/network/*.rs, ...) too; the binary is not the engine.
