@@ -29,7 +29,9 @@ fn files_below(dir: &Path, out: &mut Vec<PathBuf>) {
 }
 
 fn main() {
-    let root = PathBuf::from(std::env::var_os("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR"));
+    let root = PathBuf::from(
+        std::env::var_os("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR"),
+    );
     let mut files = Vec::new();
     for t in TREES {
         println!("cargo:rerun-if-changed={t}");
@@ -38,7 +40,11 @@ fn main() {
     files.sort();
     let mut h = Sha256::new();
     for f in &files {
-        let name = f.strip_prefix(&root).unwrap_or(f).to_string_lossy().into_owned();
+        let name = f
+            .strip_prefix(&root)
+            .unwrap_or(f)
+            .to_string_lossy()
+            .into_owned();
         let bytes = std::fs::read(f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
         h.update((name.len() as u64).to_le_bytes());
         h.update(name.as_bytes());

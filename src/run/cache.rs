@@ -414,7 +414,11 @@ mod tests {
             files_below(&root.join(t), &mut all).unwrap();
         }
         let n: usize = env!("PORTCHECK_ENGINE_FILES").parse().unwrap();
-        assert!(n >= all.len(), "{n} files fingerprinted, {} below src/ and templates/", all.len());
+        assert!(
+            n >= all.len(),
+            "{n} files fingerprinted, {} below src/ and templates/",
+            all.len()
+        );
         assert_eq!(ENGINE_DIGEST.len(), 64);
         assert!(ENGINE_DIGEST.bytes().all(|b| b.is_ascii_hexdigit()));
     }
