@@ -174,20 +174,18 @@ pub fn scan(toks: &[Token], skip_file: Option<&str>) -> Vec<Finding> {
                         | "__fp16"
                         | "__bf16"
                 ) || (s == "double"
-                    && neighbour(toks, i, -1).is_some_and(|p| p == "long")
-                    || s == "long" && neighbour(toks, i, 1).is_some_and(|n| n == "double"))
+                    && (neighbour(toks, i, -1) == Some("long") || neighbour(toks, i, 1) == Some("long")))
                 {
-                    if s != "long" {
-                        found.push(at(
-                            t,
-                            format!(
-                                "the type `{}`",
-                                if s == "double" { "long double" } else { s }
-                            ),
-                            "extended or half floating types are computed differently natively (x87, \
-                             software) and by CBMC; use double or float",
-                        ));
-                    }
+                    // `long double` and `double long` are one type: found at its `double`.
+                    found.push(at(
+                        t,
+                        format!(
+                            "the type `{}`",
+                            if s == "double" { "long double" } else { s }
+                        ),
+                        "extended or half floating types are computed differently natively (x87, \
+                         software) and by CBMC; use double or float",
+                    ));
                 } else if matches!(s, "asm" | "__asm" | "__asm__") {
                     found.push(at(
                         t,
