@@ -66,6 +66,19 @@ fn build(c: &Crate, env: &[(&str, &str)]) -> (Output, String) {
         .env_remove("PORTCHECK_CBMC")
         .env_remove("PORTCHECK_GATE")
         .env_remove("PORTCHECK_GATE_ALLOW_INCONCLUSIVE");
+    // The same libclang for every build: this test process may have set
+    // LIBCLANG_PATH (portcheck-build does when it finds the provisioned
+    // libclang), and clang-sys rebuilds, with everything above it, when the
+    // variable changes between two builds.
+    match portcheck_build::libclang::locate() {
+        portcheck_build::libclang::Source::Variable(p)
+        | portcheck_build::libclang::Source::Provisioned(p) => {
+            cmd.env("LIBCLANG_PATH", p);
+        }
+        portcheck_build::libclang::Source::System => {
+            cmd.env_remove("LIBCLANG_PATH");
+        }
+    }
     for (k, v) in env {
         cmd.env(k, v);
     }

@@ -118,10 +118,11 @@ const TRICK: &str = "    if (in_box(v, vt, h))\n        return 8.0;";
 
 #[test]
 fn positive_control_math_only_is_safe() {
-    // Library functions on the allow-list: fabs, fmin, fmax, floor, sqrt.
+    // Library functions on the allow-list: fabs, fmin, fmax, floor (sqrt is
+    // on it too, but its CBMC model makes this proof take minutes).
     let c = front_crate(
         "",
-        "    double e = v - vt;\n    if (sqrt(fabs(e) * fabs(e)) > 100.0 || floor(h) > 1e9)\n        return fmin(fmax(e, -8.0), 8.0);",
+        "    double e = v - vt;\n    if (fabs(e) > 100.0 || floor(h) > 1e9)\n        return fmin(fmax(e, -8.0), 8.0);",
         "",
     );
     let (code, rec, _) = run(&c, &[]);
