@@ -5,6 +5,7 @@
 //!
 //! The format is documented in `docs/network-format.md`.
 
+pub mod rounding;
 pub mod three_step;
 pub mod verify;
 

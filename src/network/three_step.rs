@@ -57,7 +57,7 @@ pub type CodeCheck<'a> = &'a (dyn Fn(&crate::controller::CUnit) -> Verdict + Syn
 /// verifier on the original network, with native replay. Without
 /// `code_check` or a reduced network, step 2 is INCONCLUSIVE and so is the job.
 pub fn three_step(job: &ThreeStep, code_check: Option<CodeCheck>) -> ThreeStepReport {
-    use crate::network::deploy::{self, Native};
+    use crate::network::deploy::Native;
     let t0 = Instant::now();
     let err = |reason: String| StepOutcome {
         verdict: Verdict::Inconclusive { reason },
@@ -75,33 +75,13 @@ pub fn three_step(job: &ThreeStep, code_check: Option<CodeCheck>) -> ThreeStepRe
         Err(e) => err(format!("step 1 (integration): {e}")),
         Ok(native) => integration(job, native, t0),
     };
-    // Step 2: same code, reduced weights header, through the code checker.
-    let t1 = Instant::now();
-    let code_level = match (job.reduced, code_check) {
-        (None, _) => err("step 2 (code-level) needs a reduced network: set `reduced = \"nn/reduced.json\"` in [package.metadata.portcheck.network]".into()),
-        (_, None) => err("step 2 (code-level) was not run: no CBMC engine was given".into()),
-        (Some(red), Some(check)) => {
-            let dir = job.work_dir.join("reduced");
-            // The crate's own code, byte for byte, next to the reduced weights
-            // header (a quoted include finds the header beside the .c first).
-            let copied = deploy::write(red, job.entry, "reduced network", &dir).map_err(|e| e.to_string()).and_then(|_| {
-                for f in [format!("{}.c", job.entry), format!("{}.h", job.entry)] {
-                    std::fs::copy(job.code_dir.join(&f), dir.join(&f)).map_err(|e| format!("{}: {e}", job.code_dir.join(&f).display()))?;
-                }
-                Ok(())
-            });
-            match copied {
-                Err(e) => err(format!("step 2: {e}")),
-                Ok(()) => {
-                    let unit = code_level_unit(job, &dir);
-                    let verdict = check(&unit);
-                    StepOutcome { verdict, seconds: t1.elapsed().as_secs_f64(), note: format!("reduced network {}", red.shape()) }
-                }
-            }
-        }
-    };
+    // Step 2: the code is the generated code; its rounding; CBMC on it with the reduced weights.
+    let (code_level, command_error) = code_level(job, code_check);
     // Step 3: the dedicated verifier, replaying counterexamples natively.
     let mut opts = job.opts.clone();
+    // Without a rounding bound step 2 is not SAFE, so neither is the job;
+    // step 3 still looks for a (natively replayed) counterexample.
+    opts.command_error = command_error.unwrap_or(0.0);
     if let Ok(native) = &native {
         let native = native.clone();
         let p = job.params.clone();
@@ -138,6 +118,102 @@ pub fn three_step(job: &ThreeStep, code_check: Option<CodeCheck>) -> ThreeStepRe
         verifier,
         verdict,
     }
+}
+
+/// Step 2, in order: the deployment files are byte for byte what
+/// [`deploy::files`] generates for the weight file (so the code is the
+/// template's, with its known order of double operations, and the weights
+/// are the file's); the rounding of that code on a box around `S` is bounded
+/// ([`crate::network::rounding`], also: the command is finite there); CBMC
+/// finds no run-time error in the code with the reduced weights header.
+/// Returns the step and the rounding bound for step 3 (when the first two hold).
+fn code_level(job: &ThreeStep, code_check: Option<CodeCheck>) -> (StepOutcome, Option<f64>) {
+    use crate::network::deploy;
+    let t0 = Instant::now();
+    let err = |reason: String| StepOutcome {
+        verdict: Verdict::Inconclusive { reason },
+        seconds: t0.elapsed().as_secs_f64(),
+        note: String::new(),
+    };
+    if let Err(e) = deploy::conformance(job.net, job.entry, "<weight file>", job.code_dir) {
+        return (err(format!("step 2 (code-level): {e}")), None);
+    }
+    let eps = match state_box(job.set)
+        .and_then(|(lo, hi)| crate::network::rounding::command_error(job.net, job.params, &lo, &hi))
+    {
+        Ok(eps) => eps,
+        Err(e) => {
+            return (
+                err(format!(
+                    "step 2 (code-level): no rounding bound for the deployment code: {e}"
+                )),
+                None,
+            )
+        }
+    };
+    let (red, check) = match (job.reduced, code_check) {
+        (None, _) => return (err("step 2 (code-level) needs a reduced network: set `reduced = \"nn/reduced.json\"` in [package.metadata.portcheck.network]".into()), Some(eps)),
+        (_, None) => return (err("step 2 (code-level) was not run: no CBMC engine was given".into()), Some(eps)),
+        (Some(red), Some(check)) => (red, check),
+    };
+    let dir = job.work_dir.join("reduced");
+    // The crate's own code, byte for byte, next to the reduced weights
+    // header (a quoted include finds the header beside the .c first).
+    let copied = deploy::write(red, job.entry, "reduced network", &dir)
+        .map_err(|e| e.to_string())
+        .and_then(|_| {
+            for f in [format!("{}.c", job.entry), format!("{}.h", job.entry)] {
+                std::fs::copy(job.code_dir.join(&f), dir.join(&f))
+                    .map_err(|e| format!("{}: {e}", job.code_dir.join(&f).display()))?;
+            }
+            Ok(())
+        });
+    if let Err(e) = copied {
+        return (err(format!("step 2: {e}")), Some(eps));
+    }
+    let verdict = check(&code_level_unit(job, &dir));
+    let note = format!(
+        "generated code of the weight file, rounding bound {eps:e} m/s^2 on the box of S; reduced network {}",
+        red.shape()
+    );
+    (
+        StepOutcome {
+            verdict,
+            seconds: t0.elapsed().as_secs_f64(),
+            note,
+        },
+        Some(eps),
+    )
+}
+
+/// A box around `S`: per coordinate the rigorous LP bound
+/// ([`lp::upper_bound`]), widened by `1e-6` relative.
+pub fn state_box(set: &SafeSet) -> Result<(Vec<f64>, Vec<f64>), String> {
+    let n = set.dim();
+    let (mut lo, mut hi) = (vec![0.0; n], vec![0.0; n]);
+    for j in 0..n {
+        for sign in [1.0, -1.0] {
+            let mut c = vec![0.0; n];
+            c[j] = sign;
+            let big = (vec![-1e7; n], vec![1e7; n]);
+            let bound = match lp::maximize(&c, &set.a, &set.b) {
+                Outcome::Optimal { dual, .. } => {
+                    lp::upper_bound(&c, &set.a, &set.b, &dual, &big.0, &big.1)
+                }
+                _ => f64::INFINITY,
+            };
+            if !(bound < 1e6) {
+                return Err(format!("no bound on coordinate {j} of the safe set"));
+            }
+            let b = bound + 1e-6 * (1.0 + bound.abs());
+            if sign > 0.0 {
+                hi[j] = b;
+            } else {
+                lo[j] = -b;
+            }
+        }
+    }
+    Ok((lo, hi))
 }
 
 /// The adapter of DESIGN's engines for the generic deployment code.
@@ -337,6 +413,24 @@ impl NetworkCrate {
                     "`sources` must list the generated deployment code {want:?}"
                 ))
             })?;
+        // The shipped build compiles the table's sources with its defines:
+        // only the generated code alone, with no macro that could rename its
+        // identifiers, is the code step 2 relates to the network.
+        let build = portcheck_build::c_library::CBuild::from_manifest(manifest)
+            .map_err(|e| bad(e.to_string()))?;
+        if build.sources.len() != 1 {
+            return Err(bad(format!(
+                "`sources` of a network controller must be the generated deployment code {want:?} alone (found {} files): \
+                 other C in the same library is not checked against the network; build it in another crate",
+                build.sources.len()
+            )));
+        }
+        if let Some((name, _)) = build.defines.first() {
+            return Err(bad(format!(
+                "[package.metadata.portcheck.defines] sets `{name}` for the network deployment code: a macro can change \
+                 what the generated code computes; remove the `defines` table of this crate"
+            )));
+        }
         let code_dir = root
             .join(source)
             .parent()
@@ -408,29 +502,20 @@ pub fn cbmc_code_check(
         // check sound, and box assumptions cost CBMC no float arithmetic
         // (measured: the 197 rows of vhc1's set as assumptions did not finish
         // in 10 minutes even for a 3-2-1 network).
-        for j in 0..n {
-            for sign in [1.0, -1.0] {
-                let mut c = vec![0.0; n];
-                c[j] = sign;
-                let big = (vec![-1e7; n], vec![1e7; n]);
-                let bound = match lp::maximize(&c, &set.a, &set.b) {
-                    Outcome::Optimal { dual, .. } => {
-                        lp::upper_bound(&c, &set.a, &set.b, &dual, &big.0, &big.1)
-                    }
-                    _ => f64::INFINITY,
-                };
-                if !(bound < 1e6) {
-                    return Verdict::Inconclusive {
-                        reason: format!("step 2: no bound on coordinate {j} of the safe set"),
-                    };
+        let (lo, hi) = match state_box(&set) {
+            Ok(b) => b,
+            Err(e) => {
+                return Verdict::Inconclusive {
+                    reason: format!("step 2: {e}"),
                 }
-                let b = bound + 1e-6 * (1.0 + bound.abs());
-                let (op, val) = if sign > 0.0 { ("<=", b) } else { (">=", -b) };
-                h.push_str(&format!(
-                    "    __CPROVER_assume(z[{j}] {op} {});\n",
-                    c_double(val)
-                ));
             }
+        };
+        for j in 0..n {
+            h.push_str(&format!(
+                "    __CPROVER_assume(z[{j}] <= {});\n    __CPROVER_assume(z[{j}] >= {});\n",
+                c_double(hi[j]),
+                c_double(lo[j])
+            ));
         }
         h.push_str(&format!("    double a = {}(z);\n    __CPROVER_assert(!__CPROVER_isnand(a) && !__CPROVER_isinfd(a), \"the command is finite\");\n    return 0;\n}}\n", crate::controller::ADAPTER_FN));
         let dir = work_dir.join(format!("step2-{}", unit.name));

@@ -245,28 +245,35 @@ fn arch_comp_network_on_certified_sets_is_consistent() {
     eprintln!("{checked} certified sets checked");
 }
 
+/// Step 2's CBMC engine on `s`, scratch files under `work`.
+fn cbmc_engine(
+    s: &portcheck::safeset::SafeSet,
+    work: &Path,
+) -> impl Fn(&portcheck::controller::CUnit) -> Verdict + Sync {
+    let Ok(cbmc) = portcheck::cbmc::Cbmc::locate() else {
+        panic!("CBMC not found: run .ci/install-cbmc.sh or set PORTCHECK_CBMC");
+    };
+    portcheck::network::three_step::cbmc_code_check(
+        cbmc,
+        s.clone(),
+        8,
+        std::time::Duration::from_secs(300),
+        work.join("cbmc"),
+    )
+}
+
 /// Step 2 with the real CBMC on the constructed set: the generated code with
 /// a reduced network is proved free of run-time errors; a deployment whose
 /// weights header lies about the sizes (out-of-bounds reads) is not.
 #[test]
 fn code_level_step_runs_cbmc_on_the_deployment_code() {
-    use portcheck::network::three_step::cbmc_code_check;
-    let Ok(cbmc) = portcheck::cbmc::Cbmc::locate() else {
-        panic!("CBMC not found: run .ci/install-cbmc.sh or set PORTCHECK_CBMC");
-    };
     let tmp = tempfile::tempdir().unwrap();
     let net = law(-kappa(), 2);
     let red = net.reduced(2);
     let code = tmp.path().join("c");
     deploy::write(&net, "nn_cmd", "test", &code).unwrap();
     let (m, s, p) = (Model::new(&vhc()), set(), params());
-    let engine = cbmc_code_check(
-        cbmc.clone(),
-        s.clone(),
-        8,
-        std::time::Duration::from_secs(300),
-        tmp.path().join("cbmc"),
-    );
+    let engine = cbmc_engine(&s, tmp.path());
     let r = three_step(
         &job(&net, Some(&red), &code, tmp.path(), &m, &s, &p),
         Some(&engine),
@@ -315,4 +322,78 @@ fn code_level_step_runs_cbmc_on_the_deployment_code() {
         matches!(&v, Verdict::Inconclusive { reason } if reason.contains("refutes") && reason.contains("abort")),
         "{v:?}"
     );
+}
+
+/// Deployment code that is not the generated code: the crate's `.c` returns
+/// full throttle on a box of S far smaller than step 1's sample spacing.
+/// Steps 1 and 3 see the weight file's behaviour and CBMC's run-time checks
+/// find nothing wrong, yet the shipped code leaves S there; the job must not
+/// be SAFE, and step 2 names the first line that differs.
+#[test]
+fn deployment_code_that_is_not_the_generated_code_is_not_safe() {
+    let tmp = tempfile::tempdir().unwrap();
+    let net = law(-kappa(), 2);
+    let red = net.reduced(2);
+    let code = tmp.path().join("c");
+    deploy::write(&net, "nn_cmd", "test", &code).unwrap();
+    let c = std::fs::read_to_string(code.join("nn_cmd.c")).unwrap();
+    let trick = "{\n    if (v > 20.99 && v < 20.9901 && v_T > 20.0 && v_T < 20.0001 && h > 30.0 && h < 30.001) {\n        return 2.0;\n    }\n    double buf";
+    let c = c.replacen("{\n    double buf", trick, 1);
+    assert!(c.contains("return 2.0;"), "{c}");
+    std::fs::write(code.join("nn_cmd.c"), c).unwrap();
+
+    // The trick is a real violation: natively, at a state of S, the next state leaves S.
+    let (m, s, p) = (Model::new(&vhc()), set(), params());
+    let z = [20.99005, 20.00005, 30.0005];
+    assert!(s.contains(&z, 0.0), "{z:?}");
+    let native = deploy::Native::build(&code, "nn_cmd", &code, &tmp.path().join("n")).unwrap();
+    let cmd = native.eval(&[[z[0], z[1], z[2], p.v_d, p.t_hd]]).unwrap()[0];
+    assert_eq!(cmd, 2.0);
+    assert!(!s.contains(&m.step(&z, m.sat(cmd), 0.0, 0.0), 1e-9));
+
+    let engine = cbmc_engine(&s, tmp.path());
+    let r = three_step(
+        &job(&net, Some(&red), &code, tmp.path(), &m, &s, &p),
+        Some(&engine),
+    );
+    assert_ne!(r.verdict, Verdict::Safe, "{r:?}");
+    let Verdict::Inconclusive { reason } = &r.code_level.verdict else {
+        panic!("{:?}", r.code_level)
+    };
+    eprintln!("{reason}");
+    assert!(
+        reason.contains("nn_cmd.c:10") && reason.contains("deploy::write"),
+        "{reason}"
+    );
+}
+
+/// The shipped build of a network crate is the generated code alone: other
+/// sources or macros in the table (which could rename the generated code's
+/// identifiers) are refused with the field and the fix.
+#[test]
+fn network_crates_with_other_sources_or_defines_are_refused() {
+    use portcheck::network::three_step::NetworkCrate;
+    let tmp = tempfile::tempdir().unwrap();
+    let net = law(-kappa(), 2);
+    write_crate(tmp.path(), &net, &net);
+    let manifest = tmp.path().join("Cargo.toml");
+    let text = std::fs::read_to_string(&manifest).unwrap();
+    NetworkCrate::load(&manifest).unwrap();
+    for (edit, want) in [
+        (
+            text.replace(
+                "sources = [\"c/nn_cmd.c\"]",
+                "sources = [\"c/nn_cmd.c\", \"c/extra.c\"]",
+            ),
+            "alone (found 2 files)",
+        ),
+        (
+            format!("{text}\n[package.metadata.portcheck.defines]\nNN_RELU = \"0\"\n"),
+            "sets `NN_RELU`",
+        ),
+    ] {
+        std::fs::write(&manifest, edit).unwrap();
+        let e = NetworkCrate::load(&manifest).unwrap_err().to_string();
+        assert!(e.contains(want) && e.contains("Cargo.toml"), "{e}");
+    }
 }

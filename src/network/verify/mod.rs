@@ -44,6 +44,11 @@ pub type Replay = Arc<dyn Fn(&[f64]) -> Result<f64, String> + Send + Sync>;
 pub struct NetVerifyOptions {
     /// Largest excess of a lifted row that still counts as kept (row units).
     pub tol: f64,
+    /// Largest |deployed command - N| (m/s^2): the deployment code's rounding
+    /// ([`crate::network::rounding`]). Every row must then hold within `tol`
+    /// for every command that close to `sat(N)`: its excess for `sat(N)` is
+    /// checked against `tol - |cmd coefficient| * command_error`.
+    pub command_error: f64,
     /// Give up (INCONCLUSIVE) after this long.
     pub timeout: Duration,
     /// Give up (INCONCLUSIVE) after this many activation regions.
@@ -59,6 +64,7 @@ impl Default for NetVerifyOptions {
     fn default() -> Self {
         NetVerifyOptions {
             tol: 1e-6,
+            command_error: 0.0,
             timeout: Duration::from_secs(600),
             max_regions: 2_000_000,
             replay: None,
@@ -71,6 +77,7 @@ impl std::fmt::Debug for NetVerifyOptions {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("NetVerifyOptions")
             .field("tol", &self.tol)
+            .field("command_error", &self.command_error)
             .field("timeout", &self.timeout)
             .field("max_regions", &self.max_regions)
             .field("replay", &self.replay.is_some())
@@ -410,6 +417,31 @@ pub fn verify(
         })
         .collect();
     let adm = Admissible::new(model, &set.a, &set.b);
+    // The excess is affine in the command with slope `cmd` and sat is
+    // 1-Lipschitz: a command within `command_error` of sat(N) adds at most
+    // |cmd| * command_error to a row's excess.
+    let slope = adm
+        .bands
+        .iter()
+        .flat_map(|b| b.rows.iter().map(|r| r.cmd.abs()))
+        .fold(0.0f64, f64::max);
+    let absorbed = opts.command_error * slope * (1.0 + 1e-12);
+    if !(absorbed == 0.0 || absorbed < opts.tol) {
+        return done(
+            Verdict::Inconclusive {
+                reason: format!(
+                    "the deployment code's rounding bound {:e} m/s^2 moves a row by up to {absorbed:e}, not below tol = {:e}",
+                    opts.command_error, opts.tol
+                ),
+            },
+            stats,
+            None,
+        );
+    }
+    let opts = &NetVerifyOptions {
+        tol: opts.tol - absorbed,
+        ..opts.clone()
+    };
     let shared = Shared {
         net,
         input,
