@@ -477,7 +477,8 @@ impl NetworkCrate {
 /// superset), with all of CBMC's run-time checks, unwinding
 /// assertions and "the command is finite". Containment is not asserted: the
 /// reduced network is not the controller (step 3 proves containment for the
-/// original). A refuted property is reported INCONCLUSIVE naming it, since
+/// original). CBMC reads the files as the native compiler preprocessed them,
+/// after the C checker's refusals ([`crate::check::front::Front`]). A refuted property is reported INCONCLUSIVE naming it, since
 /// a run-time error found this way is not replayed natively.
 pub fn cbmc_code_check(
     cbmc: crate::cbmc::Cbmc,
@@ -532,12 +533,23 @@ pub fn cbmc_code_check(
                 reason: format!("step 2: writing the harness: {e}"),
             };
         }
-        let mut files = vec![harness, adapter];
-        files.extend(unit.sources.iter().cloned());
+        // CBMC reads the units as the native compiler preprocessed them, with
+        // the checker's refusals (check::front): no -I/-D, no preprocessor of its own.
+        let front = crate::check::front::GotoTools::locate(&cbmc.path).and_then(|goto| {
+            crate::check::front::Front::prepare(unit, &adapter, &dir.join("front"), &goto)
+        });
+        let files = match front.and_then(|f| f.files(&harness, None)) {
+            Ok(files) => files,
+            Err(reason) => {
+                return Verdict::Inconclusive {
+                    reason: format!("step 2 (code-level): {reason}"),
+                }
+            }
+        };
         let input = Input {
             files,
-            include_dirs: unit.include_dirs.clone(),
-            defines: unit.defines.clone(),
+            include_dirs: vec![],
+            defines: vec![],
             entry: "main".into(),
         };
         let out = cbmc.run(&input, &RunOptions::new(timeout, unwind, None));

@@ -322,6 +322,19 @@ fn code_level_step_runs_cbmc_on_the_deployment_code() {
         matches!(&v, Verdict::Inconclusive { reason } if reason.contains("refutes") && reason.contains("abort")),
         "{v:?}"
     );
+
+    // CBMC reads the natively preprocessed code: `__CPROVER__` is not defined
+    // there, so the infinite command of the native build is what CBMC sees.
+    let split = portcheck::controller::CUnit {
+        name: "split".into(),
+        adapter: "#include \"nn_cmd.h\"\ndouble portcheck_command(const double *z) {\n#ifdef __CPROVER__\n    return nn_cmd(z[0], z[1], z[2], 30.0, 1.4);\n#else\n    return z[0] > 0.0 ? 1.0 / 0.0 : 0.0;\n#endif\n}\n".into(),
+        ..ends
+    };
+    let v = engine(&split);
+    assert!(
+        matches!(&v, Verdict::Inconclusive { reason } if reason.contains("refutes") && reason.contains("finite")),
+        "{v:?}"
+    );
 }
 
 /// Deployment code that is not the generated code: the crate's `.c` returns
