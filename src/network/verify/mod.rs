@@ -16,7 +16,8 @@
 //! ([`lp::upper_bound`]): dual vector plus a certified bounding box.
 //!
 //! Tolerances, stated: a row counts as kept when its excess is at most
-//! `opts.tol` (row units of the safe-set file). Activation constraints are
+//! `opts.tol` (row units of the safe-set file), for every command within
+//! `opts.command_error` of `sat(N)` (the deployment code's rounding). Activation constraints are
 //! relaxed by `1e-9` relative (the regions overlap in slivers, they never
 //! leave a gap); the affine pieces are composed in f64, whose rounding
 //! (relative ~1e-13 for the sizes here) is far below `tol`. `S` must lie in
