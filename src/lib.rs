@@ -5,7 +5,8 @@
 //! the model) -> [`geometry`] (LPs, polytopes) -> [`safeset`] (compute,
 //! certify, store) -> [`controller`] (the crate under check) -> [`check`],
 //! [`rust`], [`network`] (the proofs, with [`cbmc`] and [`codegen`]) ->
-//! verdict (`portcheck_results`) -> [`run`] (plan, cache, shard) ->
+//! verdict (`portcheck_results`) -> [`consequence`] (what an UNSAFE leads
+//! to, replayed natively) -> [`run`] (plan, cache, shard) ->
 //! [`report`]. [`gate`] is the build-script front end, [`cli`] the command
 //! line.
 
@@ -14,6 +15,7 @@ pub mod check;
 pub mod cli;
 pub mod codegen;
 pub mod config;
+pub mod consequence;
 pub mod controller;
 pub mod gate;
 pub mod geometry;

@@ -2,6 +2,7 @@
 //! docs/results-schema.md). The run writes it, the reports render it.
 
 use crate::config::vhc::ObjectClass;
+use crate::consequence::Consequence;
 pub use crate::controller::location::Location;
 use crate::controller::Params;
 use portcheck_results::verdict::{self, Counterexample, Verdict, Violated};
@@ -43,6 +44,9 @@ pub struct Record {
     /// Position of the job in the planned list before sharding (merge restores this order).
     #[serde(default)]
     pub plan_index: usize,
+    /// What an UNSAFE leads to (DESIGN.md section 4.1); null otherwise.
+    #[serde(default)]
+    pub consequence: Option<Consequence>,
 }
 
 /// Stable identity of a job: controller, VHC, class and the exact parameter values.
@@ -254,6 +258,7 @@ pub(crate) mod tests {
             cached: false,
             entry_location: None,
             plan_index: 0,
+            consequence: None,
         };
         r.set_verdict(v);
         r

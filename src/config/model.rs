@@ -126,6 +126,28 @@ impl Model {
         next.iter().copied().collect()
     }
 
+    /// One step of the vehicles as they drive (DESIGN.md section 1.1):
+    /// [`Model::step`] while the ego keeps moving; when its speed would cross
+    /// zero within the cycle it stops there (`v+ = 0`) and the gap loses
+    /// exactly its braking distance. The lead stays within its speed range
+    /// when `a_t` is from [`Model::lead_interval`] of the speed-limited model.
+    pub fn step_standstill(&self, z: &[f64], a_sat: f64, a_t: f64, w: f64) -> Vec<f64> {
+        let mut next = self.step(z, a_sat, a_t, w);
+        if next[V] < 0.0 {
+            let v = &self.vhc;
+            let u = if v.k == 0 { a_sat } else { z[3 + v.k - 1] };
+            let decel = -(v.c1 * u + v.c2 * w);
+            let braking = if decel > 0.0 {
+                z[V].max(0.0).powi(2) / (2.0 * decel)
+            } else {
+                0.0
+            };
+            next[V] = 0.0;
+            next[H] = z[H] + v.t_s * z[VT] + v.t_s * v.t_s / 2.0 * a_t - braking;
+        }
+        next
+    }
+
     /// The bands of lead speed with their admissible lead acceleration.
     ///
     /// Speed-limited: the lead cannot brake below `v_Tmin` nor accelerate above
@@ -296,6 +318,23 @@ mod tests {
                 assert!((x - y).abs() < 1e-12, "k={k}: {next:?} vs {want:?}");
             }
         }
+    }
+
+    #[test]
+    fn standstill_stops_the_ego_and_charges_its_braking_distance() {
+        let m = Model::new(&vhc(0));
+        // v = 1 m/s braking at c1 * 4 = 3.8 m/s^2 stops within the 0.2 s cycle.
+        let z = vec![0.5, 2.0, 10.0];
+        let next = m.step_standstill(&z, -4.0, 0.0, 0.0);
+        assert_eq!(next[V], 0.0);
+        let want = 10.0 + 0.2 * 2.0 - 0.25 / (2.0 * 0.95 * 4.0);
+        assert!((next[H] - want).abs() < 1e-12, "{next:?}");
+        // A moving ego steps as the linear model.
+        let z = vec![20.0, 15.0, 40.0];
+        assert_eq!(
+            m.step_standstill(&z, -4.0, 0.3, 0.01),
+            m.step(&z, -4.0, 0.3, 0.01)
+        );
     }
 
     #[test]

@@ -1,7 +1,9 @@
 //! `cargo portcheck explain JOB`: one job of a results file, its
 //! counterexample, and the counterexample replayed natively again on the
 //! controller as it is now (the same [`Replay`] and [`judge`] the checker
-//! confirmed it with), followed by a few closed-loop cycles ([`trajectory`]).
+//! confirmed it with), its consequence (DESIGN.md section 4.1) with the
+//! closed-loop run that shows it, or, without one, a few closed-loop cycles
+//! with the counterexample's inputs held ([`trajectory`]).
 //!
 //! A job is named by its id (`report::job_id`, the `id` of the JSON record
 //! and the bracket at the end of the build-time gate's warning lines) or by
@@ -11,6 +13,7 @@
 
 use crate::check::replay::{judge, Judgement, Replay, Stop};
 use crate::geometry::admissible::Admissible;
+use crate::report::trajectory::{ending, Trajectory};
 use crate::results::{describe, Record, Results};
 use crate::run::plan::Planned;
 use portcheck_results::verdict::{Counterexample, Violated};
@@ -122,6 +125,28 @@ pub fn replay(job: &Planned, cx: &Counterexample, tol: f64) -> Again {
     }
 }
 
+/// The closed-loop run as a table, ended by what ended it.
+fn table(s: &mut String, tr: &Trajectory) {
+    let _ = writeln!(
+        s,
+        "  {:>6} {:>12} {:>12} {:>12} {:>12} {:>12}",
+        "t [s]", "v", "v_T", "h", "command", "excess"
+    );
+    for (k, z) in tr.z.iter().enumerate() {
+        let cmd = tr
+            .command
+            .get(k)
+            .map(|c| format!("{c:12.4}"))
+            .unwrap_or_else(|| format!("{:>12}", "-"));
+        let _ = writeln!(
+            s,
+            "  {:>6.2} {:>12.4} {:>12.4} {:>12.4} {cmd} {:>12.3e}",
+            tr.t[k], z[0], z[1], z[2], tr.excess[k]
+        );
+    }
+    let _ = writeln!(s, "  ended: {}", ending(&tr.end));
+}
+
 /// The text `explain` prints: the record, and the replay if there was one.
 pub fn render(r: &Record, state_names: &[String], again: Option<(&Again, &Planned)>) -> String {
     let mut s = String::new();
@@ -142,6 +167,9 @@ pub fn render(r: &Record, state_names: &[String], again: Option<(&Again, &Planne
         r.verdict,
         if r.cached { " (from the cache)" } else { "" }
     );
+    if let Some(c) = &r.consequence {
+        let _ = writeln!(s, "consequence: {}: {}", c.label(), c.describe());
+    }
     if let Some(loc) = &r.entry_location {
         let _ = writeln!(s, "entry at:   {}:{}", loc.file.display(), loc.line);
     }
@@ -162,6 +190,14 @@ pub fn render(r: &Record, state_names: &[String], again: Option<(&Again, &Planne
     }
     let _ = writeln!(s, "  a_T  = {:?} m/s^2, w = {:?} m/s^2", cx.a_t, cx.w);
     let _ = writeln!(s, "  command = {:?} m/s^2 (before saturation)", cx.command);
+    if let Some(w) = r.consequence.as_ref().and_then(|c| c.witness.as_ref()) {
+        let _ = writeln!(
+            s,
+            "closed loop of the consequence, {} (max_i A_i z - b_i > 0: outside S):",
+            w.scenario
+        );
+        table(&mut s, &w.trajectory);
+    }
     let Some((again, job)) = again else {
         let _ = writeln!(
             s,
@@ -201,42 +237,25 @@ pub fn render(r: &Record, state_names: &[String], again: Option<(&Again, &Planne
                         "no longer a violation: the command is admissible".into(),
                 }
             );
-            if command.is_finite() {
-                if let Ok(r) =
-                    Replay::build(&job.unit, job.model.n, &job.work_dir.join("explain"), false)
-                {
-                    let cycles = 5;
-                    let tr = crate::report::trajectory::run(
-                        &job.model,
-                        &job.set,
-                        &r,
-                        cx,
-                        cycles,
-                        Duration::from_secs(30),
-                    );
-                    let _ = writeln!(
-                        s,
-                        "closed loop from the counterexample (max_i A_i z - b_i > 0: outside S):"
-                    );
-                    let _ = writeln!(
-                        s,
-                        "  {:>6} {:>12} {:>12} {:>12} {:>12} {:>12}",
-                        "t [s]", "v", "v_T", "h", "command", "excess"
-                    );
-                    for (k, z) in tr.z.iter().enumerate() {
-                        let cmd = tr
-                            .command
-                            .get(k)
-                            .map(|c| format!("{c:12.4}"))
-                            .unwrap_or_else(|| format!("{:>12}", "-"));
+            if r.consequence.is_none() && command.is_finite() {
+                match crate::report::trajectory::run(
+                    &job.model,
+                    &job.set,
+                    job.code(),
+                    cx,
+                    5,
+                    &job.work_dir.join("explain"),
+                    Duration::from_secs(30),
+                ) {
+                    Ok(tr) => {
                         let _ = writeln!(
                             s,
-                            "  {:>6.2} {:>12.4} {:>12.4} {:>12.4} {cmd} {:>12.3e}",
-                            tr.t[k], z[0], z[1], z[2], tr.excess[k]
+                            "closed loop from the counterexample, its inputs held (max_i A_i z - b_i > 0: outside S):"
                         );
+                        table(&mut s, &tr);
                     }
-                    if let Some(why) = &tr.stopped {
-                        let _ = writeln!(s, "  stopped: {why}");
+                    Err(e) => {
+                        let _ = writeln!(s, "no closed loop: {e}");
                     }
                 }
             }

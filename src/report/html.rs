@@ -19,8 +19,9 @@
 
 use crate::config::model::{Model, H, V, VT};
 use crate::config::vhc::ObjectClass;
+use crate::config::vhc::Vhc;
 use crate::geometry::slice::{slice, Slice};
-use crate::report::trajectory::Trajectory;
+use crate::report::trajectory::{ending, End, Trajectory};
 use crate::results::{describe, Results};
 use crate::safeset::SafeSet;
 use plotters::coord::Shift;
@@ -47,7 +48,7 @@ pub struct Input<'a> {
     pub results: &'a Results,
     pub sets: Vec<SetView>,
     /// Per job of `results` (same order): the closed-loop run of its counterexample.
-    pub trajectories: Vec<Option<Trajectory>>,
+    pub trajectories: Vec<Option<Shown>>,
     /// Per job: why something is missing (e.g. no time series).
     pub notes: Vec<Vec<String>>,
 }
@@ -303,87 +304,208 @@ fn cuts_3d(sv: &SetView, cuts: &[(f64, Slice)]) -> Result<String, DrawError> {
     ))
 }
 
-/// Time series of a counterexample's closed-loop run.
-fn trajectory_figure(title: &str, tr: &Trajectory) -> Result<String, DrawError> {
-    let t_end = tr.t.last().copied().unwrap_or(0.0).max(1e-6);
-    let img = svg(title, (900, 560), |root| {
+/// A closed-loop run as the report shows it.
+#[derive(Debug, Clone)]
+pub struct Shown {
+    /// The lead and disturbance sequence, in words.
+    pub scenario: String,
+    pub trajectory: Trajectory,
+}
+
+/// The scenario of a run with the counterexample's inputs held.
+pub const HELD: &str = "the counterexample's lead acceleration and disturbance held";
+
+/// One panel of the time series: lines of data, and limit lines.
+struct Panel<'s> {
+    title: &'s str,
+    desc: &'s str,
+    data: Vec<(String, Vec<(f64, f64)>)>,
+    limits: Vec<(String, Vec<(f64, f64)>)>,
+    /// y range forced to the violation (the excess panel).
+    range: Option<(f64, f64)>,
+}
+
+const LIMIT: RGBColor = RGBColor(200, 30, 30);
+const ZERO: RGBColor = RGBColor(90, 90, 90);
+
+/// Time series of a closed-loop run, up to what ended it, with the limits of
+/// the ODD (`h_min`, the headway line `t_hmin * v`, `v = 0`, `v_max`) and of
+/// the actuators (`a_min`, `a_max`); the excess over `S` scaled to the violation.
+fn trajectory_figure(title: &str, tr: &Trajectory, v: &Vhc) -> Result<String, DrawError> {
+    let t_end = tr.duration().max(1e-6);
+    let series = |f: &dyn Fn(&[f64]) -> f64| -> Vec<(f64, f64)> {
+        tr.t.iter().zip(&tr.z).map(|(t, z)| (*t, f(z))).collect()
+    };
+    let flat = |y: f64| vec![(0.0, y), (t_end, y)];
+    let cmd: Vec<(f64, f64)> =
+        tr.t.iter()
+            .zip(&tr.command)
+            .map(|(t, a)| (*t, *a))
+            .collect();
+    let excess: Vec<(f64, f64)> = tr.t.iter().zip(&tr.excess).map(|(t, e)| (*t, *e)).collect();
+    // The violation's scale: the largest excess (and what S's own states show of it).
+    let worst = tr
+        .excess
+        .iter()
+        .copied()
+        .filter(|e| e.is_finite())
+        .fold(0.0f64, f64::max);
+    let span = worst.max(1e-9);
+    let mut limits_h = vec![
+        (format!("h_min = {} m", v.h_min), flat(v.h_min)),
+        (
+            format!("headway t_hmin*v (t_hmin = {} s)", v.t_hmin),
+            series(&|z| v.t_hmin * z[V]),
+        ),
+    ];
+    if tr.end == End::LeadOutOfRange {
+        limits_h.push((format!("h_max = {} m", v.h_max), flat(v.h_max)));
+    }
+    let panels = [
+        Panel {
+            title: "speeds",
+            desc: "speed [m/s]",
+            data: vec![
+                ("v".into(), series(&|z| z[V])),
+                ("v_T".into(), series(&|z| z[VT])),
+            ],
+            limits: vec![
+                ("v = 0".into(), flat(0.0)),
+                (format!("v_max = {:.1} m/s", v.v_max), flat(v.v_max)),
+            ],
+            range: None,
+        },
+        Panel {
+            title: "gap",
+            desc: "h [m]",
+            data: vec![("h".into(), series(&|z| z[H]))],
+            limits: limits_h,
+            range: None,
+        },
+        Panel {
+            title: "command (before saturation)",
+            desc: "a [m/s^2]",
+            data: vec![("command".into(), cmd)],
+            limits: vec![
+                (format!("a_min = {}", v.a_min), flat(v.a_min)),
+                (format!("a_max = {}", v.a_max), flat(v.a_max)),
+            ],
+            range: None,
+        },
+        Panel {
+            title: "excess over S (> 0: outside)",
+            desc: "max(A z - b)",
+            data: vec![("excess".into(), excess)],
+            limits: vec![("boundary of S".into(), flat(0.0))],
+            range: Some((-1.5 * span, 1.3 * span)),
+        },
+    ];
+    let img = svg(title, (1000, 720), |root| {
         let areas = root.split_evenly((2, 2));
-        type Panel<'s> = (&'s str, Vec<Vec<(f64, f64)>>, Vec<&'s str>);
-        let series: [Panel; 4] = [
-            (
-                "speeds [m/s]",
-                vec![
-                    tr.t.iter().zip(&tr.z).map(|(t, z)| (*t, z[V])).collect(),
-                    tr.t.iter().zip(&tr.z).map(|(t, z)| (*t, z[VT])).collect(),
-                ],
-                vec!["v", "v_T"],
-            ),
-            (
-                "gap h [m]",
-                vec![tr.t.iter().zip(&tr.z).map(|(t, z)| (*t, z[H])).collect()],
-                vec!["h"],
-            ),
-            (
-                "command [m/s^2]",
-                vec![tr
-                    .t
-                    .iter()
-                    .zip(&tr.command)
-                    .map(|(t, a)| (*t, *a))
-                    .collect()],
-                vec!["command (before saturation)"],
-            ),
-            (
-                "max(A z - b)",
-                vec![tr.t.iter().zip(&tr.excess).map(|(t, e)| (*t, *e)).collect()],
-                vec!["excess over S (> 0: outside)"],
-            ),
-        ];
-        for (area, (desc, lines, labels)) in areas.iter().zip(series) {
-            let ys = lines
+        for (area, p) in areas.iter().zip(&panels) {
+            let ys = p
+                .data
                 .iter()
-                .flatten()
-                .map(|p| p.1)
+                .chain(&p.limits)
+                .flat_map(|(_, l)| l.iter().map(|q| q.1))
                 .filter(|y| y.is_finite());
-            let (mut lo, mut hi) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
-                (a.min(y), b.max(y))
-            });
-            if !lo.is_finite() {
-                (lo, hi) = (-1.0, 1.0);
-            }
-            let pad = ((hi - lo) * 0.08).max(1e-6);
+            let (lo, hi) = match p.range {
+                Some(r) => r,
+                None => {
+                    let (lo, hi) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
+                        (a.min(y), b.max(y))
+                    });
+                    if lo.is_finite() {
+                        let pad = ((hi - lo) * 0.06).max(1e-6);
+                        // Headroom above the data for the legend.
+                        (lo - pad, hi + (hi - lo).max(1e-6) * 0.45)
+                    } else {
+                        (-1.0, 1.0)
+                    }
+                }
+            };
+            let clip = |l: &[(f64, f64)]| -> Vec<(f64, f64)> {
+                l.iter().map(|&(t, y)| (t, y.clamp(lo, hi))).collect()
+            };
             let mut chart = ChartBuilder::on(area)
+                .caption(p.title, ("sans-serif", 17))
                 .margin(10)
-                .x_label_area_size(32)
-                .y_label_area_size(62)
-                .build_cartesian_2d(0.0..t_end, (lo - pad)..(hi + pad))
+                .x_label_area_size(42)
+                .y_label_area_size(70)
+                .build_cartesian_2d(0.0..t_end, lo..hi)
                 .map_err(draw_err(title))?;
             chart
                 .configure_mesh()
                 .x_desc("t [s]")
-                .y_desc(desc)
+                .y_desc(p.desc)
+                .label_style(("sans-serif", 14))
+                .axis_desc_style(("sans-serif", 15))
                 .draw()
                 .map_err(draw_err(title))?;
-            for (k, (line, label)) in lines.into_iter().zip(labels).enumerate() {
+            for (k, (label, line)) in p.limits.iter().enumerate() {
+                let c = if label.starts_with("v = 0") || label.starts_with("boundary") {
+                    ZERO
+                } else {
+                    LIMIT
+                };
+                let style = c.mix(1.0 - 0.3 * k as f64).stroke_width(2);
+                chart
+                    .draw_series(DashedLineSeries::new(clip(line), 7, 5, style))
+                    .map_err(draw_err(title))?
+                    .label(label.clone())
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], style));
+            }
+            for (k, (label, line)) in p.data.iter().enumerate() {
                 let c = COLORS[k % COLORS.len()];
                 chart
-                    .draw_series(LineSeries::new(line.clone(), c.stroke_width(2)))
+                    .draw_series(LineSeries::new(clip(line), c.stroke_width(2)))
                     .map_err(draw_err(title))?
-                    .label(label)
+                    .label(label.clone())
                     .legend(move |(x, y)| {
                         PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
                     });
+            }
+            if let (End::Hazard { .. }, Some(&(t, y))) = (&tr.end, p.data[0].1.last()) {
                 chart
-                    .draw_series(line.iter().map(|p| Circle::new(*p, 2, c.filled())))
+                    .draw_series(std::iter::once(Circle::new(
+                        (t, y.clamp(lo, hi)),
+                        6,
+                        CX.filled(),
+                    )))
                     .map_err(draw_err(title))?;
             }
-            legend(&mut chart, SeriesLabelPosition::UpperRight, title)?;
+            let pos = if p.range.is_some() {
+                SeriesLabelPosition::LowerRight
+            } else {
+                SeriesLabelPosition::UpperRight
+            };
+            chart
+                .configure_series_labels()
+                .position(pos)
+                .label_font(("sans-serif", 14))
+                .background_style(WHITE.mix(0.9))
+                .border_style(BLACK)
+                .draw()
+                .map_err(draw_err(title))?;
         }
         Ok(())
     })?;
+    let end = match &tr.end {
+        End::Hazard { hazard } => format!(
+            "hazard {}",
+            serde_json::to_value(hazard)
+                .ok()
+                .and_then(|v| v.as_str().map(str::to_string))
+                .unwrap_or_default()
+        ),
+        End::LeadOutOfRange => "lead-out-of-range".into(),
+        End::NoCommand { .. } => "no-command".into(),
+        End::Horizon => "horizon".into(),
+    };
     Ok(format!(
-        "<figure class=\"trajectory\" data-cycles=\"{}\">\n{img}\n<figcaption>{}</figcaption>\n</figure>\n",
+        "<figure class=\"trajectory\" data-cycles=\"{}\" data-t-end=\"{t_end:?}\" data-end=\"{}\" data-limits=\"h_min headway v=0 v_max a_min a_max\">\n{img}\n<figcaption>{}</figcaption>\n</figure>\n",
         tr.command.len(),
+        escape(&end),
         escape(title)
     ))
 }
@@ -532,21 +654,38 @@ pub fn render(input: &Input) -> Result<String, DrawError> {
         if let Some(cx) = &j.counterexample {
             let _ = writeln!(h, "<p>Counterexample: {}</p>", escape(&describe(cx)));
         }
-        if let Some(Some(tr)) = input.trajectories.get(i) {
+        if let Some(c) = &j.consequence {
+            let _ = writeln!(
+                h,
+                "<p class=\"consequence\">Consequence: <strong>{}</strong>: {}</p>",
+                escape(&c.label()),
+                escape(&c.describe())
+            );
+        }
+        let vhc = input
+            .sets
+            .iter()
+            .find(|s| s.vhc == j.vhc && s.class == j.class)
+            .map(|s| &s.model.vhc);
+        if let (Some(Some(shown)), Some(vhc)) = (input.trajectories.get(i), vhc) {
+            let tr = &shown.trajectory;
             let leaves = match tr.leaves_at(0.0) {
-                Some(c) => format!("; the state leaves S at cycle {c}"),
+                Some(c) => format!("; leaves S at t = {:.1} s", tr.t[c]),
                 None => String::new(),
             };
             h.push_str(&trajectory_figure(
                 &format!(
-                    "{} on {} / {}: closed loop from the counterexample, a_T = {:.3} m/s^2 then kept (clipped), w = {:.3} m/s^2{leaves}",
-                    j.controller, j.vhc, j.class, tr.a_t.first().copied().unwrap_or(0.0), tr.w
+                    "{} on {} / {}: closed loop from the counterexample, {}{leaves}; ends at t = {:.1} s: {}",
+                    j.controller,
+                    j.vhc,
+                    j.class,
+                    shown.scenario,
+                    tr.duration(),
+                    ending(&tr.end)
                 ),
                 tr,
+                vhc,
             )?);
-            if let Some(why) = &tr.stopped {
-                let _ = writeln!(h, "<p>The run stopped early: {}</p>", escape(why));
-            }
         }
         for n in input.notes.get(i).into_iter().flatten() {
             let _ = writeln!(h, "<p class=\"note\">{}</p>", escape(n));
@@ -605,6 +744,13 @@ pub fn prepare<'a>(
         let Some(cx) = &j.counterexample else {
             continue;
         };
+        if let Some(w) = j.consequence.as_ref().and_then(|c| c.witness.as_ref()) {
+            trajectories[i] = Some(Shown {
+                scenario: w.scenario.clone(),
+                trajectory: w.trajectory.clone(),
+            });
+            continue;
+        }
         let Some(p) = planned.iter().find(|p| {
             p.controller == j.controller
                 && p.vhc.name == j.vhc
@@ -622,18 +768,21 @@ pub fn prepare<'a>(
             notes[i].push("no time series: the counterexample does not fit the model".into());
             continue;
         }
-        let dir = p.work_dir.join(format!("report-{i}"));
-        match crate::check::replay::Replay::build(&p.unit, p.model.n, &dir, false) {
-            Ok(r) => {
-                let n = cycles.unwrap_or_else(|| default_cycles(&p.model));
-                trajectories[i] = Some(crate::report::trajectory::run(
-                    &p.model,
-                    &p.set,
-                    &r,
-                    cx,
-                    n,
-                    std::time::Duration::from_secs(30),
-                ));
+        let n = cycles.unwrap_or_else(|| default_cycles(&p.model));
+        match crate::report::trajectory::run(
+            &p.model,
+            &p.set,
+            p.code(),
+            cx,
+            n,
+            &p.work_dir.join(format!("report-{i}")),
+            std::time::Duration::from_secs(30),
+        ) {
+            Ok(tr) => {
+                trajectories[i] = Some(Shown {
+                    scenario: HELD.to_string(),
+                    trajectory: tr,
+                })
             }
             Err(e) => notes[i].push(format!("no time series: {e}")),
         }

@@ -1,88 +1,45 @@
-//! A counterexample run on in closed loop: the controller (natively, through
-//! [`Replay`]) and the model of DESIGN.md section 1 over the following cycles.
-//!
-//! The first step uses the counterexample's lead acceleration and
-//! disturbance; later steps keep them (the lead acceleration clipped to the
-//! interval admissible at the lead's speed), so the run shows what the
-//! worst case of the first step goes on to do. It stops early when the
-//! controller returns no finite command or the replay fails.
+//! A counterexample run on in closed loop for the reports: the run of its
+//! consequence ([`crate::consequence`]) when the results carry one, else the
+//! counterexample's own lead acceleration and disturbance held (the lead
+//! acceleration clipped to the lead's speed range) on the same closed loop
+//! ([`closed_loop`]).
 
-use crate::check::replay::Replay;
 use crate::config::model::Model;
+use crate::consequence::closed_loop::{self, Segment};
+use crate::consequence::native::{Code, Native};
 use crate::safeset::SafeSet;
 use portcheck_results::verdict::Counterexample;
+use std::path::Path;
 use std::time::Duration;
 
-#[derive(Debug, Clone, PartialEq)]
-pub struct Trajectory {
-    /// Time of each state [s], from 0.
-    pub t: Vec<f64>,
-    /// States `z_0 = counterexample, z_1, ...`.
-    pub z: Vec<Vec<f64>>,
-    /// Controller command at each state (before saturation); one fewer than
-    /// states when the run ended on a state it was not evaluated at.
-    pub command: Vec<f64>,
-    /// Lead acceleration applied after each state.
-    pub a_t: Vec<f64>,
-    pub w: f64,
-    /// `max_i (A_i z - b_i)` of each state (> 0: outside `S`).
-    pub excess: Vec<f64>,
-    /// Why the run ended before `cycles`, if it did.
-    pub stopped: Option<String>,
-}
+pub use crate::consequence::closed_loop::{End, Trajectory};
 
-/// Run `cycles` steps from the counterexample.
+/// Run `cycles` steps from the counterexample with its inputs held; the
+/// controller is built under `dir`.
 pub fn run(
     model: &Model,
     set: &SafeSet,
-    replay: &Replay,
+    code: Code,
     cx: &Counterexample,
     cycles: usize,
+    dir: &Path,
     timeout: Duration,
-) -> Trajectory {
-    let mut z = cx.state.clone();
-    let mut tr = Trajectory {
-        t: vec![0.0],
-        z: vec![z.clone()],
-        command: vec![],
-        a_t: vec![],
+) -> Result<Trajectory, String> {
+    let mut ctl = Native::start(code, model.n, dir, timeout)?;
+    let held = [Segment {
+        from: 1,
+        a_t: cx.a_t,
         w: cx.w,
-        excess: vec![set.violation(&z).1],
-        stopped: None,
-    };
-    for k in 0..cycles {
-        let a = match replay.run(std::slice::from_ref(&z), timeout) {
-            Ok(b) => match b.commands.first() {
-                Some(&a) => a,
-                None => {
-                    tr.stopped = Some(format!("the controller stopped at cycle {k}: {:?}", b.stop));
-                    break;
-                }
-            },
-            Err(e) => {
-                tr.stopped = Some(format!("native replay failed: {e}"));
-                break;
-            }
-        };
-        tr.command.push(a);
-        if !a.is_finite() {
-            tr.stopped = Some(format!("the command at cycle {k} is {a}"));
-            break;
-        }
-        let (lo, hi) = model.lead_interval(z[1]);
-        let a_t = if k == 0 { cx.a_t } else { cx.a_t.clamp(lo, hi) };
-        tr.a_t.push(a_t);
-        z = model.step(&z, model.sat(a), a_t, cx.w);
-        tr.t.push((k + 1) as f64 * model.vhc.t_s);
-        tr.excess.push(set.violation(&z).1);
-        tr.z.push(z.clone());
-    }
-    tr
+    }];
+    Ok(closed_loop::run(model, set, &mut ctl, cx, &held, cycles))
 }
 
-impl Trajectory {
-    /// First cycle whose state is outside `S` by more than `tol`.
-    pub fn leaves_at(&self, tol: f64) -> Option<usize> {
-        self.excess.iter().position(|e| *e > tol)
+/// What ended a run, for a person.
+pub fn ending(end: &End) -> String {
+    match end {
+        End::Hazard { hazard } => format!("{} broken", hazard.label()),
+        End::LeadOutOfRange => "the lead left sensor range (h > h_max)".into(),
+        End::NoCommand { reason } => format!("no command: {reason}"),
+        End::Horizon => "end of the horizon".into(),
     }
 }

@@ -331,6 +331,7 @@ mod tests {
 
     fn outcome(v: Verdict) -> Outcome {
         Outcome {
+            consequence: None,
             verdict: v,
             seconds: 2.5,
             cbmc_runs: 3,

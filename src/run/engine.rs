@@ -109,6 +109,7 @@ impl Engine for Checker {
         }
         let r = check::check(&j, &opts, progress);
         Outcome {
+            consequence: None,
             verdict: r.verdict,
             seconds: r.seconds,
             cbmc_runs: r.cbmc_runs,
@@ -175,6 +176,7 @@ impl Checker {
             }
         }
         Outcome {
+            consequence: None,
             verdict,
             seconds: t0.elapsed().as_secs_f64(),
             cbmc_runs: 0,
@@ -193,6 +195,7 @@ impl Checker {
             Ok(n) => n,
             Err(e) => {
                 return Outcome {
+                    consequence: None,
                     verdict: portcheck_results::verdict::Verdict::Inconclusive {
                         reason: format!("network table: {e}"),
                     },
@@ -227,6 +230,7 @@ impl Checker {
             )
         };
         Outcome {
+            consequence: None,
             verdict: r.verdict,
             seconds: t0.elapsed().as_secs_f64(),
             cbmc_runs: 1,

@@ -70,6 +70,14 @@ impl Planned {
         )
     }
 
+    /// The code that computes the job's command natively.
+    pub fn code(&self) -> crate::consequence::native::Code<'_> {
+        match &self.rust {
+            Some(d) => crate::consequence::native::Code::Rust(d, &self.params),
+            None => crate::consequence::native::Code::C(&self.unit),
+        }
+    }
+
     pub fn label(&self) -> String {
         format!(
             "{} {} {} [{}]",
@@ -89,6 +97,9 @@ pub struct Outcome {
     pub cbmc_runs: usize,
     pub cells: usize,
     pub notes: Vec<String>,
+    /// What an UNSAFE leads to ([`crate::consequence`]); searched after the verdict.
+    #[serde(default)]
+    pub consequence: Option<crate::consequence::Consequence>,
 }
 
 /// A checking engine (the CBMC-based checker in production).
@@ -352,8 +363,10 @@ pub fn run(
                         cbmc_runs: 0,
                         cells: 0,
                         notes: Vec::new(),
+                        consequence: None,
                     }
                 });
+                let out = with_consequence(job, out);
                 let seconds = if out.seconds > 0.0 {
                     out.seconds
                 } else {
@@ -393,9 +406,26 @@ pub fn record(job: &Planned, out: Outcome, seconds: f64, cbmc_version: &str) -> 
         cached: false,
         entry_location: None,
         plan_index: 0,
+        consequence: out.consequence,
     };
     r.set_verdict(&out.verdict);
     r
+}
+
+/// `out` with the consequence of its UNSAFE searched natively on the job's
+/// controller (the C unit, a network's deployment code, or the Rust driver).
+fn with_consequence(job: &Planned, mut out: Outcome) -> Outcome {
+    if let (Verdict::Unsafe { counterexample }, None) = (&out.verdict, &out.consequence) {
+        out.consequence = Some(crate::consequence::search(
+            &job.model,
+            &job.set,
+            job.code(),
+            counterexample,
+            &job.work_dir.join("consequence"),
+            &crate::consequence::Options::default(),
+        ));
+    }
+    out
 }
 
 fn terminal_width() -> usize {
@@ -427,6 +457,7 @@ mod tests {
                 cbmc_runs: 1,
                 cells: 1,
                 notes: vec![],
+                consequence: None,
             }
         }
     }

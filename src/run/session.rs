@@ -107,6 +107,7 @@ pub fn run(
                 cbmc_runs: r.cbmc_runs,
                 cells: r.cells,
                 notes: r.notes[job.notes.len().min(r.notes.len())..].to_vec(),
+                consequence: r.consequence.clone(),
             };
             if let Err(e) = c.put(k, &job.id(), &out) {
                 eprintln!(

@@ -86,6 +86,7 @@ fn acc_gap_counterexample() -> (Results, SafeSet) {
         cached: false,
         entry_location: None,
         plan_index: 0,
+        consequence: None,
     };
     r.set_verdict(&Verdict::Unsafe {
         counterexample: Box::new(cx),
