@@ -80,6 +80,15 @@ impl Record {
         };
     }
 
+    /// The verdict with the consequence of an UNSAFE first:
+    /// `UNSAFE (hazard: collision margin at 7.2 s)`, `UNSAFE (set exit)`.
+    pub fn verdict_label(&self) -> String {
+        match &self.consequence {
+            Some(c) if self.verdict == "UNSAFE" => format!("UNSAFE ({})", c.label()),
+            _ => self.verdict.clone(),
+        }
+    }
+
     /// The verdict back from the record (for exit codes over merged results).
     pub fn to_verdict(&self) -> Verdict {
         match (self.verdict.as_str(), &self.counterexample) {

@@ -6,7 +6,7 @@ impl Results {
     /// The human summary table (and, below it, one paragraph per non-SAFE job).
     pub fn to_human(&self, color: bool) -> String {
         let paint = |label: &str| -> String {
-            let code = match label {
+            let code = match label.split(' ').next().unwrap_or("") {
                 "SAFE" => "32",
                 "UNSAFE" => "31;1",
                 _ => "33",
@@ -34,7 +34,7 @@ impl Results {
                     r.vhc.clone(),
                     r.class.to_string(),
                     crate::controller::adapter::params_label(&r.params),
-                    r.verdict.clone(),
+                    r.verdict_label(),
                     format!("{:.1} s", r.seconds),
                 ]
             })
@@ -73,13 +73,19 @@ impl Results {
         for r in self.jobs.iter().filter(|r| r.verdict != "SAFE") {
             out.push_str(&format!(
                 "\n{} {} {} {} [{}]: {}\n",
-                paint(&r.verdict),
+                paint(&r.verdict_label()),
                 r.controller,
                 r.vhc,
                 r.class,
                 crate::controller::adapter::params_label(&r.params),
-                r.reason.as_deref().unwrap_or("no reason given")
+                match &r.consequence {
+                    Some(c) => c.describe(),
+                    None => r.reason.clone().unwrap_or_else(|| "no reason given".into()),
+                }
             ));
+            if let (Some(_), Some(reason)) = (&r.consequence, &r.reason) {
+                out.push_str(&format!("  counterexample: {reason}\n"));
+            }
             if r.counterexample.is_some() {
                 out.push_str(&format!("  cargo portcheck explain {}\n", r.id()));
             }

@@ -84,9 +84,13 @@ fn case(w: &mut Writer<Vec<u8>>, r: &Record) -> io::Result<()> {
                     ),
                     None => String::new(),
                 };
+                let message = match &r.consequence {
+                    Some(c) => format!("{}: {}; {}", c.label(), c.describe(), violated(r)),
+                    None => violated(r),
+                };
                 w.create_element("failure")
                     .with_attribute(("type", kind))
-                    .with_attribute(("message", clean(&violated(r)).as_str()))
+                    .with_attribute(("message", clean(&message).as_str()))
                     .write_text_content(BytesText::new(&clean(&body)))?;
             }
             _ => {

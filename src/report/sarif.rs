@@ -156,9 +156,16 @@ pub fn render(results: &Results, root: &Path) -> String {
         .map(|r| {
             let i = rule_index(r);
             let what = match &r.counterexample {
-                Some(c) if r.verdict == "UNSAFE" => {
-                    format!("UNSAFE: {}. {}", violated(r), describe(c))
-                }
+                Some(c) if r.verdict == "UNSAFE" => match &r.consequence {
+                    Some(q) => format!(
+                        "{}: {}. {}. {}",
+                        r.verdict_label(),
+                        q.describe(),
+                        violated(r),
+                        describe(c)
+                    ),
+                    None => format!("UNSAFE: {}. {}", violated(r), describe(c)),
+                },
                 _ => format!(
                     "INCONCLUSIVE: {}",
                     r.reason.as_deref().unwrap_or("no reason given")
@@ -197,6 +204,13 @@ pub fn render(results: &Results, root: &Path) -> String {
                     "verdict": r.verdict,
                     "reason": r.reason,
                     "counterexample": r.counterexample,
+                    "consequence": r.consequence.as_ref().map(|c| {
+                        // Without its trajectory: the results JSON has it.
+                        let mut v = json!(c.kind);
+                        v["label"] = json!(c.label());
+                        v["horizon_s"] = json!(c.horizon_s);
+                        v
+                    }),
                     "safeSet": r.safe_set,
                     "cached": r.cached,
                 }),
