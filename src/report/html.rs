@@ -76,6 +76,7 @@ fn legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate>(
     chart
         .configure_series_labels()
         .position(pos)
+        .label_font(("sans-serif", 14))
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .draw()
@@ -125,6 +126,22 @@ fn svg(
         Some(i) => buf[i..].to_string(),
         None => buf,
     })
+}
+
+/// The SVG title of a figure `width` pixels wide: as large as fits, down to
+/// 11 px, else cut (the figure's caption below has it in full).
+fn caption(title: &str, width: u32) -> (String, u32) {
+    let room = (width as f64 - 24.0) / 0.56;
+    let size = (room / title.chars().count().max(1) as f64)
+        .floor()
+        .clamp(11.0, 17.0) as u32;
+    let fits = (room / size as f64) as usize;
+    if title.chars().count() <= fits {
+        (title.to_string(), size)
+    } else {
+        let cut: String = title.chars().take(fits.saturating_sub(1)).collect();
+        (format!("{cut}\u{2026}"), size)
+    }
 }
 
 /// The lead speeds of the cuts: spread over the class's lead range.
@@ -193,10 +210,13 @@ fn slice_figure(
 ) -> Result<String, DrawError> {
     let v = &sv.model.vhc;
     let (x0, x1) = (v.v_min, v.v_max);
-    let (y0, y1) = (v.h_min.min(0.0), v.h_max);
-    let img = svg(title, (640, 430), |root| {
+    // Headroom above the set for the legend (one line per entry).
+    let entries = slices.len() + usize::from(marker.is_some());
+    let (y0, y1) = (v.h_min.min(0.0), v.h_max * (1.08 + 0.07 * entries as f64));
+    let (cap, size) = caption(title, 640);
+    let img = svg(title, (640, 460), |root| {
         let mut chart = ChartBuilder::on(root)
-            .caption(title, ("sans-serif", 17))
+            .caption(&cap, ("sans-serif", size))
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(56)
@@ -206,6 +226,8 @@ fn slice_figure(
             .configure_mesh()
             .x_desc("v [m/s]")
             .y_desc("h [m]")
+            .label_style(("sans-serif", 14))
+            .axis_desc_style(("sans-serif", 15))
             .draw()
             .map_err(draw_err(title))?;
         for (k, (label, s)) in slices.iter().enumerate() {
@@ -265,9 +287,10 @@ fn cuts_3d(sv: &SetView, cuts: &[(f64, Slice)]) -> Result<String, DrawError> {
         "{} / {}: S at zero buffered commands, 3-D",
         sv.vhc, sv.class
     );
+    let (cap, size) = caption(&title, 640);
     let img = svg(&title, (640, 480), |root| {
         let mut chart = ChartBuilder::on(root)
-            .caption(&title, ("sans-serif", 17))
+            .caption(&cap, ("sans-serif", size))
             .margin(12)
             .build_cartesian_3d(v.v_min..v.v_max, 0.0..v.h_max, v.v_t_min..v.v_t_max)
             .map_err(draw_err(&title))?;
@@ -479,14 +502,7 @@ fn trajectory_figure(title: &str, tr: &Trajectory, v: &Vhc) -> Result<String, Dr
             } else {
                 SeriesLabelPosition::UpperRight
             };
-            chart
-                .configure_series_labels()
-                .position(pos)
-                .label_font(("sans-serif", 14))
-                .background_style(WHITE.mix(0.9))
-                .border_style(BLACK)
-                .draw()
-                .map_err(draw_err(title))?;
+            legend(&mut chart, pos, title)?;
         }
         Ok(())
     })?;
@@ -623,7 +639,8 @@ pub fn render(input: &Input) -> Result<String, DrawError> {
                     j.controller,
                     z[VT],
                     if k > 0 {
-                        format!(", a_1..a_k = {}", fmt_vec(&z[3..]))
+                        let a: Vec<String> = z[3..].iter().map(|x| format!("{x:.3}")).collect();
+                        format!(", a_1..a_k = {}", a.join(" "))
                     } else {
                         String::new()
                     }

@@ -88,6 +88,15 @@ fn acc_gap_counterexample() -> (Results, SafeSet) {
         plan_index: 0,
         consequence: None,
     };
+    // Its consequence, searched natively as `check` does after the verdict.
+    r.consequence = Some(portcheck::consequence::search(
+        &p.model,
+        &p.set,
+        p.code(),
+        &cx,
+        &dir.path().join("consequence"),
+        &portcheck::consequence::Options::default(),
+    ));
     r.set_verdict(&Verdict::Unsafe {
         counterexample: Box::new(cx),
     });
@@ -255,7 +264,7 @@ fn report_svgs_show_the_safe_set_and_the_counterexample() {
         slices >= 2 && paper && marked,
         "slices {slices}, paper {paper}, marked {marked}"
     );
-    // The closed-loop run: 5 s at t_s = 0.2 s, drawn as lines.
+    // The run of the consequence: it ends at its hazard, with the limits drawn.
     let traj = doc
         .descendants()
         .find(|n| n.has_tag_name("figure") && n.attribute("class") == Some("trajectory"))
@@ -266,12 +275,54 @@ fn report_svgs_show_the_safe_set_and_the_counterexample() {
                 .collect();
             panic!("no time series of the counterexample: {notes:?}")
         });
-    assert_eq!(traj.attribute("data-cycles"), Some("25"));
+    let q = results.jobs[0].consequence.as_ref().unwrap();
+    let portcheck::consequence::Kind::Hazard { hazard, t, .. } = &q.kind else {
+        panic!("acc-gap on vhc1 reaches a hazard: {}", q.describe());
+    };
+    let hazard = serde_json::to_value(hazard).unwrap();
+    assert_eq!(
+        traj.attribute("data-end"),
+        Some(format!("hazard {}", hazard.as_str().unwrap()).as_str())
+    );
+    let t_end: f64 = traj.attribute("data-t-end").unwrap().parse().unwrap();
+    assert_eq!(t_end, *t);
+    let w = q.witness.as_ref().unwrap();
+    assert_eq!(
+        traj.attribute("data-cycles"),
+        Some(w.trajectory.command.len().to_string().as_str())
+    );
+    let text: String = traj
+        .descendants()
+        .filter(|n| n.is_text())
+        .filter_map(|n| n.text())
+        .collect::<Vec<_>>()
+        .join("|");
+    for limit in [
+        "h_min = 5 m",
+        "headway t_hmin*v",
+        "v = 0",
+        "v_max = ",
+        "a_min = -4",
+        "a_max = 2",
+        "boundary of S",
+    ] {
+        assert!(
+            text.contains(limit),
+            "no {limit:?} in the time series: {text}"
+        );
+    }
     let lines = traj
         .descendants()
         .filter(|n| n.has_tag_name("polyline"))
         .count();
-    assert!(lines >= 5, "{lines} polylines");
+    assert!(lines >= 12, "{lines} polylines");
+    assert!(
+        html.contains(&format!(
+            "Consequence: <strong>hazard: {} at {t:.1} s",
+            hazard.as_str().unwrap().replace('-', " ")
+        )),
+        "no consequence line"
+    );
     // The 3-D view and the cuts are there too.
     for class in ["cuts", "cuts-3d"] {
         assert!(doc
