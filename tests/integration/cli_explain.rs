@@ -64,7 +64,10 @@ fn explain_prints_and_replays_the_counterexample_of_the_last_run() {
         "counterexample: safe-set row",
         "replayed again natively: command = 8.0 (bit-identical to the report)",
         "still a violation",
-        "closed loop from the counterexample",
+        // Full throttle on the hand VHC: its consequence first, with its run.
+        "consequence: hazard: ",
+        "closed loop of the consequence",
+        "  ended: ",
     ] {
         assert!(t.contains(needle), "missing {needle:?}: {t}");
     }
