@@ -2,6 +2,7 @@
 //! docs/results-schema.md). The run writes it, the reports render it.
 
 use crate::config::vhc::ObjectClass;
+use crate::consequence::Consequence;
 pub use crate::controller::location::Location;
 use crate::controller::Params;
 use portcheck_results::verdict::{self, Counterexample, Verdict, Violated};
@@ -43,6 +44,9 @@ pub struct Record {
     /// Position of the job in the planned list before sharding (merge restores this order).
     #[serde(default)]
     pub plan_index: usize,
+    /// What an UNSAFE leads to (DESIGN.md section 4.1); null otherwise.
+    #[serde(default)]
+    pub consequence: Option<Consequence>,
 }
 
 /// Stable identity of a job: controller, VHC, class and the exact parameter values.
@@ -74,6 +78,15 @@ impl Record {
                 Some((**counterexample).clone()),
             ),
         };
+    }
+
+    /// The verdict with the consequence of an UNSAFE first:
+    /// `UNSAFE (hazard: collision margin at 7.2 s)`, `UNSAFE (set exit)`.
+    pub fn verdict_label(&self) -> String {
+        match &self.consequence {
+            Some(c) if self.verdict == "UNSAFE" => format!("UNSAFE ({})", c.label()),
+            _ => self.verdict.clone(),
+        }
     }
 
     /// The verdict back from the record (for exit codes over merged results).
@@ -254,6 +267,7 @@ pub(crate) mod tests {
             cached: false,
             entry_location: None,
             plan_index: 0,
+            consequence: None,
         };
         r.set_verdict(v);
         r
