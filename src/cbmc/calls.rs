@@ -126,27 +126,75 @@ pub struct Call {
     pub line: u32,
 }
 
-/// The body-less functions referenced by the functions of `files` (linked
-/// into `out` with goto-cc), each with its first reference.
-pub fn body_less(goto: &GotoTools, files: &[PathBuf], out: &Path) -> Result<Vec<Call>, String> {
+/// `file` compiled by goto-cc into a goto object under `objects`, named by
+/// the SHA-256 of goto-cc's path and the file's bytes: the jobs of one run
+/// (and later runs) compile a translation unit once. The object is written
+/// under a temporary name and renamed, so concurrent jobs never read half of
+/// one.
+fn goto_object(goto: &GotoTools, file: &Path, objects: &Path) -> Result<PathBuf, String> {
+    use sha2::{Digest, Sha256};
+    let bytes = std::fs::read(file).map_err(|e| format!("{}: {e}", file.display()))?;
+    let mut h = Sha256::new();
+    h.update(goto.goto_cc.as_os_str().as_encoded_bytes());
+    h.update([0]);
+    h.update(&bytes);
+    let name: String = h.finalize().iter().map(|b| format!("{b:02x}")).collect();
+    let obj = objects.join(format!("{name}.o"));
+    if obj.is_file() {
+        return Ok(obj);
+    }
+    std::fs::create_dir_all(objects).map_err(|e| format!("{}: {e}", objects.display()))?;
+    let tmp = objects.join(format!("{name}.{}.tmp", std::process::id()));
     let o = Command::new(&goto.goto_cc)
-        .args(files)
+        .arg("-c")
+        .arg(file)
+        .arg("-o")
+        .arg(&tmp)
+        .output()
+        .map_err(|e| format!("cannot run {}: {e}", goto.goto_cc.display()))?;
+    if !o.status.success() {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(goto_cc_failed(&o));
+    }
+    std::fs::rename(&tmp, &obj).map_err(|e| format!("{}: {e}", obj.display()))?;
+    Ok(obj)
+}
+
+fn goto_cc_failed(o: &std::process::Output) -> String {
+    format!(
+        "goto-cc could not compile the controller ({}): {}",
+        o.status,
+        String::from_utf8_lossy(&o.stderr)
+            .lines()
+            .chain(String::from_utf8_lossy(&o.stdout).lines())
+            .filter(|l| !l.trim().is_empty())
+            .take(6)
+            .collect::<Vec<_>>()
+            .join(" | ")
+    )
+}
+
+/// The body-less functions referenced by the functions of `files` (each
+/// compiled to a goto object cached under `objects`, linked into `out` with
+/// goto-cc), each with its first reference.
+pub fn body_less(
+    goto: &GotoTools,
+    files: &[PathBuf],
+    objects: &Path,
+    out: &Path,
+) -> Result<Vec<Call>, String> {
+    let objs = files
+        .iter()
+        .map(|f| goto_object(goto, f, objects))
+        .collect::<Result<Vec<_>, _>>()?;
+    let o = Command::new(&goto.goto_cc)
+        .args(&objs)
         .arg("-o")
         .arg(out)
         .output()
         .map_err(|e| format!("cannot run {}: {e}", goto.goto_cc.display()))?;
     if !o.status.success() {
-        return Err(format!(
-            "goto-cc could not compile the controller ({}): {}",
-            o.status,
-            String::from_utf8_lossy(&o.stderr)
-                .lines()
-                .chain(String::from_utf8_lossy(&o.stdout).lines())
-                .filter(|l| !l.trim().is_empty())
-                .take(6)
-                .collect::<Vec<_>>()
-                .join(" | ")
-        ));
+        return Err(goto_cc_failed(&o));
     }
     // The cheap list first (names only); the goto program as JSON (large for
     // generated supervisors) only to locate a refused function.

@@ -358,7 +358,13 @@ impl<'a> Engine<'a> {
         }
         // CBMC reads the natively preprocessed units, refused constructs end here.
         let goto = front::GotoTools::locate(&opts.cbmc.path)?;
-        let front = front::Front::prepare(&job.unit, &adapter, &dir.join("front"), &goto)?;
+        let front = front::Front::prepare(
+            &job.unit,
+            &adapter,
+            &dir.join("front"),
+            &opts.work_dir.join("goto-objects"),
+            &goto,
+        )?;
         let front_note = format!("c front: {:.3} s before CBMC", front.seconds);
         let geo = Geometry::new(model, set);
         let split_dims = if job.unit.reads_previous {

@@ -536,7 +536,13 @@ pub fn cbmc_code_check(
         // CBMC reads the units as the native compiler preprocessed them, with
         // the checker's refusals (check::front): no -I/-D, no preprocessor of its own.
         let front = crate::check::front::GotoTools::locate(&cbmc.path).and_then(|goto| {
-            crate::check::front::Front::prepare(unit, &adapter, &dir.join("front"), &goto)
+            crate::check::front::Front::prepare(
+                unit,
+                &adapter,
+                &dir.join("front"),
+                &dir.join("goto-objects"),
+                &goto,
+            )
         });
         let files = match front.and_then(|f| f.files(&harness, None)) {
             Ok(files) => files,

@@ -147,12 +147,14 @@ fn define_arg(name: &str, value: &Option<String>) -> String {
 impl Front {
     /// Check the native compiler's flags and the defines, preprocess the
     /// adapter (`adapter_c`) and the sources of `unit` under `dir`, and scan
-    /// them ([`scan`], the optimisation level, [`crate::c_calls`]). `Err` is
-    /// the reason the job is INCONCLUSIVE.
+    /// them ([`scan`], the optimisation level, [`crate::cbmc::calls`], whose
+    /// goto objects are shared under `objects`). `Err` is the reason the job
+    /// is INCONCLUSIVE.
     pub fn prepare(
         unit: &CUnit,
         adapter_c: &Path,
         dir: &Path,
+        objects: &Path,
         goto: &GotoTools,
     ) -> Result<Front, String> {
         let started = std::time::Instant::now();
@@ -243,7 +245,7 @@ impl Front {
         }
         let files: Vec<PathBuf> = all.iter().map(|(_, o)| o.clone()).collect();
         let gb = dir.join("unit.gb");
-        let calls = crate::cbmc::calls::body_less(goto, &files, &gb);
+        let calls = crate::cbmc::calls::body_less(goto, &files, objects, &gb);
         let statics = calls
             .is_ok()
             .then(|| crate::cbmc::calls::const_member_statics(goto, &gb));
