@@ -1,0 +1,52 @@
+//! `cargo portcheck report`: the HTML report of a results file.
+
+use super::super::args::{Global, ReportArgs};
+use crate::controller::metadata;
+use crate::results::Results;
+use crate::run::plan::{self, Filter};
+use anyhow::{Context, Result};
+use portcheck_results::verdict::exit;
+
+pub fn run(g: &Global, a: ReportArgs) -> Result<i32> {
+    let text = std::fs::read_to_string(&a.results)
+        .with_context(|| format!("cannot read {}", a.results.display()))?;
+    let results = Results::from_json(&text).map_err(|e| {
+        anyhow::anyhow!(
+            "{}: {e}; write it with `cargo portcheck --format json --output {}`",
+            a.results.display(),
+            a.results.display()
+        )
+    })?;
+    // The controllers replay their counterexamples; without the crate the report has no time series.
+    let mut only = Filter::default();
+    for j in &results.jobs {
+        if !only.vhc.contains(&j.vhc) {
+            only.vhc.push(j.vhc.clone());
+        }
+    }
+    let planned = match metadata::discover(&g.selection())
+        .map_err(anyhow::Error::from)
+        .and_then(|c| Ok(plan::plan(&c, &only)?))
+    {
+        Ok(p) => p,
+        Err(e) => {
+            if !g.quiet {
+                eprintln!(
+                    "portcheck: no controller crate here ({e:#}): the report has no time series"
+                );
+            }
+            vec![]
+        }
+    };
+    let input = crate::report::html::prepare(&results, &planned, a.cycles);
+    let html = crate::report::html::render(&input)?;
+    if let Some(dir) = a.output.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
+    std::fs::write(&a.output, html)
+        .with_context(|| format!("cannot write the report to {}", a.output.display()))?;
+    if !g.quiet {
+        println!("{}", a.output.display());
+    }
+    Ok(exit::SAFE)
+}

@@ -1,0 +1,51 @@
+//! Where a report goes: a file or stdout, in the chosen format.
+
+use super::args::{Color, Format, Global};
+use crate::results::Results;
+use anyhow::{Context, Result};
+use std::io::IsTerminal;
+
+/// Write the report in `format` to `output` (a human summary then goes to stdout) or stdout.
+pub fn emit(
+    g: &Global,
+    results: &Results,
+    format: Format,
+    output: Option<&std::path::Path>,
+) -> Result<()> {
+    let to_stdout_tty = output.is_none() && std::io::stdout().is_terminal();
+    let color = match g.color {
+        Color::Always => true,
+        Color::Never => false,
+        Color::Auto => to_stdout_tty && std::env::var_os("NO_COLOR").is_none(),
+    };
+    let text = match format {
+        Format::Human => results.to_human(color && output.is_none()),
+        Format::Json => results.to_json(),
+        Format::Junit => crate::report::junit::render(results),
+        Format::Sarif => {
+            let root = std::env::current_dir().context("cannot read the current directory")?;
+            crate::report::sarif::render(results, &root)
+        }
+    };
+    match output {
+        Some(path) => {
+            std::fs::write(path, &text)
+                .with_context(|| format!("cannot write the report to {}", path.display()))?;
+            if !g.quiet {
+                print_out(&results.to_human(color && std::io::stdout().is_terminal()))?;
+            }
+        }
+        None => print_out(&text)?,
+    }
+    Ok(())
+}
+
+/// Stdout without `print!`'s panic: a report that cannot be written (a full
+/// disk, a closed pipe) is an error (exit 1), never a silent success.
+pub fn print_out(text: &str) -> Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    out.write_all(text.as_bytes())
+        .and_then(|_| out.flush())
+        .context("cannot write the report to stdout")
+}
