@@ -128,7 +128,7 @@ impl Replay {
             .map_err(|e| ReplayError::NoCompiler(e.to_string()))?;
         if !out.status.success() {
             return Err(ReplayError::Compile {
-                command: format!("{cmd:?}"),
+                command: crate::process::display_command(&cmd),
                 stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
             });
         }
@@ -251,7 +251,7 @@ pub fn hazards(unit: &CUnit, dir: &Path) -> Result<Hazards, ReplayError> {
             .map_err(|e| ReplayError::NoCompiler(e.to_string()))?;
         if !o.status.success() {
             return Err(ReplayError::Compile {
-                command: format!("{cmd:?}"),
+                command: crate::process::display_command(&cmd),
                 stderr: String::from_utf8_lossy(&o.stderr).into_owned(),
             });
         }

@@ -225,7 +225,7 @@ impl Native {
             .arg(&driver)
             .arg("-o")
             .arg(&exe);
-        let shown = format!("{cmd:?}");
+        let shown = crate::process::display_command(&cmd);
         let out = cmd
             .output()
             .map_err(|e| NativeError::NoCompiler(e.to_string()))?;

@@ -29,6 +29,7 @@ mod network_format;
 mod network_three_step;
 mod network_verify;
 mod newcomer;
+mod no_secrets;
 mod rust_allow;
 mod rust_entry;
 mod safeset;

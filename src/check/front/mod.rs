@@ -298,8 +298,9 @@ impl Front {
             .map_err(|e| format!("cannot run the C preprocessor {:?}: {e}", self.pp[0]))?;
         if !o.status.success() {
             return Err(format!(
-                "the native C preprocessor failed on {} ({cmd:?}):\n{}",
+                "the native C preprocessor failed on {} ({}):\n{}",
                 src.display(),
+                crate::process::display_command(&cmd),
                 String::from_utf8_lossy(&o.stderr).trim()
             ));
         }
