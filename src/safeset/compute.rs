@@ -103,6 +103,23 @@ pub enum RcisError {
         iterations: usize,
         rows: usize,
     },
+    #[error(
+        "the iteration for ({vhc}, {class}) cannot converge: the rows it adds grew from one iteration to the next \
+         {grew} times in the last {window} iterations (to {added} rows added at iteration {iteration}, {rows} \
+         inequalities), where a converging iteration adds fewer rows each time; stopped, no file written. Each cycle \
+         of look-ahead demands a larger gap than the last (the closed loop cannot catch up with the worst lead): in \
+         the VHC file reduce `delay_steps` or the disturbance (`w_min_mps2`/`w_max_mps2`) or allow stronger braking \
+         (`a_min_mps2`); in the ODD file raise the lead's lowest speed (`v_T_min_kmh`) or `safe_set_t_rel_s`"
+    )]
+    Ratchet {
+        vhc: String,
+        class: String,
+        iteration: usize,
+        added: usize,
+        rows: usize,
+        grew: usize,
+        window: usize,
+    },
     #[error("certificate failed for ({vhc}, {class}): {reason}")]
     Certificate {
         vhc: String,
@@ -111,6 +128,38 @@ pub enum RcisError {
     },
     #[error("LP failure during {stage}: {detail}")]
     Lp { stage: String, detail: String },
+}
+
+/// One finished iteration of [`compute_observed`], for progress output.
+#[derive(Debug, Clone, Copy)]
+pub struct Iteration {
+    pub iteration: usize,
+    /// Inequalities of the working set after the iteration.
+    pub rows: usize,
+    /// Inequalities the iteration added.
+    pub added: usize,
+    pub seconds: f64,
+}
+
+/// The ratchet rule: the iteration cannot converge when the rows it adds
+/// grew from one iteration to the next at least [`RATCHET_GROWS`] times
+/// within the last [`RATCHET_WINDOW`] iterations. A converging iteration adds
+/// one row per binding face and cycle of look-ahead, a count that only falls
+/// (the six case-study sets: 6 or 8 rows in the first iteration, then 3, 2,
+/// 1, 0, never more than the iteration before); a set that shrinks without
+/// end adds one more row nearly every iteration (a copy of vhc1 with
+/// `delay_steps = 3`: 5, 7, 8, 9, ... 59).
+pub const RATCHET_WINDOW: usize = 8;
+/// See [`RATCHET_WINDOW`].
+pub const RATCHET_GROWS: usize = 6;
+
+/// How often the rows added grew within the last [`RATCHET_WINDOW`]
+/// iterations of `added` (rows added per iteration, oldest first), when that
+/// reaches [`RATCHET_GROWS`].
+pub fn ratchet(added: &[usize]) -> Option<usize> {
+    let recent = &added[added.len().saturating_sub(RATCHET_WINDOW + 1)..];
+    let grew = recent.windows(2).filter(|w| w[1] > w[0]).count();
+    (grew >= RATCHET_GROWS).then_some(grew)
 }
 
 fn trace() -> bool {
@@ -140,6 +189,15 @@ impl Scaling {
 
 /// Compute the certified safe set of one (VHC, class).
 pub fn compute(vhc: &Vhc, opts: &RcisOptions) -> Result<SafeSet, RcisError> {
+    compute_observed(vhc, opts, &mut |_| {})
+}
+
+/// [`compute`], calling `progress` after every iteration.
+pub fn compute_observed(
+    vhc: &Vhc,
+    opts: &RcisOptions,
+    progress: &mut dyn FnMut(&Iteration),
+) -> Result<SafeSet, RcisError> {
     let start = Instant::now();
     let model = Model::new(vhc);
     let sc = Scaling {
@@ -186,6 +244,7 @@ pub fn compute(vhc: &Vhc, opts: &RcisOptions) -> Result<SafeSet, RcisError> {
     });
 
     let mut iterations = 0;
+    let mut added_per_iteration: Vec<usize> = Vec::new();
     loop {
         iterations += 1;
         if iterations > opts.max_iterations {
@@ -267,8 +326,26 @@ pub fn compute(vhc: &Vhc, opts: &RcisOptions) -> Result<SafeSet, RcisError> {
                 eprintln!("   box: {}", b.join(" "));
             }
         }
+        progress(&Iteration {
+            iteration: iterations,
+            rows: r.poly.len(),
+            added,
+            seconds: start.elapsed().as_secs_f64(),
+        });
         if added == 0 {
             break;
+        }
+        added_per_iteration.push(added);
+        if let Some(grew) = ratchet(&added_per_iteration) {
+            return Err(RcisError::Ratchet {
+                vhc: vhc.name.clone(),
+                class: vhc.class.to_string(),
+                iteration: iterations,
+                added,
+                rows: r.poly.len(),
+                grew,
+                window: RATCHET_WINDOW,
+            });
         }
         remove_redundant(&mut r);
         if r.poly.chebyshev().is_none_or(|(_, radius)| radius <= 1e-9) {
@@ -727,6 +804,23 @@ pub fn verify(set: &SafeSet, vhc: &Vhc) -> Result<Certificate, RcisError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn ratchet_fires_on_growing_additions_only() {
+        // The case-study pattern: falling counts never fire.
+        let converging = [6, 3, 3, 3, 3, 3, 3, 3, 3, 2, 2, 2, 1, 1, 1, 1, 1, 1, 1, 1];
+        for n in 1..=converging.len() {
+            assert_eq!(ratchet(&converging[..n]), None);
+        }
+        // vhc1 with delay_steps = 3 (measured): fires at the 11th iteration.
+        let growing = [10, 8, 6, 5, 6, 5, 7, 8, 9, 11, 12, 13, 14, 15];
+        let first = (1..=growing.len()).find(|&n| ratchet(&growing[..n]).is_some());
+        assert_eq!(first, Some(11));
+        // Growth that stops: the old growth leaves the window.
+        let mut settles = growing.to_vec();
+        settles.extend([15; 8]);
+        assert_eq!(ratchet(&settles), None);
+    }
 
     #[test]
     fn certificate_rejects_a_set_that_is_not_invariant() {

@@ -171,3 +171,61 @@ fn a_called_but_undefined_function_is_an_input_error() {
     );
     assert_error(&c.run(&["check"], &[]), &["`acc_limit`", "c/acc.h:5"]);
 }
+
+/// A VHC whose safe-set iteration cannot converge (vhc1 with a three-cycle
+/// actuation delay, which ran to the cap for 18 minutes): `rcis` stops at
+/// the ratchet, long before `--max-iterations`, with an error that names
+/// the sign, the iteration and what to change; no file is written. `-v`
+/// shows every iteration (plain lines, stderr is not a terminal), and
+/// without `-v` nothing but the error.
+#[test]
+fn rcis_that_cannot_converge_stops_early_and_says_why() {
+    let d = tempfile::tempdir().unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("vhc");
+    std::fs::copy(root.join("odd.toml"), d.path().join("odd.toml")).unwrap();
+    let v1 = std::fs::read_to_string(root.join("vhc1.toml")).unwrap();
+    assert!(v1.contains("delay_steps = 1"));
+    let file = d.path().join("vhc1.toml");
+    std::fs::write(&file, v1.replace("delay_steps = 1", "delay_steps = 3")).unwrap();
+    let rcis = |extra: &[&str]| {
+        Command::new(BIN)
+            .args(["portcheck", "rcis", "--max-iterations", "400"])
+            .args(extra)
+            .arg(&file)
+            .output()
+            .unwrap()
+    };
+    let out = rcis(&["-v"]);
+    let err = assert_error(
+        &out,
+        &[
+            "(vhc1, car) cannot converge",
+            "the rows it adds grew",
+            "at iteration",
+            "no file written",
+            "`delay_steps`",
+            "`v_T_min_kmh`",
+        ],
+    );
+    let at: usize = err
+        .split("at iteration ")
+        .nth(1)
+        .and_then(|t| t.split(|c: char| !c.is_ascii_digit()).next())
+        .and_then(|n| n.parse().ok())
+        .expect("the error names the iteration");
+    assert!(at <= 40, "stopped at iteration {at} of the cap 400:\n{err}");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let lines = stderr
+        .lines()
+        .filter(|l| l.starts_with("rcis (vhc1, car): iteration "))
+        .count();
+    assert_eq!(lines, at, "-v prints each iteration:\n{stderr}");
+    assert!(!d.path().join("vhc1.car.safeset.json").exists());
+
+    let quiet_progress = rcis(&[]);
+    let err = String::from_utf8_lossy(&quiet_progress.stderr);
+    assert!(
+        !err.contains("iteration 1,") && err.contains("cannot converge"),
+        "no per-iteration lines when stderr is not a terminal:\n{err}"
+    );
+}

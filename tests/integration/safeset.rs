@@ -154,7 +154,9 @@ fn an_impossible_vhc_gives_an_error_not_a_file() {
     .unwrap_err()
     .to_string();
     assert!(
-        err.contains("empty") || err.contains("did not converge"),
+        err.contains("empty")
+            || err.contains("cannot converge")
+            || err.contains("did not converge"),
         "{err}"
     );
 }

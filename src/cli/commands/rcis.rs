@@ -1,10 +1,65 @@
 //! `cargo portcheck rcis`: compute the safe sets of VHC files, or verify one.
 
 use super::super::args::{Global, RcisArgs};
+use crate::config::vhc::Vhc;
 use crate::controller::metadata;
+use crate::safeset::compute::Iteration;
 use anyhow::{bail, Context, Result};
 use portcheck_results::verdict::exit;
+use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
+
+/// What `rcis` shows of the iteration while it runs, on stderr.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Shown {
+    /// `--quiet`: not even the written files.
+    Nothing,
+    /// Not a terminal: a line per written file only.
+    Results,
+    /// A terminal: one live line (iteration, rows, seconds), as cargo.
+    LiveLine,
+    /// `-v`: a line per iteration.
+    EveryIteration,
+}
+
+impl Shown {
+    fn of(g: &Global) -> Shown {
+        if g.quiet {
+            Shown::Nothing
+        } else if g.verbose > 0 {
+            Shown::EveryIteration
+        } else if std::io::stderr().is_terminal() {
+            Shown::LiveLine
+        } else {
+            Shown::Results
+        }
+    }
+
+    fn iteration(self, v: &Vhc, it: &Iteration) {
+        let line = format!(
+            "rcis ({}, {}): iteration {}, {} inequalities ({} added), {:.1} s",
+            v.name, v.class, it.iteration, it.rows, it.added, it.seconds
+        );
+        let mut err = std::io::stderr().lock();
+        match self {
+            Shown::LiveLine => {
+                let _ = write!(err, "\r\x1b[2K{line}");
+                let _ = err.flush();
+            }
+            Shown::EveryIteration => {
+                let _ = writeln!(err, "{line}");
+            }
+            Shown::Nothing | Shown::Results => {}
+        }
+    }
+
+    /// Clear the live line before the next message.
+    fn done(self) {
+        if self == Shown::LiveLine {
+            eprint!("\r\x1b[2K");
+        }
+    }
+}
 
 pub fn run(g: &Global, a: RcisArgs) -> Result<i32> {
     // `--verify` finds its VHC beside the set; only computing needs the crate's list.
@@ -26,7 +81,7 @@ pub fn run(g: &Global, a: RcisArgs) -> Result<i32> {
         a.out.as_deref(),
         a.verify.as_deref(),
         a.max_iterations,
-        g.quiet,
+        Shown::of(g),
     )
 }
 
@@ -37,7 +92,7 @@ fn compute_or_verify(
     out: Option<&std::path::Path>,
     verify: Option<&std::path::Path>,
     max_iterations: Option<usize>,
-    quiet: bool,
+    shown: Shown,
 ) -> Result<i32> {
     use crate::config::vhc;
     use crate::safeset::compute::{self, RcisOptions};
@@ -100,7 +155,9 @@ fn compute_or_verify(
     for f in files {
         let file = vhc::load(f)?;
         for v in file.classes.values() {
-            let set = compute::compute(v, &opts)?;
+            let set = compute::compute_observed(v, &opts, &mut |it| shown.iteration(v, it));
+            shown.done();
+            let set = set?;
             let dir = out.map(|d| d.to_path_buf()).unwrap_or_else(|| {
                 f.parent()
                     .unwrap_or(std::path::Path::new("."))
@@ -108,7 +165,7 @@ fn compute_or_verify(
             });
             let p = dir.join(safeset::file_name(&v.name, v.class));
             set.write(&p)?;
-            if !quiet {
+            if shown != Shown::Nothing {
                 eprintln!(
                     "{}: ({}, {}) {} inequalities after {} iterations, {:.1} s",
                     p.display(),
