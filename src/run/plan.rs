@@ -276,7 +276,13 @@ pub enum Progress {
 struct Live {
     done: usize,
     total: usize,
+    /// The live line's latest step and when its job started: a terminal's
+    /// line is redrawn every second with the job's elapsed time.
+    step: Option<(String, Instant)>,
 }
+
+/// How often the live line's elapsed time is redrawn.
+const TICK: std::time::Duration = std::time::Duration::from_secs(1);
 
 /// Run jobs in parallel (`parallel` at a time) and collect their records in job order.
 pub fn run(
@@ -288,12 +294,19 @@ pub fn run(
     let live = Mutex::new(Live {
         done: 0,
         total: jobs.len(),
+        step: None,
     });
-    let print = |line: &str, finished: bool| {
+    // A step of a running job (`Some(start)`) shows its elapsed time.
+    let print = |step: &str, started: Option<Instant>, finished: bool| {
         let mut l = live.lock().unwrap_or_else(|e| e.into_inner());
         if finished {
             l.done += 1;
         }
+        l.step = started.map(|t| (step.to_string(), t));
+        let line = match started {
+            Some(t) => format!("{step}, {:.0} s", t.elapsed().as_secs_f64()),
+            None => step.to_string(),
+        };
         let head = format!("[{}/{}]", l.done, l.total);
         let mut err = std::io::stderr().lock();
         match progress {
@@ -325,47 +338,70 @@ pub fn run(
         .num_threads(parallel.max(1))
         .build()
         .expect("thread pool");
-    pool.install(|| {
-        jobs.par_iter()
-            .map(|job| {
-                let label = job.label();
-                print(&format!("{label}: started"), false);
-                let start = Instant::now();
-                let on_progress = |m: &str| print(&format!("{label}: {m}"), false);
-                // A crashing engine must not take the other jobs down, nor pass for SAFE.
-                let out = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                    engine.run(job, &on_progress)
-                }))
-                .unwrap_or_else(|panic| {
-                    let msg = panic
-                        .downcast_ref::<String>()
-                        .cloned()
-                        .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
-                        .unwrap_or_else(|| "unknown panic".into());
-                    Outcome {
-                        verdict: Verdict::Inconclusive {
-                            reason: format!(
-                                "the checking engine crashed (a portcheck defect): {msg}"
-                            ),
-                        },
-                        seconds: start.elapsed().as_secs_f64(),
-                        cbmc_runs: 0,
-                        cells: 0,
-                        notes: Vec::new(),
-                    }
-                });
-                let seconds = if out.seconds > 0.0 {
-                    out.seconds
-                } else {
-                    start.elapsed().as_secs_f64()
-                };
-                print(
-                    &format!("{label}: {} ({seconds:.1} s)", out.verdict.label()),
-                    true,
-                );
-                record(job, out, seconds, &version)
-            })
-            .collect()
+    let running = std::sync::atomic::AtomicBool::new(true);
+    let redraw = || {
+        while running.load(std::sync::atomic::Ordering::Relaxed) {
+            std::thread::park_timeout(TICK);
+            let step = live.lock().unwrap_or_else(|e| e.into_inner()).step.clone();
+            if let Some((step, t)) = step {
+                if running.load(std::sync::atomic::Ordering::Relaxed) {
+                    print(&step, Some(t), false);
+                }
+            }
+        }
+    };
+    std::thread::scope(|scope| {
+        let ticker =
+            matches!(progress, Progress::Normal { tty: true }).then(|| scope.spawn(redraw));
+        let records = pool.install(|| {
+            jobs.par_iter()
+                .map(|job| {
+                    let label = job.label();
+                    let start = Instant::now();
+                    print(&format!("{label}: started"), Some(start), false);
+                    let on_progress = |m: &str| print(&format!("{label}: {m}"), Some(start), false);
+                    // A crashing engine must not take the other jobs down, nor pass for SAFE.
+                    let out = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                        engine.run(job, &on_progress)
+                    }))
+                    .unwrap_or_else(|panic| {
+                        let msg = panic
+                            .downcast_ref::<String>()
+                            .cloned()
+                            .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+                            .unwrap_or_else(|| "unknown panic".into());
+                        Outcome {
+                            verdict: Verdict::Inconclusive {
+                                reason: format!(
+                                    "the checking engine crashed (a portcheck defect): {msg}"
+                                ),
+                            },
+                            seconds: start.elapsed().as_secs_f64(),
+                            cbmc_runs: 0,
+                            cells: 0,
+                            notes: Vec::new(),
+                        }
+                    });
+                    let seconds = if out.seconds > 0.0 {
+                        out.seconds
+                    } else {
+                        start.elapsed().as_secs_f64()
+                    };
+                    print(
+                        &format!("{label}: {} ({seconds:.1} s)", out.verdict.label()),
+                        None,
+                        true,
+                    );
+                    record(job, out, seconds, &version)
+                })
+                .collect()
+        });
+        running.store(false, std::sync::atomic::Ordering::Relaxed);
+        if let Some(t) = ticker {
+            t.thread().unpark();
+            let _ = t.join();
+        }
+        records
     })
 }
 

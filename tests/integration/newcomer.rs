@@ -229,3 +229,27 @@ fn rcis_that_cannot_converge_stops_early_and_says_why() {
         "no per-iteration lines when stderr is not a terminal:\n{err}"
     );
 }
+
+/// Every step of a running job shows the job's elapsed time (`-v` prints
+/// each step; on a terminal the live line is redrawn every second).
+#[test]
+fn job_steps_show_elapsed_time() {
+    let c = Crate::new("acc-scalar");
+    let out = c.run(&["check", "-v", "--no-cache", "--timeout", "60"], &[]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(10), "{err}");
+    let steps: Vec<&str> = err
+        .lines()
+        .filter(|l| l.starts_with("[0/1] acc_scalar"))
+        .collect();
+    assert!(steps.len() >= 2, "{err}");
+    for l in &steps {
+        let secs = l.rsplit_once(", ").map(|(_, t)| t);
+        assert!(
+            secs.is_some_and(|t| t
+                .strip_suffix(" s")
+                .is_some_and(|n| n.parse::<u64>().is_ok())),
+            "a step without its elapsed time: {l}"
+        );
+    }
+}
