@@ -529,7 +529,10 @@ impl RunOutcome {
             }
         };
         Some(match &self.status {
-            RunStatus::Timeout => format!("CBMC timed out after {:.1} s", self.seconds),
+            RunStatus::Timeout => format!(
+                "CBMC timed out after {:.1} s; give it longer: raise `--timeout` (or `timeout-s` in the portcheck table)",
+                self.seconds
+            ),
             RunStatus::Cancelled => "CBMC was stopped (the job was already decided)".into(),
             RunStatus::OutOfMemory => "CBMC ran out of memory".into(),
             RunStatus::Crashed(m) => with(format!("CBMC crashed ({m})")),

@@ -59,6 +59,16 @@ impl<'a> Engine<'a> {
                 .problem()
                 .unwrap_or_else(|| "CBMC neither proved nor refuted".into()),
         };
+        if out.status == cbmc::RunStatus::Timeout {
+            // Not the controller's fault: the proof needs more time.
+            return Verdict::Inconclusive {
+                reason: format!(
+                    "the modular proof through the supervisor {} [{}]: {why}",
+                    c.prefix,
+                    path.display()
+                ),
+            };
+        }
         Verdict::Inconclusive {
             reason: format!(
                 "the modular proof through the supervisor {} does not go through: {why} [{}]; the controller must \

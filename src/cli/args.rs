@@ -116,9 +116,10 @@ pub struct CompletionsArgs {
 
 #[derive(Args, Debug, Clone)]
 pub struct ReportArgs {
-    /// Results of `cargo portcheck --format json --output FILE`.
+    /// Results of `cargo portcheck --message-format json --output FILE` (default: the last `check` run's,
+    /// <target>/portcheck/last-results.json).
     #[arg(value_name = "RESULTS")]
-    pub results: PathBuf,
+    pub results: Option<PathBuf>,
     /// The HTML file to write.
     #[arg(
         long,
@@ -136,8 +137,8 @@ pub struct MergeArgs {
     /// JSON results files (`check --format json --output FILE`), one per shard.
     #[arg(value_name = "FILE", required = true)]
     pub files: Vec<PathBuf>,
-    /// Output format.
-    #[arg(long, value_enum, default_value_t = Format::Human)]
+    /// Output format (`--format` is the same option).
+    #[arg(long = "message-format", visible_alias = "format", value_enum, value_name = "FMT", default_value_t = Format::Human)]
     pub format: Format,
     /// Write the report to FILE instead of stdout.
     #[arg(long, value_name = "FILE")]
@@ -152,8 +153,8 @@ pub struct CheckArgs {
     /// Timeout per CBMC run in seconds (default: `timeout-s` of the table, else 300).
     #[arg(long, value_name = "SECONDS", value_parser = parse_seconds)]
     pub timeout: Option<f64>,
-    /// Output format.
-    #[arg(long, value_enum, default_value_t = Format::Human)]
+    /// Output format (`--format` is the same option).
+    #[arg(long = "message-format", visible_alias = "format", value_enum, value_name = "FMT", default_value_t = Format::Human)]
     pub format: Format,
     /// Write the report to FILE instead of stdout.
     #[arg(long, value_name = "FILE")]

@@ -1,9 +1,13 @@
 //! Where a report goes: a file or stdout, in the chosen format.
 
 use super::args::{Color, Format, Global};
+use crate::controller::metadata::{self, Controller};
 use crate::results::Results;
+use crate::run::session;
+use anyhow::bail;
 use anyhow::{Context, Result};
 use std::io::IsTerminal;
+use std::path::PathBuf;
 
 /// Write the report in `format` to `output` (a human summary then goes to stdout) or stdout.
 pub fn emit(
@@ -48,4 +52,20 @@ pub fn print_out(text: &str) -> Result<()> {
     out.write_all(text.as_bytes())
         .and_then(|_| out.flush())
         .context("cannot write the report to stdout")
+}
+
+/// The results file a command reads: `given`, else the last `check` run's
+/// (`<target>/portcheck/last-results.json` of the selected crate). `usage`
+/// is the command line that passes a file, for the error.
+pub fn results_file(
+    given: Option<&std::path::Path>,
+    controllers: &Result<Vec<Controller>, metadata::MetadataError>,
+    usage: &str,
+) -> Result<PathBuf> {
+    match (given, controllers) {
+        (Some(f), _) => Ok(f.to_path_buf()),
+        (None, Ok(c)) if !c.is_empty() => Ok(session::last_results_path(&c[0].target_dir)),
+        (None, Err(e)) => bail!("{e}; pass the results file: `{usage}`"),
+        (None, Ok(_)) => bail!("no controller crate here; pass the results file: `{usage}`"),
+    }
 }

@@ -226,12 +226,12 @@ fn workspace_members_with_a_table_are_selected() {
     assert_eq!(code, Some(0), "{err}");
     // ctrl-a: 1 VHC x 1 class x 1 combination; ctrl-b: 1 VHC x 2 classes x 2 values of v_d.
     assert_eq!(
-        out.lines().filter(|l| l.starts_with("ctrl_a ")).count(),
+        out.lines().filter(|l| l.starts_with("ctrl_a/")).count(),
         1,
         "{out}"
     );
     assert_eq!(
-        out.lines().filter(|l| l.starts_with("ctrl_b ")).count(),
+        out.lines().filter(|l| l.starts_with("ctrl_b/")).count(),
         4,
         "{out}"
     );

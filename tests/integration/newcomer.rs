@@ -253,3 +253,81 @@ fn job_steps_show_elapsed_time() {
         );
     }
 }
+
+/// Cargo's conventions: `--message-format` (with `--format` as its alias),
+/// `--list` leads with the job id, `report` without a file reads the last
+/// results.
+#[test]
+fn message_format_list_ids_and_report_of_the_last_run() {
+    let c = Crate::new("acc-scalar");
+    let out = c.run(&["check", "--list"], &[]);
+    assert_eq!(out.status.code(), Some(0));
+    let listed = String::from_utf8_lossy(&out.stdout).into_owned();
+    let id = listed.split('\t').next().unwrap().to_string();
+    assert!(id.starts_with("acc_scalar/vhc1/car/"), "{listed}");
+
+    let out = c.run(
+        &["check", "-q", "--message-format", "json", "--timeout", "60"],
+        &[],
+    );
+    assert_eq!(out.status.code(), Some(10));
+    let r = portcheck::results::Results::from_json(&String::from_utf8_lossy(&out.stdout)).unwrap();
+    assert_eq!(r.jobs[0].id(), id, "--list shows the id of the JSON");
+    let out = c.run(&["check", "-q", "--format", "json"], &[]);
+    assert!(portcheck::results::Results::from_json(&String::from_utf8_lossy(&out.stdout)).is_ok());
+
+    let html = c.path("r.html");
+    let out = c.run(&["report", "--output", html.to_str().unwrap()], &[]);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(std::fs::read_to_string(&html)
+        .unwrap()
+        .contains("acc_scalar"));
+}
+
+/// A CBMC timeout is INCONCLUSIVE with the one fix that applies: more time
+/// (not a change to the controller).
+#[test]
+fn a_cbmc_timeout_says_to_raise_the_timeout() {
+    let manifest =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/acc-gap-supervised/Cargo.toml");
+    let d = tempfile::tempdir().unwrap();
+    let json = d.path().join("r.json");
+    let out = Command::new(BIN)
+        .args([
+            "portcheck",
+            "check",
+            "-q",
+            "--no-cache",
+            "--vhc",
+            "vhc1",
+            "--timeout",
+            "0.02",
+        ])
+        .args(["--message-format", "json", "--output"])
+        .arg(&json)
+        .arg("--manifest-path")
+        .arg(&manifest)
+        .output()
+        .unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(20),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r =
+        portcheck::results::Results::from_json(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    for j in &r.jobs {
+        let reason = j.reason.as_deref().unwrap_or("");
+        assert!(
+            reason.contains("timed out") && reason.contains("raise `--timeout`"),
+            "{reason}"
+        );
+        assert!(!reason.contains("unmodified"), "{reason}");
+    }
+}

@@ -32,7 +32,7 @@ pub fn run(g: &Global, a: CheckArgs) -> Result<i32> {
         .collect();
     if a.list {
         for (_, j) in &planned {
-            println!("{}\t{}", j.label(), j.set_path.display());
+            println!("{}\t{}\t{}", j.id(), j.label(), j.set_path.display());
         }
         return Ok(exit::SAFE);
     }

@@ -1,11 +1,10 @@
 //! `cargo portcheck explain`: one job's counterexample, replayed natively again.
 
 use super::super::args::{ExplainArgs, Global};
-use super::super::output::print_out;
+use super::super::output::{print_out, results_file};
 use crate::controller::metadata;
 use crate::results::Results;
 use crate::run::plan::{self, Filter};
-use crate::run::session;
 use anyhow::{bail, Context, Result};
 use portcheck_results::verdict::exit;
 
@@ -15,12 +14,11 @@ use portcheck_results::verdict::exit;
 pub fn run(g: &Global, a: ExplainArgs) -> Result<i32> {
     use crate::report::explain;
     let controllers = metadata::discover(&g.selection());
-    let file = match (&a.results, &controllers) {
-        (Some(f), _) => f.clone(),
-        (None, Ok(c)) if !c.is_empty() => session::last_results_path(&c[0].target_dir),
-        (None, Err(e)) => bail!("{e}; pass the results file: `cargo portcheck explain --results FILE JOB`"),
-        (None, Ok(_)) => bail!("no controller crate here; pass the results file: `cargo portcheck explain --results FILE JOB`"),
-    };
+    let file = results_file(
+        a.results.as_deref(),
+        &controllers,
+        "cargo portcheck explain --results FILE JOB",
+    )?;
     let text = std::fs::read_to_string(&file).with_context(|| {
         format!(
             "cannot read {}; run `cargo portcheck check` first, or pass `--results FILE` (written by `--format json --output FILE`)",

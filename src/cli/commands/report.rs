@@ -1,6 +1,7 @@
 //! `cargo portcheck report`: the HTML report of a results file.
 
 use super::super::args::{Global, ReportArgs};
+use super::super::output::results_file;
 use crate::controller::metadata;
 use crate::results::Results;
 use crate::run::plan::{self, Filter};
@@ -8,13 +9,23 @@ use anyhow::{Context, Result};
 use portcheck_results::verdict::exit;
 
 pub fn run(g: &Global, a: ReportArgs) -> Result<i32> {
-    let text = std::fs::read_to_string(&a.results)
-        .with_context(|| format!("cannot read {}", a.results.display()))?;
+    let controllers = metadata::discover(&g.selection());
+    let file = results_file(
+        a.results.as_deref(),
+        &controllers,
+        "cargo portcheck report RESULTS",
+    )?;
+    let text = std::fs::read_to_string(&file).with_context(|| {
+        format!(
+            "cannot read {}; run `cargo portcheck check` first, or pass the file of `--message-format json --output FILE`",
+            file.display()
+        )
+    })?;
     let results = Results::from_json(&text).map_err(|e| {
         anyhow::anyhow!(
-            "{}: {e}; write it with `cargo portcheck --format json --output {}`",
-            a.results.display(),
-            a.results.display()
+            "{}: {e}; write it with `cargo portcheck --message-format json --output {}`",
+            file.display(),
+            file.display()
         )
     })?;
     // The controllers replay their counterexamples; without the crate the report has no time series.
@@ -24,7 +35,7 @@ pub fn run(g: &Global, a: ReportArgs) -> Result<i32> {
             only.vhc.push(j.vhc.clone());
         }
     }
-    let planned = match metadata::discover(&g.selection())
+    let planned = match controllers
         .map_err(anyhow::Error::from)
         .and_then(|c| Ok(plan::plan(&c, &only)?))
     {
