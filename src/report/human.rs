@@ -35,7 +35,11 @@ impl Results {
                     r.class.to_string(),
                     crate::controller::adapter::params_label(&r.params),
                     r.verdict.clone(),
-                    format!("{:.1} s", r.seconds),
+                    // A verdict answered from the cache says so: no check ran now.
+                    match r.cached {
+                        true => format!("{:.1} s, cached", r.seconds),
+                        false => format!("{:.1} s", r.seconds),
+                    },
                 ]
             })
             .collect();

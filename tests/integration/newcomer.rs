@@ -331,3 +331,24 @@ fn a_cbmc_timeout_says_to_raise_the_timeout() {
         assert!(!reason.contains("unmodified"), "{reason}");
     }
 }
+
+/// The human table marks a verdict answered from the cache.
+#[test]
+fn cached_verdicts_are_marked_in_the_human_table() {
+    let c = Crate::new("acc-scalar");
+    let table = |extra: &[&str]| {
+        let mut args = vec!["check", "-q", "--timeout", "60"];
+        args.extend_from_slice(extra);
+        let out = c.run(&args, &[]);
+        assert_eq!(out.status.code(), Some(10));
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let fresh = table(&["--no-cache"]);
+    assert!(!fresh.contains("cached"), "{fresh}");
+    let again = table(&[]);
+    let row = again
+        .lines()
+        .find(|l| l.contains("UNSAFE") && l.starts_with("acc_scalar"))
+        .unwrap_or_else(|| panic!("no row in {again}"));
+    assert!(row.ends_with(" s, cached"), "{row}");
+}
