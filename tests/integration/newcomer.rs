@@ -171,3 +171,184 @@ fn a_called_but_undefined_function_is_an_input_error() {
     );
     assert_error(&c.run(&["check"], &[]), &["`acc_limit`", "c/acc.h:5"]);
 }
+
+/// A VHC whose safe-set iteration cannot converge (vhc1 with a three-cycle
+/// actuation delay, which ran to the cap for 18 minutes): `rcis` stops at
+/// the ratchet, long before `--max-iterations`, with an error that names
+/// the sign, the iteration and what to change; no file is written. `-v`
+/// shows every iteration (plain lines, stderr is not a terminal), and
+/// without `-v` nothing but the error.
+#[test]
+fn rcis_that_cannot_converge_stops_early_and_says_why() {
+    let d = tempfile::tempdir().unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("vhc");
+    std::fs::copy(root.join("odd.toml"), d.path().join("odd.toml")).unwrap();
+    let v1 = std::fs::read_to_string(root.join("vhc1.toml")).unwrap();
+    assert!(v1.contains("delay_steps = 1"));
+    let file = d.path().join("vhc1.toml");
+    std::fs::write(&file, v1.replace("delay_steps = 1", "delay_steps = 3")).unwrap();
+    let rcis = |extra: &[&str]| {
+        Command::new(BIN)
+            .args(["portcheck", "rcis", "--max-iterations", "400"])
+            .args(extra)
+            .arg(&file)
+            .output()
+            .unwrap()
+    };
+    let out = rcis(&["-v"]);
+    let err = assert_error(
+        &out,
+        &[
+            "(vhc1, car) cannot converge",
+            "the rows it adds grew",
+            "at iteration",
+            "no file written",
+            "`delay_steps`",
+            "`v_T_min_kmh`",
+        ],
+    );
+    let at: usize = err
+        .split("at iteration ")
+        .nth(1)
+        .and_then(|t| t.split(|c: char| !c.is_ascii_digit()).next())
+        .and_then(|n| n.parse().ok())
+        .expect("the error names the iteration");
+    assert!(at <= 40, "stopped at iteration {at} of the cap 400:\n{err}");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let lines = stderr
+        .lines()
+        .filter(|l| l.starts_with("rcis (vhc1, car): iteration "))
+        .count();
+    assert_eq!(lines, at, "-v prints each iteration:\n{stderr}");
+    assert!(!d.path().join("vhc1.car.safeset.json").exists());
+
+    let quiet_progress = rcis(&[]);
+    let err = String::from_utf8_lossy(&quiet_progress.stderr);
+    assert!(
+        !err.contains("iteration 1,") && err.contains("cannot converge"),
+        "no per-iteration lines when stderr is not a terminal:\n{err}"
+    );
+}
+
+/// Every step of a running job shows the job's elapsed time (`-v` prints
+/// each step; on a terminal the live line is redrawn every second).
+#[test]
+fn job_steps_show_elapsed_time() {
+    let c = Crate::new("acc-scalar");
+    let out = c.run(&["check", "-v", "--no-cache", "--timeout", "60"], &[]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(10), "{err}");
+    let steps: Vec<&str> = err
+        .lines()
+        .filter(|l| l.starts_with("[0/1] acc_scalar"))
+        .collect();
+    assert!(steps.len() >= 2, "{err}");
+    for l in &steps {
+        let secs = l.rsplit_once(", ").map(|(_, t)| t);
+        assert!(
+            secs.is_some_and(|t| t
+                .strip_suffix(" s")
+                .is_some_and(|n| n.parse::<u64>().is_ok())),
+            "a step without its elapsed time: {l}"
+        );
+    }
+}
+
+/// Cargo's conventions: `--message-format` (with `--format` as its alias),
+/// `--list` leads with the job id, `report` without a file reads the last
+/// results.
+#[test]
+fn message_format_list_ids_and_report_of_the_last_run() {
+    let c = Crate::new("acc-scalar");
+    let out = c.run(&["check", "--list"], &[]);
+    assert_eq!(out.status.code(), Some(0));
+    let listed = String::from_utf8_lossy(&out.stdout).into_owned();
+    let id = listed.split('\t').next().unwrap().to_string();
+    assert!(id.starts_with("acc_scalar/vhc1/car/"), "{listed}");
+
+    let out = c.run(
+        &["check", "-q", "--message-format", "json", "--timeout", "60"],
+        &[],
+    );
+    assert_eq!(out.status.code(), Some(10));
+    let r = portcheck::results::Results::from_json(&String::from_utf8_lossy(&out.stdout)).unwrap();
+    assert_eq!(r.jobs[0].id(), id, "--list shows the id of the JSON");
+    let out = c.run(&["check", "-q", "--format", "json"], &[]);
+    assert!(portcheck::results::Results::from_json(&String::from_utf8_lossy(&out.stdout)).is_ok());
+
+    let html = c.path("r.html");
+    let out = c.run(&["report", "--output", html.to_str().unwrap()], &[]);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(std::fs::read_to_string(&html)
+        .unwrap()
+        .contains("acc_scalar"));
+}
+
+/// A CBMC timeout is INCONCLUSIVE with the one fix that applies: more time
+/// (not a change to the controller).
+#[test]
+fn a_cbmc_timeout_says_to_raise_the_timeout() {
+    let manifest =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/acc-gap-supervised/Cargo.toml");
+    let d = tempfile::tempdir().unwrap();
+    let json = d.path().join("r.json");
+    let out = Command::new(BIN)
+        .args([
+            "portcheck",
+            "check",
+            "-q",
+            "--no-cache",
+            "--vhc",
+            "vhc1",
+            "--timeout",
+            "0.02",
+        ])
+        .args(["--message-format", "json", "--output"])
+        .arg(&json)
+        .arg("--manifest-path")
+        .arg(&manifest)
+        .output()
+        .unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(20),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r =
+        portcheck::results::Results::from_json(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    for j in &r.jobs {
+        let reason = j.reason.as_deref().unwrap_or("");
+        assert!(
+            reason.contains("timed out") && reason.contains("raise `--timeout`"),
+            "{reason}"
+        );
+        assert!(!reason.contains("unmodified"), "{reason}");
+    }
+}
+
+/// The human table marks a verdict answered from the cache.
+#[test]
+fn cached_verdicts_are_marked_in_the_human_table() {
+    let c = Crate::new("acc-scalar");
+    let table = |extra: &[&str]| {
+        let mut args = vec!["check", "-q", "--timeout", "60"];
+        args.extend_from_slice(extra);
+        let out = c.run(&args, &[]);
+        assert_eq!(out.status.code(), Some(10));
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let fresh = table(&["--no-cache"]);
+    assert!(!fresh.contains("cached"), "{fresh}");
+    let again = table(&[]);
+    let row = again
+        .lines()
+        .find(|l| l.contains("UNSAFE") && l.starts_with("acc_scalar"))
+        .unwrap_or_else(|| panic!("no row in {again}"));
+    assert!(row.ends_with(" s, cached"), "{row}");
+}
