@@ -18,6 +18,7 @@ pub mod controller;
 pub mod gate;
 pub mod geometry;
 pub mod network;
+pub mod process;
 pub mod report;
 pub mod results;
 pub mod run;

@@ -12,10 +12,10 @@ pub mod calls;
 pub mod goto;
 pub mod preprocessed;
 
+use crate::process::{run_limited, Exit, Finished, Limits};
 use serde::Deserialize;
-use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 /// Oldest CBMC whose JSON output and checks we rely on.
@@ -175,9 +175,14 @@ impl Cbmc {
             cmd.args(solver_flags(s));
         }
         let started = Instant::now();
-        let res = run_limited(cmd, opts.timeout, opts.memory_bytes, opts.cancel.as_deref());
+        let limits = Limits {
+            timeout: opts.timeout,
+            memory_bytes: opts.memory_bytes,
+            cancel: opts.cancel.as_deref(),
+        };
+        let res = run_limited(cmd, limits);
         let seconds = started.elapsed().as_secs_f64();
-        let (status, stdout, stderr) = match res {
+        let finished = match res {
             Ok(r) => r,
             Err(e) => {
                 return RunOutcome {
@@ -191,7 +196,7 @@ impl Cbmc {
                 }
             }
         };
-        interpret(status, &stdout, &stderr, seconds)
+        interpret(finished.exit, &finished.stdout, &finished.stderr, seconds)
     }
 }
 
@@ -207,11 +212,15 @@ impl Cbmc {
     ) -> Result<Vec<StaticObject>, String> {
         let mut cmd = self.command(input);
         cmd.args(["--show-symbol-table", "--json-ui"]);
-        let (status, stdout, stderr) = run_limited(cmd, timeout, None, None)
+        let Finished {
+            exit,
+            stdout,
+            stderr,
+        } = run_limited(cmd, Limits::timeout(timeout))
             .map_err(|e| format!("cannot start {}: {e}", self.path.display()))?;
-        if !matches!(status, ExitKind::Code(0)) {
+        if !matches!(exit, Exit::Code(0)) {
             return Err(format!(
-                "CBMC could not read the controller's symbol table ({status:?}): {}",
+                "CBMC could not read the controller's symbol table ({exit}): {}",
                 String::from_utf8_lossy(&stderr).trim()
             ));
         }
@@ -559,92 +568,6 @@ impl RunOutcome {
     }
 }
 
-/// Spawn in its own process group with `RLIMIT_AS`; kill the whole group at
-/// the deadline or when `cancel` is set. Returns (exit code or signal text,
-/// stdout, stderr).
-pub(crate) fn run_limited(
-    mut cmd: Command,
-    timeout: Duration,
-    memory: Option<u64>,
-    cancel: Option<&std::sync::atomic::AtomicBool>,
-) -> std::io::Result<(ExitKind, Vec<u8>, Vec<u8>)> {
-    use std::os::unix::process::{CommandExt, ExitStatusExt};
-    cmd.stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped());
-    cmd.process_group(0);
-    if let Some(bytes) = memory {
-        // SAFETY: only async-signal-safe calls between fork and exec.
-        unsafe {
-            cmd.pre_exec(move || {
-                let lim = libc::rlimit {
-                    rlim_cur: bytes as libc::rlim_t,
-                    rlim_max: bytes as libc::rlim_t,
-                };
-                if libc::setrlimit(libc::RLIMIT_AS, &lim) != 0 {
-                    return Err(std::io::Error::last_os_error());
-                }
-                Ok(())
-            });
-        }
-    }
-    let mut child = cmd.spawn()?;
-    let pid = child.id() as i32;
-    let mut out = child.stdout.take().expect("piped");
-    let mut err = child.stderr.take().expect("piped");
-    let t_out = std::thread::spawn(move || {
-        let mut v = Vec::new();
-        let _ = out.read_to_end(&mut v);
-        v
-    });
-    let t_err = std::thread::spawn(move || {
-        let mut v = Vec::new();
-        let _ = err.read_to_end(&mut v);
-        v
-    });
-    let deadline = Instant::now() + timeout;
-    let (mut timed_out, mut cancelled) = (false, false);
-    let status = loop {
-        if let Some(s) = child.try_wait()? {
-            break s;
-        }
-        cancelled = cancel.is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed));
-        if cancelled || Instant::now() >= deadline {
-            timed_out = !cancelled;
-            // SAFETY: signalling our own child's process group.
-            unsafe {
-                libc::kill(-pid, libc::SIGKILL);
-            }
-            break child.wait()?;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    };
-    // The group may still hold the pipes open (a solver child); make sure it is gone.
-    unsafe {
-        libc::kill(-pid, libc::SIGKILL);
-    }
-    let stdout = t_out.join().unwrap_or_default();
-    let stderr = t_err.join().unwrap_or_default();
-    let kind = if cancelled {
-        ExitKind::Cancelled
-    } else if timed_out {
-        ExitKind::Timeout
-    } else if let Some(code) = status.code() {
-        ExitKind::Code(code)
-    } else {
-        ExitKind::Signal(status.signal().unwrap_or(0))
-    };
-    Ok((kind, stdout, stderr))
-}
-
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) enum ExitKind {
-    Code(i32),
-    Signal(i32),
-    Timeout,
-    Cancelled,
-}
-
 #[derive(Deserialize)]
 struct RawProperty {
     property: String,
@@ -698,12 +621,12 @@ fn parse_assignment(step: &serde_json::Value) -> Option<Assignment> {
 /// killed by `signal` when `code` is `None`) and printed `stdout`/`stderr`:
 /// the output parser on its own, for the fuzz tests (tests/integration/bad_input.rs).
 pub fn parse_run(code: Option<i32>, signal: i32, stdout: &[u8], stderr: &[u8]) -> RunOutcome {
-    let kind = code.map_or(ExitKind::Signal(signal), ExitKind::Code);
+    let kind = code.map_or(Exit::Signal(signal), Exit::Code);
     interpret(kind, stdout, stderr, 0.0)
 }
 
 /// Turn CBMC's exit and output into a [`RunOutcome`] (pure; unit-tested).
-fn interpret(kind: ExitKind, stdout: &[u8], stderr: &[u8], seconds: f64) -> RunOutcome {
+fn interpret(kind: Exit, stdout: &[u8], stderr: &[u8], seconds: f64) -> RunOutcome {
     let text = String::from_utf8_lossy(stdout);
     let errtext = String::from_utf8_lossy(stderr);
     let oom_text = |t: &str| {
@@ -720,10 +643,10 @@ fn interpret(kind: ExitKind, stdout: &[u8], stderr: &[u8], seconds: f64) -> RunO
         seconds,
         messages,
     };
-    if kind == ExitKind::Timeout {
+    if kind == Exit::Timeout {
         return done(RunStatus::Timeout, vec![], messages);
     }
-    if kind == ExitKind::Cancelled {
+    if kind == Exit::Cancelled {
         return done(RunStatus::Cancelled, vec![], messages);
     }
     let parsed: Result<Vec<serde_json::Value>, _> = serde_json::from_str(&text);
@@ -732,10 +655,10 @@ fn interpret(kind: ExitKind, stdout: &[u8], stderr: &[u8], seconds: f64) -> RunO
         Err(e) => {
             let status = if oom_text(&text) || oom_text(&errtext) {
                 RunStatus::OutOfMemory
-            } else if let ExitKind::Signal(s) = kind {
+            } else if let Exit::Signal(s) = kind {
                 RunStatus::Crashed(format!("killed by signal {s}"))
             } else {
-                RunStatus::Garbled(format!("{e}; exit {kind:?}"))
+                RunStatus::Garbled(format!("{e}; {kind}"))
             };
             return done(status, vec![], messages);
         }
@@ -783,7 +706,7 @@ fn interpret(kind: ExitKind, stdout: &[u8], stderr: &[u8], seconds: f64) -> RunO
         }
     }
     let status = match kind {
-        ExitKind::Code(code) => {
+        Exit::Code(code) => {
             if code != 0 && code != 10 && messages.iter().any(|m| oom_text(m)) {
                 RunStatus::OutOfMemory
             } else {
@@ -793,14 +716,14 @@ fn interpret(kind: ExitKind, stdout: &[u8], stderr: &[u8], seconds: f64) -> RunO
                 }
             }
         }
-        ExitKind::Signal(s) => {
+        Exit::Signal(s) => {
             if oom_text(&errtext) {
                 RunStatus::OutOfMemory
             } else {
                 RunStatus::Crashed(format!("killed by signal {s}"))
             }
         }
-        ExitKind::Timeout | ExitKind::Cancelled => unreachable!(),
+        Exit::Timeout | Exit::Cancelled => unreachable!(),
     };
     done(status, properties, messages)
 }
@@ -853,31 +776,26 @@ mod tests {
 
     #[test]
     fn only_a_clean_run_is_proved() {
-        let ok = interpret(ExitKind::Code(0), OK.as_bytes(), b"", 0.1);
+        let ok = interpret(Exit::Code(0), OK.as_bytes(), b"", 0.1);
         assert!(ok.proved() && ok.problem().is_none());
         // Same JSON, wrong exit code / signal / timeout / truncated / empty.
-        assert!(!interpret(ExitKind::Code(6), OK.as_bytes(), b"", 0.1).proved());
-        assert!(!interpret(ExitKind::Signal(9), OK.as_bytes(), b"", 0.1).proved());
-        let t = interpret(ExitKind::Timeout, OK.as_bytes(), b"", 0.1);
+        assert!(!interpret(Exit::Code(6), OK.as_bytes(), b"", 0.1).proved());
+        assert!(!interpret(Exit::Signal(9), OK.as_bytes(), b"", 0.1).proved());
+        let t = interpret(Exit::Timeout, OK.as_bytes(), b"", 0.1);
         assert!(!t.proved() && t.problem().unwrap().contains("timed out"));
-        let g = interpret(ExitKind::Code(0), &OK.as_bytes()[..OK.len() - 5], b"", 0.1);
+        let g = interpret(Exit::Code(0), &OK.as_bytes()[..OK.len() - 5], b"", 0.1);
         assert!(matches!(g.status, RunStatus::Garbled(_)) && !g.proved());
-        let none = interpret(
-            ExitKind::Code(0),
-            br#"[{"cProverStatus":"success"}]"#,
-            b"",
-            0.1,
-        );
+        let none = interpret(Exit::Code(0), br#"[{"cProverStatus":"success"}]"#, b"", 0.1);
         assert!(!none.proved() && none.problem().unwrap().contains("no properties"));
         let oom = interpret(
-            ExitKind::Code(6),
+            Exit::Code(6),
             b"",
             b"terminate called after throwing std::bad_alloc",
             0.1,
         );
         assert_eq!(oom.status, RunStatus::OutOfMemory);
         let unk = OK.replace("\"SUCCESS\"", "\"UNKNOWN\"");
-        assert!(!interpret(ExitKind::Code(0), unk.as_bytes(), b"", 0.1).proved());
+        assert!(!interpret(Exit::Code(0), unk.as_bytes(), b"", 0.1).proved());
     }
 
     #[test]
@@ -886,7 +804,7 @@ mod tests {
           {"stepType":"assignment","lhs":"pc_z0","sourceLocation":{"function":"portcheck_harness"},
            "value":{"name":"float","width":64,"data":"0.1","binary":"0011111110111001100110011001100110011001100110011001100110011010"}}]}]},
           {"cProverStatus":"failure"}]"#;
-        let r = interpret(ExitKind::Code(10), json.as_bytes(), b"", 0.1);
+        let r = interpret(Exit::Code(10), json.as_bytes(), b"", 0.1);
         let f = r.failures();
         assert_eq!(f.len(), 1);
         assert_eq!(f[0].last_double("portcheck_harness", "pc_z0"), Some(0.1));

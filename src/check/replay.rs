@@ -13,10 +13,10 @@
 //! a controller is not proved ([`crate::check`] reports INCONCLUSIVE when
 //! CBMC's command at a state differs from the native one).
 
-use crate::cbmc::{run_limited, ExitKind};
 use crate::config::model::Model;
 use crate::controller::CUnit;
 use crate::geometry::admissible::Admissible;
+use crate::process::{run_limited, Exit, Limits};
 use portcheck_results::verdict::Violated;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -166,8 +166,8 @@ impl Replay {
             cmd.arg("--trap");
             cmd.env("ASAN_OPTIONS", "detect_leaks=0:abort_on_error=0");
         }
-        let (kind, _stdout, stderr) =
-            run_limited(cmd, timeout, None, None).map_err(io(&self.exe))?;
+        let finished = run_limited(cmd, Limits::timeout(timeout)).map_err(io(&self.exe))?;
+        let (kind, stderr) = (finished.exit, finished.stderr);
         let got = std::fs::read_to_string(&output).unwrap_or_default();
         let _ = std::fs::remove_file(&input);
         let _ = std::fs::remove_file(&output);
@@ -178,8 +178,8 @@ impl Replay {
             .collect();
         let at = commands.len();
         let stop = match kind {
-            ExitKind::Code(0) if at == states.len() => Stop::Done,
-            ExitKind::Timeout => Stop::Hung { at },
+            Exit::Code(0) if at == states.len() => Stop::Done,
+            Exit::Timeout => Stop::Hung { at },
             other => {
                 let err = String::from_utf8_lossy(&stderr);
                 let line = err
@@ -190,15 +190,15 @@ impl Replay {
                     .trim()
                     .to_string();
                 let how = match other {
-                    ExitKind::Signal(s) if s == libc::SIGFPE => {
+                    Exit::Signal(s) if s == libc::SIGFPE => {
                         "floating-point exception (SIGFPE)".to_string()
                     }
-                    ExitKind::Signal(s) if s == libc::SIGSEGV => {
+                    Exit::Signal(s) if s == libc::SIGSEGV => {
                         "segmentation fault (SIGSEGV)".to_string()
                     }
-                    ExitKind::Signal(s) => format!("killed by signal {s}"),
-                    ExitKind::Code(c) => format!("exit status {c}"),
-                    ExitKind::Timeout | ExitKind::Cancelled => "stopped".to_string(),
+                    Exit::Signal(s) => format!("killed by signal {s}"),
+                    Exit::Code(c) => format!("exit status {c}"),
+                    Exit::Timeout | Exit::Cancelled => "stopped".to_string(),
                 };
                 Stop::Crashed {
                     at,

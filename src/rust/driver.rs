@@ -17,10 +17,11 @@ use crate::config::vhc::{is_identifier, ObjectClass};
 use crate::controller::ident::is_keyword;
 use crate::controller::metadata::{Controller, RustEntry};
 use crate::controller::Params;
+use crate::process::Group;
 use minijinja::{context, Environment};
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
-use std::process::{Child, ChildStdin, Command, Stdio};
+use std::process::{ChildStdin, Command, Stdio};
 use std::sync::mpsc::{Receiver, RecvTimeoutError};
 use std::time::Duration;
 
@@ -297,7 +298,8 @@ pub enum Enclosure {
 
 /// A running driver process.
 pub struct Client {
-    child: Child,
+    /// Dropping it kills the driver and whatever it started.
+    group: Group,
     stdin: ChildStdin,
     rx: Receiver<String>,
     timeout: Duration,
@@ -309,14 +311,14 @@ use portcheck_float::driver::{hex, unhex};
 
 impl Client {
     pub fn spawn(d: &Driver, p: &Params, timeout: Duration) -> Result<Client, String> {
-        let mut child = Command::new(&d.exe)
-            .stdin(Stdio::piped())
+        let mut cmd = Command::new(&d.exe);
+        cmd.stdin(Stdio::piped())
             .stdout(Stdio::piped())
-            .stderr(Stdio::null())
-            .spawn()
+            .stderr(Stdio::null());
+        let mut group = Group::spawn(&mut cmd, None)
             .map_err(|e| format!("cannot start the driver {}: {e}", d.exe.display()))?;
-        let stdin = child.stdin.take().expect("piped");
-        let stdout = child.stdout.take().expect("piped");
+        let stdin = group.child().stdin.take().expect("piped");
+        let stdout = group.child().stdout.take().expect("piped");
         let (tx, rx) = std::sync::mpsc::channel();
         std::thread::spawn(move || {
             for line in BufReader::new(stdout).lines() {
@@ -327,7 +329,7 @@ impl Client {
             }
         });
         let mut c = Client {
-            child,
+            group,
             stdin,
             rx,
             timeout,
@@ -351,14 +353,14 @@ impl Client {
         match self.rx.recv_timeout(self.timeout) {
             Ok(l) => Ok(l),
             Err(RecvTimeoutError::Timeout) => {
-                let _ = self.child.kill();
+                self.group.kill();
                 Err(format!(
                     "the controller did not return within {:?}",
                     self.timeout
                 ))
             }
             Err(RecvTimeoutError::Disconnected) => {
-                let status = self.child.wait().ok();
+                let status = self.group.child().wait().ok();
                 Err(format!(
                     "the driver process died ({})",
                     status.map(|s| s.to_string()).unwrap_or_default()
@@ -462,13 +464,6 @@ impl Client {
             "N" => Enclosure::NotGeneric,
             _ => return Err(bad()),
         })
-    }
-}
-
-impl Drop for Client {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
     }
 }
 

@@ -13,12 +13,13 @@ use crate::check::cells::odd_box;
 use crate::config::model::Model;
 use crate::config::vhc::{LeadModel, ObjectClass};
 use crate::controller::Params;
+use crate::process::{run_limited, Exit, Limits};
 use crate::safeset::SafeSet;
 use minijinja::{context, Environment};
 use portcheck_results::verdict::Verdict;
 use std::path::Path;
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// Name of the harness function.
 pub const HARNESS: &str = "portcheck_step";
@@ -158,48 +159,23 @@ pub fn run(driver_dir: &Path, harness_text: &str, timeout: Duration) -> Verdict 
         };
     }
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
-    let mut child = match Command::new(cargo)
-        .args(["kani", "--harness", HARNESS])
-        .current_dir(driver_dir)
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-    {
-        Ok(c) => c,
+    let mut cmd = Command::new(cargo);
+    cmd.args(["kani", "--harness", HARNESS])
+        .current_dir(driver_dir);
+    let finished = match run_limited(cmd, Limits::timeout(timeout)) {
+        Ok(f) => f,
         Err(e) => {
             return Verdict::Inconclusive {
                 reason: format!("cannot run cargo kani: {e}"),
             }
         }
     };
-    let out = child.stdout.take().map(|mut s| {
-        std::thread::spawn(move || {
-            let mut text = String::new();
-            let _ = std::io::Read::read_to_string(&mut s, &mut text);
-            text
-        })
-    });
-    let t0 = Instant::now();
-    loop {
-        match child.try_wait() {
-            Ok(Some(_)) => break,
-            Ok(None) if t0.elapsed() > timeout => {
-                let _ = child.kill();
-                let _ = child.wait();
-                return Verdict::Inconclusive {
-                    reason: format!("Kani timed out after {timeout:?}"),
-                };
-            }
-            Ok(None) => std::thread::sleep(Duration::from_millis(200)),
-            Err(e) => {
-                return Verdict::Inconclusive {
-                    reason: format!("cargo kani: {e}"),
-                }
-            }
-        }
+    if finished.exit == Exit::Timeout {
+        return Verdict::Inconclusive {
+            reason: format!("Kani timed out after {:.0} s", timeout.as_secs_f64()),
+        };
     }
-    let text = out.and_then(|h| h.join().ok()).unwrap_or_default();
+    let text = String::from_utf8_lossy(&finished.stdout);
     match parse(&text) {
         KaniResult::Successful => Verdict::Safe,
         KaniResult::Failed(f) => Verdict::Inconclusive {
