@@ -73,10 +73,7 @@ impl<'a> Engine<'a> {
         let fails = out.failures();
         // A run-time error at the same state is the root cause: report it when
         // the sanitizing replay reproduces it.
-        if let Some(p) = fails
-            .iter()
-            .find(|p| !p.description.starts_with("portcheck.") && !p.is_unwinding())
-        {
+        if let Some(p) = fails.iter().find(|p| p.kind == PropertyKind::RunTime) {
             if let Ok(checked) = self.checked_replay() {
                 if let Ok(crate::check::replay::Batch {
                     stop: Stop::Crashed { message, .. },
@@ -131,7 +128,7 @@ impl<'a> Engine<'a> {
         let v = &self.model().vhc;
         let (out, path) = self.concrete(z, 0.5 * (lo + hi), 0.5 * (v.w_min + v.w_max));
         let fails = out.failures();
-        if let Some(p) = fails.iter().find(|p| p.is_unwinding()) {
+        if let Some(p) = fails.iter().find(|p| p.kind == PropertyKind::Unwinding) {
             return Outcome::Undecided(format!(
                 "incomplete unwinding: {} ({}) at z = {z:?} with --unwind {}; the controller's loop does not end \
                  (or needs more iterations: raise the unwind bound){}",
@@ -141,10 +138,7 @@ impl<'a> Engine<'a> {
                 if native.is_none() { "; natively it did not return within the time limit" } else { "" }
             ));
         }
-        if let Some(p) = fails
-            .iter()
-            .find(|p| !p.description.starts_with("portcheck."))
-        {
+        if let Some(p) = fails.iter().find(|p| p.kind != PropertyKind::Harness) {
             match native {
                 Some(msg) => {
                     return Outcome::Unsafe(Box::new(Counterexample {

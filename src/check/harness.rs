@@ -33,7 +33,8 @@ use std::sync::OnceLock;
 
 /// Entry point of every harness.
 pub const ENTRY: &str = "portcheck_harness";
-/// Property description prefixes of the harness assertions.
+/// Property description prefixes of the harness assertions (each under
+/// [`crate::cbmc::HARNESS_PREFIX`], so CBMC's output names them harness properties).
 pub const FINITE: &str = "portcheck.finite";
 pub const LOWER: &str = "portcheck.lower";
 pub const UPPER: &str = "portcheck.upper";
@@ -437,6 +438,17 @@ pub fn replay_main(unit: &str, n: usize) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn harness_assertions_are_classified_as_harness_properties() {
+        for d in [FINITE, LOWER, UPPER, ROW, LIFTED] {
+            assert_eq!(
+                crate::cbmc::PropertyKind::of("portcheck_harness.assertion.1", d),
+                crate::cbmc::PropertyKind::Harness,
+                "{d}"
+            );
+        }
+    }
 
     #[test]
     fn margin_bounds_actual_rounding() {

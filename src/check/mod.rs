@@ -114,7 +114,7 @@ mod prove;
 mod refute;
 pub mod replay;
 
-use crate::cbmc::{self, Cbmc, Property, RunOptions};
+use crate::cbmc::{self, Cbmc, Property, PropertyKind, RunOptions};
 use crate::check::cells::{box_max, dot, Geometry, Outcome, Requirement};
 use crate::check::replay::{judge, Judgement, Replay, Stop};
 use crate::config::model::{Model, VT};

@@ -7,7 +7,7 @@ impl<'a> Engine<'a> {
     /// CBMC refuted a cell harness: find out whether the point is real.
     pub(super) fn refuted(&self, c: &CellBox, fails: &[&Property], path: &Path) -> CellRun {
         let n = self.model().n;
-        if let Some(p) = fails.iter().find(|p| p.is_unwinding()) {
+        if let Some(p) = fails.iter().find(|p| p.kind == PropertyKind::Unwinding) {
             return CellRun::Decided(Outcome::Undecided(format!(
                 "incomplete unwinding: {} ({}) with --unwind {}; the controller's loop does not end within the bound \
                  (raise the unwind bound if it is finite) [cell {}]",
@@ -17,7 +17,7 @@ impl<'a> Engine<'a> {
         // Prefer a run-time error over a range failure: it is the stronger finding.
         let p = fails
             .iter()
-            .find(|p| !p.description.starts_with("portcheck."))
+            .find(|p| p.kind != PropertyKind::Harness)
             .or_else(|| fails.first())
             .expect("non-empty");
         let z: Option<Vec<f64>> = (0..n)
@@ -37,7 +37,7 @@ impl<'a> Engine<'a> {
                 p.description
             ));
         }
-        if !p.description.starts_with("portcheck.") {
+        if p.kind != PropertyKind::Harness {
             let checked = match self.checked_replay() {
                 Ok(r) => r,
                 Err(e) => {
