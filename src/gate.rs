@@ -270,9 +270,11 @@ impl Gate {
         let mut watched: Vec<PathBuf> = Vec::new();
         for j in &planned {
             // A compiler that cannot list them: the sources' directories, whole.
-            let included = crate::run::cache::included(&j.unit).unwrap_or_else(|| {
-                let dirs = j.unit.sources.iter().filter_map(|s| s.parent());
-                dirs.map(Path::to_path_buf).collect()
+            let included = j.subject.c_unit().map_or_else(Vec::new, |unit| {
+                crate::run::cache::included(unit).unwrap_or_else(|| {
+                    let dirs = unit.sources.iter().filter_map(|s| s.parent());
+                    dirs.map(Path::to_path_buf).collect()
+                })
             });
             for p in std::iter::once(j.set_path.clone()).chain(included) {
                 if !watched.contains(&p) {

@@ -17,6 +17,9 @@ use portcheck_results::verdict::{Counterexample, Violated};
 use std::fmt::Write;
 use std::time::Duration;
 
+/// Why a job has no native replay (a counterexample is replayed in C).
+pub(crate) const NO_C_REPLAY: &str = "a Rust entry point has no C unit to replay natively";
+
 #[derive(Debug, thiserror::Error)]
 pub enum ExplainError {
     #[error("no job `{job}` in {file}; its jobs are: {}", ids.join(", "))]
@@ -99,7 +102,10 @@ pub fn replay(job: &Planned, cx: &Counterexample, tol: f64) -> Again {
     } else {
         "explain"
     });
-    let r = match Replay::build(&job.unit, n, &dir, checked) {
+    let Some(unit) = job.subject.c_unit() else {
+        return Again::Failed(NO_C_REPLAY.into());
+    };
+    let r = match Replay::build(unit, n, &dir, checked) {
         Ok(r) => r,
         Err(e) => return Again::Failed(e.to_string()),
     };
@@ -202,9 +208,9 @@ pub fn render(r: &Record, state_names: &[String], again: Option<(&Again, &Planne
                 }
             );
             if command.is_finite() {
-                if let Ok(r) =
-                    Replay::build(&job.unit, job.model.n, &job.work_dir.join("explain"), false)
-                {
+                if let Some(Ok(r)) = job.subject.c_unit().map(|unit| {
+                    Replay::build(unit, job.model.n, &job.work_dir.join("explain"), false)
+                }) {
                     let cycles = 5;
                     let tr = crate::report::trajectory::run(
                         &job.model,

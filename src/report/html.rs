@@ -623,7 +623,14 @@ pub fn prepare<'a>(
             continue;
         }
         let dir = p.work_dir.join(format!("report-{i}"));
-        match crate::check::replay::Replay::build(&p.unit, p.model.n, &dir, false) {
+        let Some(unit) = p.subject.c_unit() else {
+            notes[i].push(format!(
+                "no time series: {}",
+                crate::report::explain::NO_C_REPLAY
+            ));
+            continue;
+        };
+        match crate::check::replay::Replay::build(unit, p.model.n, &dir, false) {
             Ok(r) => {
                 let n = cycles.unwrap_or_else(|| default_cycles(&p.model));
                 trajectories[i] = Some(crate::report::trajectory::run(

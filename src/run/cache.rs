@@ -27,7 +27,7 @@
 //! a final verdict; anything else is
 //! a miss (the job is checked again and the entry overwritten), never a verdict.
 
-use crate::run::plan::{Outcome, Planned};
+use crate::run::plan::{Outcome, Planned, Subject};
 use portcheck_results::verdict::Verdict;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
@@ -133,15 +133,16 @@ pub fn cc_version() -> String {
 /// points, or an input file that cannot be read: the engine will say why).
 pub fn key(job: &Planned, run: &RunKey) -> Option<String> {
     // Rust entry points depend on the crate's whole dependency graph.
-    if job.rust.is_some() {
-        return None;
-    }
+    let (u, manifest) = match &job.subject {
+        Subject::Rust(_) => return None,
+        Subject::C { unit, .. } => (unit, None),
+        Subject::Network { manifest, unit } => (unit, Some(manifest)),
+    };
     let mut h = Sha256::new();
     field(&mut h, "schema", SCHEMA.as_bytes());
     field(&mut h, "portcheck", VERSION.as_bytes());
     field(&mut h, "engine", ENGINE_DIGEST.as_bytes());
     field(&mut h, "run", serde_json::to_string(run).ok()?.as_bytes());
-    let u = &job.unit;
     field(&mut h, "unit", u.name.as_bytes());
     for s in &u.sources {
         field(&mut h, "source", &std::fs::read(s).ok()?);
@@ -189,7 +190,7 @@ pub fn key(job: &Planned, run: &RunKey) -> Option<String> {
         "timeout-s",
         format!("{:?}", job.timeout_s).as_bytes(),
     );
-    if let Some(manifest) = &job.network_manifest {
+    if let Some(manifest) = manifest {
         network(&mut h, manifest)?;
     }
     Some(format!("sha256:{}", hex(h.finalize())))

@@ -6,7 +6,7 @@
 use crate::cbmc::{Cbmc, CbmcError};
 use crate::check::{self, CheckOptions, Job};
 use crate::run::cache::RunKey;
-use crate::run::plan::{Engine, Outcome, Planned};
+use crate::run::plan::{Engine, Outcome, Planned, Subject};
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -94,19 +94,20 @@ impl Engine for Checker {
             falsify_samples: self.falsify_samples,
             work_dir: job.work_dir.clone(),
         };
+        let (unit, supervisor) = match &job.subject {
+            Subject::Network { manifest, .. } => return self.run_network(job, manifest, timeout),
+            Subject::Rust(driver) => {
+                return self.run_rust(job, driver, timeout, opts.tol, progress)
+            }
+            Subject::C { unit, supervisor } => (unit, supervisor),
+        };
         let j = Job {
-            unit: job.unit.clone(),
+            unit: unit.clone(),
             model: job.model.clone(),
             set: job.set.clone(),
             params: job.params.clone(),
-            supervisor: job.supervisor.clone(),
+            supervisor: supervisor.clone(),
         };
-        if let Some(manifest) = &job.network_manifest {
-            return self.run_network(job, manifest, timeout);
-        }
-        if let Some(driver) = &job.rust {
-            return self.run_rust(job, driver, timeout, opts.tol, progress);
-        }
         let r = check::check(&j, &opts, progress);
         Outcome {
             verdict: r.verdict,

@@ -12,7 +12,9 @@ use crate::controller::metadata::Controller;
 use crate::controller::{adapter, prototype};
 use crate::controller::{CUnit, Params};
 use crate::results::Record;
+use crate::rust::driver::Driver;
 use crate::safeset::{self, SafeSet};
+use crate::supervisor::Contract;
 use portcheck_results::verdict::Verdict;
 use rayon::prelude::*;
 use std::io::Write;
@@ -42,21 +44,52 @@ pub struct Planned {
     pub set: SafeSet,
     pub model: Model,
     pub params: Params,
-    pub unit: CUnit,
+    /// What is proved, and so by which engine.
+    pub subject: Subject,
     /// Per-job tolerance and timeout from the table, if given.
     pub tolerance: Option<f64>,
     pub timeout_s: Option<f64>,
     /// Where the engine may write its files (under the workspace's `target/`).
     pub work_dir: PathBuf,
     pub notes: Vec<String>,
-    /// The crate declares a network (`[package.metadata.portcheck.network]`):
-    /// its manifest, for the three-step network check.
-    pub network_manifest: Option<PathBuf>,
-    /// A Rust entry point: its built driver (then `unit` has no sources).
-    pub rust: Option<crate::rust::driver::Driver>,
-    /// The generated supervisor the controller wraps for this (VHC, class),
-    /// checked fresh: the job is proved through its contract.
-    pub supervisor: Option<crate::supervisor::Contract>,
+}
+
+/// What one job proves: the kind of entry point decides the engine
+/// (`run::engine` matches on it once).
+#[derive(Debug, Clone)]
+pub enum Subject {
+    /// A C entry point: its unit with the generated adapter, and the
+    /// contract of the generated supervisor the controller wraps for this
+    /// (VHC, class), checked fresh, when it wraps one (the job is then
+    /// proved through that contract).
+    C {
+        unit: CUnit,
+        supervisor: Option<Contract>,
+    },
+    /// A Rust entry point: its built driver.
+    Rust(Driver),
+    /// A crate that declares a network (`[package.metadata.portcheck.network]`):
+    /// its manifest, for the three-step network check, and the C unit of
+    /// its deployment code.
+    Network { manifest: PathBuf, unit: CUnit },
+}
+
+impl Subject {
+    /// The C unit of a C or network job (a Rust job has none).
+    pub fn c_unit(&self) -> Option<&CUnit> {
+        match self {
+            Subject::C { unit, .. } | Subject::Network { unit, .. } => Some(unit),
+            Subject::Rust(_) => None,
+        }
+    }
+
+    /// The contract of the supervisor a C job is proved through.
+    pub fn supervisor(&self) -> Option<&Contract> {
+        match self {
+            Subject::C { supervisor, .. } => supervisor.as_ref(),
+            Subject::Rust(_) | Subject::Network { .. } => None,
+        }
+    }
 }
 
 impl Planned {
@@ -196,17 +229,8 @@ pub fn plan(controllers: &[Controller], filter: &Filter) -> Result<Vec<Planned>,
                     None => None,
                 };
                 for params in c.combinations(class) {
-                    // A Rust entry point has no C unit: the engine calls its driver.
-                    let unit = match &binding {
-                        None => CUnit {
-                            name: c.name.clone(),
-                            sources: vec![],
-                            include_dirs: vec![],
-                            defines: vec![],
-                            adapter: String::new(),
-                            reads_previous: false,
-                        },
-                        Some(binding) => {
+                    let subject = match (&binding, &rust) {
+                        (Some(binding), _) => {
                             let mut unit = adapter::generate(c, binding, &params, v.k, &v.name)
                                 .map_err(PlanError::from)?;
                             // Per-vehicle code (a supervisor per VHC) selects itself on this macro,
@@ -220,8 +244,19 @@ pub fn plan(controllers: &[Controller], filter: &Filter) -> Result<Vec<Planned>,
                                     .map_err(PlanError::from)?;
                                 first = false;
                             }
-                            unit
+                            match &c.network {
+                                Some(_) => Subject::Network {
+                                    manifest: c.manifest.clone(),
+                                    unit,
+                                },
+                                None => Subject::C {
+                                    unit,
+                                    supervisor: supervisor.clone(),
+                                },
+                            }
                         }
+                        (None, Some(driver)) => Subject::Rust(driver.clone()),
+                        (None, None) => unreachable!("a controller is a C or a Rust entry point"),
                     };
                     jobs.push(Planned {
                         controller: c.name.clone(),
@@ -233,21 +268,11 @@ pub fn plan(controllers: &[Controller], filter: &Filter) -> Result<Vec<Planned>,
                         set: set.clone(),
                         model: model.clone(),
                         params,
-                        unit,
+                        subject,
                         tolerance: c.tolerance,
                         timeout_s: c.timeout_s,
                         work_dir: work.join(format!("{}-{}-{}", v.name, class, jobs.len())),
                         notes: notes.clone(),
-                        network_manifest: binding
-                            .as_ref()
-                            .and(c.network.as_ref())
-                            .map(|_| c.manifest.clone()),
-                        rust: if binding.is_some() {
-                            None
-                        } else {
-                            rust.clone()
-                        },
-                        supervisor: supervisor.clone(),
                     });
                 }
             }
@@ -479,21 +504,21 @@ mod tests {
                 class: ObjectClass::Car,
                 extra: BTreeMap::new(),
             },
-            unit: CUnit {
-                name: "c".into(),
-                sources: vec![],
-                include_dirs: vec![],
-                defines: vec![],
-                adapter: String::new(),
-                reads_previous: false,
+            subject: Subject::C {
+                unit: CUnit {
+                    name: "c".into(),
+                    sources: vec![],
+                    include_dirs: vec![],
+                    defines: vec![],
+                    adapter: String::new(),
+                    reads_previous: false,
+                },
+                supervisor: None,
             },
             tolerance: None,
             timeout_s: None,
             work_dir: "target/x".into(),
             notes: vec![],
-            network_manifest: None,
-            rust: None,
-            supervisor: None,
         }
     }
 

@@ -36,8 +36,13 @@ fn acc_gap_counterexample() -> (Results, SafeSet) {
     .unwrap();
     let p = &planned[0];
     let dir = tempfile::tempdir().unwrap();
-    let replay =
-        portcheck::check::replay::Replay::build(&p.unit, p.model.n, dir.path(), false).unwrap();
+    let replay = portcheck::check::replay::Replay::build(
+        p.subject.c_unit().unwrap(),
+        p.model.n,
+        dir.path(),
+        false,
+    )
+    .unwrap();
     let adm = Admissible::new(&p.model, &p.set.a, &p.set.b);
     let states = portcheck::check::falsify::samples(&p.model, &p.set.a, &p.set.b, 2000, 0x5eed);
     let found = portcheck::check::falsify::search(

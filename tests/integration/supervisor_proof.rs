@@ -55,7 +55,7 @@ fn plan_on(example: &str, vhc: &str) -> Planned {
 /// CBMC on the closed-loop step at `z`: Some(true) proved, Some(false) refuted.
 fn concrete(p: &Planned, z: &[f64], dir: &std::path::Path, tag: &str) -> Option<bool> {
     let meta = Meta {
-        unit: p.unit.name.clone(),
+        unit: p.subject.c_unit().unwrap().name.clone(),
         vhc: p.vhc.name.clone(),
         class: p.vhc.class.to_string(),
     };
@@ -63,15 +63,15 @@ fn concrete(p: &Planned, z: &[f64], dir: &std::path::Path, tag: &str) -> Option<
     let h = dir.join(format!("{tag}-step.c"));
     std::fs::write(&h, text).unwrap();
     let a = dir.join(format!("{tag}-adapter.c"));
-    std::fs::write(&a, &p.unit.adapter).unwrap();
+    std::fs::write(&a, &p.subject.c_unit().unwrap().adapter).unwrap();
     let mut files = vec![h, a];
-    files.extend(p.unit.sources.iter().cloned());
+    files.extend(p.subject.c_unit().unwrap().sources.iter().cloned());
     let cbmc = Cbmc::locate().expect("CBMC is installed (bash .ci/install-cbmc.sh)");
     let out = cbmc.run(
         &Input {
             files,
-            include_dirs: p.unit.include_dirs.clone(),
-            defines: p.unit.defines.clone(),
+            include_dirs: p.subject.c_unit().unwrap().include_dirs.clone(),
+            defines: p.subject.c_unit().unwrap().defines.clone(),
             entry: harness::ENTRY.into(),
         },
         &RunOptions::new(Duration::from_secs(300), 64, None),
@@ -88,7 +88,7 @@ fn concrete(p: &Planned, z: &[f64], dir: &std::path::Path, tag: &str) -> Option<
 
 fn worst_state(p: &Planned, count: usize) -> Option<Vec<f64>> {
     let dir = tempfile::tempdir().unwrap();
-    let replay = Replay::build(&p.unit, p.model.n, dir.path(), false).unwrap();
+    let replay = Replay::build(p.subject.c_unit().unwrap(), p.model.n, dir.path(), false).unwrap();
     let adm = Admissible::new(&p.model, &p.set.a, &p.set.b);
     let states = portcheck::check::falsify::samples(&p.model, &p.set.a, &p.set.b, count, 0x5eed);
     let found = portcheck::check::falsify::search(
@@ -116,7 +116,7 @@ fn supervised_acc_passes_native_falsification() {
     let plain = plan("acc-gap");
     let sup = plan("acc-gap-supervised");
     assert!(
-        sup.unit.reads_previous,
+        sup.subject.c_unit().unwrap().reads_previous,
         "the supervisor reads its previous command"
     );
     assert!(
@@ -129,7 +129,8 @@ fn supervised_acc_passes_native_falsification() {
         "the falsifier finds nothing natively"
     );
     let dir = tempfile::tempdir().unwrap();
-    let replay = Replay::build(&sup.unit, sup.model.n, dir.path(), true).unwrap();
+    let replay =
+        Replay::build(sup.subject.c_unit().unwrap(), sup.model.n, dir.path(), true).unwrap();
     let adm = Admissible::new(&sup.model, &sup.set.a, &sup.set.b);
     // The corner states come from a set without a robustness margin; each is
     // taken to the boundary of the committed S along the segment to an
@@ -246,7 +247,7 @@ fn job_with_glue(
     glue: Option<&str>,
     dir: &std::path::Path,
 ) -> portcheck::check::Job {
-    let mut unit = sup.unit.clone();
+    let mut unit = sup.subject.c_unit().unwrap().clone();
     if let Some(text) = glue {
         let path = dir.join("acc_supervised.c");
         std::fs::write(&path, text).unwrap();
@@ -263,7 +264,7 @@ fn job_with_glue(
         model: sup.model.clone(),
         set: sup.set.clone(),
         params: sup.params.clone(),
-        supervisor: sup.supervisor.clone(),
+        supervisor: sup.subject.supervisor().cloned(),
     }
 }
 
@@ -283,8 +284,9 @@ fn supervised_acc_is_safe_on_vhc1_vhc2_vhc3() {
     ] {
         let sup = plan_on(example, vhc);
         let contract = sup
-            .supervisor
-            .clone()
+            .subject
+            .supervisor()
+            .cloned()
             .expect("the plan matched the supervisor");
         assert!(contract.file.ends_with(format!("sup_{vhc}_car.c")));
         let dir = tempfile::tempdir().unwrap();
@@ -351,7 +353,7 @@ fn glue_that_breaks_the_contract_is_not_safe() {
 #[test]
 fn edited_supervisor_is_rejected_by_the_plan() {
     let sup = plan("acc-gap-supervised");
-    let src = sup.supervisor.as_ref().unwrap().file.clone();
+    let src = sup.subject.supervisor().unwrap().file.clone();
     let dir = tempfile::tempdir().unwrap();
     for f in ["sup_vhc1_car.c", "sup_vhc1_car.h"] {
         std::fs::copy(src.with_file_name(f), dir.path().join(f)).unwrap();
@@ -381,5 +383,5 @@ fn edited_supervisor_is_rejected_by_the_plan() {
     .unwrap()
     .is_some());
     let other = plan("acc-gap");
-    assert!(other.supervisor.is_none());
+    assert!(other.subject.supervisor().is_none());
 }

@@ -324,13 +324,13 @@ fn case_study_cases(root: &Path) -> Result<Vec<Case>> {
             cases.push(Case {
                 controller: package.into(),
                 set: p.vhc.name.clone(),
-                proof: p.supervisor.is_some(),
+                proof: p.subject.supervisor().is_some(),
                 job: Job {
-                    unit: p.unit,
+                    unit: p.subject.c_unit().expect("a C controller").clone(),
                     model: p.model,
                     set: p.set,
                     params: p.params,
-                    supervisor: p.supervisor,
+                    supervisor: p.subject.supervisor().cloned(),
                 },
             });
         }
