@@ -355,7 +355,7 @@ impl Supervisor {
                     }
                     let c = ext(rows[j]);
                     // Dropped only on a rigorous bound; a failed LP keeps the row.
-                    if let lp::Outcome::Optimal { dual, .. } = lp::maximize(&c, &g, &h) {
+                    if let lp::Solution::Optimal { dual, .. } = lp::maximize(&c, &g, &h) {
                         if lp::upper_bound(&c, &g, &h, &dual, &blo, &bhi) <= rows[j].rhs {
                             keep[j] = false;
                         }

@@ -99,7 +99,7 @@ impl<'a> Geometry<'a> {
                 let mut c = vec![0.0; n];
                 c[j] = sign;
                 self.lps.fetch_add(1, Ordering::Relaxed);
-                if let lp::Outcome::Optimal { dual, .. } = lp::maximize(&c, &set.a, &set.b) {
+                if let lp::Solution::Optimal { dual, .. } = lp::maximize(&c, &set.a, &set.b) {
                     let ub = lp::upper_bound(&c, &set.a, &set.b, &dual, &self.odd_lo, &self.odd_hi);
                     if sign > 0.0 {
                         hi[j] = hi[j].min(ub);
@@ -135,7 +135,7 @@ impl<'a> Geometry<'a> {
                 let mut c = vec![0.0; n];
                 c[j] = sign;
                 self.lps.fetch_add(1, Ordering::Relaxed);
-                let lp::Outcome::Optimal { dual, .. } = lp::maximize(&c, &rows, &rhs) else {
+                let lp::Solution::Optimal { dual, .. } = lp::maximize(&c, &rows, &rhs) else {
                     return (lo.to_vec(), hi.to_vec());
                 };
                 let ub = lp::upper_bound(&c, &rows, &rhs, &dual, lo, hi);
@@ -199,7 +199,7 @@ impl<'a> Geometry<'a> {
         let mut obj = vec![0.0; n + 1];
         obj[n] = 1.0;
         self.lps.fetch_add(1, Ordering::Relaxed);
-        let lp::Outcome::Optimal { dual, .. } = lp::maximize(&obj, &rows, &rhs) else {
+        let lp::Solution::Optimal { dual, .. } = lp::maximize(&obj, &rows, &rhs) else {
             return false;
         };
         let mut l = lo.to_vec();
@@ -263,11 +263,11 @@ impl<'a> Geometry<'a> {
             let (rows, rhs) = lp_rows.get_or_insert_with(|| self.cell_rows(lo, hi));
             self.lps.fetch_add(1, Ordering::Relaxed);
             match lp::maximize(&row.z, rows, rhs) {
-                lp::Outcome::Optimal { dual, x, .. } => {
+                lp::Solution::Optimal { dual, x, .. } => {
                     u = u.min(lp::upper_bound(&row.z, rows, rhs, &dual, lo, hi));
                     points.push(x);
                 }
-                lp::Outcome::Infeasible if self.is_empty(lo, hi) => return None,
+                lp::Solution::Infeasible if self.is_empty(lo, hi) => return None,
                 _ => {}
             }
             let b = bound_of(u);
@@ -298,7 +298,7 @@ impl<'a> Geometry<'a> {
         let mut u = box_max(c, lo, hi);
         let (rows, rhs) = self.cell_rows(lo, hi);
         self.lps.fetch_add(1, Ordering::Relaxed);
-        if let lp::Outcome::Optimal { dual, .. } = lp::maximize(c, &rows, &rhs) {
+        if let lp::Solution::Optimal { dual, .. } = lp::maximize(c, &rows, &rhs) {
             u = u.min(lp::upper_bound(c, &rows, &rhs, &dual, lo, hi));
         }
         u
@@ -333,7 +333,7 @@ impl<'a> Geometry<'a> {
             let margin = self.row_margin(row, &zmax) + ROW_REL * row.cmd.abs() * lz;
             let mut u = box_max(&cz, lo, hi);
             self.lps.fetch_add(1, Ordering::Relaxed);
-            if let lp::Outcome::Optimal { dual, .. } = lp::maximize(&cz, &rows, &rhs) {
+            if let lp::Solution::Optimal { dual, .. } = lp::maximize(&cz, &rows, &rhs) {
                 u = u.min(lp::upper_bound(&cz, &rows, &rhs, &dual, lo, hi));
             }
             if row.cmd > 0.0 {
@@ -362,7 +362,7 @@ impl<'a> Geometry<'a> {
 /// The outcome of a cell (or of the whole proof), for every engine that
 /// covers the safe set with cells.
 #[derive(Debug, Clone)]
-pub(crate) enum Outcome {
+pub(crate) enum CellVerdict {
     Proved,
     Unsafe(Box<portcheck_results::verdict::Counterexample>),
     Undecided(String),
@@ -370,14 +370,14 @@ pub(crate) enum Outcome {
     Stopped,
 }
 
-impl Outcome {
+impl CellVerdict {
     /// UNSAFE wins over undecided, undecided over stopped, stopped over proved.
-    pub(crate) fn join(self, other: Outcome) -> Outcome {
+    pub(crate) fn join(self, other: CellVerdict) -> CellVerdict {
         match (self, other) {
-            (u @ Outcome::Unsafe(_), _) | (_, u @ Outcome::Unsafe(_)) => u,
-            (u @ Outcome::Undecided(_), _) | (_, u @ Outcome::Undecided(_)) => u,
-            (Outcome::Stopped, _) | (_, Outcome::Stopped) => Outcome::Stopped,
-            _ => Outcome::Proved,
+            (u @ CellVerdict::Unsafe(_), _) | (_, u @ CellVerdict::Unsafe(_)) => u,
+            (u @ CellVerdict::Undecided(_), _) | (_, u @ CellVerdict::Undecided(_)) => u,
+            (CellVerdict::Stopped, _) | (_, CellVerdict::Stopped) => CellVerdict::Stopped,
+            _ => CellVerdict::Proved,
         }
     }
 
@@ -385,10 +385,10 @@ impl Outcome {
     pub(crate) fn verdict(self) -> portcheck_results::verdict::Verdict {
         use portcheck_results::verdict::Verdict;
         match self {
-            Outcome::Proved => Verdict::Safe,
-            Outcome::Unsafe(cx) => Verdict::Unsafe { counterexample: cx },
-            Outcome::Undecided(reason) => Verdict::Inconclusive { reason },
-            Outcome::Stopped => Verdict::Inconclusive {
+            CellVerdict::Proved => Verdict::Safe,
+            CellVerdict::Unsafe(cx) => Verdict::Unsafe { counterexample: cx },
+            CellVerdict::Undecided(reason) => Verdict::Inconclusive { reason },
+            CellVerdict::Stopped => Verdict::Inconclusive {
                 reason: "the proof was stopped".into(),
             },
         }

@@ -3,11 +3,11 @@
 
 use super::*;
 
-impl<'a> Engine<'a> {
+impl<'a> CellProof<'a> {
     /// Why a violation seen only after other calls, or only by CBMC with
     /// some value of the internal state, is not a counterexample.
-    pub(super) fn needs_internal_state(&self, state: &str, z: &[f64], seen: &str) -> Outcome {
-        Outcome::Undecided(format!(
+    pub(super) fn needs_internal_state(&self, state: &str, z: &[f64], seen: &str) -> CellVerdict {
+        CellVerdict::Undecided(format!(
             "{state}: {seen} at z = {z:?}, but its first call at z (a fresh native replay) does not show it. \
              portcheck checks a controller as a function of the state and its declared previous commands \
              (DESIGN.md section 1), so the proof covers every value of that state and this violation \
@@ -18,16 +18,18 @@ impl<'a> Engine<'a> {
     /// A state where the native command violates `S`: confirm it with CBMC
     /// on the concrete state. CBMC proving the concrete step contradicts the
     /// replay: a tool defect, reported as INCONCLUSIVE.
-    pub(super) fn confirm_violation(&self, z: &[f64], command: f64, j: Judgement) -> Outcome {
+    pub(super) fn confirm_violation(&self, z: &[f64], command: f64, j: Judgement) -> CellVerdict {
         let Judgement::Violated { violated, a_t, w } = j else {
-            return Outcome::Undecided("internal: confirmation of an admissible command".into());
+            return CellVerdict::Undecided(
+                "internal: confirmation of an admissible command".into(),
+            );
         };
         // With internal state, a command of a batch replay came after other
         // calls: only the first call at z (a fresh process) is a counterexample.
         if let Some(state) = self.internal_state() {
             let batch = match self.replay.run(&[z.to_vec()], self.opts.timeout) {
                 Ok(b) => b,
-                Err(e) => return Outcome::Undecided(format!("native replay failed: {e}")),
+                Err(e) => return CellVerdict::Undecided(format!("native replay failed: {e}")),
             };
             let Some(&first) = batch.commands.first() else {
                 return match batch.stop {
@@ -48,13 +50,20 @@ impl<'a> Engine<'a> {
     }
 
     /// [`Self::confirm_violation`] of the command of the controller's first call at `z`.
-    pub(super) fn confirm_violation_first(&self, z: &[f64], command: f64, j: Judgement) -> Outcome {
+    pub(super) fn confirm_violation_first(
+        &self,
+        z: &[f64],
+        command: f64,
+        j: Judgement,
+    ) -> CellVerdict {
         let Judgement::Violated { violated, a_t, w } = j else {
-            return Outcome::Undecided("internal: confirmation of an admissible command".into());
+            return CellVerdict::Undecided(
+                "internal: confirmation of an admissible command".into(),
+            );
         };
         let (out, path) = self.concrete(z, a_t, w);
         let cx = |a_t: f64, w: f64, violated: Violated| {
-            Outcome::Unsafe(Box::new(Counterexample {
+            CellVerdict::Unsafe(Box::new(Counterexample {
                 state: z.to_vec(),
                 a_t,
                 w,
@@ -64,7 +73,7 @@ impl<'a> Engine<'a> {
             }))
         };
         if out.proved() {
-            return Outcome::Undecided(format!(
+            return CellVerdict::Undecided(format!(
                 "tool defect: the native replay violates the safe set at z = {z:?} (command {command:e}, {violated:?}) \
                  but CBMC proves the concrete step ({}); please report this",
                 path.display()
@@ -80,7 +89,7 @@ impl<'a> Engine<'a> {
                     ..
                 }) = checked.run(&[z.to_vec()], self.opts.timeout)
                 {
-                    return Outcome::Unsafe(Box::new(Counterexample {
+                    return CellVerdict::Unsafe(Box::new(Counterexample {
                         state: z.to_vec(),
                         a_t: p.last_double(harness::ENTRY, "pc_aT").unwrap_or(a_t),
                         w: p.last_double(harness::ENTRY, "pc_w").unwrap_or(w),
@@ -122,14 +131,14 @@ impl<'a> Engine<'a> {
 
     /// A run-time error: natively (crash/hang message) or by CBMC. Confirm by
     /// the other side.
-    pub(super) fn confirm_runtime(&self, z: &[f64], native: Option<&str>) -> Outcome {
+    pub(super) fn confirm_runtime(&self, z: &[f64], native: Option<&str>) -> CellVerdict {
         // The controller does not see a_T or w: any admissible pair will do.
         let (lo, hi) = self.model().lead_interval(z[VT]);
         let v = &self.model().vhc;
         let (out, path) = self.concrete(z, 0.5 * (lo + hi), 0.5 * (v.w_min + v.w_max));
         let fails = out.failures();
         if let Some(p) = fails.iter().find(|p| p.kind == PropertyKind::Unwinding) {
-            return Outcome::Undecided(format!(
+            return CellVerdict::Undecided(format!(
                 "incomplete unwinding: {} ({}) at z = {z:?} with --unwind {}; the controller's loop does not end \
                  (or needs more iterations: raise the unwind bound){}",
                 p.description,
@@ -141,7 +150,7 @@ impl<'a> Engine<'a> {
         if let Some(p) = fails.iter().find(|p| p.kind != PropertyKind::Harness) {
             match native {
                 Some(msg) => {
-                    return Outcome::Unsafe(Box::new(Counterexample {
+                    return CellVerdict::Unsafe(Box::new(Counterexample {
                         state: z.to_vec(),
                         a_t: p.last_double(harness::ENTRY, "pc_aT").unwrap_or(0.0),
                         w: p.last_double(harness::ENTRY, "pc_w").unwrap_or(0.0),
@@ -154,14 +163,14 @@ impl<'a> Engine<'a> {
                     }))
                 }
                 None => {
-                    return Outcome::Undecided(format!(
+                    return CellVerdict::Undecided(format!(
                         "the controller did not return natively at z = {z:?}; CBMC reports {} ({})",
                         p.description, p.id
                     ))
                 }
             }
         }
-        Outcome::Undecided(match native {
+        CellVerdict::Undecided(match native {
             Some(msg) => format!(
                 "the native replay crashed at z = {z:?} ({msg}) but CBMC finds no run-time error there ({}; {}): \
                  tool defect or undefined behaviour CBMC does not model",

@@ -3,7 +3,7 @@
 
 use super::*;
 
-impl<'a> Engine<'a> {
+impl<'a> CellProof<'a> {
     /// The modular proof of a controller that wraps a generated supervisor:
     /// the supervisor's contract holds by construction (it is byte-identical
     /// to the generator's output for this certified set), so it remains to
@@ -97,7 +97,7 @@ impl<'a> Engine<'a> {
                 (None, Stop::Crashed { message, .. }) => self.confirm_runtime(&z, Some(&message)),
                 (None, _) => continue,
             };
-            if let Outcome::Unsafe(counterexample) = outcome {
+            if let CellVerdict::Unsafe(counterexample) = outcome {
                 return Some(Verdict::Unsafe { counterexample });
             }
         }

@@ -9,7 +9,7 @@
 //! violation at a state of `S`. Nothing found proves nothing: the proof is
 //! [`crate::check`].
 
-use crate::check::cells::Outcome;
+use crate::check::cells::CellVerdict;
 use crate::check::replay::{judge, Judgement, Replay, ReplayError, Stop};
 use crate::config::model::{Model, VT};
 use crate::geometry::admissible::Admissible;
@@ -142,7 +142,7 @@ pub fn samples(model: &Model, a: &[Vec<f64>], b: &[f64], count: usize, seed: u64
                 let s = model.scale();
                 (0..n).map(|j| rng.normal() / s[j]).collect()
             };
-            if let lp::Outcome::Optimal { x, .. } = lp::maximize(&c, &p.rows, &p.rhs) {
+            if let lp::Solution::Optimal { x, .. } = lp::maximize(&c, &p.rows, &p.rhs) {
                 verts.push(x);
             }
         }
@@ -257,7 +257,7 @@ pub fn search(
 }
 
 /// Falsification as the first stage of [`super::check`].
-impl<'a> super::Engine<'a> {
+impl<'a> super::CellProof<'a> {
     pub(super) fn falsify(&self) -> Option<Verdict> {
         if self.opts.falsify_samples == 0 {
             return None;
@@ -320,22 +320,24 @@ impl<'a> super::Engine<'a> {
                 command,
                 judgement,
             } => match self.confirm_violation(&state, command, judgement) {
-                Outcome::Unsafe(cx) => Verdict::Unsafe { counterexample: cx },
-                Outcome::Undecided(r) => Verdict::Inconclusive { reason: r },
-                Outcome::Proved | Outcome::Stopped => unreachable!("a confirmation never proves"),
+                CellVerdict::Unsafe(cx) => Verdict::Unsafe { counterexample: cx },
+                CellVerdict::Undecided(r) => Verdict::Inconclusive { reason: r },
+                CellVerdict::Proved | CellVerdict::Stopped => {
+                    unreachable!("a confirmation never proves")
+                }
             },
             crate::check::falsify::Finding::Crash { state, message } => {
                 match self.confirm_runtime(&state, Some(&message)) {
-                    Outcome::Unsafe(cx) => Verdict::Unsafe { counterexample: cx },
-                    Outcome::Undecided(r) => Verdict::Inconclusive { reason: r },
-                    Outcome::Proved | Outcome::Stopped => unreachable!(),
+                    CellVerdict::Unsafe(cx) => Verdict::Unsafe { counterexample: cx },
+                    CellVerdict::Undecided(r) => Verdict::Inconclusive { reason: r },
+                    CellVerdict::Proved | CellVerdict::Stopped => unreachable!(),
                 }
             }
             crate::check::falsify::Finding::Hang { state } => {
                 match self.confirm_runtime(&state, None) {
-                    Outcome::Unsafe(cx) => Verdict::Unsafe { counterexample: cx },
-                    Outcome::Undecided(r) => Verdict::Inconclusive { reason: r },
-                    Outcome::Proved | Outcome::Stopped => unreachable!(),
+                    CellVerdict::Unsafe(cx) => Verdict::Unsafe { counterexample: cx },
+                    CellVerdict::Undecided(r) => Verdict::Inconclusive { reason: r },
+                    CellVerdict::Proved | CellVerdict::Stopped => unreachable!(),
                 }
             }
         })

@@ -115,7 +115,7 @@ mod refute;
 pub mod replay;
 
 use crate::cbmc::{self, Cbmc, Property, PropertyKind, RunOptions};
-use crate::check::cells::{box_max, dot, Geometry, Outcome, Requirement};
+use crate::check::cells::{box_max, dot, CellVerdict, Geometry, Requirement};
 use crate::check::replay::{judge, Judgement, Replay, Stop};
 use crate::config::model::{Model, VT};
 use crate::controller::{CUnit, Params};
@@ -180,7 +180,7 @@ const MAX_CELLS: usize = 20_000;
 
 pub fn check(job: &Job, opts: &CheckOptions, progress: &(dyn Fn(&str) + Sync)) -> JobResult {
     let started = Instant::now();
-    let engine = match Engine::new(job, opts, progress) {
+    let engine = match CellProof::new(job, opts, progress) {
         Ok(e) => e,
         Err(reason) => {
             return JobResult {
@@ -247,7 +247,9 @@ struct CellBox {
     timeouts: u32,
 }
 
-struct Engine<'a> {
+/// The cell proof of one C job: falsification, the supervisor contract,
+/// then cells proved, split or refuted until the safe set is covered.
+struct CellProof<'a> {
     job: &'a Job,
     opts: &'a CheckOptions,
     progress: &'a (dyn Fn(&str) + Sync),
@@ -297,12 +299,12 @@ fn job_dir(work: &Path, job: &Job) -> PathBuf {
     ))
 }
 
-impl<'a> Engine<'a> {
+impl<'a> CellProof<'a> {
     fn new(
         job: &'a Job,
         opts: &'a CheckOptions,
         progress: &'a (dyn Fn(&str) + Sync),
-    ) -> Result<Engine<'a>, String> {
+    ) -> Result<CellProof<'a>, String> {
         let model = &job.model;
         let set = &job.set;
         if set.dim() != model.n {
@@ -367,7 +369,7 @@ impl<'a> Engine<'a> {
             vec![0, 1, 2]
         };
         let stop = Arc::new(AtomicBool::new(false));
-        Ok(Engine {
+        Ok(CellProof {
             job,
             opts,
             progress,
@@ -428,7 +430,7 @@ impl<'a> Engine<'a> {
             cells
                 .into_par_iter()
                 .map(|c| self.prove(c))
-                .reduce(|| Outcome::Proved, Outcome::join)
+                .reduce(|| CellVerdict::Proved, CellVerdict::join)
         });
         outcome.verdict()
     }
@@ -544,7 +546,7 @@ impl<'a> Engine<'a> {
 enum CellRun {
     Proved,
     /// The job is decided (UNSAFE) or cannot be (INCONCLUSIVE).
-    Decided(Outcome),
+    Decided(CellVerdict),
     /// Refuted at a point where the command is admissible: the cell is too coarse.
     Admissible(String),
     /// CBMC ran out of time: smaller cells are easier (fewer rows cut them).

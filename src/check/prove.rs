@@ -3,7 +3,7 @@
 
 use super::*;
 
-impl<'a> Engine<'a> {
+impl<'a> CellProof<'a> {
     /// The ODD box tightened to `S`, cut at the band borders ([`Geometry::initial_boxes`]).
     pub(super) fn initial_cells(&self) -> Vec<CellBox> {
         self.geo
@@ -40,20 +40,22 @@ impl<'a> Engine<'a> {
         (w > MIN_WIDTH).then_some(j)
     }
 
-    pub(super) fn split_timed_out(&self, mut c: CellBox, why: &str) -> Outcome {
+    pub(super) fn split_timed_out(&self, mut c: CellBox, why: &str) -> CellVerdict {
         c.timeouts += 1;
         self.split(c, why)
     }
 
-    pub(super) fn split(&self, c: CellBox, why: &str) -> Outcome {
+    pub(super) fn split(&self, c: CellBox, why: &str) -> CellVerdict {
         let Some(j) = self.can_split(&c) else {
-            return Outcome::Undecided(format!(
+            return CellVerdict::Undecided(format!(
                 "cell {} (band {}, box {:?} .. {:?}) reached the minimum size undecided: {why}",
                 c.id, c.band, c.lo, c.hi
             ));
         };
         if self.stats.cells.load(Ordering::Relaxed) >= MAX_CELLS {
-            return Outcome::Undecided(format!("more than {MAX_CELLS} cells needed; last: {why}"));
+            return CellVerdict::Undecided(format!(
+                "more than {MAX_CELLS} cells needed; last: {why}"
+            ));
         }
         self.stats.cells_split.fetch_add(1, Ordering::Relaxed);
         let mid = c.lo[j] + (c.hi[j] - c.lo[j]) / 2.0;
@@ -68,9 +70,9 @@ impl<'a> Engine<'a> {
     }
 
     /// Prove one cell (recursively splitting).
-    pub(super) fn prove(&self, c: CellBox) -> Outcome {
+    pub(super) fn prove(&self, c: CellBox) -> CellVerdict {
         if self.stop.load(Ordering::Relaxed) {
-            return Outcome::Stopped;
+            return CellVerdict::Stopped;
         }
         let n_cells = self.stats.cells.fetch_add(1, Ordering::Relaxed) + 1;
         if n_cells % 25 == 0 {
@@ -80,7 +82,7 @@ impl<'a> Engine<'a> {
             ));
         }
         let out = self.prove_cell(c);
-        if !matches!(out, Outcome::Proved | Outcome::Stopped) {
+        if !matches!(out, CellVerdict::Proved | CellVerdict::Stopped) {
             self.stop.store(true, Ordering::Relaxed);
         }
         out
@@ -115,7 +117,7 @@ impl<'a> Engine<'a> {
         points
     }
 
-    pub(super) fn prove_cell(&self, mut c: CellBox) -> Outcome {
+    pub(super) fn prove_cell(&self, mut c: CellBox) -> CellVerdict {
         (c.lo, c.hi) = self.geo.tighten(&c.lo, &c.hi);
         let Some(Requirement {
             lo: lo_req,
@@ -125,7 +127,7 @@ impl<'a> Engine<'a> {
         }) = self.requirement(&c)
         else {
             self.stats.cells_empty.fetch_add(1, Ordering::Relaxed);
-            return Outcome::Proved;
+            return CellVerdict::Proved;
         };
         // Native pre-screen: a real violation is a counterexample; a command
         // outside [lo_req, hi_req] means range mode would be refuted anyway.
@@ -135,7 +137,7 @@ impl<'a> Engine<'a> {
         if !pts.is_empty() {
             let batch = match self.replay.run(&pts, self.opts.timeout) {
                 Ok(b) => b,
-                Err(e) => return Outcome::Undecided(format!("native replay failed: {e}")),
+                Err(e) => return CellVerdict::Undecided(format!("native replay failed: {e}")),
             };
             for (z, &cmd) in pts.iter().zip(&batch.commands) {
                 let in_s = self.in_set(z);
@@ -194,7 +196,7 @@ impl<'a> Engine<'a> {
                 if fits {
                     self.stats.cells_affine.fetch_add(1, Ordering::Relaxed);
                     match self.run_mode(&c, Some((lo_d, hi_d)), Some(&l), &[]) {
-                        CellRun::Proved => return Outcome::Proved,
+                        CellRun::Proved => return CellVerdict::Proved,
                         CellRun::Decided(o) => return o,
                         CellRun::Admissible(w) => why = w,
                         CellRun::TimedOut(w) => return self.split_timed_out(c, &w),
@@ -207,7 +209,7 @@ impl<'a> Engine<'a> {
         if range_ok {
             self.stats.cells_range.fetch_add(1, Ordering::Relaxed);
             match self.run_mode(&c, Some((lo_req, hi_req)), None, &[]) {
-                CellRun::Proved => return Outcome::Proved,
+                CellRun::Proved => return CellVerdict::Proved,
                 CellRun::Decided(o) => return o,
                 CellRun::Admissible(w) => why = w,
                 CellRun::TimedOut(w) => return self.split_timed_out(c, &w),
@@ -216,7 +218,7 @@ impl<'a> Engine<'a> {
         if !binding.is_empty() && binding.len() <= MAX_LIFTED && self.can_split(&c).is_none() {
             self.stats.cells_rows.fetch_add(1, Ordering::Relaxed);
             match self.run_mode(&c, None, None, &binding) {
-                CellRun::Proved => return Outcome::Proved,
+                CellRun::Proved => return CellVerdict::Proved,
                 CellRun::Decided(o) => return o,
                 CellRun::Admissible(w) => why = w,
                 CellRun::TimedOut(w) => return self.split_timed_out(c, &w),
@@ -383,7 +385,7 @@ impl<'a> Engine<'a> {
             .join("cells")
             .join(format!("{}-{mode}{rows_tag}.c", c.id));
         if let Err(e) = std::fs::write(&path, text) {
-            return CellRun::Decided(Outcome::Undecided(format!("{}: {e}", path.display())));
+            return CellRun::Decided(CellVerdict::Undecided(format!("{}: {e}", path.display())));
         }
         self.stats.cells_cbmc.fetch_add(1, Ordering::Relaxed);
         let out = self.cbmc(&path);
@@ -394,7 +396,7 @@ impl<'a> Engine<'a> {
             return CellRun::Proved;
         }
         if out.status == cbmc::RunStatus::Cancelled {
-            return CellRun::Decided(Outcome::Stopped);
+            return CellRun::Decided(CellVerdict::Stopped);
         }
         if out.status == cbmc::RunStatus::Timeout && c.timeouts < MAX_TIMEOUT_SPLITS {
             return CellRun::TimedOut(format!(
@@ -404,7 +406,7 @@ impl<'a> Engine<'a> {
         }
         let fails = out.failures();
         if fails.is_empty() {
-            return CellRun::Decided(Outcome::Undecided(format!(
+            return CellRun::Decided(CellVerdict::Undecided(format!(
                 "cell {} ({}): {}",
                 c.id,
                 path.display(),

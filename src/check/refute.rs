@@ -3,12 +3,12 @@
 
 use super::*;
 
-impl<'a> Engine<'a> {
+impl<'a> CellProof<'a> {
     /// CBMC refuted a cell harness: find out whether the point is real.
     pub(super) fn refuted(&self, c: &CellBox, fails: &[&Property], path: &Path) -> CellRun {
         let n = self.model().n;
         if let Some(p) = fails.iter().find(|p| p.kind == PropertyKind::Unwinding) {
-            return CellRun::Decided(Outcome::Undecided(format!(
+            return CellRun::Decided(CellVerdict::Undecided(format!(
                 "incomplete unwinding: {} ({}) with --unwind {}; the controller's loop does not end within the bound \
                  (raise the unwind bound if it is finite) [cell {}]",
                 p.description, p.id, self.opts.unwind, c.id
@@ -24,7 +24,7 @@ impl<'a> Engine<'a> {
             .map(|j| p.last_double(harness::ENTRY, &format!("pc_z{j}")))
             .collect();
         let Some(z) = z else {
-            return CellRun::Decided(Outcome::Undecided(format!(
+            return CellRun::Decided(CellVerdict::Undecided(format!(
                 "CBMC refuted {} in {} without a usable trace",
                 p.id,
                 path.display()
@@ -41,7 +41,7 @@ impl<'a> Engine<'a> {
             let checked = match self.checked_replay() {
                 Ok(r) => r,
                 Err(e) => {
-                    return CellRun::Decided(Outcome::Undecided(format!(
+                    return CellRun::Decided(CellVerdict::Undecided(format!(
                         "cannot build the checked replay: {e}"
                     )))
                 }
@@ -56,20 +56,22 @@ impl<'a> Engine<'a> {
                             &z,
                             &format!("CBMC reports {} ({}) with some value of it", p.description, p.id),
                         ),
-                        None => Outcome::Undecided(format!(
+                        None => CellVerdict::Undecided(format!(
                             "CBMC reports {} ({}) at z = {z:?}, which the native replay with sanitizers and FP traps \
                              does not reproduce (command {:e}); not reported as UNSAFE",
                             p.description, p.id, b.commands[0]
                         )),
                     },
                 },
-                Err(e) => Outcome::Undecided(format!("native replay failed: {e}")),
+                Err(e) => CellVerdict::Undecided(format!("native replay failed: {e}")),
             });
         }
         let batch = match self.replay.run(std::slice::from_ref(&z), self.opts.timeout) {
             Ok(b) => b,
             Err(e) => {
-                return CellRun::Decided(Outcome::Undecided(format!("native replay failed: {e}")))
+                return CellRun::Decided(CellVerdict::Undecided(format!(
+                    "native replay failed: {e}"
+                )))
             }
         };
         let Some(&command) = batch.commands.first() else {
@@ -90,7 +92,7 @@ impl<'a> Engine<'a> {
         }
         match judge(self.model(), &self.geo.adm, &z, command, self.opts.tol) {
             j @ Judgement::Violated { .. } => CellRun::Decided(self.confirm_violation(&z, command, j)),
-            Judgement::WithinTolerance { row, excess } => CellRun::Decided(Outcome::Undecided(format!(
+            Judgement::WithinTolerance { row, excess } => CellRun::Decided(CellVerdict::Undecided(format!(
                 "at z = {z:?} the command {command:e} violates row {row} of S by {excess:e}, within the tolerance {:e}: \
                  numerically undecided",
                 self.opts.tol
@@ -106,7 +108,7 @@ impl<'a> Engine<'a> {
                         &z,
                         &format!("CBMC refutes {} with some value of it (command {a:e})", p.description),
                     )),
-                    (Some(a), None) => CellRun::Decided(Outcome::Undecided(format!(
+                    (Some(a), None) => CellRun::Decided(CellVerdict::Undecided(format!(
                         "CBMC refuted {} at z = {z:?} with the command {a:e} (not admissible there), natively \
                          {command:e} (admissible): the command is not a function of the state alone (uninitialised \
                          memory, or a library function CBMC models differently), which portcheck cannot prove [{}]",

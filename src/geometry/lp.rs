@@ -13,9 +13,9 @@ use clarabel::solver::{
     SupportedConeT, ZeroConeT,
 };
 
-/// Outcome of an LP or QP.
+/// Solution of an LP or QP.
 #[derive(Debug, Clone, PartialEq)]
-pub enum Outcome {
+pub enum Solution {
     /// An (approximate) optimum: primal point, objective value, duals of the
     /// inequality rows (then of the equality rows).
     Optimal {
@@ -29,10 +29,10 @@ pub enum Outcome {
     Failed(String),
 }
 
-impl Outcome {
+impl Solution {
     pub fn optimal(&self) -> Option<(&[f64], f64)> {
         match self {
-            Outcome::Optimal { x, value, .. } => Some((x, *value)),
+            Solution::Optimal { x, value, .. } => Some((x, *value)),
             _ => None,
         }
     }
@@ -69,7 +69,7 @@ fn csc(rows: &[&[f64]], ncols: usize) -> CscMatrix<f64> {
     CscMatrix::new(rows.len(), ncols, colptr, rowval, nzval)
 }
 
-pub fn solve(pb: &Problem) -> Outcome {
+pub fn solve(pb: &Problem) -> Solution {
     let n = pb.n;
     let mut rows: Vec<&[f64]> = pb.g.iter().map(|r| r.as_slice()).collect();
     rows.extend(pb.e.iter().map(|r| r.as_slice()));
@@ -107,26 +107,26 @@ pub fn solve(pb: &Problem) -> Outcome {
         .expect("valid clarabel settings");
     let mut solver = match DefaultSolver::new(&p, &pb.q, &a, &b, &cones, settings) {
         Ok(s) => s,
-        Err(e) => return Outcome::Failed(format!("clarabel rejected the problem: {e:?}")),
+        Err(e) => return Solution::Failed(format!("clarabel rejected the problem: {e:?}")),
     };
     solver.solve();
     let sol = &solver.solution;
     match sol.status {
-        SolverStatus::Solved | SolverStatus::AlmostSolved => Outcome::Optimal {
+        SolverStatus::Solved | SolverStatus::AlmostSolved => Solution::Optimal {
             x: sol.x.clone(),
             value: sol.obj_val,
             dual: sol.z.clone(),
         },
         SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
-            Outcome::Infeasible
+            Solution::Infeasible
         }
-        SolverStatus::DualInfeasible | SolverStatus::AlmostDualInfeasible => Outcome::Unbounded,
-        other => Outcome::Failed(format!("clarabel stopped with {other:?}")),
+        SolverStatus::DualInfeasible | SolverStatus::AlmostDualInfeasible => Solution::Unbounded,
+        other => Solution::Failed(format!("clarabel stopped with {other:?}")),
     }
 }
 
 /// `max c.x  s.t.  rows x <= rhs`.
-pub fn maximize(c: &[f64], rows: &[Vec<f64>], rhs: &[f64]) -> Outcome {
+pub fn maximize(c: &[f64], rows: &[Vec<f64>], rhs: &[f64]) -> Solution {
     let out = solve(&Problem {
         n: c.len(),
         q: c.iter().map(|x| -x).collect(),
@@ -135,7 +135,7 @@ pub fn maximize(c: &[f64], rows: &[Vec<f64>], rhs: &[f64]) -> Outcome {
         ..Default::default()
     });
     match out {
-        Outcome::Optimal { x, value, dual } => Outcome::Optimal {
+        Solution::Optimal { x, value, dual } => Solution::Optimal {
             x,
             value: -value,
             dual,
@@ -212,7 +212,7 @@ mod tests {
         ];
         let rhs = vec![1.0, 1.0, 1.0, 1.0, 1.5];
         let out = maximize(&[1.0, 1.0], &rows, &rhs);
-        let Outcome::Optimal { value, dual, .. } = out else {
+        let Solution::Optimal { value, dual, .. } = out else {
             panic!("{out:?}")
         };
         assert!((value - 1.5).abs() < 1e-7);
@@ -233,8 +233,8 @@ mod tests {
     #[test]
     fn infeasible_and_unbounded() {
         let rows = vec![vec![1.0], vec![-1.0]];
-        assert_eq!(maximize(&[1.0], &rows, &[-1.0, -1.0]), Outcome::Infeasible);
-        assert_eq!(maximize(&[1.0], &[vec![-1.0]], &[0.0]), Outcome::Unbounded);
+        assert_eq!(maximize(&[1.0], &rows, &[-1.0, -1.0]), Solution::Infeasible);
+        assert_eq!(maximize(&[1.0], &[vec![-1.0]], &[0.0]), Solution::Unbounded);
     }
 
     #[test]
@@ -254,7 +254,7 @@ mod tests {
     }
 }
 
-/// Outcome of the dense simplex [`maximize_box`].
+/// Solution of the dense simplex [`maximize_box`].
 #[derive(Debug, Clone, PartialEq)]
 pub enum Dense {
     /// Vertex, value, duals of `rows` (the box's duals are left out:
@@ -301,7 +301,7 @@ pub static FALLBACKS: std::sync::atomic::AtomicUsize = std::sync::atomic::Atomic
 /// certifies (rigorously, [`upper_bound`]) that no point of the artificial
 /// box satisfies the rows. Its answers are used to shape a set (no soundness
 /// at stake) and, through the dual, in [`upper_bound`].
-pub fn maximize_dense(c: &[f64], rows: &[Vec<f64>], rhs: &[f64]) -> Outcome {
+pub fn maximize_dense(c: &[f64], rows: &[Vec<f64>], rhs: &[f64]) -> Solution {
     let n = c.len();
     let reach = rows
         .iter()
@@ -314,12 +314,12 @@ pub fn maximize_dense(c: &[f64], rows: &[Vec<f64>], rhs: &[f64]) -> Outcome {
     let cn = c.iter().fold(0.0f64, |m, x| m.max(x.abs()));
     match out {
         Dense::Optimal { x, value, dual } if leans <= 1e-9 * (1.0 + cn) => {
-            return Outcome::Optimal { x, value, dual }
+            return Solution::Optimal { x, value, dual }
         }
         Dense::Infeasible { ray }
             if upper_bound(&vec![0.0; n], rows, rhs, &ray, &lo, &hi) < 0.0 =>
         {
-            return Outcome::Infeasible
+            return Solution::Infeasible
         }
         _ => {}
     }
@@ -504,12 +504,12 @@ mod dense_tests {
             let a = maximize(&c, &rows, &rhs);
             let d = maximize_dense(&c, &rows, &rhs);
             match (&a, &d) {
-                (Outcome::Optimal { value: va, .. }, Outcome::Optimal { value: vd, dual, .. }) => {
+                (Solution::Optimal { value: va, .. }, Solution::Optimal { value: vd, dual, .. }) => {
                     prop_assert!((va - vd).abs() < 1e-6, "{} vs {}", va, vd);
                     let ub = upper_bound(&c, &rows, &rhs, dual, &[-1.0; 4], &[1.0; 4]);
                     prop_assert!(ub >= *va - 1e-7 && ub <= va + 1e-6, "ub {} va {}", ub, va);
                 }
-                (Outcome::Infeasible, Outcome::Infeasible) => {}
+                (Solution::Infeasible, Solution::Infeasible) => {}
                 _ => prop_assert!(false, "{:?} vs {:?}", a, d),
             }
         }
@@ -587,10 +587,10 @@ mod box_tests {
                 maximize_box(&c, &rows, &rhs, &lo, &hi),
                 maximize(&c, &all, &all_rhs),
             ) {
-                (Dense::Optimal { value, .. }, Outcome::Optimal { value: v2, .. }) => {
+                (Dense::Optimal { value, .. }, Solution::Optimal { value: v2, .. }) => {
                     assert!((value - v2).abs() < 1e-6, "{value} vs {v2}")
                 }
-                (Dense::Infeasible { .. }, Outcome::Infeasible) => {}
+                (Dense::Infeasible { .. }, Solution::Infeasible) => {}
                 (Dense::Stalled, _) => {}
                 (_, r) => panic!("disagree with clarabel: {r:?}"),
             }
@@ -602,17 +602,17 @@ mod box_tests {
         // max x s.t. -x <= 0: unbounded (the artificial box must not answer).
         assert_eq!(
             maximize_dense(&[1.0], &[vec![-1.0]], &[0.0]),
-            Outcome::Unbounded
+            Solution::Unbounded
         );
         let rows = vec![vec![1.0], vec![-1.0]];
         assert_eq!(
             maximize_dense(&[1.0], &rows, &[-1.0, -1.0]),
-            Outcome::Infeasible
+            Solution::Infeasible
         );
         // Bounded in the objective's direction only: an optimum.
         let out = maximize_dense(&[1.0, 0.0], &[vec![1.0, 0.0]], &[2.0]);
         assert!(
-            matches!(out, Outcome::Optimal { value, .. } if (value - 2.0).abs() < 1e-12),
+            matches!(out, Solution::Optimal { value, .. } if (value - 2.0).abs() < 1e-12),
             "{out:?}"
         );
     }

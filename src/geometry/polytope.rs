@@ -9,7 +9,7 @@
 //! never rests on them: the safe-set certificate ([`crate::safeset::compute::verify`])
 //! re-checks the final set with rigorous LP bounds.
 
-use crate::geometry::lp::{self, Outcome};
+use crate::geometry::lp::{self, Solution};
 
 /// Row-length below which a row is treated as having no direction.
 pub const ZERO_ROW: f64 = 1e-12;
@@ -107,7 +107,7 @@ impl Polytope {
         p
     }
 
-    pub fn maximize(&self, c: &[f64]) -> Outcome {
+    pub fn maximize(&self, c: &[f64]) -> Solution {
         lp::maximize_dense(c, &self.rows, &self.rhs)
     }
 
@@ -143,7 +143,7 @@ impl Polytope {
         let mut c = vec![0.0; n];
         c.push(1.0);
         match lp::maximize_dense(&c, &rows, &rhs) {
-            Outcome::Optimal { x, value, .. } if value >= 0.0 => Some((x[..n].to_vec(), value)),
+            Solution::Optimal { x, value, .. } if value >= 0.0 => Some((x[..n].to_vec(), value)),
             _ => None,
         }
     }
@@ -166,8 +166,8 @@ impl Polytope {
     /// Is `row.y <= rhs + tol` for every `y` in `self`? (approximate LP)
     pub fn implies(&self, row: &[f64], rhs: f64, tol: f64) -> bool {
         match self.maximize(row) {
-            Outcome::Optimal { value, .. } => value <= rhs + tol,
-            Outcome::Infeasible => true,
+            Solution::Optimal { value, .. } => value <= rhs + tol,
+            Solution::Infeasible => true,
             _ => false,
         }
     }
@@ -228,7 +228,7 @@ impl Polytope {
             others.rows.push(self.rows[i].clone());
             others.rhs.push(self.rhs[i] + 1.0);
             // An infeasible or failed LP keeps the row: keeping errs on the safe side.
-            if let Outcome::Optimal { value, .. } = others.maximize(&self.rows[i]) {
+            if let Solution::Optimal { value, .. } = others.maximize(&self.rows[i]) {
                 keep[i] = value > self.rhs[i] + tol;
             }
         }
@@ -377,7 +377,7 @@ mod tests {
                 let rhs: Vec<f64> = p.rows.iter().zip(&p.rhs).map(|(r, b)| b - r[0]*y[0] - r[1]*y[1]).collect();
                 // maximise -s  s.t. r2*t - s <= rhs : feasible with s <= 0 iff lifts
                 let out = crate::geometry::lp::maximize(&[0.0, -1.0], &rows, &rhs);
-                let lifts = match out { Outcome::Optimal { value, .. } => -value <= 1e-7, _ => false };
+                let lifts = match out { Solution::Optimal { value, .. } => -value <= 1e-7, _ => false };
                 prop_assert_eq!(in_fm, lifts, "y={:?}", y);
             }
         }

@@ -5,7 +5,7 @@
 use crate::config::model::{Model, VT};
 use crate::controller::Params;
 use crate::geometry::admissible::Admissible;
-use crate::geometry::lp::{self, Outcome};
+use crate::geometry::lp::{self, Solution};
 use crate::network::verify::*;
 use crate::network::Network;
 use crate::safeset::SafeSet;
@@ -187,7 +187,7 @@ pub fn representative_states(model: &Model, set: &SafeSet, samples: usize) -> Ve
         p = p.with(&e, -br.band.v_t_lo, 0.0);
         let mut ext = Vec::new();
         for d in &dirs {
-            if let Outcome::Optimal { x, .. } = lp::maximize(d, &p.rows, &p.rhs) {
+            if let Solution::Optimal { x, .. } = lp::maximize(d, &p.rows, &p.rhs) {
                 ext.push(x);
             }
         }
@@ -414,7 +414,7 @@ pub fn cbmc_code_check(
                 c[j] = sign;
                 let big = (vec![-1e7; n], vec![1e7; n]);
                 let bound = match lp::maximize(&c, &set.a, &set.b) {
-                    Outcome::Optimal { dual, .. } => {
+                    Solution::Optimal { dual, .. } => {
                         lp::upper_bound(&c, &set.a, &set.b, &dual, &big.0, &big.1)
                     }
                     _ => f64::INFINITY,

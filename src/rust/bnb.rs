@@ -50,7 +50,7 @@
 //! every box, and the LPs range over the full state. State-only rows of
 //! `S` hold by its certificate (as in the C checker).
 
-use crate::check::cells::{Geometry, Outcome, Requirement};
+use crate::check::cells::{CellVerdict, Geometry, Requirement};
 use crate::check::falsify::Rng;
 use crate::check::harness;
 use crate::check::replay::{judge, Judgement};
@@ -129,7 +129,8 @@ struct Stats {
     proved_affine: AtomicUsize,
 }
 
-struct Engine<'a> {
+/// The branch and bound of one Rust job over boxes of the safe set.
+struct BranchAndBound<'a> {
     job: &'a BnbJob,
     opts: &'a BnbOptions,
     geo: Geometry<'a>,
@@ -145,7 +146,7 @@ struct Engine<'a> {
 /// Check one job: falsification, then (generic entry points) the proof.
 pub fn check(job: &BnbJob, opts: &BnbOptions, progress: &(dyn Fn(&str) + Sync)) -> JobResult {
     let t0 = Instant::now();
-    let result = |verdict: Verdict, e: Option<&Engine>| {
+    let result = |verdict: Verdict, e: Option<&BranchAndBound>| {
         let mut notes = Vec::new();
         let (cells, lps) = match e {
             Some(e) => {
@@ -183,7 +184,7 @@ pub fn check(job: &BnbJob, opts: &BnbOptions, progress: &(dyn Fn(&str) + Sync)) 
     if let Err(reason) = validate(job) {
         return result(Verdict::Inconclusive { reason }, None);
     }
-    let e = Engine {
+    let e = BranchAndBound {
         job,
         opts,
         geo: Geometry::new(&job.model, &job.set),
@@ -227,7 +228,7 @@ fn validate(job: &BnbJob) -> Result<(), String> {
     Ok(())
 }
 
-impl Engine<'_> {
+impl BranchAndBound<'_> {
     fn client<R>(&self, f: impl FnOnce(&mut Client) -> Result<R, String>) -> Result<R, String> {
         let c = self.clients.lock().unwrap().pop();
         let mut c = match c {
@@ -283,7 +284,7 @@ impl Engine<'_> {
             boxes
                 .into_par_iter()
                 .map(|(band, lo, hi)| self.prove(band, lo, hi, 0))
-                .reduce(|| Outcome::Proved, Outcome::join)
+                .reduce(|| CellVerdict::Proved, CellVerdict::join)
         });
         out.verdict()
     }
@@ -303,13 +304,13 @@ impl Engine<'_> {
         (self.progress)(&format!("falsify: {} states of S", states.len()));
         for z in &states {
             let out = match self.screen(z) {
-                (Outcome::Proved, Some(cmd)) => self.cross_check(z, cmd),
+                (CellVerdict::Proved, Some(cmd)) => self.cross_check(z, cmd),
                 (out, _) => out,
             };
             match out {
-                Outcome::Proved | Outcome::Stopped => {}
-                Outcome::Unsafe(cx) => return Some(Verdict::Unsafe { counterexample: cx }),
-                Outcome::Undecided(reason) => return Some(Verdict::Inconclusive { reason }),
+                CellVerdict::Proved | CellVerdict::Stopped => {}
+                CellVerdict::Unsafe(cx) => return Some(Verdict::Unsafe { counterexample: cx }),
+                CellVerdict::Undecided(reason) => return Some(Verdict::Inconclusive { reason }),
             }
         }
         None
@@ -321,9 +322,9 @@ impl Engine<'_> {
     /// must: otherwise the entry point computes differently per float type
     /// (code that depends on `T` beyond `Float`) or `portcheck_float` has a
     /// defect. Either way no proof: INCONCLUSIVE.
-    fn cross_check(&self, z: &[f64], cmd: f64) -> Outcome {
+    fn cross_check(&self, z: &[f64], cmd: f64) -> CellVerdict {
         if !self.job.driver.generic {
-            return Outcome::Proved;
+            return CellVerdict::Proved;
         }
         for affine in [false, true] {
             let e = self.client(|c| {
@@ -345,13 +346,13 @@ impl Engine<'_> {
                 // No enclosure at this state (anything, ambiguous, unsupported, ...):
                 // nothing to compare; the proof meets it on its boxes.
                 Ok(_) => continue,
-                Err(e) => return Outcome::Undecided(format!("at z = {z:?}: {e}")),
+                Err(e) => return CellVerdict::Undecided(format!("at z = {z:?}: {e}")),
             };
             if !band.may_be_nan() && !(band.lo() <= cmd && cmd <= band.hi()) {
-                return Outcome::Undecided(self.disagreement(z, cmd, band, affine));
+                return CellVerdict::Undecided(self.disagreement(z, cmd, band, affine));
             }
         }
-        Outcome::Proved
+        CellVerdict::Proved
     }
 
     fn disagreement(&self, z: &[f64], cmd: f64, band: Interval, affine: bool) -> String {
@@ -369,10 +370,10 @@ impl Engine<'_> {
 
     /// The `f64` instantiation at a state of `S`: `Proved` means admissible
     /// (or within the tolerance) at this state only; with the command.
-    fn screen(&self, z: &[f64]) -> (Outcome, Option<f64>) {
+    fn screen(&self, z: &[f64]) -> (CellVerdict, Option<f64>) {
         let point = match self.command(z) {
             Ok(p) => p,
-            Err(e) => return (Outcome::Undecided(format!("at z = {z:?}: {e}")), None),
+            Err(e) => return (CellVerdict::Undecided(format!("at z = {z:?}: {e}")), None),
         };
         let out = match point {
             Point::Command(cmd) => {
@@ -380,7 +381,7 @@ impl Engine<'_> {
                     Judgement::Violated { violated, a_t, w } => {
                         (self.confirm(z, cmd, violated, a_t, w), Some(cmd))
                     }
-                    _ => (Outcome::Proved, Some(cmd)),
+                    _ => (CellVerdict::Proved, Some(cmd)),
                 }
             }
             Point::Panic(msg) => self.confirm(
@@ -398,7 +399,7 @@ impl Engine<'_> {
     }
 
     /// Replay a violation on a fresh driver process: the same answer, or a tool defect.
-    fn confirm(&self, z: &[f64], cmd: f64, violated: Violated, a_t: f64, w: f64) -> Outcome {
+    fn confirm(&self, z: &[f64], cmd: f64, violated: Violated, a_t: f64, w: f64) -> CellVerdict {
         let again = Client::spawn(&self.job.driver, &self.job.params, self.opts.timeout)
             .and_then(|mut c| c.command(z));
         let same = match (&again, &violated) {
@@ -407,12 +408,12 @@ impl Engine<'_> {
             _ => false,
         };
         if !same {
-            return Outcome::Undecided(format!(
+            return CellVerdict::Undecided(format!(
                 "tool defect: the controller's answer at z = {z:?} did not replay ({cmd:e} / {violated:?}, then {again:?}); \
                  please report this"
             ));
         }
-        Outcome::Unsafe(Box::new(Counterexample {
+        CellVerdict::Unsafe(Box::new(Counterexample {
             state: z.to_vec(),
             a_t,
             w,
@@ -423,16 +424,16 @@ impl Engine<'_> {
     }
 
     /// `ambiguous`: splits of ancestors forced by an ambiguous comparison.
-    fn prove(&self, band: usize, lo: Vec<f64>, hi: Vec<f64>, ambiguous: u32) -> Outcome {
+    fn prove(&self, band: usize, lo: Vec<f64>, hi: Vec<f64>, ambiguous: u32) -> CellVerdict {
         if self.stop.load(Ordering::Relaxed) {
-            return Outcome::Stopped;
+            return CellVerdict::Stopped;
         }
         let n = self.stats.cells.fetch_add(1, Ordering::Relaxed) + 1;
         if n % 1000 == 0 {
             (self.progress)(&format!("branch and bound: {n} boxes"));
         }
         let out = self.prove_box(band, lo, hi, ambiguous);
-        if !matches!(out, Outcome::Proved | Outcome::Stopped) {
+        if !matches!(out, CellVerdict::Proved | CellVerdict::Stopped) {
             self.stop.store(true, Ordering::Relaxed);
         }
         out
@@ -447,7 +448,7 @@ impl Engine<'_> {
         (w > self.opts.min_width).then_some(j)
     }
 
-    fn prove_box(&self, band: usize, lo: Vec<f64>, hi: Vec<f64>, ambiguous: u32) -> Outcome {
+    fn prove_box(&self, band: usize, lo: Vec<f64>, hi: Vec<f64>, ambiguous: u32) -> CellVerdict {
         let Some(Requirement {
             lo: lo_req,
             hi: hi_req,
@@ -456,7 +457,7 @@ impl Engine<'_> {
         }) = self.geo.requirement(band, &lo, &hi)
         else {
             self.stats.empty.fetch_add(1, Ordering::Relaxed);
-            return Outcome::Proved;
+            return CellVerdict::Proved;
         };
         let split_dim = self.widest(&lo, &hi);
         self.stats.enclosures.fetch_add(1, Ordering::Relaxed);
@@ -465,7 +466,9 @@ impl Engine<'_> {
         let enclosure = match self.client(|c| c.enclosure(&lo, &hi, enumerate)) {
             Ok(e) => e,
             Err(e) => {
-                return Outcome::Undecided(format!("interval evaluation on {lo:?} .. {hi:?}: {e}"))
+                return CellVerdict::Undecided(format!(
+                    "interval evaluation on {lo:?} .. {hi:?}: {e}"
+                ))
             }
         };
         let (a_min, a_max) = (self.geo.adm.a_min, self.geo.adm.a_max);
@@ -481,7 +484,7 @@ impl Engine<'_> {
                 let (s_lo, s_hi) = (c_lo.clamp(a_min, a_max), c_hi.clamp(a_min, a_max));
                 if c_lo.is_finite() && c_hi.is_finite() && s_lo >= lo_req && s_hi <= hi_req {
                     self.stats.proved.fetch_add(1, Ordering::Relaxed);
-                    return Outcome::Proved;
+                    return CellVerdict::Proved;
                 }
                 format!(
                     "the command enclosure [{c_lo:e}, {c_hi:e}] (saturated [{s_lo:e}, {s_hi:e}]) is not inside the \
@@ -494,17 +497,17 @@ impl Engine<'_> {
                 "a comparison of the controller is ambiguous on the box".to_string()
             }
             Enclosure::Unsupported(op) => {
-                return Outcome::Undecided(format!(
+                return CellVerdict::Undecided(format!(
                     "the controller uses {op}, which has no sound interval version in portcheck_float::Interval; \
                      the proof cannot run (rewrite it with arithmetic, min/max/abs/sqrt and comparisons)"
                 ))
             }
             Enclosure::Panic(m) => format!("the interval evaluation panicked: {m}"),
             Enclosure::NotGeneric => {
-                return Outcome::Undecided(NO_PROOF_BACKEND.into());
+                return CellVerdict::Undecided(NO_PROOF_BACKEND.into());
             }
             Enclosure::Linear { .. } => {
-                return Outcome::Undecided(
+                return CellVerdict::Undecided(
                     "tool defect: the driver answered an interval request with an affine form".into(),
                 )
             }
@@ -513,7 +516,7 @@ impl Engine<'_> {
             match self.affine(band, &lo, &hi, &binding, enumerate) {
                 Ok(()) => {
                     self.stats.proved_affine.fetch_add(1, Ordering::Relaxed);
-                    return Outcome::Proved;
+                    return CellVerdict::Proved;
                 }
                 Err(w) => why = format!("{why}; affine: {w}"),
             }
@@ -523,26 +526,26 @@ impl Engine<'_> {
             // (an LP maximiser may lie a rounding error outside the box)
             let in_box = (0..z.len()).all(|j| lo[j] <= z[j] && z[j] <= hi[j]);
             match self.screen(&z) {
-                (Outcome::Proved, Some(cmd)) => match within {
+                (CellVerdict::Proved, Some(cmd)) => match within {
                     Some((c_lo, c_hi))
                         if in_box && c_lo <= c_hi && !(c_lo <= cmd && cmd <= c_hi) =>
                     {
                         let band = Interval::new(c_lo, c_hi);
-                        return Outcome::Undecided(self.disagreement(&z, cmd, band, false));
+                        return CellVerdict::Undecided(self.disagreement(&z, cmd, band, false));
                     }
                     _ => {}
                 },
-                (Outcome::Proved, None) => {}
+                (CellVerdict::Proved, None) => {}
                 (other, _) => return other,
             }
         }
         let Some(j) = split_dim else {
-            return Outcome::Undecided(format!(
+            return CellVerdict::Undecided(format!(
                 "box (band {band}) {lo:?} .. {hi:?} reached the minimum size undecided: {why}"
             ));
         };
         if self.stats.cells.load(Ordering::Relaxed) >= self.opts.max_cells {
-            return Outcome::Undecided(format!(
+            return CellVerdict::Undecided(format!(
                 "more than {} boxes needed; last: {why}",
                 self.opts.max_cells
             ));

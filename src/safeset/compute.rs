@@ -46,7 +46,7 @@
 use crate::config::model::{Model, VT};
 use crate::config::vhc::Vhc;
 use crate::geometry::admissible::{Admissible, LiftedRow};
-use crate::geometry::lp::{self, Outcome};
+use crate::geometry::lp::{self, Solution};
 use crate::geometry::polytope::{self, Polytope, Row};
 use crate::safeset::{self, Certificate, SafeSet, Stats};
 use rayon::prelude::*;
@@ -228,10 +228,10 @@ pub fn compute(vhc: &Vhc, opts: &RcisOptions) -> Result<SafeSet, RcisError> {
                 n_lps += 1;
                 let region = r.poly.intersect(&band_poly);
                 let cut = match region.maximize(&row) {
-                    Outcome::Optimal { value, .. } => value > rhs + CUT_TOL,
-                    Outcome::Infeasible => false,
-                    Outcome::Unbounded => true,
-                    Outcome::Failed(detail) => {
+                    Solution::Optimal { value, .. } => value > rhs + CUT_TOL,
+                    Solution::Infeasible => false,
+                    Solution::Unbounded => true,
+                    Solution::Failed(detail) => {
                         return Err(RcisError::Lp {
                             stage: format!("iteration {iterations}"),
                             detail,
@@ -428,8 +428,8 @@ fn candidates(
                 }
                 let c = r[n].abs();
                 match region.maximize(&r[..n]) {
-                    Outcome::Optimal { value, .. } => value / c,
-                    Outcome::Infeasible => f64::NEG_INFINITY,
+                    Solution::Optimal { value, .. } => value / c,
+                    Solution::Infeasible => f64::NEG_INFINITY,
                     _ => f64::INFINITY,
                 }
             })
@@ -566,10 +566,10 @@ pub fn verify(set: &SafeSet, vhc: &Vhc) -> Result<Certificate, RcisError> {
             return Ok(rhs);
         }
         let ub = match lp::maximize_dense(row, rows, rhs_v) {
-            Outcome::Optimal { dual, .. } => lp::upper_bound(row, rows, rhs_v, &dual, blo, bhi),
+            Solution::Optimal { dual, .. } => lp::upper_bound(row, rows, rhs_v, &dual, blo, bhi),
             // The clarabel fallback's "infeasible" carries no certificate:
             // an empty region passes only with one (the box holds the region).
-            Outcome::Infeasible if lp::certify_empty(rows, rhs_v, blo, bhi) => {
+            Solution::Infeasible if lp::certify_empty(rows, rhs_v, blo, bhi) => {
                 return Ok(f64::INFINITY)
             }
             other => {
@@ -671,8 +671,8 @@ pub fn verify(set: &SafeSet, vhc: &Vhc) -> Result<Certificate, RcisError> {
                 return 0.0;
             }
             match lp::maximize_dense(r, &rows, &rhs) {
-                Outcome::Optimal { dual, .. } => lp::upper_bound(r, &rows, &rhs, &dual, &lo, &hi),
-                Outcome::Infeasible if lp::certify_empty(&rows, &rhs, &lo, &hi) => {
+                Solution::Optimal { dual, .. } => lp::upper_bound(r, &rows, &rhs, &dual, &lo, &hi),
+                Solution::Infeasible if lp::certify_empty(&rows, &rhs, &lo, &hi) => {
                     f64::NEG_INFINITY
                 }
                 _ => f64::INFINITY,

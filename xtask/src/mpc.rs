@@ -37,7 +37,7 @@ use export::*;
 use nalgebra::{DMatrix, DVector};
 use portcheck::config::model::{Model, H, V};
 use portcheck::config::vhc::{self, ObjectClass, Vhc};
-use portcheck::geometry::lp::{self, Outcome, Problem};
+use portcheck::geometry::lp::{self, Problem, Solution};
 use regions::*;
 use std::collections::{HashSet, VecDeque};
 use std::fmt::Write as _;
@@ -385,7 +385,7 @@ impl Mpqp {
             ..Default::default()
         });
         match out {
-            Outcome::Optimal { x, dual, .. } => Ok((x, dual)),
+            Solution::Optimal { x, dual, .. } => Ok((x, dual)),
             other => bail!("MPC QP not solved at {:?}: {other:?}", th.as_slice()),
         }
     }

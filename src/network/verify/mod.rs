@@ -28,7 +28,7 @@ mod explore;
 use crate::config::model::{Model, VT};
 use crate::controller::Params;
 use crate::geometry::admissible::Admissible;
-use crate::geometry::lp::{self, Outcome};
+use crate::geometry::lp::{self, Solution};
 use crate::network::{Activation, InputMap, Network};
 use crate::safeset::SafeSet;
 use explore::{confirm, explore};
@@ -37,8 +37,9 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-/// The native deployment code as a function of the state (replay).
-pub type Replay = Arc<dyn Fn(&[f64]) -> Result<f64, String> + Send + Sync>;
+/// The native deployment code as a function of the state: the command it
+/// computes, for replaying a counterexample.
+pub type NativeCommand = Arc<dyn Fn(&[f64]) -> Result<f64, String> + Send + Sync>;
 
 #[derive(Clone)]
 pub struct NetVerifyOptions {
@@ -49,7 +50,7 @@ pub struct NetVerifyOptions {
     /// Give up (INCONCLUSIVE) after this many activation regions.
     pub max_regions: usize,
     /// Native deployment code, to replay a counterexample.
-    pub replay: Option<Replay>,
+    pub replay: Option<NativeCommand>,
     /// Keep enumerating after the first counterexample (benchmarks: the
     /// time of a full enumeration); the verdict is the same.
     pub exhaustive: bool,
@@ -279,7 +280,7 @@ impl Shared<'_> {
         }
         self.slow_lps.fetch_add(1, Ordering::Relaxed);
         match lp::maximize(&f.c, &p.rows, &p.rhs) {
-            Outcome::Optimal { x, value, dual } => {
+            Solution::Optimal { x, value, dual } => {
                 let ub = lp::upper_bound(&f.c, &p.rows, &p.rhs, &dual, lo, hi);
                 let ub = ub + f.d + 4.0 * f64::EPSILON * f.d.abs();
                 Max::Bound {
@@ -288,7 +289,7 @@ impl Shared<'_> {
                     x,
                 }
             }
-            Outcome::Infeasible => {
+            Solution::Infeasible => {
                 if self.certify_empty(p, lo, hi) {
                     Max::Empty
                 } else {
@@ -297,10 +298,10 @@ impl Shared<'_> {
                     )
                 }
             }
-            Outcome::Unbounded => Max::Failed(
+            Solution::Unbounded => Max::Failed(
                 "an LP over the safe set was unbounded (the set is not bounded?)".into(),
             ),
-            Outcome::Failed(m) => Max::Failed(m),
+            Solution::Failed(m) => Max::Failed(m),
         }
     }
 
@@ -343,7 +344,7 @@ impl Shared<'_> {
         let mut bhi = hi.to_vec();
         bhi.push(big);
         match lp::maximize(&c, &rows, &rhs) {
-            Outcome::Optimal { dual, .. } => {
+            Solution::Optimal { dual, .. } => {
                 lp::upper_bound(&c, &rows, &rhs, &dual, &blo, &bhi) < 0.0
             }
             _ => false,
@@ -649,7 +650,7 @@ pub(crate) fn chebyshev(p: &Poly) -> Option<Vec<f64>> {
     let mut c = vec![0.0; n + 1];
     c[n] = 1.0;
     match lp::maximize(&c, &rows, &p.rhs) {
-        Outcome::Optimal { x, .. } if x[n] > 0.0 => Some(x[..n].to_vec()),
+        Solution::Optimal { x, .. } if x[n] > 0.0 => Some(x[..n].to_vec()),
         _ => None,
     }
 }

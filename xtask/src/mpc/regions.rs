@@ -10,8 +10,8 @@ pub(super) const MERGE_TOL: f64 = 1e-9;
 
 pub(super) fn max_over(c: &[f64], rows: &[Vec<f64>], rhs: &[f64]) -> Option<f64> {
     match lp::maximize(c, rows, rhs) {
-        Outcome::Optimal { value, .. } => Some(value),
-        Outcome::Infeasible => Some(f64::NEG_INFINITY),
+        Solution::Optimal { value, .. } => Some(value),
+        Solution::Infeasible => Some(f64::NEG_INFINITY),
         _ => None,
     }
 }
@@ -138,7 +138,7 @@ pub(super) fn prune(rows: Vec<Vec<f64>>, rhs: Vec<f64>) -> Option<(Vec<Vec<f64>>
                 b.push(if i == j { rhs[i] + 1.0 } else { rhs[i] });
             }
         }
-        if let Outcome::Optimal { value, .. } = lp::maximize(&rows[j], &r, &b) {
+        if let Solution::Optimal { value, .. } = lp::maximize(&rows[j], &r, &b) {
             if value <= rhs[j] + 1e-9 {
                 keep[j] = false;
             }
@@ -210,7 +210,7 @@ pub(super) fn chebyshev(
         f: &f,
         ..Default::default()
     }) {
-        Outcome::Optimal { x, .. } => {
+        Solution::Optimal { x, .. } => {
             let r = x[np];
             Some((x[..np].to_vec(), r))
         }
