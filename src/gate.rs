@@ -371,7 +371,7 @@ fn verdict_line(r: &Record) -> String {
         r.controller,
         r.vhc,
         r.class,
-        crate::controller::adapter::params_label(&r.params),
+        r.params.label(),
         r.verdict
     );
     if r.cached {

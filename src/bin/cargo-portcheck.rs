@@ -621,7 +621,7 @@ fn supervisor(g: &Global, a: SupervisorArgs) -> Result<i32> {
             a.class
         )
     })?;
-    let set_path = plan::safe_set_path(&file, v);
+    let set_path = portcheck::safeset::beside(&file, &v.name, v.class);
     let set = portcheck::safeset::SafeSet::load_for(&set_path, v).with_context(|| {
         format!(
             "no usable safe set for ({}, {}); compute it with `cargo portcheck rcis {}`",

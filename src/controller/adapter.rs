@@ -51,15 +51,6 @@ fn local(arg: usize) -> String {
     format!("portcheck_a{arg}")
 }
 
-/// Human label of a parameter combination, as used in reports.
-pub fn params_label(p: &Params) -> String {
-    let mut s = format!("v_d={:.4} m/s t_hd={} s", p.v_d, p.t_hd);
-    for (k, v) in &p.extra {
-        s.push_str(&format!(" {k}={v}"));
-    }
-    s
-}
-
 /// The C expression of a role's value for this job, converted to the slot's type.
 fn value(
     c: &Controller,
@@ -176,7 +167,7 @@ pub fn generate(
         .and_then(|t| {
             t.render(minijinja::context! {
                 controller => c.name.clone(),
-                job => format!("{vhc}, {}, {}", params.class, params_label(params)),
+                job => format!("{vhc}, {}, {}", params.class, params.label()),
                 signature => b.signature.clone(),
                 zeroed => b.zeroed.clone(),
                 header => b.header.display().to_string(),

@@ -42,6 +42,17 @@ pub struct Params {
     pub extra: BTreeMap<String, f64>,
 }
 
+impl Params {
+    /// Human label of the combination, as every report prints it.
+    pub fn label(&self) -> String {
+        let mut s = format!("v_d={:.4} m/s t_hd={} s", self.v_d, self.t_hd);
+        for (k, v) in &self.extra {
+            s.push_str(&format!(" {k}={v}"));
+        }
+        s
+    }
+}
+
 /// C code ready for an engine: sources, flags and the adapter.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CUnit {

@@ -421,7 +421,7 @@ pub fn render(input: &Input) -> Result<String, DrawError> {
             escape(&j.controller),
             escape(&j.vhc),
             j.class,
-            escape(&crate::controller::adapter::params_label(&j.params)),
+            escape(&j.params.label()),
             escape(&j.verdict),
             escape(&j.verdict),
             j.seconds
@@ -522,7 +522,7 @@ pub fn render(input: &Input) -> Result<String, DrawError> {
             escape(&j.controller),
             escape(&j.vhc),
             j.class,
-            escape(&crate::controller::adapter::params_label(&j.params)),
+            escape(&j.params.label()),
             escape(&j.verdict),
             escape(&j.verdict)
         );

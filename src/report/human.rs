@@ -33,7 +33,7 @@ impl Results {
                     r.controller.clone(),
                     r.vhc.clone(),
                     r.class.to_string(),
-                    crate::controller::adapter::params_label(&r.params),
+                    r.params.label(),
                     r.verdict.clone(),
                     format!("{:.1} s", r.seconds),
                 ]
@@ -77,7 +77,7 @@ impl Results {
                 r.controller,
                 r.vhc,
                 r.class,
-                crate::controller::adapter::params_label(&r.params),
+                r.params.label(),
                 r.reason.as_deref().unwrap_or("no reason given")
             ));
             if r.counterexample.is_some() {

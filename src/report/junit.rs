@@ -47,11 +47,7 @@ fn secs(x: f64) -> String {
 }
 
 fn case(w: &mut Writer<Vec<u8>>, r: &Record) -> io::Result<()> {
-    let name = format!(
-        "{} [{}]",
-        r.class,
-        crate::controller::adapter::params_label(&r.params)
-    );
+    let name = format!("{} [{}]", r.class, r.params.label());
     let classname = format!("{}.{}", r.controller, r.vhc);
     let mut el = w
         .create_element("testcase")

@@ -169,7 +169,7 @@ pub fn render(results: &Results, root: &Path) -> String {
                 r.controller,
                 r.vhc,
                 r.class,
-                crate::controller::adapter::params_label(&r.params)
+                r.params.label()
             );
             let logical = json!([{ "name": r.entry, "kind": "function" }]);
             let location = match &r.entry_location {

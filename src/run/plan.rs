@@ -109,7 +109,7 @@ impl Planned {
             self.controller,
             self.vhc.name,
             self.vhc.class,
-            adapter::params_label(&self.params)
+            self.params.label()
         )
     }
 }
@@ -137,14 +137,6 @@ pub struct Filter {
     /// Only these VHC names (all if empty).
     pub vhc: Vec<String>,
     pub class: Option<ObjectClass>,
-}
-
-/// Where the safe set of (VHC, class) is looked up: beside its VHC file.
-pub fn safe_set_path(vhc_file: &std::path::Path, vhc: &Vhc) -> PathBuf {
-    vhc_file
-        .parent()
-        .unwrap_or(std::path::Path::new("."))
-        .join(safeset::file_name(&vhc.name, vhc.class))
 }
 
 /// Build every job of the controllers, checking all inputs first.
@@ -186,7 +178,7 @@ pub fn plan(controllers: &[Controller], filter: &Filter) -> Result<Vec<Planned>,
                         c.manifest.display()
                     )));
                 };
-                let set_path = safe_set_path(vhc_path, v);
+                let set_path = safeset::beside(vhc_path, &v.name, v.class);
                 if !set_path.exists() {
                     return Err(PlanError(format!(
                         "no safe set for ({}, {class}): {} does not exist; compute it with `cargo portcheck rcis {}`",

@@ -240,6 +240,15 @@ impl SafeSet {
     }
 }
 
+/// Where the safe set of (VHC, class) is looked up and written: beside
+/// its VHC file, under [`file_name`].
+pub fn beside(vhc_file: &Path, vhc: &str, class: ObjectClass) -> PathBuf {
+    vhc_file
+        .parent()
+        .unwrap_or(Path::new("."))
+        .join(file_name(vhc, class))
+}
+
 /// The conventional file name of the safe set of (VHC, class).
 pub fn file_name(vhc: &str, class: ObjectClass) -> String {
     format!("{vhc}.{}.safeset.json", class.as_str())

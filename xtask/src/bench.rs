@@ -317,7 +317,7 @@ fn case_study_cases(root: &Path) -> Result<Vec<Case>> {
         c.vhc.retain(|p| {
             vhc::load(p).is_ok_and(|f| {
                 f.class(ObjectClass::Car)
-                    .is_some_and(|v| portcheck::run::plan::safe_set_path(p, v).exists())
+                    .is_some_and(|v| portcheck::safeset::beside(p, &v.name, v.class).exists())
             })
         });
         for p in portcheck::run::plan::plan(&[c], &filter)? {

@@ -141,7 +141,7 @@ pub fn run(a: Args) -> Result<()> {
         let Some(v) = file.class(ObjectClass::Car) else {
             continue;
         };
-        let set_path = portcheck::run::plan::safe_set_path(&path, v);
+        let set_path = portcheck::safeset::beside(&path, &v.name, v.class);
         if !set_path.exists() {
             println!(
                 "{:<22} {:<5} no safe set ({})",

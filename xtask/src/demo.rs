@@ -63,10 +63,7 @@ pub fn run() -> Result<()> {
     let mut columns = Vec::new();
     for path in vhc_files()? {
         let file = portcheck::config::vhc::load(&path)?;
-        let set_path = path
-            .parent()
-            .unwrap()
-            .join(safeset::file_name(&file.name, ObjectClass::Car));
+        let set_path = safeset::beside(&path, &file.name, ObjectClass::Car);
         let set = file
             .class(ObjectClass::Car)
             .and_then(|v| SafeSet::load_for(&set_path, v).ok());

@@ -79,10 +79,7 @@ pub fn run(args: Args) -> Result<()> {
                 set.stats.seconds,
                 set.certificate.worst_slack
             );
-            let out = path
-                .parent()
-                .unwrap()
-                .join(safeset::file_name(&vhc.name, vhc.class));
+            let out = safeset::beside(&path, &vhc.name, vhc.class);
             if args.check {
                 let same = SafeSet::load(&out)
                     .map(|old| comparable(&old) == comparable(&set))
