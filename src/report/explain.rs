@@ -20,6 +20,9 @@ use portcheck_results::verdict::{Counterexample, Violated};
 use std::fmt::Write;
 use std::time::Duration;
 
+/// Why a job has no native replay (a counterexample is replayed in C).
+pub(crate) const NO_C_REPLAY: &str = "a Rust entry point has no C unit to replay natively";
+
 #[derive(Debug, thiserror::Error)]
 pub enum ExplainError {
     #[error("no job `{job}` in {file}; its jobs are: {}", ids.join(", "))]
@@ -102,7 +105,10 @@ pub fn replay(job: &Planned, cx: &Counterexample, tol: f64) -> Again {
     } else {
         "explain"
     });
-    let r = match Replay::build(&job.unit, n, &dir, checked) {
+    let Some(unit) = job.subject.c_unit() else {
+        return Again::Failed(NO_C_REPLAY.into());
+    };
+    let r = match Replay::build(unit, n, &dir, checked) {
         Ok(r) => r,
         Err(e) => return Again::Failed(e.to_string()),
     };

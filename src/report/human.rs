@@ -33,7 +33,7 @@ impl Results {
                     r.controller.clone(),
                     r.vhc.clone(),
                     r.class.to_string(),
-                    crate::controller::adapter::params_label(&r.params),
+                    r.params.label(),
                     r.verdict_label(),
                     // A verdict answered from the cache says so: no check ran now.
                     match r.cached {
@@ -81,7 +81,7 @@ impl Results {
                 r.controller,
                 r.vhc,
                 r.class,
-                crate::controller::adapter::params_label(&r.params),
+                r.params.label(),
                 match &r.consequence {
                     Some(c) => c.describe(),
                     None => r.reason.clone().unwrap_or_else(|| "no reason given".into()),

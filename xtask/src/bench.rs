@@ -317,20 +317,20 @@ fn case_study_cases(root: &Path) -> Result<Vec<Case>> {
         c.vhc.retain(|p| {
             vhc::load(p).is_ok_and(|f| {
                 f.class(ObjectClass::Car)
-                    .is_some_and(|v| portcheck::run::plan::safe_set_path(p, v).exists())
+                    .is_some_and(|v| portcheck::safeset::beside(p, &v.name, v.class).exists())
             })
         });
         for p in portcheck::run::plan::plan(&[c], &filter)? {
             cases.push(Case {
                 controller: package.into(),
                 set: p.vhc.name.clone(),
-                proof: p.supervisor.is_some(),
+                proof: p.subject.supervisor().is_some(),
                 job: Job {
-                    unit: p.unit,
+                    unit: p.subject.c_unit().expect("a C controller").clone(),
                     model: p.model,
                     set: p.set,
                     params: p.params,
-                    supervisor: p.supervisor,
+                    supervisor: p.subject.supervisor().cloned(),
                 },
             });
         }

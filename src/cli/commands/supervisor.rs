@@ -2,7 +2,6 @@
 
 use super::super::args::{Global, SupLang, SupervisorArgs};
 use crate::controller::metadata;
-use crate::run::plan;
 use anyhow::{bail, Context, Result};
 use portcheck_results::verdict::exit;
 use std::path::PathBuf;
@@ -19,7 +18,7 @@ pub fn run(g: &Global, a: SupervisorArgs) -> Result<i32> {
             a.class
         )
     })?;
-    let set_path = plan::safe_set_path(&file, v);
+    let set_path = crate::safeset::beside(&file, &v.name, v.class);
     let set = crate::safeset::SafeSet::load_for(&set_path, v).with_context(|| {
         format!(
             "no usable safe set for ({}, {}); compute it with `cargo portcheck rcis {}`",
