@@ -134,18 +134,7 @@ pub fn run() -> Result<()> {
                     Some(reason.clone())
                 }
                 portcheck_results::verdict::Verdict::Unsafe { counterexample: cx } => {
-                    Some(format!(
-                        "z = {:?}, a_T = {:.3}, w = {:.3}, command = {:.4}, {:?} (replayed: {})",
-                        cx.state
-                            .iter()
-                            .map(|x| (x * 1000.0).round() / 1000.0)
-                            .collect::<Vec<_>>(),
-                        cx.a_t,
-                        cx.w,
-                        cx.command,
-                        cx.violated,
-                        cx.replayed
-                    ))
+                    Some(portcheck::results::describe(cx))
                 }
             };
             cells.push((
