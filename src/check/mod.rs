@@ -364,7 +364,13 @@ impl<'a> CellProof<'a> {
             &job.unit,
             &adapter,
             &dir.join("front"),
-            &opts.work_dir.join("goto-objects"),
+            // One object cache for every job of the controller (its work
+            // directory is the parent of the jobs'): a unit compiles once.
+            &opts
+                .work_dir
+                .parent()
+                .unwrap_or(&opts.work_dir)
+                .join("goto-objects"),
             &goto,
         )?;
         let front_note = format!("c front: {:.3} s before CBMC", front.seconds);
