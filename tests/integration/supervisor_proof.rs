@@ -347,6 +347,38 @@ fn glue_that_breaks_the_contract_is_not_safe() {
     }
 }
 
+/// Glue that bypasses the filter on a small box of S around a state where
+/// the legacy ACC's full throttle leaves S (acc-gap's own counterexample on
+/// vhc1: row 152 exceeded by 2e-2 after one step): CBMC refutes the
+/// contract there, and the refutation replays natively as a violation, so
+/// the job is UNSAFE with a replayed counterexample, not INCONCLUSIVE.
+#[test]
+fn a_contract_refutation_that_replays_as_a_violation_is_unsafe() {
+    let sup = plan("acc-gap-supervised");
+    let from = "return SUP_FILTER(z, proposed);";
+    let to = "if (v_ego > 30.78 && v_ego < 30.785 && v_lead > 0.486 && v_lead < 0.49 && gap > 180.96 \
+              && gap < 180.975 && prev > 0.995 && prev < 1.0)\n        return 2.0;\n    return SUP_FILTER(z, proposed);";
+    assert!(GLUE.contains(from));
+    let dir = tempfile::tempdir().unwrap();
+    let job = job_with_glue(&sup, Some(&GLUE.replace(from, to)), dir.path());
+    let mut opts = check_options("sup-bypass");
+    // CBMC finds it; native sampling would not hit the box.
+    opts.falsify_samples = 0;
+    let r = portcheck::check::check(&job, &opts, &|m| eprintln!("[bypass] {m}"));
+    match &r.verdict {
+        portcheck_results::verdict::Verdict::Unsafe { counterexample } => {
+            assert!(counterexample.replayed);
+            assert_eq!(counterexample.command, 2.0);
+            let z = &counterexample.state;
+            assert!(
+                z[0] > 30.78 && z[0] < 30.785 && z[2] > 180.96 && z[2] < 180.975,
+                "{z:?}"
+            );
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
 /// A supervisor file that is not the generator's output for the certified
 /// set (one constant edited) is an error of the plan, naming the file, the
 /// first differing line and the command that regenerates it.
