@@ -108,15 +108,7 @@ impl Replay {
                 "-fno-sanitize-recover=all",
             ]);
         }
-        for d in &unit.include_dirs {
-            cmd.arg("-I").arg(d);
-        }
-        for (name, value) in &unit.defines {
-            cmd.arg(match value {
-                Some(v) => format!("-D{name}={v}"),
-                None => format!("-D{name}"),
-            });
-        }
+        cmd.args(unit.cc_flags());
         cmd.arg("-o")
             .arg(&exe)
             .arg(&main)
@@ -236,15 +228,7 @@ pub fn hazards(unit: &CUnit, dir: &Path) -> Result<Hazards, ReplayError> {
     let cc = compiler()?;
     let compile = |src: &Path, out: &Path, mode: &str| -> Result<(), ReplayError> {
         let mut cmd = cc.to_command();
-        for d in &unit.include_dirs {
-            cmd.arg("-I").arg(d);
-        }
-        for (name, value) in &unit.defines {
-            cmd.arg(match value {
-                Some(v) => format!("-D{name}={v}"),
-                None => format!("-D{name}"),
-            });
-        }
+        cmd.args(unit.cc_flags());
         cmd.arg(mode).arg("-o").arg(out).arg(src);
         let o = cmd
             .output()

@@ -197,20 +197,6 @@ pub fn c_compiler() -> std::ffi::OsString {
         .unwrap_or_else(|| "cc".into())
 }
 
-fn flags(unit: &CUnit) -> Vec<String> {
-    let mut v = Vec::new();
-    for d in &unit.include_dirs {
-        v.push(format!("-I{}", d.display()));
-    }
-    for (n, val) in &unit.defines {
-        v.push(match val {
-            Some(x) => format!("-D{n}={x}"),
-            None => format!("-D{n}"),
-        });
-    }
-    v
-}
-
 /// Compile the adapter and every source with the header forced in, so that a
 /// prototype the sources contradict (e.g. `float` in the header, `double` in
 /// the definition) is an error before any check runs.
@@ -232,7 +218,7 @@ pub fn preflight(unit: &CUnit, header: &Path, work: &Path) -> Result<(), Adapter
             "-Werror=implicit-function-declaration",
             "-Werror=incompatible-pointer-types",
         ]);
-        cmd.args(flags(unit));
+        cmd.args(unit.cc_flags());
         if force {
             cmd.arg("-include").arg(header);
         }
@@ -285,7 +271,7 @@ fn link_check(
         .map_err(|e| AdapterError::Compile(format!("{}: cannot write: {e}", main.display())))?;
     let mut cmd = Command::new(c_compiler());
     cmd.arg("-std=gnu11")
-        .args(flags(unit))
+        .args(unit.cc_flags())
         .arg("-o")
         .arg(work.join("portcheck_link_check"))
         .arg(&main)
@@ -381,7 +367,8 @@ fn includes(unit: &CUnit, src: &Path, header: &Path) -> bool {
 /// headers too. `None` when the compiler cannot list them.
 pub fn dependencies(unit: &CUnit, src: Option<&Path>) -> Option<Vec<PathBuf>> {
     let mut cmd = Command::new(c_compiler());
-    cmd.args(["-M", "-MT", "portcheck-deps"]).args(flags(unit));
+    cmd.args(["-M", "-MT", "portcheck-deps"])
+        .args(unit.cc_flags());
     let out = match src {
         Some(src) => cmd.arg(src).output().ok()?,
         None => {

@@ -68,3 +68,19 @@ pub struct CUnit {
     /// (otherwise the adapter ignores `z[3..]`).
     pub reads_previous: bool,
 }
+
+impl CUnit {
+    /// The unit's `-I` and `-D` flags, as every native compiler call of it
+    /// (preflight, replay, object scan, dependency listing) passes them.
+    pub fn cc_flags(&self) -> Vec<String> {
+        let includes = self
+            .include_dirs
+            .iter()
+            .map(|d| format!("-I{}", d.display()));
+        let defines = self.defines.iter().map(|(n, v)| match v {
+            Some(x) => format!("-D{n}={x}"),
+            None => format!("-D{n}"),
+        });
+        includes.chain(defines).collect()
+    }
+}
