@@ -2,9 +2,9 @@
 //! docs/results-schema.md). The run writes it, the reports render it.
 
 use crate::config::vhc::ObjectClass;
-use crate::consequence::Consequence;
 pub use crate::controller::location::Location;
 use crate::controller::Params;
+use portcheck_results::consequence::Consequence;
 use portcheck_results::verdict::{self, Counterexample, Verdict, Violated};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;

@@ -48,6 +48,7 @@
 //! both happen, at corners of `S` that the checker's falsifier finds
 //! (tests/integration/supervisor_proof.rs keeps such states as tests).
 
+use crate::check::contract::Contract;
 use crate::codegen::c_lit::hexf;
 use crate::config::model::{Model, VT};
 use crate::geometry::admissible::{Admissible, LiftedRow};
@@ -150,23 +151,6 @@ pub enum SupervisorError {
         margin: String,
         dir: String,
     },
-}
-
-/// A generated C supervisor that a controller crate wraps
-/// (`supervisors` in its metadata), matched to one (VHC, class) and found
-/// byte-identical to what [`Supervisor::render`] makes of the certified
-/// set. Its contract (module docs): for every `z` in `S` and any proposal,
-/// `<prefix>_filter(z, p)` is in `[a_min, a_max]` and keeps `z+` in `S`.
-/// The checker then proves only that the controller returns the filter's
-/// result at the current state ([`crate::check::harness::contract`]).
-#[derive(Debug, Clone, PartialEq)]
-pub struct Contract {
-    /// The supervisor's `.c` file (left out of the modular harness).
-    pub file: PathBuf,
-    /// `sup_<vhc>_<class>`.
-    pub prefix: String,
-    /// The header's file name, `sup_<vhc>_<class>.h`.
-    pub header: String,
 }
 
 /// The supervisor among `files` generated for this model's (VHC, class), if

@@ -2,6 +2,24 @@
 //! proved on the controller alone.
 
 use super::*;
+use std::path::PathBuf;
+
+/// A generated C supervisor that a controller crate wraps
+/// (`supervisors` in its metadata), matched to one (VHC, class) and found
+/// byte-identical to what [`crate::supervisor::Supervisor::render`] makes of the certified
+/// set. Its contract (module docs): for every `z` in `S` and any proposal,
+/// `<prefix>_filter(z, p)` is in `[a_min, a_max]` and keeps `z+` in `S`.
+/// The checker then proves only that the controller returns the filter's
+/// result at the current state ([`super::harness::contract`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Contract {
+    /// The supervisor's `.c` file (left out of the modular harness).
+    pub file: PathBuf,
+    /// `sup_<vhc>_<class>`.
+    pub prefix: String,
+    /// The header's file name, `sup_<vhc>_<class>.h`.
+    pub header: String,
+}
 
 impl<'a> CellProof<'a> {
     /// The modular proof of a controller that wraps a generated supervisor:
@@ -12,7 +30,7 @@ impl<'a> CellProof<'a> {
     /// own code on. One CBMC run; any failure is INCONCLUSIVE (the contract
     /// does not apply), and real violations are found by the falsification
     /// that ran before, with the real supervisor compiled in.
-    pub(super) fn contract(&self, c: &crate::supervisor::Contract) -> Verdict {
+    pub(super) fn contract(&self, c: &Contract) -> Verdict {
         let boxes = self.geo.initial_boxes();
         let n = self.model().n;
         let (mut lo, mut hi) = (vec![f64::INFINITY; n], vec![f64::NEG_INFINITY; n]);

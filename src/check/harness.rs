@@ -402,7 +402,7 @@ pub fn step(meta: &Meta, model: &Model, a: &[Vec<f64>], b: &[f64], state: &StepS
 }
 
 /// The modular harness of a controller that wraps a generated supervisor
-/// ([`crate::supervisor::Contract`]): over the box `[lo, hi]` (it contains
+/// ([`crate::check::contract::Contract`]): over the box `[lo, hi]` (it contains
 /// `S`), the controller calls the supervisor's filter once with the current
 /// state and returns its result unmodified. The supervisor's file is left
 /// out of the build; this file defines its functions as the contract.
@@ -412,7 +412,7 @@ pub fn contract(
     lo: &[f64],
     hi: &[f64],
     a: (f64, f64),
-    c: &crate::supervisor::Contract,
+    c: &crate::check::contract::Contract,
 ) -> String {
     let coords = box_coords(names, lo, hi);
     render(

@@ -106,7 +106,7 @@
 
 pub mod cells;
 mod confirm;
-mod contract;
+pub mod contract;
 pub mod falsify;
 pub mod front;
 pub mod harness;
@@ -151,8 +151,8 @@ pub struct Job {
     pub set: SafeSet,
     pub params: Params,
     /// The controller wraps this generated supervisor (checked fresh by
-    /// [`crate::supervisor::contract_for`]): proved through its contract.
-    pub supervisor: Option<crate::supervisor::Contract>,
+    /// the supervisor module's `contract_for`): proved through its contract.
+    pub supervisor: Option<crate::check::contract::Contract>,
 }
 
 #[derive(Debug, Clone)]

@@ -69,3 +69,16 @@ pub fn results_file(
         (None, Ok(_)) => bail!("no controller crate here; pass the results file: `{usage}`"),
     }
 }
+
+/// The planned job as the reports replay it.
+pub fn replayable(p: &crate::run::plan::Planned) -> crate::report::replayable::Replayable<'_> {
+    crate::report::replayable::Replayable {
+        controller: &p.controller,
+        vhc: &p.vhc,
+        params: &p.params,
+        model: &p.model,
+        set: &p.set,
+        code: p.code(),
+        work_dir: &p.work_dir,
+    }
+}

@@ -13,30 +13,8 @@ use crate::config::model::{Model, H, V, VT};
 use crate::config::vhc::Vhc;
 use crate::consequence::native::Native;
 use crate::safeset::SafeSet;
+pub use portcheck_results::consequence::{End, Hazard, Segment, Trajectory};
 use portcheck_results::verdict::Counterexample;
-use serde::{Deserialize, Serialize};
-
-/// A boundary of the ODD that is unsafe to reach (DESIGN.md section 2).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Hazard {
-    /// `h < h_min`.
-    CollisionMargin,
-    /// `h < t_hmin * v`.
-    Headway,
-    /// `v > v_max`.
-    Speeding,
-}
-
-impl Hazard {
-    pub fn label(self) -> &'static str {
-        match self {
-            Hazard::CollisionMargin => "collision margin",
-            Hazard::Headway => "headway",
-            Hazard::Speeding => "speeding",
-        }
-    }
-}
 
 /// The smallest distance of `z` to a hazard and which one, in metres (the
 /// speed margin counts one second of driving per m/s); negative: reached.
@@ -68,59 +46,6 @@ pub fn hazard(v: &Vhc, z: &[f64]) -> Option<Hazard> {
         Some(Hazard::Speeding)
     } else {
         None
-    }
-}
-
-/// Lead acceleration and disturbance from cycle `from` on, until the next segment.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Segment {
-    /// First cycle of the segment (cycle 0 is the counterexample's step).
-    pub from: usize,
-    /// Lead acceleration [m/s^2] before clipping to the lead's speed range.
-    pub a_t: f64,
-    /// Ego disturbance [m/s^2].
-    pub w: f64,
-}
-
-/// How a run ended.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "kebab-case")]
-pub enum End {
-    /// The last state is in this hazard.
-    Hazard { hazard: Hazard },
-    /// The lead is beyond sensor range (`h > h_max`): the following task ends.
-    LeadOutOfRange,
-    /// The controller gave no command at the last state.
-    NoCommand { reason: String },
-    /// The horizon was reached.
-    Horizon,
-}
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Trajectory {
-    /// Time of each state [s], from 0.
-    pub t: Vec<f64>,
-    /// States `z_0 = counterexample, z_1, ...`.
-    pub z: Vec<Vec<f64>>,
-    /// Controller command at each state before saturation (finite); one
-    /// fewer than states (the last one is not asked, or gave no command).
-    pub command: Vec<f64>,
-    /// Lead acceleration and disturbance applied after each state.
-    pub a_t: Vec<f64>,
-    pub w: Vec<f64>,
-    /// `max_i (A_i z - b_i)` of each state (> 0: outside `S`).
-    pub excess: Vec<f64>,
-    pub end: End,
-}
-
-impl Trajectory {
-    /// First cycle whose state is outside `S` by more than `tol`.
-    pub fn leaves_at(&self, tol: f64) -> Option<usize> {
-        self.excess.iter().position(|e| *e > tol)
-    }
-    /// Time of the last state [s].
-    pub fn duration(&self) -> f64 {
-        self.t.last().copied().unwrap_or(0.0)
     }
 }
 

@@ -22,10 +22,10 @@ pub mod native;
 
 use crate::config::model::Model;
 use crate::safeset::SafeSet;
-use closed_loop::{Hazard, Segment, Trajectory};
+use closed_loop::{Hazard, Segment};
 use native::{Code, Native};
+pub use portcheck_results::consequence::{Consequence, Kind, Witness};
 use portcheck_results::verdict::{Counterexample, Violated};
-use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -48,93 +48,6 @@ impl Default for Options {
             optimiser_runs: 40,
             seed: 0x5eed,
             step_timeout: Duration::from_secs(10),
-        }
-    }
-}
-
-/// What the search found.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "kebab-case")]
-pub enum Kind {
-    /// A replayed trajectory reaches `hazard` at time `t` in `state`.
-    Hazard {
-        hazard: Hazard,
-        t: f64,
-        state: Vec<f64>,
-    },
-    /// No hazard within the horizon; the closest approach of the search.
-    SetExit {
-        closest_hazard: Hazard,
-        closest_margin_m: f64,
-        closest_t: f64,
-    },
-    /// Not searched.
-    Unknown { reason: String },
-}
-
-/// A run of the search: its inputs and trajectory.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Witness {
-    pub scenario: String,
-    pub inputs: Vec<Segment>,
-    pub trajectory: Trajectory,
-}
-
-/// The consequence of one UNSAFE (the `consequence` of its results record).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Consequence {
-    #[serde(flatten)]
-    pub kind: Kind,
-    pub horizon_s: f64,
-    /// Sequences run.
-    pub searched: usize,
-    pub seconds: f64,
-    /// The hazard's run, or the closest approach of a set exit.
-    pub witness: Option<Witness>,
-}
-
-impl Consequence {
-    /// Short form, for the verdict column: `hazard: collision margin at 7.2 s`.
-    pub fn label(&self) -> String {
-        match &self.kind {
-            Kind::Hazard { hazard, t, .. } => format!("hazard: {} at {t:.1} s", hazard.label()),
-            Kind::SetExit { .. } => "set exit".into(),
-            Kind::Unknown { .. } => "consequence unknown".into(),
-        }
-    }
-
-    /// One sentence for a person.
-    pub fn describe(&self) -> String {
-        let scenario = self
-            .witness
-            .as_ref()
-            .map(|w| w.scenario.as_str())
-            .unwrap_or("");
-        match &self.kind {
-            Kind::Hazard { hazard, t, state } => {
-                let at = match hazard {
-                    Hazard::CollisionMargin => format!("h = {:.1} m", state[2]),
-                    Hazard::Headway => format!("h = {:.1} m at v = {:.1} m/s", state[2], state[0]),
-                    Hazard::Speeding => format!("v = {:.1} m/s", state[0]),
-                };
-                format!(
-                    "{} broken at t = {t:.1} s, {at}, {scenario}",
-                    hazard.label()
-                )
-            }
-            Kind::SetExit {
-                closest_hazard,
-                closest_margin_m,
-                closest_t,
-            } => format!(
-                "no hazard within {:.0} s under {} admissible lead and disturbance sequences: the controller \
-                 leaves the certified set, which may be conservative there (closest: {} margin {closest_margin_m:.1} m \
-                 at t = {closest_t:.1} s, {scenario})",
-                self.horizon_s,
-                self.searched,
-                closest_hazard.label()
-            ),
-            Kind::Unknown { reason } => format!("consequence not searched: {reason}"),
         }
     }
 }

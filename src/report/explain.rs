@@ -13,9 +13,9 @@
 
 use crate::check::replay::{judge, Judgement, Replay, Stop};
 use crate::geometry::admissible::Admissible;
+use crate::report::replayable::Replayable;
 use crate::report::trajectory::{ending, Trajectory};
 use crate::results::{describe, Record, Results};
-use crate::run::plan::Planned;
 use portcheck_results::verdict::{Counterexample, Violated};
 use std::fmt::Write;
 use std::time::Duration;
@@ -90,7 +90,7 @@ impl Again {
 
 /// Replay `cx` natively on the planned job's controller (a run-time error
 /// with the sanitizing build, anything else with the plain one).
-pub fn replay(job: &Planned, cx: &Counterexample, tol: f64) -> Again {
+pub fn replay(job: &Replayable, cx: &Counterexample, tol: f64) -> Again {
     let n = job.model.n;
     if cx.state.len() != n {
         return Again::Failed(format!(
@@ -105,7 +105,7 @@ pub fn replay(job: &Planned, cx: &Counterexample, tol: f64) -> Again {
     } else {
         "explain"
     });
-    let Some(unit) = job.subject.c_unit() else {
+    let Some(unit) = job.c_unit() else {
         return Again::Failed(NO_C_REPLAY.into());
     };
     let r = match Replay::build(unit, n, &dir, checked) {
@@ -116,10 +116,10 @@ pub fn replay(job: &Planned, cx: &Counterexample, tol: f64) -> Again {
         Err(e) => Again::Failed(e.to_string()),
         Ok(b) => match (b.commands.first(), b.stop) {
             (Some(&command), _) => {
-                let adm = Admissible::new(&job.model, &job.set.a, &job.set.b);
+                let adm = Admissible::new(job.model, &job.set.a, &job.set.b);
                 Again::Command {
                     command,
-                    judgement: judge(&job.model, &adm, &cx.state, command, tol),
+                    judgement: judge(job.model, &adm, &cx.state, command, tol),
                 }
             }
             (None, Stop::Crashed { message, .. }) => Again::Crashed(message),
@@ -154,7 +154,7 @@ fn table(s: &mut String, tr: &Trajectory) {
 }
 
 /// The text `explain` prints: the record, and the replay if there was one.
-pub fn render(r: &Record, state_names: &[String], again: Option<(&Again, &Planned)>) -> String {
+pub fn render(r: &Record, state_names: &[String], again: Option<(&Again, &Replayable)>) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "job:        {}", r.id());
     let _ = writeln!(
@@ -245,9 +245,9 @@ pub fn render(r: &Record, state_names: &[String], again: Option<(&Again, &Planne
             );
             if r.consequence.is_none() && command.is_finite() {
                 match crate::report::trajectory::run(
-                    &job.model,
-                    &job.set,
-                    job.code(),
+                    job.model,
+                    job.set,
+                    job.code,
                     cx,
                     5,
                     &job.work_dir.join("explain"),

@@ -724,7 +724,7 @@ pub fn default_cycles(m: &Model) -> usize {
 /// loaded or replayed is a note in the report, not an error.
 pub fn prepare<'a>(
     results: &'a Results,
-    planned: &[crate::run::plan::Planned],
+    planned: &[crate::report::replayable::Replayable],
     cycles: Option<usize>,
 ) -> Input<'a> {
     let mut sets: Vec<SetView> = Vec::new();
@@ -772,7 +772,7 @@ pub fn prepare<'a>(
             p.controller == j.controller
                 && p.vhc.name == j.vhc
                 && p.vhc.class == j.class
-                && p.params == j.params
+                && *p.params == j.params
         }) else {
             notes[i].push(
                 "no time series: the controller crate of this job was not found (run `cargo portcheck report` in it, \
@@ -787,9 +787,9 @@ pub fn prepare<'a>(
         }
         let n = cycles.unwrap_or_else(|| default_cycles(&p.model));
         match crate::report::trajectory::run(
-            &p.model,
-            &p.set,
-            p.code(),
+            p.model,
+            p.set,
+            p.code,
             cx,
             n,
             &p.work_dir.join(format!("report-{i}")),

@@ -6,6 +6,7 @@
 //! Everything that can be wrong with the input is found in [`plan`], before
 //! the first check starts (exit 1, DESIGN.md section 4).
 
+use crate::check::contract::Contract;
 use crate::config::model::Model;
 use crate::config::vhc::{self, ObjectClass, Vhc};
 use crate::controller::metadata::Controller;
@@ -14,7 +15,6 @@ use crate::controller::{CUnit, Params};
 use crate::results::Record;
 use crate::rust::driver::Driver;
 use crate::safeset::{self, SafeSet};
-use crate::supervisor::Contract;
 use portcheck_results::verdict::Verdict;
 use rayon::prelude::*;
 use std::io::Write;

@@ -1,7 +1,7 @@
 //! `cargo portcheck explain`: one job's counterexample, replayed natively again.
 
 use super::super::args::{ExplainArgs, Global};
-use super::super::output::{print_out, results_file};
+use super::super::output::{print_out, replayable, results_file};
 use crate::controller::metadata;
 use crate::results::Results;
 use crate::run::plan::{self, Filter};
@@ -55,7 +55,8 @@ pub fn run(g: &Global, a: ExplainArgs) -> Result<i32> {
     let tol = job
         .and_then(|j| j.tolerance)
         .unwrap_or(crate::run::engine::DEFAULT_TOL);
-    let again = job.map(|j| (explain::replay(j, cx, tol), j));
+    let job = job.map(replayable);
+    let again = job.as_ref().map(|j| (explain::replay(j, cx, tol), j));
     print_out(&explain::render(
         r,
         &state_names,

@@ -49,7 +49,11 @@ pub fn run(g: &Global, a: ReportArgs) -> Result<i32> {
             vec![]
         }
     };
-    let input = crate::report::html::prepare(&results, &planned, a.cycles);
+    let replayable: Vec<_> = planned
+        .iter()
+        .map(super::super::output::replayable)
+        .collect();
+    let input = crate::report::html::prepare(&results, &replayable, a.cycles);
     let html = crate::report::html::render(&input)?;
     if let Some(dir) = a.output.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
