@@ -10,6 +10,7 @@
 //! [`report`]. [`gate`] is the build-script front end, [`cli`] the command
 //! line.
 
+pub mod atomic_file;
 pub mod cbmc;
 pub mod check;
 pub mod cli;

@@ -34,6 +34,7 @@
 //! as failures, so they are allowed here.
 
 use super::goto::GotoTools;
+use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -119,7 +120,7 @@ pub fn fix(name: &str) -> String {
 }
 
 /// A function referenced without a body, and where.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Call {
     pub name: String,
     pub file: String,
@@ -144,7 +145,7 @@ fn goto_object(goto: &GotoTools, file: &Path, objects: &Path) -> Result<PathBuf,
         return Ok(obj);
     }
     std::fs::create_dir_all(objects).map_err(|e| format!("{}: {e}", objects.display()))?;
-    let tmp = objects.join(format!("{name}.{}.tmp", std::process::id()));
+    let tmp = crate::atomic_file::temporary(&obj);
     let o = Command::new(&goto.goto_cc)
         .arg("-c")
         .arg(file)
@@ -156,7 +157,7 @@ fn goto_object(goto: &GotoTools, file: &Path, objects: &Path) -> Result<PathBuf,
         let _ = std::fs::remove_file(&tmp);
         return Err(goto_cc_failed(&o));
     }
-    std::fs::rename(&tmp, &obj).map_err(|e| format!("{}: {e}", obj.display()))?;
+    crate::atomic_file::commit(&tmp, &obj).map_err(|e| format!("{}: {e}", obj.display()))?;
     Ok(obj)
 }
 
@@ -174,19 +175,51 @@ fn goto_cc_failed(o: &std::process::Output) -> String {
     )
 }
 
-/// The body-less functions referenced by the functions of `files` (each
-/// compiled to a goto object cached under `objects`, linked into `out` with
-/// goto-cc), each with its first reference.
-pub fn body_less(
+/// What the front end reads off the linked goto program of one unit.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Facts {
+    /// Functions referenced without a body ([`body_less`]).
+    pub body_less: Vec<Call>,
+    /// Statics with a `const` member ([`const_member_statics`]).
+    pub const_member_statics: Vec<Call>,
+}
+
+/// The [`Facts`] of the unit made of `files`: each file compiled to a goto
+/// object cached under `objects` (in parallel), the objects linked into
+/// `out`, and the two questions asked of it at once. The answer is cached
+/// under `objects` too, named by the SHA-256 of both tools' paths and the
+/// objects' names (which name their bytes): the other jobs of a controller
+/// on the same preprocessed text, and later runs, read it back instead of
+/// linking again.
+pub fn facts(
     goto: &GotoTools,
     files: &[PathBuf],
     objects: &Path,
     out: &Path,
-) -> Result<Vec<Call>, String> {
+) -> Result<Facts, String> {
+    use rayon::prelude::*;
+    use sha2::{Digest, Sha256};
     let objs = files
-        .iter()
+        .par_iter()
         .map(|f| goto_object(goto, f, objects))
         .collect::<Result<Vec<_>, _>>()?;
+    let mut h = Sha256::new();
+    for part in [&goto.goto_cc, &goto.goto_instrument] {
+        h.update(part.as_os_str().as_encoded_bytes());
+        h.update([0]);
+    }
+    for o in &objs {
+        h.update(o.as_os_str().as_encoded_bytes());
+        h.update([0]);
+    }
+    let key: String = h.finalize().iter().map(|b| format!("{b:02x}")).collect();
+    let cached = objects.join(format!("{key}.facts.json"));
+    if let Some(f) = std::fs::read(&cached)
+        .ok()
+        .and_then(|b| serde_json::from_slice::<Facts>(&b).ok())
+    {
+        return Ok(f);
+    }
     let o = Command::new(&goto.goto_cc)
         .args(&objs)
         .arg("-o")
@@ -196,6 +229,21 @@ pub fn body_less(
     if !o.status.success() {
         return Err(goto_cc_failed(&o));
     }
+    let (calls, statics) = rayon::join(|| body_less(goto, out), || const_member_statics(goto, out));
+    let facts = Facts {
+        body_less: calls?,
+        const_member_statics: statics?,
+    };
+    // A cache: a failed write costs the next job a link, nothing else.
+    if let Ok(json) = serde_json::to_vec(&facts) {
+        let _ = crate::atomic_file::write(&cached, &json);
+    }
+    Ok(facts)
+}
+
+/// The body-less functions referenced by the functions of the linked goto
+/// program `out`, each with its first reference.
+fn body_less(goto: &GotoTools, out: &Path) -> Result<Vec<Call>, String> {
     // The cheap list first (names only); the goto program as JSON (large for
     // generated supervisors) only to locate a refused function.
     let o = Command::new(&goto.goto_instrument)
@@ -324,8 +372,8 @@ fn code_symbols(v: &serde_json::Value, out: &mut Vec<String>) {
 /// `const` as a whole) whose type holds a `const` member: CBMC 6.6's
 /// `--nondet-static` leaves such an object at its initial value (measured),
 /// so its writable members would be checked on the first call only. Read
-/// from the symbol table of the goto binary `gb` that [`body_less`] wrote.
-pub fn const_member_statics(goto: &GotoTools, gb: &Path) -> Result<Vec<Call>, String> {
+/// from the symbol table of the linked goto binary `gb`.
+fn const_member_statics(goto: &GotoTools, gb: &Path) -> Result<Vec<Call>, String> {
     let o = Command::new(&goto.goto_instrument)
         .args(["--show-symbol-table", "--json-ui"])
         .arg(gb)

@@ -336,9 +336,10 @@ impl<'a> CellProof<'a> {
         let dir = job_dir(&opts.work_dir, job);
         std::fs::create_dir_all(dir.join("cells"))
             .map_err(|e| format!("{}: {e}", dir.display()))?;
-        let adapter = dir.join("adapter.c");
-        std::fs::write(&adapter, &job.unit.adapter)
-            .map_err(|e| format!("{}: {e}", adapter.display()))?;
+        // One directory for every job of the controller (its work directory
+        // is the parent of the jobs'): a unit compiles once.
+        let shared = opts.work_dir.parent().unwrap_or(&opts.work_dir);
+        let adapter = shared_adapter(&shared.join("adapters"), &job.unit.adapter)?;
         let replay = Replay::build(&job.unit, model.n, &dir.join("replay"), false)
             .map_err(|e| e.to_string())?;
         let hz = crate::check::replay::hazards(&job.unit, &dir.join("hazards"))
@@ -364,13 +365,7 @@ impl<'a> CellProof<'a> {
             &job.unit,
             &adapter,
             &dir.join("front"),
-            // One object cache for every job of the controller (its work
-            // directory is the parent of the jobs'): a unit compiles once.
-            &opts
-                .work_dir
-                .parent()
-                .unwrap_or(&opts.work_dir)
-                .join("goto-objects"),
+            &shared.join("goto-objects"),
             &goto,
         )?;
         let front_note = format!("c front: {:.3} s before CBMC", front.seconds);
@@ -563,4 +558,24 @@ enum CellRun {
     Admissible(String),
     /// CBMC ran out of time: smaller cells are easier (fewer rows cut them).
     TimedOut(String),
+}
+
+/// The adapter's text written once under `dir`, named by its SHA-256: the
+/// preprocessed adapter (whose line markers name this path) is then the same
+/// bytes for every job with this adapter, so their goto objects and front-end
+/// facts are shared ([`crate::cbmc::calls::facts`]).
+fn shared_adapter(dir: &Path, text: &str) -> Result<PathBuf, String> {
+    use sha2::{Digest, Sha256};
+    let name: String = Sha256::digest(text.as_bytes())
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    let path = dir.join(format!("{name}.c"));
+    if std::fs::read_to_string(&path).is_ok_and(|t| t == text) {
+        return Ok(path);
+    }
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    crate::atomic_file::write(&path, text.as_bytes())
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok(path)
 }

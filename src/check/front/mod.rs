@@ -56,6 +56,7 @@ pub use scan::{pragma_allowed, scan, Finding, ATTRIBUTES, BUILTINS};
 pub use crate::cbmc::goto::GotoTools;
 use crate::controller::reserved::{reserved_define, HARNESS_NONDET};
 use crate::controller::CUnit;
+use rayon::prelude::*;
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -227,48 +228,55 @@ impl Front {
             all.push((src.clone(), out));
         }
         let adapter_name = adapter_c.to_string_lossy().into_owned();
-        for (src, out) in &all {
-            let text = front.preprocess(src, out, &[])?;
-            let toks = tokens(&text);
-            findings.extend(scan(&toks, Some(adapter_name.as_str())));
-            for level in ["-O0", "-Os"] {
-                let other = front.preprocess(src, &out.with_extension(&level[1..]), &[level])?;
-                if let Some(f) = first_difference(&toks, &tokens(&other), level) {
-                    findings.push(f);
+        // Each file at the three optimisation levels, files and levels in parallel.
+        let per_file = all
+            .par_iter()
+            .map(|(src, out)| -> Result<Vec<Finding>, String> {
+                let others = |level: &str| -> Result<Vec<Token>, String> {
+                    let alt = out.with_extension(&level[1..]);
+                    let text = front.preprocess(src, &alt, &[level]);
+                    let _ = std::fs::remove_file(&alt);
+                    Ok(tokens(&text?))
+                };
+                let (reference, (o0, os)) = rayon::join(
+                    || front.preprocess(src, out, &[]),
+                    || rayon::join(|| others("-O0"), || others("-Os")),
+                );
+                let toks = tokens(&reference?);
+                let mut found = scan(&toks, Some(adapter_name.as_str()));
+                for (level, other) in [("-O0", o0?), ("-Os", os?)] {
+                    found.extend(first_difference(&toks, &other, level));
                 }
-                let _ = std::fs::remove_file(out.with_extension(&level[1..]));
-            }
-        }
+                Ok(found)
+            })
+            .collect::<Result<Vec<_>, String>>()?;
+        findings.extend(per_file.into_iter().flatten());
         findings.dedup();
         if !findings.is_empty() {
             return Err(refusal(&findings));
         }
         let files: Vec<PathBuf> = all.iter().map(|(_, o)| o.clone()).collect();
         let gb = dir.join("unit.gb");
-        let calls = crate::cbmc::calls::body_less(goto, &files, objects, &gb);
-        let statics = calls
-            .is_ok()
-            .then(|| crate::cbmc::calls::const_member_statics(goto, &gb));
+        let facts = crate::cbmc::calls::facts(goto, &files, objects, &gb);
         let _ = std::fs::remove_file(&gb);
-        let calls = calls?;
-        if let Some(statics) = statics {
-            let statics = statics?;
-            if !statics.is_empty() {
-                let f: Vec<Finding> = statics
-                    .iter()
-                    .map(|s| Finding {
-                        what: format!("the static `{}`, a struct with a const member", s.name),
-                        file: s.file.clone(),
-                        line: s.line,
-                        fix: "CBMC's --nondet-static leaves an object with a const member at its initial \
-                              value, so its other members would be checked on the first call only; make the \
-                              whole object const or move the const members out"
-                            .into(),
-                    })
-                    .collect();
-                return Err(refusal(&f));
-            }
+        let facts = facts?;
+        if !facts.const_member_statics.is_empty() {
+            let f: Vec<Finding> = facts
+                .const_member_statics
+                .iter()
+                .map(|s| Finding {
+                    what: format!("the static `{}`, a struct with a const member", s.name),
+                    file: s.file.clone(),
+                    line: s.line,
+                    fix: "CBMC's --nondet-static leaves an object with a const member at its initial \
+                          value, so its other members would be checked on the first call only; make the \
+                          whole object const or move the const members out"
+                        .into(),
+                })
+                .collect();
+            return Err(refusal(&f));
         }
+        let calls = facts.body_less;
         let refused: Vec<Finding> = calls
             .iter()
             .filter(|c| !crate::cbmc::calls::allowed(&c.name))
