@@ -12,6 +12,10 @@
 //! proof times, per SAT solver (MiniSat built into CBMC, and external
 //! CaDiCaL when `cadical` is on PATH).
 //!
+//! `cargo xtask bench fidelity [FILE..] [--samples N] [--seed S]
+//! [--write-docs]`: how close each safe set is to the physical need
+//! ([`fidelity`]).
+//!
 //! `cargo xtask bench load [--jobs N] [--entry E] [-j P]`: many jobs through
 //! the release binary and the real CBMC, with the resources they take.
 //!
@@ -34,10 +38,23 @@ use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
+mod fidelity;
+
 #[derive(clap::Args)]
 pub struct Args {
-    /// What to measure: `check` (C checker: counterexample and proof times) or `load`.
+    /// What to measure: `check` (C checker: counterexample and proof times), `fidelity` or `load`.
     what: String,
+    /// `fidelity`: the safe-set files to measure (default: vhc/*.safeset.json).
+    files: Vec<std::path::PathBuf>,
+    /// `fidelity`: Monte Carlo samples per set (uniform over the ODD's box).
+    #[arg(long, default_value_t = 1_000_000)]
+    samples: usize,
+    /// `fidelity`: seed of the samples.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// `fidelity`: also write the tables into docs/benchmarks.md.
+    #[arg(long)]
+    write_docs: bool,
     /// `check`: runs per case; the table shows the median wall time.
     #[arg(long, default_value_t = 3)]
     runs: usize,
@@ -154,11 +171,23 @@ fn children_usage() -> (f64, u64) {
 }
 
 pub fn run(a: Args) -> Result<()> {
+    if a.what != "fidelity" && !a.files.is_empty() {
+        bail!(
+            "only `cargo xtask bench fidelity` takes files; drop them from `cargo xtask bench {}`",
+            a.what
+        );
+    }
     match a.what.as_str() {
         "load" => load(a),
         "check" => check_bench(a),
+        "fidelity" => fidelity::run(fidelity::Options {
+            files: a.files,
+            samples: a.samples,
+            seed: a.seed,
+            write_docs: a.write_docs,
+        }),
         other => bail!(
-            "unknown benchmark {other:?}; the ones there are: `cargo xtask bench check`, `cargo xtask bench load`"
+            "unknown benchmark {other:?}; the ones there are: `cargo xtask bench check`, `cargo xtask bench fidelity`, `cargo xtask bench load`"
         ),
     }
 }

@@ -30,7 +30,7 @@ enum Cmd {
     BenchBnb(bnb_bench::Args),
     /// The case study: check every example controller on every VHC with a safe set (paper Table II).
     Demo,
-    /// Benchmarks that print a table: `check` (C checker: counterexample and proof times), `load` (many generated VHC jobs: memory and CPU use).
+    /// Benchmarks that print a table: `check` (C checker: counterexample and proof times), `fidelity` (safe sets against the physical need), `load` (many generated VHC jobs: memory and CPU use).
     Bench(bench::Args),
     /// Splice the rows the fault/bad-input tests observed into docs/failure-modes.md (or check it).
     FailureModes(failure_modes::Args),
