@@ -95,7 +95,13 @@ impl Table {
     }
 
     fn markdown(&self) -> String {
-        let mut out = format!("| {} |\n", self.header.join(" | "));
+        let cells = |r: &[String]| {
+            r.iter()
+                .map(|c| c.replace('|', "\\|"))
+                .collect::<Vec<_>>()
+                .join(" | ")
+        };
+        let mut out = format!("| {} |\n", cells(&self.header));
         out += &format!(
             "|{}\n",
             self.header
@@ -105,7 +111,7 @@ impl Table {
                 .collect::<String>()
         );
         for r in &self.rows {
-            out += &format!("| {} |\n", r.join(" | "));
+            out += &format!("| {} |\n", cells(r));
         }
         out
     }

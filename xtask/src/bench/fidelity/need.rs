@@ -316,7 +316,9 @@ mod tests {
         close(b.unwrap().need, 5.0 + 16.66);
     }
 
-    /// A lead at its floor keeps moving: it travels v_T t_stop while the ego stops.
+    /// A lead at its floor keeps moving: the gap is smallest when the ego
+    /// has slowed to the lead's 0.5 m/s (d = -(v - v_T)^2 / (2 * 4)), not
+    /// when it stops.
     #[test]
     fn lead_at_its_floor_keeps_moving() {
         let p = Physics {
@@ -327,7 +329,7 @@ mod tests {
             p.braking(20.0, 0.5, &[], Lead::Brake, Instants::Every)
                 .unwrap()
                 .need,
-            55.0 - 0.5 * 5.0,
+            5.0 + 19.5 * 19.5 / 8.0,
         );
     }
 
