@@ -251,3 +251,65 @@ impl Set {
             .min_by(f64::total_cmp)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    fn params(k: usize) -> Value {
+        json!({ "t_s": 0.2, "k": k, "c1": 1.0, "c2": 0.1, "a_min": -4.0, "a_max": 2.0,
+            "w_min": 0.0, "w_max": 0.0, "a_T_min": -1.0, "a_T_max": 0.5, "h_min": 5.0,
+            "h_max": 100.0, "t_hmin": 0.9, "v_min": 0.0, "v_max": 40.0, "v_T_min": 0.0,
+            "v_T_max": 36.0 })
+    }
+
+    fn write(name: &str, j: &Value) -> std::path::PathBuf {
+        let p = std::env::temp_dir().join(format!("fidelity-{}-{name}", std::process::id()));
+        std::fs::write(&p, j.to_string()).unwrap();
+        p
+    }
+
+    /// Schema 2: the union of two pieces, h >= v + 10 and h >= 2 v + 5;
+    /// the smallest gap is the least over the pieces.
+    #[test]
+    fn schema_2_is_the_union_of_its_pieces() {
+        let j = json!({ "schema": "portcheck.safeset/2", "vhc": "t", "class": "car",
+            "profile": "physical", "v_reacq": 31.0, "state": ["v", "v_T", "h"], "params": params(0),
+            "pieces": [
+                { "A": [[1.0, 0.0, -1.0], [0.0, 0.0, 1.0]], "b": [-10.0, 100.0] },
+                { "A": [[2.0, 0.0, -1.0], [0.0, 0.0, 1.0]], "b": [-5.0, 100.0] } ] });
+        let s = read(&write("union.json", &j)).unwrap();
+        assert_eq!((s.pieces.len(), s.rows(), s.v_reacq), (2, 4, Some(31.0)));
+        assert!((s.min_gap(10.0, 0.0, Buffer::Free).unwrap() - 20.0).abs() < 1e-6);
+        assert!((s.min_gap(2.0, 0.0, Buffer::Free).unwrap() - 9.0).abs() < 1e-6);
+        assert_eq!(s.min_gap(95.0, 0.0, Buffer::Free), None);
+        assert!(s.contains(&[2.0, 0.0, 10.0]) && !s.contains(&[2.0, 0.0, 8.0]));
+    }
+
+    /// Schema 1 with one buffered command: h >= 30 + 5 a_1, h >= 5.
+    #[test]
+    fn schema_1_gap_over_the_buffer_and_at_a_fixed_buffer() {
+        let j = json!({ "schema": "portcheck.safeset/1", "vhc": "t", "class": "car",
+            "state": ["v", "v_T", "h", "a_1"], "params": params(1),
+            "A": [[0.0, 0.0, -1.0, 5.0], [0.0, 0.0, -1.0, 0.0], [0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 0.0, -1.0]],
+            "b": [-30.0, -5.0, 2.0, 4.0] });
+        let s = read(&write("one.json", &j)).unwrap();
+        assert_eq!(s.profile, "paper");
+        assert!((s.min_gap(10.0, 5.0, Buffer::Free).unwrap() - 10.0).abs() < 1e-6);
+        assert_eq!(s.min_gap(10.0, 5.0, Buffer::All(0.0)), Some(30.0));
+        assert_eq!(s.min_gap(10.0, 5.0, Buffer::All(2.0)), Some(40.0));
+        assert_eq!(s.min_gap(10.0, 5.0, Buffer::All(2.5)), None);
+    }
+
+    /// A missing model value is named, with the fix.
+    #[test]
+    fn missing_parameter_is_named() {
+        let mut p = params(0);
+        p.as_object_mut().unwrap().remove("c1");
+        let j = json!({ "schema": "portcheck.safeset/1", "vhc": "t", "class": "car",
+            "state": ["v", "v_T", "h"], "params": p, "A": [[0.0, 0.0, 1.0]], "b": [1.0] });
+        let e = read(&write("noc1.json", &j)).err().unwrap().to_string();
+        assert!(e.contains("`params.c1` is missing"), "{e}");
+    }
+}
