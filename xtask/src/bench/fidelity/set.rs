@@ -105,8 +105,12 @@ fn physics(params: &Value, path: &Path) -> Result<Physics> {
 pub fn read(path: &Path) -> Result<Set> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let j: Value =
-        serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
+    let j: Value = serde_json::from_str(&text).with_context(|| {
+        format!(
+            "{}: not JSON; pass safe-set files (vhc/*.safeset.json)",
+            path.display()
+        )
+    })?;
     let text_field = |k: &str| {
         j[k].as_str()
             .map(str::to_string)
