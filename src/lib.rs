@@ -19,6 +19,7 @@ pub mod consequence;
 pub mod controller;
 pub mod gate;
 pub mod geometry;
+pub mod goto;
 pub mod network;
 pub mod process;
 pub mod report;

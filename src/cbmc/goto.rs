@@ -1,6 +1,7 @@
 //! `goto-cc` and `goto-instrument`, CBMC's compiler and program tool: the
 //! front end links the preprocessed units with them to list the functions
-//! the controller calls without a body ([`super::calls`]).
+//! the controller calls without a body ([`super::calls`]); the goto
+//! evaluator ([`crate::goto`]) reads the linked program's listings.
 
 use std::path::{Path, PathBuf};
 
@@ -40,5 +41,35 @@ impl GotoTools {
                 crate::cbmc::INSTALL_HINT
             )),
         }
+    }
+}
+
+/// What `goto-instrument --json-ui` prints of a goto binary.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Listing {
+    Functions,
+    SymbolTable,
+}
+
+impl GotoTools {
+    /// The JSON listing of the goto binary `gb`.
+    pub fn listing(&self, gb: &Path, what: Listing) -> Result<Vec<u8>, String> {
+        let flag = match what {
+            Listing::Functions => "--show-goto-functions",
+            Listing::SymbolTable => "--show-symbol-table",
+        };
+        let o = std::process::Command::new(&self.goto_instrument)
+            .args([flag, "--json-ui"])
+            .arg(gb)
+            .output()
+            .map_err(|e| format!("cannot run {}: {e}", self.goto_instrument.display()))?;
+        if !o.status.success() {
+            return Err(format!(
+                "goto-instrument {flag} failed on {} ({})",
+                gb.display(),
+                o.status
+            ));
+        }
+        Ok(o.stdout)
     }
 }

@@ -17,7 +17,7 @@ mod locate;
 mod parse;
 pub mod preprocessed;
 mod run;
-mod statics;
+pub mod statics;
 
 pub use locate::{parse_version, Cbmc, CbmcError, INSTALL_HINT, MIN_VERSION};
 pub use parse::{

@@ -76,7 +76,7 @@ impl Cbmc {
 
 /// A `const` object, or an array of `const` elements (C arrays carry the
 /// qualifier on their element type).
-fn is_const(ty: &serde_json::Value) -> bool {
+pub fn is_const(ty: &serde_json::Value) -> bool {
     let mut t = ty;
     while t["id"] == "array" {
         t = &t["sub"][0];

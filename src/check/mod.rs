@@ -334,45 +334,7 @@ impl<'a> CellProof<'a> {
             return Err("the safe set has no checked certificate".into());
         }
         let dir = job_dir(&opts.work_dir, job);
-        std::fs::create_dir_all(dir.join("cells"))
-            .map_err(|e| format!("{}: {e}", dir.display()))?;
-        let adapter = dir.join("adapter.c");
-        std::fs::write(&adapter, &job.unit.adapter)
-            .map_err(|e| format!("{}: {e}", adapter.display()))?;
-        let replay = Replay::build(&job.unit, model.n, &dir.join("replay"), false)
-            .map_err(|e| e.to_string())?;
-        let hz = crate::check::replay::hazards(&job.unit, &dir.join("hazards"))
-            .map_err(|e| e.to_string())?;
-        if !hz.weak.is_empty() {
-            return Err(format!(
-                "{} defined weak and again among the sources: the linker takes the strong definition, CBMC the \
-                 weak one, so CBMC would check another program than the one that runs; give each function one \
-                 definition in the sources portcheck checks",
-                hz.weak.join(", ")
-            ));
-        }
-        if let Some(f) = hz.inline_asm.first() {
-            return Err(format!(
-                "{} contains inline assembly, which CBMC does not execute (an asm statement's outputs keep their \
-                 old values), so CBMC would check another program than the one that runs; write it in C",
-                f.display()
-            ));
-        }
-        // CBMC reads the natively preprocessed units, refused constructs end here.
-        let goto = front::GotoTools::locate(&opts.cbmc.path)?;
-        let front = front::Front::prepare(
-            &job.unit,
-            &adapter,
-            &dir.join("front"),
-            // One object cache for every job of the controller (its work
-            // directory is the parent of the jobs'): a unit compiles once.
-            &opts
-                .work_dir
-                .parent()
-                .unwrap_or(&opts.work_dir)
-                .join("goto-objects"),
-            &goto,
-        )?;
+        let (front, replay) = prepare(job, opts, &dir)?;
         let front_note = format!("c front: {:.3} s before CBMC", front.seconds);
         let geo = Geometry::new(model, set);
         let split_dims = if job.unit.reads_previous {
@@ -552,6 +514,62 @@ impl<'a> CellProof<'a> {
             )),
         }
     }
+}
+
+/// The job's directory under the work directory (unique per run).
+pub fn new_job_dir(opts: &CheckOptions, job: &Job) -> PathBuf {
+    job_dir(&opts.work_dir, job)
+}
+
+/// The checked program of a job: the native replay build and the front end
+/// (the preprocessed files CBMC reads and their goto binary) in `dir`; `Err`
+/// is the reason the job is INCONCLUSIVE (a construct CBMC would not check as
+/// the build runs it).
+pub fn prepare(
+    job: &Job,
+    opts: &CheckOptions,
+    dir: &Path,
+) -> Result<(front::Front, Replay), String> {
+    let model = &job.model;
+    std::fs::create_dir_all(dir.join("cells")).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let adapter = dir.join("adapter.c");
+    std::fs::write(&adapter, &job.unit.adapter)
+        .map_err(|e| format!("{}: {e}", adapter.display()))?;
+    let replay =
+        Replay::build(&job.unit, model.n, &dir.join("replay"), false).map_err(|e| e.to_string())?;
+    let hz = crate::check::replay::hazards(&job.unit, &dir.join("hazards"))
+        .map_err(|e| e.to_string())?;
+    if !hz.weak.is_empty() {
+        return Err(format!(
+            "{} defined weak and again among the sources: the linker takes the strong definition, CBMC the \
+             weak one, so CBMC would check another program than the one that runs; give each function one \
+             definition in the sources portcheck checks",
+            hz.weak.join(", ")
+        ));
+    }
+    if let Some(f) = hz.inline_asm.first() {
+        return Err(format!(
+            "{} contains inline assembly, which CBMC does not execute (an asm statement's outputs keep their \
+             old values), so CBMC would check another program than the one that runs; write it in C",
+            f.display()
+        ));
+    }
+    // CBMC reads the natively preprocessed units, refused constructs end here.
+    let goto = front::GotoTools::locate(&opts.cbmc.path)?;
+    let front = front::Front::prepare(
+        &job.unit,
+        &adapter,
+        &dir.join("front"),
+        // One object cache for every job of the controller (its work
+        // directory is the parent of the jobs'): a unit compiles once.
+        &opts
+            .work_dir
+            .parent()
+            .unwrap_or(&opts.work_dir)
+            .join("goto-objects"),
+        &goto,
+    )?;
+    Ok((front, replay))
 }
 
 /// The result of one CBMC run on a cell.

@@ -4,7 +4,7 @@
 //! ([`crate::gate`]) both run jobs on it, so they give the same verdicts.
 
 use crate::cbmc::{Cbmc, CbmcError};
-use crate::check::{self, CheckOptions, Job};
+use crate::check::{CheckOptions, Job};
 use crate::run::cache::RunKey;
 use crate::run::plan::{Engine, Outcome, Planned, Subject};
 use std::path::PathBuf;
@@ -108,7 +108,7 @@ impl Engine for Checker {
             params: job.params.clone(),
             supervisor: supervisor.clone(),
         };
-        let r = check::check(&j, &opts, progress);
+        let r = crate::goto::check(&j, &opts, progress);
         Outcome {
             consequence: None,
             verdict: r.verdict,

@@ -57,12 +57,12 @@ use crate::check::replay::{judge, Judgement};
 use crate::check::JobResult;
 use crate::config::model::Model;
 use crate::controller::Params;
-use crate::rust::driver::{Client, Driver, Enclosure, Point};
+use crate::rust::driver::{Driver, Enclosure, Point};
+use crate::rust::evaluator::{DriverEvaluator, Evaluator, Provable};
 use crate::safeset::SafeSet;
 use portcheck_float::Interval;
 use portcheck_results::verdict::{Counterexample, Verdict, Violated};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 /// The reason given for an entry point that only the falsification can run on.
@@ -129,15 +129,16 @@ struct Stats {
     proved_affine: AtomicUsize,
 }
 
-/// The branch and bound of one Rust job over boxes of the safe set.
+/// The branch and bound of one job over boxes of the safe set.
 struct BranchAndBound<'a> {
-    job: &'a BnbJob,
+    eval: &'a dyn Evaluator,
+    model: &'a Model,
+    set: &'a SafeSet,
     opts: &'a BnbOptions,
     geo: Geometry<'a>,
     scale: Vec<f64>,
     /// Coordinates the controller reads: `(v, v_T, h)` and its previous commands.
     split_dims: Vec<usize>,
-    clients: Mutex<Vec<Client>>,
     stop: AtomicBool,
     stats: Stats,
     progress: &'a (dyn Fn(&str) + Sync),
@@ -145,6 +146,19 @@ struct BranchAndBound<'a> {
 
 /// Check one job: falsification, then (generic entry points) the proof.
 pub fn check(job: &BnbJob, opts: &BnbOptions, progress: &(dyn Fn(&str) + Sync)) -> JobResult {
+    let eval = DriverEvaluator::new(&job.driver, &job.params, opts.timeout);
+    prove(&eval, &job.model, &job.set, opts, progress)
+}
+
+/// The branch and bound of any [`Evaluator`] on `set` (falsification, then
+/// the proof where the evaluator is [`Provable::Yes`]).
+pub fn prove(
+    eval: &dyn Evaluator,
+    model: &Model,
+    set: &SafeSet,
+    opts: &BnbOptions,
+    progress: &(dyn Fn(&str) + Sync),
+) -> JobResult {
     let t0 = Instant::now();
     let result = |verdict: Verdict, e: Option<&BranchAndBound>| {
         let mut notes = Vec::new();
@@ -181,16 +195,17 @@ pub fn check(job: &BnbJob, opts: &BnbOptions, progress: &(dyn Fn(&str) + Sync)) 
             notes,
         }
     };
-    if let Err(reason) = validate(job) {
+    if let Err(reason) = validate(eval, model, set) {
         return result(Verdict::Inconclusive { reason }, None);
     }
     let e = BranchAndBound {
-        job,
+        eval,
+        model,
+        set,
         opts,
-        geo: Geometry::new(&job.model, &job.set),
-        scale: job.model.scale(),
-        split_dims: (0..3 + job.driver.previous).collect(),
-        clients: Mutex::new(Vec::new()),
+        geo: Geometry::new(model, set),
+        scale: model.scale(),
+        split_dims: (0..3 + eval.previous()).collect(),
         stop: AtomicBool::new(false),
         stats: Stats::default(),
         progress,
@@ -199,8 +214,7 @@ pub fn check(job: &BnbJob, opts: &BnbOptions, progress: &(dyn Fn(&str) + Sync)) 
     result(verdict, Some(&e))
 }
 
-fn validate(job: &BnbJob) -> Result<(), String> {
-    let (m, s) = (&job.model, &job.set);
+fn validate(eval: &dyn Evaluator, m: &Model, s: &SafeSet) -> Result<(), String> {
     if s.dim() != m.n {
         return Err(format!(
             "the safe set has {} coordinates, the model of {} has {} (delay k = {})",
@@ -219,52 +233,41 @@ fn validate(job: &BnbJob) -> Result<(), String> {
     if !s.certificate.checked {
         return Err("the safe set has no checked certificate".into());
     }
-    if job.driver.previous > m.vhc.k {
+    if eval.previous() > m.vhc.k {
         return Err(format!(
             "`{}` reads a_1..a_{}, but {} has a delay of {} cycle(s)",
-            job.driver.function, job.driver.previous, m.vhc.name, m.vhc.k
+            eval.function(),
+            eval.previous(),
+            m.vhc.name,
+            m.vhc.k
         ));
     }
     Ok(())
 }
 
 impl BranchAndBound<'_> {
-    fn client<R>(&self, f: impl FnOnce(&mut Client) -> Result<R, String>) -> Result<R, String> {
-        let c = self.clients.lock().unwrap().pop();
-        let mut c = match c {
-            Some(c) => c,
-            None => Client::spawn(&self.job.driver, &self.job.params, self.opts.timeout)?,
-        };
-        let r = f(&mut c);
-        // A client whose request failed may be dead or hung: drop it.
-        if r.is_ok() {
-            self.clients.lock().unwrap().push(c);
-        }
-        r
-    }
-
     fn command(&self, z: &[f64]) -> Result<Point, String> {
         self.stats.evaluations.fetch_add(1, Ordering::Relaxed);
-        self.client(|c| c.command(z))
+        self.eval.command(z)
     }
 
     fn run(&self) -> Verdict {
         if let Some(v) = self.falsify() {
             return v;
         }
-        if !self.job.driver.generic {
-            return Verdict::Inconclusive {
-                reason: format!(
-                    "{NO_PROOF_BACKEND} (`{}` is not generic over the float type; falsification on {} states of S \
-                     found no counterexample)",
-                    self.job.driver.function, self.opts.falsify_samples
-                ),
-            };
-        }
-        if let Some(reason) = &self.job.driver.refused {
-            return Verdict::Inconclusive {
-                reason: reason.clone(),
-            };
+        match self.eval.provable() {
+            Provable::Yes => {}
+            Provable::NotGeneric => {
+                return Verdict::Inconclusive {
+                    reason: format!(
+                        "{NO_PROOF_BACKEND} (`{}` is not generic over the float type; falsification on {} states of \
+                         S found no counterexample)",
+                        self.eval.function(),
+                        self.opts.falsify_samples
+                    ),
+                }
+            }
+            Provable::Refused(reason) => return Verdict::Inconclusive { reason },
         }
         let pool = match rayon::ThreadPoolBuilder::new()
             .num_threads(self.opts.threads.max(1))
@@ -293,9 +296,9 @@ impl BranchAndBound<'_> {
         if self.opts.falsify_samples == 0 {
             return None;
         }
-        let set = &self.job.set;
+        let set = self.set;
         let states = crate::check::falsify::samples(
-            &self.job.model,
+            self.model,
             &set.a,
             &set.b,
             self.opts.falsify_samples,
@@ -323,17 +326,15 @@ impl BranchAndBound<'_> {
     /// (code that depends on `T` beyond `Float`) or `portcheck_float` has a
     /// defect. Either way no proof: INCONCLUSIVE.
     fn cross_check(&self, z: &[f64], cmd: f64) -> CellVerdict {
-        if !self.job.driver.generic {
+        if self.eval.provable() == Provable::NotGeneric {
             return CellVerdict::Proved;
         }
         for affine in [false, true] {
-            let e = self.client(|c| {
-                if affine {
-                    c.affine(z, z, false)
-                } else {
-                    c.enclosure(z, z, false)
-                }
-            });
+            let e = if affine {
+                self.eval.affine(z, z, false)
+            } else {
+                self.eval.enclosure(z, z, false)
+            };
             let band = match e {
                 Ok(Enclosure::Within { lo, hi, .. }) if lo <= hi => Interval::new(lo, hi),
                 Ok(Enclosure::Linear { l, d_lo, d_hi, .. }) if d_lo <= d_hi => {
@@ -362,7 +363,7 @@ impl BranchAndBound<'_> {
              for every float type (no code that depends on T beyond the Float trait); otherwise this is a defect of \
              portcheck_float, please report it",
             if affine { "affine" } else { "interval" },
-            self.job.driver.function,
+            self.eval.function(),
             band.lo(),
             band.hi()
         )
@@ -377,7 +378,7 @@ impl BranchAndBound<'_> {
         };
         let out = match point {
             Point::Command(cmd) => {
-                return match judge(&self.job.model, &self.geo.adm, z, cmd, self.opts.tol) {
+                return match judge(self.model, &self.geo.adm, z, cmd, self.opts.tol) {
                     Judgement::Violated { violated, a_t, w } => {
                         (self.confirm(z, cmd, violated, a_t, w), Some(cmd))
                     }
@@ -400,8 +401,7 @@ impl BranchAndBound<'_> {
 
     /// Replay a violation on a fresh driver process: the same answer, or a tool defect.
     fn confirm(&self, z: &[f64], cmd: f64, violated: Violated, a_t: f64, w: f64) -> CellVerdict {
-        let again = Client::spawn(&self.job.driver, &self.job.params, self.opts.timeout)
-            .and_then(|mut c| c.command(z));
+        let again = self.eval.replay(z);
         let same = match (&again, &violated) {
             (Ok(Point::Panic(_)), Violated::RuntimeError { .. }) => true,
             (Ok(Point::Command(c)), _) => c.to_bits() == cmd.to_bits(),
@@ -463,7 +463,7 @@ impl BranchAndBound<'_> {
         self.stats.enclosures.fetch_add(1, Ordering::Relaxed);
         let enumerate = split_dim.is_none() || ambiguous >= AMBIGUOUS_SPLITS;
         let mut child_ambiguous = ambiguous;
-        let enclosure = match self.client(|c| c.enclosure(&lo, &hi, enumerate)) {
+        let enclosure = match self.eval.enclosure(&lo, &hi, enumerate) {
             Ok(e) => e,
             Err(e) => {
                 return CellVerdict::Undecided(format!(
@@ -573,7 +573,8 @@ impl BranchAndBound<'_> {
     ) -> Result<(), String> {
         self.stats.affine_calls.fetch_add(1, Ordering::Relaxed);
         let e = self
-            .client(|c| c.affine(lo, hi, enumerate))
+            .eval
+            .affine(lo, hi, enumerate)
             .map_err(|e| format!("evaluation failed: {e}"))?;
         let (l_read, d_lo, d_hi) = match e {
             Enclosure::Linear { l, d_lo, d_hi, .. } => (l, d_lo, d_hi),
@@ -583,7 +584,7 @@ impl BranchAndBound<'_> {
         if !(d_lo.is_finite() && d_hi.is_finite()) || l_read.iter().any(|x| !x.is_finite()) {
             return Err("no finite affine enclosure".into());
         }
-        let n = self.job.model.n;
+        let n = self.model.n;
         let mut l = vec![0.0; n];
         l[..l_read.len()].copy_from_slice(&l_read);
         // Saturation is the identity only if the band is in the actuator range

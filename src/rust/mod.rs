@@ -4,4 +4,5 @@
 pub mod allow;
 pub mod bnb;
 pub mod driver;
+pub mod evaluator;
 pub mod kani;

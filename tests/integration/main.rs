@@ -23,6 +23,7 @@ mod consequence;
 mod engine_harness;
 mod engine_verdicts;
 mod fail_closed;
+mod goto_proofs;
 mod html_report;
 mod internal_state;
 mod network_deploy;

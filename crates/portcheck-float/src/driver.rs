@@ -31,7 +31,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 pub type Entry<T> = fn(&[T], &Params<T>) -> T;
 
 /// An enclosure type: the value of one decision path joined with another's.
-trait Enclosing: Copy {
+pub trait Enclosing: Copy {
     fn join(self, o: Self) -> Self;
 }
 impl Enclosing for Interval {
@@ -65,11 +65,15 @@ fn message(p: &(dyn std::any::Any + Send)) -> String {
         .replace('\n', " ")
 }
 
-enum Eval<T> {
+/// The outcome of an evaluation over a box ([`enclose`]).
+pub enum Eval<T, E = std::convert::Infallible> {
+    /// The union of the paths' values, and how many paths ran.
     Enclosure(T, usize),
     Ambiguous(usize),
     Unsupported(&'static str),
     Panic(String),
+    /// The evaluated code itself gave up (a path returned `Err`).
+    Failed(E),
 }
 
 /// The evaluation ended with one of portcheck's own unwinds.
@@ -78,12 +82,20 @@ fn is_ours<T>(r: &std::thread::Result<T>) -> bool {
 }
 
 fn eval<T: Enclosing>(f: Entry<T>, z: &[T], p: &Params<T>, mode: Mode) -> Eval<T> {
+    enclose(|| Ok(f(z, p)), mode)
+}
+
+/// Run `f` once ([`Mode::Split`]) or on every path of decisions of its
+/// ambiguous comparisons ([`Mode::Enumerate`]) and join the values: each
+/// point of the box follows one of those paths, so the join encloses them
+/// all. A path that returns `Err` ends the evaluation with it.
+pub fn enclose<T: Enclosing, E>(f: impl Fn() -> Result<T, E>, mode: Mode) -> Eval<T, E> {
     let mut script = Some(Vec::new());
     let mut hull: Option<T> = None;
     let mut paths = 0;
     while let Some(s) = script {
         interval::begin(mode, s);
-        let r = catch_unwind(AssertUnwindSafe(|| f(z, p)));
+        let r = catch_unwind(AssertUnwindSafe(&f));
         let (taken, ambiguous) = interval::end();
         // An unwind of ours that the controller caught (or replaced by its
         // own panic): the value, if any, is not an enclosure.
@@ -93,13 +105,14 @@ fn eval<T: Enclosing>(f: Entry<T>, z: &[T], p: &Params<T>, mode: Mode) -> Eval<T
             _ => {}
         }
         match r {
-            Ok(a) => {
+            Ok(Ok(a)) => {
                 paths += 1;
                 hull = Some(match hull {
                     None => a,
                     Some(h) => h.join(a),
                 });
             }
+            Ok(Err(e)) => return Eval::Failed(e),
             Err(e) if e.downcast_ref::<Ambiguous>().is_some() => return Eval::Ambiguous(ambiguous),
             Err(e) => {
                 return match e.downcast_ref::<Unsupported>() {
@@ -122,6 +135,7 @@ fn answer<T>(e: Eval<T>, ok: impl FnOnce(T, usize) -> String) -> String {
         Eval::Ambiguous(n) => format!("A {n}"),
         Eval::Unsupported(op) => format!("U {op}"),
         Eval::Panic(m) => format!("E {m}"),
+        Eval::Failed(e) => match e {},
     }
 }
 

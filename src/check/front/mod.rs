@@ -135,6 +135,8 @@ pub struct Front {
     suffix: String,
     /// Seconds spent in [`Front::prepare`] (for the job's notes).
     pub seconds: f64,
+    /// The adapter and the sources linked by goto-cc (the program CBMC checks).
+    gb: PathBuf,
 }
 
 fn define_arg(name: &str, value: &Option<String>) -> String {
@@ -213,6 +215,7 @@ impl Front {
             sources: vec![],
             suffix,
             seconds: 0.0,
+            gb: dir.join("unit.gb"),
         };
         let mut findings = Vec::new();
         let mut all = vec![(adapter_c.to_path_buf(), front.adapter.clone())];
@@ -244,12 +247,11 @@ impl Front {
             return Err(refusal(&findings));
         }
         let files: Vec<PathBuf> = all.iter().map(|(_, o)| o.clone()).collect();
-        let gb = dir.join("unit.gb");
+        let gb = front.gb.clone();
         let calls = crate::cbmc::calls::body_less(goto, &files, objects, &gb);
         let statics = calls
             .is_ok()
             .then(|| crate::cbmc::calls::const_member_statics(goto, &gb));
-        let _ = std::fs::remove_file(&gb);
         let calls = calls?;
         if let Some(statics) = statics {
             let statics = statics?;
@@ -334,6 +336,11 @@ impl Front {
                 .map(|(_, i)| i.clone()),
         );
         Ok(files)
+    }
+
+    /// The goto binary of the adapter and the sources, as goto-cc links them.
+    pub fn goto_binary(&self) -> &Path {
+        &self.gb
     }
 
     /// The directory of the preprocessed files.

@@ -1,0 +1,119 @@
+//! The C controller's goto program as an [`Evaluator`] of the branch and
+//! bound: enclosures from [`super::eval`] over `Interval` / `Affine`, the
+//! `f64` command from the same evaluator (screens), and the native build of
+//! the shipped sources for replays (a violation is reported only when the
+//! code that ships computes it).
+
+use super::eval::{self, Domain};
+use super::program::Program;
+use crate::check::replay::{Replay, Stop};
+use crate::rust::driver::{Enclosure, Point};
+use crate::rust::evaluator::{Evaluator, Provable};
+use portcheck_float::driver::{enclose, Enclosing, Eval};
+use portcheck_float::interval::Mode;
+use portcheck_float::{affine, Interval};
+use std::time::Duration;
+
+pub struct GotoEvaluator {
+    pub prog: Program,
+    /// The controller, for messages.
+    pub name: String,
+    pub previous: usize,
+    pub replay: Replay,
+    pub timeout: Duration,
+}
+
+fn mode(enumerate: bool) -> Mode {
+    if enumerate {
+        Mode::Enumerate
+    } else {
+        Mode::Split
+    }
+}
+
+impl GotoEvaluator {
+    fn boxed<T: Domain + Enclosing>(
+        &self,
+        z: &[T],
+        enumerate: bool,
+        done: impl FnOnce(T, usize) -> Enclosure,
+    ) -> Result<Enclosure, String> {
+        Ok(
+            match enclose(|| eval::command(&self.prog, z), mode(enumerate)) {
+                Eval::Enclosure(t, paths) => done(t, paths),
+                Eval::Ambiguous(k) => Enclosure::Ambiguous(k),
+                Eval::Unsupported(op) => Enclosure::Unsupported(op.into()),
+                Eval::Panic(m) => Enclosure::Panic(m),
+                Eval::Failed(e) => return Err(e.to_string()),
+            },
+        )
+    }
+}
+
+impl Evaluator for GotoEvaluator {
+    fn function(&self) -> &str {
+        &self.name
+    }
+    fn previous(&self) -> usize {
+        self.previous
+    }
+    fn provable(&self) -> Provable {
+        Provable::Yes
+    }
+    fn command(&self, z: &[f64]) -> Result<Point, String> {
+        eval::command(&self.prog, z)
+            .map(Point::Command)
+            .map_err(|e| e.to_string())
+    }
+    fn replay(&self, z: &[f64]) -> Result<Point, String> {
+        let b = self
+            .replay
+            .run(&[z.to_vec()], self.timeout)
+            .map_err(|e| e.to_string())?;
+        match (b.commands.first(), b.stop) {
+            (Some(c), _) => Ok(Point::Command(*c)),
+            (None, Stop::Crashed { message, .. }) => Ok(Point::Panic(message)),
+            (None, Stop::Hung { .. }) => Err(format!(
+                "the native controller did not return within {:?}",
+                self.timeout
+            )),
+            (None, Stop::Done) => Err("the native replay printed no command".into()),
+        }
+    }
+    fn enclosure(&self, lo: &[f64], hi: &[f64], enumerate: bool) -> Result<Enclosure, String> {
+        let z: Vec<Interval> = lo
+            .iter()
+            .zip(hi)
+            .map(|(l, h)| Interval::new(*l, *h))
+            .collect();
+        self.boxed(&z, enumerate, |t, paths| Enclosure::Within {
+            lo: t.lo(),
+            hi: t.hi(),
+            paths,
+        })
+    }
+    fn affine(&self, lo: &[f64], hi: &[f64], enumerate: bool) -> Result<Enclosure, String> {
+        if lo.len() > affine::MAX_SYMBOLS {
+            return Ok(Enclosure::Unsupported(format!(
+                "more than {} state coordinates in affine arithmetic",
+                affine::MAX_SYMBOLS
+            )));
+        }
+        let z = affine::inputs(lo, hi);
+        let n = lo.len();
+        self.boxed(&z, enumerate, |t, paths| match t.linear() {
+            Some((l, d_lo, d_hi)) => Enclosure::Linear {
+                l,
+                d_lo,
+                d_hi,
+                paths,
+            },
+            None => Enclosure::Linear {
+                l: vec![0.0; n],
+                d_lo: f64::NAN,
+                d_hi: f64::NAN,
+                paths,
+            },
+        })
+    }
+}

@@ -1,0 +1,102 @@
+//! What the branch and bound ([`crate::rust::bnb`]) needs of a controller:
+//! its `f64` command at a state, the same command replayed on the code that
+//! ships, and interval / affine enclosures of it on a box. Two evaluators
+//! implement it: the generated driver of a Rust entry point
+//! ([`DriverEvaluator`]) and the goto-program evaluator of a C controller
+//! ([`crate::goto`]).
+
+use crate::controller::Params;
+use crate::rust::driver::{Client, Driver, Enclosure, Point};
+use std::sync::Mutex;
+use std::time::Duration;
+
+/// Whether the enclosures of an evaluator may prove anything.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Provable {
+    Yes,
+    /// The entry point has only an `f64` instantiation: falsification only.
+    NotGeneric,
+    /// A construct outside the evaluator's allow-list (named in the reason).
+    Refused(String),
+}
+
+pub trait Evaluator: Sync {
+    /// The entry point, for messages.
+    fn function(&self) -> &str;
+    /// Previous commands `a_1..a_j` it reads (`z[3..3 + j]`).
+    fn previous(&self) -> usize;
+    fn provable(&self) -> Provable;
+    /// The `f64` command at `z = [v, v_T, h, a_1, ..]` (at least the coordinates it reads).
+    fn command(&self, z: &[f64]) -> Result<Point, String>;
+    /// The command of the code that ships at `z`, on a fresh process: a
+    /// violation is reported only if this gives the same answer.
+    fn replay(&self, z: &[f64]) -> Result<Point, String>;
+    /// Interval enclosure on the box; `enumerate`: run both sides of
+    /// ambiguous comparisons instead of answering `Ambiguous`.
+    fn enclosure(&self, lo: &[f64], hi: &[f64], enumerate: bool) -> Result<Enclosure, String>;
+    /// Affine enclosure on the box (`Enclosure::Linear`).
+    fn affine(&self, lo: &[f64], hi: &[f64], enumerate: bool) -> Result<Enclosure, String>;
+}
+
+/// A Rust entry point through a pool of driver processes.
+pub struct DriverEvaluator<'a> {
+    pub driver: &'a Driver,
+    pub params: &'a Params,
+    pub timeout: Duration,
+    clients: Mutex<Vec<Client>>,
+}
+
+impl<'a> DriverEvaluator<'a> {
+    pub fn new(driver: &'a Driver, params: &'a Params, timeout: Duration) -> DriverEvaluator<'a> {
+        DriverEvaluator {
+            driver,
+            params,
+            timeout,
+            clients: Mutex::new(Vec::new()),
+        }
+    }
+
+    fn client<R>(&self, f: impl FnOnce(&mut Client) -> Result<R, String>) -> Result<R, String> {
+        let c = self.clients.lock().unwrap().pop();
+        let mut c = match c {
+            Some(c) => c,
+            None => Client::spawn(self.driver, self.params, self.timeout)?,
+        };
+        let r = f(&mut c);
+        // A client whose request failed may be dead or hung: drop it.
+        if r.is_ok() {
+            self.clients.lock().unwrap().push(c);
+        }
+        r
+    }
+}
+
+impl Evaluator for DriverEvaluator<'_> {
+    fn function(&self) -> &str {
+        &self.driver.function
+    }
+    fn previous(&self) -> usize {
+        self.driver.previous
+    }
+    fn provable(&self) -> Provable {
+        if !self.driver.generic {
+            return Provable::NotGeneric;
+        }
+        match &self.driver.refused {
+            Some(r) => Provable::Refused(r.clone()),
+            None => Provable::Yes,
+        }
+    }
+    fn command(&self, z: &[f64]) -> Result<Point, String> {
+        self.client(|c| c.command(z))
+    }
+    fn replay(&self, z: &[f64]) -> Result<Point, String> {
+        Client::spawn(self.driver, self.params, self.timeout).and_then(|mut c| c.command(z))
+    }
+    fn enclosure(&self, lo: &[f64], hi: &[f64], enumerate: bool) -> Result<Enclosure, String> {
+        self.client(|c| c.enclosure(lo, hi, enumerate))
+    }
+    fn affine(&self, lo: &[f64], hi: &[f64], enumerate: bool) -> Result<Enclosure, String> {
+        self.client(|c| c.affine(lo, hi, enumerate))
+    }
+}
