@@ -50,6 +50,26 @@ fn run_job(unit: CUnit, v: &Vhc, set: SafeSet, o: &CheckOptions) -> JobResult {
     portcheck::goto::check(&job, o, &|m| eprintln!("[{entry}] {m}"))
 }
 
+/// A controller of `ctl_goto.c` on the hand-made set.
+fn run_goto(entry: &str) -> JobResult {
+    let mut u = unit(entry);
+    u.sources.push(common::fixtures().join("ctl_goto.c"));
+    u.adapter = format!(
+        "#include \"ctl_goto.h\"\ndouble portcheck_command(const double *z) {{ return {entry}(z[0], z[1], z[2]); }}\n"
+    );
+    let v = vhc();
+    run_job(u, &v, set(&v), &opts(Duration::from_secs(120)))
+}
+
+fn not_safe(r: &JobResult) {
+    assert_ne!(r.verdict, Verdict::Safe, "{:?}", r.notes);
+    if let Verdict::Unsafe { counterexample: cx } = &r.verdict {
+        assert!(cx.replayed, "{cx:?}");
+        let v = vhc();
+        assert!(set(&v).contains(&cx.state, 1e-9), "{cx:?}");
+    }
+}
+
 fn has(r: &JobResult, note: &str) -> bool {
     r.notes.iter().any(|n| n.contains(note))
 }
@@ -78,4 +98,69 @@ fn linear_controller_is_safe_from_its_goto_program() {
     );
     assert_eq!(r.verdict, Verdict::Safe, "{:?}", r.notes);
     assert!(has(&r, ENGINE_GOTO), "{:?}", r.notes);
+}
+
+#[test]
+fn gain_table_and_branches_are_safe_from_the_goto_program() {
+    for entry in ["ctl_table", "ctl_branches"] {
+        let r = run_goto(entry);
+        assert_eq!(r.verdict, Verdict::Safe, "{entry}: {:?}", r.notes);
+        assert!(has(&r, ENGINE_GOTO), "{entry}: {:?}", r.notes);
+    }
+}
+
+#[test]
+fn one_bad_table_entry_is_unsafe() {
+    let r = run_goto("ctl_table_bad");
+    let Verdict::Unsafe { counterexample: cx } = &r.verdict else {
+        panic!("{:?}", r.notes)
+    };
+    // The bad entry is read for h >= 60 only.
+    assert!(cx.state[2] >= 60.0 && cx.replayed, "{cx:?}");
+}
+
+#[test]
+fn branch_at_one_double_value_is_never_safe() {
+    not_safe(&run_goto("ctl_point"));
+}
+
+#[test]
+fn sliver_of_width_1e_9_is_never_safe() {
+    not_safe(&run_goto("ctl_sliver"));
+}
+
+#[test]
+fn rounding_dependent_comparison_is_unsafe() {
+    let r = run_goto("ctl_rounding");
+    let Verdict::Unsafe { counterexample: cx } = &r.verdict else {
+        panic!("{:?}", r.notes)
+    };
+    assert_eq!(cx.command, 8.0, "{cx:?}");
+}
+
+#[test]
+fn unmodelled_constructs_fall_back_to_the_cell_engine() {
+    for (entry, what) in [
+        (
+            "ctl_pointer",
+            "not modelled: the expression `address_of` at ctl_goto.c:",
+        ),
+        (
+            "ctl_wide_cast",
+            "not modelled: a conversion of a double to an integer",
+        ),
+    ] {
+        let r = run_goto(entry);
+        assert!(has(&r, what), "{entry}: {:?}", r.notes);
+        assert!(
+            has(&r, ENGINE_CELLS) && !has(&r, ENGINE_GOTO),
+            "{entry}: {:?}",
+            r.notes
+        );
+        assert!(
+            !matches!(r.verdict, Verdict::Unsafe { .. }),
+            "{entry}: {:?}",
+            r.verdict
+        );
+    }
 }
