@@ -17,7 +17,7 @@
 
 use crate::engine as common;
 
-use common::{set, set_delay, unit, unit_delay, vhc, vhc_delay};
+use common::{set, set_delay, unit, vhc, vhc_delay};
 use portcheck::cbmc::Cbmc;
 use portcheck::check::{check, CheckOptions, Job, JobResult};
 use portcheck::config::model::Model;
@@ -175,24 +175,9 @@ fn tiny_timeout_is_inconclusive() {
     assert!(reason.contains("timed out"), "{reason}");
 }
 
-/// Known answer SAFE, but not decided by the engine: every 4-D affine cell takes
-/// more than 120 s of CBMC (measured: the whole set, both halves in `a_1`
-/// and a quarter time out, INCONCLUSIVE after 361 s and 5 CBMC runs; the
-/// harness variants tried are in docs/check-engine.md). Kept as
-/// the target of that work: `cargo test --release --test integration engine_verdicts:: --
-/// --ignored`; `cargo xtask bench check --only ctl_delay` measures it.
-#[test]
-#[ignore = "undecided: 4-D affine cells take > 120 s of CBMC each (docs/check-engine.md)"]
-fn delay_controller_reading_its_pending_command_is_safe() {
-    let v = vhc_delay();
-    let r = run_job(
-        unit_delay(),
-        &v,
-        set_delay(&v),
-        &opts(Duration::from_secs(120), 300),
-    );
-    assert_eq!(r.verdict, Verdict::Safe, "{:?}", r.notes);
-}
+// The 4-D known answer `ctl_delay` (SAFE) is not decided by the cell engine
+// (docs/check-engine.md); the goto evaluator proves it:
+// goto_proofs::delay_controller_is_safe_from_its_goto_program.
 
 #[test]
 fn delay_ignored_is_unsafe() {

@@ -25,7 +25,7 @@
 //! (ru_maxrss). A table, not a timed test: the numbers depend on the machine.
 
 use anyhow::{bail, Context, Result};
-use portcheck::check::{self, CheckOptions, Job};
+use portcheck::check::{CheckOptions, Job};
 use portcheck::config::model::Model;
 use portcheck::config::vhc::{self, ObjectClass};
 use portcheck::controller::Params;
@@ -321,6 +321,21 @@ fn case_study_cases(root: &Path) -> Result<Vec<Case>> {
             })
         });
         for p in portcheck::run::plan::plan(&[c], &filter)? {
+            // The supervised code proved from its own code, without its contract.
+            if p.subject.supervisor().is_some() {
+                cases.push(Case {
+                    controller: format!("{package} (no contract)"),
+                    set: p.vhc.name.clone(),
+                    proof: true,
+                    job: Job {
+                        unit: p.subject.c_unit().expect("a C controller").clone(),
+                        model: p.model.clone(),
+                        set: p.set.clone(),
+                        params: p.params.clone(),
+                        supervisor: None,
+                    },
+                });
+            }
             cases.push(Case {
                 controller: package.into(),
                 set: p.vhc.name.clone(),
@@ -447,8 +462,8 @@ fn check_bench(a: Args) -> Result<()> {
          CBMC timeout {} s; load average at start {load0}",
         a.timeout
     );
-    println!("| controller | VHC / set | rows | dim | solver | verdict | cells | CBMC runs | falsify s | CBMC s | seconds (median) | min-max |");
-    println!("|---|---|---:|---:|---|---|---:|---:|---:|---:|---:|---:|");
+    println!("| controller | VHC / set | rows | dim | solver | engine | verdict | cells | CBMC runs | falsify s | CBMC s | seconds (median) | min-max |");
+    println!("|---|---|---:|---:|---|---|---|---:|---:|---:|---:|---:|---:|");
     for c in &cases {
         // Counterexample rows: CBMC only confirms a concrete state; the solver hardly matters.
         let row_solvers = if c.proof { &solvers[..] } else { &solvers[..1] };
@@ -467,7 +482,7 @@ fn check_bench(a: Args) -> Result<()> {
             let mut last = None;
             for _ in 0..runs {
                 let t = Instant::now();
-                let r = check::check(&c.job, &opts, &|_| {});
+                let r = portcheck::goto::check(&c.job, &opts, &|_| {});
                 secs.push(t.elapsed().as_secs_f64());
                 // An INCONCLUSIVE time is a chain of timeouts, not worth repeating.
                 let stop = matches!(
@@ -499,11 +514,18 @@ fn check_bench(a: Args) -> Result<()> {
                 secs.iter().copied().fold(0.0, f64::max),
             );
             println!(
-                "| {} | {} | {} | {} | {solver} | {} | {} | {} | {} | {} | {:.2} | {lo:.2}-{hi:.2} ({} runs) |",
+                "| {} | {} | {} | {} | {solver} | {} | {} | {} | {} | {} | {} | {:.2} | {lo:.2}-{hi:.2} ({} runs) |",
                 c.controller,
                 c.set,
                 c.job.set.a.len(),
                 c.job.model.n,
+                if r.notes.iter().any(|n| n == portcheck::goto::ENGINE_GOTO) {
+                    "goto"
+                } else if c.job.supervisor.is_some() {
+                    "contract"
+                } else {
+                    "cells"
+                },
                 r.verdict.label(),
                 r.cells,
                 r.cbmc_runs,
