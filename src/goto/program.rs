@@ -305,13 +305,22 @@ impl Ctx<'_> {
                 fold(&|x, y| Expr::Arith(a, x, y, t.clone()))?
             }
             "unary-" => Expr::Neg(one(0)?, ty()?),
-            op @ ("<" | "<=" | ">" | ">=" | "=" | "notequal") => {
+            // goto-cc writes `==` / `!=` of doubles as the IEEE comparisons
+            // (NaN unequal to everything, +0 equal to -0): those of `T`.
+            op @ ("<"
+            | "<="
+            | ">"
+            | ">="
+            | "="
+            | "notequal"
+            | "ieee_float_equal"
+            | "ieee_float_notequal") => {
                 let c = match op {
                     "<" => Cmp::Lt,
                     "<=" => Cmp::Le,
                     ">" => Cmp::Gt,
                     ">=" => Cmp::Ge,
-                    "=" => Cmp::Eq,
+                    "=" | "ieee_float_equal" => Cmp::Eq,
                     _ => Cmp::Ne,
                 };
                 Expr::Cmp(c, one(0)?, one(1)?)

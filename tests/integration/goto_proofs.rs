@@ -63,6 +63,8 @@ fn run_goto(entry: &str) -> JobResult {
 
 fn not_safe(r: &JobResult) {
     assert_ne!(r.verdict, Verdict::Safe, "{:?}", r.notes);
+    // The evaluator ran on it (no construct declined).
+    assert!(!has(r, "not modelled"), "{:?}", r.notes);
     if let Verdict::Unsafe { counterexample: cx } = &r.verdict {
         assert!(cx.replayed, "{cx:?}");
         let v = vhc();
@@ -132,6 +134,7 @@ fn sliver_of_width_1e_9_is_never_safe() {
 #[test]
 fn rounding_dependent_comparison_is_unsafe() {
     let r = run_goto("ctl_rounding");
+    assert!(!has(&r, "not modelled"), "{:?}", r.notes);
     let Verdict::Unsafe { counterexample: cx } = &r.verdict else {
         panic!("{:?}", r.notes)
     };
