@@ -184,19 +184,19 @@ pub struct Facts {
     pub const_member_statics: Vec<Call>,
 }
 
-/// The [`Facts`] of the unit made of `files`: each file compiled to a goto
-/// object cached under `objects` (in parallel), the objects linked into
-/// `out`, and the two questions asked of it at once. The answer is cached
-/// under `objects` too, named by the SHA-256 of both tools' paths and the
-/// objects' names (which name their bytes): the other jobs of a controller
-/// on the same preprocessed text, and later runs, read it back instead of
-/// linking again.
+/// The [`Facts`] of the unit made of `files`, and the linked goto program
+/// they were read from: each file compiled to a goto object cached under
+/// `objects` (in parallel), the objects linked, and the two questions asked
+/// of the program at once. Program and answer are cached under `objects`
+/// too, named by the SHA-256 of both tools' paths and the objects' names
+/// (which name their bytes): the other jobs of a controller on the same
+/// preprocessed text, and later runs, read them back instead of linking
+/// again.
 pub fn facts(
     goto: &GotoTools,
     files: &[PathBuf],
     objects: &Path,
-    out: &Path,
-) -> Result<Facts, String> {
+) -> Result<(Facts, PathBuf), String> {
     use rayon::prelude::*;
     use sha2::{Digest, Sha256};
     let objs = files
@@ -213,23 +213,29 @@ pub fn facts(
         h.update([0]);
     }
     let key: String = h.finalize().iter().map(|b| format!("{b:02x}")).collect();
+    let gb = objects.join(format!("{key}.gb"));
     let cached = objects.join(format!("{key}.facts.json"));
-    if let Some(f) = std::fs::read(&cached)
-        .ok()
-        .and_then(|b| serde_json::from_slice::<Facts>(&b).ok())
-    {
-        return Ok(f);
+    if gb.is_file() {
+        if let Some(f) = std::fs::read(&cached)
+            .ok()
+            .and_then(|b| serde_json::from_slice::<Facts>(&b).ok())
+        {
+            return Ok((f, gb));
+        }
     }
+    let tmp = crate::atomic_file::temporary(&gb);
     let o = Command::new(&goto.goto_cc)
         .args(&objs)
         .arg("-o")
-        .arg(out)
+        .arg(&tmp)
         .output()
         .map_err(|e| format!("cannot run {}: {e}", goto.goto_cc.display()))?;
     if !o.status.success() {
+        let _ = std::fs::remove_file(&tmp);
         return Err(goto_cc_failed(&o));
     }
-    let (calls, statics) = rayon::join(|| body_less(goto, out), || const_member_statics(goto, out));
+    crate::atomic_file::commit(&tmp, &gb).map_err(|e| format!("{}: {e}", gb.display()))?;
+    let (calls, statics) = rayon::join(|| body_less(goto, &gb), || const_member_statics(goto, &gb));
     let facts = Facts {
         body_less: calls?,
         const_member_statics: statics?,
@@ -238,7 +244,7 @@ pub fn facts(
     if let Ok(json) = serde_json::to_vec(&facts) {
         let _ = crate::atomic_file::write(&cached, &json);
     }
-    Ok(facts)
+    Ok((facts, gb))
 }
 
 /// The body-less functions referenced by the functions of the linked goto

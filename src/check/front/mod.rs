@@ -136,6 +136,8 @@ pub struct Front {
     suffix: String,
     /// Seconds spent in [`Front::prepare`] (for the job's notes).
     pub seconds: f64,
+    /// The adapter and the sources linked by goto-cc (the program CBMC checks).
+    gb: PathBuf,
 }
 
 fn define_arg(name: &str, value: &Option<String>) -> String {
@@ -214,6 +216,7 @@ impl Front {
             sources: vec![],
             suffix,
             seconds: 0.0,
+            gb: dir.join("unit.gb"),
         };
         let mut findings = Vec::new();
         let mut all = vec![(adapter_c.to_path_buf(), front.adapter.clone())];
@@ -256,10 +259,8 @@ impl Front {
             return Err(refusal(&findings));
         }
         let files: Vec<PathBuf> = all.iter().map(|(_, o)| o.clone()).collect();
-        let gb = dir.join("unit.gb");
-        let facts = crate::cbmc::calls::facts(goto, &files, objects, &gb);
-        let _ = std::fs::remove_file(&gb);
-        let facts = facts?;
+        let (facts, gb) = crate::cbmc::calls::facts(goto, &files, objects)?;
+        front.gb = gb;
         if !facts.const_member_statics.is_empty() {
             let f: Vec<Finding> = facts
                 .const_member_statics
@@ -342,6 +343,11 @@ impl Front {
                 .map(|(_, i)| i.clone()),
         );
         Ok(files)
+    }
+
+    /// The goto binary of the adapter and the sources, as goto-cc links them.
+    pub fn goto_binary(&self) -> &Path {
+        &self.gb
     }
 
     /// The directory of the preprocessed files.
