@@ -35,6 +35,7 @@
 
 use super::goto::GotoTools;
 use serde::{Deserialize, Serialize};
+use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -145,10 +146,16 @@ fn goto_object(goto: &GotoTools, file: &Path, objects: &Path) -> Result<PathBuf,
         return Ok(obj);
     }
     std::fs::create_dir_all(objects).map_err(|e| format!("{}: {e}", objects.display()))?;
-    let tmp = crate::atomic_file::temporary(&obj);
+    goto_cc(goto, &[OsStr::new("-c"), file.as_os_str()], &obj)?;
+    Ok(obj)
+}
+
+/// goto-cc with `args`, its output written to a temporary and moved to `out`
+/// (concurrent jobs may write the same content-named file).
+fn goto_cc(goto: &GotoTools, args: &[&OsStr], out: &Path) -> Result<(), String> {
+    let tmp = crate::atomic_file::temporary(out);
     let o = Command::new(&goto.goto_cc)
-        .arg("-c")
-        .arg(file)
+        .args(args)
         .arg("-o")
         .arg(&tmp)
         .output()
@@ -157,8 +164,7 @@ fn goto_object(goto: &GotoTools, file: &Path, objects: &Path) -> Result<PathBuf,
         let _ = std::fs::remove_file(&tmp);
         return Err(goto_cc_failed(&o));
     }
-    crate::atomic_file::commit(&tmp, &obj).map_err(|e| format!("{}: {e}", obj.display()))?;
-    Ok(obj)
+    crate::atomic_file::commit(&tmp, out).map_err(|e| format!("{}: {e}", out.display()))
 }
 
 fn goto_cc_failed(o: &std::process::Output) -> String {
@@ -223,18 +229,8 @@ pub fn facts(
             return Ok((f, gb));
         }
     }
-    let tmp = crate::atomic_file::temporary(&gb);
-    let o = Command::new(&goto.goto_cc)
-        .args(&objs)
-        .arg("-o")
-        .arg(&tmp)
-        .output()
-        .map_err(|e| format!("cannot run {}: {e}", goto.goto_cc.display()))?;
-    if !o.status.success() {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(goto_cc_failed(&o));
-    }
-    crate::atomic_file::commit(&tmp, &gb).map_err(|e| format!("{}: {e}", gb.display()))?;
+    let args: Vec<&OsStr> = objs.iter().map(|o| o.as_os_str()).collect();
+    goto_cc(goto, &args, &gb)?;
     let (calls, statics) = rayon::join(|| body_less(goto, &gb), || const_member_statics(goto, &gb));
     let facts = Facts {
         body_less: calls?,
