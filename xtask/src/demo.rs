@@ -1,11 +1,12 @@
 //! `cargo xtask demo`: the case study's portability matrix (paper Table II).
 //!
 //! Does its own set-up (CBMC, the release binary), checks every case-study
-//! controller crate under `examples/` with `cargo portcheck` against every
-//! VHC that has a committed safe set, and prints per VHC the safe-set time
-//! and size and per controller the verdict and its time, with each
-//! counterexample on one line. A VHC without a safe set is shown as such,
-//! never checked against anything else.
+//! controller crate under `examples/` (C, Rust and networks) with `cargo
+//! portcheck` against every VHC that has a committed safe set, and prints
+//! per VHC the safe-set time and size and per controller the verdict (an
+//! UNSAFE with its consequence) and its time, with each counterexample's
+//! consequence on one line. A VHC without a safe set is shown as such, never
+//! checked against anything else.
 
 use crate::rcis::{root, vhc_files};
 use anyhow::{bail, Context, Result};
@@ -19,10 +20,16 @@ use std::process::Command;
 
 /// C and Rust controllers, checked through `cargo portcheck` on every VHC
 /// with a safe set: (row, crates).
-const CONTROLLERS: [(&str, &[&str]); 3] = [
+const CONTROLLERS: [(&str, &[&str]); 6] = [
     ("acc-gap", &["acc-gap"]),
     ("acc-gap-rs", &["acc-gap-rs"]),
     ("acc-mpc", &["acc-mpc"]),
+    // acc-gap behind the vhc1 supervisor, one build for every VHC: the
+    // portability question itself (the per-VHC supervisors below are the fix).
+    ("acc-gap + vhc1 supervisor", &["acc-gap-ported"]),
+    // Networks: the three-step network check, through the same CLI.
+    ("acc-nn", &["acc-nn"]),
+    ("arch-comp-acc", &["arch-comp-acc"]),
 ];
 /// acc-gap behind its generated runtime supervisors: one crate per supervisor
 /// delay, each checked on the VHCs its manifest names (the supervisor is
@@ -31,10 +38,6 @@ const SUPERVISED: (&str, &[&str]) = (
     "acc-gap + supervisor",
     &["acc-gap-supervised", "acc-gap-supervised-vhc3"],
 );
-/// Network controllers (crate, v_d, t_hd), checked by the three-step network check.
-const NETWORKS: [(&str, f64, f64); 2] =
-    [("acc-nn", 130.0 / 3.6, 1.8), ("arch-comp-acc", 30.0, 1.4)];
-
 /// Per VHC the verdict, its time and (if not SAFE) why.
 type Cell = (String, String, f64, Option<String>);
 
@@ -96,65 +99,14 @@ pub fn run() -> Result<()> {
             cells,
         });
     }
-    let cbmc = portcheck::cbmc::Cbmc::locate()?;
-    for (c, v_d, t_hd) in NETWORKS {
-        use portcheck::network::three_step::{cbmc_code_check, three_step, NetworkCrate};
-        use portcheck::network::verify::NetVerifyOptions;
-        let net = NetworkCrate::load(&root.join("examples").join(c).join("Cargo.toml"))?;
-        let params = portcheck::controller::Params {
-            v_d,
-            t_hd,
-            class: ObjectClass::Car,
-            extra: Default::default(),
-        };
-        let mut cells = Vec::new();
-        for (name, set) in &columns {
-            let Some(set) = set else { continue };
-            println!("demo: three-step network check of {c} on {name} ...");
-            let file =
-                portcheck::config::vhc::load(&root.join("vhc").join(format!("{name}.toml")))?;
-            let vhc = file.class(ObjectClass::Car).expect("car class").clone();
-            let model = portcheck::config::model::Model::new(&vhc);
-            let work = out_dir.join(c).join(name);
-            let engine = cbmc_code_check(
-                cbmc.clone(),
-                set.clone(),
-                26,
-                std::time::Duration::from_secs(600),
-                work.join("cbmc"),
-            );
-            let t0 = std::time::Instant::now();
-            let r = three_step(
-                &net.job(&model, set, &params, &work, NetVerifyOptions::default()),
-                Some(&engine),
-            );
-            let reason = match &r.verdict {
-                portcheck_results::verdict::Verdict::Safe => None,
-                portcheck_results::verdict::Verdict::Inconclusive { reason } => {
-                    Some(reason.clone())
-                }
-                portcheck_results::verdict::Verdict::Unsafe { counterexample: cx } => {
-                    Some(portcheck::results::describe(cx))
-                }
-            };
-            cells.push((
-                name.clone(),
-                r.verdict.label().to_string(),
-                t0.elapsed().as_secs_f64(),
-                reason,
-            ));
-        }
-        rows.push(Row {
-            name: c.to_string(),
-            cells,
-        });
-    }
 
     let mut table = String::new();
-    let w = 26;
+    let w = 30;
+    // Cells carry the consequence of an UNSAFE: wider than the row names.
+    let cw = 44;
     write!(table, "{:<w$}", "operation")?;
     for (name, _) in &columns {
-        write!(table, "{name:>w$}")?;
+        write!(table, "{name:>cw$}")?;
     }
     writeln!(table)?;
     write!(table, "{:<w$}", "RCIS computation [s]")?;
@@ -162,7 +114,7 @@ pub fn run() -> Result<()> {
         let cell = s
             .as_ref()
             .map_or("no safe set".into(), |s| format!("{:.1}", s.stats.seconds));
-        write!(table, "{cell:>w$}")?;
+        write!(table, "{cell:>cw$}")?;
     }
     writeln!(table)?;
     write!(table, "{:<w$}", "RCIS inequalities")?;
@@ -170,7 +122,7 @@ pub fn run() -> Result<()> {
         let cell = s
             .as_ref()
             .map_or("-".into(), |s| s.stats.inequalities.to_string());
-        write!(table, "{cell:>w$}")?;
+        write!(table, "{cell:>cw$}")?;
     }
     writeln!(table)?;
     let mut lines = Vec::new();
@@ -186,7 +138,7 @@ pub fn run() -> Result<()> {
                     format!("{verdict} {secs:.0} s")
                 }
             };
-            write!(table, "{cell:>w$}")?;
+            write!(table, "{cell:>cw$}")?;
         }
         writeln!(table)?;
     }
@@ -244,12 +196,12 @@ fn check_crate(
     Ok(r.jobs
         .iter()
         .map(|j| {
-            (
-                j.vhc.clone(),
-                j.verdict.clone(),
-                j.seconds,
-                j.reason.clone(),
-            )
+            // An UNSAFE says what follows from it first (DESIGN.md 4.1).
+            let why = match &j.consequence {
+                Some(c) => Some(c.describe()),
+                None => j.reason.clone(),
+            };
+            (j.vhc.clone(), j.verdict_label(), j.seconds, why)
         })
         .collect())
 }

@@ -119,6 +119,7 @@ impl CBuild {
                 .flatten()
                 .flatten()
                 .map(|e| e.path())
+                .filter(|p| p.extension().is_some_and(|x| x == "h"))
         });
         let sources = self.sources.iter().map(|s| root.join(s));
         sources

@@ -156,7 +156,7 @@ impl Consequence {
                 closest_t,
             } => format!(
                 "no hazard within {:.0} s under {} admissible lead and disturbance sequences: the controller \
-                 leaves the certified set, which may be conservative there (closest: {} margin {closest_margin_m:.1} m \
+                 leaves the certified set, which may be conservative there (closest approach: {} with {closest_margin_m:.1} m to spare \
                  at t = {closest_t:.1} s, {scenario})",
                 self.horizon_s,
                 self.searched,
