@@ -665,12 +665,8 @@ pub fn render(input: &Input) -> Result<String, DrawError> {
             escape(&j.verdict),
             escape(&j.verdict)
         );
-        if let Some(reason) = &j.reason {
-            let _ = writeln!(h, "<p>{}</p>", escape(reason));
-        }
-        if let Some(cx) = &j.counterexample {
-            let _ = writeln!(h, "<p>Counterexample: {}</p>", escape(&describe(cx)));
-        }
+        // The consequence of an UNSAFE first (DESIGN.md 4.1), then its
+        // counterexample; an UNSAFE's reason is that counterexample's text.
         if let Some(c) = &j.consequence {
             let _ = writeln!(
                 h,
@@ -678,6 +674,15 @@ pub fn render(input: &Input) -> Result<String, DrawError> {
                 escape(&c.label()),
                 escape(&c.describe())
             );
+        }
+        match (&j.counterexample, &j.reason) {
+            (Some(cx), _) => {
+                let _ = writeln!(h, "<p>Counterexample: {}</p>", escape(&describe(cx)));
+            }
+            (None, Some(reason)) => {
+                let _ = writeln!(h, "<p>{}</p>", escape(reason));
+            }
+            (None, None) => {}
         }
         let vhc = input
             .sets

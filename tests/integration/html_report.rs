@@ -328,6 +328,16 @@ fn report_svgs_show_the_safe_set_and_the_counterexample() {
         )),
         "no consequence line"
     );
+    // The job's section shows the consequence first and its counterexample once.
+    let cx = portcheck::results::describe(results.jobs[0].counterexample.as_ref().unwrap());
+    let escaped = cx
+        .replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;");
+    let section = &html[html.find("id=\"job-0\"").unwrap()..];
+    let section = &section[..section.find("</section>").unwrap()];
+    assert_eq!(section.matches(escaped.as_str()).count(), 1, "{section}");
+    assert!(section.find("Consequence:").unwrap() < section.find("Counterexample:").unwrap());
     // The 3-D view and the cuts are there too.
     for class in ["cuts", "cuts-3d"] {
         assert!(doc
