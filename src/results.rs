@@ -5,7 +5,9 @@ use crate::config::vhc::ObjectClass;
 use crate::consequence::Consequence;
 pub use crate::controller::location::Location;
 use crate::controller::Params;
-use portcheck_results::verdict::{self, Counterexample, Verdict, Violated};
+/// One line on a counterexample (what it violates, where, replayed or not).
+pub use portcheck_results::render::counterexample as describe;
+use portcheck_results::verdict::{self, Counterexample, Verdict};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
@@ -103,42 +105,6 @@ impl Record {
     }
 }
 
-/// A number for a person: 6 decimals, or 3 significant digits when tiny.
-fn num(x: f64) -> String {
-    if x != 0.0 && x.abs() < 1e-3 {
-        format!("{x:.3e}")
-    } else {
-        format!("{x:.6}")
-    }
-}
-
-/// One line on what a counterexample violates.
-pub fn describe(c: &Counterexample) -> String {
-    let what = match &c.violated {
-        Violated::Containment { row, excess } => {
-            format!("safe-set row {row} exceeded by {excess:.3e} after one step")
-        }
-        Violated::NonFiniteCommand => "the command is NaN or infinite".to_string(),
-        Violated::RuntimeError {
-            property,
-            description,
-        } => format!("run-time error {property}: {description}"),
-    };
-    let z: Vec<String> = c.state.iter().map(|&x| num(x)).collect();
-    format!(
-        "{what} at z=[{}], a_T={}, w={}, command={}{}",
-        z.join(", "),
-        num(c.a_t),
-        num(c.w),
-        num(c.command),
-        if c.replayed {
-            " (replayed natively)"
-        } else {
-            " (NOT replayed)"
-        }
-    )
-}
-
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Tool {
     pub name: String,
@@ -225,6 +191,7 @@ impl Results {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+    use portcheck_results::verdict::Violated;
     use std::collections::BTreeMap;
 
     pub(crate) fn cex() -> Counterexample {

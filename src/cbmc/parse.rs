@@ -170,7 +170,8 @@ impl RunOutcome {
                     )
                 } else {
                     with(format!(
-                        "CBMC exited with code {code}, status {cprover_status:?}"
+                        "CBMC exited with code {code}, status {}",
+                        cprover_status.as_deref().unwrap_or("none")
                     ))
                 }
             }

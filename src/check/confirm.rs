@@ -2,16 +2,18 @@
 //! and the internal-state and run-time-error checks behind it.
 
 use super::*;
+use portcheck_results::render;
 
 impl<'a> CellProof<'a> {
     /// Why a violation seen only after other calls, or only by CBMC with
     /// some value of the internal state, is not a counterexample.
     pub(super) fn needs_internal_state(&self, state: &str, z: &[f64], seen: &str) -> CellVerdict {
         CellVerdict::Undecided(format!(
-            "{state}: {seen} at z = {z:?}, but its first call at z (a fresh native replay) does not show it. \
+            "{state}: {seen} at {}, but its first call at z (a fresh native replay) does not show it. \
              portcheck checks a controller as a function of the state and its declared previous commands \
              (DESIGN.md section 1), so the proof covers every value of that state and this violation \
-             cannot be replayed; make the state an input (roles a_1..a_k) or declare constants `const`"
+             cannot be replayed; make the state an input (roles a_1..a_k) or declare constants `const`",
+            render::state(z)
         ))
     }
 
@@ -42,7 +44,10 @@ impl<'a> CellProof<'a> {
                 _ => self.needs_internal_state(
                     &state,
                     z,
-                    &format!("after earlier calls its command {command:e} violates the safe set ({violated:?})"),
+                    &format!(
+                        "after earlier calls its command {command:e} violates the safe set ({})",
+                        render::violated(&violated)
+                    ),
                 ),
             };
         }
@@ -74,8 +79,10 @@ impl<'a> CellProof<'a> {
         };
         if out.proved() {
             return CellVerdict::Undecided(format!(
-                "tool defect: the native replay violates the safe set at z = {z:?} (command {command:e}, {violated:?}) \
+                "tool defect: the native replay violates the safe set at {} (command {command:e}, {}) \
                  but CBMC proves the concrete step ({}); please report this",
+                render::state(z),
+                render::violated(&violated),
                 path.display()
             ));
         }
@@ -139,10 +146,11 @@ impl<'a> CellProof<'a> {
         let fails = out.failures();
         if let Some(p) = fails.iter().find(|p| p.kind == PropertyKind::Unwinding) {
             return CellVerdict::Undecided(format!(
-                "incomplete unwinding: {} ({}) at z = {z:?} with --unwind {}; the controller's loop does not end \
+                "incomplete unwinding: {} ({}) at {} with --unwind {}; the controller's loop does not end \
                  (or needs more iterations: raise the unwind bound){}",
                 p.description,
                 p.id,
+                render::state(z),
                 self.opts.unwind,
                 if native.is_none() { "; natively it did not return within the time limit" } else { "" }
             ));
@@ -164,22 +172,26 @@ impl<'a> CellProof<'a> {
                 }
                 None => {
                     return CellVerdict::Undecided(format!(
-                        "the controller did not return natively at z = {z:?}; CBMC reports {} ({})",
-                        p.description, p.id
+                        "the controller did not return natively at {}; CBMC reports {} ({})",
+                        render::state(z),
+                        p.description,
+                        p.id
                     ))
                 }
             }
         }
         CellVerdict::Undecided(match native {
             Some(msg) => format!(
-                "the native replay crashed at z = {z:?} ({msg}) but CBMC finds no run-time error there ({}; {}): \
+                "the native replay crashed at {} ({msg}) but CBMC finds no run-time error there ({}; {}): \
                  tool defect or undefined behaviour CBMC does not model",
+                render::state(z),
                 out.problem().unwrap_or_else(|| "all properties proved".into()),
                 path.display()
             ),
             None => format!(
-                "the controller did not return natively within {:?} at z = {z:?}; CBMC: {}",
-                self.opts.timeout,
+                "the controller did not return natively within {} at {}; CBMC: {}",
+                render::duration(self.opts.timeout),
+                render::state(z),
                 out.problem().unwrap_or_else(|| "no loop problem found".into())
             ),
         })

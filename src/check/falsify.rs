@@ -14,6 +14,7 @@ use crate::check::replay::{judge, Judgement, Replay, ReplayError, Stop};
 use crate::config::model::{Model, VT};
 use crate::geometry::admissible::Admissible;
 use crate::geometry::lp;
+use portcheck_results::render;
 use portcheck_results::verdict::Verdict;
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
@@ -209,6 +210,33 @@ pub enum Finding {
     Hang { state: Vec<f64> },
 }
 
+impl Finding {
+    /// One line for a person: what was found, and where.
+    pub fn describe(&self) -> String {
+        match self {
+            Finding::Violation {
+                state,
+                command,
+                judgement,
+            } => format!(
+                "a violation at {} (command {command:e}{})",
+                render::state(state),
+                match judgement {
+                    Judgement::Violated { violated, .. } =>
+                        format!(", {}", render::violated(violated)),
+                    _ => String::new(),
+                }
+            ),
+            Finding::Crash { state, message } => {
+                format!("a crash at {}: {message}", render::state(state))
+            }
+            Finding::Hang { state } => {
+                format!("no return in time at {}", render::state(state))
+            }
+        }
+    }
+}
+
 /// Run the controller on `states`; the worst violation (or the first crash).
 pub fn search(
     model: &Model,
@@ -313,7 +341,7 @@ impl<'a> super::CellProof<'a> {
                 })
             }
         };
-        self.note(format!("falsify: found {finding:?}"));
+        self.note(format!("falsify: found {}", finding.describe()));
         Some(match finding {
             crate::check::falsify::Finding::Violation {
                 state,

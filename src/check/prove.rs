@@ -48,8 +48,10 @@ impl<'a> CellProof<'a> {
     pub(super) fn split(&self, c: CellBox, why: &str) -> CellVerdict {
         let Some(j) = self.can_split(&c) else {
             return CellVerdict::Undecided(format!(
-                "cell {} (band {}, box {:?} .. {:?}) reached the minimum size undecided: {why}",
-                c.id, c.band, c.lo, c.hi
+                "cell {} (band {}, box {}) reached the minimum size undecided: {why}",
+                c.id,
+                c.band,
+                portcheck_results::render::state_box(&c.lo, &c.hi)
             ));
         };
         if self.stats.cells.load(Ordering::Relaxed) >= MAX_CELLS {

@@ -2,6 +2,7 @@
 //! controller or a cell too coarse for its requirement.
 
 use super::*;
+use portcheck_results::render;
 
 impl<'a> CellProof<'a> {
     /// CBMC refuted a cell harness: find out whether the point is real.
@@ -30,10 +31,11 @@ impl<'a> CellProof<'a> {
                 path.display()
             )));
         };
+        let at = render::state(&z);
         if !self.in_set(&z) {
             // Only the loosened assumptions admitted this point: not a state of S.
             return CellRun::Admissible(format!(
-                "CBMC refuted {} at z = {z:?}, just outside S",
+                "CBMC refuted {} at {at}, just outside S",
                 p.description
             ));
         }
@@ -57,7 +59,7 @@ impl<'a> CellProof<'a> {
                             &format!("CBMC reports {} ({}) with some value of it", p.description, p.id),
                         ),
                         None => CellVerdict::Undecided(format!(
-                            "CBMC reports {} ({}) at z = {z:?}, which the native replay with sanitizers and FP traps \
+                            "CBMC reports {} ({}) at {at}, which the native replay with sanitizers and FP traps \
                              does not reproduce (command {:e}); not reported as UNSAFE",
                             p.description, p.id, b.commands[0]
                         )),
@@ -87,13 +89,13 @@ impl<'a> CellProof<'a> {
             .filter(|a| *a != command && !(a.is_nan() && command.is_nan()));
         if let Some(a) = cbmc_a {
             self.note(format!(
-                "CBMC's command {a:e} and the native {command:e} differ at z = {z:?}"
+                "CBMC's command {a:e} and the native {command:e} differ at {at}"
             ));
         }
         match judge(self.model(), &self.geo.adm, &z, command, self.opts.tol) {
             j @ Judgement::Violated { .. } => CellRun::Decided(self.confirm_violation(&z, command, j)),
             Judgement::WithinTolerance { row, excess } => CellRun::Decided(CellVerdict::Undecided(format!(
-                "at z = {z:?} the command {command:e} violates row {row} of S by {excess:e}, within the tolerance {:e}: \
+                "at {at} the command {command:e} violates row {row} of S by {excess:e}, within the tolerance {:e}: \
                  numerically undecided",
                 self.opts.tol
             ))),
@@ -109,14 +111,14 @@ impl<'a> CellProof<'a> {
                         &format!("CBMC refutes {} with some value of it (command {a:e})", p.description),
                     )),
                     (Some(a), None) => CellRun::Decided(CellVerdict::Undecided(format!(
-                        "CBMC refuted {} at z = {z:?} with the command {a:e} (not admissible there), natively \
+                        "CBMC refuted {} at {at} with the command {a:e} (not admissible there), natively \
                          {command:e} (admissible): the command is not a function of the state alone (uninitialised \
                          memory, or a library function CBMC models differently), which portcheck cannot prove [{}]",
                         p.description,
                         path.display()
                     ))),
                     (None, _) => CellRun::Admissible(format!(
-                        "CBMC refuted {} at z = {z:?} (command {command:e}), which is admissible there",
+                        "CBMC refuted {} at {at} (command {command:e}), which is admissible there",
                         p.description
                     )),
                 }

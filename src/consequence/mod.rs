@@ -24,6 +24,7 @@ use crate::config::model::Model;
 use crate::safeset::SafeSet;
 use closed_loop::{Hazard, Segment, Trajectory};
 use native::{Code, Native};
+use portcheck_results::render;
 use portcheck_results::verdict::{Counterexample, Violated};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -114,8 +115,10 @@ impl Consequence {
             Kind::Hazard { hazard, t, state } => {
                 let at = match hazard {
                     Hazard::CollisionMargin => format!("h = {:.1} m", state[2]),
-                    Hazard::Headway => format!("h = {:.1} m at v = {:.1} m/s", state[2], state[0]),
-                    Hazard::Speeding => format!("v = {:.1} m/s", state[0]),
+                    Hazard::Headway => {
+                        format!("h = {:.1} m at v = {}", state[2], render::speed(state[0]))
+                    }
+                    Hazard::Speeding => format!("v = {}", render::speed(state[0])),
                 };
                 format!(
                     "{} broken at t = {t:.1} s, {at}, {scenario}",

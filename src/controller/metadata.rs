@@ -78,6 +78,20 @@ pub enum Role {
     Command,
 }
 
+impl Role {
+    /// The name a person reads: `v`, `a_1`, `v_d`, `class`, `command`, or the parameter's.
+    pub fn name(&self) -> String {
+        match self {
+            Role::State(i) => portcheck_results::render::coordinate(*i),
+            Role::VD => "v_d".into(),
+            Role::THd => "t_hd".into(),
+            Role::Class => "class".into(),
+            Role::Extra(n) => n.clone(),
+            Role::Command => "command".into(),
+        }
+    }
+}
+
 /// One role of the table: its key, what it feeds, where it goes, and its line.
 #[derive(Debug, Clone)]
 pub struct RoleMap {

@@ -712,7 +712,7 @@ pub fn bind(c: &Controller, proto: &Prototype) -> Result<Binding, PrototypeError
                 if let Some(other) = slots.iter().find(|s| s.field == field) {
                     return Err(fail(
                         m,
-                        format!("that field already carries role {:?}", other.role),
+                        format!("that field already carries role `{}`", other.role.name()),
                     ));
                 }
                 slots.push(slot)

@@ -36,6 +36,16 @@ impl Solution {
             _ => None,
         }
     }
+
+    /// What the solver found, in words (for messages).
+    pub fn describe(&self) -> String {
+        match self {
+            Solution::Optimal { value, .. } => format!("optimal (value {value:e})"),
+            Solution::Infeasible => "infeasible".into(),
+            Solution::Unbounded => "unbounded".into(),
+            Solution::Failed(m) => format!("failed: {m}"),
+        }
+    }
 }
 
 /// A convex QP `min 1/2 x'Px + q'x  s.t.  G x <= h,  E x = f` (dense rows).
@@ -107,7 +117,7 @@ pub fn solve(pb: &Problem) -> Solution {
         .expect("valid clarabel settings");
     let mut solver = match DefaultSolver::new(&p, &pb.q, &a, &b, &cones, settings) {
         Ok(s) => s,
-        Err(e) => return Solution::Failed(format!("clarabel rejected the problem: {e:?}")),
+        Err(e) => return Solution::Failed(format!("clarabel rejected the problem: {e}")),
     };
     solver.solve();
     let sol = &solver.solution;
@@ -121,7 +131,7 @@ pub fn solve(pb: &Problem) -> Solution {
             Solution::Infeasible
         }
         SolverStatus::DualInfeasible | SolverStatus::AlmostDualInfeasible => Solution::Unbounded,
-        other => Solution::Failed(format!("clarabel stopped with {other:?}")),
+        other => Solution::Failed(format!("clarabel stopped with {other}")),
     }
 }
 

@@ -569,9 +569,9 @@ pub fn cbmc_code_check(
             .collect();
         let reason = if failed.is_empty() {
             format!(
-                "step 2 (code-level, CBMC): no proof: {:?} {}",
-                out.status,
-                out.messages.join("; ")
+                "step 2 (code-level, CBMC): no proof: {}",
+                out.problem()
+                    .unwrap_or_else(|| "CBMC neither proved nor refuted".into())
             )
         } else {
             format!("step 2 (code-level, CBMC) refutes {} in the deployment code (not replayed natively)", failed.join(", "))

@@ -16,6 +16,7 @@ use crate::geometry::admissible::Admissible;
 use crate::report::trajectory::{ending, Trajectory};
 use crate::results::{describe, Record, Results};
 use crate::run::plan::Planned;
+use portcheck_results::render as words;
 use portcheck_results::verdict::{Counterexample, Violated};
 use std::fmt::Write;
 use std::time::Duration;
@@ -136,7 +137,7 @@ fn table(s: &mut String, tr: &Trajectory) {
     let _ = writeln!(
         s,
         "  {:>6} {:>12} {:>12} {:>12} {:>12} {:>12}",
-        "t [s]", "v", "v_T", "h", "command", "excess"
+        "t [s]", "v [m/s]", "v_T [m/s]", "h [m]", "a [m/s²]", "excess"
     );
     for (k, z) in tr.z.iter().enumerate() {
         let cmd = tr
@@ -192,10 +193,19 @@ pub fn render(r: &Record, state_names: &[String], again: Option<(&Again, &Planne
     let _ = writeln!(s, "counterexample: {}", describe(cx));
     for (i, x) in cx.state.iter().enumerate() {
         let name = state_names.get(i).map(String::as_str).unwrap_or("?");
-        let _ = writeln!(s, "  {name:<4} = {x:?}");
+        let _ = writeln!(s, "  {name:<4} = {}", words::coordinate_exact(i, *x));
     }
-    let _ = writeln!(s, "  a_T  = {:?} m/s^2, w = {:?} m/s^2", cx.a_t, cx.w);
-    let _ = writeln!(s, "  command = {:?} m/s^2 (before saturation)", cx.command);
+    let _ = writeln!(
+        s,
+        "  a_T  = {} m/s², w = {} m/s²",
+        words::exact(cx.a_t),
+        words::exact(cx.w)
+    );
+    let _ = writeln!(
+        s,
+        "  command = {} m/s² (before saturation)",
+        words::exact(cx.command)
+    );
     if let Some(w) = r.consequence.as_ref().and_then(|c| c.witness.as_ref()) {
         let _ = writeln!(
             s,
@@ -216,7 +226,8 @@ pub fn render(r: &Record, state_names: &[String], again: Option<(&Again, &Planne
             let same = command.to_bits() == cx.command.to_bits();
             let _ = writeln!(
                 s,
-                "replayed again natively: command = {command:?} ({})",
+                "replayed again natively: command = {} ({})",
+                words::exact(*command),
                 if same {
                     "bit-identical to the report"
                 } else {
@@ -228,13 +239,10 @@ pub fn render(r: &Record, state_names: &[String], again: Option<(&Again, &Planne
                 "  {}",
                 match judgement {
                     Judgement::Violated { violated, a_t, w } => format!(
-                        "still a violation: {} with a_T = {a_t:?}, w = {w:?}",
-                        match violated {
-                            Violated::Containment { row, excess } =>
-                                format!("safe-set row {row} exceeded by {excess:.3e}"),
-                            Violated::NonFiniteCommand => "the command is NaN or infinite".into(),
-                            Violated::RuntimeError { property, .. } => property.clone(),
-                        }
+                        "still a violation: {} with a_T = {}, w = {}",
+                        words::violated(&violated),
+                        words::acceleration(*a_t),
+                        words::acceleration(*w)
                     ),
                     Judgement::WithinTolerance { row, excess } => format!(
                         "no longer a violation beyond the tolerance (row {row}, {excess:.3e})"

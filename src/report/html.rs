@@ -26,6 +26,7 @@ use crate::results::{describe, Results};
 use crate::safeset::SafeSet;
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use portcheck_results::render::exact;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
@@ -60,10 +61,10 @@ pub struct DrawError {
     message: String,
 }
 
-fn draw_err<E: std::fmt::Debug>(what: &str) -> impl Fn(E) -> DrawError + '_ {
+fn draw_err<E: std::fmt::Display>(what: &str) -> impl Fn(E) -> DrawError + '_ {
     move |e| DrawError {
         what: what.to_string(),
-        message: format!("{e:?}"),
+        message: format!("{e}"),
     }
 }
 
@@ -188,16 +189,13 @@ fn closed(s: &Slice) -> Vec<(f64, f64)> {
 
 fn fmt_pts(p: &[(f64, f64)]) -> String {
     p.iter()
-        .map(|(x, y)| format!("{x:?} {y:?}"))
+        .map(|(x, y)| format!("{} {}", exact(*x), exact(*y)))
         .collect::<Vec<_>>()
         .join(";")
 }
 
 fn fmt_vec(z: &[f64]) -> String {
-    z.iter()
-        .map(|x| format!("{x:?}"))
-        .collect::<Vec<_>>()
-        .join(" ")
+    z.iter().map(|&x| exact(x)).collect::<Vec<_>>().join(" ")
 }
 
 /// A slice figure: polygon(s) on a (v, h) chart, an optional marked point.
@@ -272,7 +270,12 @@ fn slice_figure(
         );
     }
     if let Some((mx, my, _)) = &marker {
-        let _ = write!(attrs, " data-counterexample=\"{mx:?} {my:?}\"");
+        let _ = write!(
+            attrs,
+            " data-counterexample=\"{} {}\"",
+            exact(*mx),
+            exact(*my)
+        );
     }
     Ok(format!(
         "<figure class=\"{class}\"{attrs}>\n{img}\n<figcaption>{}</figcaption>\n</figure>\n",
@@ -519,8 +522,9 @@ fn trajectory_figure(title: &str, tr: &Trajectory, v: &Vhc) -> Result<String, Dr
         End::Horizon => "horizon".into(),
     };
     Ok(format!(
-        "<figure class=\"trajectory\" data-cycles=\"{}\" data-t-end=\"{t_end:?}\" data-end=\"{}\" data-limits=\"h_min headway v=0 v_max a_min a_max\">\n{img}\n<figcaption>{}</figcaption>\n</figure>\n",
+        "<figure class=\"trajectory\" data-cycles=\"{}\" data-t-end=\"{}\" data-end=\"{}\" data-limits=\"h_min headway v=0 v_max a_min a_max\">\n{img}\n<figcaption>{}</figcaption>\n</figure>\n",
         tr.command.len(),
+        exact(t_end),
         escape(&end),
         escape(title)
     ))

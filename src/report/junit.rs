@@ -33,11 +33,7 @@ pub fn violated(r: &Record) -> String {
             "closed-loop step leaves the safe set: row {row} of A z <= b ({}) exceeded by {excess:.3e}",
             r.safe_set.display()
         ),
-        Some(Violated::NonFiniteCommand) => "the command is NaN or infinite".into(),
-        Some(Violated::RuntimeError {
-            property,
-            description,
-        }) => format!("run-time error {property}: {description}"),
+        Some(v) => portcheck_results::render::violated(v),
         None => r.reason.clone().unwrap_or_default(),
     }
 }

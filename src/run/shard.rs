@@ -231,11 +231,11 @@ pub fn merge(inputs: &[Input]) -> Result<(Results, Vec<String>), MergeError> {
         }
         if r.cbmc_version != first.cbmc_version {
             warnings.push(format!(
-                "{} used CBMC {:?}, {} used {:?}",
+                "{} used CBMC {}, {} used {}",
                 inp.path.display(),
-                r.cbmc_version,
+                r.cbmc_version.as_deref().unwrap_or("none"),
                 inputs[0].path.display(),
-                first.cbmc_version
+                first.cbmc_version.as_deref().unwrap_or("none")
             ));
         }
     }

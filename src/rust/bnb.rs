@@ -60,6 +60,7 @@ use crate::controller::Params;
 use crate::rust::driver::{Client, Driver, Enclosure, Point};
 use crate::safeset::SafeSet;
 use portcheck_float::Interval;
+use portcheck_results::render;
 use portcheck_results::verdict::{Counterexample, Verdict, Violated};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
@@ -346,7 +347,7 @@ impl BranchAndBound<'_> {
                 // No enclosure at this state (anything, ambiguous, unsupported, ...):
                 // nothing to compare; the proof meets it on its boxes.
                 Ok(_) => continue,
-                Err(e) => return CellVerdict::Undecided(format!("at z = {z:?}: {e}")),
+                Err(e) => return CellVerdict::Undecided(format!("at {}: {e}", render::state(z))),
             };
             if !band.may_be_nan() && !(band.lo() <= cmd && cmd <= band.hi()) {
                 return CellVerdict::Undecided(self.disagreement(z, cmd, band, affine));
@@ -357,12 +358,13 @@ impl BranchAndBound<'_> {
 
     fn disagreement(&self, z: &[f64], cmd: f64, band: Interval, affine: bool) -> String {
         format!(
-            "the {} instantiation of `{}` does not enclose its f64 command {cmd:e} at z = {z:?} (enclosure \
-             [{:e}, {:e}]): a proof would not be about the f64 controller. The entry point must compute the same \
+            "the {} instantiation of `{}` does not enclose its f64 command {cmd:e} at {} (enclosure \
+             {:e}..{:e}): a proof would not be about the f64 controller. The entry point must compute the same \
              for every float type (no code that depends on T beyond the Float trait); otherwise this is a defect of \
              portcheck_float, please report it",
             if affine { "affine" } else { "interval" },
             self.job.driver.function,
+            render::state(z),
             band.lo(),
             band.hi()
         )
@@ -373,7 +375,12 @@ impl BranchAndBound<'_> {
     fn screen(&self, z: &[f64]) -> (CellVerdict, Option<f64>) {
         let point = match self.command(z) {
             Ok(p) => p,
-            Err(e) => return (CellVerdict::Undecided(format!("at z = {z:?}: {e}")), None),
+            Err(e) => {
+                return (
+                    CellVerdict::Undecided(format!("at {}: {e}", render::state(z))),
+                    None,
+                )
+            }
         };
         let out = match point {
             Point::Command(cmd) => {
@@ -409,8 +416,15 @@ impl BranchAndBound<'_> {
         };
         if !same {
             return CellVerdict::Undecided(format!(
-                "tool defect: the controller's answer at z = {z:?} did not replay ({cmd:e} / {violated:?}, then {again:?}); \
-                 please report this"
+                "tool defect: the controller's answer at {} did not replay (command {cmd:e}, {}; then {}); \
+                 please report this",
+                render::state(z),
+                render::violated(&violated),
+                match &again {
+                    Ok(Point::Command(c)) => format!("command {c:e}"),
+                    Ok(Point::Panic(m)) => format!("a panic: {m}"),
+                    Err(e) => e.clone(),
+                }
             ));
         }
         CellVerdict::Unsafe(Box::new(Counterexample {
@@ -467,7 +481,8 @@ impl BranchAndBound<'_> {
             Ok(e) => e,
             Err(e) => {
                 return CellVerdict::Undecided(format!(
-                    "interval evaluation on {lo:?} .. {hi:?}: {e}"
+                    "interval evaluation on {}: {e}",
+                    render::state_box(&lo, &hi)
                 ))
             }
         };
@@ -541,7 +556,8 @@ impl BranchAndBound<'_> {
         }
         let Some(j) = split_dim else {
             return CellVerdict::Undecided(format!(
-                "box (band {band}) {lo:?} .. {hi:?} reached the minimum size undecided: {why}"
+                "box (band {band}) {} reached the minimum size undecided: {why}",
+                render::state_box(&lo, &hi)
             ));
         };
         if self.stats.cells.load(Ordering::Relaxed) >= self.opts.max_cells {
@@ -578,7 +594,14 @@ impl BranchAndBound<'_> {
         let (l_read, d_lo, d_hi) = match e {
             Enclosure::Linear { l, d_lo, d_hi, .. } => (l, d_lo, d_hi),
             Enclosure::Ambiguous(_) => return Err("a comparison is ambiguous".into()),
-            other => return Err(format!("{other:?}")),
+            Enclosure::Unsupported(op) => return Err(format!("{op} has no sound affine version")),
+            Enclosure::Panic(m) => return Err(format!("the affine evaluation panicked: {m}")),
+            Enclosure::NotGeneric => return Err(NO_PROOF_BACKEND.into()),
+            Enclosure::Within { .. } => {
+                return Err(
+                    "tool defect: the driver answered an affine request with an interval".into(),
+                )
+            }
         };
         if !(d_lo.is_finite() && d_hi.is_finite()) || l_read.iter().any(|x| !x.is_finite()) {
             return Err("no finite affine enclosure".into());

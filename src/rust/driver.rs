@@ -341,7 +341,7 @@ impl Client {
         };
         let r = c.request(&format!("P {} {} {class}", hex(p.v_d), hex(p.t_hd)))?;
         if r != "P" {
-            return Err(format!("the driver answered {r:?} to its parameters"));
+            return Err(format!("the driver answered `{r}` to its parameters"));
         }
         Ok(c)
     }
@@ -355,8 +355,8 @@ impl Client {
             Err(RecvTimeoutError::Timeout) => {
                 self.group.kill();
                 Err(format!(
-                    "the controller did not return within {:?}",
-                    self.timeout
+                    "the controller did not return within {}",
+                    portcheck_results::render::duration(self.timeout)
                 ))
             }
             Err(RecvTimeoutError::Disconnected) => {
@@ -380,9 +380,9 @@ impl Client {
         match r.split_once(' ') {
             Some(("F", x)) => unhex(x)
                 .map(Point::Command)
-                .ok_or_else(|| format!("bad driver answer {r:?}")),
+                .ok_or_else(|| format!("bad driver answer `{r}`")),
             Some(("E", m)) => Ok(Point::Panic(m.to_string())),
-            _ => Err(format!("bad driver answer {r:?}")),
+            _ => Err(format!("bad driver answer `{r}`")),
         }
     }
 
@@ -416,7 +416,7 @@ impl Client {
         let r = self.request(&line)?;
         let w: Vec<&str> = r.splitn(2, ' ').collect();
         let rest = w.get(1).copied().unwrap_or("");
-        let bad = || format!("bad driver answer {r:?}");
+        let bad = || format!("bad driver answer `{r}`");
         Ok(match w[0] {
             "I" => {
                 let v: Vec<&str> = rest.split(' ').collect();

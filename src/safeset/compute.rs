@@ -597,9 +597,9 @@ pub fn verify(set: &SafeSet, vhc: &Vhc) -> Result<Certificate, RcisError> {
     };
     if set.state != vhc.state_names() {
         return Err(fail(format!(
-            "state {:?} does not match the VHC's {:?}",
-            set.state,
-            vhc.state_names()
+            "state [{}] does not match the VHC's [{}]",
+            set.state.join(", "),
+            vhc.state_names().join(", ")
         )));
     }
     if set.lead_model != vhc.lead_model {
@@ -651,7 +651,8 @@ pub fn verify(set: &SafeSet, vhc: &Vhc) -> Result<Certificate, RcisError> {
             }
             other => {
                 return Err(format!(
-                    "LP {other:?} (an empty region needs a certificate)"
+                    "LP {} (an empty region needs a certificate)",
+                    other.describe()
                 ))
             }
         };
@@ -695,7 +696,8 @@ pub fn verify(set: &SafeSet, vhc: &Vhc) -> Result<Certificate, RcisError> {
         worst = worst.min(slack);
         if slack < 0.0 {
             return Err(fail(format!(
-                "S leaves the ODD (row {r:?} <= {b}) by {:.3e} (scaled)",
+                "S leaves the ODD ({}) by {:.3e} (scaled)",
+                portcheck_results::render::inequality(r, *b),
                 -slack
             )));
         }
@@ -778,9 +780,10 @@ pub fn verify(set: &SafeSet, vhc: &Vhc) -> Result<Certificate, RcisError> {
             if slack < 0.0 {
                 return Err(fail(format!(
                     "on lead-speed band {bi} ([{:.3}, {:.3}] m/s) some state of S has no admissible command: \
-                     condition {r:?} . z <= {b} fails by {:.3e} (scaled); the set is not invariant",
+                     condition {} fails by {:.3e} (scaled); the set is not invariant",
                     band.band.v_t_lo,
                     band.band.v_t_hi,
+                    portcheck_results::render::inequality(r, *b),
                     -slack
                 )));
             }

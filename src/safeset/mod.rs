@@ -164,8 +164,9 @@ impl SafeSet {
         want.extend((1..=k).map(|j| format!("a_{j}")));
         if set.state != want {
             return Err(bad(format!(
-                "state is {:?}, expected {:?}",
-                set.state, want
+                "state is [{}], expected [{}]",
+                set.state.join(", "),
+                want.join(", ")
             )));
         }
         if set.a.len() != set.b.len() || set.a.is_empty() {

@@ -62,7 +62,7 @@ fn explain_prints_and_replays_the_counterexample_of_the_last_run() {
         id.as_str(),
         "verdict:    UNSAFE",
         "counterexample: safe-set row",
-        "replayed again natively: command = 8.0 (bit-identical to the report)",
+        "replayed again natively: command = 8 (bit-identical to the report)",
         "still a violation",
         // Full throttle on the hand VHC: its consequence first, with its run.
         "consequence: hazard: ",

@@ -22,64 +22,16 @@ fn assert_clean(what: &str, text: &str) {
     }
 }
 
-fn terminal(out: &std::process::Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    )
-}
-
-/// Every output of `check` (and of `report`) for `c` with the secrets (and
-/// `env`) set; returns the terminal output of the first, uncached run.
+/// Every output of `check` for `c` with the secrets (and `env`) set, none
+/// showing a secret; returns the terminal output of the first, uncached run.
 fn check_every_output(c: &Crate, env: &[(&str, &str)], code: i32) -> String {
     let mut all: Vec<(&str, &str)> = SECRETS.to_vec();
     all.extend_from_slice(env);
-    let out = c.run(&["check", "-v", "--no-cache", "--timeout", "60"], &all);
-    let first = terminal(&out);
-    assert_eq!(out.status.code(), Some(code), "{first}");
-    assert_clean("the terminal output of `check -v`", &first);
-    let last = c.path("target/portcheck/last-results.json");
-    assert_clean(
-        "last-results.json",
-        &std::fs::read_to_string(&last).expect("check keeps its last results"),
-    );
-    for format in ["human", "json", "junit", "sarif"] {
-        let file = c.path(&format!("report.{format}"));
-        let out = c.run(
-            &[
-                "check",
-                "--format",
-                format,
-                "--output",
-                file.to_str().unwrap(),
-            ],
-            &all,
-        );
-        assert_eq!(out.status.code(), Some(code), "{}", terminal(&out));
-        assert_clean(
-            &format!("the terminal output of --format {format}"),
-            &terminal(&out),
-        );
-        assert_clean(
-            &format!("the {format} report"),
-            &std::fs::read_to_string(&file).unwrap(),
-        );
+    let outputs = every_output(c, &all, code);
+    for (what, text) in &outputs {
+        assert_clean(what, text);
     }
-    let html = c.path("report.html");
-    let out = c.run(
-        &[
-            "report",
-            last.to_str().unwrap(),
-            "--output",
-            html.to_str().unwrap(),
-        ],
-        &all,
-    );
-    assert_eq!(out.status.code(), Some(0), "{}", terminal(&out));
-    assert_clean("the terminal output of `report`", &terminal(&out));
-    assert_clean("the HTML report", &std::fs::read_to_string(&html).unwrap());
-    first
+    outputs[0].1.clone()
 }
 
 #[test]

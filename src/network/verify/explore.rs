@@ -337,7 +337,7 @@ pub(super) fn confirm(sh: &Shared, band: usize, bpoly: &Poly, x: &[f64], interio
             None => true,
         };
         if !replayed {
-            sh.give_up(format!("counterexample at z = {z:?} found with the network but the native deployment code does not reproduce it (tool defect or deployment mismatch)"));
+            sh.give_up(format!("counterexample at {} found with the network but the native deployment code does not reproduce it (tool defect or deployment mismatch)", portcheck_results::render::state(&z)));
             return false;
         }
         let mut g = sh.found.lock().unwrap();

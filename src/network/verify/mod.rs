@@ -257,8 +257,8 @@ impl Shared<'_> {
         }
         if Instant::now() > self.deadline {
             self.give_up(format!(
-                "the network verifier timed out after {:?}",
-                self.opts.timeout
+                "the network verifier timed out after {}",
+                portcheck_results::render::duration(self.opts.timeout)
             ));
             return true;
         }

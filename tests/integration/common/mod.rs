@@ -157,6 +157,71 @@ impl Crate {
     }
 }
 
+/// The text of an output: stdout, then stderr.
+pub fn terminal(out: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    )
+}
+
+/// Every output a person reads of `check` on `c` (with `env`), each run
+/// exiting with `code`: the terminal output of `check -v --no-cache` (first),
+/// `last-results.json`, each `--format` report and its terminal output, and
+/// the HTML report. Each as (what it is, its text).
+pub fn every_output(c: &Crate, env: &[(&str, &str)], code: i32) -> Vec<(String, String)> {
+    let mut texts = Vec::new();
+    let out = c.run(&["check", "-v", "--no-cache", "--timeout", "60"], env);
+    let first = terminal(&out);
+    assert_eq!(out.status.code(), Some(code), "{first}");
+    texts.push(("the terminal output of `check -v`".to_string(), first));
+    let last = c.path("target/portcheck/last-results.json");
+    texts.push((
+        "last-results.json".into(),
+        std::fs::read_to_string(&last).expect("check keeps its last results"),
+    ));
+    for format in ["human", "json", "junit", "sarif"] {
+        let file = c.path(&format!("report.{format}"));
+        let out = c.run(
+            &[
+                "check",
+                "--format",
+                format,
+                "--output",
+                file.to_str().unwrap(),
+            ],
+            env,
+        );
+        assert_eq!(out.status.code(), Some(code), "{}", terminal(&out));
+        texts.push((
+            format!("the terminal output of --format {format}"),
+            terminal(&out),
+        ));
+        texts.push((
+            format!("the {format} report"),
+            std::fs::read_to_string(&file).unwrap(),
+        ));
+    }
+    let html = c.path("report.html");
+    let out = c.run(
+        &[
+            "report",
+            last.to_str().unwrap(),
+            "--output",
+            html.to_str().unwrap(),
+        ],
+        env,
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", terminal(&out));
+    texts.push(("the terminal output of `report`".into(), terminal(&out)));
+    texts.push((
+        "the HTML report".into(),
+        std::fs::read_to_string(&html).unwrap(),
+    ));
+    texts
+}
+
 pub fn copy(from: &Path, to: &Path) {
     for e in std::fs::read_dir(from).unwrap() {
         let e = e.unwrap();
