@@ -51,17 +51,10 @@ pub struct Record {
     pub consequence: Option<Consequence>,
 }
 
-/// Stable identity of a job: controller, VHC, class and the exact parameter values.
+/// Stable identity of a job: controller, VHC, class and the parameter
+/// values ([`Params::id`]).
 pub fn job_id(controller: &str, vhc: &str, class: ObjectClass, params: &Params) -> String {
-    // `{}` of an f64 is its shortest round-trip form: equal ids <=> equal values.
-    let mut s = format!(
-        "{controller}/{vhc}/{class}/v_d={}/t_hd={}",
-        params.v_d, params.t_hd
-    );
-    for (k, v) in &params.extra {
-        s.push_str(&format!("/{k}={v}"));
-    }
-    s
+    format!("{controller}/{vhc}/{class}/{}", params.id())
 }
 
 impl Record {

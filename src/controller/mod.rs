@@ -23,6 +23,7 @@ pub mod reserved;
 pub mod tokens;
 
 use crate::config::vhc::ObjectClass;
+use portcheck_results::render;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
@@ -43,11 +44,30 @@ pub struct Params {
 }
 
 impl Params {
-    /// Human label of the combination, as every report prints it.
+    /// Human label of the combination, as every report prints it:
+    /// `v_d=36.1 m/s (130.0 km/h) t_hd=1.8 s`.
     pub fn label(&self) -> String {
-        let mut s = format!("v_d={:.4} m/s t_hd={} s", self.v_d, self.t_hd);
+        let mut s = format!(
+            "v_d={} t_hd={} s",
+            render::speed(self.v_d),
+            render::compact(self.t_hd)
+        );
         for (k, v) in &self.extra {
-            s.push_str(&format!(" {k}={v}"));
+            s.push_str(&format!(" {k}={}", render::compact(*v)));
+        }
+        s
+    }
+
+    /// The combination in a job id: `v_d=36.1111/t_hd=1.8[/name=x...]`,
+    /// SI values with at most 6 significant digits (the JSON keeps them exact).
+    pub fn id(&self) -> String {
+        let mut s = format!(
+            "v_d={}/t_hd={}",
+            render::compact(self.v_d),
+            render::compact(self.t_hd)
+        );
+        for (k, v) in &self.extra {
+            s.push_str(&format!("/{k}={}", render::compact(*v)));
         }
         s
     }
@@ -82,5 +102,22 @@ impl CUnit {
             None => format!("-D{n}"),
         });
         includes.chain(defines).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn labels_and_ids_have_no_long_floats() {
+        let p = Params {
+            v_d: 130.0 / 3.6,
+            t_hd: 1.8,
+            class: ObjectClass::Car,
+            extra: [("k_e".to_string(), 0.1 + 0.2)].into(),
+        };
+        assert_eq!(p.label(), "v_d=36.1 m/s (130.0 km/h) t_hd=1.8 s k_e=0.3");
+        assert_eq!(p.id(), "v_d=36.1111/t_hd=1.8/k_e=0.3");
     }
 }

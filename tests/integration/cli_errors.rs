@@ -236,7 +236,12 @@ fn workspace_members_with_a_table_are_selected() {
         "{out}"
     );
     assert!(
-        out.contains("ctrl_b vhc1 pedestrian [v_d=27.7778 m/s"),
+        out.contains("ctrl_b vhc1 pedestrian [v_d=27.8 m/s (100.0 km/h) t_hd="),
+        "{out}"
+    );
+    // 100 km/h is 27.777777777777779 m/s: the ids carry 6 significant digits.
+    assert!(
+        out.contains("/v_d=27.7778/") && !out.contains("27.77777"),
         "{out}"
     );
     let (code, out, _) = list(ws.path(), &["-p", "ctrl-b", "--class", "car"]);

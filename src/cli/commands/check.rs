@@ -20,6 +20,18 @@ pub fn run(g: &Global, a: CheckArgs) -> Result<i32> {
     let all = plan::plan(&controllers, &filter)?;
     let total = all.len();
     let ids: Vec<String> = all.iter().map(|j| j.id()).collect();
+    // Shards, merges, the cache and `explain` name a job by its id.
+    let mut seen = std::collections::BTreeMap::new();
+    for (j, id) in all.iter().zip(&ids) {
+        if let Some(first) = seen.insert(id.as_str(), j.label()) {
+            anyhow::bail!(
+                "two jobs have the id {id} ({first}; {}): their parameter values agree in the first 6 \
+                 significant digits; in [package.metadata.portcheck.params] write each value once, or values \
+                 that differ within 6 digits",
+                j.label()
+            );
+        }
+    }
     let keep: Vec<usize> = match a.shard {
         Some(s) => s.select(&ids),
         None => (0..total).collect(),
