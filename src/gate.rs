@@ -14,7 +14,8 @@
 //! or, to set options, `Gate::from_env()?.timeout_s(120.0).run()`. The gate
 //! plans and runs the same jobs on the same engine as `cargo portcheck check`
 //! ([`crate::run::plan::plan`], [`crate::run::session::run`], [`crate::run::engine::Checker`]),
-//! prints one `cargo:warning=` line per verdict and `cargo:rerun-if-changed=`
+//! prints each verdict once (a `cargo:warning=` line for a job the build
+//! passes with, the error for one that fails it), `cargo:rerun-if-changed=`
 //! for every input of a verdict, and answers unchanged jobs from the verdict
 //! cache. UNSAFE always fails the build; INCONCLUSIVE fails it too unless
 //! `allow-inconclusive = true` in `[package.metadata.portcheck.gate]` or
@@ -295,8 +296,8 @@ impl Gate {
         let opts = SessionOptions {
             no_cache: false,
             jobs: self.jobs,
-            // stderr of a build script is shown when it fails (and with `-vv`).
-            progress: Progress::Normal { tty: false },
+            // Each verdict is printed once, below: no progress line per job.
+            progress: Progress::Quiet,
         };
         let records = session::run(std::slice::from_ref(&c), &planned, engine, &opts, |s| {
             eprintln!(
@@ -315,13 +316,11 @@ impl Gate {
             );
         }
         let allow = self.allow_inconclusive.unwrap_or(c.gate.allow_inconclusive);
-        for r in &results.jobs {
+        // A job that fails the build is printed once, in the error ([`Gate::check`]).
+        for r in results.jobs.iter().filter(|r| passes(r, allow)) {
             println!("cargo:warning={}", one_line(&verdict_line(r)));
         }
-        let passed = results
-            .jobs
-            .iter()
-            .all(|r| r.verdict == "SAFE" || (allow && r.verdict == "INCONCLUSIVE"));
+        let passed = results.jobs.iter().all(|r| passes(r, allow));
         Ok(GateOutcome {
             results,
             passed,
@@ -341,7 +340,7 @@ impl Gate {
             .results
             .jobs
             .iter()
-            .filter(|r| r.verdict == "UNSAFE" || (r.verdict == "INCONCLUSIVE" && !allow))
+            .filter(|r| !passes(r, allow))
             .map(|r| format!("  {}", one_line(&verdict_line(r))))
             .collect();
         let first = out
@@ -362,6 +361,11 @@ impl Gate {
             out.results_file.display(),
         )))
     }
+}
+
+/// A job the build passes with: SAFE, or INCONCLUSIVE when allowed.
+fn passes(r: &Record, allow_inconclusive: bool) -> bool {
+    r.verdict == "SAFE" || (allow_inconclusive && r.verdict == "INCONCLUSIVE")
 }
 
 /// `portcheck: <job label>: VERDICT [(cached)] [reason]`.

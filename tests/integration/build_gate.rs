@@ -183,6 +183,13 @@ fn cargo_build_passes_when_safe_and_fails_when_unsafe() {
         "{err}"
     );
     assert!(err.contains(": UNSAFE"), "{err}");
+    // The verdict is printed once: in the error, not also as a warning or a progress line.
+    assert_eq!(
+        err.matches("acc_gate hand car [").count(),
+        1,
+        "each verdict once: {err}"
+    );
+    assert!(warnings(&err).is_empty(), "{err}");
     let results = target_dir().join("debug/portcheck/last-results.json");
     assert!(err.contains(&results.display().to_string()), "{err}");
 
