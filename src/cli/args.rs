@@ -35,6 +35,9 @@ pub struct Global {
     /// Check every workspace member that has a portcheck table.
     #[arg(long, global = true)]
     pub workspace: bool,
+    /// Directory for portcheck's builds, harnesses, cache and last results (default: cargo's target directory).
+    #[arg(long, value_name = "DIR", global = true)]
+    pub target_dir: Option<PathBuf>,
     /// Coloring of the output.
     #[arg(long, value_enum, value_name = "WHEN", global = true, env = "CARGO_TERM_COLOR", default_value_t = Color::Auto)]
     pub color: Color,
@@ -53,6 +56,7 @@ impl Global {
             manifest_path: self.manifest_path.clone(),
             packages: self.package.clone(),
             workspace: self.workspace,
+            target_dir: self.target_dir.clone(),
         }
     }
 }

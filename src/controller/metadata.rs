@@ -287,6 +287,8 @@ pub struct Selection {
     pub packages: Vec<String>,
     /// Every workspace member with a portcheck table, even from a package root.
     pub workspace: bool,
+    /// Where builds and portcheck's files go (`--target-dir`); else cargo's target directory.
+    pub target_dir: Option<PathBuf>,
 }
 
 /// Find the controller packages of a workspace and read their tables.
@@ -346,7 +348,11 @@ pub fn discover(sel: &Selection) -> Result<Vec<Controller>, MetadataError> {
         }
         v
     };
-    let target = meta.target_directory.as_std_path().to_path_buf();
+    let target = match &sel.target_dir {
+        // Relative to the current directory, as cargo reads it.
+        Some(dir) => std::path::absolute(dir).unwrap_or_else(|_| dir.clone()),
+        None => meta.target_directory.as_std_path().to_path_buf(),
+    };
     chosen
         .into_iter()
         .map(|p| {

@@ -24,6 +24,7 @@ fn acc_gap_counterexample() -> (Results, SafeSet) {
         manifest_path: Some(manifest),
         packages: vec![],
         workspace: false,
+        target_dir: None,
     })
     .unwrap();
     let planned = plan::plan(

@@ -352,3 +352,57 @@ fn cached_verdicts_are_marked_in_the_human_table() {
         .unwrap_or_else(|| panic!("no row in {again}"));
     assert!(row.ends_with(" s, cached"), "{row}");
 }
+
+/// `--target-dir DIR` (as cargo's): the run's builds, harnesses, cache and
+/// last results go to DIR, not to cargo's target directory, and the
+/// commands that read the last results (`explain`, `report`) find them there.
+#[test]
+fn target_dir_holds_the_runs_files() {
+    let c = Crate::new("acc-scalar");
+    let d = tempfile::tempdir().unwrap();
+    // Relative to the current directory, as cargo reads it.
+    let out = Command::new(BIN)
+        .current_dir(d.path())
+        .args([
+            "portcheck",
+            "check",
+            "-q",
+            "--timeout",
+            "60",
+            "--target-dir",
+            "elsewhere",
+        ])
+        .arg("--manifest-path")
+        .arg(c.path("Cargo.toml"))
+        .env("CARGO_TARGET_DIR", c.path("target"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(10), "{}", terminal(&out));
+    let dir = d.path().join("elsewhere");
+    let last = dir.join("portcheck/last-results.json");
+    assert!(
+        last.is_file(),
+        "no last results in --target-dir: {}",
+        terminal(&out)
+    );
+    assert!(dir.join("portcheck/cache").is_dir());
+    assert!(
+        !c.path("target/portcheck").exists(),
+        "portcheck wrote into cargo's target directory"
+    );
+    let r =
+        portcheck::results::Results::from_json(&std::fs::read_to_string(&last).unwrap()).unwrap();
+    let out = c.run(
+        &[
+            "explain",
+            "--target-dir",
+            dir.to_str().unwrap(),
+            &r.jobs[0].id(),
+        ],
+        &[],
+    );
+    assert_eq!(out.status.code(), Some(10), "{}", terminal(&out));
+    // Without it, the last results are looked for in cargo's target directory.
+    let out = c.run(&["explain", &r.jobs[0].id()], &[]);
+    assert_eq!(out.status.code(), Some(1), "{}", terminal(&out));
+}

@@ -39,6 +39,7 @@ fn plan_on(example: &str, vhc: &str) -> Planned {
         manifest_path: Some(manifest),
         packages: vec![],
         workspace: false,
+        target_dir: None,
     })
     .unwrap();
     let mut p = plan::plan(
