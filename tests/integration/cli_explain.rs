@@ -179,9 +179,70 @@ fn bash_completions_complete_subcommands_and_their_flags() {
             "{shell}"
         );
     }
+    // fish: `cargo portcheck` completes as `cargo-portcheck`.
+    let fish = std::process::Command::new(BIN)
+        .args(["portcheck", "completions", "fish"])
+        .output()
+        .unwrap();
+    assert!(
+        String::from_utf8_lossy(&fish.stdout)
+            .contains("complete -c cargo -n \"__fish_seen_subcommand_from portcheck\""),
+        "{}",
+        text(&fish)
+    );
     let out = std::process::Command::new(BIN)
         .args(["portcheck", "completions", "tcsh"])
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+}
+
+/// `cargo portcheck <TAB>`: the bash script wraps cargo's own completion
+/// (a stand-in `_cargo` here, as bash-completion's loader would define it):
+/// after `cargo portcheck` it completes portcheck's subcommands and flags,
+/// anything else is still cargo's.
+#[test]
+fn bash_completions_work_after_cargo_portcheck() {
+    let out = std::process::Command::new(BIN)
+        .args(["portcheck", "completions", "bash"])
+        .output()
+        .unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("cargo-portcheck.bash");
+    std::fs::write(&file, &out.stdout).unwrap();
+    let complete = |words: &[&str]| -> String {
+        let n = words.len();
+        let probe = format!(
+            "source {}; _completion_loader() {{ _cargo() {{ COMPREPLY=(cargo-own); }}; complete -F _cargo cargo; }}; \
+             complete -p cargo; COMP_WORDS=({}); COMP_CWORD={}; \
+             _cargo_portcheck_via_cargo cargo '{}' '{}'; echo \"${{COMPREPLY[*]}}\"",
+            file.display(),
+            words.iter().map(|w| format!("'{w}'")).collect::<Vec<_>>().join(" "),
+            n - 1,
+            words[n - 1],
+            words[n - 2],
+        );
+        let o = std::process::Command::new("bash")
+            .args(["--norc", "-c", &probe])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", text(&o));
+        String::from_utf8_lossy(&o.stdout).trim().to_string()
+    };
+    let subs = complete(&["cargo", "portcheck", ""]);
+    assert!(
+        subs.contains("-F _cargo_portcheck_via_cargo cargo\n"),
+        "the script registers for `cargo`: {subs}"
+    );
+    for sub in ["check", "explain", "completions", "doctor"] {
+        assert!(
+            subs.split_whitespace().any(|w| w == sub),
+            "`{sub}` not offered: {subs}"
+        );
+    }
+    assert!(complete(&["cargo", "portcheck", "ex"]).ends_with("\nexplain"));
+    assert!(complete(&["cargo", "portcheck", "explain", "--res"]).ends_with("\n--results"));
+    assert!(complete(&["cargo", "+stable", "portcheck", "check", "--sha"]).ends_with("\n--shard"));
+    // Everything else is cargo's own completion, loaded on first use.
+    assert!(complete(&["cargo", "bu"]).ends_with("\ncargo-own"));
 }
