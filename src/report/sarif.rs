@@ -6,9 +6,11 @@
 //! `portcheck/inconclusive` (level `error` as well: nothing was proved, and
 //! the run exits 20). The message names the VHC, class, parameters and the
 //! violated constraint; the location is the controller entry point's
-//! definition in its C source ([`crate::controller::location`]), relative to the
-//! `%SRCROOT%` base (the directory the report is rendered in) when it lies
-//! below it.
+//! definition in its C source ([`crate::controller::location`]) or, for a
+//! Rust entry point, its `fn` in the crate ([`crate::rust::allow::entry_location`]),
+//! relative to the `%SRCROOT%` base (the directory the report is rendered
+//! in) when it lies below it. Each rule has a `help` (what to do) and the
+//! driver an `informationUri` ([`INFORMATION_URI`]).
 
 use crate::report::junit::violated;
 use crate::results::{describe, Record, Results};
@@ -49,6 +51,7 @@ pub struct Tool {
 pub struct Driver {
     pub name: String,
     pub version: String,
+    pub information_uri: String,
     pub rules: Vec<Rule>,
 }
 
@@ -59,6 +62,8 @@ pub struct Rule {
     pub name: String,
     pub short_description: Text,
     pub full_description: Text,
+    /// What to do about a result of this rule (GitHub code scanning shows it).
+    pub help: Help,
     pub default_configuration: Value,
 }
 
@@ -66,6 +71,43 @@ pub struct Rule {
 pub struct Text {
     pub text: String,
 }
+
+#[derive(Debug, Serialize, Deserialize)]
+pub struct Help {
+    pub text: String,
+    pub markdown: String,
+}
+
+/// Where a person learns about the tool: the package's `repository` (else
+/// `homepage`) of Cargo.toml, else its crates.io page.
+pub const INFORMATION_URI: &str = match (
+    option_env!("CARGO_PKG_REPOSITORY"),
+    option_env!("CARGO_PKG_HOMEPAGE"),
+) {
+    (Some(r), _) if !r.is_empty() => r,
+    (_, Some(h)) if !h.is_empty() => h,
+    _ => "https://crates.io/crates/cargo-portcheck",
+};
+
+/// The help of every rule: how to see the counterexample and what to change.
+const EXPLAIN: &str =
+    "Run `cargo portcheck explain JOB` (JOB is the result's `portcheckJob/v1` fingerprint) to see \
+     the counterexample replayed natively and its closed-loop consequence.";
+
+/// The help of each rule of [`RULES`], in its order.
+const HELP: [&str; 4] = [
+    "Change the controller so that its saturated command keeps the next state in the VHC's safe set for \
+     every admissible lead acceleration and disturbance at the reported state (for example brake earlier or \
+     harder at that gap and speed), or, if the set is too small for the controller, compute a larger one \
+     with `cargo portcheck rcis`. Generated runtime filters: `cargo portcheck supervisor`.",
+    "Make the command finite at the reported state: guard every division and `sqrt`/`log` argument, and \
+     return a finite fallback command.",
+    "Fix the run-time error at the reported state (the message names the property: array bounds, overflow, \
+     division by zero or an unbounded loop); the native replay with sanitizers shows where it happens.",
+    "The reason names the cause and its fix: a timeout needs a larger `--timeout` (or `timeout-s` in \
+     [package.metadata.portcheck]); an undecided cell, internal state or an unmodelled function needs the \
+     change the reason names. The job is not SAFE until it is proved.",
+];
 
 #[derive(Debug, Serialize, Deserialize)]
 #[serde(rename_all = "camelCase")]
@@ -137,7 +179,12 @@ fn artifact(file: &Path, root: &Path) -> Value {
 pub fn render(results: &Results, root: &Path) -> String {
     let rules = RULES
         .iter()
-        .map(|(id, name, short, full)| Rule {
+        .zip(HELP)
+        .map(|((id, name, short, full), help)| Rule {
+            help: Help {
+                text: format!("{help} {EXPLAIN}"),
+                markdown: format!("{help}\n\n{EXPLAIN}"),
+            },
             id: id.to_string(),
             name: name.to_string(),
             short_description: Text {
@@ -229,6 +276,7 @@ pub fn render(results: &Results, root: &Path) -> String {
                 driver: Driver {
                     name: "cargo-portcheck".into(),
                     version: results.tool.version.clone(),
+                    information_uri: INFORMATION_URI.into(),
                     rules,
                 },
             },
@@ -293,6 +341,21 @@ mod tests {
             let i = r["ruleIndex"].as_u64().unwrap() as usize;
             assert_eq!(rules[i]["id"], r["ruleId"]);
         }
+        // GitHub code scanning: the tool's page and a help per rule.
+        let uri = v["runs"][0]["tool"]["driver"]["informationUri"]
+            .as_str()
+            .unwrap();
+        assert!(uri.starts_with("https://"), "{uri}");
+        for r in rules {
+            for k in ["text", "markdown"] {
+                let h = r["help"][k].as_str().unwrap();
+                assert!(h.contains("cargo portcheck explain"), "{}: {h}", r["id"]);
+            }
+        }
+        assert!(rules[3]["help"]["text"]
+            .as_str()
+            .unwrap()
+            .contains("--timeout"));
         assert_eq!(v["runs"][0]["invocations"][0]["exitCode"], 10);
         // And back through the typed model.
         let log: Log = serde_json::from_str(&text).unwrap();

@@ -122,10 +122,11 @@ pub fn run(
     let locations: Vec<(String, Option<crate::controller::location::Location>)> = controllers
         .iter()
         .map(|c| {
-            (
-                c.name.clone(),
-                crate::controller::location::entry(&c.sources, &c.header, &c.entry),
-            )
+            let at = match &c.rust {
+                Some(e) => crate::rust::allow::entry_location(c, e),
+                None => crate::controller::location::entry(&c.sources, &c.header, &c.entry),
+            };
+            (c.name.clone(), at)
         })
         .collect();
     records

@@ -14,7 +14,7 @@ use portcheck::rust::bnb::{self, BnbJob, BnbOptions};
 use portcheck::rust::driver::{self, Driver};
 use portcheck_results::verdict::{Verdict, Violated};
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 fn fixture() -> PathBuf {
@@ -354,6 +354,31 @@ fn case_study_rust_controller_is_unsafe_on_vhc1_like_c() {
     );
     let cx = job.counterexample.as_ref().unwrap();
     assert!(cx.replayed && cx.state.len() == 4, "{cx:?}");
+    // SARIF and JUnit point at the entry point's `fn` in the crate.
+    let lib = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("examples/acc-gap-rs/src/lib.rs");
+    let at = job
+        .entry_location
+        .as_ref()
+        .expect("the Rust entry point is located");
+    assert_eq!(at.file, lib);
+    let line = std::fs::read_to_string(&lib)
+        .unwrap()
+        .lines()
+        .nth(at.line - 1)
+        .unwrap()
+        .to_string();
+    assert!(line.contains("fn control"), "line {}: {line}", at.line);
+    let sarif: serde_json::Value = serde_json::from_str(&portcheck::report::sarif::render(
+        &r,
+        Path::new(env!("CARGO_MANIFEST_DIR")),
+    ))
+    .unwrap();
+    let pl = &sarif["runs"][0]["results"][0]["locations"][0]["physicalLocation"];
+    assert_eq!(
+        pl["artifactLocation"]["uri"],
+        "examples/acc-gap-rs/src/lib.rs"
+    );
+    assert_eq!(pl["region"]["startLine"], at.line);
     // The command is the controller's: recompute it.
     let p = portcheck_float::Params {
         v_d: job.params.v_d,

@@ -646,6 +646,29 @@ pub fn check_entry(
         .map(|r| r.to_string())
 }
 
+/// Where a controller's Rust entry point is defined (its name in its `fn`
+/// item), for SARIF and JUnit; `None` if the checker does not find it.
+pub fn entry_location(
+    c: &crate::controller::metadata::Controller,
+    entry: &crate::controller::metadata::RustEntry,
+) -> Option<crate::controller::location::Location> {
+    let segs: Vec<String> = entry.function.split("::").map(String::from).collect();
+    let (name, module) = segs.split_last()?;
+    let crate_name = module.first()?;
+    let c = Crate::load(&library_root(&c.manifest), crate_name).ok()?;
+    match c.items_named(&module[1..], name).as_slice() {
+        [Item::Fn(f)] => {
+            let at = f.sig.ident.span().start();
+            Some(crate::controller::location::Location {
+                file: c.module_file(&module[1..]),
+                line: at.line,
+                column: at.column + 1,
+            })
+        }
+        _ => None,
+    }
+}
+
 /// Dependency names the allow-list trusts (`portcheck_float`, `std`,
 /// `core`, `alloc`) must not be another package under that name.
 pub fn check_manifest(manifest: &Path) -> Result<(), Refusal> {
