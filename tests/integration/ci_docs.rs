@@ -162,6 +162,36 @@ fn github_workflow_parses_and_its_shard_and_merge_commands_work() {
             );
         }
     }
+    // Runnable as written: portcheck is installed from its source in the
+    // checkout (a submodule), no URL to fill in.
+    assert!(!repo("docs/ci.md").contains("example.invalid"));
+    for job in [check, gate] {
+        let steps = job["steps"].as_vec().unwrap();
+        let checkout = steps
+            .iter()
+            .find(|s| {
+                s["uses"]
+                    .as_str()
+                    .is_some_and(|u| u.starts_with("actions/checkout@"))
+            })
+            .expect("the job checks out the repository");
+        assert_eq!(checkout["with"]["submodules"].as_bool(), Some(true));
+        let scripts: Vec<&str> = steps.iter().filter_map(|s| s["run"].as_str()).collect();
+        let installs: Vec<&str> = scripts
+            .iter()
+            .flat_map(|s| s.lines())
+            .map(str::trim)
+            .filter(|l| l.starts_with("cargo install"))
+            .collect();
+        assert_eq!(
+            installs,
+            ["cargo install --locked --path portcheck"],
+            "{scripts:?}"
+        );
+        for s in scripts {
+            assert!(!s.contains("://"), "a URL to fill in: {s}");
+        }
+    }
     let check_script = step(&check["steps"], "Check shard")["run"]
         .as_str()
         .unwrap();
@@ -238,11 +268,22 @@ fn pre_commit_hook_parses_and_its_entry_runs_the_check() {
         .map(|b| parse(b))
         .find(|y| !y["repos"].is_badvalue())
         .expect("a .pre-commit-config.yaml block in docs/ci.md");
-    assert_eq!(config["repos"][0]["hooks"][0]["id"].as_str(), Some(id));
+    // A local hook (no URL to fill in) that runs what the published hook runs.
+    assert_eq!(config["repos"][0]["repo"].as_str(), Some("local"));
+    let local = &config["repos"][0]["hooks"][0];
+    assert_eq!(local["id"].as_str(), Some(id));
+    assert_eq!(local["language"].as_str(), Some("system"));
+    assert_eq!(local["entry"].as_str(), h["entry"].as_str());
+    assert_eq!(local["files"].as_str(), h["files"].as_str());
+    assert_eq!(local["pass_filenames"].as_bool(), Some(false));
 
     // `entry` runs as written (pre-commit runs it from the repository root):
     // the check's exit status blocks the commit.
-    let entry: Vec<&str> = h["entry"].as_str().unwrap().split_whitespace().collect();
+    let entry: Vec<&str> = local["entry"]
+        .as_str()
+        .unwrap()
+        .split_whitespace()
+        .collect();
     assert_eq!(entry[0], "cargo-portcheck");
     let c = fleet();
     let out = Command::new(BIN)
