@@ -354,7 +354,7 @@ impl Gate {
             "portcheck build-time gate: the controller of `{}` is not proved safe on {} job(s):\n{}\n\
              Counterexamples: `cargo portcheck explain --results {} {first}`. Fix the controller; INCONCLUSIVE \
              (timeouts, tool failures) passes only with {ENV_ALLOW_INCONCLUSIVE}=1 or `allow-inconclusive = true` \
-             in [package.metadata.portcheck.gate] (docs/build-gate.md).",
+             in [package.metadata.portcheck.gate] (`cargo portcheck docs build-gate`).",
             self.package,
             failing.len(),
             failing.join("\n"),

@@ -113,7 +113,7 @@ pub fn fix(name: &str) -> String {
         ),
         _ => format!(
             "`{name}` is not on portcheck's list of library functions whose CBMC model is the C library's \
-             (docs/failure-modes.md); define it in the sources or remove the call"
+             (`cargo portcheck docs failure-modes`); define it in the sources or remove the call"
         ),
     }
 }

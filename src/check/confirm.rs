@@ -11,7 +11,7 @@ impl<'a> CellProof<'a> {
         CellVerdict::Undecided(format!(
             "{state}: {seen} at {}, but its first call at z (a fresh native replay) does not show it. \
              portcheck checks a controller as a function of the state and its declared previous commands \
-             (DESIGN.md section 1), so the proof covers every value of that state and this violation \
+             (`cargo portcheck docs failure-modes`), so the proof covers every value of that state and this violation \
              cannot be replayed; make the state an input (roles a_1..a_k) or declare constants `const`",
             render::state(z)
         ))

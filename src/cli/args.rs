@@ -97,6 +97,8 @@ pub enum Cmd {
     Merge(MergeArgs),
     /// Print one job's counterexample and replay it natively again.
     Explain(ExplainArgs),
+    /// Print a page of portcheck's documentation (built into the binary).
+    Docs(DocsArgs),
     /// Print a shell completion script (e.g. `cargo portcheck completions bash > ~/.local/share/bash-completion/completions/cargo-portcheck`).
     Completions(CompletionsArgs),
 }
@@ -109,6 +111,36 @@ pub struct ExplainArgs {
     /// Results JSON (default: the last `check` run's, <target>/portcheck/last-results.json).
     #[arg(long, value_name = "FILE")]
     pub results: Option<PathBuf>,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct DocsArgs {
+    /// The page.
+    #[arg(value_enum)]
+    pub topic: Topic,
+}
+
+/// A page of the documentation (`docs/<page>.md` of portcheck's source).
+#[derive(ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Topic {
+    /// `cargo portcheck` and its options.
+    Cli,
+    /// The `[package.metadata.portcheck]` table.
+    Metadata,
+    /// The build-time gate (`portcheck::gate` in build.rs).
+    BuildGate,
+    /// Report formats, the verdict cache, shards, CI recipes.
+    Ci,
+    /// What each refusal and INCONCLUSIVE reason means.
+    FailureModes,
+    /// The results JSON.
+    ResultsSchema,
+    /// The HTML report.
+    Report,
+    /// Generated runtime supervisors.
+    Supervisor,
+    /// Network controllers: weight files and deployment code.
+    NetworkFormat,
 }
 
 #[derive(Args, Debug, Clone)]

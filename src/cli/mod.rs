@@ -54,6 +54,10 @@ fn run(cli: Cli) -> Result<i32> {
         Some(Cmd::Check(a)) => check::run(&g, a),
         Some(Cmd::Merge(a)) => merge::run(&g, a),
         Some(Cmd::Explain(a)) => explain::run(&g, a),
+        Some(Cmd::Docs(a)) => {
+            output::print_out(docs::page(a.topic))?;
+            Ok(exit::SAFE)
+        }
         Some(Cmd::Completions(a)) => {
             output::print_out(&completions::script(a.shell))?;
             Ok(exit::SAFE)

@@ -342,7 +342,7 @@ pub fn discover(sel: &Selection) -> Result<Vec<Controller>, MetadataError> {
         if v.is_empty() {
             return Err(MetadataError::Selection(format!(
                 "no member of the workspace at {} has a [package.metadata.portcheck] table; add one to the \
-                 controller crate's Cargo.toml (see docs/metadata.md) or select a package with --manifest-path",
+                 controller crate's Cargo.toml (see `cargo portcheck docs metadata`) or select a package with --manifest-path",
                 meta.workspace_root
             )));
         }
@@ -413,7 +413,7 @@ pub fn parse(package: &str, manifest: &Path, text: &str) -> Result<Controller, M
         err(
             e.span().unwrap_or(0..0),
             format!(
-                "in [package.metadata.portcheck]: {}; see docs/metadata.md for the table format",
+                "in [package.metadata.portcheck]: {}; see `cargo portcheck docs metadata` for the table format",
                 e.message().trim()
             ),
         )
@@ -429,7 +429,7 @@ pub fn parse(package: &str, manifest: &Path, text: &str) -> Result<Controller, M
             message: format!(
                 "package `{package}` has no [package.metadata.portcheck] table, so there is nothing to check; add one \
                  naming the C entry point, its header and sources, the role of each argument and the VHC files \
-                 (see docs/metadata.md), or select the controller crate with --manifest-path/--package"
+                 (see `cargo portcheck docs metadata`), or select the controller crate with --manifest-path/--package"
             ),
         }
 .into());
@@ -453,7 +453,7 @@ pub fn parse(package: &str, manifest: &Path, text: &str) -> Result<Controller, M
             return Err(err(
                 table_span,
                 "missing field `entry`: name the C function to check, or give a Rust entry point under \
-                 [package.metadata.portcheck.rust] (see docs/metadata.md)"
+                 [package.metadata.portcheck.rust] (see `cargo portcheck docs metadata`)"
                     .into(),
             ))
         }
@@ -471,7 +471,7 @@ pub fn parse(package: &str, manifest: &Path, text: &str) -> Result<Controller, M
         (None, None) => return Err(err(
             table_span.clone(),
             "missing table [package.metadata.portcheck.roles]: map v, v_T, h and command to the C \
-                 function's arguments (see docs/metadata.md)"
+                 function's arguments (see `cargo portcheck docs metadata`)"
                 .into(),
         )),
     };
@@ -844,7 +844,7 @@ fn rust_entry(
             r.function.span(),
             format!(
                 "field `{field}` belongs to a C entry point, but this table also has [package.metadata.portcheck.rust]; \
-                 a Rust entry point has a fixed signature (docs/metadata.md): remove `{field}` or the rust table"
+                 a Rust entry point has a fixed signature (`cargo portcheck docs metadata`): remove `{field}` or the rust table"
             ),
         ));
     }

@@ -127,7 +127,7 @@ const RULES: [(&str, &str, &str, &str); 4] = [
         "ClosedLoopLeavesSafeSet",
         "The controller's command lets the next state leave the safe set",
         "For some state of the VHC's safe set and some admissible lead acceleration and disturbance, the \
-         saturated command drives the closed loop out of the safe set (DESIGN.md section 1). The counterexample \
+         saturated command drives the closed loop out of the safe set. The counterexample \
          was replayed natively.",
     ),
     (

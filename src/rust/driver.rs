@@ -36,7 +36,7 @@ pub enum DriverError {
         "{manifest}: the generated driver for the Rust entry point `{function}` does not compile ({dir}):\n{stderr}\n\
          The entry point must be `pub fn f<T: portcheck_float::Float>(v: T, v_t: T, h: T, p: &portcheck_float::Params<T>) -> T` \
          (with `previous = j`: `(v: T, v_t: T, h: T, prev: &[T], p: &Params<T>)`; with `generic = false`, the same with f64); \
-         see docs/metadata.md"
+         see `cargo portcheck docs metadata`"
     )]
     Compile {
         manifest: String,

@@ -406,3 +406,75 @@ fn target_dir_holds_the_runs_files() {
     let out = c.run(&["explain", &r.jobs[0].id()], &[]);
     assert_eq!(out.status.code(), Some(1), "{}", terminal(&out));
 }
+
+/// Hints name what a user of an installed `cargo-portcheck` has: the pages
+/// built into the binary (`cargo portcheck docs TOPIC`), never a path of
+/// portcheck's source tree (`docs/...`, `DESIGN.md`, `.ci/`, `tests/`,
+/// `examples/`). Every page a hint names prints.
+#[test]
+fn hints_name_built_in_docs_not_source_paths() {
+    fn rs_files(dir: &Path, out: &mut Vec<PathBuf>) {
+        for e in std::fs::read_dir(dir).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                rs_files(&p, out);
+            } else if p.extension().is_some_and(|x| x == "rs") {
+                out.push(p);
+            }
+        }
+    }
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut files = Vec::new();
+    rs_files(&root.join("src"), &mut files);
+    rs_files(&root.join("crates/portcheck-build/src"), &mut files);
+    let mut topics = std::collections::BTreeSet::new();
+    let mut bad = Vec::new();
+    for f in &files {
+        let text = std::fs::read_to_string(f).unwrap();
+        // The library code, not its unit tests.
+        let code = text.split("#[cfg(test)]").next().unwrap();
+        for (i, line) in code.lines().enumerate() {
+            let t = line.trim_start();
+            if t.starts_with("//")
+                || t.contains("include_str!")
+                || !t.contains('"') && !t.ends_with('\\')
+            {
+                continue;
+            }
+            for needle in ["docs/", "DESIGN.md", ".ci/", "tests/", "examples/"] {
+                if t.contains(needle) {
+                    bad.push(format!("{}:{}: {t}", f.display(), i + 1));
+                }
+            }
+            for (j, _) in t.match_indices("cargo portcheck docs ") {
+                let topic: String = t[j + 21..]
+                    .chars()
+                    .take_while(|c| c.is_ascii_lowercase() || *c == '-')
+                    .collect();
+                topics.insert(topic);
+            }
+        }
+    }
+    assert!(
+        bad.is_empty(),
+        "hints with paths of the source tree:\n{}",
+        bad.join("\n")
+    );
+    assert!(topics.contains("metadata"), "{topics:?}");
+    for topic in topics {
+        let out = Command::new(BIN)
+            .args(["portcheck", "docs", &topic])
+            .output()
+            .unwrap();
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "docs {topic}: {}",
+            terminal(&out)
+        );
+        assert!(
+            String::from_utf8_lossy(&out.stdout).starts_with("# "),
+            "docs {topic}"
+        );
+    }
+}

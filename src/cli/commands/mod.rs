@@ -2,6 +2,7 @@
 
 pub mod check;
 pub mod completions;
+pub mod docs;
 pub mod doctor;
 pub mod explain;
 pub mod merge;

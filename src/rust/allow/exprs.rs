@@ -529,7 +529,7 @@ impl Crate {
                 format!("the expression `{}`", short(&quote::ToTokens::to_token_stream(other).to_string())),
                 other.span(),
                 "reached code may use arithmetic, comparisons, `let`, `if`, `match`, loops over constants, calls of \
-                 the crate's functions and the `Float` operations (docs/metadata.md)",
+                 the crate's functions and the `Float` operations (`cargo portcheck docs metadata`)",
             )),
         }
     }

@@ -62,7 +62,7 @@ impl fmt::Display for Refusal {
         write!(
             f,
             "{} at {}:{} (in `{}`) is not on the allow-list of what a generic entry point may use \
-             (docs/metadata.md, \"What a generic entry point may use\"): the branch and bound proves the \
+             (`cargo portcheck docs metadata`, \"What a generic entry point may use\"): the branch and bound proves the \
              Interval and Affine instantiations, and this construct can make the shipped f64 instantiation \
              compute what no enclosure shows, so there is no proof; fix: {}",
             self.construct,
