@@ -9,23 +9,12 @@
 //! counterexample no longer replays: exit 1, never a silent pass.
 
 use crate::common;
-use crate::engine;
 
 use common::*;
-use portcheck::config::vhc::{self, ObjectClass};
+use std::path::Path;
 
 fn unsafe_crate() -> Crate {
-    let c = Crate::bare("acc-hand");
-    let file = vhc::load(&c.path("vhc/hand.toml")).unwrap();
-    engine::set(file.class(ObjectClass::Car).unwrap())
-        .write(&c.path("vhc/hand.car.safeset.json"))
-        .unwrap();
-    c.edit(
-        "Cargo.toml",
-        "entry = \"hand_safe\"",
-        "entry = \"hand_full\"",
-    );
-    c
+    hand_crate("hand_full")
 }
 
 fn text(o: &std::process::Output) -> String {
@@ -128,22 +117,7 @@ fn bash_completions_complete_subcommands_and_their_flags() {
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("cargo-portcheck.bash");
     std::fs::write(&file, &script).unwrap();
-    let complete = |words: &[&str]| -> String {
-        let probe = format!(
-            "source {}; COMP_WORDS=({}); COMP_CWORD={}; _cargo_portcheck cargo-portcheck '{}' '{}'; echo \"${{COMPREPLY[*]}}\"",
-            file.display(),
-            words.iter().map(|w| format!("'{w}'")).collect::<Vec<_>>().join(" "),
-            words.len() - 1,
-            words[words.len() - 1],
-            words[words.len() - 2],
-        );
-        let o = std::process::Command::new("bash")
-            .args(["--norc", "-c", &probe])
-            .output()
-            .unwrap();
-        assert!(o.status.success(), "{}", text(&o));
-        String::from_utf8_lossy(&o.stdout).trim().to_string()
-    };
+    let complete = |words: &[&str]| bash_complete(&file, "", "_cargo_portcheck", words);
     let subs = complete(&["cargo-portcheck", ""]);
     for sub in [
         "check",
@@ -210,25 +184,11 @@ fn bash_completions_work_after_cargo_portcheck() {
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("cargo-portcheck.bash");
     std::fs::write(&file, &out.stdout).unwrap();
-    let complete = |words: &[&str]| -> String {
-        let n = words.len();
-        let probe = format!(
-            "source {}; _completion_loader() {{ _cargo() {{ COMPREPLY=(cargo-own); }}; complete -F _cargo cargo; }}; \
-             complete -p cargo; COMP_WORDS=({}); COMP_CWORD={}; \
-             _cargo_portcheck_via_cargo cargo '{}' '{}'; echo \"${{COMPREPLY[*]}}\"",
-            file.display(),
-            words.iter().map(|w| format!("'{w}'")).collect::<Vec<_>>().join(" "),
-            n - 1,
-            words[n - 1],
-            words[n - 2],
-        );
-        let o = std::process::Command::new("bash")
-            .args(["--norc", "-c", &probe])
-            .output()
-            .unwrap();
-        assert!(o.status.success(), "{}", text(&o));
-        String::from_utf8_lossy(&o.stdout).trim().to_string()
-    };
+    let cargo_own =
+        "_completion_loader() { _cargo() { COMPREPLY=(cargo-own); }; complete -F _cargo cargo; }; \
+                     complete -p cargo; ";
+    let complete =
+        |words: &[&str]| bash_complete(&file, cargo_own, "_cargo_portcheck_via_cargo", words);
     let subs = complete(&["cargo", "portcheck", ""]);
     assert!(
         subs.contains("-F _cargo_portcheck_via_cargo cargo\n"),
@@ -245,4 +205,27 @@ fn bash_completions_work_after_cargo_portcheck() {
     assert!(complete(&["cargo", "+stable", "portcheck", "check", "--sha"]).ends_with("\n--shard"));
     // Everything else is cargo's own completion, loaded on first use.
     assert!(complete(&["cargo", "bu"]).ends_with("\ncargo-own"));
+}
+
+/// `COMPREPLY` of the completion function `function` of the bash script
+/// `file` for the command line `words` (the last one being completed), asked
+/// the way bash asks (COMP_WORDS, COMP_CWORD, the function's three
+/// arguments), after `setup`; with what `setup` printed before it.
+fn bash_complete(file: &Path, setup: &str, function: &str, words: &[&str]) -> String {
+    let n = words.len();
+    let probe = format!(
+        "source {}; {setup}COMP_WORDS=({}); COMP_CWORD={}; {function} {} '{}' '{}'; echo \"${{COMPREPLY[*]}}\"",
+        file.display(),
+        words.iter().map(|w| format!("'{w}'")).collect::<Vec<_>>().join(" "),
+        n - 1,
+        words[0],
+        words[n - 1],
+        words[n - 2],
+    );
+    let o = std::process::Command::new("bash")
+        .args(["--norc", "-c", &probe])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    String::from_utf8_lossy(&o.stdout).trim().to_string()
 }

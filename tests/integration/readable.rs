@@ -5,24 +5,8 @@
 //! format and in `explain`. States read `v 12.6 m/s (45.4 km/h), ...`.
 
 use crate::common;
-use crate::engine;
 
 use common::*;
-use portcheck::config::vhc::{self, ObjectClass};
-
-fn hand_crate(entry: &str) -> Crate {
-    let c = Crate::bare("acc-hand");
-    let file = vhc::load(&c.path("vhc/hand.toml")).unwrap();
-    engine::set(file.class(ObjectClass::Car).unwrap())
-        .write(&c.path("vhc/hand.car.safeset.json"))
-        .unwrap();
-    c.edit(
-        "Cargo.toml",
-        "entry = \"hand_safe\"",
-        &format!("entry = \"{entry}\""),
-    );
-    c
-}
 
 /// Up to 80 characters of `text` around byte `i`.
 fn near(text: &str, i: usize) -> String {

@@ -157,6 +157,22 @@ impl Crate {
     }
 }
 
+/// tests/fixtures/acc-hand checking `entry` (a controller of its c/hand.c),
+/// with the hand-made safe set of its VHC written beside it.
+pub fn hand_crate(entry: &str) -> Crate {
+    let c = Crate::bare("acc-hand");
+    let file = vhc::load(&c.path("vhc/hand.toml")).unwrap();
+    crate::engine::set(file.class(ObjectClass::Car).unwrap())
+        .write(&c.path("vhc/hand.car.safeset.json"))
+        .unwrap();
+    c.edit(
+        "Cargo.toml",
+        "entry = \"hand_safe\"",
+        &format!("entry = \"{entry}\""),
+    );
+    c
+}
+
 /// The text of an output: stdout, then stderr.
 pub fn terminal(out: &Output) -> String {
     format!(
