@@ -5,7 +5,9 @@ use crate::config::vhc::ObjectClass;
 pub use crate::controller::location::Location;
 use crate::controller::Params;
 use portcheck_results::consequence::Consequence;
-use portcheck_results::verdict::{self, Counterexample, Verdict, Violated};
+/// One line on a counterexample (what it violates, where, replayed or not).
+pub use portcheck_results::render::counterexample as describe;
+use portcheck_results::verdict::{self, Counterexample, Verdict};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
@@ -49,17 +51,10 @@ pub struct Record {
     pub consequence: Option<Consequence>,
 }
 
-/// Stable identity of a job: controller, VHC, class and the exact parameter values.
+/// Stable identity of a job: controller, VHC, class and the parameter
+/// values ([`Params::id`]).
 pub fn job_id(controller: &str, vhc: &str, class: ObjectClass, params: &Params) -> String {
-    // `{}` of an f64 is its shortest round-trip form: equal ids <=> equal values.
-    let mut s = format!(
-        "{controller}/{vhc}/{class}/v_d={}/t_hd={}",
-        params.v_d, params.t_hd
-    );
-    for (k, v) in &params.extra {
-        s.push_str(&format!("/{k}={v}"));
-    }
-    s
+    format!("{controller}/{vhc}/{class}/{}", params.id())
 }
 
 impl Record {
@@ -101,42 +96,6 @@ impl Record {
             },
         }
     }
-}
-
-/// A number for a person: 6 decimals, or 3 significant digits when tiny.
-fn num(x: f64) -> String {
-    if x != 0.0 && x.abs() < 1e-3 {
-        format!("{x:.3e}")
-    } else {
-        format!("{x:.6}")
-    }
-}
-
-/// One line on what a counterexample violates.
-pub fn describe(c: &Counterexample) -> String {
-    let what = match &c.violated {
-        Violated::Containment { row, excess } => {
-            format!("safe-set row {row} exceeded by {excess:.3e} after one step")
-        }
-        Violated::NonFiniteCommand => "the command is NaN or infinite".to_string(),
-        Violated::RuntimeError {
-            property,
-            description,
-        } => format!("run-time error {property}: {description}"),
-    };
-    let z: Vec<String> = c.state.iter().map(|&x| num(x)).collect();
-    format!(
-        "{what} at z=[{}], a_T={}, w={}, command={}{}",
-        z.join(", "),
-        num(c.a_t),
-        num(c.w),
-        num(c.command),
-        if c.replayed {
-            " (replayed natively)"
-        } else {
-            " (NOT replayed)"
-        }
-    )
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -225,6 +184,7 @@ impl Results {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+    use portcheck_results::verdict::Violated;
     use std::collections::BTreeMap;
 
     pub(crate) fn cex() -> Counterexample {

@@ -35,6 +35,9 @@ pub struct Global {
     /// Check every workspace member that has a portcheck table.
     #[arg(long, global = true)]
     pub workspace: bool,
+    /// Directory for portcheck's builds, harnesses, cache and last results (default: cargo's target directory).
+    #[arg(long, value_name = "DIR", global = true)]
+    pub target_dir: Option<PathBuf>,
     /// Coloring of the output.
     #[arg(long, value_enum, value_name = "WHEN", global = true, env = "CARGO_TERM_COLOR", default_value_t = Color::Auto)]
     pub color: Color,
@@ -53,6 +56,7 @@ impl Global {
             manifest_path: self.manifest_path.clone(),
             packages: self.package.clone(),
             workspace: self.workspace,
+            target_dir: self.target_dir.clone(),
         }
     }
 }
@@ -93,6 +97,8 @@ pub enum Cmd {
     Merge(MergeArgs),
     /// Print one job's counterexample and replay it natively again.
     Explain(ExplainArgs),
+    /// Print a page of portcheck's documentation (built into the binary).
+    Docs(DocsArgs),
     /// Print a shell completion script (e.g. `cargo portcheck completions bash > ~/.local/share/bash-completion/completions/cargo-portcheck`).
     Completions(CompletionsArgs),
 }
@@ -105,6 +111,36 @@ pub struct ExplainArgs {
     /// Results JSON (default: the last `check` run's, <target>/portcheck/last-results.json).
     #[arg(long, value_name = "FILE")]
     pub results: Option<PathBuf>,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct DocsArgs {
+    /// The page.
+    #[arg(value_enum)]
+    pub topic: Topic,
+}
+
+/// A page of the documentation (`docs/<page>.md` of portcheck's source).
+#[derive(ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Topic {
+    /// `cargo portcheck` and its options.
+    Cli,
+    /// The `[package.metadata.portcheck]` table.
+    Metadata,
+    /// The build-time gate (`portcheck::gate` in build.rs).
+    BuildGate,
+    /// Report formats, the verdict cache, shards, CI recipes.
+    Ci,
+    /// What each refusal and INCONCLUSIVE reason means.
+    FailureModes,
+    /// The results JSON.
+    ResultsSchema,
+    /// The HTML report.
+    Report,
+    /// Generated runtime supervisors.
+    Supervisor,
+    /// Network controllers: weight files and deployment code.
+    NetworkFormat,
 }
 
 #[derive(Args, Debug, Clone)]

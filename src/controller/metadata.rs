@@ -78,6 +78,20 @@ pub enum Role {
     Command,
 }
 
+impl Role {
+    /// The name a person reads: `v`, `a_1`, `v_d`, `class`, `command`, or the parameter's.
+    pub fn name(&self) -> String {
+        match self {
+            Role::State(i) => portcheck_results::render::coordinate(*i),
+            Role::VD => "v_d".into(),
+            Role::THd => "t_hd".into(),
+            Role::Class => "class".into(),
+            Role::Extra(n) => n.clone(),
+            Role::Command => "command".into(),
+        }
+    }
+}
+
 /// One role of the table: its key, what it feeds, where it goes, and its line.
 #[derive(Debug, Clone)]
 pub struct RoleMap {
@@ -273,6 +287,8 @@ pub struct Selection {
     pub packages: Vec<String>,
     /// Every workspace member with a portcheck table, even from a package root.
     pub workspace: bool,
+    /// Where builds and portcheck's files go (`--target-dir`); else cargo's target directory.
+    pub target_dir: Option<PathBuf>,
 }
 
 /// Find the controller packages of a workspace and read their tables.
@@ -326,13 +342,17 @@ pub fn discover(sel: &Selection) -> Result<Vec<Controller>, MetadataError> {
         if v.is_empty() {
             return Err(MetadataError::Selection(format!(
                 "no member of the workspace at {} has a [package.metadata.portcheck] table; add one to the \
-                 controller crate's Cargo.toml (see docs/metadata.md) or select a package with --manifest-path",
+                 controller crate's Cargo.toml (see `cargo portcheck docs metadata`) or select a package with --manifest-path",
                 meta.workspace_root
             )));
         }
         v
     };
-    let target = meta.target_directory.as_std_path().to_path_buf();
+    let target = match &sel.target_dir {
+        // Relative to the current directory, as cargo reads it.
+        Some(dir) => std::path::absolute(dir).unwrap_or_else(|_| dir.clone()),
+        None => meta.target_directory.as_std_path().to_path_buf(),
+    };
     chosen
         .into_iter()
         .map(|p| {
@@ -393,7 +413,7 @@ pub fn parse(package: &str, manifest: &Path, text: &str) -> Result<Controller, M
         err(
             e.span().unwrap_or(0..0),
             format!(
-                "in [package.metadata.portcheck]: {}; see docs/metadata.md for the table format",
+                "in [package.metadata.portcheck]: {}; see `cargo portcheck docs metadata` for the table format",
                 e.message().trim()
             ),
         )
@@ -409,7 +429,7 @@ pub fn parse(package: &str, manifest: &Path, text: &str) -> Result<Controller, M
             message: format!(
                 "package `{package}` has no [package.metadata.portcheck] table, so there is nothing to check; add one \
                  naming the C entry point, its header and sources, the role of each argument and the VHC files \
-                 (see docs/metadata.md), or select the controller crate with --manifest-path/--package"
+                 (see `cargo portcheck docs metadata`), or select the controller crate with --manifest-path/--package"
             ),
         }
 .into());
@@ -433,7 +453,7 @@ pub fn parse(package: &str, manifest: &Path, text: &str) -> Result<Controller, M
             return Err(err(
                 table_span,
                 "missing field `entry`: name the C function to check, or give a Rust entry point under \
-                 [package.metadata.portcheck.rust] (see docs/metadata.md)"
+                 [package.metadata.portcheck.rust] (see `cargo portcheck docs metadata`)"
                     .into(),
             ))
         }
@@ -451,7 +471,7 @@ pub fn parse(package: &str, manifest: &Path, text: &str) -> Result<Controller, M
         (None, None) => return Err(err(
             table_span.clone(),
             "missing table [package.metadata.portcheck.roles]: map v, v_T, h and command to the C \
-                 function's arguments (see docs/metadata.md)"
+                 function's arguments (see `cargo portcheck docs metadata`)"
                 .into(),
         )),
     };
@@ -824,7 +844,7 @@ fn rust_entry(
             r.function.span(),
             format!(
                 "field `{field}` belongs to a C entry point, but this table also has [package.metadata.portcheck.rust]; \
-                 a Rust entry point has a fixed signature (docs/metadata.md): remove `{field}` or the rust table"
+                 a Rust entry point has a fixed signature (`cargo portcheck docs metadata`): remove `{field}` or the rust table"
             ),
         ));
     }

@@ -74,8 +74,8 @@ impl Evaluator for GotoEvaluator {
             (Some(c), _) => Ok(Point::Command(*c)),
             (None, Stop::Crashed { message, .. }) => Ok(Point::Panic(message)),
             (None, Stop::Hung { .. }) => Err(format!(
-                "the native controller did not return within {:?}",
-                self.timeout
+                "the native controller did not return within {}",
+                portcheck_results::render::duration(self.timeout)
             )),
             (None, Stop::Done) => Err("the native replay printed no command".into()),
         }

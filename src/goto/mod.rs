@@ -159,8 +159,9 @@ fn cross_check(ev: &GotoEvaluator, job: &Job, opts: &CheckOptions) -> Result<(),
         let ours = eval::command(&ev.prog, z.as_slice()).map_err(|e| e.to_string())?;
         if ours.to_bits() != native.to_bits() {
             return Err(format!(
-                "the evaluator computes {ours:e} at z = {z:?}, the native build {native:e}: it does not model \
-                 this program"
+                "the evaluator computes {ours:e} at {}, the native build {native:e}: it does not model \
+                 this program",
+                portcheck_results::render::state(z)
             ));
         }
     }

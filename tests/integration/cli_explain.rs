@@ -9,23 +9,12 @@
 //! counterexample no longer replays: exit 1, never a silent pass.
 
 use crate::common;
-use crate::engine;
 
 use common::*;
-use portcheck::config::vhc::{self, ObjectClass};
+use std::path::Path;
 
 fn unsafe_crate() -> Crate {
-    let c = Crate::bare("acc-hand");
-    let file = vhc::load(&c.path("vhc/hand.toml")).unwrap();
-    engine::set(file.class(ObjectClass::Car).unwrap())
-        .write(&c.path("vhc/hand.car.safeset.json"))
-        .unwrap();
-    c.edit(
-        "Cargo.toml",
-        "entry = \"hand_safe\"",
-        "entry = \"hand_full\"",
-    );
-    c
+    hand_crate("hand_full")
 }
 
 fn text(o: &std::process::Output) -> String {
@@ -62,7 +51,7 @@ fn explain_prints_and_replays_the_counterexample_of_the_last_run() {
         id.as_str(),
         "verdict:    UNSAFE",
         "counterexample: safe-set row",
-        "replayed again natively: command = 8.0 (bit-identical to the report)",
+        "replayed again natively: command = 8 (bit-identical to the report)",
         "still a violation",
         // Full throttle on the hand VHC: its consequence first, with its run.
         "consequence: hazard: ",
@@ -128,22 +117,7 @@ fn bash_completions_complete_subcommands_and_their_flags() {
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("cargo-portcheck.bash");
     std::fs::write(&file, &script).unwrap();
-    let complete = |words: &[&str]| -> String {
-        let probe = format!(
-            "source {}; COMP_WORDS=({}); COMP_CWORD={}; _cargo_portcheck cargo-portcheck '{}' '{}'; echo \"${{COMPREPLY[*]}}\"",
-            file.display(),
-            words.iter().map(|w| format!("'{w}'")).collect::<Vec<_>>().join(" "),
-            words.len() - 1,
-            words[words.len() - 1],
-            words[words.len() - 2],
-        );
-        let o = std::process::Command::new("bash")
-            .args(["--norc", "-c", &probe])
-            .output()
-            .unwrap();
-        assert!(o.status.success(), "{}", text(&o));
-        String::from_utf8_lossy(&o.stdout).trim().to_string()
-    };
+    let complete = |words: &[&str]| bash_complete(&file, "", "_cargo_portcheck", words);
     let subs = complete(&["cargo-portcheck", ""]);
     for sub in [
         "check",
@@ -179,9 +153,79 @@ fn bash_completions_complete_subcommands_and_their_flags() {
             "{shell}"
         );
     }
+    // fish: `cargo portcheck` completes as `cargo-portcheck`.
+    let fish = std::process::Command::new(BIN)
+        .args(["portcheck", "completions", "fish"])
+        .output()
+        .unwrap();
+    assert!(
+        String::from_utf8_lossy(&fish.stdout)
+            .contains("complete -c cargo -n \"__fish_seen_subcommand_from portcheck\""),
+        "{}",
+        text(&fish)
+    );
     let out = std::process::Command::new(BIN)
         .args(["portcheck", "completions", "tcsh"])
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+}
+
+/// `cargo portcheck <TAB>`: the bash script wraps cargo's own completion
+/// (a stand-in `_cargo` here, as bash-completion's loader would define it):
+/// after `cargo portcheck` it completes portcheck's subcommands and flags,
+/// anything else is still cargo's.
+#[test]
+fn bash_completions_work_after_cargo_portcheck() {
+    let out = std::process::Command::new(BIN)
+        .args(["portcheck", "completions", "bash"])
+        .output()
+        .unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("cargo-portcheck.bash");
+    std::fs::write(&file, &out.stdout).unwrap();
+    let cargo_own =
+        "_completion_loader() { _cargo() { COMPREPLY=(cargo-own); }; complete -F _cargo cargo; }; \
+                     complete -p cargo; ";
+    let complete =
+        |words: &[&str]| bash_complete(&file, cargo_own, "_cargo_portcheck_via_cargo", words);
+    let subs = complete(&["cargo", "portcheck", ""]);
+    assert!(
+        subs.contains("-F _cargo_portcheck_via_cargo cargo\n"),
+        "the script registers for `cargo`: {subs}"
+    );
+    for sub in ["check", "explain", "completions", "doctor"] {
+        assert!(
+            subs.split_whitespace().any(|w| w == sub),
+            "`{sub}` not offered: {subs}"
+        );
+    }
+    assert!(complete(&["cargo", "portcheck", "ex"]).ends_with("\nexplain"));
+    assert!(complete(&["cargo", "portcheck", "explain", "--res"]).ends_with("\n--results"));
+    assert!(complete(&["cargo", "+stable", "portcheck", "check", "--sha"]).ends_with("\n--shard"));
+    // Everything else is cargo's own completion, loaded on first use.
+    assert!(complete(&["cargo", "bu"]).ends_with("\ncargo-own"));
+}
+
+/// `COMPREPLY` of the completion function `function` of the bash script
+/// `file` for the command line `words` (the last one being completed), asked
+/// the way bash asks (COMP_WORDS, COMP_CWORD, the function's three
+/// arguments), after `setup`; with what `setup` printed before it.
+fn bash_complete(file: &Path, setup: &str, function: &str, words: &[&str]) -> String {
+    let n = words.len();
+    let probe = format!(
+        "source {}; {setup}COMP_WORDS=({}); COMP_CWORD={}; {function} {} '{}' '{}'; echo \"${{COMPREPLY[*]}}\"",
+        file.display(),
+        words.iter().map(|w| format!("'{w}'")).collect::<Vec<_>>().join(" "),
+        n - 1,
+        words[0],
+        words[n - 1],
+        words[n - 2],
+    );
+    let o = std::process::Command::new("bash")
+        .args(["--norc", "-c", &probe])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    String::from_utf8_lossy(&o.stdout).trim().to_string()
 }

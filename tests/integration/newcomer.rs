@@ -352,3 +352,129 @@ fn cached_verdicts_are_marked_in_the_human_table() {
         .unwrap_or_else(|| panic!("no row in {again}"));
     assert!(row.ends_with(" s, cached"), "{row}");
 }
+
+/// `--target-dir DIR` (as cargo's): the run's builds, harnesses, cache and
+/// last results go to DIR, not to cargo's target directory, and the
+/// commands that read the last results (`explain`, `report`) find them there.
+#[test]
+fn target_dir_holds_the_runs_files() {
+    let c = Crate::new("acc-scalar");
+    let d = tempfile::tempdir().unwrap();
+    // Relative to the current directory, as cargo reads it.
+    let out = Command::new(BIN)
+        .current_dir(d.path())
+        .args([
+            "portcheck",
+            "check",
+            "-q",
+            "--timeout",
+            "60",
+            "--target-dir",
+            "elsewhere",
+        ])
+        .arg("--manifest-path")
+        .arg(c.path("Cargo.toml"))
+        .env("CARGO_TARGET_DIR", c.path("target"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(10), "{}", terminal(&out));
+    let dir = d.path().join("elsewhere");
+    let last = dir.join("portcheck/last-results.json");
+    assert!(
+        last.is_file(),
+        "no last results in --target-dir: {}",
+        terminal(&out)
+    );
+    assert!(dir.join("portcheck/cache").is_dir());
+    assert!(
+        !c.path("target/portcheck").exists(),
+        "portcheck wrote into cargo's target directory"
+    );
+    let r =
+        portcheck::results::Results::from_json(&std::fs::read_to_string(&last).unwrap()).unwrap();
+    let out = c.run(
+        &[
+            "explain",
+            "--target-dir",
+            dir.to_str().unwrap(),
+            &r.jobs[0].id(),
+        ],
+        &[],
+    );
+    assert_eq!(out.status.code(), Some(10), "{}", terminal(&out));
+    // Without it, the last results are looked for in cargo's target directory.
+    let out = c.run(&["explain", &r.jobs[0].id()], &[]);
+    assert_eq!(out.status.code(), Some(1), "{}", terminal(&out));
+}
+
+/// Hints name what a user of an installed `cargo-portcheck` has: the pages
+/// built into the binary (`cargo portcheck docs TOPIC`), never a path of
+/// portcheck's source tree (`docs/...`, `DESIGN.md`, `.ci/`, `tests/`,
+/// `examples/`). Every page a hint names prints.
+#[test]
+fn hints_name_built_in_docs_not_source_paths() {
+    fn rs_files(dir: &Path, out: &mut Vec<PathBuf>) {
+        for e in std::fs::read_dir(dir).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                rs_files(&p, out);
+            } else if p.extension().is_some_and(|x| x == "rs") {
+                out.push(p);
+            }
+        }
+    }
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut files = Vec::new();
+    rs_files(&root.join("src"), &mut files);
+    rs_files(&root.join("crates/portcheck-build/src"), &mut files);
+    let mut topics = std::collections::BTreeSet::new();
+    let mut bad = Vec::new();
+    for f in &files {
+        let text = std::fs::read_to_string(f).unwrap();
+        // The library code, not its unit tests.
+        let code = text.split("#[cfg(test)]").next().unwrap();
+        for (i, line) in code.lines().enumerate() {
+            let t = line.trim_start();
+            if t.starts_with("//")
+                || t.contains("include_str!")
+                || !t.contains('"') && !t.ends_with('\\')
+            {
+                continue;
+            }
+            for needle in ["docs/", "DESIGN.md", ".ci/", "tests/", "examples/"] {
+                if t.contains(needle) {
+                    bad.push(format!("{}:{}: {t}", f.display(), i + 1));
+                }
+            }
+            for (j, _) in t.match_indices("cargo portcheck docs ") {
+                let topic: String = t[j + 21..]
+                    .chars()
+                    .take_while(|c| c.is_ascii_lowercase() || *c == '-')
+                    .collect();
+                topics.insert(topic);
+            }
+        }
+    }
+    assert!(
+        bad.is_empty(),
+        "hints with paths of the source tree:\n{}",
+        bad.join("\n")
+    );
+    assert!(topics.contains("metadata"), "{topics:?}");
+    for topic in topics {
+        let out = Command::new(BIN)
+            .args(["portcheck", "docs", &topic])
+            .output()
+            .unwrap();
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "docs {topic}: {}",
+            terminal(&out)
+        );
+        assert!(
+            String::from_utf8_lossy(&out.stdout).starts_with("# "),
+            "docs {topic}"
+        );
+    }
+}

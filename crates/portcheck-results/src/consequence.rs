@@ -3,6 +3,7 @@
 //! closed-loop run that shows it. The search that finds it is
 //! `portcheck::consequence`.
 
+use crate::render;
 use serde::{Deserialize, Serialize};
 
 /// A boundary of the ODD that is unsafe to reach (DESIGN.md section 2).
@@ -142,8 +143,10 @@ impl Consequence {
             Kind::Hazard { hazard, t, state } => {
                 let at = match hazard {
                     Hazard::CollisionMargin => format!("h = {:.1} m", state[2]),
-                    Hazard::Headway => format!("h = {:.1} m at v = {:.1} m/s", state[2], state[0]),
-                    Hazard::Speeding => format!("v = {:.1} m/s", state[0]),
+                    Hazard::Headway => {
+                        format!("h = {:.1} m at v = {}", state[2], render::speed(state[0]))
+                    }
+                    Hazard::Speeding => format!("v = {}", render::speed(state[0])),
                 };
                 format!(
                     "{} broken at t = {t:.1} s, {at}, {scenario}",

@@ -1,6 +1,8 @@
 //! The machine-readable contract of `cargo portcheck`: verdicts and exit
-//! codes ([`verdict`]) and the consequence of an UNSAFE ([`consequence`]).
-//! Tools that read portcheck's output depend on this crate alone.
+//! codes ([`verdict`]), the consequence of an UNSAFE ([`consequence`]), and
+//! how their values read for a person ([`render`]). Tools that read
+//! portcheck's output depend on this crate alone.
 
 pub mod consequence;
+pub mod render;
 pub mod verdict;

@@ -62,7 +62,7 @@ impl fmt::Display for Refusal {
         write!(
             f,
             "{} at {}:{} (in `{}`) is not on the allow-list of what a generic entry point may use \
-             (docs/metadata.md, \"What a generic entry point may use\"): the branch and bound proves the \
+             (`cargo portcheck docs metadata`, \"What a generic entry point may use\"): the branch and bound proves the \
              Interval and Affine instantiations, and this construct can make the shipped f64 instantiation \
              compute what no enclosure shows, so there is no proof; fix: {}",
             self.construct,
@@ -644,6 +644,29 @@ pub fn check_entry(
         .and_then(|()| check(&root, crate_name, &entry.function))
         .err()
         .map(|r| r.to_string())
+}
+
+/// Where a controller's Rust entry point is defined (its name in its `fn`
+/// item), for SARIF and JUnit; `None` if the checker does not find it.
+pub fn entry_location(
+    c: &crate::controller::metadata::Controller,
+    entry: &crate::controller::metadata::RustEntry,
+) -> Option<crate::controller::location::Location> {
+    let segs: Vec<String> = entry.function.split("::").map(String::from).collect();
+    let (name, module) = segs.split_last()?;
+    let crate_name = module.first()?;
+    let c = Crate::load(&library_root(&c.manifest), crate_name).ok()?;
+    match c.items_named(&module[1..], name).as_slice() {
+        [Item::Fn(f)] => {
+            let at = f.sig.ident.span().start();
+            Some(crate::controller::location::Location {
+                file: c.module_file(&module[1..]),
+                line: at.line,
+                column: at.column + 1,
+            })
+        }
+        _ => None,
+    }
 }
 
 /// Dependency names the allow-list trusts (`portcheck_float`, `std`,
