@@ -6,7 +6,7 @@
 //! zero-order hold; their augmented matrix is nilpotent, so the matrix
 //! exponential is a finite series and the discretisation has no truncation.
 
-use crate::config::vhc::{LeadModel, Vhc};
+use crate::config::vhc::{Boundary, LeadModel, Profile, Vhc};
 use nalgebra::{DMatrix, DVector, Matrix6, Vector3};
 
 /// Affine function of the lead speed: `c0 + c1 * v_T`.
@@ -33,6 +33,21 @@ pub struct Band {
     pub v_t_hi: f64,
     pub lo: Affine,
     pub hi: Affine,
+}
+
+/// What the next state owes a row `row . z <= rhs` of a safe set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RowRole {
+    /// `z+` must satisfy it (shrunk by the margin where one is asked for).
+    Target,
+    /// A bound on `v_T` alone: the speed-limited lead keeps `v_T+` within
+    /// the ODD's, whatever the ego does; required but never shrunk.
+    LeadSpeed,
+    /// `v >= v_min <= 0` in the physical profile: the ego stops and stays
+    /// stopped, so `v+ >= 0` always holds.
+    Standstill,
+    /// `h <= h_max` declared an exit: leaving the sensor range is not unsafe.
+    SensorExit,
 }
 
 /// The closed-loop model `z+ = A z + B sat(a) + B_f a_T + E w`.
@@ -261,18 +276,40 @@ impl Model {
     /// does, so no command can keep a margin to them (and the lead model
     /// itself keeps `v_T+` within them). The target of the safe-set
     /// certificate and of the runtime supervisor.
+    /// Rows that are no target of `z+` ([`Model::role`]) are kept as they are.
     pub fn shrunk_rhs(&self, rows: &[Vec<f64>], rhs: &[f64], margin: f64) -> Vec<f64> {
         let s = self.scale();
         rows.iter()
             .zip(rhs)
-            .map(|(r, b)| {
-                if r.iter().enumerate().all(|(i, x)| i == VT || *x == 0.0) {
-                    *b
-                } else {
-                    b - margin * scaled_norm(r, &s)
-                }
+            .map(|(r, b)| match self.role(r, *b) {
+                RowRole::Target => b - margin * scaled_norm(r, &s),
+                RowRole::LeadSpeed | RowRole::Standstill | RowRole::SensorExit => *b,
             })
             .collect()
+    }
+
+    /// The role of row `row . z <= rhs` of a safe set for the next state.
+    /// Exact comparisons: a row is an exit or always kept only when it is
+    /// no tighter than the ODD bound it stands for (a row `h <= b` with
+    /// `b < h_max` stays a target).
+    pub fn role(&self, row: &[f64], rhs: f64) -> RowRole {
+        let only = |i: usize| row.iter().enumerate().all(|(j, x)| j == i || *x == 0.0);
+        if only(VT) {
+            return RowRole::LeadSpeed;
+        }
+        if self.vhc.profile == Profile::Physical {
+            if only(V) && row[V] < 0.0 && rhs >= 0.0 {
+                return RowRole::Standstill;
+            }
+            if self.vhc.sensor_range == Boundary::Exit
+                && only(H)
+                && row[H] > 0.0
+                && rhs >= self.vhc.h_max * row[H]
+            {
+                return RowRole::SensorExit;
+            }
+        }
+        RowRole::Target
     }
 }
 

@@ -64,6 +64,60 @@ impl LeadModel {
     }
 }
 
+/// Which model of the closed-loop step the safe set and the checks use
+/// (DESIGN.md sections 1.1 and 2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Profile {
+    /// Vehicles stop and stay stopped; the sensor range may be an exit.
+    #[default]
+    Physical,
+    /// The paper's linear model; every boundary of the ODD is a hazard.
+    Paper,
+}
+
+impl Profile {
+    pub const ALL: [Profile; 2] = [Profile::Physical, Profile::Paper];
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Profile::Physical => "physical",
+            Profile::Paper => "paper",
+        }
+    }
+    pub fn parse(s: &str) -> Option<Self> {
+        Profile::ALL.into_iter().find(|p| p.as_str() == s)
+    }
+}
+
+impl fmt::Display for Profile {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// What reaching a boundary of the ODD means (DESIGN.md section 2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Boundary {
+    /// Reaching it is unsafe.
+    Hazard,
+    /// Reaching it ends the task and is not unsafe by itself.
+    Exit,
+}
+
+impl Boundary {
+    pub const ALL: [Boundary; 2] = [Boundary::Hazard, Boundary::Exit];
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Boundary::Hazard => "hazard",
+            Boundary::Exit => "exit",
+        }
+    }
+    pub fn parse(s: &str) -> Option<Self> {
+        Boundary::ALL.into_iter().find(|b| b.as_str() == s)
+    }
+}
+
 /// Everything the model and the ODD of one (VHC, class) need, in SI units.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, Deserialize)]
 pub struct Vhc {
@@ -93,6 +147,20 @@ pub struct Vhc {
     /// `h - h_min >= t_rel (v - v_T)` added before the iteration (see [`crate::safeset::compute`]).
     #[serde(default)]
     pub t_rel: Option<f64>,
+    /// Model of the step: standstill or the paper's linear one.
+    #[serde(default = "paper")]
+    pub profile: Profile,
+    /// The sensor range `h <= h_max`: an exit or a hazard.
+    #[serde(default = "hazard")]
+    pub sensor_range: Boundary,
+}
+
+fn paper() -> Profile {
+    Profile::Paper
+}
+
+fn hazard() -> Boundary {
+    Boundary::Hazard
 }
 
 impl Vhc {
@@ -143,6 +211,14 @@ impl Vhc {
         for (key, value) in self.params() {
             h.update(key.as_bytes());
             h.update(value.to_bits().to_le_bytes());
+        }
+        // The paper profile hashes as the linear model always did, so its
+        // sets stay valid; every other choice is part of the inputs.
+        if self.profile != Profile::Paper {
+            h.update(b"profile\0");
+            h.update(self.profile.as_str().as_bytes());
+            h.update(b"\0h_max\0");
+            h.update(self.sensor_range.as_str().as_bytes());
         }
         let digest = h.finalize();
         let hex: String = digest.iter().map(|b| format!("{b:02x}")).collect();
@@ -202,6 +278,19 @@ struct RawOdd {
     lead_model: Option<LeadModel>,
     #[serde(default)]
     safe_set_t_rel_s: Option<Spanned<f64>>,
+    /// `physical` (default) or `paper`.
+    #[serde(default)]
+    profile: Option<Spanned<String>>,
+    #[serde(default)]
+    boundaries: Option<RawBoundaries>,
+}
+
+/// `[boundaries]`: which boundary of the ODD is an exit. Only the sensor
+/// range can be one (an allow-list: the others are hazards).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawBoundaries {
+    h_max: Option<Spanned<String>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -521,6 +610,14 @@ fn build<'s>(
         }
         None => None,
     };
+    let (profile, sensor_range) = profile_of(odd_src, odd)?;
+    if profile == Profile::Physical && v_min.value != 0.0 {
+        return v_min.fail(format!(
+            "the physical profile stops the ego at 0, so the ODD's lowest ego speed must be 0, got {} km/h; \
+             set `v_min_kmh = 0.0` (or `profile = \"paper\"` for the paper's linear model)",
+            v_min.value / KMH
+        ));
+    }
     Ok(Vhc {
         name: name.to_string(),
         class,
@@ -543,7 +640,65 @@ fn build<'s>(
         h_max: h_max.value,
         t_hmin: t_hmin.value,
         t_rel,
+        profile,
+        sensor_range,
     })
+}
+
+/// The ODD's `profile` and `[boundaries]`: the physical profile makes the
+/// sensor range an exit unless declared a hazard; the paper profile has
+/// hazards only.
+fn profile_of(src: &Source<'_>, odd: &RawOdd) -> Result<(Profile, Boundary), ConfigError> {
+    let allowed = |all: &[&str]| {
+        all.iter()
+            .map(|a| format!("\"{a}\""))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let profile = match &odd.profile {
+        None => Profile::default(),
+        Some(p) => match Profile::parse(p.get_ref()) {
+            Some(p) => p,
+            None => {
+                return src.err(
+                    p.span(),
+                    format!(
+                        "field `profile`: {:?} is not a profile; allowed: {}",
+                        p.get_ref(),
+                        allowed(&Profile::ALL.map(Profile::as_str))
+                    ),
+                )
+            }
+        },
+    };
+    let declared = odd.boundaries.as_ref().and_then(|b| b.h_max.as_ref());
+    let sensor_range = match declared {
+        None => match profile {
+            Profile::Physical => Boundary::Exit,
+            Profile::Paper => Boundary::Hazard,
+        },
+        Some(b) => match Boundary::parse(b.get_ref()) {
+            Some(Boundary::Exit) if profile == Profile::Paper => {
+                return src.err(
+                    b.span(),
+                    "field `boundaries.h_max`: the paper profile has no exits (every boundary is a hazard); \
+                     remove the key or set `profile = \"physical\"`",
+                )
+            }
+            Some(x) => x,
+            None => {
+                return src.err(
+                    b.span(),
+                    format!(
+                        "field `boundaries.h_max`: {:?} is not a boundary kind; allowed: {}",
+                        b.get_ref(),
+                        allowed(&Boundary::ALL.map(Boundary::as_str))
+                    ),
+                )
+            }
+        },
+    };
+    Ok((profile, sensor_range))
 }
 
 fn scale_of(key: &str) -> f64 {
@@ -587,6 +742,8 @@ pub(crate) fn test_vhc(k: usize) -> Vhc {
         h_max: 220.0,
         t_hmin: 0.9,
         t_rel: None,
+        profile: Profile::Paper,
+        sensor_range: Boundary::Hazard,
     }
 }
 
@@ -602,7 +759,7 @@ mod tests {
 
     const ODD: &str =
         "v_min_kmh = 1.0\nv_max_kmh = 130.0\nv_T_min_kmh = 1.0\nv_T_max_kmh = 130.0\n\
-h_min_m = 5.0\nt_hmin_s = 0.9\na_T_min_mps2 = -1.0\na_T_max_mps2 = 0.5\n";
+h_min_m = 5.0\nt_hmin_s = 0.9\na_T_min_mps2 = -1.0\na_T_max_mps2 = 0.5\nprofile = \"paper\"\n";
     const VHC: &str = "name = \"v\"\nodd = \"odd.toml\"\nc1 = 0.95\nc2 = 0.1\nt_cycle_s = 0.2\n\
 delay_steps = 1\na_min_mps2 = -4.0\na_max_mps2 = 2.0\nw_min_mps2 = -0.05\nw_max_mps2 = 0.05\nh_max_m = 220.0\n";
 
@@ -663,5 +820,72 @@ delay_steps = 1\na_min_mps2 = -4.0\na_max_mps2 = 2.0\nw_min_mps2 = -0.05\nw_max_
             "{VHC}[class.car]\nv_T_min_kmh = 1.0\nv_T_max_kmh = 1.5\n"
         ));
         assert!(e.contains("too narrow") && e.contains("v_T_max_kmh"), "{e}");
+    }
+
+    #[test]
+    fn profile_and_boundaries() {
+        let dir = tempfile::tempdir().unwrap();
+        let with = |odd: &str| {
+            write(dir.path(), "odd.toml", odd);
+            load(&write(dir.path(), "v.toml", VHC))
+        };
+        let paper = with(ODD).unwrap();
+        let car = paper.class(ObjectClass::Car).unwrap();
+        assert_eq!(
+            (car.profile, car.sensor_range),
+            (Profile::Paper, Boundary::Hazard)
+        );
+        let physical = ODD
+            .replace("profile = \"paper\"\n", "")
+            .replace("v_min_kmh = 1.0", "v_min_kmh = 0.0");
+        let f = with(&physical).unwrap();
+        let car = f.class(ObjectClass::Car).unwrap();
+        assert_eq!(
+            (car.profile, car.sensor_range),
+            (Profile::Physical, Boundary::Exit)
+        );
+        assert_ne!(
+            car.source_hash(),
+            paper.class(ObjectClass::Car).unwrap().source_hash()
+        );
+        let f = with(&format!("{physical}[boundaries]\nh_max = \"hazard\"\n")).unwrap();
+        assert_eq!(
+            f.class(ObjectClass::Car).unwrap().sensor_range,
+            Boundary::Hazard
+        );
+        let e = with(&format!("{physical}[boundaries]\nh_max = \"gone\"\n"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("odd.toml:10:")
+                && e.contains("boundaries.h_max")
+                && e.contains("\"gone\"")
+                && e.contains("\"hazard\", \"exit\""),
+            "{e}"
+        );
+        let e = with(&format!("{ODD}[boundaries]\nh_max = \"exit\"\n"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("paper profile has no exits"), "{e}");
+        let e = with(&ODD.replace("profile = \"paper\"", "profile = \"papr\""))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("odd.toml:9:")
+                && e.contains("\"papr\"")
+                && e.contains("\"physical\", \"paper\""),
+            "{e}"
+        );
+        let e = with(&ODD.replace("profile = \"paper\"\n", ""))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("odd.toml:1:") && e.contains("v_min_kmh = 0.0"),
+            "{e}"
+        );
+        let e = with(&format!("{physical}[boundaries]\nh_min = \"exit\"\n"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("h_min"), "{e}");
     }
 }

@@ -11,8 +11,24 @@
 //! constrain the state alone. This is exact on the band, and it is the one
 //! piece of code that both the safe-set computation ([`crate::safeset::compute`]) and the
 //! checkers use.
+//!
+//! # The physical profile (DESIGN.md section 1.1)
+//! Which rows are required at all is [`Model::role`]: `v >= 0` holds by
+//! itself (the ego stops) and `h <= h_max` declared an exit is no target.
+//! A target row `r . z+ <= b` is required of the true successor: when the
+//! linear speed `v_lin` is negative the ego stops within the cycle,
+//! `v+ = v_lin + s` with `s = max(0, -v_lin)`, and it travels further than
+//! the linear model by `e` in `[0, t_s s / 2]`, so `h+ = h_lin - e`. The worst
+//! case over `e` is `r . z_lin + g s` with `g = r_v + max(0, -r_h) t_s / 2`.
+//! For `g > 0` that is exactly the pair `r . z_lin <= b` and
+//! `(r - g e_v) . z_lin <= b`, both linear, lifted as above; for `g <= 0` the
+//! first alone is sufficient. On the band where the speed-limited lead can
+//! stop (`lo` affine in `v_T`), the model credits it `t_s v_T / 2` of travel;
+//! a lead braking at `a_Tmin` stops earlier, at most `|a_Tmin| t_s^2 / 8`
+//! shorter, so rows with `r_h < 0` are tightened by `-r_h` times that.
 
-use crate::config::model::{Band, Model, VT};
+use crate::config::model::{Band, Model, RowRole, H, V, VT};
+use crate::config::vhc::Profile;
 
 /// `z.coef + cmd * a <= rhs`, derived from row `row` of the target set.
 #[derive(Debug, Clone, PartialEq)]
@@ -76,9 +92,12 @@ impl Admissible {
             let mut rows = Vec::with_capacity(g.len());
             let mut wc = Vec::with_capacity(g.len());
             for (i, (gi, ri)) in g.iter().zip(rhs).enumerate() {
-                let (row, w) = Self::lift(model, &band, i, gi, *ri);
-                rows.push(row);
-                wc.push(w);
+                let ri = *ri - lead_stop(model, &band, gi);
+                for target in successor_rows(model, gi, ri) {
+                    let (row, w) = Self::lift(model, &band, i, &target, ri);
+                    rows.push(row);
+                    wc.push(w);
+                }
             }
             bands.push(BandRows { band, rows });
             worst.push(wc);
@@ -194,6 +213,40 @@ impl Admissible {
     }
 }
 
+/// The rows on the linear successor `z_lin` that together require
+/// `row . z+ <= rhs` of the true successor (module docs): none, the row
+/// itself, or the row and its standstill companion.
+pub fn successor_rows(model: &Model, row: &[f64], rhs: f64) -> Vec<Vec<f64>> {
+    match model.role(row, rhs) {
+        RowRole::Standstill | RowRole::SensorExit => Vec::new(),
+        RowRole::Target | RowRole::LeadSpeed => match model.vhc.profile {
+            Profile::Paper => vec![row.to_vec()],
+            Profile::Physical => {
+                let g = row[V] + (-row[H]).max(0.0) * model.vhc.t_s / 2.0;
+                if g > 0.0 {
+                    let mut stopped = row.to_vec();
+                    stopped[V] -= g;
+                    vec![row.to_vec(), stopped]
+                } else {
+                    vec![row.to_vec()]
+                }
+            }
+        },
+    }
+}
+
+/// How much row `row` is tightened on `band` for a stopping lead (module
+/// docs): `-r_h |a_Tmin| t_s^2 / 8` on the band where the lead can stop in
+/// the physical profile, 0 elsewhere.
+pub fn lead_stop(model: &Model, band: &Band, row: &[f64]) -> f64 {
+    let v = &model.vhc;
+    if v.profile == Profile::Physical && band.lo.c1 != 0.0 && row[H] < 0.0 {
+        -row[H] * v.a_t_min.abs() * v.t_s * v.t_s / 8.0
+    } else {
+        0.0
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -250,5 +303,144 @@ mod tests {
                 );
             }
         }
+    }
+
+    fn physical(k: usize) -> Vhc {
+        Vhc {
+            profile: crate::config::vhc::Profile::Physical,
+            sensor_range: crate::config::vhc::Boundary::Exit,
+            v_min: 0.0,
+            v_t_min: 0.0,
+            ..vhc(k)
+        }
+    }
+
+    /// The physical rows bound the standstill step from above (sound):
+    /// brute force over (a_T, w) with the ego stopping within the cycle.
+    #[test]
+    fn physical_rows_cover_the_standstill_step() {
+        for k in [0usize, 1, 2] {
+            let m = Model::new(&physical(k));
+            let (g, r) = m.odd();
+            let adm = Admissible::new(&m, &g, &r);
+            let mut seed = 99u64;
+            let mut rnd = || {
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (seed >> 11) as f64 / (1u64 << 53) as f64
+            };
+            for _ in 0..400 {
+                let mut z = vec![2.0 * rnd(), 36.0 * rnd(), 5.0 + 3.0 * rnd()];
+                z.extend((0..k).map(|_| -4.0 + 6.0 * rnd()));
+                let a = -4.0 + 6.0 * rnd();
+                let (lo, hi) = m.lead_interval(z[VT]);
+                for (i, (row, rr)) in g.iter().zip(&r).enumerate() {
+                    if m.role(row, *rr) != RowRole::Target {
+                        continue;
+                    }
+                    let mut brute = f64::NEG_INFINITY;
+                    for j in 0..=20 {
+                        for wv in [m.vhc.w_min, 0.0, m.vhc.w_max] {
+                            let at = lo + (hi - lo) * j as f64 / 20.0;
+                            let next = m.step_standstill(&z, a, at, wv);
+                            let s: f64 =
+                                row.iter().zip(&next).map(|(x, y)| x * y).sum::<f64>() - rr;
+                            brute = brute.max(s);
+                        }
+                    }
+                    let folded = adm
+                        .bands_at(z[VT])
+                        .flat_map(|b| adm.bands[b].rows.iter())
+                        .filter(|l| l.row == i)
+                        .map(|l| l.excess(&z, a))
+                        .fold(f64::NEG_INFINITY, f64::max);
+                    assert!(
+                        folded >= brute - 1e-9,
+                        "k={k} row {i} z={z:?} a={a}: {folded} < {brute}"
+                    );
+                }
+            }
+        }
+    }
+
+    /// A stopped ego braking fully behind a crawling lead: the paper's linear
+    /// model reverses it out of `v >= 0`; standstill keeps it in place.
+    #[test]
+    fn a_stopped_ego_braking_is_admissible() {
+        let phys = Model::new(&physical(1));
+        let paper = Model::new(&Vhc {
+            v_min: 0.0,
+            ..vhc(1)
+        });
+        let z = [0.0, 1.0, 6.0, -4.0];
+        for (m, admissible) in [(&phys, true), (&paper, false)] {
+            let (g, r) = m.odd();
+            let adm = Admissible::new(m, &g, &r);
+            let v = adm.violation(m, &z, -4.0, 0.0);
+            assert_eq!(v.is_none(), admissible, "{:?}", m.vhc.profile);
+        }
+        let (g, r) = paper.odd();
+        let v = Admissible::new(&paper, &g, &r)
+            .violation(&paper, &z, -4.0, 0.0)
+            .unwrap();
+        assert_eq!(g[v.row], [-1.0, 0.0, 0.0, 0.0], "the paper violates v >= 0");
+    }
+
+    /// A fast lead just inside the sensor range: every command lets the gap
+    /// pass `h_max`, which only the exit allows.
+    #[test]
+    fn a_state_saved_only_by_the_exit() {
+        let z = [10.0, 36.0, 219.9, 0.0];
+        let exit = Model::new(&physical(1));
+        let hazard = Model::new(&Vhc {
+            sensor_range: crate::config::vhc::Boundary::Hazard,
+            ..physical(1)
+        });
+        let (g, r) = exit.odd();
+        assert!(Admissible::new(&exit, &g, &r).interval(&z).is_some());
+        assert!(Admissible::new(&hazard, &g, &r).interval(&z).is_none());
+    }
+
+    /// The lead-stop tightening is the largest gap between the model's
+    /// credit `t_s v_T / 2` and a real lead braking at `a_Tmin`, reached at
+    /// `v_T = |a_Tmin| t_s / 2`: 5 mm for `t_s = 0.2 s`, `a_Tmin = -1`.
+    #[test]
+    fn lead_stop_bound_is_the_worst_shortfall() {
+        let m = Model::new(&physical(1));
+        let bands = m.bands();
+        let low = &bands[0];
+        assert!(low.lo.c1 != 0.0 && low.v_t_lo == 0.0);
+        let (ts, a) = (m.vhc.t_s, m.vhc.a_t_min.abs());
+        let bound = lead_stop(&m, low, &[0.0, 0.0, -1.0, 0.0]);
+        assert!((bound - 0.005).abs() < 1e-15, "{bound}");
+        let shortfall = |vt: f64| ts * vt / 2.0 - vt * vt / (2.0 * a);
+        let worst = (0..=1000)
+            .map(|i| shortfall(low.v_t_hi * i as f64 / 1000.0))
+            .fold(f64::NEG_INFINITY, f64::max);
+        assert!((worst - bound).abs() < 1e-12, "{worst} vs {bound}");
+        assert!((shortfall(a * ts / 2.0) - bound).abs() < 1e-15);
+        // Only on the band where the lead can stop, only for rows with r_h < 0.
+        assert_eq!(lead_stop(&m, &bands[1], &[0.0, 0.0, -1.0, 0.0]), 0.0);
+        assert_eq!(lead_stop(&m, low, &[0.0, 0.0, 1.0, 0.0]), 0.0);
+    }
+
+    /// `g = r_v + max(0, -r_h) t_s / 2`: a companion row for `g > 0` only.
+    #[test]
+    fn standstill_companion_rows() {
+        let m = Model::new(&physical(1));
+        // headway -h + 0.9 v <= 0: g = 1.0, companion -h - 0.1 v <= 0
+        let rows = successor_rows(&m, &[0.9, 0.0, -1.0, 0.0], 0.0);
+        assert_eq!(rows.len(), 2);
+        assert!((rows[1][V] + 0.1).abs() < 1e-15 && rows[1][H] == -1.0);
+        // g <= 0: -v + 0.1 h <= 3 needs only the linear row
+        assert_eq!(successor_rows(&m, &[-1.0, 0.0, 0.1, 0.0], 3.0).len(), 1);
+        // v >= 0 and h <= h_max are no targets; h <= 100 is
+        assert!(successor_rows(&m, &[-1.0, 0.0, 0.0, 0.0], 0.0).is_empty());
+        assert!(successor_rows(&m, &[0.0, 0.0, 1.0, 0.0], 220.0).is_empty());
+        assert_eq!(successor_rows(&m, &[0.0, 0.0, 1.0, 0.0], 100.0).len(), 1);
+        // the paper profile lifts every row as it is
+        let paper = Model::new(&vhc(1));
+        assert_eq!(successor_rows(&paper, &[0.9, 0.0, -1.0, 0.0], 0.0).len(), 1);
     }
 }

@@ -44,7 +44,7 @@
 //! certificate, no file.
 
 use crate::config::model::{Model, VT};
-use crate::config::vhc::Vhc;
+use crate::config::vhc::{Profile, Vhc};
 use crate::geometry::admissible::{Admissible, LiftedRow};
 use crate::geometry::lp::{self, Solution};
 use crate::geometry::polytope::{self, Polytope, Row};
@@ -255,8 +255,17 @@ pub fn compute_observed(
                 rows: work.poly.len(),
             });
         }
-        let rows_z: Vec<Vec<f64>> = work.poly.rows.iter().map(|r| sc.to_state(r)).collect();
-        let target = model.shrunk_rhs(&rows_z, &work.poly.rhs, ITER_MARGIN);
+        // The physical profile tells its exits and standstill rows by exact
+        // comparison with the ODD's (`Model::role`), so those get their exact
+        // form; the paper profile's rows stay as scaled.
+        let (rows_z, rhs_z) = match vhc.profile {
+            Profile::Paper => (
+                work.poly.rows.iter().map(|r| sc.to_state(r)).collect(),
+                work.poly.rhs.clone(),
+            ),
+            Profile::Physical => exact_odd_rows(&work.poly, &sc, &odd_rows, &odd_rhs),
+        };
+        let target = model.shrunk_rhs(&rows_z, &rhs_z, ITER_MARGIN);
         let adm = Admissible::new(&model, &rows_z, &target);
         let fresh = |row: usize| work.born[row] + 1 == iterations;
         let mut r = Working {

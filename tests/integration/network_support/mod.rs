@@ -38,6 +38,8 @@ pub fn vhc() -> Vhc {
         h_max: 220.0,
         t_hmin: 0.9,
         t_rel: None,
+        profile: portcheck::config::vhc::Profile::Paper,
+        sensor_range: portcheck::config::vhc::Boundary::Hazard,
     }
 }
 
@@ -131,7 +133,7 @@ t_cycle_s = 0.2\ndelay_steps = 0\na_min_mps2 = -4.0\na_max_mps2 = 2.0\n\
 w_min_mps2 = 0.0\nw_max_mps2 = 0.0\nh_max_m = 220.0\n";
 pub const ODD_TOML: &str = "v_min_kmh = 3.6\nv_max_kmh = 129.6\nv_T_min_kmh = 68.4\n\
 v_T_max_kmh = 75.6\nh_min_m = 5.0\nt_hmin_s = 0.9\na_T_min_mps2 = 0.0\na_T_max_mps2 = 0.0\n\
-lead_model = \"speed-limited\"\n";
+lead_model = \"speed-limited\"\nprofile = \"paper\"\n";
 
 /// A controller crate in `dir` that declares `net` in
 /// `[package.metadata.portcheck.network]` (weights `nn/weights.json`,
