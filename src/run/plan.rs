@@ -555,6 +555,7 @@ mod tests {
                     seconds: 0.0,
                     inequalities: n,
                 },
+                semantics: crate::safeset::Semantics::Paper,
             },
             vhc_file: "vhc1.toml".into(),
             set_path: "vhc1.car.safeset.json".into(),

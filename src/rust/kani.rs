@@ -222,6 +222,7 @@ mod tests {
                 seconds: 0.0,
                 inequalities: a.len(),
             },
+            semantics: crate::safeset::Semantics::Paper,
         };
         let p = Params {
             v_d: 30.0,

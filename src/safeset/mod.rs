@@ -1,18 +1,55 @@
-//! The safe-set file (`portcheck.safeset/1`, DESIGN.md section 3).
+//! The safe-set file (DESIGN.md section 3).
 //!
-//! `S = { z : A z <= b }` in the state order of DESIGN.md section 1. A file is
-//! only ever written with a passed certificate; loading checks the schema,
-//! the shape, the certificate flag, a hash over `A` and `b` (so an edited
-//! inequality is caught) and, when the VHC is given, `source_hash`.
+//! `S = { z : A z <= b }` in the state order of DESIGN.md section 1. A set of
+//! the `paper` profile is written as `portcheck.safeset/1` (`A`, `b`), one of
+//! the `physical` profile as `portcheck.safeset/2` (`profile`, `exits`,
+//! `v_reacq_mps`, `pieces`); both are read. A file is only ever written with
+//! a passed certificate; loading checks the schema, the shape, the
+//! certificate flag, a hash over `A` and `b` (so an edited inequality is
+//! caught) and, when the VHC is given, `source_hash`. A schema-2 file with
+//! more than one piece is refused: every consumer here uses one polytope.
 
 pub mod compute;
 
-use crate::config::vhc::{LeadModel, ObjectClass, Vhc};
+use crate::config::vhc::{Boundary, LeadModel, ObjectClass, Profile, Vhc};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 pub const SCHEMA: &str = "portcheck.safeset/1";
+/// The schema of a set that is a union of polytopes, with its profile and exits.
+pub const SCHEMA_2: &str = "portcheck.safeset/2";
+
+/// How far a lead appearing at the sensor's edge is caught (DESIGN.md section 2).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Reacquisition {
+    /// Every state at `h = h_max` with ego speed in `[0, v]` (any lead
+    /// speed, any buffered commands) lies in `S`.
+    UpTo(f64),
+    /// Not even a stopped ego at `h = h_max` lies in `S` for every lead speed.
+    Never,
+}
+
+/// Which model the set was computed for, with what that model adds.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Semantics {
+    /// The paper's linear model, every boundary a hazard (schema 1).
+    Paper,
+    /// Standstill; the sensor range an exit or a hazard (schema 2).
+    Physical {
+        sensor_range: Boundary,
+        reacquisition: Reacquisition,
+    },
+}
+
+impl Semantics {
+    pub fn profile(&self) -> Profile {
+        match self {
+            Semantics::Paper => Profile::Paper,
+            Semantics::Physical { .. } => Profile::Physical,
+        }
+    }
+}
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Certificate {
@@ -37,20 +74,71 @@ pub struct Stats {
     pub inequalities: usize,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct SafeSet {
     pub schema: String,
     pub vhc: String,
     pub class: ObjectClass,
     pub lead_model: LeadModel,
     pub state: Vec<String>,
-    #[serde(rename = "A")]
+    /// The one polytope `A z <= b` (schema 2: its one piece).
     pub a: Vec<Vec<f64>>,
     pub b: Vec<f64>,
     pub params: BTreeMap<String, f64>,
     pub certificate: Certificate,
     pub source_hash: String,
     pub stats: Stats,
+    pub semantics: Semantics,
+}
+
+/// The file of schema 1 (also the paper profile's output).
+#[derive(Serialize, Deserialize)]
+struct FileV1 {
+    schema: String,
+    vhc: String,
+    class: ObjectClass,
+    lead_model: LeadModel,
+    state: Vec<String>,
+    #[serde(rename = "A")]
+    a: Vec<Vec<f64>>,
+    b: Vec<f64>,
+    params: BTreeMap<String, f64>,
+    certificate: Certificate,
+    source_hash: String,
+    stats: Stats,
+}
+
+#[derive(Serialize, Deserialize)]
+struct Piece {
+    #[serde(rename = "A")]
+    a: Vec<Vec<f64>>,
+    b: Vec<f64>,
+}
+
+/// The file of schema 2.
+#[derive(Serialize, Deserialize)]
+struct FileV2 {
+    schema: String,
+    vhc: String,
+    class: ObjectClass,
+    lead_model: LeadModel,
+    state: Vec<String>,
+    profile: Profile,
+    /// The ODD boundaries that are exits (`"h_max"` or none).
+    exits: Vec<String>,
+    /// Largest ego speed at which a lead appearing at `h_max` is caught
+    /// (`null`: not even at standstill).
+    v_reacq_mps: Option<f64>,
+    pieces: Vec<Piece>,
+    params: BTreeMap<String, f64>,
+    certificate: Certificate,
+    source_hash: String,
+    stats: Stats,
+}
+
+#[derive(Deserialize)]
+struct SchemaOnly {
+    schema: String,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -115,9 +203,84 @@ impl SafeSet {
 
     /// Deterministic JSON text of the file.
     pub fn to_json(&self) -> String {
-        let mut s = serde_json::to_string_pretty(self).expect("safe set serialises");
+        let c = self.clone();
+        let mut s = match c.semantics {
+            Semantics::Paper => serde_json::to_string_pretty(&FileV1 {
+                schema: SCHEMA.into(),
+                vhc: c.vhc,
+                class: c.class,
+                lead_model: c.lead_model,
+                state: c.state,
+                a: c.a,
+                b: c.b,
+                params: c.params,
+                certificate: c.certificate,
+                source_hash: c.source_hash,
+                stats: c.stats,
+            }),
+            Semantics::Physical {
+                sensor_range,
+                reacquisition,
+            } => serde_json::to_string_pretty(&FileV2 {
+                schema: SCHEMA_2.into(),
+                vhc: c.vhc,
+                class: c.class,
+                lead_model: c.lead_model,
+                state: c.state,
+                profile: Profile::Physical,
+                exits: match sensor_range {
+                    Boundary::Exit => vec!["h_max".into()],
+                    Boundary::Hazard => Vec::new(),
+                },
+                v_reacq_mps: match reacquisition {
+                    Reacquisition::UpTo(v) => Some(v),
+                    Reacquisition::Never => None,
+                },
+                pieces: vec![Piece { a: c.a, b: c.b }],
+                params: c.params,
+                certificate: c.certificate,
+                source_hash: c.source_hash,
+                stats: c.stats,
+            }),
+        }
+        .expect("safe set serialises");
         s.push('\n');
         s
+    }
+
+    /// What the set's boundaries mean, in words: "sensor range 220 m (an
+    /// exit); re-acquisition safe up to 31.0 m/s".
+    pub fn boundaries_in_words(&self) -> String {
+        let h_max = self.params.get("h_max").copied().unwrap_or(f64::NAN);
+        match &self.semantics {
+            Semantics::Paper => "paper profile: every boundary a hazard".into(),
+            Semantics::Physical {
+                sensor_range: Boundary::Hazard,
+                ..
+            } => format!("physical profile; sensor range {h_max} m a hazard"),
+            Semantics::Physical {
+                sensor_range: Boundary::Exit,
+                reacquisition: Reacquisition::UpTo(v),
+            } => format!(
+                "physical profile; sensor range {h_max} m (an exit); re-acquisition safe up to {v:.1} m/s ({:.0} km/h)",
+                v * 3.6
+            ),
+            Semantics::Physical {
+                sensor_range: Boundary::Exit,
+                reacquisition: Reacquisition::Never,
+            } => format!(
+                "physical profile; sensor range {h_max} m (an exit); a lead appearing there is not caught even at \
+                 standstill, so leaving the sensor range is a hazard for every job"
+            ),
+        }
+    }
+
+    /// The schema of the set's file: 1 for the paper profile, 2 otherwise.
+    pub fn schema_of(semantics: &Semantics) -> &'static str {
+        match semantics {
+            Semantics::Paper => SCHEMA,
+            Semantics::Physical { .. } => SCHEMA_2,
+        }
     }
 
     pub fn write(&self, path: &Path) -> Result<(), SafeSetError> {
@@ -140,21 +303,97 @@ impl SafeSet {
 
     /// Parse and validate the file's own consistency (not the VHC).
     pub fn from_json(path: &Path, text: &str) -> Result<SafeSet, SafeSetError> {
-        let set: SafeSet = serde_json::from_str(text).map_err(|e| SafeSetError::Parse {
+        let parse = |e: serde_json::Error| SafeSetError::Parse {
             path: path.to_path_buf(),
             line: e.line(),
             message: e.to_string(),
-        })?;
+        };
         let bad = |message: String| SafeSetError::Invalid {
             path: path.to_path_buf(),
             message,
         };
-        if set.schema != SCHEMA {
-            return Err(bad(format!(
-                "schema is {:?}, expected {SCHEMA:?}",
-                set.schema
-            )));
-        }
+        let schema = serde_json::from_str::<SchemaOnly>(text)
+            .map_err(parse)?
+            .schema;
+        let set = match schema.as_str() {
+            SCHEMA => {
+                let f: FileV1 = serde_json::from_str(text).map_err(parse)?;
+                SafeSet {
+                    schema: f.schema,
+                    vhc: f.vhc,
+                    class: f.class,
+                    lead_model: f.lead_model,
+                    state: f.state,
+                    a: f.a,
+                    b: f.b,
+                    params: f.params,
+                    certificate: f.certificate,
+                    source_hash: f.source_hash,
+                    stats: f.stats,
+                    semantics: Semantics::Paper,
+                }
+            }
+            SCHEMA_2 => {
+                let f: FileV2 = serde_json::from_str(text).map_err(parse)?;
+                let semantics = match f.profile {
+                    Profile::Paper => Semantics::Paper,
+                    Profile::Physical => {
+                        let sensor_range = match f.exits.iter().map(String::as_str).collect::<Vec<_>>()[..] {
+                            [] => Boundary::Hazard,
+                            ["h_max"] => Boundary::Exit,
+                            _ => {
+                                return Err(bad(format!(
+                                    "exits are {:?}; the only boundary that can be an exit is \"h_max\"",
+                                    f.exits
+                                )))
+                            }
+                        };
+                        let reacquisition = match f.v_reacq_mps {
+                            Some(v) if v.is_finite() && v >= 0.0 => Reacquisition::UpTo(v),
+                            None => Reacquisition::Never,
+                            Some(v) => {
+                                return Err(bad(format!(
+                                    "v_reacq_mps is {v}; it must be a speed >= 0 or null"
+                                )))
+                            }
+                        };
+                        Semantics::Physical {
+                            sensor_range,
+                            reacquisition,
+                        }
+                    }
+                };
+                let mut pieces = f.pieces;
+                if pieces.len() != 1 {
+                    return Err(bad(format!(
+                        "the set is a union of {} polytopes; this portcheck's checkers, supervisor generator, \
+                         network verifier and report use one polytope: recompute it with this portcheck's \
+                         `cargo portcheck rcis` (one piece)",
+                        pieces.len()
+                    )));
+                }
+                let piece = pieces.remove(0);
+                SafeSet {
+                    schema: f.schema,
+                    vhc: f.vhc,
+                    class: f.class,
+                    lead_model: f.lead_model,
+                    state: f.state,
+                    a: piece.a,
+                    b: piece.b,
+                    params: f.params,
+                    certificate: f.certificate,
+                    source_hash: f.source_hash,
+                    stats: f.stats,
+                    semantics,
+                }
+            }
+            other => {
+                return Err(bad(format!(
+                    "schema is {other:?}, expected {SCHEMA:?} or {SCHEMA_2:?}"
+                )))
+            }
+        };
         let k = set
             .state
             .len()

@@ -77,10 +77,10 @@ fn tampered_sets_are_rejected() {
         .join("vhc")
         .join(safeset::file_name(&v.name, v.class));
     let text = std::fs::read_to_string(&path).unwrap();
-    let mut set: SafeSet = serde_json::from_str(&text).unwrap();
+    let mut set = SafeSet::from_json(&path, &text).unwrap();
     // Loosen one inequality: the hash no longer matches.
     set.b[0] += 1.0;
-    let err = SafeSet::from_json(&path, &serde_json::to_string(&set).unwrap()).unwrap_err();
+    let err = SafeSet::from_json(&path, &set.to_json()).unwrap_err();
     assert!(err.to_string().contains("set_hash"), "{err}");
     // Re-hashing by hand does not help: the certificate check fails, because
     // relaxing a facet of a tight invariant set breaks invariance or the ODD.

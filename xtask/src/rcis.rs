@@ -79,6 +79,7 @@ pub fn run(args: Args) -> Result<()> {
                 set.stats.seconds,
                 set.certificate.worst_slack
             );
+            println!("       {}", set.boundaries_in_words());
             let out = safeset::beside(&path, &vhc.name, vhc.class);
             if args.check {
                 let same = SafeSet::load(&out)

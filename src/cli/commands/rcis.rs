@@ -127,13 +127,14 @@ fn compute_or_verify(
             set.matches(path, v)?;
             let cert = compute::verify(&set, v)?;
             println!(
-                "{}: certified safe set of ({}, {}): {} inequalities, margin {:.3e}, worst slack {:.3e}",
+                "{}: certified safe set of ({}, {}): {} inequalities, margin {:.3e}, worst slack {:.3e}; {}",
                 path.display(),
                 set.vhc,
                 set.class,
                 set.a.len(),
                 cert.margin,
-                cert.worst_slack
+                cert.worst_slack,
+                set.boundaries_in_words()
             );
             return Ok(exit::SAFE);
         }
@@ -167,13 +168,14 @@ fn compute_or_verify(
             set.write(&p)?;
             if shown != Shown::Nothing {
                 eprintln!(
-                    "{}: ({}, {}) {} inequalities after {} iterations, {:.1} s",
+                    "{}: ({}, {}) {} inequalities after {} iterations, {:.1} s; {}",
                     p.display(),
                     v.name,
                     v.class,
                     set.a.len(),
                     set.stats.iterations,
-                    set.stats.seconds
+                    set.stats.seconds,
+                    set.boundaries_in_words()
                 );
             }
         }

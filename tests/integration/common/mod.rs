@@ -132,6 +132,7 @@ impl Crate {
                     seconds: 0.0,
                     inequalities: 2 * n,
                 },
+                semantics: portcheck::safeset::Semantics::Paper,
             };
             let dir = Path::new(vhc_rel).parent().unwrap();
             set.write(

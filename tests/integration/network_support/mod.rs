@@ -76,6 +76,7 @@ pub fn set() -> SafeSet {
             seconds: 0.0,
             inequalities: 6,
         },
+        semantics: portcheck::safeset::Semantics::Paper,
     }
 }
 
