@@ -234,6 +234,13 @@ pub fn plan(controllers: &[Controller], filter: &Filter) -> Result<Vec<Planned>,
                     None => None,
                 };
                 for params in c.combinations(class) {
+                    // The job's own model: its checks see the sensor range
+                    // as an exit only where that is benign for its set speed.
+                    let (sensor_range, why) = set.sensor_range_for(params.v_d);
+                    let mut model = model.clone();
+                    model.vhc.sensor_range = sensor_range;
+                    let mut notes = notes.clone();
+                    notes.extend(why);
                     let subject = match (&binding, &rust) {
                         (Some(binding), _) => {
                             let mut unit = adapter::generate(c, binding, &params, v.k, &v.name)

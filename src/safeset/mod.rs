@@ -275,6 +275,39 @@ impl SafeSet {
         }
     }
 
+    /// Whether leaving the sensor range is benign for a job with set speed
+    /// `v_d` (DESIGN.md section 2: only when the ego cannot be faster than
+    /// `v_reacq` when a lead reappears). The checkers prove over all of `S`,
+    /// where the ego may drive up to `v_max`, so the exit is benign for a job
+    /// only when `max(v_max, v_d) <= v_reacq`; otherwise it is a hazard,
+    /// with the reason in words.
+    pub fn sensor_range_for(&self, v_d: f64) -> (Boundary, Option<String>) {
+        let Semantics::Physical {
+            sensor_range: Boundary::Exit,
+            reacquisition,
+        } = self.semantics
+        else {
+            return (Boundary::Hazard, None);
+        };
+        let p = |k: &str| self.params.get(k).copied().unwrap_or(f64::NAN);
+        let (h_max, v_max) = (p("h_max"), p("v_max"));
+        let top = v_max.max(v_d);
+        let why = match reacquisition {
+            Reacquisition::UpTo(v) if top <= v => return (Boundary::Exit, None),
+            Reacquisition::UpTo(v) => format!(
+                "{} {}: a lead appearing at {h_max} m cannot be avoided above {v:.1} m/s; set speed {v_d:.1} m/s, \
+                 the set reaches {v_max:.1} m/s, so leaving the sensor range is checked as a hazard",
+                self.vhc, self.class
+            ),
+            Reacquisition::Never => format!(
+                "{} {}: a lead appearing at {h_max} m is not avoided even at standstill, so leaving the sensor \
+                 range is checked as a hazard",
+                self.vhc, self.class
+            ),
+        };
+        (Boundary::Hazard, Some(why))
+    }
+
     /// The schema of the set's file: 1 for the paper profile, 2 otherwise.
     pub fn schema_of(semantics: &Semantics) -> &'static str {
         match semantics {
