@@ -48,7 +48,7 @@ use crate::config::vhc::{Profile, Vhc};
 use crate::geometry::admissible::{Admissible, LiftedRow};
 use crate::geometry::lp::{self, Solution};
 use crate::geometry::polytope::{self, Polytope, Row};
-use crate::safeset::{self, Certificate, Reacquisition, SafeSet, Semantics, Stats};
+use crate::safeset::{self, reacquisition, Certificate, SafeSet, Semantics, Stats};
 use rayon::prelude::*;
 use std::time::Instant;
 
@@ -395,76 +395,11 @@ pub fn compute_observed(
         },
         semantics: Semantics::Paper,
     };
-    set.semantics = match vhc.profile {
-        Profile::Paper => Semantics::Paper,
-        Profile::Physical => Semantics::Physical {
-            sensor_range: vhc.sensor_range,
-            reacquisition: reacquisition(&set.a, &set.b, vhc),
-        },
-    };
+    set.semantics = reacquisition::semantics(&set.a, &set.b, vhc);
     set.schema = SafeSet::schema_of(&set.semantics).to_string();
     set.certificate = verify(&set, vhc)?;
     set.stats.seconds = (start.elapsed().as_secs_f64() * 1000.0).round() / 1000.0;
     Ok(set)
-}
-
-/// How far a lead appearing at the sensor's edge finds the ego in `S`
-/// (DESIGN.md section 2): the largest `V` such that every state
-/// `(v, v_T, h_max, a_1..a_k)` with `v` in `[0, V]`, `v_T` in its range and
-/// every buffered command in `[a_min, a_max]` satisfies every row. Per row,
-/// the other coordinates at their worst corner leave `c`; a row needs
-/// `c >= 0` at `v = 0`, and bounds `V <= c / r_v` where `r_v > 0`. Rounded
-/// down to 1 mm/s and capped at `v_max`. A buffered command ranges over
-/// what `S`'s rows on that command alone allow (the actuator limits, moved
-/// inward by the certificate margin: `S` holds no command closer to a limit,
-/// so none is ever buffered in it).
-pub fn reacquisition(a: &[Vec<f64>], b: &[f64], vhc: &Vhc) -> Reacquisition {
-    let (mut lo, mut hi): (Vec<f64>, Vec<f64>) = (
-        [vhc.v_t_min]
-            .into_iter()
-            .chain(std::iter::repeat_n(vhc.a_min, vhc.k))
-            .collect(),
-        [vhc.v_t_max]
-            .into_iter()
-            .chain(std::iter::repeat_n(vhc.a_max, vhc.k))
-            .collect(),
-    );
-    let alone = |row: &[f64]| {
-        (3..row.len())
-            .find(|&j| row[j] != 0.0 && row.iter().enumerate().all(|(i, x)| i == j || *x == 0.0))
-    };
-    for (row, rhs) in a.iter().zip(b) {
-        if let Some(j) = alone(row) {
-            let bound = rhs / row[j];
-            if row[j] > 0.0 {
-                hi[j - 2] = hi[j - 2].min(bound);
-            } else {
-                lo[j - 2] = lo[j - 2].max(bound);
-            }
-        }
-    }
-    let mut v_top = vhc.v_max;
-    for (row, rhs) in a.iter().zip(b) {
-        if alone(row).is_some() {
-            continue;
-        }
-        // coordinates v_T, a_1..a_k against their box; h at h_max
-        let others: f64 = [row[VT]]
-            .iter()
-            .chain(&row[3..])
-            .zip(lo.iter().zip(&hi))
-            .map(|(r, (l, h))| (r * l).max(r * h))
-            .sum();
-        let c = rhs - row[crate::config::model::H] * vhc.h_max - others;
-        if c < 0.0 {
-            return Reacquisition::Never;
-        }
-        let r_v = row[crate::config::model::V];
-        if r_v > 0.0 {
-            v_top = v_top.min(c / r_v);
-        }
-    }
-    Reacquisition::UpTo((v_top * 1000.0).floor() / 1000.0)
 }
 
 /// A row `c v_T <= b` (lead speed only) that holds at the next state
@@ -679,14 +614,7 @@ pub fn verify(set: &SafeSet, vhc: &Vhc) -> Result<Certificate, RcisError> {
             vhc.state_names()
         )));
     }
-    let declared = match vhc.profile {
-        Profile::Paper => Semantics::Paper,
-        Profile::Physical => Semantics::Physical {
-            sensor_range: vhc.sensor_range,
-            reacquisition: reacquisition(&set.a, &set.b, vhc),
-        },
-    };
-    if set.semantics != declared {
+    if set.semantics != reacquisition::semantics(&set.a, &set.b, vhc) {
         return Err(fail(format!(
             "the set is of the {} profile (exits and re-acquisition as in its file), the VHC's ODD declares \
              the {} profile (re-acquisition recomputed from the set's rows); recompute it with `cargo portcheck rcis`",

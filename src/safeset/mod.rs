@@ -10,6 +10,7 @@
 //! more than one piece is refused: every consumer here uses one polytope.
 
 pub mod compute;
+pub mod reacquisition;
 
 use crate::config::vhc::{Boundary, LeadModel, ObjectClass, Profile, Vhc};
 use serde::{Deserialize, Serialize};

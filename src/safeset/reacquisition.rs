@@ -1,0 +1,77 @@
+//! Re-acquisition at the sensor's edge (DESIGN.md section 2): how fast the
+//! ego may be when a lead appears at `h_max` and still find itself in `S`,
+//! and with it the [`Semantics`] a computed set carries.
+
+use crate::config::model::{H, V, VT};
+use crate::config::vhc::{Profile, Vhc};
+use crate::safeset::{Reacquisition, Semantics};
+
+/// The semantics of a set with rows `a z <= b` computed for `vhc`: the
+/// paper profile's, or the physical one with its exits and re-acquisition.
+pub fn semantics(a: &[Vec<f64>], b: &[f64], vhc: &Vhc) -> Semantics {
+    match vhc.profile {
+        Profile::Paper => Semantics::Paper,
+        Profile::Physical => Semantics::Physical {
+            sensor_range: vhc.sensor_range,
+            reacquisition: reacquisition(a, b, vhc),
+        },
+    }
+}
+
+/// How far a lead appearing at the sensor's edge finds the ego in `S`
+/// (DESIGN.md section 2): the largest `V` such that every state
+/// `(v, v_T, h_max, a_1..a_k)` with `v` in `[0, V]`, `v_T` in its range and
+/// every buffered command `S` allows satisfies every row. Per row,
+/// the other coordinates at their worst corner leave `c`; a row needs
+/// `c >= 0` at `v = 0`, and bounds `V <= c / r_v` where `r_v > 0`. Rounded
+/// down to 1 mm/s and capped at `v_max`. A buffered command ranges over
+/// what `S`'s rows on that command alone allow: the actuator limits, moved
+/// inward by the certificate margin where the delay chain requires it.
+pub fn reacquisition(a: &[Vec<f64>], b: &[f64], vhc: &Vhc) -> Reacquisition {
+    let (mut lo, mut hi): (Vec<f64>, Vec<f64>) = (
+        [vhc.v_t_min]
+            .into_iter()
+            .chain(std::iter::repeat_n(vhc.a_min, vhc.k))
+            .collect(),
+        [vhc.v_t_max]
+            .into_iter()
+            .chain(std::iter::repeat_n(vhc.a_max, vhc.k))
+            .collect(),
+    );
+    let alone = |row: &[f64]| {
+        (3..row.len())
+            .find(|&j| row[j] != 0.0 && row.iter().enumerate().all(|(i, x)| i == j || *x == 0.0))
+    };
+    for (row, rhs) in a.iter().zip(b) {
+        if let Some(j) = alone(row) {
+            let bound = rhs / row[j];
+            if row[j] > 0.0 {
+                hi[j - 2] = hi[j - 2].min(bound);
+            } else {
+                lo[j - 2] = lo[j - 2].max(bound);
+            }
+        }
+    }
+    let mut v_top = vhc.v_max;
+    for (row, rhs) in a.iter().zip(b) {
+        if alone(row).is_some() {
+            continue;
+        }
+        // coordinates v_T, a_1..a_k against their box; h at h_max
+        let others: f64 = [row[VT]]
+            .iter()
+            .chain(&row[3..])
+            .zip(lo.iter().zip(&hi))
+            .map(|(r, (l, h))| (r * l).max(r * h))
+            .sum();
+        let c = rhs - row[H] * vhc.h_max - others;
+        if c < 0.0 {
+            return Reacquisition::Never;
+        }
+        let r_v = row[V];
+        if r_v > 0.0 {
+            v_top = v_top.min(c / r_v);
+        }
+    }
+    Reacquisition::UpTo((v_top * 1000.0).floor() / 1000.0)
+}
