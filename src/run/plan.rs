@@ -234,6 +234,27 @@ pub fn plan(controllers: &[Controller], filter: &Filter) -> Result<Vec<Planned>,
                     None => None,
                 };
                 for params in c.combinations(class) {
+                    // The job's own model: its checks see the sensor range
+                    // as an exit only where that is benign for its set speed.
+                    let (sensor_range, why) = set.sensor_range_for(params.v_d);
+                    let mut model = model.clone();
+                    model.vhc.sensor_range = sensor_range;
+                    let mut notes = notes.clone();
+                    notes.extend(why);
+                    // The supervisor keeps S under the set's own boundaries: its
+                    // contract proves nothing about a job that sees an exit of
+                    // the set as a hazard; then the code is checked as it is.
+                    let supervisor = match &supervisor {
+                        Some(_) if sensor_range != v.sensor_range => {
+                            notes.push(
+                                "the supervisor's contract does not apply: it keeps the safe set with the \
+                                 sensor range as an exit, and this job sees it as a hazard"
+                                    .into(),
+                            );
+                            None
+                        }
+                        other => other.clone(),
+                    };
                     let subject = match (&binding, &rust) {
                         (Some(binding), _) => {
                             let mut unit = adapter::generate(c, binding, &params, v.k, &v.name)
@@ -254,10 +275,7 @@ pub fn plan(controllers: &[Controller], filter: &Filter) -> Result<Vec<Planned>,
                                     manifest: c.manifest.clone(),
                                     unit,
                                 },
-                                None => Subject::C {
-                                    unit,
-                                    supervisor: supervisor.clone(),
-                                },
+                                None => Subject::C { unit, supervisor },
                             }
                         }
                         (None, Some(driver)) => Subject::Rust(driver.clone()),
@@ -555,6 +573,7 @@ mod tests {
                     seconds: 0.0,
                     inequalities: n,
                 },
+                semantics: crate::safeset::Semantics::Paper,
             },
             vhc_file: "vhc1.toml".into(),
             set_path: "vhc1.car.safeset.json".into(),

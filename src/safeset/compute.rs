@@ -44,11 +44,11 @@
 //! certificate, no file.
 
 use crate::config::model::{Model, VT};
-use crate::config::vhc::Vhc;
+use crate::config::vhc::{Profile, Vhc};
 use crate::geometry::admissible::{Admissible, LiftedRow};
 use crate::geometry::lp::{self, Solution};
 use crate::geometry::polytope::{self, Polytope, Row};
-use crate::safeset::{self, Certificate, SafeSet, Stats};
+use crate::safeset::{self, reacquisition, Certificate, SafeSet, Semantics, Stats};
 use rayon::prelude::*;
 use std::time::Instant;
 
@@ -255,8 +255,17 @@ pub fn compute_observed(
                 rows: work.poly.len(),
             });
         }
-        let rows_z: Vec<Vec<f64>> = work.poly.rows.iter().map(|r| sc.to_state(r)).collect();
-        let target = model.shrunk_rhs(&rows_z, &work.poly.rhs, ITER_MARGIN);
+        // The physical profile tells its exits and standstill rows by exact
+        // comparison with the ODD's (`Model::role`), so those get their exact
+        // form; the paper profile's rows stay as scaled.
+        let (rows_z, rhs_z) = match vhc.profile {
+            Profile::Paper => (
+                work.poly.rows.iter().map(|r| sc.to_state(r)).collect(),
+                work.poly.rhs.clone(),
+            ),
+            Profile::Physical => exact_odd_rows(&work.poly, &sc, &odd_rows, &odd_rhs),
+        };
+        let target = model.shrunk_rhs(&rows_z, &rhs_z, ITER_MARGIN);
         let adm = Admissible::new(&model, &rows_z, &target);
         let fresh = |row: usize| work.born[row] + 1 == iterations;
         let mut r = Working {
@@ -384,7 +393,10 @@ pub fn compute_observed(
             seconds: 0.0,
             inequalities: work.poly.len(),
         },
+        semantics: Semantics::Paper,
     };
+    set.semantics = reacquisition::semantics(&set.a, &set.b, vhc);
+    set.schema = SafeSet::schema_of(&set.semantics).to_string();
     set.certificate = verify(&set, vhc)?;
     set.stats.seconds = (start.elapsed().as_secs_f64() * 1000.0).round() / 1000.0;
     Ok(set)
@@ -600,6 +612,14 @@ pub fn verify(set: &SafeSet, vhc: &Vhc) -> Result<Certificate, RcisError> {
             "state [{}] does not match the VHC's [{}]",
             set.state.join(", "),
             vhc.state_names().join(", ")
+        )));
+    }
+    if set.semantics != reacquisition::semantics(&set.a, &set.b, vhc) {
+        return Err(fail(format!(
+            "the set is of the {} profile (exits and re-acquisition as in its file), the VHC's ODD declares \
+             the {} profile (re-acquisition recomputed from the set's rows); recompute it with `cargo portcheck rcis`",
+            set.semantics.profile(),
+            vhc.profile
         )));
     }
     if set.lead_model != vhc.lead_model {
@@ -856,6 +876,7 @@ mod tests {
                 seconds: 0.0,
                 inequalities: 0,
             },
+            semantics: Semantics::Paper,
         };
         let err = verify(&set, &vhc).unwrap_err().to_string();
         assert!(

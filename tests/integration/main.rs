@@ -32,6 +32,7 @@ mod network_three_step;
 mod network_verify;
 mod newcomer;
 mod no_secrets;
+mod physical_sets;
 mod readable;
 mod rust_allow;
 mod rust_entry;
