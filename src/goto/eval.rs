@@ -16,17 +16,26 @@
 //!   are [`NotModelled`]); a double converted to an integer is concrete on
 //!   each path: `trunc(x) >= c` is decided by comparisons of `x` with exact
 //!   constants (split or enumerated like any other);
-//! * memory is the frame's variables, the adapter's state array `z`
-//!   (pointer = index into it, checked in bounds) and constant objects with
-//!   their initial values from the symbol table; anything else
-//!   (uninitialised reads, other pointers, writable statics, which CBMC
-//!   checks for every value, recursion, more than [`MAX_STEPS`]
-//!   instructions) is [`NotModelled`].
+//! * memory is objects: the variables of the live frames (each declaration
+//!   one object: a `DECL` run again, or a call, makes a new one), the
+//!   adapter's state array `z` (read-only) and constant objects with their
+//!   initial values from the symbol table (read-only). A pointer is an
+//!   object and a concrete path into it (array indices, struct
+//!   components); `p + k` moves its last array index. A read or write
+//!   through it resolves the path with every index checked in bounds and
+//!   the object alive (its frame live, its declaration the current one):
+//!   the C value of the access exactly, or [`NotModelled`]. Conversions
+//!   between pointer types, pointer comparisons and integer/pointer
+//!   conversions are not modelled; nor are uninitialised reads, writable
+//!   statics (CBMC checks every value of them), recursion and more than
+//!   [`MAX_STEPS`] instructions.
 
 use super::program::{
     Arith, Callee, Cmp, Expr, Instr, Library, Loc, NotModelled, Program, Ty, ENTRY,
 };
 use portcheck_float::{Affine, Float, Interval};
+use std::cell::RefCell;
+use std::collections::HashMap;
 
 /// Instructions one evaluation may execute (loops over constant tables fit; a
 /// loop that does not end within it declines).
@@ -53,28 +62,64 @@ impl Domain for Affine {
     }
 }
 
+/// An object a pointer points into.
+#[derive(Debug, Clone, PartialEq)]
+enum Obj<'a> {
+    /// The adapter's state array (read-only).
+    State,
+    /// The variable `name` of the frame at `depth`, as declared by the
+    /// declaration numbered `decl`.
+    Local {
+        depth: usize,
+        name: &'a str,
+        decl: u64,
+    },
+    /// An object of static lifetime that is `const` (read-only).
+    Constant(&'a str),
+}
+
+/// A step from an aggregate to one of its elements.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Step {
+    Index(i128),
+    Member(usize),
+}
+
+/// An object and the path to the element within it.
+#[derive(Debug, Clone, PartialEq)]
+struct Place<'a> {
+    obj: Obj<'a>,
+    path: Vec<Step>,
+}
+
 #[derive(Debug, Clone)]
-enum Val<T> {
+enum Val<'a, T> {
     F(T),
     I(i128),
     B(bool),
-    /// A pointer into the state array: the index of the element.
-    State(i128),
-    Agg(Vec<Val<T>>),
+    Ptr(Place<'a>),
+    Agg(Vec<Val<'a, T>>),
     Undef,
 }
+
+/// A frame: its variables, each with the number of its declaration.
+type Frame<'a, T> = HashMap<&'a str, (u64, Val<'a, T>)>;
 
 struct Run<'a, T> {
     prog: &'a Program,
     z: &'a [T],
     steps: usize,
     stack: Vec<&'a str>,
+    frames: Vec<Frame<'a, T>>,
+    decls: u64,
+    /// Constant objects evaluated once per run.
+    constants: RefCell<HashMap<&'a str, Val<'a, T>>>,
     loc: Loc,
 }
 
 type R<X> = Result<X, NotModelled>;
 
-fn undef_of<T>(t: &Ty) -> Val<T> {
+fn undef_of<'a, T>(t: &Ty) -> Val<'a, T> {
     match t {
         Ty::Array(e, n) => Val::Agg((0..*n).map(|_| undef_of(e)).collect()),
         Ty::Struct(c) => Val::Agg(c.iter().map(|(_, t)| undef_of(t)).collect()),
@@ -97,9 +142,16 @@ pub fn command<T: Domain>(prog: &Program, z: &[T]) -> R<T> {
         z,
         steps: 0,
         stack: vec![],
+        frames: vec![],
+        decls: 0,
+        constants: RefCell::new(HashMap::new()),
         loc: Loc::default(),
     };
-    match run.call(ENTRY, vec![Val::State(0)])? {
+    let state = Place {
+        obj: Obj::State,
+        path: vec![Step::Index(0)],
+    };
+    match run.call(ENTRY, vec![Val::Ptr(state)])? {
         Val::F(x) => Ok(x),
         _ => run.no("an entry point that does not return a double"),
     }
@@ -113,7 +165,12 @@ impl<'a, T: Domain> Run<'a, T> {
         })
     }
 
-    fn call(&mut self, name: &'a str, args: Vec<Val<T>>) -> R<Val<T>> {
+    fn decl(&mut self) -> u64 {
+        self.decls += 1;
+        self.decls
+    }
+
+    fn call(&mut self, name: &'a str, args: Vec<Val<'a, T>>) -> R<Val<'a, T>> {
         let prog = self.prog;
         let Some(f) = prog.functions.get(name) else {
             return self.no(format!("the function `{name}`"));
@@ -125,8 +182,12 @@ impl<'a, T: Domain> Run<'a, T> {
             return self.no(format!("a call of `{name}` with {} arguments", args.len()));
         }
         self.stack.push(name);
-        let mut frame: std::collections::HashMap<&'a str, Val<T>> =
-            f.params.iter().map(String::as_str).zip(args).collect();
+        let mut frame = Frame::new();
+        for (p, v) in f.params.iter().zip(args) {
+            let d = self.decl();
+            frame.insert(p.as_str(), (d, v));
+        }
+        self.frames.push(frame);
         let mut ret = Val::Undef;
         let mut pc = 0;
         while pc < f.body.len() {
@@ -141,30 +202,31 @@ impl<'a, T: Domain> Run<'a, T> {
             pc += 1;
             match ins {
                 Instr::Decl(v, t) => {
-                    frame.insert(v.as_str(), undef_of(t));
+                    let d = self.decl();
+                    self.top().insert(v.as_str(), (d, undef_of(t)));
+                }
+                Instr::Dead(v) => {
+                    self.top().remove(v.as_str());
                 }
                 Instr::Skip => {}
                 Instr::Assign(lhs, rhs) => {
-                    let v = self.eval(&frame, rhs)?;
-                    self.store(&mut frame, lhs, v)?;
+                    let v = self.eval(rhs)?;
+                    self.store(lhs, v)?;
                 }
                 Instr::Goto(g, t) => {
-                    if self.truth(&frame, g)? {
+                    if self.truth(g)? {
                         pc = *t;
                     }
                 }
                 Instr::Return(e) => {
                     ret = match e {
-                        Some(e) => self.eval(&frame, e)?,
+                        Some(e) => self.eval(e)?,
                         None => Val::Undef,
                     }
                 }
                 Instr::End => break,
                 Instr::Call { lhs, callee, args } => {
-                    let vals = args
-                        .iter()
-                        .map(|a| self.eval(&frame, a))
-                        .collect::<R<Vec<_>>>()?;
+                    let vals = args.iter().map(|a| self.eval(a)).collect::<R<Vec<_>>>()?;
                     let out = match callee {
                         Callee::Body(n) => {
                             let v = self.call(n, vals)?;
@@ -174,16 +236,21 @@ impl<'a, T: Domain> Run<'a, T> {
                         Callee::Library(l) => self.library(*l, vals)?,
                     };
                     if let Some(lhs) = lhs {
-                        self.store(&mut frame, lhs, out)?;
+                        self.store(lhs, out)?;
                     }
                 }
             }
         }
+        self.frames.pop();
         self.stack.pop();
         Ok(ret)
     }
 
-    fn library(&self, l: Library, args: Vec<Val<T>>) -> R<Val<T>> {
+    fn top(&mut self) -> &mut Frame<'a, T> {
+        self.frames.last_mut().expect("a call has a frame")
+    }
+
+    fn library(&self, l: Library, args: Vec<Val<'a, T>>) -> R<Val<'a, T>> {
         let f = |i: usize| match args.get(i) {
             Some(Val::F(x)) => Ok(*x),
             _ => self.no(format!("a call of {l:?} without double arguments")),
@@ -197,40 +264,139 @@ impl<'a, T: Domain> Run<'a, T> {
         }))
     }
 
-    fn truth(&self, frame: &Frame<'a, T>, e: &Expr) -> R<bool> {
-        match self.eval(frame, e)? {
+    fn truth(&self, e: &'a Expr) -> R<bool> {
+        match self.eval(e)? {
             Val::B(b) => Ok(b),
             _ => self.no("a condition that is not boolean"),
         }
     }
 
-    fn read(&self, frame: &Frame<'a, T>, name: &str) -> R<Val<T>> {
-        if let Some(v) = frame.get(name) {
-            return Ok(v.clone());
+    fn index(&self, i: &'a Expr) -> R<i128> {
+        match self.eval(i)? {
+            Val::I(i) => Ok(i),
+            _ => self.no("an index that is not an integer"),
         }
-        if let Some((_, init)) = self.prog.constants.get(name) {
-            // Initial values are constant expressions (no frame needed).
-            return self.eval(&Frame::new(), init);
-        }
-        if self.prog.writable.contains(name) {
-            return self.no(format!(
-                "a read of `{name}`, a static the code may write (CBMC checks every value of it)"
-            ));
-        }
-        self.no(format!("a read of `{name}`"))
     }
 
-    fn eval(&self, frame: &Frame<'a, T>, e: &Expr) -> R<Val<T>> {
+    /// The object an lvalue designates (`None`: not an lvalue, e.g. an
+    /// aggregate constant indexed in place).
+    fn place(&self, e: &'a Expr) -> R<Option<Place<'a>>> {
+        Ok(Some(match e {
+            Expr::Sym(s) => {
+                let depth = self.frames.len().wrapping_sub(1);
+                if let Some((decl, _)) = self.frames.last().and_then(|f| f.get(s.as_str())) {
+                    let obj = Obj::Local {
+                        depth,
+                        name: s.as_str(),
+                        decl: *decl,
+                    };
+                    return Ok(Some(Place { obj, path: vec![] }));
+                }
+                if self.prog.constants.contains_key(s) {
+                    return Ok(Some(Place {
+                        obj: Obj::Constant(s.as_str()),
+                        path: vec![],
+                    }));
+                }
+                if self.prog.writable.contains(s) {
+                    return self.no(format!(
+                        "a read of `{s}`, a static the code may write (CBMC checks every value of it)"
+                    ));
+                }
+                return self.no(format!("a read of `{s}`"));
+            }
+            Expr::Index(a, i) => {
+                let Some(mut p) = self.place(a)? else {
+                    return Ok(None);
+                };
+                p.path.push(Step::Index(self.index(i)?));
+                p
+            }
+            Expr::Member(a, k) => {
+                let Some(mut p) = self.place(a)? else {
+                    return Ok(None);
+                };
+                p.path.push(Step::Member(*k));
+                p
+            }
+            Expr::Deref(p) => match self.eval(p)? {
+                Val::Ptr(p) => p,
+                _ => return self.no("a dereference of a value that is not a pointer"),
+            },
+            _ => return Ok(None),
+        }))
+    }
+
+    /// The element a path leads to in `v`, every index checked in bounds.
+    fn walk<'v>(&self, mut v: &'v Val<'a, T>, path: &[Step]) -> R<&'v Val<'a, T>> {
+        for s in path {
+            let Val::Agg(items) = v else {
+                return self.no("an element of a value that is not an array or struct");
+            };
+            let k = match *s {
+                Step::Index(i) => usize::try_from(i).ok(),
+                Step::Member(k) => Some(k),
+            };
+            v = match k.and_then(|k| items.get(k)) {
+                Some(x) => x,
+                None => {
+                    return self.no(format!(
+                        "an access at {s:?} outside the {} elements of its object",
+                        items.len()
+                    ))
+                }
+            };
+        }
+        Ok(v)
+    }
+
+    /// The value at a place.
+    fn load(&self, p: &Place<'a>) -> R<Val<'a, T>> {
+        match &p.obj {
+            Obj::State => match p.path.as_slice() {
+                [Step::Index(k)] => self.state(*k),
+                _ => self.no("an access to the state array other than one element"),
+            },
+            Obj::Local { depth, name, decl } => {
+                match self.frames.get(*depth).and_then(|f| f.get(name)) {
+                    Some((d, v)) if d == decl => self.walk(v, &p.path).cloned(),
+                    _ => self.no(format!("an access to `{name}` after its lifetime")),
+                }
+            }
+            Obj::Constant(name) => {
+                if let Some(v) = self.constants.borrow().get(name) {
+                    return self.walk(v, &p.path).cloned();
+                }
+                let (_, init) = &self.prog.constants[*name];
+                let v = self.eval(init)?;
+                let out = self.walk(&v, &p.path).cloned();
+                self.constants.borrow_mut().insert(name, v);
+                out
+            }
+        }
+    }
+
+    fn eval(&self, e: &'a Expr) -> R<Val<'a, T>> {
         Ok(match e {
-            Expr::Sym(s) => match self.read(frame, s)? {
-                Val::Undef => return self.no(format!("a read of `{s}` before it is set")),
-                v => v,
+            Expr::Sym(_) | Expr::Index(..) | Expr::Member(..) | Expr::Deref(_) => {
+                let v = match self.place(e)? {
+                    Some(p) => self.load(&p)?,
+                    None => self.by_value(e)?,
+                };
+                if let Val::Undef = v {
+                    return self.no("a read of a value before it is set");
+                }
+                v
+            }
+            Expr::AddressOf(a) => match self.place(a)? {
+                Some(p) => Val::Ptr(p),
+                None => return self.no("the address of a value that is not an object"),
             },
             Expr::Float(x) => Val::F(T::from(*x).expect("a double is a T")),
             Expr::Int(i, _) => Val::I(*i),
             Expr::Bool(b) => Val::B(*b),
             Expr::Arith(op, a, b, ty) => {
-                let (x, y) = (self.eval(frame, a)?, self.eval(frame, b)?);
+                let (x, y) = (self.eval(a)?, self.eval(b)?);
                 match (x, y, ty) {
                     (Val::F(x), Val::F(y), Ty::F64) => Val::F(match op {
                         Arith::Add => x + y,
@@ -242,21 +408,21 @@ impl<'a, T: Domain> Run<'a, T> {
                     (Val::I(x), Val::I(y), Ty::Int { signed, width }) => {
                         Val::I(self.int_op(*op, x, y, *signed, *width)?)
                     }
-                    (Val::State(p), Val::I(k), Ty::Ptr) => match op {
-                        Arith::Add => Val::State(p + k),
-                        Arith::Sub => Val::State(p - k),
+                    (Val::Ptr(p), Val::I(k), Ty::Ptr(_)) => match op {
+                        Arith::Add => Val::Ptr(self.offset(p, k)?),
+                        Arith::Sub => Val::Ptr(self.offset(p, -k)?),
                         _ => return self.no("pointer arithmetic other than + and -"),
                     },
                     _ => return self.no(format!("{op:?} on these operand types")),
                 }
             }
-            Expr::Neg(a, _) => match self.eval(frame, a)? {
+            Expr::Neg(a, _) => match self.eval(a)? {
                 Val::F(x) => Val::F(-x),
                 Val::I(_) => return self.no("the negation of an integer"),
                 _ => return self.no("a negation of this type"),
             },
             Expr::Cmp(c, a, b) => {
-                let (x, y) = (self.eval(frame, a)?, self.eval(frame, b)?);
+                let (x, y) = (self.eval(a)?, self.eval(b)?);
                 Val::B(match (x, y) {
                     (Val::F(x), Val::F(y)) => match c {
                         Cmp::Lt => x < y,
@@ -280,10 +446,10 @@ impl<'a, T: Domain> Run<'a, T> {
                     _ => return self.no("a comparison of these operand types"),
                 })
             }
-            Expr::Not(a) => Val::B(!self.truth(frame, a)?),
+            Expr::Not(a) => Val::B(!self.truth(a)?),
             Expr::And(v) => {
                 for x in v {
-                    if !self.truth(frame, x)? {
+                    if !self.truth(x)? {
                         return Ok(Val::B(false));
                     }
                 }
@@ -291,55 +457,54 @@ impl<'a, T: Domain> Run<'a, T> {
             }
             Expr::Or(v) => {
                 for x in v {
-                    if self.truth(frame, x)? {
+                    if self.truth(x)? {
                         return Ok(Val::B(true));
                     }
                 }
                 Val::B(false)
             }
             Expr::If(c, a, b) => {
-                if self.truth(frame, c)? {
-                    self.eval(frame, a)?
+                if self.truth(c)? {
+                    self.eval(a)?
                 } else {
-                    self.eval(frame, b)?
+                    self.eval(b)?
                 }
             }
             Expr::Cast(a, ty) => {
-                let v = self.eval(frame, a)?;
+                let v = self.eval(a)?;
                 self.cast(v, ty)?
             }
-            Expr::Index(a, i) => {
-                let Val::I(i) = self.eval(frame, i)? else {
-                    return self.no("an index that is not an integer");
-                };
-                match self.eval(frame, a)? {
-                    Val::Agg(mut v) => {
-                        if i < 0 || i as usize >= v.len() {
-                            return self.no(format!("an array index {i} outside [0, {})", v.len()));
-                        }
-                        v.swap_remove(i as usize)
-                    }
-                    Val::State(p) => self.state(p + i)?,
-                    _ => return self.no("an index into a non-array"),
-                }
-            }
-            Expr::Member(a, k) => match self.eval(frame, a)? {
-                Val::Agg(mut v) if *k < v.len() => v.swap_remove(*k),
-                _ => return self.no("a member of a non-struct"),
-            },
-            Expr::Deref(p) => match self.eval(frame, p)? {
-                Val::State(k) => self.state(k)?,
-                _ => return self.no("a dereference of a pointer other than the state array"),
-            },
-            Expr::Aggregate(v) => Val::Agg(
-                v.iter()
-                    .map(|x| self.eval(frame, x))
-                    .collect::<R<Vec<_>>>()?,
-            ),
+            Expr::Aggregate(v) => Val::Agg(v.iter().map(|x| self.eval(x)).collect::<R<Vec<_>>>()?),
         })
     }
 
-    fn state(&self, k: i128) -> R<Val<T>> {
+    /// An element of an aggregate that is not an object (indexed in place).
+    fn by_value(&self, e: &'a Expr) -> R<Val<'a, T>> {
+        let (a, step) = match e {
+            Expr::Index(a, i) => (a, Step::Index(self.index(i)?)),
+            Expr::Member(a, k) => (a, Step::Member(*k)),
+            _ => return self.no("an access to a value that is not an object"),
+        };
+        let v = self.eval(a)?;
+        self.walk(&v, &[step]).cloned()
+    }
+
+    /// `p + k`: the last array index moves (`k = 0` for a pointer to a
+    /// single object); the result is checked on access.
+    fn offset(&self, mut p: Place<'a>, k: i128) -> R<Place<'a>> {
+        if k == 0 {
+            return Ok(p);
+        }
+        match p.path.last_mut() {
+            Some(Step::Index(i)) => {
+                *i += k;
+                Ok(p)
+            }
+            _ => self.no("pointer arithmetic on a pointer to a single object"),
+        }
+    }
+
+    fn state(&self, k: i128) -> R<Val<'a, T>> {
         match usize::try_from(k).ok().and_then(|k| self.z.get(k)) {
             Some(x) => Ok(Val::F(*x)),
             None => self.no(format!(
@@ -372,7 +537,7 @@ impl<'a, T: Domain> Run<'a, T> {
         }
     }
 
-    fn cast(&self, v: Val<T>, ty: &Ty) -> R<Val<T>> {
+    fn cast(&self, v: Val<'a, T>, ty: &Ty) -> R<Val<'a, T>> {
         const EXACT: i128 = 1 << 53;
         Ok(match (v, ty) {
             (Val::F(x), Ty::F64) => Val::F(x),
@@ -398,7 +563,7 @@ impl<'a, T: Domain> Run<'a, T> {
             (Val::I(i), Ty::Bool) => Val::B(i != 0),
             (Val::B(b), Ty::Bool) => Val::B(b),
             (Val::F(x), Ty::Bool) => Val::B(x != T::zero()),
-            (Val::State(k), Ty::Ptr) => Val::State(k),
+            (p @ Val::Ptr(_), Ty::Ptr(_)) => p,
             (v @ Val::Agg(_), Ty::Array(..) | Ty::Struct(_)) => v,
             _ => return self.no(format!("a conversion to {ty:?}")),
         })
@@ -430,45 +595,47 @@ impl<'a, T: Domain> Run<'a, T> {
         Ok(b)
     }
 
-    fn store(&self, frame: &mut Frame<'a, T>, lhs: &'a Expr, v: Val<T>) -> R<()> {
-        // The path from a frame variable to the stored element.
-        let mut path = vec![];
-        let mut e = lhs;
-        let root = loop {
-            match e {
-                Expr::Sym(s) => break s.as_str(),
-                Expr::Index(a, i) => {
-                    let Val::I(i) = self.eval(frame, i)? else {
-                        return self.no("an index that is not an integer");
-                    };
-                    path.push(i);
-                    e = a;
-                }
-                Expr::Member(a, k) => {
-                    path.push(*k as i128);
-                    e = a;
-                }
-                _ => return self.no("an assignment through a pointer"),
+    fn store(&mut self, lhs: &'a Expr, v: Val<'a, T>) -> R<()> {
+        let Some(p) = self.place(lhs)? else {
+            return self.no("an assignment to a value that is not an object");
+        };
+        let (depth, name, decl) = match p.obj {
+            Obj::Local { depth, name, decl } => (depth, name, decl),
+            Obj::State => return self.no("an assignment to the state array"),
+            Obj::Constant(name) => {
+                return self.no(format!("an assignment to the constant `{name}`"))
             }
         };
-        let Some(mut slot) = frame.get_mut(root) else {
-            return self.no(format!(
-                "an assignment to `{root}`, which is not a local variable"
-            ));
+        let loc = self.loc.clone();
+        let no = |what: String| {
+            Err(NotModelled {
+                what,
+                at: loc.clone(),
+            })
         };
-        for i in path.iter().rev() {
-            let Val::Agg(v) = slot else {
-                return self.no("an element of a non-aggregate");
+        let mut slot = match self.frames.get_mut(depth).and_then(|f| f.get_mut(name)) {
+            Some((d, v)) if *d == decl => v,
+            _ => return no(format!("an access to `{name}` after its lifetime")),
+        };
+        for s in &p.path {
+            let Val::Agg(items) = slot else {
+                return no("an element of a value that is not an array or struct".into());
             };
-            let len = v.len();
-            slot = match usize::try_from(*i).ok().and_then(|i| v.get_mut(i)) {
+            let len = items.len();
+            let k = match *s {
+                Step::Index(i) => usize::try_from(i).ok(),
+                Step::Member(k) => Some(k),
+            };
+            slot = match k.and_then(|k| items.get_mut(k)) {
                 Some(x) => x,
-                None => return self.no(format!("an array index {i} outside [0, {len})")),
+                None => {
+                    return no(format!(
+                        "an access at {s:?} outside the {len} elements of its object"
+                    ))
+                }
             };
         }
         *slot = v;
         Ok(())
     }
 }
-
-type Frame<'a, T> = std::collections::HashMap<&'a str, Val<T>>;

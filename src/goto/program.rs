@@ -47,8 +47,9 @@ pub enum Ty {
         width: u32,
     },
     Bool,
-    /// A pointer to `const double` (the adapter's state array).
-    Ptr,
+    /// A pointer to an object of the type (see [`crate::goto::eval`] for
+    /// the objects a pointer may point into).
+    Ptr(Box<Ty>),
     Array(Box<Ty>, usize),
     /// Struct components in order (padding included).
     Struct(Vec<(String, Ty)>),
@@ -113,12 +114,16 @@ pub enum Expr {
     /// Component by position.
     Member(Box<Expr>, usize),
     Deref(Box<Expr>),
+    /// `&lvalue`.
+    AddressOf(Box<Expr>),
     Aggregate(Vec<Expr>),
 }
 
 #[derive(Debug, Clone, PartialEq)]
 pub enum Instr {
     Decl(String, Ty),
+    /// The end of a variable's lifetime.
+    Dead(String),
     Skip,
     Assign(Expr, Expr),
     /// Jump to instruction index `target` when `guard` holds.
@@ -200,13 +205,12 @@ impl Ctx<'_> {
                 })
             }
             "bool" => Ok(Ty::Bool),
-            "pointer" => {
-                let sub = subs(t);
-                match sub.first().map(|s| self.ty(s)) {
-                    Some(Ok(Ty::F64)) => Ok(Ty::Ptr),
-                    _ => self.no("a pointer to anything but double"),
+            "pointer" => match subs(t).first() {
+                Some(s) if id(s) != "empty" && id(s) != "code" => {
+                    Ok(Ty::Ptr(Box::new(self.ty(s)?)))
                 }
-            }
+                _ => self.no("a pointer to void or to a function"),
+            },
             "array" => {
                 let elem = self.ty(subs(t).first().copied().unwrap_or(&Value::Null))?;
                 let size = named(t, "size");
@@ -287,9 +291,7 @@ impl Ctx<'_> {
                         };
                         Expr::Int(val, t)
                     }
-                    Ty::Ptr if v == "NULL" || v == "0" => {
-                        return self.no("a null pointer constant")
-                    }
+                    Ty::Ptr(_) => return self.no("a pointer constant"),
                     _ => return self.no("a constant of this type"),
                 }
             }
@@ -329,8 +331,25 @@ impl Ctx<'_> {
             "and" => Expr::And(all()?),
             "or" => Expr::Or(all()?),
             "if" => Expr::If(one(0)?, one(1)?, one(2)?),
-            "typecast" => Expr::Cast(one(0)?, ty()?),
-            "index" => Expr::Index(one(0)?, one(1)?),
+            "typecast" => {
+                let to = ty()?;
+                // A pointer converts only to its own type (no punning).
+                if let Ty::Ptr(_) = to {
+                    let from = s.first().map(|x| self.ty(named(x, "type")));
+                    if from != Some(Ok(to.clone())) {
+                        return self.no("a conversion between pointer types");
+                    }
+                }
+                Expr::Cast(one(0)?, to)
+            }
+            // Indexing a pointer is `*(p + i)`: only arrays are indexed in place.
+            "index" => match s.first().map(|x| self.ty(named(x, "type"))) {
+                Some(Ok(t @ Ty::Ptr(_))) => {
+                    Expr::Deref(Box::new(Expr::Arith(Arith::Add, one(0)?, one(1)?, t)))
+                }
+                _ => Expr::Index(one(0)?, one(1)?),
+            },
+            "address_of" => Expr::AddressOf(one(0)?),
             "member" => {
                 let name = named(e, "component_name")["id"].as_str().unwrap_or("");
                 let Some(base) = s.first() else {
@@ -352,6 +371,12 @@ impl Ctx<'_> {
             other => return self.no(format!("the expression `{other}`")),
         })
     }
+}
+
+fn is_void_of_symbol(e: &Value) -> bool {
+    id(e) == "typecast"
+        && id(named(e, "type")) == "empty"
+        && matches!(subs(e).as_slice(), [x] if id(x) == "symbol")
 }
 
 /// The instruction's source location (`sourceLocation` of the JSON).
@@ -454,7 +479,20 @@ pub fn parse(functions_json: &[u8], symbols_json: &[u8]) -> Result<Program, NotM
                         .to_string(),
                     ctx.ty(named(op(0), "type"))?,
                 ),
-                "DEAD" | "SKIP" | "LOCATION" => Instr::Skip,
+                "DEAD" => Instr::Dead(
+                    named(op(0), "identifier")["id"]
+                        .as_str()
+                        .unwrap_or("")
+                        .to_string(),
+                ),
+                "SKIP" | "LOCATION" => Instr::Skip,
+                // `(void)x;`: an expression statement that only names a variable.
+                "OTHER" if is_void_of_symbol(op(0)) => Instr::Skip,
+                "OTHER" => {
+                    let text = ins["instruction"].as_str().unwrap_or("");
+                    let what = text.lines().nth(1).unwrap_or("").trim();
+                    return ctx.no(format!("the instruction `{what}`"));
+                }
                 "ASSIGN" => Instr::Assign(ctx.expr(op(0))?, ctx.expr(op(1))?),
                 "GOTO" => {
                     let text = ins["instruction"].as_str().unwrap_or("");
@@ -561,9 +599,12 @@ fn symbols_of(e: &Expr, out: &mut BTreeSet<String>) {
             symbols_of(a, out);
             symbols_of(b, out);
         }
-        Expr::Neg(a, _) | Expr::Not(a) | Expr::Cast(a, _) | Expr::Member(a, _) | Expr::Deref(a) => {
-            symbols_of(a, out)
-        }
+        Expr::Neg(a, _)
+        | Expr::Not(a)
+        | Expr::Cast(a, _)
+        | Expr::Member(a, _)
+        | Expr::Deref(a)
+        | Expr::AddressOf(a) => symbols_of(a, out),
         Expr::If(a, b, c) => {
             symbols_of(a, out);
             symbols_of(b, out);

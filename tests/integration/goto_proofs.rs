@@ -102,9 +102,24 @@ fn linear_controller_is_safe_from_its_goto_program() {
     assert!(has(&r, ENGINE_GOTO), "{:?}", r.notes);
 }
 
+/// Pointers into local arrays and the caller's frame: the access the
+/// pointer designates, at its offset (a wrong offset or a write lost in a
+/// copy would give SAFE).
+#[test]
+fn pointer_offsets_and_out_parameters_are_unsafe_where_they_reach_full_throttle() {
+    for entry in ["ctl_offset", "ctl_out"] {
+        let r = run_goto(entry);
+        assert!(!has(&r, "not modelled"), "{entry}: {:?}", r.notes);
+        let Verdict::Unsafe { counterexample: cx } = &r.verdict else {
+            panic!("{entry}: {:?}", r.notes)
+        };
+        assert!(cx.replayed && cx.command == 8.0, "{entry}: {cx:?}");
+    }
+}
+
 #[test]
 fn gain_table_and_branches_are_safe_from_the_goto_program() {
-    for entry in ["ctl_table", "ctl_branches"] {
+    for entry in ["ctl_table", "ctl_branches", "ctl_pointer"] {
         let r = run_goto(entry);
         assert_eq!(r.verdict, Verdict::Safe, "{entry}: {:?}", r.notes);
         assert!(has(&r, ENGINE_GOTO), "{entry}: {:?}", r.notes);
@@ -145,8 +160,8 @@ fn rounding_dependent_comparison_is_unsafe() {
 fn unmodelled_constructs_fall_back_to_the_cell_engine() {
     for (entry, what) in [
         (
-            "ctl_pointer",
-            "not modelled: the expression `address_of` at ctl_goto.c:",
+            "ctl_punned",
+            "not modelled: a conversion between pointer types at ctl_goto.c:",
         ),
         (
             "ctl_wide_cast",
