@@ -45,6 +45,11 @@ pub const MAX_STEPS: usize = 1_000_000;
 pub trait Domain: Float {
     /// Bounds of every value it stands for (NaN: anything).
     fn bounds(&self) -> (f64, f64);
+    /// `l.z + [d_lo, d_hi]` containing every value it stands for at each
+    /// state `z` (affine arithmetic only).
+    fn form(&self) -> Option<(Vec<f64>, f64, f64)> {
+        None
+    }
 }
 impl Domain for f64 {
     fn bounds(&self) -> (f64, f64) {
@@ -60,7 +65,18 @@ impl Domain for Affine {
     fn bounds(&self) -> (f64, f64) {
         self.range()
     }
+    fn form(&self) -> Option<(Vec<f64>, f64, f64)> {
+        self.linear()
+    }
 }
+
+/// Rigorous bounds of `l.z + [d_lo, d_hi]` over the states a run stands
+/// for (the box of the branch and bound intersected with `S`): `None`, not
+/// known. A comparison of doubles that the box leaves open is decided by
+/// it when the difference of its sides has one sign on the region: the
+/// sign of `x - y` in `f64` is that of the real difference (zero only when
+/// `x == y`), and the states outside the region are not asked about.
+pub type Region<'r> = &'r (dyn Fn(&[f64], f64, f64) -> Option<(f64, f64)> + Sync);
 
 /// An object a pointer points into.
 #[derive(Debug, Clone, PartialEq)]
@@ -114,6 +130,7 @@ struct Run<'a, T> {
     decls: u64,
     /// Constant objects evaluated once per run.
     constants: RefCell<HashMap<&'a str, Val<'a, T>>>,
+    region: Option<Region<'a>>,
     loc: Loc,
 }
 
@@ -137,6 +154,15 @@ fn int_range(signed: bool, width: u32) -> (i128, i128) {
 
 /// The `f64` command of [`ENTRY`] at `z` (in `T`).
 pub fn command<T: Domain>(prog: &Program, z: &[T]) -> R<T> {
+    command_on(prog, z, None)
+}
+
+/// [`command`] for the states of `region` only (comparisons it decides).
+pub fn command_on<'a, T: Domain>(
+    prog: &'a Program,
+    z: &'a [T],
+    region: Option<Region<'a>>,
+) -> R<T> {
     let mut run = Run {
         prog,
         z,
@@ -145,6 +171,7 @@ pub fn command<T: Domain>(prog: &Program, z: &[T]) -> R<T> {
         frames: vec![],
         decls: 0,
         constants: RefCell::new(HashMap::new()),
+        region,
         loc: Loc::default(),
     };
     let state = Place {
@@ -423,6 +450,11 @@ impl<'a, T: Domain> Run<'a, T> {
             },
             Expr::Cmp(c, a, b) => {
                 let (x, y) = (self.eval(a)?, self.eval(b)?);
+                if let (Val::F(a), Val::F(b)) = (&x, &y) {
+                    if let Some(r) = self.on_region(*c, *a, *b) {
+                        return Ok(Val::B(r));
+                    }
+                }
                 Val::B(match (x, y) {
                     (Val::F(x), Val::F(y)) => match c {
                         Cmp::Lt => x < y,
@@ -476,6 +508,36 @@ impl<'a, T: Domain> Run<'a, T> {
             }
             Expr::Aggregate(v) => Val::Agg(v.iter().map(|x| self.eval(x)).collect::<R<Vec<_>>>()?),
         })
+    }
+
+    /// `x c y` decided on the [`Region`] where the box leaves it open.
+    fn on_region(&self, c: Cmp, x: T, y: T) -> Option<bool> {
+        let region = self.region?;
+        let diff = x - y;
+        let (lo, hi) = diff.bounds();
+        if !(lo <= 0.0 && 0.0 <= hi) {
+            return None;
+        }
+        let (l, d_lo, d_hi) = diff.form()?;
+        let (lo, hi) = region(&l, d_lo, d_hi)?;
+        let (neg, pos, nonpos, nonneg) = (hi < 0.0, lo > 0.0, hi <= 0.0, lo >= 0.0);
+        let decided = |yes: bool, no: bool| {
+            if yes {
+                Some(true)
+            } else if no {
+                Some(false)
+            } else {
+                None
+            }
+        };
+        match c {
+            Cmp::Lt => decided(neg, nonneg),
+            Cmp::Le => decided(nonpos, pos),
+            Cmp::Gt => decided(pos, nonpos),
+            Cmp::Ge => decided(nonneg, neg),
+            Cmp::Eq => decided(false, neg || pos),
+            Cmp::Ne => decided(neg || pos, false),
+        }
     }
 
     /// An element of an aggregate that is not an object (indexed in place).

@@ -6,6 +6,8 @@
 
 use super::eval::{self, Domain};
 use super::program::Program;
+use crate::check::cells::Geometry;
+use crate::check::harness;
 use crate::check::replay::{Replay, Stop};
 use crate::rust::driver::{Enclosure, Point};
 use crate::rust::evaluator::{Evaluator, Provable};
@@ -14,8 +16,11 @@ use portcheck_float::interval::Mode;
 use portcheck_float::{affine, Interval};
 use std::time::Duration;
 
-pub struct GotoEvaluator {
+pub struct GotoEvaluator<'g> {
     pub prog: Program,
+    /// The safe set's geometry: affine runs decide comparisons on box ∩ `S`
+    /// ([`eval::Region`]).
+    pub geo: Geometry<'g>,
     /// The controller, for messages.
     pub name: String,
     pub previous: usize,
@@ -31,15 +36,16 @@ fn mode(enumerate: bool) -> Mode {
     }
 }
 
-impl GotoEvaluator {
+impl GotoEvaluator<'_> {
     fn boxed<T: Domain + Enclosing>(
         &self,
         z: &[T],
+        region: Option<eval::Region>,
         enumerate: bool,
         done: impl FnOnce(T, usize) -> Enclosure,
     ) -> Result<Enclosure, String> {
         Ok(
-            match enclose(|| eval::command(&self.prog, z), mode(enumerate)) {
+            match enclose(|| eval::command_on(&self.prog, z, region), mode(enumerate)) {
                 Eval::Enclosure(t, paths) => done(t, paths),
                 Eval::Ambiguous(k) => Enclosure::Ambiguous(k),
                 Eval::Unsupported(op) => Enclosure::Unsupported(op.into()),
@@ -50,7 +56,7 @@ impl GotoEvaluator {
     }
 }
 
-impl Evaluator for GotoEvaluator {
+impl Evaluator for GotoEvaluator<'_> {
     fn function(&self) -> &str {
         &self.name
     }
@@ -86,7 +92,7 @@ impl Evaluator for GotoEvaluator {
             .zip(hi)
             .map(|(l, h)| Interval::new(*l, *h))
             .collect();
-        self.boxed(&z, enumerate, |t, paths| Enclosure::Within {
+        self.boxed(&z, None, enumerate, |t, paths| Enclosure::Within {
             lo: t.lo(),
             hi: t.hi(),
             paths,
@@ -101,7 +107,17 @@ impl Evaluator for GotoEvaluator {
         }
         let z = affine::inputs(lo, hi);
         let n = lo.len();
-        self.boxed(&z, enumerate, |t, paths| match t.linear() {
+        // l.z + d over box ∩ S by the rigorous LP bounds (full states only).
+        let region = |l: &[f64], d_lo: f64, d_hi: f64| {
+            if l.len() != self.geo.model.n || n != l.len() {
+                return None;
+            }
+            let neg: Vec<f64> = l.iter().map(|x| -x).collect();
+            let hi_r = harness::next_up(d_hi + self.geo.max_over_cell(l, lo, hi));
+            let lo_r = harness::next_down(d_lo - self.geo.max_over_cell(&neg, lo, hi));
+            (lo_r.is_finite() && hi_r.is_finite()).then_some((lo_r, hi_r))
+        };
+        self.boxed(&z, Some(&region), enumerate, |t, paths| match t.linear() {
             Some((l, d_lo, d_hi)) => Enclosure::Linear {
                 l,
                 d_lo,

@@ -48,6 +48,7 @@ use std::time::{Duration, Instant};
 /// The engine that decided a C job, for its notes.
 pub const ENGINE_GOTO: &str = "engine: goto evaluator (branch and bound) + CBMC run-time checks";
 pub const ENGINE_CELLS: &str = "engine: CBMC cells";
+pub const ENGINE_GOTO_UNSAFE: &str = "engine: goto evaluator (branch and bound), replayed natively";
 
 /// A C job: the goto evaluator's branch and bound, else the cell engine.
 pub fn check(job: &Job, opts: &CheckOptions, progress: &(dyn Fn(&str) + Sync)) -> JobResult {
@@ -97,6 +98,7 @@ fn attempt(
     .map_err(|e| e.to_string())?;
     let ev = GotoEvaluator {
         prog,
+        geo: check::cells::Geometry::new(&job.model, &job.set),
         name: job.unit.name.clone(),
         previous: if job.unit.reads_previous {
             job.model.vhc.k
@@ -119,7 +121,7 @@ fn attempt(
     match &r.verdict {
         Verdict::Safe => {}
         Verdict::Unsafe { .. } => {
-            notes.push("engine: goto evaluator (branch and bound), replayed natively".into());
+            notes.push(ENGINE_GOTO_UNSAFE.into());
             return Ok(JobResult { notes: vec![], ..r });
         }
         Verdict::Inconclusive { reason } => return Err(reason.clone()),

@@ -13,7 +13,7 @@ use portcheck::check::{CheckOptions, Job, JobResult};
 use portcheck::config::model::Model;
 use portcheck::config::vhc::{ObjectClass, Vhc};
 use portcheck::controller::{CUnit, Params};
-use portcheck::goto::{ENGINE_CELLS, ENGINE_GOTO};
+use portcheck::goto::{ENGINE_CELLS, ENGINE_GOTO, ENGINE_GOTO_UNSAFE};
 use portcheck::safeset::SafeSet;
 use portcheck_results::verdict::Verdict;
 use std::collections::BTreeMap;
@@ -109,7 +109,8 @@ fn linear_controller_is_safe_from_its_goto_program() {
 fn pointer_offsets_and_out_parameters_are_unsafe_where_they_reach_full_throttle() {
     for entry in ["ctl_offset", "ctl_out"] {
         let r = run_goto(entry);
-        assert!(!has(&r, "not modelled"), "{entry}: {:?}", r.notes);
+        // Decided by the evaluator (the cross-check did not send it to the cells).
+        assert!(has(&r, ENGINE_GOTO_UNSAFE), "{entry}: {:?}", r.notes);
         let Verdict::Unsafe { counterexample: cx } = &r.verdict else {
             panic!("{entry}: {:?}", r.notes)
         };
