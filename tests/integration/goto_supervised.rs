@@ -82,6 +82,7 @@ fn check(example: &str, vhc: &str) -> portcheck::check::JobResult {
         manifest_path: Some(manifest),
         packages: vec![],
         workspace: false,
+        target_dir: None,
     })
     .unwrap();
     let p = plan::plan(
