@@ -32,6 +32,7 @@ mod network_three_step;
 mod network_verify;
 mod newcomer;
 mod no_secrets;
+mod robust_mpc;
 mod rust_allow;
 mod rust_entry;
 mod safeset;

@@ -36,6 +36,9 @@ enum Cmd {
     FailureModes(failure_modes::Args),
     /// Generate the case-study explicit MPC into examples/acc-mpc/c/ (or check it is current).
     Mpc(mpc::Args),
+    /// Generate the robust explicit MPC (first command kept in a certified safe set) into
+    /// examples/acc-mpc-robust/c/ (or check it is current).
+    MpcRobust(mpc::RobustArgs),
     /// Train the case-study NN by imitation of the MPC into examples/acc-nn/nn/ (or check it is current).
     NnTrain(nn_train::Args),
     /// Compute the case-study safe sets into vhc/ (or check they are current).
@@ -49,6 +52,7 @@ fn main() -> Result<()> {
         Cmd::Bench(a) => bench::run(a),
         Cmd::FailureModes(a) => failure_modes::run(a),
         Cmd::Mpc(a) => mpc::run(a),
+        Cmd::MpcRobust(a) => mpc::run_robust(a),
         Cmd::NnTrain(a) => nn_train::run(a),
         Cmd::Rcis(a) => rcis::run(a),
     }

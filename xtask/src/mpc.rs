@@ -31,14 +31,16 @@
 
 mod export;
 pub mod regions;
+pub mod robust;
 
 use anyhow::{bail, Context, Result};
 use export::*;
 use nalgebra::{DMatrix, DVector};
-use portcheck::config::model::{Model, H, V};
+use portcheck::config::model::{Model, H, V, VT};
 use portcheck::config::vhc::{self, ObjectClass, Vhc};
 use portcheck::geometry::lp::{self, Problem, Solution};
 use regions::*;
+use robust::Robust;
 use std::collections::{HashSet, VecDeque};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -98,18 +100,37 @@ impl Mode {
     }
 }
 
+/// Which MPC the generator builds.
+#[derive(Debug, Clone)]
+pub enum Variant {
+    /// examples/acc-mpc: the case study's MPC.
+    Nominal,
+    /// examples/acc-mpc-robust: plus the robust one-step constraint of a
+    /// certified safe set, one mpQP per (mode, band of lead speeds).
+    Robust(Box<Robust>),
+}
+
+/// The part of the parameter space one mpQP covers: a mode and (robust
+/// variant) a band of lead speeds of the safe set's lifted rows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Piece {
+    pub mode: Mode,
+    pub band: usize,
+}
+
 /// The MPC design: model and constants.
 #[derive(Debug, Clone)]
 pub struct Design {
     pub vhc: Vhc,
     pub model: Model,
+    pub variant: Variant,
 }
 
 /// One parametric QP `min 1/2 x'Hx + (F th + c)'x  s.t.  G x <= w + S th`
 /// with `x = [a_0 .. a_{N-1}, eps]` and `th` in scaled coordinates.
 #[derive(Debug, Clone)]
 pub struct Mpqp {
-    pub mode: Mode,
+    pub piece: Piece,
     pub h: DMatrix<f64>,
     pub h_inv: DMatrix<f64>,
     pub f: DMatrix<f64>,
@@ -123,6 +144,7 @@ pub struct Mpqp {
 #[derive(Debug, Clone)]
 pub struct Region {
     pub mode: Mode,
+    pub band: usize,
     pub rows: Vec<Vec<f64>>,
     pub rhs: Vec<f64>,
     pub gain: Vec<f64>,
@@ -168,12 +190,54 @@ impl Design {
             .class(ObjectClass::Car)
             .with_context(|| format!("{}: no [class.car]", path.display()))?
             .clone();
-        Ok(Design::new(vhc))
+        Ok(Design::new(vhc, Variant::Nominal))
     }
 
-    pub fn new(vhc: Vhc) -> Design {
+    /// The robust design on the safe set at `set` (designed on the set's VHC).
+    pub fn robust(root: &Path, set: &Path) -> Result<Design> {
+        let (r, vhc) = Robust::load(root, set)?;
+        Ok(Design::new(vhc, Variant::Robust(Box::new(r))))
+    }
+
+    pub fn new(vhc: Vhc, variant: Variant) -> Design {
         let model = Model::new(&vhc);
-        Design { vhc, model }
+        Design {
+            vhc,
+            model,
+            variant,
+        }
+    }
+
+    /// The mpQPs of the design, in export order (gap mode first).
+    pub fn pieces(&self) -> Vec<Piece> {
+        let bands = match &self.variant {
+            Variant::Nominal => 1,
+            Variant::Robust(r) => r.bands(),
+        };
+        [Mode::Gap, Mode::Speed]
+            .into_iter()
+            .flat_map(|mode| (0..bands).map(move |band| Piece { mode, band }))
+            .collect()
+    }
+
+    /// The piece a physical state belongs to (the first band at a border).
+    pub fn piece_of(&self, theta: &[f64]) -> Piece {
+        let band = match &self.variant {
+            Variant::Nominal => 0,
+            Variant::Robust(r) => r.band_of(theta),
+        };
+        Piece {
+            mode: Mode::of(theta),
+            band,
+        }
+    }
+
+    /// States the design is meant for: the ODD, and (robust) the safe set.
+    fn designed_for(&self, theta: &[f64]) -> bool {
+        match &self.variant {
+            Variant::Nominal => true,
+            Variant::Robust(r) => r.set.contains(theta, 0.0),
+        }
     }
 
     /// Number of parameters `[v, v_T, h, a_1..a_k]`.
@@ -196,9 +260,10 @@ impl Design {
         (lo, hi)
     }
 
-    /// The design domain of one mode, rows in scaled coordinates: the ODD of
-    /// the design VHC and the mode's half-space.
-    pub fn domain(&self, mode: Mode) -> (Vec<Vec<f64>>, Vec<f64>) {
+    /// The design domain of one piece, rows in scaled coordinates: the ODD of
+    /// the design VHC, the mode's half-space and (robust) the band's slab.
+    pub fn domain(&self, piece: Piece) -> (Vec<Vec<f64>>, Vec<f64>) {
+        let mode = piece.mode;
         let (rows, rhs) = self.model.odd();
         let s = self.scale();
         let np = self.np();
@@ -224,12 +289,24 @@ impl Design {
                 push(split, -T_HD * V_D);
             }
         }
+        if let Variant::Robust(r) = &self.variant {
+            let band = r.band(piece.band);
+            let mut e = vec![0.0; np];
+            if band.v_t_lo > self.vhc.v_t_min {
+                e[VT] = -1.0;
+                push(e.clone(), -band.v_t_lo);
+            }
+            if band.v_t_hi < self.vhc.v_t_max {
+                e[VT] = 1.0;
+                push(e, band.v_t_hi);
+            }
+        }
         (out_rows, out_rhs)
     }
 
     /// The rows of the domain box (scaled, as they appear in regions).
     fn box_rows(&self) -> Vec<(Vec<f64>, f64)> {
-        let (rows, rhs) = self.domain(Mode::Gap);
+        let (rows, rhs) = self.domain(self.pieces()[0]);
         let (lo, hi) = self.domain_box();
         let sc = self.scale();
         rows.into_iter()
@@ -245,8 +322,9 @@ impl Design {
             .collect()
     }
 
-    /// The parametric QP of one mode.
-    pub fn mpqp(&self, mode: Mode) -> Mpqp {
+    /// The parametric QP of one piece.
+    pub fn mpqp(&self, piece: Piece) -> Mpqp {
+        let mode = piece.mode;
         let m = &self.model;
         let v = &self.vhc;
         let (n, np) = (m.n, m.n);
@@ -310,6 +388,9 @@ impl Design {
         let mut e = DVector::zeros(nx);
         e[eps] = -1.0;
         g_rows.push((e, 0.0, DVector::zeros(np)));
+        if let Variant::Robust(r) = &self.variant {
+            g_rows.extend(r.qp_rows(piece.band, nx, &sc, &self.domain(piece)));
+        }
         for t in 0..HORIZON {
             hmat[(t, t)] += 2.0 * R_CMD;
         }
@@ -332,7 +413,7 @@ impl Design {
         // Scaled parameters: th_phys = diag(sc) th.
         let dsc = DMatrix::from_diagonal(&DVector::from_vec(sc));
         Mpqp {
-            mode,
+            piece,
             h: hmat,
             h_inv,
             f: fmat * &dsc,
@@ -343,12 +424,14 @@ impl Design {
         }
     }
 
-    /// The command of the MPC solved online at a physical state (mode from the state).
+    /// The command of the MPC solved online at a physical state (piece from the state).
     pub fn online(&self, theta: &[f64]) -> Result<f64> {
-        let qp = self.mpqp(Mode::of(theta));
+        let qp = self.mpqp(self.piece_of(theta));
         let th = self.to_scaled(theta);
-        let (x, _) = qp.solve(&th)?;
-        Ok(x[0])
+        match qp.solve(&th)? {
+            Some((x, _)) => Ok(x[0]),
+            None => bail!("MPC QP infeasible at {theta:?}"),
+        }
     }
 
     pub fn to_scaled(&self, theta: &[f64]) -> Vec<f64> {
@@ -361,8 +444,9 @@ impl Mpqp {
         self.g.nrows()
     }
 
-    /// Solve at a scaled parameter: primal solution and duals of the rows.
-    pub fn solve(&self, th: &[f64]) -> Result<(Vec<f64>, Vec<f64>)> {
+    /// Solve at a scaled parameter: primal solution and duals of the rows
+    /// (`None`: infeasible, outside the parameters the QP is defined on).
+    pub fn solve(&self, th: &[f64]) -> Result<Option<(Vec<f64>, Vec<f64>)>> {
         let th = DVector::from_column_slice(th);
         let q = &self.f * &th + &self.c;
         let rhs = &self.w + &self.s * &th;
@@ -385,7 +469,8 @@ impl Mpqp {
             ..Default::default()
         });
         match out {
-            Solution::Optimal { x, dual, .. } => Ok((x, dual)),
+            Solution::Optimal { x, dual, .. } => Ok(Some((x, dual))),
+            Solution::Infeasible => Ok(None),
             other => bail!("MPC QP not solved at {:?}: {other:?}", th.as_slice()),
         }
     }
@@ -451,7 +536,8 @@ impl Mpqp {
             ((0..np).map(|j| k_mat[(0, j)]).collect(), k_vec[0])
         };
         Some(Region {
-            mode: self.mode,
+            mode: self.piece.mode,
+            band: self.piece.band,
             rows,
             rhs,
             gain,
@@ -462,7 +548,9 @@ impl Mpqp {
 
     /// Region of the optimum at `th`: strongly active set, LICQ enforced.
     fn region_at(&self, th: &[f64], domain: &(Vec<Vec<f64>>, Vec<f64>)) -> Result<Option<Region>> {
-        let (x, dual) = self.solve(th)?;
+        let Some((x, dual)) = self.solve(th)? else {
+            return Ok(None);
+        };
         let thv = DVector::from_column_slice(th);
         let slack = &self.w + &self.s * &thv - &self.g * DVector::from_column_slice(&x);
         // Interior-point complementarity: slack * dual ~ mu, the larger one tells.
@@ -493,7 +581,7 @@ impl Design {
         let mut out = Vec::with_capacity(n);
         while out.len() < n {
             let th: Vec<f64> = lo.iter().zip(&hi).map(|(l, h)| rng.range(*l, *h)).collect();
-            if th[H] >= self.vhc.t_hmin * th[V] {
+            if th[H] >= self.vhc.t_hmin * th[V] && self.designed_for(&th) {
                 out.push(th);
             }
         }
@@ -506,9 +594,10 @@ impl Design {
         let mut qps = 0;
         let mut uncovered = 0;
         let mut explored = 0;
-        for mode in [Mode::Gap, Mode::Speed] {
-            let qp = self.mpqp(mode);
-            let domain = self.domain(mode);
+        for piece in self.pieces() {
+            let mode = piece.mode;
+            let qp = self.mpqp(piece);
+            let domain = self.domain(piece);
             let (c0, _) = chebyshev(&domain.0, &domain.1, None).context("empty design domain")?;
             let mut found: Vec<Region> = Vec::new();
             let mut seen: HashSet<Vec<usize>> = HashSet::new();
@@ -560,19 +649,20 @@ impl Design {
             };
             explore(&mut queue, &mut found, &mut qps)?;
             // Coverage pass: sampled states that no region contains seed more exploration.
-            let mut rng = Rng::new(0x5EED_0000 + mode as u64);
+            let mut rng = Rng::new(0x5EED_0000 + mode as u64 + 16 * piece.band as u64);
             let mut left = 0;
             for round in 0..4 {
                 let pts: Vec<Vec<f64>> = self
                     .sample_states(&mut rng, 20_000)
                     .into_iter()
-                    .filter(|th| Mode::of(th) == mode)
+                    .filter(|th| self.piece_of(th) == piece)
                     .map(|th| self.to_scaled(&th))
                     .filter(|th| !found.iter().any(|r| r.contains(th, LOCATE_TOL)))
                     .collect();
                 left = pts.len();
                 log(&format!(
-                    "  {mode:?} mode: {} regions, round {round}: {left} uncovered samples",
+                    "  {mode:?} mode, band {}: {} regions, round {round}: {left} uncovered samples",
+                    piece.band,
                     found.len()
                 ));
                 if pts.is_empty() {
@@ -585,7 +675,8 @@ impl Design {
             let before = found.len();
             let merged = merge(found, &domain);
             log(&format!(
-                "  {mode:?} mode: {before} regions merged into {}",
+                "  {mode:?} mode, band {}: {before} regions merged into {}",
+                piece.band,
                 merged.len()
             ));
             explored += before;
@@ -627,17 +718,49 @@ pub struct Args {
     pub check: bool,
 }
 
+#[derive(Debug, clap::Args)]
+pub struct RobustArgs {
+    /// The certified safe set the first command must keep the next state in
+    /// (its VHC file beside it is the design VHC).
+    #[arg(long, default_value = robust::DEFAULT_SET)]
+    pub set: PathBuf,
+    /// Regenerate in memory and fail if the committed file is stale.
+    #[arg(long)]
+    pub check: bool,
+}
+
 /// `cargo xtask mpc [--check]`.
 pub fn run(args: Args) -> Result<()> {
-    let (root, check) = (workspace_root(), args.check);
-    let root = root.as_path();
-    let design = Design::case_study(root)?;
+    let root = workspace_root();
+    let design = Design::case_study(&root)?;
+    generate(&root, &design, args.check)
+}
+
+/// `cargo xtask mpc-robust [--set FILE] [--check]`.
+pub fn run_robust(args: RobustArgs) -> Result<()> {
+    let root = workspace_root();
+    // A relative path names a file under the current directory, else under the workspace root.
+    let set = [
+        std::env::current_dir()?.join(&args.set),
+        root.join(&args.set),
+    ]
+    .into_iter()
+    .find(|p| p.exists())
+    .with_context(|| format!("{}: no such safe-set file", args.set.display()))?;
+    let design = Design::robust(&root, &set)?;
+    generate(&root, &design, args.check)
+}
+
+/// Compute, self-check and write (or compare) a variant's C.
+fn generate(root: &Path, design: &Design, check: bool) -> Result<()> {
+    let design = design.clone();
+    let target = design.target();
     check_header(root, &design)?;
     let t0 = std::time::Instant::now();
     let ex = design.explicit(&mut |m| eprintln!("{m}"))?;
     let worst = self_check(&design, &ex)?;
     let code = export_c(&design, &ex);
-    let path: PathBuf = root.join(C_PATH);
+    let path: PathBuf = root.join(target.c_path);
     eprintln!(
         "explicit MPC: {} regions ({} critical regions before merging), {} lines of C, {} QPs, {} uncovered samples, \
          worst |explicit - online| {worst:.1e} m/s^2 at {SELF_CHECK_STATES} states, {:.1} s",
@@ -658,8 +781,9 @@ pub fn run(args: Args) -> Result<()> {
         let old = std::fs::read_to_string(&path).unwrap_or_default();
         if old != code {
             bail!(
-                "{} is stale: run `cargo xtask mpc` and commit the result",
-                path.display()
+                "{} is stale: run `{}` and commit the result",
+                path.display(),
+                target.command
             );
         }
         eprintln!("{} is up to date", path.display());
