@@ -158,6 +158,10 @@ pub fn generate(
             arg, field: None, ..
         } => (false, local(*arg)),
     };
+    // `(void)z;` only silences an unused parameter: left out where an
+    // argument reads z (the goto evaluator models no bare expression statements).
+    let reads_z =
+        args.iter().any(|a| a.contains("z[")) || assigns.iter().any(|a| a.rhs.contains("z["));
     let mut env = minijinja::Environment::new();
     env.set_undefined_behavior(minijinja::UndefinedBehavior::Strict);
     env.add_template("adapter.c", TEMPLATE)
@@ -177,6 +181,7 @@ pub fn generate(
                 args => args,
                 returns => returns,
                 result => result,
+                reads_z => reads_z,
             })
         })
         .expect("the adapter template renders");

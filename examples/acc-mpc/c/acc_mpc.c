@@ -423,13 +423,11 @@ double acc_mpc_step(double v, double v_T, double h, double a_1)
     for (r = 0; r < MPC_NR; r++) {
         int inside = 1;
         for (c = 0; c < MPC_NC_MAX; c++) {
-            const double *row;
             double lhs = 0.0;
             if (c >= MPC_NC[r])
                 break;
-            row = MPC_H[ic + c];
             for (i = 0; i < MPC_NX; i++)
-                lhs += row[i] * x[i];
+                lhs += MPC_H[ic + c][i] * x[i];
             if (lhs > MPC_K[ic + c] + MPC_TOL) {
                 inside = 0;
                 break;
