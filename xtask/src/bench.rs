@@ -4,7 +4,8 @@
 //! `cargo xtask bench check [--runs N] [--timeout S] [--solver NAME]..
 //! [--only TEXT]`: the C checker ([`portcheck::check`]) in-process, per case
 //! the verdict, cells, CBMC runs and the median wall time of N runs: (a) the
-//! case-study C controllers (examples/acc-gap, examples/acc-mpc) on every
+//! case-study C controllers (examples/acc-gap, examples/acc-mpc,
+//! examples/acc-mpc-robust, the supervised crates) on every
 //! VHC with a committed car safe set, as `cargo portcheck` runs them
 //! (falsification first): the time to a counterexample; (b) controllers
 //! that are SAFE by construction on the hand-made sets of the tests
@@ -332,6 +333,7 @@ fn case_study_cases(root: &Path) -> Result<Vec<Case>> {
     for package in [
         "acc-gap",
         "acc-mpc",
+        "acc-mpc-robust",
         "acc-gap-supervised",
         "acc-gap-supervised-vhc3",
     ] {
@@ -368,7 +370,9 @@ fn case_study_cases(root: &Path) -> Result<Vec<Case>> {
             cases.push(Case {
                 controller: package.into(),
                 set: p.vhc.name.clone(),
-                proof: p.subject.supervisor().is_some(),
+                // The robust MPC is safe by construction on its design VHC.
+                proof: p.subject.supervisor().is_some()
+                    || (package == "acc-mpc-robust" && p.vhc.name == "vhc1"),
                 job: Job {
                     unit: p.subject.c_unit().expect("a C controller").clone(),
                     model: p.model,

@@ -859,6 +859,22 @@ mod tests {
         );
     }
 
+    /// The committed robust C is what `cargo xtask mpc-robust --check`
+    /// regenerates from the committed vhc1 car set.
+    #[test]
+    fn robust_c_is_current() {
+        let root = workspace_root();
+        let d = Design::robust(&root, &root.join(robust::DEFAULT_SET)).unwrap();
+        let ex = d.explicit(&mut |_| {}).unwrap();
+        assert_eq!(ex.uncovered, 0);
+        let path = d.target().c_path;
+        let committed = std::fs::read_to_string(root.join(path)).unwrap();
+        assert!(
+            committed == export_c(&d, &ex),
+            "{path} is stale: run `cargo xtask mpc-robust`"
+        );
+    }
+
     /// Closed loop on the design model (a_T = 0, w = 0): the MPC settles
     /// behind a slower lead near the desired time gap without leaving the ODD.
     #[test]
