@@ -35,6 +35,7 @@ mod newcomer;
 mod no_secrets;
 mod physical_sets;
 mod readable;
+mod robust_mpc;
 mod rust_allow;
 mod rust_entry;
 mod safeset;
