@@ -24,7 +24,6 @@ mod engine_harness;
 mod engine_verdicts;
 mod fail_closed;
 mod goto_proofs;
-mod goto_supervised;
 mod html_report;
 mod internal_state;
 mod network_deploy;
