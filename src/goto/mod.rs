@@ -25,7 +25,9 @@
 //! Why SAFE from here is sound: the branch and bound proves that at every
 //! state of `S` every `f64` command the goto program computes is finite
 //! and its saturation admissible, given that the evaluator's enclosures
-//! contain that command ([`eval`] says why per construct). The goto
+//! contain that command ([`eval`] says why per construct; an affine run
+//! decides a comparison on box ∩ `S` only, [`eval::Region`], which is all
+//! the branch and bound claims anything about). The goto
 //! program is the one CBMC checks, so CBMC's semantics of the C code are
 //! the evaluator's; CBMC itself proves that no run-time error happens on
 //! `S` (where the evaluator declines everything CBMC would flag, the
