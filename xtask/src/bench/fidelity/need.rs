@@ -181,11 +181,11 @@ impl Physics {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     /// No delay, no disturbance, lead already stopped.
-    fn simple() -> Physics {
+    pub(crate) fn simple() -> Physics {
         Physics {
             t_s: 0.2,
             k: 0,

@@ -161,24 +161,11 @@ pub fn volume(set: &Set, samples: usize, seed: u64) -> Volume {
 mod tests {
     use super::*;
 
+    /// The need's test physics with a one-cycle delay.
     fn physics() -> Physics {
         Physics {
-            t_s: 0.2,
             k: 1,
-            c1: 1.0,
-            c2: 0.1,
-            a_min: -4.0,
-            a_max: 2.0,
-            w_max: 0.0,
-            a_t_min: -1.0,
-            a_t_max: 0.5,
-            h_min: 5.0,
-            h_max: 200.0,
-            t_hmin: 0.9,
-            v_min: 0.0,
-            v_max: 40.0,
-            v_t_min: 0.0,
-            v_t_max: 36.0,
+            ..super::super::need::tests::simple()
         }
     }
 
