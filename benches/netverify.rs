@@ -167,6 +167,7 @@ fn stand_in(v: &portcheck::config::vhc::Vhc, model: &Model) -> SafeSet {
             seconds: 0.0,
             inequalities: 0,
         },
+        semantics: safeset::Semantics::Paper,
     }
 }
 
