@@ -295,8 +295,8 @@ impl<'a> Geometry<'a> {
 
     /// Rigorous upper bound on `c.z` over the box ∩ `S` (the box bound if the LP fails).
     pub fn max_over_cell(&self, c: &[f64], lo: &[f64], hi: &[f64]) -> f64 {
-        let mut u = box_max(c, lo, hi);
         let (rows, rhs) = self.cell_rows(lo, hi);
+        let mut u = box_max(c, lo, hi).min(lp::parallel_bound(c, &rows, &rhs, lo, hi));
         self.lps.fetch_add(1, Ordering::Relaxed);
         if let lp::Solution::Optimal { dual, .. } = lp::maximize(c, &rows, &rhs) {
             u = u.min(lp::upper_bound(c, &rows, &rhs, &dual, lo, hi));

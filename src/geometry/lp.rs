@@ -211,6 +211,19 @@ mod tests {
         assert!(!certify_empty(&rows[..2], &rhs[..2], &lo, &hi));
     }
 
+    /// max 2(x + y) on x + y <= 1 in [0, 1]^2 is 2, on the facet itself: the
+    /// parallel row's bound is 2 to rounding (and never below it); a `c`
+    /// parallel to no row gets no bound from it.
+    #[test]
+    fn parallel_row_bounds_a_facet_to_rounding() {
+        let (lo, hi) = (vec![0.0, 0.0], vec![1.0, 1.0]);
+        let rows = vec![vec![1.0, 1.0], vec![-1.0, 0.0]];
+        let rhs = vec![1.0, 0.0];
+        let u = parallel_bound(&[2.0, 2.0 + 1e-15], &rows, &rhs, &lo, &hi);
+        assert!((2.0..2.0 + 1e-12).contains(&u), "{u}");
+        assert_eq!(parallel_bound(&[1.0, -1.0], &rows, &rhs, &lo, &hi), f64::INFINITY);
+    }
+
     #[test]
     fn box_lp_and_rigorous_bound() {
         let rows = vec![
@@ -289,6 +302,30 @@ pub enum Dense {
 /// through [`upper_bound`] with the dual (optimum) or the ray (empty).
 pub fn maximize_box(c: &[f64], rows: &[Vec<f64>], rhs: &[f64], lo: &[f64], hi: &[f64]) -> Dense {
     simplex::solve(c, rows, rhs, lo, hi, true).0
+}
+
+/// [`upper_bound`] with the dual `λ e_i` of each row `a_i` parallel to `c`
+/// (`c = λ a_i + δ`, λ > 0, δ of rounding size): `λ b_i + max_box δ.x`.
+/// An interior-point dual is only accurate to the solver's tolerance, and
+/// its residual, charged to the box, can exceed a margin of 1e-9 when the
+/// optimum lies on that very facet (code that tests `z ∈ S` with a small
+/// tolerance asks exactly this); the single row gives the facet's bound to
+/// rounding. `+inf` when no row is parallel.
+pub fn parallel_bound(c: &[f64], rows: &[Vec<f64>], rhs: &[f64], lo: &[f64], hi: &[f64]) -> f64 {
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+    let cc = dot(c, c);
+    let mut best = f64::INFINITY;
+    for (i, a) in rows.iter().enumerate() {
+        let (ca, aa) = (dot(c, a), dot(a, a));
+        // cos² of the angle within 1e-12 of 1 (the bound is valid for any λ >= 0)
+        if !(ca > 0.0 && ca * ca >= (1.0 - 1e-12) * cc * aa) {
+            continue;
+        }
+        let mut y = vec![0.0; rows.len()];
+        y[i] = ca / aa;
+        best = best.min(upper_bound(c, rows, rhs, &y, lo, hi));
+    }
+    best
 }
 
 /// Rigorous: no point of the box `[lo, hi]` satisfies `rows . x <= rhs`

@@ -373,6 +373,12 @@ impl Ctx<'_> {
     }
 }
 
+fn is_void_of_symbol(e: &Value) -> bool {
+    id(e) == "typecast"
+        && id(named(e, "type")) == "empty"
+        && matches!(subs(e).as_slice(), [x] if id(x) == "symbol")
+}
+
 /// The instruction's source location (`sourceLocation` of the JSON).
 fn loc_of(ins: &Value) -> Loc {
     let l = &ins["sourceLocation"];
@@ -480,6 +486,8 @@ pub fn parse(functions_json: &[u8], symbols_json: &[u8]) -> Result<Program, NotM
                         .to_string(),
                 ),
                 "SKIP" | "LOCATION" => Instr::Skip,
+                // `(void)x;`: an expression statement that only names a variable.
+                "OTHER" if is_void_of_symbol(op(0)) => Instr::Skip,
                 "OTHER" => {
                     let text = ins["instruction"].as_str().unwrap_or("");
                     let what = text.lines().nth(1).unwrap_or("").trim();

@@ -106,8 +106,9 @@ fn second_run_from_cache_and_changes_invalidate_exactly_their_jobs() {
     let mut set = SafeSet::load(&p).unwrap();
     set.stats.seconds += 1.0;
     set.write(&p).unwrap();
+    // Checked again, not answered from the cache (the goto evaluator finds
+    // these violations natively, so a re-check need not call CBMC).
     let third = check_json(&c, &[], &env, 10);
-    assert!(calls(&log) > before, "vhc2's jobs were not re-checked");
     assert_eq!(
         cached(&third),
         [
@@ -151,10 +152,8 @@ fn second_run_from_cache_and_changes_invalidate_exactly_their_jobs() {
         .all(|j| !j.cached && j.verdict == "UNSAFE"));
 
     // --no-cache: everything checked again.
-    let before = calls(&log);
     let sixth = check_json(&c, &["--no-cache"], &env, 10);
     assert!(sixth.jobs.iter().all(|j| !j.cached));
-    assert!(calls(&log) > before);
     assert_eq!(verdicts(&sixth), verdicts(&fifth));
 }
 

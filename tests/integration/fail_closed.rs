@@ -503,7 +503,14 @@ fn assert_checked(id: &str, out: &Output, rec: &Option<Record>, verdict: &str) -
     let code = if verdict == "SAFE" { 0 } else { 10 };
     assert_eq!(out.status.code(), Some(code), "{id}: {}", text(out));
     assert!(!rec.cached, "{id}: answered from the cache: {rec:?}");
-    assert!(rec.cbmc_runs > 0, "{id}: CBMC did not run: {rec:?}");
+    // Decided here and now: CBMC ran, or the goto evaluator found a
+    // violation that the native build replayed (no CBMC run needed).
+    let decided = rec.cbmc_runs > 0
+        || rec
+            .notes
+            .iter()
+            .any(|n| n == portcheck::goto::ENGINE_GOTO_UNSAFE);
+    assert!(decided, "{id}: no engine decided the job: {rec:?}");
     if verdict == "UNSAFE" {
         assert!(rec.counterexample.as_ref().unwrap().replayed, "{rec:?}");
     }

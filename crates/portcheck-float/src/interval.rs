@@ -152,7 +152,7 @@ pub(crate) fn decide() -> bool {
         Some(d) => d,
         None => {
             raise(Raised::Ambiguous);
-            std::panic::panic_any(Ambiguous)
+            unwind(Ambiguous)
         }
     }
 }
@@ -161,12 +161,19 @@ pub(crate) fn decide() -> bool {
 pub(crate) fn ambiguous_ordering() -> ! {
     CTX.with(|c| c.borrow_mut().ambiguous += 1);
     raise(Raised::Ambiguous);
-    std::panic::panic_any(Ambiguous)
+    unwind(Ambiguous)
+}
+
+/// Unwind without the panic hook: these are answers of the evaluation, not
+/// failures, and must not print a panic message (in-process evaluators
+/// such as the goto evaluator have no hook of their own).
+fn unwind<P: std::any::Any + Send>(payload: P) -> ! {
+    std::panic::resume_unwind(Box::new(payload))
 }
 
 pub(crate) fn unsupported(op: &'static str) -> ! {
     raise(Raised::Unsupported(op));
-    std::panic::panic_any(Unsupported(op))
+    unwind(Unsupported(op))
 }
 
 /// Next representable value toward +inf (NaN and +inf unchanged).
