@@ -1,8 +1,10 @@
 //! Geometry: linear programs ([`lp`]), polytopes ([`polytope`]), the
-//! admissible sets of the model ([`admissible`]) and 2-D slices for plots
+//! admissible sets of the model ([`admissible`]), polytope-in-union
+//! ([`union`]) and 2-D slices for plots
 //! ([`slice`]).
 
 pub mod admissible;
 pub mod lp;
 pub mod polytope;
 pub mod slice;
+pub mod union;
