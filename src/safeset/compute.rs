@@ -31,17 +31,10 @@
 //! shrinks the set, so invariance and the certificate are unaffected.
 //!
 //! # Certificate
-//! [`verify`] re-checks a set from its file alone, independent of how it was
-//! computed: on every band, *every* Fourier-Motzkin combination of the
-//! lifted rows of the target `S ⊖ CERT_MARGIN` (the exact condition "some
-//! command in `[a_min, a_max]` keeps `z+` that far inside every facet")
-//! holds on `S ∩ ODD ∩ band`, and `S ⊆ ODD`. Each check is an LP whose
-//! optimum is bounded rigorously from its dual ([`lp::upper_bound`]) and must
-//! show a slack >= 0: no tolerance. The lead-speed bounds are neither shrunk
-//! nor checked at `z+`: the speed-limited lead keeps `v_T+` within them by
-//! definition ([`lead_keeps`]). The iteration targets `S ⊖ ITER_MARGIN`, twice
-//! the certified margin, so that its own LP tolerance leaves slack. No
-//! certificate, no file.
+//! [`verify`] ([`crate::safeset::certificate`]) re-checks the set from its
+//! file alone. The iteration targets `S ⊖ ITER_MARGIN`, twice the certified
+//! margin, so that its own LP tolerance leaves slack. No certificate, no
+//! file.
 
 use crate::config::model::{Model, VT};
 use crate::config::vhc::{Profile, Vhc};
@@ -55,11 +48,7 @@ use std::time::Instant;
 /// Tolerance (scaled units) below which a candidate row is treated as implied.
 const CUT_TOL: f64 = 1e-9;
 
-/// Robustness the certificate proves (scaled units): from every state of
-/// `S` some command keeps `z+` at least this far inside every facet of `S`
-/// that is not a lead-speed bound, for every admissible disturbance. No
-/// tolerance is granted: every check passes with a rigorous slack >= 0.
-pub const CERT_MARGIN: f64 = 1e-6;
+pub use crate::safeset::certificate::{verify, verify_cached, CERT_MARGIN};
 
 /// The iteration aims at twice the certified robustness, so that its own LP
 /// tolerance ([`CUT_TOL`]) and the rounding of the stored rows leave the
@@ -81,54 +70,7 @@ impl Default for RcisOptions {
     }
 }
 
-#[derive(Debug, thiserror::Error)]
-pub enum RcisError {
-    #[error(
-        "the safe set of ({vhc}, {class}) is empty: {cause}. No command in [a_min, a_max] keeps any state of the ODD \
-         inside it against the worst lead braking and disturbance; widen the ODD (h_max, v bounds), reduce the delay \
-         or the disturbance bounds, or allow stronger braking (a_min)"
-    )]
-    Empty {
-        vhc: String,
-        class: String,
-        cause: String,
-    },
-    #[error(
-        "the iteration for ({vhc}, {class}) did not converge in {iterations} iterations ({rows} inequalities): the set \
-         is not invariant and was not written; raise --max-iterations"
-    )]
-    NotConverged {
-        vhc: String,
-        class: String,
-        iterations: usize,
-        rows: usize,
-    },
-    #[error(
-        "the iteration for ({vhc}, {class}) cannot converge: the rows it adds grew from one iteration to the next \
-         {grew} times in the last {window} iterations (to {added} rows added at iteration {iteration}, {rows} \
-         inequalities), where a converging iteration adds fewer rows each time; stopped, no file written. Each cycle \
-         of look-ahead demands a larger gap than the last (the closed loop cannot catch up with the worst lead): in \
-         the VHC file reduce `delay_steps` or the disturbance (`w_min_mps2`/`w_max_mps2`) or allow stronger braking \
-         (`a_min_mps2`); in the ODD file raise the lead's lowest speed (`v_T_min_kmh`) or `safe_set_t_rel_s`"
-    )]
-    Ratchet {
-        vhc: String,
-        class: String,
-        iteration: usize,
-        added: usize,
-        rows: usize,
-        grew: usize,
-        window: usize,
-    },
-    #[error("certificate failed for ({vhc}, {class}): {reason}")]
-    Certificate {
-        vhc: String,
-        class: String,
-        reason: String,
-    },
-    #[error("LP failure during {stage}: {detail}")]
-    Lp { stage: String, detail: String },
-}
+pub use crate::safeset::error::RcisError;
 
 /// One finished iteration of [`compute_observed`], for progress output.
 #[derive(Debug, Clone, Copy)]
@@ -402,27 +344,6 @@ pub fn compute_observed(
     Ok(set)
 }
 
-/// A row `c v_T <= b` (lead speed only) that holds at the next state
-/// whatever the command, exactly, so it needs no LP: either the lead's speed
-/// can only move away from it (`c a_T <= 0` for every admissible `a_T`, so
-/// `c v_T+ <= c v_T <= b` on `S`), or it is no tighter than the ODD's lead
-/// bounds, which the speed-limited lead never leaves. Unit coefficients only
-/// for the latter, so the comparison is exact.
-fn lead_keeps(row: &[f64], b: f64, vhc: &Vhc) -> bool {
-    if row.iter().enumerate().any(|(i, x)| i != VT && *x != 0.0) {
-        return false;
-    }
-    let c = row[VT];
-    let moves_away = (c > 0.0 && vhc.a_t_max <= 0.0) || (c < 0.0 && vhc.a_t_min >= 0.0);
-    let speed_limited = vhc.lead_model == crate::config::vhc::LeadModel::SpeedLimited
-        && match c {
-            1.0 => vhc.v_t_max <= b,
-            -1.0 => -vhc.v_t_min <= b,
-            _ => false,
-        };
-    moves_away || speed_limited
-}
-
 /// The rows of `S` in state coordinates, with every row that is an ODD row
 /// (up to the rounding of scaling and normalising) replaced by that ODD row
 /// exactly, so that the certificate sees `S ⊆ ODD` for it without an LP
@@ -572,258 +493,6 @@ fn remove_redundant(w: &mut Working) {
     w.born.retain(|_| *it.next().unwrap());
 }
 
-/// [`verify`] before a set is checked against, run once per set content:
-/// a file whose inequalities were edited and its `set_hash` recomputed
-/// passes [`SafeSet::load`], so only the certificate itself shows whether it
-/// is invariant. On the case-study sets it takes 1-40 s (vhc2 car, 372 rows),
-/// so a pass is remembered in `dir` (under `target/`) as a file named by a
-/// hash of the whole set, the VHC's `source_hash` and portcheck's version,
-/// holding that same key. A missing, unreadable or different marker means
-/// "verify again"; a failure is never remembered. Failing to write the marker
-/// (a full disk) only costs the next run the verification.
-pub fn verify_cached(set: &SafeSet, vhc: &Vhc, dir: &std::path::Path) -> Result<(), RcisError> {
-    use sha2::{Digest, Sha256};
-    let mut h = Sha256::new();
-    h.update(b"portcheck.certified/1\0");
-    h.update(env!("CARGO_PKG_VERSION").as_bytes());
-    h.update(b"\0");
-    h.update(vhc.source_hash().as_bytes());
-    h.update(b"\0");
-    h.update(set.to_json().as_bytes());
-    let key: String = h.finalize().iter().map(|b| format!("{b:02x}")).collect();
-    let marker = dir.join(format!("{key}.ok"));
-    if std::fs::read_to_string(&marker).is_ok_and(|t| t.trim() == key) {
-        return Ok(());
-    }
-    verify(set, vhc)?;
-    let _ = std::fs::create_dir_all(dir).and_then(|_| std::fs::write(&marker, format!("{key}\n")));
-    Ok(())
-}
-
-/// The independent certificate check of a safe set against its VHC.
-pub fn verify(set: &SafeSet, vhc: &Vhc) -> Result<Certificate, RcisError> {
-    let fail = |reason: String| RcisError::Certificate {
-        vhc: vhc.name.clone(),
-        class: vhc.class.to_string(),
-        reason,
-    };
-    if set.state != vhc.state_names() {
-        return Err(fail(format!(
-            "state [{}] does not match the VHC's [{}]",
-            set.state.join(", "),
-            vhc.state_names().join(", ")
-        )));
-    }
-    if set.semantics != reacquisition::semantics(&set.a, &set.b, vhc) {
-        return Err(fail(format!(
-            "the set is of the {} profile (exits and re-acquisition as in its file), the VHC's ODD declares \
-             the {} profile (re-acquisition recomputed from the set's rows); recompute it with `cargo portcheck rcis`",
-            set.semantics.profile(),
-            vhc.profile
-        )));
-    }
-    if set.lead_model != vhc.lead_model {
-        return Err(fail(format!(
-            "lead model {} does not match the VHC's {}",
-            set.lead_model.as_str(),
-            vhc.lead_model.as_str()
-        )));
-    }
-    let model = Model::new(vhc);
-    let n = model.n;
-    let s = model.scale();
-    let s_a = vhc.a_min.abs().max(vhc.a_max.abs());
-    let (odd_rows, odd_rhs) = model.odd();
-    // Boxes: the ODD, and one twice its size for the containment argument.
-    let mut lo = vec![vhc.v_min, vhc.v_t_min, vhc.h_min];
-    let mut hi = vec![vhc.v_max, vhc.v_t_max, vhc.h_max];
-    lo.extend(std::iter::repeat_n(vhc.a_min, vhc.k));
-    hi.extend(std::iter::repeat_n(vhc.a_max, vhc.k));
-    let (big_lo, big_hi): (Vec<f64>, Vec<f64>) = lo
-        .iter()
-        .zip(&hi)
-        .map(|(l, h)| {
-            let w = h - l;
-            (l - w - 1.0, h + w + 1.0)
-        })
-        .unzip();
-    let scaled_norm = |row: &[f64]| crate::config::model::scaled_norm(row, &s);
-
-    // Every check: rigorous max of `row` over `rows`, compared with `rhs`
-    // relative to the row's scaled length. Returns the slack (>= 0 passes).
-    let check = |row: &[f64],
-                 rhs: f64,
-                 rows: &[Vec<f64>],
-                 rhs_v: &[f64],
-                 blo: &[f64],
-                 bhi: &[f64]|
-     -> Result<f64, String> {
-        let norm = scaled_norm(row);
-        if norm < polytope::ZERO_ROW {
-            return Ok(rhs);
-        }
-        let ub = match lp::maximize_dense(row, rows, rhs_v) {
-            Solution::Optimal { dual, .. } => lp::upper_bound(row, rows, rhs_v, &dual, blo, bhi),
-            // The clarabel fallback's "infeasible" carries no certificate:
-            // an empty region passes only with one (the box holds the region).
-            Solution::Infeasible if lp::certify_empty(rows, rhs_v, blo, bhi) => {
-                return Ok(f64::INFINITY)
-            }
-            other => {
-                return Err(format!(
-                    "LP {} (an empty region needs a certificate)",
-                    other.describe()
-                ))
-            }
-        };
-        Ok((rhs - ub) / norm)
-    };
-
-    // 1. S is not empty and S ⊆ ODD (via S ∩ BigBox ⊆ ODD and convexity).
-    let big = Polytope::from_box(&big_lo, &big_hi);
-    let mut sb = big.clone();
-    sb.rows.extend(set.a.iter().cloned());
-    sb.rhs.extend(set.b.iter().copied());
-    let mut worst = f64::INFINITY;
-    let mut sp = Polytope::empty_rep();
-    for (r, b) in set.a.iter().zip(&set.b) {
-        sp.push(
-            &s.iter().zip(r).map(|(si, x)| x * si).collect::<Vec<_>>(),
-            *b,
-            0.0,
-        );
-    }
-    match sp.chebyshev() {
-        Some((_, radius)) if radius > 1e-9 => {}
-        _ => return Err(fail("the set is empty or has no interior".into())),
-    }
-    for (r, b) in odd_rows.iter().zip(&odd_rhs) {
-        // A row of S identical to the ODD row, no looser: exact.
-        if let Some(bs) = set
-            .a
-            .iter()
-            .zip(&set.b)
-            .filter(|(a, _)| *a == r)
-            .map(|(_, bs)| *bs)
-            .reduce(f64::min)
-        {
-            if bs <= *b {
-                continue;
-            }
-        }
-        let slack = check(r, *b, &sb.rows, &sb.rhs, &big_lo, &big_hi)
-            .map_err(|e| fail(format!("S ⊆ ODD: {e}")))?;
-        worst = worst.min(slack);
-        if slack < 0.0 {
-            return Err(fail(format!(
-                "S leaves the ODD ({}) by {:.3e} (scaled)",
-                portcheck_results::render::inequality(r, *b),
-                -slack
-            )));
-        }
-    }
-
-    // 2. On every band: every FM combination of the lifted rows holds on S ∩ ODD ∩ band.
-    let adm = Admissible::new(
-        &model,
-        &set.a,
-        &model.shrunk_rhs(&set.a, &set.b, CERT_MARGIN),
-    );
-    let mut checks = 0usize;
-    for (bi, band) in adm.bands.iter().enumerate() {
-        let mut rows: Vec<Vec<f64>> = set.a.clone();
-        let mut rhs: Vec<f64> = set.b.clone();
-        rows.extend(odd_rows.iter().cloned());
-        rhs.extend(odd_rhs.iter().copied());
-        let mut e = vec![0.0; n];
-        e[VT] = 1.0;
-        rows.push(e.clone());
-        rhs.push(band.band.v_t_hi);
-        e[VT] = -1.0;
-        rows.push(e);
-        rhs.push(-band.band.v_t_lo);
-        // (z part, rhs) of every condition: state-only rows, and each
-        // (upper, lower) pair including the actuator bounds.
-        let mut conds: Vec<(Vec<f64>, f64)> = Vec::new();
-        let mut ups: Vec<(Vec<f64>, f64)> = vec![(vec![0.0; n], vhc.a_max)];
-        let mut downs: Vec<(Vec<f64>, f64)> = vec![(vec![0.0; n], -vhc.a_min)];
-        for l in &band.rows {
-            if lead_keeps(&set.a[l.row], set.b[l.row], vhc) {
-                continue;
-            }
-            let c = l.cmd * s_a;
-            if c.abs() <= polytope::ZERO_ROW * scaled_norm(&l.z).max(1.0) {
-                conds.push((l.z.clone(), l.rhs));
-            } else if l.cmd > 0.0 {
-                // a <= (rhs - z.coef) / cmd
-                ups.push((l.z.iter().map(|x| x / l.cmd).collect(), l.rhs / l.cmd));
-            } else {
-                // -a <= (rhs - z.coef) / (-cmd)
-                let m = -l.cmd;
-                downs.push((l.z.iter().map(|x| x / m).collect(), l.rhs / m));
-            }
-        }
-        // Cheap sufficient test first: max(u.z) + max(d.z) <= bu + bd implies
-        // the pair; only pairs it cannot decide get their own LP.
-        let row_max = |r: &Vec<f64>| -> f64 {
-            if r.iter().all(|x| *x == 0.0) {
-                return 0.0;
-            }
-            match lp::maximize_dense(r, &rows, &rhs) {
-                Solution::Optimal { dual, .. } => lp::upper_bound(r, &rows, &rhs, &dual, &lo, &hi),
-                Solution::Infeasible if lp::certify_empty(&rows, &rhs, &lo, &hi) => {
-                    f64::NEG_INFINITY
-                }
-                _ => f64::INFINITY,
-            }
-        };
-        let up_max: Vec<f64> = ups.par_iter().map(|(u, _)| row_max(u)).collect();
-        let down_max: Vec<f64> = downs.par_iter().map(|(d, _)| row_max(d)).collect();
-        let mut prefiltered = 0usize;
-        for (i, (u, bu)) in ups.iter().enumerate() {
-            for (j, (d, bd)) in downs.iter().enumerate() {
-                if up_max[i] + down_max[j] <= bu + bd {
-                    prefiltered += 1;
-                    continue;
-                }
-                conds.push((u.iter().zip(d).map(|(x, y)| x + y).collect(), bu + bd));
-            }
-        }
-        checks += conds.len() + prefiltered;
-        let results: Vec<Result<f64, String>> = conds
-            .par_iter()
-            .map(|(r, b)| check(r, *b, &rows, &rhs, &lo, &hi))
-            .collect();
-        for (res, (r, b)) in results.into_iter().zip(&conds) {
-            let slack = res.map_err(|e| fail(format!("band {bi}: {e}")))?;
-            worst = worst.min(slack);
-            if slack < 0.0 {
-                return Err(fail(format!(
-                    "on lead-speed band {bi} ([{:.3}, {:.3}] m/s) some state of S has no admissible command: \
-                     condition {} fails by {:.3e} (scaled); the set is not invariant",
-                    band.band.v_t_lo,
-                    band.band.v_t_hi,
-                    portcheck_results::render::inequality(r, *b),
-                    -slack
-                )));
-            }
-        }
-    }
-    Ok(Certificate {
-        checked: true,
-        margin: CERT_MARGIN,
-        worst_slack: worst,
-        method: format!(
-            "S ⊆ ODD and, on each of {} lead-speed bands ({}), all {checks} Fourier-Motzkin conditions for a command keeping z+ \
-             in S shrunk by margin (scaled units; lead-speed bounds kept by the lead model) hold on S ∩ ODD ∩ band; \
-             LP optima bounded rigorously from dual solutions; no tolerance",
-            adm.bands.len(),
-            vhc.lead_model.as_str()
-        ),
-        set_hash: safeset::set_hash(&set.a, &set.b),
-    })
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -843,45 +512,5 @@ mod tests {
         let mut settles = growing.to_vec();
         settles.extend([15; 8]);
         assert_eq!(ratchet(&settles), None);
-    }
-
-    #[test]
-    fn certificate_rejects_a_set_that_is_not_invariant() {
-        // The ODD itself is not invariant: at h = h_min the lead can brake.
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("vhc/vhc1.toml");
-        let vhc = crate::config::vhc::load(&path).unwrap().classes
-            [&crate::config::vhc::ObjectClass::Car]
-            .clone();
-        let model = Model::new(&vhc);
-        let (a, b) = model.odd();
-        let set = SafeSet {
-            schema: safeset::SCHEMA.into(),
-            vhc: vhc.name.clone(),
-            class: vhc.class,
-            lead_model: vhc.lead_model,
-            state: vhc.state_names(),
-            a,
-            b,
-            params: Default::default(),
-            certificate: Certificate {
-                checked: false,
-                margin: 0.0,
-                worst_slack: 0.0,
-                method: String::new(),
-                set_hash: String::new(),
-            },
-            source_hash: vhc.source_hash(),
-            stats: Stats {
-                iterations: 0,
-                seconds: 0.0,
-                inequalities: 0,
-            },
-            semantics: Semantics::Paper,
-        };
-        let err = verify(&set, &vhc).unwrap_err().to_string();
-        assert!(
-            err.contains("not invariant") || err.contains("no admissible command"),
-            "{err}"
-        );
     }
 }

@@ -6,11 +6,15 @@
 //! `v_reacq_mps`, `pieces`); both are read. A file is only ever written with
 //! a passed certificate; loading checks the schema, the shape, the
 //! certificate flag, a hash over `A` and `b` (so an edited inequality is
-//! caught) and, when the VHC is given, `source_hash`. A schema-2 file with
-//! more than one piece is refused: every consumer here uses one polytope.
+//! caught) and, when the VHC is given, `source_hash`. [`SafeSet`] is one
+//! polytope and refuses a schema-2 file with more than one piece;
+//! [`union::SafeUnion`] reads every piece.
 
+pub mod certificate;
 pub mod compute;
+pub mod error;
 pub mod reacquisition;
+pub mod union;
 
 use crate::config::vhc::{Boundary, LeadModel, ObjectClass, Profile, Vhc};
 use serde::{Deserialize, Serialize};
@@ -109,13 +113,6 @@ struct FileV1 {
     stats: Stats,
 }
 
-#[derive(Serialize, Deserialize)]
-struct Piece {
-    #[serde(rename = "A")]
-    a: Vec<Vec<f64>>,
-    b: Vec<f64>,
-}
-
 /// The file of schema 2.
 #[derive(Serialize, Deserialize)]
 struct FileV2 {
@@ -176,6 +173,59 @@ pub fn set_hash(a: &[Vec<f64>], b: &[f64]) -> String {
     format!("sha256:{hex}")
 }
 
+/// One polytope `{ z : A z <= b }` of a set, in state coordinates.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Piece {
+    #[serde(rename = "A")]
+    pub a: Vec<Vec<f64>>,
+    pub b: Vec<f64>,
+}
+
+impl Piece {
+    /// Largest violation `max_i (A_i z - b_i)` (<= 0 inside).
+    pub fn excess(&self, z: &[f64]) -> f64 {
+        self.a
+            .iter()
+            .zip(&self.b)
+            .map(|(row, r)| row.iter().zip(z).map(|(x, y)| x * y).sum::<f64>() - r)
+            .fold(f64::NEG_INFINITY, |m, s| {
+                if s.is_nan() {
+                    f64::INFINITY
+                } else {
+                    m.max(s)
+                }
+            })
+    }
+}
+
+/// The certified hash of the pieces: [`set_hash`] of the one piece, or of
+/// every piece in order (prefixed by their count).
+pub fn pieces_hash(pieces: &[Piece]) -> String {
+    match pieces {
+        [one] => set_hash(&one.a, &one.b),
+        _ => {
+            use sha2::{Digest, Sha256};
+            let mut h = Sha256::new();
+            h.update(b"portcheck.pieces\0");
+            h.update((pieces.len() as u64).to_le_bytes());
+            for p in pieces {
+                h.update(set_hash(&p.a, &p.b).as_bytes());
+            }
+            let hex: String = h.finalize().iter().map(|b| format!("{b:02x}")).collect();
+            format!("sha256:{hex}")
+        }
+    }
+}
+
+/// Why a consumer that uses one polytope refuses a union of `count`.
+pub fn refusal(count: usize, who: &str) -> String {
+    format!(
+        "the set is a union of {count} polytopes and {who} uses one polytope; recompute the set as one polytope \
+         (remove `safe_set_pieces` from the ODD file and run `cargo portcheck rcis`), or check the union with \
+         `cargo portcheck rcis --verify`"
+    )
+}
+
 impl SafeSet {
     pub fn dim(&self) -> usize {
         self.state.len()
@@ -204,6 +254,15 @@ impl SafeSet {
 
     /// Deterministic JSON text of the file.
     pub fn to_json(&self) -> String {
+        self.to_json_with(vec![Piece {
+            a: self.a.clone(),
+            b: self.b.clone(),
+        }])
+    }
+
+    /// The JSON text of the file with these pieces (schema 2; a paper set
+    /// is one polytope and writes its own `A`, `b`).
+    pub(crate) fn to_json_with(&self, pieces: Vec<Piece>) -> String {
         let c = self.clone();
         let mut s = match c.semantics {
             Semantics::Paper => serde_json::to_string_pretty(&FileV1 {
@@ -237,7 +296,7 @@ impl SafeSet {
                     Reacquisition::UpTo(v) => Some(v),
                     Reacquisition::Never => None,
                 },
-                pieces: vec![Piece { a: c.a, b: c.b }],
+                pieces,
                 params: c.params,
                 certificate: c.certificate,
                 source_hash: c.source_hash,
@@ -318,25 +377,30 @@ impl SafeSet {
     }
 
     pub fn write(&self, path: &Path) -> Result<(), SafeSetError> {
-        assert!(
-            self.certificate.checked,
-            "a safe set is written only with its certificate"
-        );
-        let io = |source| SafeSetError::Io {
-            path: path.to_path_buf(),
-            source,
-        };
-        if let Some(dir) = path.parent() {
-            std::fs::create_dir_all(dir).map_err(io)?;
-        }
-        // Write then rename so that a crash never leaves half a file behind.
-        let tmp = path.with_extension("json.tmp");
-        std::fs::write(&tmp, self.to_json()).map_err(io)?;
-        std::fs::rename(&tmp, path).map_err(io)
+        write_certified(path, &self.certificate, &self.to_json())
     }
 
-    /// Parse and validate the file's own consistency (not the VHC).
+    /// Parse and validate the file's own consistency (not the VHC). A
+    /// union of more than one polytope is refused: this type is one
+    /// polytope, for the consumers that use one ([`union::SafeUnion`] reads
+    /// every piece).
     pub fn from_json(path: &Path, text: &str) -> Result<SafeSet, SafeSetError> {
+        let (set, pieces) = SafeSet::from_json_pieces(path, text)?;
+        if pieces.len() != 1 {
+            return Err(SafeSetError::Invalid {
+                path: path.to_path_buf(),
+                message: refusal(pieces.len(), "this part of portcheck"),
+            });
+        }
+        Ok(set)
+    }
+
+    /// Parse and validate a file of either schema: the set (its `A`, `b`
+    /// the first piece) and every piece.
+    pub(crate) fn from_json_pieces(
+        path: &Path,
+        text: &str,
+    ) -> Result<(SafeSet, Vec<Piece>), SafeSetError> {
         let parse = |e: serde_json::Error| SafeSetError::Parse {
             path: path.to_path_buf(),
             line: e.line(),
@@ -349,9 +413,14 @@ impl SafeSet {
         let schema = serde_json::from_str::<SchemaOnly>(text)
             .map_err(parse)?
             .schema;
+        let pieces: Vec<Piece>;
         let set = match schema.as_str() {
             SCHEMA => {
                 let f: FileV1 = serde_json::from_str(text).map_err(parse)?;
+                pieces = vec![Piece {
+                    a: f.a.clone(),
+                    b: f.b.clone(),
+                }];
                 SafeSet {
                     schema: f.schema,
                     vhc: f.vhc,
@@ -397,16 +466,11 @@ impl SafeSet {
                         }
                     }
                 };
-                let mut pieces = f.pieces;
-                if pieces.len() != 1 {
-                    return Err(bad(format!(
-                        "the set is a union of {} polytopes; this portcheck's checkers, supervisor generator, \
-                         network verifier and report use one polytope: recompute it with this portcheck's \
-                         `cargo portcheck rcis` (one piece)",
-                        pieces.len()
-                    )));
-                }
-                let piece = pieces.remove(0);
+                pieces = f.pieces;
+                let Some(first) = pieces.first() else {
+                    return Err(bad("`pieces` is empty; a set has at least one piece".into()));
+                };
+                let piece = first.clone();
                 SafeSet {
                     schema: f.schema,
                     vhc: f.vhc,
@@ -442,36 +506,43 @@ impl SafeSet {
                 want.join(", ")
             )));
         }
-        if set.a.len() != set.b.len() || set.a.is_empty() {
-            return Err(bad(format!(
-                "A has {} rows and b has {}; both must be equal and non-zero",
-                set.a.len(),
-                set.b.len()
-            )));
-        }
-        for (i, row) in set.a.iter().enumerate() {
-            if row.len() != set.dim() {
+        for (k, p) in pieces.iter().enumerate() {
+            let of = if pieces.len() > 1 {
+                format!("piece {k}: ")
+            } else {
+                String::new()
+            };
+            if p.a.len() != p.b.len() || p.a.is_empty() {
                 return Err(bad(format!(
-                    "row {i} of A has {} entries, the state has {}",
-                    row.len(),
-                    set.dim()
+                    "{of}A has {} rows and b has {}; both must be equal and non-zero",
+                    p.a.len(),
+                    p.b.len()
                 )));
             }
-            if row.iter().chain([&set.b[i]]).any(|x| !x.is_finite()) {
-                return Err(bad(format!("row {i} has a non-finite entry")));
+            for (i, row) in p.a.iter().enumerate() {
+                if row.len() != set.dim() {
+                    return Err(bad(format!(
+                        "{of}row {i} of A has {} entries, the state has {}",
+                        row.len(),
+                        set.dim()
+                    )));
+                }
+                if row.iter().chain([&p.b[i]]).any(|x| !x.is_finite()) {
+                    return Err(bad(format!("{of}row {i} has a non-finite entry")));
+                }
             }
         }
         if !set.certificate.checked {
             return Err(bad("the certificate is not checked: this is not a safe set; recompute it with `cargo portcheck rcis`".into()));
         }
-        if set.certificate.set_hash != set_hash(&set.a, &set.b) {
+        if set.certificate.set_hash != pieces_hash(&pieces) {
             return Err(bad(
                 "the inequalities do not match the certified set_hash (the file was edited after certification); \
                  recompute it with `cargo portcheck rcis` or check it with `cargo portcheck rcis --verify`"
                     .into(),
             ));
         }
-        Ok(set)
+        Ok((set, pieces))
     }
 
     pub fn load(path: &Path) -> Result<SafeSet, SafeSetError> {
@@ -512,6 +583,29 @@ impl SafeSet {
         }
         Ok(())
     }
+}
+
+/// Write a set's file text, only with its certificate; write then rename
+/// so that a crash never leaves half a file behind.
+pub(crate) fn write_certified(
+    path: &Path,
+    certificate: &Certificate,
+    text: &str,
+) -> Result<(), SafeSetError> {
+    assert!(
+        certificate.checked,
+        "a safe set is written only with its certificate"
+    );
+    let io = |source| SafeSetError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir).map_err(io)?;
+    }
+    let tmp = path.with_extension("json.tmp");
+    std::fs::write(&tmp, text).map_err(io)?;
+    std::fs::rename(&tmp, path).map_err(io)
 }
 
 /// Where the safe set of (VHC, class) is looked up and written: beside

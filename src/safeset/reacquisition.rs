@@ -4,7 +4,7 @@
 
 use crate::config::model::{H, V, VT};
 use crate::config::vhc::{Profile, Vhc};
-use crate::safeset::{Reacquisition, Semantics};
+use crate::safeset::{Piece, Reacquisition, Semantics};
 
 /// The semantics of a set with rows `a z <= b` computed for `vhc`: the
 /// paper profile's, or the physical one with its exits and re-acquisition.
@@ -14,6 +14,29 @@ pub fn semantics(a: &[Vec<f64>], b: &[f64], vhc: &Vhc) -> Semantics {
         Profile::Physical => Semantics::Physical {
             sensor_range: vhc.sensor_range,
             reacquisition: reacquisition(a, b, vhc),
+        },
+    }
+}
+
+/// [`semantics`] of the union of `pieces`: a lead appearing at the sensor's
+/// edge is caught up to the largest speed any single piece catches it at
+/// (one piece holding the whole segment of states suffices; a segment split
+/// across pieces is not credited).
+pub fn semantics_of_union(pieces: &[Piece], vhc: &Vhc) -> Semantics {
+    match vhc.profile {
+        Profile::Paper if pieces.len() == 1 => semantics(&pieces[0].a, &pieces[0].b, vhc),
+        Profile::Paper => Semantics::Paper,
+        Profile::Physical => Semantics::Physical {
+            sensor_range: vhc.sensor_range,
+            reacquisition: pieces.iter().map(|p| reacquisition(&p.a, &p.b, vhc)).fold(
+                Reacquisition::Never,
+                |best, r| match (best, r) {
+                    (Reacquisition::UpTo(x), Reacquisition::UpTo(y)) => {
+                        Reacquisition::UpTo(x.max(y))
+                    }
+                    (Reacquisition::Never, r) | (r, Reacquisition::Never) => r,
+                },
+            ),
         },
     }
 }

@@ -1,0 +1,46 @@
+//! A safe set that is a union of polytopes (DESIGN.md section 3.2,
+//! `portcheck.safeset/2` with several `pieces`), read and written whole. Its
+//! certificate is [`crate::safeset::certificate::verify_pieces`].
+//!
+//! [`SafeSet`] stays one polytope, for the consumers that use one; they
+//! refuse a union by name ([`crate::safeset::refusal`]).
+
+use crate::safeset::{Piece, SafeSet, SafeSetError};
+use std::path::Path;
+
+/// A safe set with all its pieces.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SafeUnion {
+    /// Every field of the file; its `a`, `b` are the first piece.
+    pub set: SafeSet,
+    pub pieces: Vec<Piece>,
+}
+
+impl SafeUnion {
+    pub fn from_json(path: &Path, text: &str) -> Result<SafeUnion, SafeSetError> {
+        let (set, pieces) = SafeSet::from_json_pieces(path, text)?;
+        Ok(SafeUnion { set, pieces })
+    }
+
+    pub fn load(path: &Path) -> Result<SafeUnion, SafeSetError> {
+        let text = std::fs::read_to_string(path).map_err(|source| SafeSetError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        SafeUnion::from_json(path, &text)
+    }
+
+    /// Whether `z` lies in some piece, up to `tol`.
+    pub fn contains(&self, z: &[f64], tol: f64) -> bool {
+        self.pieces.iter().any(|p| p.excess(z) <= tol)
+    }
+
+    pub fn to_json(&self) -> String {
+        self.set.to_json_with(self.pieces.clone())
+    }
+
+    /// Write the file (only with its certificate), as [`SafeSet::write`].
+    pub fn write(&self, path: &Path) -> Result<(), SafeSetError> {
+        crate::safeset::write_certified(path, &self.set.certificate, &self.to_json())
+    }
+}
