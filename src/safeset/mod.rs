@@ -385,21 +385,16 @@ impl SafeSet {
     /// polytope, for the consumers that use one ([`union::SafeUnion`] reads
     /// every piece).
     pub fn from_json(path: &Path, text: &str) -> Result<SafeSet, SafeSetError> {
-        let (set, pieces) = SafeSet::from_json_pieces(path, text)?;
-        if pieces.len() != 1 {
-            return Err(SafeSetError::Invalid {
-                path: path.to_path_buf(),
-                message: refusal(pieces.len(), "this part of portcheck"),
-            });
-        }
-        Ok(set)
+        Ok(SafeSet::from_json_pieces(path, text, Pieces::One)?.0)
     }
 
     /// Parse and validate a file of either schema: the set (its `A`, `b`
-    /// the first piece) and every piece.
+    /// the first piece) and every piece; more than one piece only when
+    /// `accept` says so.
     pub(crate) fn from_json_pieces(
         path: &Path,
         text: &str,
+        accept: Pieces,
     ) -> Result<(SafeSet, Vec<Piece>), SafeSetError> {
         let parse = |e: serde_json::Error| SafeSetError::Parse {
             path: path.to_path_buf(),
@@ -467,6 +462,9 @@ impl SafeSet {
                     }
                 };
                 pieces = f.pieces;
+                if accept == Pieces::One && pieces.len() > 1 {
+                    return Err(bad(refusal(pieces.len(), "this part of portcheck")));
+                }
                 let Some(first) = pieces.first() else {
                     return Err(bad("`pieces` is empty; a set has at least one piece".into()));
                 };
@@ -583,6 +581,15 @@ impl SafeSet {
         }
         Ok(())
     }
+}
+
+/// How many pieces a reader accepts.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Pieces {
+    /// One polytope ([`SafeSet`]).
+    One,
+    /// A union ([`union::SafeUnion`]).
+    Any,
 }
 
 /// Write a set's file text, only with its certificate; write then rename

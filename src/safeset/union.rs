@@ -5,7 +5,7 @@
 //! [`SafeSet`] stays one polytope, for the consumers that use one; they
 //! refuse a union by name ([`crate::safeset::refusal`]).
 
-use crate::safeset::{Piece, SafeSet, SafeSetError};
+use crate::safeset::{Piece, Pieces, SafeSet, SafeSetError};
 use std::path::Path;
 
 /// A safe set with all its pieces.
@@ -17,8 +17,15 @@ pub struct SafeUnion {
 }
 
 impl SafeUnion {
+    /// The union of `pieces` (at least one) with the other fields of `set`.
+    pub fn new(mut set: SafeSet, pieces: Vec<Piece>) -> SafeUnion {
+        set.a = pieces[0].a.clone();
+        set.b = pieces[0].b.clone();
+        SafeUnion { set, pieces }
+    }
+
     pub fn from_json(path: &Path, text: &str) -> Result<SafeUnion, SafeSetError> {
-        let (set, pieces) = SafeSet::from_json_pieces(path, text)?;
+        let (set, pieces) = SafeSet::from_json_pieces(path, text, Pieces::Any)?;
         Ok(SafeUnion { set, pieces })
     }
 

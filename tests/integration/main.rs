@@ -41,3 +41,4 @@ mod safeset;
 mod soundness;
 mod supervisor;
 mod supervisor_proof;
+mod union_sets;

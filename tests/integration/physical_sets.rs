@@ -14,7 +14,7 @@ fn root() -> PathBuf {
 
 /// `vhc/` copied into `dir` with the physical profile (the lead's floor of
 /// 1 km/h kept, vhc3's own 1.8 km/h floor removed).
-fn physical_copy(dir: &Path) {
+pub fn physical_copy(dir: &Path) {
     for name in ["vhc1", "vhc2", "vhc3"] {
         let text = std::fs::read_to_string(root().join(format!("vhc/{name}.toml"))).unwrap();
         let text = text.replace("v_T_min_kmh = 1.8\n", "");
@@ -29,7 +29,7 @@ fn physical_copy(dir: &Path) {
     .unwrap();
 }
 
-fn class(dir: &Path, name: &str, c: ObjectClass) -> Vhc {
+pub fn class(dir: &Path, name: &str, c: ObjectClass) -> Vhc {
     vhc::load(&dir.join(format!("{name}.toml")))
         .unwrap()
         .classes[&c]

@@ -96,9 +96,11 @@ fn compute_or_verify(
 ) -> Result<i32> {
     use crate::config::vhc;
     use crate::safeset::compute::{self, RcisOptions};
-    use crate::safeset::{self, SafeSet};
+    use crate::safeset::union::SafeUnion;
+    use crate::safeset::{self, certificate};
     if let Some(path) = verify {
-        let set = SafeSet::load(path)?;
+        let union = SafeUnion::load(path)?;
+        let set = &union.set;
         let candidates: Vec<PathBuf> = if files.is_empty() {
             vec![path
                 .parent()
@@ -125,13 +127,17 @@ fn compute_or_verify(
                 )
             })?;
             set.matches(path, v)?;
-            let cert = compute::verify(&set, v)?;
+            let cert = certificate::verify_pieces(&union.pieces, set, v)?;
+            let rows: usize = union.pieces.iter().map(|p| p.a.len()).sum();
+            let pieces = match union.pieces.len() {
+                1 => String::new(),
+                n => format!(" in {n} pieces"),
+            };
             println!(
-                "{}: certified safe set of ({}, {}): {} inequalities, margin {:.3e}, worst slack {:.3e}; {}",
+                "{}: certified safe set of ({}, {}): {rows} inequalities{pieces}, margin {:.3e}, worst slack {:.3e}; {}",
                 path.display(),
                 set.vhc,
                 set.class,
-                set.a.len(),
                 cert.margin,
                 cert.worst_slack,
                 set.boundaries_in_words()

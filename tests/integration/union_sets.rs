@@ -1,0 +1,133 @@
+//! Safe sets that are unions of polytopes (DESIGN.md section 3.2): the
+//! certificate of a union, and the schema-2 file with several pieces.
+
+use super::physical_sets::{class, physical_copy};
+use portcheck::config::model::Model;
+use portcheck::config::vhc::{ObjectClass, Vhc};
+use portcheck::safeset::certificate::verify_pieces;
+use portcheck::safeset::compute::{self, RcisOptions};
+use portcheck::safeset::reacquisition::semantics_of_union;
+use portcheck::safeset::union::SafeUnion;
+use portcheck::safeset::{Piece, SafeSet};
+
+/// The lead-speed split of the tests: `P_low = S ∩ {v_T <= 1.9}` and
+/// `P_high = S ∩ {v_T >= 0.9}` (m/s).
+const LOW_TOP: f64 = 1.9;
+const HIGH_BOTTOM: f64 = 0.9;
+
+/// `piece` with the row `c v_T <= b` added.
+fn with_lead_row(piece: &Piece, n: usize, c: f64, b: f64) -> Piece {
+    let mut p = piece.clone();
+    let mut row = vec![0.0; n];
+    row[1] = c;
+    p.a.push(row);
+    p.b.push(b);
+    p
+}
+
+/// The certified physical set of vhc1's pedestrian class (lead speeds
+/// 0.28-2.78 m/s) and its VHC.
+fn pedestrian() -> (Vhc, SafeSet) {
+    let dir = tempfile::tempdir().unwrap();
+    physical_copy(dir.path());
+    let v = class(dir.path(), "vhc1", ObjectClass::Pedestrian);
+    let set = compute::compute(&v, &RcisOptions::default()).unwrap();
+    (v, set)
+}
+
+fn split(v: &Vhc, set: &SafeSet) -> (Piece, Piece) {
+    let n = v.state_names().len();
+    let whole = Piece {
+        a: set.a.clone(),
+        b: set.b.clone(),
+    };
+    (
+        with_lead_row(&whole, n, 1.0, LOW_TOP),
+        with_lead_row(&whole, n, -1.0, -HIGH_BOTTOM),
+    )
+}
+
+/// The file's fields for these pieces: the union's semantics (a lead
+/// appearing at the sensor's edge is credited only where one piece holds
+/// every lead speed, so neither half credits it).
+fn meta(v: &Vhc, set: &SafeSet, pieces: &[Piece]) -> SafeSet {
+    let mut m = set.clone();
+    m.semantics = semantics_of_union(pieces, v);
+    m
+}
+
+/// Known answer. `S` is certified: from every state of `S` some command
+/// keeps `z+` margin-inside `S` whatever the lead does. In one cycle the
+/// lead's speed changes by `t_s a_T` in `[-0.2, +0.1]` m/s. `P_low` alone
+/// is not invariant: at `v_T = 1.9` a lead accelerating at `a_Tmax` leaves
+/// it whatever the ego does. `P_high` alone is not invariant: at
+/// `v_T = 0.9` a braking lead leaves it. Their union is `S` and invariant,
+/// and provably so piece by piece: a state of `P_low` with `v_T <= 1.8`
+/// keeps every successor's `v_T <= 1.9` (in `P_low`), one with `v_T > 1.8
+/// >= 1.1` keeps every successor's `v_T >= 0.9` (in `P_high`), and `S`'s
+/// command keeps `z+` margin-inside `S`; so the certificate must take the
+/// cover over both pieces, and pass.
+#[test]
+fn a_union_whose_pieces_alone_are_not_invariant_is_certified() {
+    let (v, set) = pedestrian();
+    let (low, high) = split(&v, &set);
+    for (name, p) in [("P_low", &low), ("P_high", &high)] {
+        let one = std::slice::from_ref(p);
+        let err = verify_pieces(one, &meta(&v, &set, one), &v)
+            .expect_err(name)
+            .to_string();
+        assert!(err.contains("not invariant"), "{name}: {err}");
+    }
+    let pieces = vec![low, high];
+    let m = meta(&v, &set, &pieces);
+    let cert = verify_pieces(&pieces, &m, &v).unwrap();
+    assert!(cert.checked && cert.worst_slack >= 0.0, "{cert:?}");
+    assert!(cert.method.contains("polytope-in-union"), "{}", cert.method);
+
+    // Schema 2 round trip of the two pieces, certificate and all.
+    let mut union = SafeUnion::new(m, pieces);
+    union.set.certificate = cert;
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("vhc1.pedestrian.safeset.json");
+    union.write(&path).unwrap();
+    let back = SafeUnion::load(&path).unwrap();
+    assert!(
+        back == union,
+        "the union read back differs from the one written"
+    );
+    assert_eq!(back.to_json(), std::fs::read_to_string(&path).unwrap());
+    verify_pieces(&back.pieces, &back.set, &v).unwrap();
+    // A consumer of one polytope refuses it by name.
+    let err = SafeSet::load(&path).unwrap_err().to_string();
+    assert!(err.contains("union of 2 polytopes"), "{err}");
+    // An edited piece no longer matches the certified hash.
+    let text = std::fs::read_to_string(&path).unwrap();
+    let mut j: serde_json::Value = serde_json::from_str(&text).unwrap();
+    j["pieces"][1]["b"][0] = serde_json::json!(j["pieces"][1]["b"][0].as_f64().unwrap() + 1.0);
+    let err = SafeUnion::from_json(&path, &j.to_string())
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("set_hash"), "{err}");
+}
+
+/// Known answer. `P_high` enlarged to the ODD's slice `v_T >= 0.9` (every
+/// row of `S` dropped) holds `z = (30, 1.0, 40, 0)`: the ego at 30 m/s needs
+/// more than 110 m to stop at `a_min = -4` m/s^2 (`c1 = 0.95`), the
+/// pedestrian ahead at 1 m/s gains at most a few metres, so from a gap of
+/// 40 m every admissible command ends in `h < h_min` for a braking lead. No
+/// invariant set contains `z`: the certificate must fail.
+#[test]
+fn a_union_with_an_enlarged_piece_is_not_certified() {
+    let (v, set) = pedestrian();
+    let (low, _) = split(&v, &set);
+    let n = v.state_names().len();
+    let (odd_a, odd_b) = Model::new(&v).odd();
+    let enlarged = with_lead_row(&Piece { a: odd_a, b: odd_b }, n, -1.0, -HIGH_BOTTOM);
+    let z = [30.0, 1.0, 40.0, 0.0];
+    assert!(enlarged.excess(&z) <= 0.0 && low.excess(&z) > 0.0);
+    let pieces = vec![low, enlarged];
+    let err = verify_pieces(&pieces, &meta(&v, &set, &pieces), &v)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("not invariant"), "{err}");
+}
