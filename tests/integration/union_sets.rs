@@ -63,8 +63,8 @@ fn meta(v: &Vhc, set: &SafeSet, pieces: &[Piece]) -> SafeSet {
 /// it whatever the ego does. `P_high` alone is not invariant: at
 /// `v_T = 0.9` a braking lead leaves it. Their union is `S` and invariant,
 /// and provably so piece by piece: a state of `P_low` with `v_T <= 1.8`
-/// keeps every successor's `v_T <= 1.9` (in `P_low`), one with `v_T > 1.8
-/// >= 1.1` keeps every successor's `v_T >= 0.9` (in `P_high`), and `S`'s
+/// keeps every successor's `v_T <= 1.9` (in `P_low`), one with
+/// `v_T > 1.8` keeps every successor's `v_T >= 1.6 >= 0.9` (in `P_high`), and `S`'s
 /// command keeps `z+` margin-inside `S`; so the certificate must take the
 /// cover over both pieces, and pass.
 #[test]
