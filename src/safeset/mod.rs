@@ -220,9 +220,8 @@ pub fn pieces_hash(pieces: &[Piece]) -> String {
 /// Why a consumer that uses one polytope refuses a union of `count`.
 pub fn refusal(count: usize, who: &str) -> String {
     format!(
-        "the set is a union of {count} polytopes and {who} uses one polytope; recompute the set as one polytope \
-         (remove `safe_set_pieces` from the ODD file and run `cargo portcheck rcis`), or check the union with \
-         `cargo portcheck rcis --verify`"
+        "the set is a union of {count} polytopes and {who} uses one polytope; recompute the set with \
+         `cargo portcheck rcis` (it writes one polytope), or certify the union with `cargo portcheck rcis --verify FILE`"
     )
 }
 

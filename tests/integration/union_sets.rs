@@ -1,6 +1,7 @@
 //! Safe sets that are unions of polytopes (DESIGN.md section 3.2): the
 //! certificate of a union, and the schema-2 file with several pieces.
 
+use super::common::BIN;
 use super::physical_sets::{class, physical_copy};
 use portcheck::config::model::Model;
 use portcheck::config::vhc::{ObjectClass, Vhc};
@@ -28,7 +29,10 @@ fn with_lead_row(piece: &Piece, n: usize, c: f64, b: f64) -> Piece {
 /// The certified physical set of vhc1's pedestrian class (lead speeds
 /// 0.28-2.78 m/s) and its VHC.
 fn pedestrian() -> (Vhc, SafeSet) {
-    let dir = tempfile::tempdir().unwrap();
+    pedestrian_in(&tempfile::tempdir().unwrap())
+}
+
+fn pedestrian_in(dir: &tempfile::TempDir) -> (Vhc, SafeSet) {
     physical_copy(dir.path());
     let v = class(dir.path(), "vhc1", ObjectClass::Pedestrian);
     let set = compute::compute(&v, &RcisOptions::default()).unwrap();
@@ -69,7 +73,8 @@ fn meta(v: &Vhc, set: &SafeSet, pieces: &[Piece]) -> SafeSet {
 /// cover over both pieces, and pass.
 #[test]
 fn a_union_whose_pieces_alone_are_not_invariant_is_certified() {
-    let (v, set) = pedestrian();
+    let dir = tempfile::tempdir().unwrap();
+    let (v, set) = pedestrian_in(&dir);
     let (low, high) = split(&v, &set);
     for (name, p) in [("P_low", &low), ("P_high", &high)] {
         let one = std::slice::from_ref(p);
@@ -87,9 +92,22 @@ fn a_union_whose_pieces_alone_are_not_invariant_is_certified() {
     // Schema 2 round trip of the two pieces, certificate and all.
     let mut union = SafeUnion::new(m, pieces);
     union.set.certificate = cert;
-    let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("vhc1.pedestrian.safeset.json");
     union.write(&path).unwrap();
+    // `--verify` certifies the file beside its VHC.
+    let out = std::process::Command::new(BIN)
+        .args(["portcheck", "rcis", "--verify"])
+        .arg(&path)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("in 2 pieces"), "{stdout}");
     let back = SafeUnion::load(&path).unwrap();
     assert!(
         back == union,
