@@ -78,6 +78,12 @@ impl Domain for Affine {
 /// `x == y`), and the states outside the region are not asked about.
 pub type Region<'r> = &'r (dyn Fn(&[f64], f64, f64) -> Option<(f64, f64)> + Sync);
 
+/// Every value `x` stands for is a finite double.
+fn finite<T: Domain>(x: &T) -> bool {
+    let (lo, hi) = x.bounds();
+    lo.is_finite() && hi.is_finite()
+}
+
 /// An object a pointer points into.
 #[derive(Debug, Clone, PartialEq)]
 enum Obj<'a> {
@@ -427,6 +433,10 @@ impl<'a, T: Domain> Run<'a, T> {
                 match (x, y, ty) {
                     (Val::F(x), Val::F(y), Ty::F64) => Val::F(match op {
                         Arith::Add => x + y,
+                        // `e - e` of one expression is one double minus
+                        // itself: +0 when it is finite (`x - x`, the usual
+                        // finiteness test), which `T` alone cannot know.
+                        Arith::Sub if a == b && finite(&x) => T::zero(),
                         Arith::Sub => x - y,
                         Arith::Mul => x * y,
                         Arith::Div => x / y,
@@ -450,6 +460,13 @@ impl<'a, T: Domain> Run<'a, T> {
             },
             Expr::Cmp(c, a, b) => {
                 let (x, y) = (self.eval(a)?, self.eval(b)?);
+                if let (true, Val::F(v)) = (a == b, &x) {
+                    // One expression compared with itself: one double, equal
+                    // to itself unless NaN (`d == d`, the usual NaN test).
+                    if !v.bounds().0.is_nan() {
+                        return Ok(Val::B(matches!(c, Cmp::Le | Cmp::Ge | Cmp::Eq)));
+                    }
+                }
                 if let (Val::F(a), Val::F(b)) = (&x, &y) {
                     if let Some(r) = self.on_region(*c, *a, *b) {
                         return Ok(Val::B(r));

@@ -16,8 +16,9 @@
 //!   (`ε |value| + tiny`, bounded over the whole range), except for exact
 //!   operations (negation, `min`/`max`, which return an operand).
 //!
-//! Every bound is rounded upward, so by induction the `f64` value at every
-//! state of the box lies in the form. Non-finite intermediate results make
+//! An operation on two points is the `f64` operation itself (its result
+//! is the one value the run computes). Every other bound is rounded upward,
+//! so by induction the `f64` value at every state of the box lies in the form. Non-finite intermediate results make
 //! the value *anything* (NaN included), which propagates, as for
 //! [`Interval`].
 //!
@@ -467,7 +468,7 @@ impl Add for Affine {
     type Output = Affine;
     fn add(self, o: Affine) -> Affine {
         if self.is_point() && o.is_point() {
-            return Affine::from_interval(self.to_interval() + o.to_interval());
+            return Affine::point(self.c + o.c);
         }
         Affine::combine(1.0, &self, 1.0, &o, 0.0, 0.0).rounded()
     }
@@ -476,7 +477,7 @@ impl Sub for Affine {
     type Output = Affine;
     fn sub(self, o: Affine) -> Affine {
         if self.is_point() && o.is_point() {
-            return Affine::from_interval(self.to_interval() - o.to_interval());
+            return Affine::point(self.c - o.c);
         }
         Affine::combine(1.0, &self, -1.0, &o, 0.0, 0.0).rounded()
     }
@@ -485,7 +486,13 @@ impl Mul for Affine {
     type Output = Affine;
     fn mul(self, o: Affine) -> Affine {
         if self.is_point() && o.is_point() {
-            return Affine::from_interval(self.to_interval() * o.to_interval());
+            return Affine::point(self.c * o.c);
+        }
+        // Zero times a finite value is a zero in f64 (its sign only matters
+        // to a division, which a range holding 0 makes anything).
+        let finite = |x: &Affine| x.range().0.is_finite() && x.range().1.is_finite();
+        if (o.is_point() && o.c == 0.0 && finite(&self)) || (self.is_point() && self.c == 0.0 && finite(&o)) {
+            return Affine::zero();
         }
         // By a point: no remainder.
         if o.is_point() && o.c.is_finite() {
@@ -501,7 +508,7 @@ impl Div for Affine {
     type Output = Affine;
     fn div(self, o: Affine) -> Affine {
         if self.is_point() && o.is_point() {
-            return Affine::from_interval(self.to_interval() / o.to_interval());
+            return Affine::point(self.c / o.c);
         }
         let (lo, hi) = o.range();
         if lo.is_nan() || !(lo > 0.0 || hi < 0.0) {
