@@ -192,7 +192,7 @@ pub struct Facts {
 
 /// The [`Facts`] of the unit made of `files`, and the linked goto program
 /// they were read from: each file compiled to a goto object cached under
-/// `objects` (in parallel), the objects linked, and the two questions asked
+/// `objects` (all at once), the objects linked, and the two questions asked
 /// of the program at once. Program and answer are cached under `objects`
 /// too, named by the SHA-256 of both tools' paths and the objects' names
 /// (which name their bytes): the other jobs of a controller on the same
@@ -203,12 +203,19 @@ pub fn facts(
     files: &[PathBuf],
     objects: &Path,
 ) -> Result<(Facts, PathBuf), String> {
-    use rayon::prelude::*;
     use sha2::{Digest, Sha256};
-    let objs = files
-        .par_iter()
-        .map(|f| goto_object(goto, f, objects))
-        .collect::<Result<Vec<_>, _>>()?;
+    // Plain threads, not rayon: this runs on the front end's own thread
+    // ([`crate::check::front`]) while rayon workers may wait for it.
+    let objs = std::thread::scope(|s| {
+        let compiles: Vec<_> = files
+            .iter()
+            .map(|f| s.spawn(move || goto_object(goto, f, objects)))
+            .collect();
+        compiles
+            .into_iter()
+            .map(|c| c.join().unwrap_or_else(|_| Err("goto-cc crashed".into())))
+            .collect::<Result<Vec<_>, String>>()
+    })?;
     let mut h = Sha256::new();
     for part in [&goto.goto_cc, &goto.goto_instrument] {
         h.update(part.as_os_str().as_encoded_bytes());
@@ -231,7 +238,14 @@ pub fn facts(
     }
     let args: Vec<&OsStr> = objs.iter().map(|o| o.as_os_str()).collect();
     goto_cc(goto, &args, &gb)?;
-    let (calls, statics) = rayon::join(|| body_less(goto, &gb), || const_member_statics(goto, &gb));
+    let (calls, statics) = std::thread::scope(|s| {
+        let statics = s.spawn(|| const_member_statics(goto, &gb));
+        let calls = body_less(goto, &gb);
+        let statics = statics
+            .join()
+            .unwrap_or_else(|_| Err("goto-instrument crashed".into()));
+        (calls, statics)
+    });
     let facts = Facts {
         body_less: calls?,
         const_member_statics: statics?,

@@ -335,7 +335,6 @@ impl<'a> CellProof<'a> {
         }
         let dir = job_dir(&opts.work_dir, job);
         let (front, replay) = prepare(job, opts, &dir)?;
-        let front_note = format!("c front: {:.3} s before CBMC", front.seconds);
         let geo = Geometry::new(model, set);
         let split_dims = if job.unit.reads_previous {
             (0..model.n).collect()
@@ -366,8 +365,21 @@ impl<'a> CellProof<'a> {
             scale: model.scale(),
             stop,
             stats: Stats::default(),
-            notes: Mutex::new(vec![front_note]),
+            notes: Mutex::new(vec![]),
         })
+    }
+
+    /// What the front end cost the job: the seconds it waited for it beyond
+    /// the native builds and falsification, and each half's own time.
+    fn front_note(&self) -> String {
+        let f = &self.front;
+        let link = f.linked().map_or(0.0, |l| l.seconds);
+        format!(
+            "c front: {:.3} s before CBMC (waited for it; preprocessing and scans {:.3} s beside the native \
+             build, goto-cc link and facts {link:.3} s beside the native build and falsification)",
+            f.waited_prepare + f.waited().unwrap_or(0.0),
+            f.seconds
+        )
     }
 
     fn note(&self, s: String) {
@@ -380,7 +392,13 @@ impl<'a> CellProof<'a> {
     }
 
     fn run(&self) -> Verdict {
-        if let Some(v) = self.falsify() {
+        let falsified = self.falsify();
+        // The front end's refusals come before any verdict, as if found first.
+        if let Err(reason) = self.front.linked() {
+            return Verdict::Inconclusive { reason };
+        }
+        self.notes.lock().unwrap().push(self.front_note());
+        if let Some(v) = falsified {
             return v;
         }
         if let Some(c) = &self.job.supervisor {
@@ -524,7 +542,8 @@ pub fn new_job_dir(opts: &CheckOptions, job: &Job) -> PathBuf {
 /// The checked program of a job: the native replay build and the front end
 /// (the preprocessed files CBMC reads and their goto binary) in `dir`; `Err`
 /// is the reason the job is INCONCLUSIVE (a construct CBMC would not check as
-/// the build runs it).
+/// the build runs it). The front end's link goes on after this returns
+/// ([`front::Front::linked`]); its refusals end the job before any CBMC run.
 pub fn prepare(
     job: &Job,
     opts: &CheckOptions,
@@ -536,10 +555,34 @@ pub fn prepare(
     // is the parent of the jobs'): a unit compiles once.
     let shared = opts.work_dir.parent().unwrap_or(&opts.work_dir);
     let adapter = shared_adapter(&shared.join("adapters"), &job.unit.adapter)?;
-    let replay =
-        Replay::build(&job.unit, model.n, &dir.join("replay"), false).map_err(|e| e.to_string())?;
-    let hz = crate::check::replay::hazards(&job.unit, &dir.join("hazards"))
-        .map_err(|e| e.to_string())?;
+    let goto = front::GotoTools::locate(&opts.cbmc.path)?;
+    // CBMC reads the natively preprocessed units (refused constructs end
+    // here), prepared beside the native builds; their errors come first.
+    let (front, replay, hz) = std::thread::scope(|s| {
+        let front = s.spawn(|| {
+            front::Front::prepare(
+                &job.unit,
+                &adapter,
+                &dir.join("front"),
+                &shared.join("goto-objects"),
+                &goto,
+            )
+        });
+        let replay = Replay::build(&job.unit, model.n, &dir.join("replay"), false)
+            .map_err(|e| e.to_string());
+        let hz = crate::check::replay::hazards(&job.unit, &dir.join("hazards"))
+            .map_err(|e| e.to_string());
+        let t = Instant::now();
+        let front = front
+            .join()
+            .unwrap_or_else(|_| Err("the C front end crashed; run again".into()))
+            .map(|mut f| {
+                f.waited_prepare = t.elapsed().as_secs_f64();
+                f
+            });
+        (front, replay, hz)
+    });
+    let (replay, hz) = (replay?, hz?);
     if !hz.weak.is_empty() {
         return Err(format!(
             "{} defined weak and again among the sources: the linker takes the strong definition, CBMC the \
@@ -555,16 +598,7 @@ pub fn prepare(
             f.display()
         ));
     }
-    // CBMC reads the natively preprocessed units, refused constructs end here.
-    let goto = front::GotoTools::locate(&opts.cbmc.path)?;
-    let front = front::Front::prepare(
-        &job.unit,
-        &adapter,
-        &dir.join("front"),
-        &shared.join("goto-objects"),
-        &goto,
-    )?;
-    Ok((front, replay))
+    Ok((front?, replay))
 }
 
 /// The result of one CBMC run on a cell.

@@ -92,7 +92,7 @@ fn attempt(
     let dir = check::new_job_dir(opts, job).with_extension("goto");
     let (front, replay) = check::prepare(job, opts, &dir)?;
     let tools = GotoTools::locate(&opts.cbmc.path)?;
-    let gb = front.goto_binary();
+    let gb = front.goto_binary()?;
     let prog = program::parse(
         &tools.listing(gb, Listing::Functions)?,
         &tools.listing(gb, Listing::SymbolTable)?,

@@ -46,11 +46,13 @@
 //! The harness's own nondeterministic input function gets a per-run
 //! suffix that the project cannot know ([`Front::files`]).
 
+mod linked;
 mod scan;
 #[cfg(test)]
 mod tests;
 
 pub use crate::controller::tokens::{tokens, Kind, Token};
+pub use linked::Linked;
 pub use scan::{pragma_allowed, scan, Finding, ATTRIBUTES, BUILTINS};
 
 pub use crate::cbmc::goto::GotoTools;
@@ -134,10 +136,15 @@ pub struct Front {
     sources: Vec<(PathBuf, PathBuf)>,
     /// Per-run suffix of the harness-owned symbols.
     suffix: String,
-    /// Seconds spent in [`Front::prepare`] (for the job's notes).
+    /// Seconds spent in [`Front::prepare`] (preprocessing and scans; the
+    /// link runs on after it returns).
     pub seconds: f64,
-    /// The adapter and the sources linked by goto-cc (the program CBMC checks).
-    gb: PathBuf,
+    /// Seconds the job waited for [`Front::prepare`] after its native
+    /// builds were done (set by [`crate::check::prepare`]).
+    pub waited_prepare: f64,
+    /// The adapter and the sources linked by goto-cc (the program CBMC
+    /// checks), and its facts judged ([`linked`]).
+    linked: linked::Pending,
 }
 
 fn define_arg(name: &str, value: &Option<String>) -> String {
@@ -209,17 +216,9 @@ impl Front {
             h.write_u32(std::process::id());
             format!("{:016x}", h.finish())
         };
-        let mut front = Front {
-            pp,
-            dir: dir.to_path_buf(),
-            adapter: dir.join("adapter.i"),
-            sources: vec![],
-            suffix,
-            seconds: 0.0,
-            gb: dir.join("unit.gb"),
-        };
-        let mut findings = Vec::new();
-        let mut all = vec![(adapter_c.to_path_buf(), front.adapter.clone())];
+        let adapter = dir.join("adapter.i");
+        let mut sources = vec![];
+        let mut all = vec![(adapter_c.to_path_buf(), adapter.clone())];
         for (i, src) in unit.sources.iter().enumerate() {
             let stem = src
                 .file_stem()
@@ -227,9 +226,10 @@ impl Front {
                 .filter(|s| crate::config::vhc::is_identifier(s))
                 .unwrap_or("src");
             let out = dir.join(format!("{i}-{stem}.i"));
-            front.sources.push((src.clone(), out.clone()));
+            sources.push((src.clone(), out.clone()));
             all.push((src.clone(), out));
         }
+        let mut findings = Vec::new();
         let adapter_name = adapter_c.to_string_lossy().into_owned();
         // Each file at the three optimisation levels, files and levels in parallel.
         let per_file = all
@@ -237,12 +237,12 @@ impl Front {
             .map(|(src, out)| -> Result<Vec<Finding>, String> {
                 let others = |level: &str| -> Result<Vec<Token>, String> {
                     let alt = out.with_extension(&level[1..]);
-                    let text = front.preprocess(src, &alt, &[level]);
+                    let text = preprocess(&pp, src, &alt, &[level]);
                     let _ = std::fs::remove_file(&alt);
                     Ok(tokens(&text?))
                 };
                 let (reference, (o0, os)) = rayon::join(
-                    || front.preprocess(src, out, &[]),
+                    || preprocess(&pp, src, out, &[]),
                     || rayon::join(|| others("-O0"), || others("-Os")),
                 );
                 let toks = tokens(&reference?);
@@ -258,64 +258,19 @@ impl Front {
         if !findings.is_empty() {
             return Err(refusal(&findings));
         }
-        let files: Vec<PathBuf> = all.iter().map(|(_, o)| o.clone()).collect();
-        let (facts, gb) = crate::cbmc::calls::facts(goto, &files, objects)?;
-        front.gb = gb;
-        if !facts.const_member_statics.is_empty() {
-            let f: Vec<Finding> = facts
-                .const_member_statics
-                .iter()
-                .map(|s| Finding {
-                    what: format!("the static `{}`, a struct with a const member", s.name),
-                    file: s.file.clone(),
-                    line: s.line,
-                    fix: "CBMC's --nondet-static leaves an object with a const member at its initial \
-                          value, so its other members would be checked on the first call only; make the \
-                          whole object const or move the const members out"
-                        .into(),
-                })
-                .collect();
-            return Err(refusal(&f));
-        }
-        let calls = facts.body_less;
-        let refused: Vec<Finding> = calls
-            .iter()
-            .filter(|c| !crate::cbmc::calls::allowed(&c.name))
-            .map(|c| Finding {
-                what: format!("a call of `{}`, which has no body in the sources", c.name),
-                file: c.file.clone(),
-                line: c.line,
-                fix: crate::cbmc::calls::fix(&c.name),
-            })
-            .collect();
-        if !refused.is_empty() {
-            return Err(refusal(&refused));
-        }
-        front.seconds = started.elapsed().as_secs_f64();
-        Ok(front)
-    }
-
-    /// `cc -E` of `src` into `out` with the unit's flags (and `extra` last).
-    fn preprocess(&self, src: &Path, out: &Path, extra: &[&str]) -> Result<String, String> {
-        let mut cmd = Command::new(&self.pp[0]);
-        cmd.args(&self.pp[1..])
-            .args(extra)
-            .arg("-E")
-            .arg("-o")
-            .arg(out)
-            .arg(src);
-        let o = cmd
-            .output()
-            .map_err(|e| format!("cannot run the C preprocessor {:?}: {e}", self.pp[0]))?;
-        if !o.status.success() {
-            return Err(format!(
-                "the native C preprocessor failed on {} ({}):\n{}",
-                src.display(),
-                crate::process::display_command(&cmd),
-                String::from_utf8_lossy(&o.stderr).trim()
-            ));
-        }
-        std::fs::read_to_string(out).map_err(|e| format!("{}: {e}", out.display()))
+        // The link, the slow half, runs beside the job's native build.
+        let files: Vec<PathBuf> = all.into_iter().map(|(_, o)| o).collect();
+        let (goto, objects) = (goto.clone(), objects.to_path_buf());
+        Ok(Front {
+            pp,
+            dir: dir.to_path_buf(),
+            adapter,
+            sources,
+            suffix,
+            seconds: started.elapsed().as_secs_f64(),
+            waited_prepare: 0.0,
+            linked: linked::Pending::spawn(move || judge(&goto, &files, &objects)),
+        })
     }
 
     /// The preprocessed sources (the text CBMC reads), in the unit's order.
@@ -325,10 +280,12 @@ impl Front {
 
     /// The files of one CBMC run: `harness` preprocessed natively (its
     /// harness-owned symbols renamed with the per-run suffix), the adapter
-    /// and the sources except `without` (an original source path).
+    /// and the sources except `without` (an original source path), once the
+    /// linked unit's facts are accepted ([`Front::linked`]).
     pub fn files(&self, harness: &Path, without: Option<&Path>) -> Result<Vec<PathBuf>, String> {
+        self.linked()?;
         let out = harness.with_extension("i");
-        let text = self.preprocess(harness, &out, &[])?;
+        let text = preprocess(&self.pp, harness, &out, &[])?;
         let renamed = rename_ident(
             &text,
             HARNESS_NONDET,
@@ -346,14 +303,87 @@ impl Front {
     }
 
     /// The goto binary of the adapter and the sources, as goto-cc links them.
-    pub fn goto_binary(&self) -> &Path {
-        &self.gb
+    pub fn goto_binary(&self) -> Result<&Path, String> {
+        Ok(&self.linked()?.gb)
+    }
+
+    /// The linked unit, waiting for its thread; `Err` is the reason the job
+    /// is INCONCLUSIVE (a refused call or static, or a failed link).
+    pub fn linked(&self) -> Result<&Linked, String> {
+        self.linked.wait()
+    }
+
+    /// Seconds the first [`Front::linked`] waited, once it returned.
+    pub fn waited(&self) -> Option<f64> {
+        self.linked.waited()
     }
 
     /// The directory of the preprocessed files.
     pub fn dir(&self) -> &Path {
         &self.dir
     }
+}
+
+/// `cc -E` of `src` into `out` with the unit's flags `pp` (and `extra` last).
+fn preprocess(pp: &[OsString], src: &Path, out: &Path, extra: &[&str]) -> Result<String, String> {
+    let mut cmd = Command::new(&pp[0]);
+    cmd.args(&pp[1..])
+        .args(extra)
+        .arg("-E")
+        .arg("-o")
+        .arg(out)
+        .arg(src);
+    let o = cmd
+        .output()
+        .map_err(|e| format!("cannot run the C preprocessor {:?}: {e}", pp[0]))?;
+    if !o.status.success() {
+        return Err(format!(
+            "the native C preprocessor failed on {} ({}):\n{}",
+            src.display(),
+            crate::process::display_command(&cmd),
+            String::from_utf8_lossy(&o.stderr).trim()
+        ));
+    }
+    std::fs::read_to_string(out).map_err(|e| format!("{}: {e}", out.display()))
+}
+
+/// Link `files` ([`crate::cbmc::calls::facts`], objects cached under
+/// `objects`) and refuse what the facts show CBMC does not model as the
+/// native build runs it: a static whose struct has a const member, a call
+/// without a body that is not on [`crate::cbmc::calls::ALLOWED`].
+fn judge(goto: &GotoTools, files: &[PathBuf], objects: &Path) -> Result<Linked, String> {
+    let (facts, gb) = crate::cbmc::calls::facts(goto, files, objects)?;
+    if !facts.const_member_statics.is_empty() {
+        let f: Vec<Finding> = facts
+            .const_member_statics
+            .iter()
+            .map(|s| Finding {
+                what: format!("the static `{}`, a struct with a const member", s.name),
+                file: s.file.clone(),
+                line: s.line,
+                fix: "CBMC's --nondet-static leaves an object with a const member at its initial \
+                      value, so its other members would be checked on the first call only; make the \
+                      whole object const or move the const members out"
+                    .into(),
+            })
+            .collect();
+        return Err(refusal(&f));
+    }
+    let refused: Vec<Finding> = facts
+        .body_less
+        .iter()
+        .filter(|c| !crate::cbmc::calls::allowed(&c.name))
+        .map(|c| Finding {
+            what: format!("a call of `{}`, which has no body in the sources", c.name),
+            file: c.file.clone(),
+            line: c.line,
+            fix: crate::cbmc::calls::fix(&c.name),
+        })
+        .collect();
+    if !refused.is_empty() {
+        return Err(refusal(&refused));
+    }
+    Ok(Linked { gb, seconds: 0.0 })
 }
 
 /// Replace the identifier `from` by `to` outside literals (a token-level edit).
