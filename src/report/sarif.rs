@@ -10,7 +10,7 @@
 //! Rust entry point, its `fn` in the crate ([`crate::rust::allow::entry_location`]),
 //! relative to the `%SRCROOT%` base (the directory the report is rendered
 //! in) when it lies below it. Each rule has a `help` (what to do) and the
-//! driver an `informationUri` ([`INFORMATION_URI`]).
+//! driver an `informationUri` ([`information_uri`]).
 
 use crate::report::junit::violated;
 use crate::results::{describe, Record, Results};
@@ -51,7 +51,8 @@ pub struct Tool {
 pub struct Driver {
     pub name: String,
     pub version: String,
-    pub information_uri: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub information_uri: Option<String>,
     pub rules: Vec<Rule>,
 }
 
@@ -79,15 +80,37 @@ pub struct Help {
 }
 
 /// Where a person learns about the tool: the package's `repository` (else
-/// `homepage`) of Cargo.toml, else its crates.io page.
-pub const INFORMATION_URI: &str = match (
-    option_env!("CARGO_PKG_REPOSITORY"),
-    option_env!("CARGO_PKG_HOMEPAGE"),
-) {
-    (Some(r), _) if !r.is_empty() => r,
-    (_, Some(h)) if !h.is_empty() => h,
-    _ => "https://crates.io/crates/cargo-portcheck",
-};
+/// `homepage`) of Cargo.toml when it has one; otherwise the page on the
+/// report formats in the package's own sources (`docs/ci.md`, where
+/// `cargo install --path` built it), as a `file:` URI while that file is
+/// there. `None` (the field left out: SARIF makes it optional) when neither
+/// is known: never a page that does not exist.
+pub fn information_uri() -> Option<String> {
+    let declared = [
+        option_env!("CARGO_PKG_REPOSITORY"),
+        option_env!("CARGO_PKG_HOMEPAGE"),
+    ];
+    if let Some(url) = declared.into_iter().flatten().find(|u| !u.is_empty()) {
+        return Some(url.to_string());
+    }
+    let docs = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/ci.md");
+    docs.is_file().then(|| file_uri(&docs))
+}
+
+/// The `file:` URI of an absolute path, its bytes outside RFC 3986's
+/// unreserved set and `/` percent-encoded.
+fn file_uri(path: &Path) -> String {
+    let mut uri = String::from("file://");
+    for &b in path.as_os_str().as_encoded_bytes() {
+        match b {
+            b'A'..=b'Z' | b'a'..=b'z' | b'0'..=b'9' | b'-' | b'.' | b'_' | b'~' | b'/' => {
+                uri.push(b as char)
+            }
+            _ => uri.push_str(&format!("%{b:02X}")),
+        }
+    }
+    uri
+}
 
 /// The help of every rule: how to see the counterexample and what to change.
 const EXPLAIN: &str =
@@ -276,7 +299,7 @@ pub fn render(results: &Results, root: &Path) -> String {
                 driver: Driver {
                     name: "cargo-portcheck".into(),
                     version: results.tool.version.clone(),
-                    information_uri: INFORMATION_URI.into(),
+                    information_uri: information_uri(),
                     rules,
                 },
             },
@@ -298,6 +321,14 @@ mod tests {
     use super::*;
     use crate::results::tests::{cex, record};
     use portcheck_results::verdict::Verdict;
+
+    #[test]
+    fn file_uris_encode_what_is_not_a_path_character() {
+        assert_eq!(
+            file_uri(Path::new("/a b/c%d/é.md")),
+            "file:///a%20b/c%25d/%C3%A9.md"
+        );
+    }
 
     #[test]
     fn one_result_per_non_safe_job_with_rule_and_location() {
@@ -345,7 +376,16 @@ mod tests {
         let uri = v["runs"][0]["tool"]["driver"]["informationUri"]
             .as_str()
             .unwrap();
-        assert!(uri.starts_with("https://"), "{uri}");
+        assert_eq!(Some(uri.to_string()), information_uri());
+        match option_env!("CARGO_PKG_REPOSITORY").filter(|r| !r.is_empty()) {
+            Some(repository) => assert_eq!(uri, repository),
+            // No repository in Cargo.toml: the shipped page on the formats.
+            None => {
+                let page = uri.strip_prefix("file://").unwrap_or_else(|| panic!("{uri}"));
+                assert!(Path::new(page).is_file(), "{uri} does not exist");
+                assert!(std::fs::read_to_string(page).unwrap().contains("SARIF 2.1.0"));
+            }
+        }
         for r in rules {
             for k in ["text", "markdown"] {
                 let h = r["help"][k].as_str().unwrap();

@@ -19,6 +19,7 @@ mod cli_explain;
 mod cli_formats;
 mod cli_network;
 mod cli_shard;
+mod completions;
 mod consequence;
 mod engine_harness;
 mod engine_verdicts;
