@@ -381,9 +381,13 @@ mod tests {
             Some(repository) => assert_eq!(uri, repository),
             // No repository in Cargo.toml: the shipped page on the formats.
             None => {
-                let page = uri.strip_prefix("file://").unwrap_or_else(|| panic!("{uri}"));
+                let page = uri
+                    .strip_prefix("file://")
+                    .unwrap_or_else(|| panic!("{uri}"));
                 assert!(Path::new(page).is_file(), "{uri} does not exist");
-                assert!(std::fs::read_to_string(page).unwrap().contains("SARIF 2.1.0"));
+                assert!(std::fs::read_to_string(page)
+                    .unwrap()
+                    .contains("SARIF 2.1.0"));
             }
         }
         for r in rules {

@@ -28,7 +28,12 @@ fn script(shell: &str) -> String {
         .args(["portcheck", "completions", shell])
         .output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     String::from_utf8(o.stdout).unwrap()
 }
 
@@ -39,7 +44,9 @@ fn shell(name: &str) -> Option<PathBuf> {
         .output()
         .is_ok_and(|o| o.status.success());
     if !found {
-        eprintln!("{name} is not installed: only the structure of its completion script is checked");
+        eprintln!(
+            "{name} is not installed: only the structure of its completion script is checked"
+        );
     }
     found.then(|| PathBuf::from(name))
 }
@@ -54,7 +61,10 @@ fn lines(o: std::process::Output) -> Vec<String> {
 
 fn offers_every_subcommand(what: &str, offered: &[String]) {
     for sub in SUBCOMMANDS {
-        assert!(offered.iter().any(|w| w == sub), "{what}: `{sub}` not offered: {offered:?}");
+        assert!(
+            offered.iter().any(|w| w == sub),
+            "{what}: `{sub}` not offered: {offered:?}"
+        );
     }
 }
 
@@ -64,37 +74,70 @@ fn offers_every_subcommand(what: &str, offered: &[String]) {
 fn zsh_completions_complete_cargo_portcheck_subcommands() {
     let text = script("zsh");
     assert!(text.starts_with("#compdef cargo-portcheck\n"), "{text}");
-    assert!(text.contains("\n_cargo-portcheck() {\n"), "no _cargo-portcheck function");
+    assert!(
+        text.contains("\n_cargo-portcheck() {\n"),
+        "no _cargo-portcheck function"
+    );
     let commands = text
         .split_once("\n_cargo-portcheck_commands() {\n")
         .map(|(_, rest)| rest.split_once("\n}\n").map_or(rest, |(body, _)| body))
         .expect("no _cargo-portcheck_commands function");
     for sub in SUBCOMMANDS {
-        assert!(commands.contains(&format!("\n'{sub}:")), "`{sub}` missing from the zsh commands");
+        assert!(
+            commands.contains(&format!("\n'{sub}:")),
+            "`{sub}` missing from the zsh commands"
+        );
     }
     let Some(zsh) = shell("zsh") else { return };
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("_cargo-portcheck");
     std::fs::write(&file, &text).unwrap();
     let o = Command::new(&zsh).arg("-n").arg(&file).output().unwrap();
-    assert!(o.status.success(), "zsh -n: {}", String::from_utf8_lossy(&o.stderr));
-    let capture = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/zsh-complete/capture.zsh");
+    assert!(
+        o.status.success(),
+        "zsh -n: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let capture =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/zsh-complete/capture.zsh");
     let complete = |fpath: &[&Path], line: &str| {
         let mut cmd = Command::new("timeout");
-        cmd.arg("60").arg(&zsh).arg("-f").arg(&capture).args(fpath).arg("--").arg(line);
+        cmd.arg("60")
+            .arg(&zsh)
+            .arg("-f")
+            .arg(&capture)
+            .args(fpath)
+            .arg("--")
+            .arg(line);
         lines(cmd.env("TMPDIR", dir.path()).output().unwrap())
     };
-    offers_every_subcommand("cargo-portcheck <TAB>", &complete(&[dir.path()], "cargo-portcheck "));
-    assert_eq!(complete(&[dir.path()], "cargo-portcheck check --sha"), ["--shard"]);
+    offers_every_subcommand(
+        "cargo-portcheck <TAB>",
+        &complete(&[dir.path()], "cargo-portcheck "),
+    );
+    assert_eq!(
+        complete(&[dir.path()], "cargo-portcheck check --sha"),
+        ["--shard"]
+    );
     // `cargo portcheck` through the toolchain's `_cargo`, where rustup ships it.
-    let sysroot = Command::new("rustc").args(["--print", "sysroot"]).output().unwrap();
-    let site = PathBuf::from(String::from_utf8_lossy(&sysroot.stdout).trim()).join("share/zsh/site-functions");
+    let sysroot = Command::new("rustc")
+        .args(["--print", "sysroot"])
+        .output()
+        .unwrap();
+    let site = PathBuf::from(String::from_utf8_lossy(&sysroot.stdout).trim())
+        .join("share/zsh/site-functions");
     if !site.join("_cargo").is_file() {
-        eprintln!("no _cargo in {}: `cargo portcheck <TAB>` is not run in zsh", site.display());
+        eprintln!(
+            "no _cargo in {}: `cargo portcheck <TAB>` is not run in zsh",
+            site.display()
+        );
         return;
     }
     let fpath = [dir.path(), site.as_path()];
-    offers_every_subcommand("cargo portcheck <TAB>", &complete(&fpath, "cargo portcheck "));
+    offers_every_subcommand(
+        "cargo portcheck <TAB>",
+        &complete(&fpath, "cargo portcheck "),
+    );
     assert_eq!(complete(&fpath, "cargo portcheck check --sha"), ["--shard"]);
 }
 
@@ -120,7 +163,11 @@ fn fish_completions_complete_cargo_portcheck_subcommands() {
     let file = dir.path().join("cargo-portcheck.fish");
     std::fs::write(&file, &text).unwrap();
     let o = Command::new(&fish).arg("-n").arg(&file).output().unwrap();
-    assert!(o.status.success(), "fish -n: {}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.success(),
+        "fish -n: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     let complete = |line: &str| {
         let o = Command::new(&fish)
             .arg("-c")

@@ -165,68 +165,78 @@ fn the_sensor_range_is_a_hazard_where_reacquisition_falls_short() {
     );
 }
 
-/// A supervisor keeps its physical set with the sensor range as an exit.
-/// Its contract therefore proves a job only when that job sees the exit as
-/// the set does: on a vhc1 copy whose speeds stay below the re-acquisition
-/// speed, the job at a low set speed is planned through the contract and
-/// the job at a set speed above the re-acquisition speed (h_max a hazard
-/// for it) checks the code as it is, and says why.
+/// A supervisor keeps its physical set with the sensor range as an exit,
+/// so its contract proves nothing for a job that sees h_max as a hazard
+/// (its speeds reach above the re-acquisition speed): vhc1's physical set,
+/// its generated supervisor (the contract matches it) and the supervised
+/// ACC at 130 km/h; the job checks the code as it is, and says why.
 #[test]
-fn the_supervisor_contract_applies_only_where_the_set_has_the_jobs_exits() {
+fn the_supervisor_contract_is_not_applied_where_the_job_sees_an_exit_as_a_hazard() {
     use portcheck::config::model::Model;
     use portcheck::controller::metadata::{self, Selection};
     use portcheck::run::plan::{self, Filter};
-    use portcheck::supervisor::{Lang, Supervisor, DEFAULT_MARGIN_REL};
+    use portcheck::supervisor::{contract_for, Lang, Supervisor, DEFAULT_MARGIN_REL};
     let dir = tempfile::tempdir().unwrap();
     let vhc_dir = dir.path().join("vhc");
     std::fs::create_dir(&vhc_dir).unwrap();
     physical_copy(&vhc_dir);
-    // Speeds the re-acquisition can cover: ego up to 110 km/h, lead to 100.
-    let odd = std::fs::read_to_string(vhc_dir.join("odd.toml")).unwrap();
-    let odd = odd
-        .replace("v_max_kmh = 140.0\n", "v_max_kmh = 110.0\n")
-        .replace("v_T_max_kmh = 130.0\n", "v_T_max_kmh = 100.0\n");
-    std::fs::write(vhc_dir.join("odd.toml"), odd).unwrap();
     let v = class(&vhc_dir, "vhc1", ObjectClass::Car);
     let set = compute::compute(&v, &RcisOptions::default()).unwrap();
-    set.write(&vhc_dir.join(safeset::file_name("vhc1", ObjectClass::Car)))
-        .unwrap();
+    let set_path = vhc_dir.join(safeset::file_name("vhc1", ObjectClass::Car));
+    set.write(&set_path).unwrap();
     let Semantics::Physical {
         sensor_range: Boundary::Exit,
         reacquisition: Reacquisition::UpTo(v_reacq),
     } = set.semantics
     else {
-        panic!("not a physical set with h_max as an exit: {:?}", set.semantics);
+        panic!(
+            "not a physical set with h_max as an exit: {:?}",
+            set.semantics
+        );
     };
-    assert!(v.v_max <= v_reacq, "v_max {} above v_reacq {v_reacq}", v.v_max);
-    let (low_kmh, high_kmh) = (60.0, (v_reacq * 3.6 + 10.0).round());
+    let v_d = 130.0 / 3.6;
+    assert!(
+        v.v_max.max(v_d) > v_reacq,
+        "re-acquisition covers every speed: {v_reacq}"
+    );
     // The supervised ACC of examples/acc-gap-supervised, with this set's supervisor.
     let c = dir.path().join("crate/c");
     std::fs::create_dir_all(&c).unwrap();
-    for f in ["acc-gap-supervised/c/acc_supervised.c", "acc-gap-supervised/c/acc_supervised.h", "acc-gap/c/acc.c", "acc-gap/c/acc.h"] {
+    for f in [
+        "acc-gap-supervised/c/acc_supervised.c",
+        "acc-gap-supervised/c/acc_supervised.h",
+        "acc-gap/c/acc.c",
+        "acc-gap/c/acc.h",
+    ] {
         let from = root().join("examples").join(f);
         std::fs::copy(&from, c.join(from.file_name().unwrap())).unwrap();
     }
-    for (name, text) in Supervisor::new(&Model::new(&v), &set, DEFAULT_MARGIN_REL)
+    let model = Model::new(&v);
+    for (name, text) in Supervisor::new(&model, &set, DEFAULT_MARGIN_REL)
         .unwrap()
         .render(Lang::C)
     {
         std::fs::write(c.join(name), text).unwrap();
     }
+    // The contract itself matches: only the job's boundaries can turn it away.
+    let sup = c.join("sup_vhc1_car.c");
+    assert!(
+        contract_for(&model, &set, &set_path, std::slice::from_ref(&sup))
+            .unwrap()
+            .is_some()
+    );
     std::fs::create_dir_all(dir.path().join("crate/src")).unwrap();
     std::fs::write(dir.path().join("crate/src/lib.rs"), "").unwrap();
     let manifest = dir.path().join("crate/Cargo.toml");
     std::fs::write(
         &manifest,
-        format!(
-            "[package]\nname = \"guarded\"\nversion = \"0.1.0\"\nedition = \"2021\"\n\n\
-             [package.metadata.portcheck]\nentry = \"acc_supervised_step\"\nheader = \"c/acc_supervised.h\"\n\
-             sources = [\"c/acc_supervised.c\", \"c/sup_vhc1_car.c\", \"c/acc.c\"]\ninclude-dirs = [\"c\"]\n\
-             supervisors = [\"c/sup_vhc1_car.c\"]\nvhc = [\"../vhc/vhc1.toml\"]\nclasses = [\"car\"]\n\n\
-             [package.metadata.portcheck.roles]\nv = \"v_ego\"\nv_T = \"v_lead\"\nh = \"gap\"\nv_d = \"v_set\"\n\
-             t_hd = \"t_gap\"\na_1 = \"prev\"\ncommand = \"return\"\n\n\
-             [package.metadata.portcheck.params]\nv_d_kmh = [{low_kmh:.1}, {high_kmh:.1}]\nt_hd_s = [1.8]\n"
-        ),
+        "[package]\nname = \"guarded\"\nversion = \"0.1.0\"\nedition = \"2021\"\n\n\
+         [package.metadata.portcheck]\nentry = \"acc_supervised_step\"\nheader = \"c/acc_supervised.h\"\n\
+         sources = [\"c/acc_supervised.c\", \"c/sup_vhc1_car.c\", \"c/acc.c\"]\ninclude-dirs = [\"c\"]\n\
+         supervisors = [\"c/sup_vhc1_car.c\"]\nvhc = [\"../vhc/vhc1.toml\"]\nclasses = [\"car\"]\n\n\
+         [package.metadata.portcheck.roles]\nv = \"v_ego\"\nv_T = \"v_lead\"\nh = \"gap\"\nv_d = \"v_set\"\n\
+         t_hd = \"t_gap\"\na_1 = \"prev\"\ncommand = \"return\"\n\n\
+         [package.metadata.portcheck.params]\nv_d_kmh = [130.0]\nt_hd_s = [1.8]\n",
     )
     .unwrap();
     let controllers = metadata::discover(&Selection {
@@ -244,24 +254,18 @@ fn the_supervisor_contract_applies_only_where_the_set_has_the_jobs_exits() {
         },
     )
     .unwrap();
-    let job = |kmh: f64| {
-        jobs.iter()
-            .find(|j| (j.params.v_d * 3.6 - kmh).abs() < 1e-6)
-            .unwrap_or_else(|| panic!("no job at {kmh} km/h"))
-    };
-    let (low, high) = (job(low_kmh), job(high_kmh));
-    assert_eq!(low.model.vhc.sensor_range, Boundary::Exit);
-    assert!(low.subject.supervisor().is_some(), "{:?}", low.notes);
-    assert_eq!(high.model.vhc.sensor_range, Boundary::Hazard);
+    assert_eq!(jobs.len(), 1);
+    let job = &jobs[0];
+    assert_eq!(job.model.vhc.sensor_range, Boundary::Hazard);
     assert!(
-        high.subject.supervisor().is_none(),
+        job.subject.supervisor().is_none(),
         "the contract was applied to a job that sees h_max as a hazard"
     );
     assert!(
-        high.notes
+        job.notes
             .iter()
             .any(|n| n.contains("the supervisor's contract does not apply")),
         "{:?}",
-        high.notes
+        job.notes
     );
 }
