@@ -8,10 +8,8 @@
 use crate::common;
 
 use portcheck::config::vhc::ObjectClass;
-use portcheck::controller::metadata::{self, Selection};
 use portcheck::geometry::admissible::Admissible;
 use portcheck::results::{Record, Results};
-use portcheck::run::plan::{self, Filter};
 use portcheck::safeset::SafeSet;
 use portcheck_results::verdict::{Counterexample, Verdict};
 use std::path::PathBuf;
@@ -20,21 +18,7 @@ use std::time::Duration;
 
 fn acc_gap_counterexample() -> (Results, SafeSet) {
     let manifest = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("examples/acc-gap/Cargo.toml");
-    let controllers = metadata::discover(&Selection {
-        manifest_path: Some(manifest),
-        packages: vec![],
-        workspace: false,
-        target_dir: None,
-    })
-    .unwrap();
-    let planned = plan::plan(
-        &controllers,
-        &Filter {
-            vhc: vec!["vhc1".into()],
-            class: Some(ObjectClass::Car),
-        },
-    )
-    .unwrap();
+    let planned = common::plan_of(manifest, &["vhc1"], Some(ObjectClass::Car));
     let p = &planned[0];
     let dir = tempfile::tempdir().unwrap();
     let replay = portcheck::check::replay::Replay::build(

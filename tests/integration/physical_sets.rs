@@ -173,8 +173,6 @@ fn the_sensor_range_is_a_hazard_where_reacquisition_falls_short() {
 #[test]
 fn the_supervisor_contract_is_not_applied_where_the_job_sees_an_exit_as_a_hazard() {
     use portcheck::config::model::Model;
-    use portcheck::controller::metadata::{self, Selection};
-    use portcheck::run::plan::{self, Filter};
     use portcheck::supervisor::{contract_for, Lang, Supervisor, DEFAULT_MARGIN_REL};
     let dir = tempfile::tempdir().unwrap();
     let vhc_dir = dir.path().join("vhc");
@@ -239,21 +237,7 @@ fn the_supervisor_contract_is_not_applied_where_the_job_sees_an_exit_as_a_hazard
          [package.metadata.portcheck.params]\nv_d_kmh = [130.0]\nt_hd_s = [1.8]\n",
     )
     .unwrap();
-    let controllers = metadata::discover(&Selection {
-        manifest_path: Some(manifest),
-        packages: vec![],
-        workspace: false,
-        target_dir: None,
-    })
-    .unwrap();
-    let jobs = plan::plan(
-        &controllers,
-        &Filter {
-            vhc: vec![],
-            class: None,
-        },
-    )
-    .unwrap();
+    let jobs = crate::common::plan_of(manifest, &[], None);
     assert_eq!(jobs.len(), 1);
     let job = &jobs[0];
     assert_eq!(job.model.vhc.sensor_range, Boundary::Hazard);

@@ -20,9 +20,8 @@
 use portcheck::cbmc::{Cbmc, Input, RunOptions};
 use portcheck::check::harness::{self, Meta, StepState};
 use portcheck::check::replay::Replay;
-use portcheck::controller::metadata::{self, Selection};
 use portcheck::geometry::admissible::Admissible;
-use portcheck::run::plan::{self, Filter, Planned};
+use portcheck::run::plan::Planned;
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -35,21 +34,11 @@ fn plan_on(example: &str, vhc: &str) -> Planned {
         .join("examples")
         .join(example)
         .join("Cargo.toml");
-    let c = metadata::discover(&Selection {
-        manifest_path: Some(manifest),
-        packages: vec![],
-        workspace: false,
-        target_dir: None,
-    })
-    .unwrap();
-    let mut p = plan::plan(
-        &c,
-        &Filter {
-            vhc: vec![vhc.into()],
-            class: Some(portcheck::config::vhc::ObjectClass::Car),
-        },
-    )
-    .unwrap();
+    let mut p = crate::common::plan_of(
+        manifest,
+        &[vhc],
+        Some(portcheck::config::vhc::ObjectClass::Car),
+    );
     p.remove(0)
 }
 

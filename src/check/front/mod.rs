@@ -45,6 +45,10 @@
 //!
 //! The harness's own nondeterministic input function gets a per-run
 //! suffix that the project cannot know ([`Front::files`]).
+//!
+//! The last two refusals come from goto-cc's link of the unit, the slow
+//! half: it runs beside the job's native builds and falsification
+//! ([`linked`]), and nothing reaches CBMC before it has accepted the unit.
 
 mod linked;
 mod scan;
@@ -157,9 +161,10 @@ fn define_arg(name: &str, value: &Option<String>) -> String {
 impl Front {
     /// Check the native compiler's flags and the defines, preprocess the
     /// adapter (`adapter_c`) and the sources of `unit` under `dir`, and scan
-    /// them ([`scan`], the optimisation level, [`crate::cbmc::calls`], whose
-    /// goto objects are shared under `objects`). `Err` is the reason the job
-    /// is INCONCLUSIVE.
+    /// them ([`scan`], the optimisation level); then start the goto-cc link
+    /// and its facts ([`crate::cbmc::calls`], goto objects shared under
+    /// `objects`) on a thread of their own ([`Front::linked`]). `Err` is the
+    /// reason the job is INCONCLUSIVE.
     pub fn prepare(
         unit: &CUnit,
         adapter_c: &Path,

@@ -379,3 +379,28 @@ pub fn check_json(
     );
     portcheck::results::Results::from_json(&std::fs::read_to_string(&json).unwrap()).unwrap()
 }
+
+/// The planned jobs of the crate at `manifest` (its own package), on the
+/// VHCs named in `vhc` (all if empty) and `class` (all if `None`).
+pub fn plan_of(
+    manifest: PathBuf,
+    vhc: &[&str],
+    class: Option<ObjectClass>,
+) -> Vec<portcheck::run::plan::Planned> {
+    use portcheck::controller::metadata::{self, Selection};
+    let controllers = metadata::discover(&Selection {
+        manifest_path: Some(manifest),
+        packages: vec![],
+        workspace: false,
+        target_dir: None,
+    })
+    .unwrap();
+    portcheck::run::plan::plan(
+        &controllers,
+        &portcheck::run::plan::Filter {
+            vhc: vhc.iter().map(|v| v.to_string()).collect(),
+            class,
+        },
+    )
+    .unwrap()
+}
