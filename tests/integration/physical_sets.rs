@@ -164,3 +164,92 @@ fn the_sensor_range_is_a_hazard_where_reacquisition_falls_short() {
         (Boundary::Hazard, None)
     );
 }
+
+/// A supervisor keeps its physical set with the sensor range as an exit,
+/// so its contract proves nothing for a job that sees h_max as a hazard
+/// (its speeds reach above the re-acquisition speed): vhc1's physical set,
+/// its generated supervisor (the contract matches it) and the supervised
+/// ACC at 130 km/h; the job checks the code as it is, and says why.
+#[test]
+fn the_supervisor_contract_is_not_applied_where_the_job_sees_an_exit_as_a_hazard() {
+    use portcheck::config::model::Model;
+    use portcheck::supervisor::{contract_for, Lang, Supervisor, DEFAULT_MARGIN_REL};
+    let dir = tempfile::tempdir().unwrap();
+    let vhc_dir = dir.path().join("vhc");
+    std::fs::create_dir(&vhc_dir).unwrap();
+    physical_copy(&vhc_dir);
+    let v = class(&vhc_dir, "vhc1", ObjectClass::Car);
+    let set = compute::compute(&v, &RcisOptions::default()).unwrap();
+    let set_path = vhc_dir.join(safeset::file_name("vhc1", ObjectClass::Car));
+    set.write(&set_path).unwrap();
+    let Semantics::Physical {
+        sensor_range: Boundary::Exit,
+        reacquisition: Reacquisition::UpTo(v_reacq),
+    } = set.semantics
+    else {
+        panic!(
+            "not a physical set with h_max as an exit: {:?}",
+            set.semantics
+        );
+    };
+    let v_d = 130.0 / 3.6;
+    assert!(
+        v.v_max.max(v_d) > v_reacq,
+        "re-acquisition covers every speed: {v_reacq}"
+    );
+    // The supervised ACC of examples/acc-gap-supervised, with this set's supervisor.
+    let c = dir.path().join("crate/c");
+    std::fs::create_dir_all(&c).unwrap();
+    for f in [
+        "acc-gap-supervised/c/acc_supervised.c",
+        "acc-gap-supervised/c/acc_supervised.h",
+        "acc-gap/c/acc.c",
+        "acc-gap/c/acc.h",
+    ] {
+        let from = root().join("examples").join(f);
+        std::fs::copy(&from, c.join(from.file_name().unwrap())).unwrap();
+    }
+    let model = Model::new(&v);
+    for (name, text) in Supervisor::new(&model, &set, DEFAULT_MARGIN_REL)
+        .unwrap()
+        .render(Lang::C)
+    {
+        std::fs::write(c.join(name), text).unwrap();
+    }
+    // The contract itself matches: only the job's boundaries can turn it away.
+    let sup = c.join("sup_vhc1_car.c");
+    assert!(
+        contract_for(&model, &set, &set_path, std::slice::from_ref(&sup))
+            .unwrap()
+            .is_some()
+    );
+    std::fs::create_dir_all(dir.path().join("crate/src")).unwrap();
+    std::fs::write(dir.path().join("crate/src/lib.rs"), "").unwrap();
+    let manifest = dir.path().join("crate/Cargo.toml");
+    std::fs::write(
+        &manifest,
+        "[package]\nname = \"guarded\"\nversion = \"0.1.0\"\nedition = \"2021\"\n\n\
+         [package.metadata.portcheck]\nentry = \"acc_supervised_step\"\nheader = \"c/acc_supervised.h\"\n\
+         sources = [\"c/acc_supervised.c\", \"c/sup_vhc1_car.c\", \"c/acc.c\"]\ninclude-dirs = [\"c\"]\n\
+         supervisors = [\"c/sup_vhc1_car.c\"]\nvhc = [\"../vhc/vhc1.toml\"]\nclasses = [\"car\"]\n\n\
+         [package.metadata.portcheck.roles]\nv = \"v_ego\"\nv_T = \"v_lead\"\nh = \"gap\"\nv_d = \"v_set\"\n\
+         t_hd = \"t_gap\"\na_1 = \"prev\"\ncommand = \"return\"\n\n\
+         [package.metadata.portcheck.params]\nv_d_kmh = [130.0]\nt_hd_s = [1.8]\n",
+    )
+    .unwrap();
+    let jobs = crate::common::plan_of(manifest, &[], None);
+    assert_eq!(jobs.len(), 1);
+    let job = &jobs[0];
+    assert_eq!(job.model.vhc.sensor_range, Boundary::Hazard);
+    assert!(
+        job.subject.supervisor().is_none(),
+        "the contract was applied to a job that sees h_max as a hazard"
+    );
+    assert!(
+        job.notes
+            .iter()
+            .any(|n| n.contains("the supervisor's contract does not apply")),
+        "{:?}",
+        job.notes
+    );
+}
