@@ -193,10 +193,14 @@ pub(crate) mod tests {
             a_t: -1.0,
             w: 0.05,
             command: 2.0,
-            violated: Violated::Containment {
-                row: 7,
-                excess: 0.25,
-            },
+            violated: Violated::containment(
+                7,
+                0.25,
+                portcheck_results::label::RowMeaning {
+                    label: portcheck_results::label::Label::BrakingDistance,
+                    per_unit: 0.0125,
+                },
+            ),
             replayed: true,
         }
     }

@@ -2,6 +2,7 @@
 //! and the internal-state and run-time-error checks behind it.
 
 use super::*;
+use crate::geometry::label;
 use portcheck_results::render;
 
 impl<'a> CellProof<'a> {
@@ -128,7 +129,8 @@ impl<'a> CellProof<'a> {
                     let next = self.model().step(z, self.model().sat(command), at, ww);
                     let excess = dot(&self.job.set.a[*row], &next) - self.job.set.b[*row];
                     if excess > self.opts.tol {
-                        return cx(at, ww, Violated::Containment { row: *row, excess });
+                        let meaning = label::meaning(self.model(), &self.job.set.a[*row]);
+                        return cx(at, ww, Violated::containment(*row, excess, meaning));
                     }
                 }
             }

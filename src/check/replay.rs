@@ -319,10 +319,7 @@ pub fn judge(model: &Model, adm: &Admissible, z: &[f64], command: f64, tol: f64)
     let u = model.sat(command);
     match adm.violation(model, z, u, tol) {
         Some(v) => Judgement::Violated {
-            violated: Violated::Containment {
-                row: v.row,
-                excess: v.excess,
-            },
+            violated: v.violated(),
             a_t: v.a_t,
             w: v.w,
         },

@@ -29,6 +29,8 @@
 
 use crate::config::model::{Band, Model, RowRole, H, V, VT};
 use crate::config::vhc::Profile;
+use crate::geometry::label;
+use portcheck_results::label::RowMeaning;
 
 /// `z.coef + cmd * a <= rhs`, derived from row `row` of the target set.
 #[derive(Debug, Clone, PartialEq)]
@@ -63,6 +65,15 @@ pub struct Violation {
     /// The worst-case lead acceleration and disturbance for this row.
     pub a_t: f64,
     pub w: f64,
+    /// What the row protects.
+    pub meaning: RowMeaning,
+}
+
+impl Violation {
+    /// The violation as a verdict reports it.
+    pub fn violated(&self) -> portcheck_results::verdict::Violated {
+        portcheck_results::verdict::Violated::containment(self.row, self.excess, self.meaning)
+    }
 }
 
 /// The robust one-step conditions of a target set, per band.
@@ -74,6 +85,8 @@ pub struct Admissible {
     pub bands: Vec<BandRows>,
     /// Worst `(a_T, w)` per (band, row), for counterexamples.
     worst: Vec<Vec<WorstCase>>,
+    /// What each row of the target protects, for counterexamples.
+    meanings: Vec<RowMeaning>,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -108,6 +121,7 @@ impl Admissible {
             a_max: v.a_max,
             bands,
             worst,
+            meanings: label::meanings(model, g),
         }
     }
 
@@ -195,6 +209,7 @@ impl Admissible {
                         excess: ex,
                         a_t,
                         w: wc.w,
+                        meaning: self.meanings[row.row],
                     });
                 }
             }
@@ -207,6 +222,7 @@ impl Admissible {
                 excess: f64::INFINITY,
                 a_t: 0.0,
                 w: 0.0,
+                meaning: RowMeaning::OTHER,
             });
         }
         worst

@@ -1,9 +1,10 @@
 //! Geometry: linear programs ([`lp`]), polytopes ([`polytope`]), the
-//! admissible sets of the model ([`admissible`]), polytope-in-union
-//! ([`union`]) and 2-D slices for plots
-//! ([`slice`]).
+//! admissible sets of the model ([`admissible`]), what a safe-set row
+//! protects ([`label`]), polytope-in-union ([`union`]) and 2-D slices for
+//! plots ([`slice`]).
 
 pub mod admissible;
+pub mod label;
 pub mod lp;
 pub mod polytope;
 pub mod slice;

@@ -134,7 +134,7 @@ mod tests {
         assert_eq!(v["jobs"][0]["reason"], serde_json::Value::Null);
         let h = r.to_human(false);
         assert!(
-            h.contains("row 7 exceeded")
+            h.contains("braking distance to the lead exceeds the gap by 20.000 m after one step (safe-set row 7)")
                 && h.contains("3 jobs: 1 SAFE, 1 UNSAFE, 1 INCONCLUSIVE (exit 10)"),
             "{h}"
         );

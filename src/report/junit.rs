@@ -29,9 +29,10 @@ fn clean(s: &str) -> String {
 /// The violated constraint in one line (the failure message).
 pub fn violated(r: &Record) -> String {
     match r.counterexample.as_ref().map(|c| &c.violated) {
-        Some(Violated::Containment { row, excess }) => format!(
-            "closed-loop step leaves the safe set: row {row} of A z <= b ({}) exceeded by {excess:.3e}",
-            r.safe_set.display()
+        Some(v @ Violated::Containment { .. }) => format!(
+            "closed-loop step leaves the safe set {}: {}",
+            r.safe_set.display(),
+            portcheck_results::render::violated(v)
         ),
         Some(v) => portcheck_results::render::violated(v),
         None => r.reason.clone().unwrap_or_default(),

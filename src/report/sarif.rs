@@ -326,7 +326,7 @@ mod tests {
         assert!(res[0]["message"]["text"]
             .as_str()
             .unwrap()
-            .contains("row 7"));
+            .contains("braking distance to the lead exceeds the gap by 20.000 m after one step (safe-set row 7)"));
         let pl = &res[0]["locations"][0]["physicalLocation"];
         assert_eq!(pl["artifactLocation"]["uri"], "ctrl/c/acc.c");
         assert_eq!(pl["artifactLocation"]["uriBaseId"], "%SRCROOT%");

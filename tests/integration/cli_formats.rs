@@ -147,8 +147,10 @@ fn junit_sarif_and_json_of_a_real_unsafe_job() {
     assert_eq!(f.len(), 1);
     let cex = job.counterexample.as_ref().unwrap();
     let want = match &cex.violated {
-        portcheck_results::verdict::Violated::Containment { row, .. } => {
-            format!("row {row} of A z <= b")
+        v @ portcheck_results::verdict::Violated::Containment { row, .. } => {
+            let text = portcheck_results::render::violated(v);
+            assert!(text.contains(&format!("safe-set row {row}")), "{text}");
+            text
         }
         other => panic!("box-set counterexample should be a containment violation: {other:?}"),
     };

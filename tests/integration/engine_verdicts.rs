@@ -23,6 +23,7 @@ use portcheck::check::{check, CheckOptions, Job, JobResult};
 use portcheck::config::model::Model;
 use portcheck::config::vhc::ObjectClass;
 use portcheck::controller::Params;
+use portcheck_results::label::Label;
 use portcheck_results::verdict::{Verdict, Violated};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -87,12 +88,23 @@ fn always_accelerate_is_unsafe_natively_and_by_cells() {
         };
         assert!(cx.replayed);
         assert_eq!(cx.command, 8.0);
-        let Violated::Containment { row, excess } = cx.violated else {
+        let Violated::Containment {
+            row, excess, label, ..
+        } = cx.violated
+        else {
             panic!("{cx:?}")
         };
         // u = 8 breaks e+ <= 4 (row 0) and g+ >= 20 (row 5); the excess is the
         // row evaluated at z+ from DESIGN's formula with t_s = 1, c1 = 1.
         assert!(row == 0 || row == 5, "{row}");
+        // `v - v_T <= 4` bounds no physical quantity; `g >= 20` is
+        // `0.5 v - 0.5 v_T - h <= -20`, a gap growing with the closing speed.
+        let want = if row == 0 {
+            Label::Other
+        } else {
+            Label::BrakingDistance
+        };
+        assert_eq!(label, want, "{cx:?}");
         let (v, vt, h) = (cx.state[0], cx.state[1], cx.state[2]);
         let next = [v + 8.0, vt, h - v + vt - 4.0];
         let s = set(&vhc());

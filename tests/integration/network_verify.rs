@@ -55,7 +55,7 @@ fn unsafe_affine_law_is_refuted_with_a_replayed_counterexample() {
     assert_eq!(cmd, c.command);
     let m = Model::new(&vhc());
     let next = m.step(&c.state, m.sat(cmd), c.a_t, c.w);
-    let Violated::Containment { row, excess } = c.violated else {
+    let Violated::Containment { row, excess, .. } = c.violated else {
         panic!()
     };
     assert!(excess > 1e-6);
@@ -177,7 +177,7 @@ fn saturation_is_part_of_the_check() {
     let Verdict::Unsafe { counterexample: c } = &r.verdict else {
         panic!("expected UNSAFE, got {r:?}")
     };
-    let Violated::Containment { row, excess } = c.violated else {
+    let Violated::Containment { row, excess, .. } = c.violated else {
         panic!()
     };
     // The law also leaves S through the opposite face (row 5) where its

@@ -228,7 +228,7 @@ fn full_acceleration_is_unsafe_with_a_replayed_counterexample() {
     // Row 0 is e <= 4; e+ = e + 8.
     let e = cx.state[0] - cx.state[1];
     assert!(
-        matches!(cx.violated, Violated::Containment { row: 0, excess } if (excess - (e + 8.0 - 4.0)).abs() < 1e-9),
+        matches!(cx.violated, Violated::Containment { row: 0, excess, .. } if (excess - (e + 8.0 - 4.0)).abs() < 1e-9),
         "{cx:?}"
     );
 }

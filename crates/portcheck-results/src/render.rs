@@ -3,6 +3,7 @@
 //! counterexamples. Every message, report and job label writes these through
 //! here; the JSON keeps the exact values.
 
+use crate::label::Label;
 use crate::verdict::{Counterexample, Violated};
 use std::time::Duration;
 
@@ -135,12 +136,51 @@ pub fn duration(d: Duration) -> String {
     format!("{:.1} s", d.as_secs_f64())
 }
 
-/// What a counterexample violates: `safe-set row 3 exceeded by 1.200e-3 after one step`.
+/// An excess in a physical unit: three decimals, tiny or huge values in
+/// scientific notation so they do not read as zero.
+fn amount(x: f64) -> String {
+    if x == 0.0 || (1e-3..1e6).contains(&x.abs()) {
+        format!("{x:.3}")
+    } else {
+        format!("{x:.3e}")
+    }
+}
+
+/// A violated safe-set row with what it protects: `braking distance to the
+/// lead exceeds the gap by 0.020 m after one step (safe-set row 152)`; a row
+/// without a physical label keeps its own units and says so.
+fn containment(row: usize, excess: f64, label: Label, physical: Option<f64>) -> String {
+    match (label.quantity(), physical) {
+        (Some(q), Some(x)) => {
+            let how = match label {
+                Label::CollisionMargin | Label::Headway => "short by",
+                Label::BrakingDistance => "exceeds the gap by",
+                _ => "exceeded by",
+            };
+            format!(
+                "{} {how} {} {} after one step (safe-set row {row})",
+                label.words(),
+                amount(x),
+                q.unit()
+            )
+        }
+        _ => format!(
+            "safe-set row {row} exceeded by {excess:.3e} after one step (in the row's own units: the row has no \
+             physical label)"
+        ),
+    }
+}
+
+/// What a counterexample violates: `collision margin (h >= h_min) short by
+/// 0.020 m after one step (safe-set row 0)`.
 pub fn violated(v: &Violated) -> String {
     match v {
-        Violated::Containment { row, excess } => {
-            format!("safe-set row {row} exceeded by {excess:.3e} after one step")
-        }
+        Violated::Containment {
+            row,
+            excess,
+            label,
+            physical_excess,
+        } => containment(*row, *excess, *label, *physical_excess),
         Violated::NonFiniteCommand => "the command is NaN or infinite".to_string(),
         Violated::RuntimeError {
             property,
@@ -184,6 +224,39 @@ mod tests {
             "0.5 v - h + 2 a_1 <= 3.2"
         );
         assert_eq!(inequality(&[-1.0, 0.0, 0.0], -5.0), "-v <= -5");
+    }
+
+    #[test]
+    fn a_violated_row_reads_as_what_it_protects() {
+        use crate::label::RowMeaning;
+        let braking = RowMeaning {
+            label: Label::BrakingDistance,
+            per_unit: 0.004,
+        };
+        assert_eq!(
+            violated(&Violated::containment(152, 8e-5, braking)),
+            "braking distance to the lead exceeds the gap by 0.020 m after one step (safe-set row 152)"
+        );
+        let speed = RowMeaning {
+            label: Label::SpeedLimit,
+            per_unit: 0.5,
+        };
+        assert_eq!(
+            violated(&Violated::containment(4, 1.0, speed)),
+            "speed limit (v <= v_max) exceeded by 2.000 m/s after one step (safe-set row 4)"
+        );
+        assert_eq!(
+            violated(&Violated::containment(7, 0.02, RowMeaning::OTHER)),
+            "safe-set row 7 exceeded by 2.000e-2 after one step (in the row's own units: the row has no physical label)"
+        );
+        // A result file written without labels still reads, as `other`.
+        let old: Violated =
+            serde_json::from_str(r#"{"kind":"containment","row":3,"excess":0.5}"#).unwrap();
+        assert!(
+            violated(&old).starts_with("safe-set row 3 exceeded by 5.000e-1"),
+            "{}",
+            violated(&old)
+        );
     }
 
     #[test]

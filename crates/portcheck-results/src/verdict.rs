@@ -1,13 +1,24 @@
 //! Verdicts and exit codes (DESIGN.md section 4).
 
+use crate::label::{Label, RowMeaning};
 use serde::{Deserialize, Serialize};
 
 /// What was violated at a counterexample.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case")]
 pub enum Violated {
-    /// Row `row` of the safe set is exceeded by `excess` after one step.
-    Containment { row: usize, excess: f64 },
+    /// Row `row` of the safe set is exceeded by `excess` (in the row's
+    /// units) after one step. Build it with [`Violated::containment`].
+    Containment {
+        row: usize,
+        excess: f64,
+        /// What the row protects (`other` in files written without labels).
+        #[serde(default)]
+        label: Label,
+        /// `excess` in the label's unit (m, m/s or m/s²); absent for `other`.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        physical_excess: Option<f64>,
+    },
     /// The command is NaN or infinite.
     NonFiniteCommand,
     /// A run-time error of the controller code (CBMC property description).
@@ -15,6 +26,18 @@ pub enum Violated {
         property: String,
         description: String,
     },
+}
+
+impl Violated {
+    /// Row `row`, whose meaning is `meaning`, exceeded by `excess`.
+    pub fn containment(row: usize, excess: f64, meaning: RowMeaning) -> Violated {
+        Violated::Containment {
+            row,
+            excess,
+            label: meaning.label,
+            physical_excess: meaning.physical(excess),
+        }
+    }
 }
 
 /// A concrete counterexample: a person can replay it.

@@ -348,10 +348,7 @@ pub(super) fn confirm(sh: &Shared, band: usize, bpoly: &Poly, x: &[f64], interio
                     a_t: v.a_t,
                     w: v.w,
                     command: cmd,
-                    violated: Violated::Containment {
-                        row: v.row,
-                        excess: v.excess,
-                    },
+                    violated: v.violated(),
                     replayed: sh.opts.replay.is_some(),
                 },
                 band,

@@ -33,7 +33,7 @@ use crate::geometry::lp::{self, Solution};
 use crate::network::{Activation, InputMap, Network};
 use crate::safeset::SafeSet;
 use explore::{confirm, explore};
-use portcheck_results::verdict::{Counterexample, Verdict, Violated};
+use portcheck_results::verdict::{Counterexample, Verdict};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
