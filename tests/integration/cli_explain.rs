@@ -50,7 +50,7 @@ fn explain_prints_and_replays_the_counterexample_of_the_last_run() {
     for needle in [
         id.as_str(),
         "verdict:    UNSAFE",
-        "counterexample: safe-set row",
+        "counterexample: ",
         "replayed again natively: command = 8 (bit-identical to the report)",
         "still a violation",
         // Full throttle on the hand VHC: its consequence first, with its run.
@@ -60,6 +60,14 @@ fn explain_prints_and_replays_the_counterexample_of_the_last_run() {
     ] {
         assert!(t.contains(needle), "missing {needle:?}: {t}");
     }
+    // Full throttle breaks `e+ <= 4` (row 0, no physical quantity: it keeps
+    // the row's units) or `g+ >= 20` (row 5, a gap growing with the closing
+    // speed: in metres).
+    assert!(
+        t.contains("counterexample: safe-set row 0 exceeded by")
+            || t.contains("counterexample: braking distance to the lead exceeds the gap by"),
+        "{t}"
+    );
     // The state components are named after the VHC's state.
     assert!(t.contains("  v    = ") && t.contains("  h    = "), "{t}");
 

@@ -1,7 +1,7 @@
 //! The machine-readable contract of `cargo portcheck`: verdicts and exit
-//! codes ([`verdict`]), the consequence of an UNSAFE ([`consequence`]), what a
-//! safe-set row protects ([`label`]), and
-//! how their values read for a person ([`render`]). Tools that read
+//! codes ([`verdict`]), the consequence of an UNSAFE ([`consequence`]), what
+//! a safe-set row protects ([`label`]), and how their values read for a
+//! person ([`render`]). Tools that read
 //! portcheck's output depend on this crate alone.
 
 pub mod consequence;
