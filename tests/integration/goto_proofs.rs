@@ -127,6 +127,25 @@ fn gain_table_and_branches_are_safe_from_the_goto_program() {
     }
 }
 
+/// `x - x == x - x` decides finiteness only in `f64`: the evaluator reads
+/// one expression minus (or compared with) itself as the one double it is,
+/// and an operation on two constants as the `f64` operation; without that,
+/// every such test enumerates its failing side (full throttle) and the job
+/// goes to the cells.
+#[test]
+fn finiteness_tests_and_constant_rows_are_safe_from_the_goto_program() {
+    let r = run_goto("ctl_finite");
+    assert_eq!(r.verdict, Verdict::Safe, "{:?}", r.notes);
+    assert!(has(&r, ENGINE_GOTO), "{:?}", r.notes);
+}
+
+/// The same test where the value can be infinite (on a sliver of gaps
+/// about 1e-8 m wide): `s - s` is NaN there, so it must not be read as 0.
+#[test]
+fn an_infinite_value_minus_itself_is_never_safe() {
+    not_safe(&run_goto("ctl_inf_sliver"));
+}
+
 #[test]
 fn one_bad_table_entry_is_unsafe() {
     let r = run_goto("ctl_table_bad");

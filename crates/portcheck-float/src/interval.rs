@@ -363,6 +363,11 @@ impl Mul for Interval {
         if zero_inf(self, o) || zero_inf(o, self) {
             return Interval::anything();
         }
+        // Zero times a finite value is exactly zero (in f64 and in the reals).
+        let zero = |x: Interval, y: Interval| x.is_point() && x.lo == 0.0 && !y.may_be_nan();
+        if zero(self, o) || zero(o, self) {
+            return Interval::point(0.0);
+        }
         Interval::hull([
             self.lo * o.lo,
             self.lo * o.hi,
