@@ -80,36 +80,19 @@ pub struct Help {
 }
 
 /// Where a person learns about the tool: the package's `repository` (else
-/// `homepage`) of Cargo.toml when it has one; otherwise the page on the
-/// report formats in the package's own sources (`docs/ci.md`, where
-/// `cargo install --path` built it), as a `file:` URI while that file is
-/// there. `None` (the field left out: SARIF makes it optional) when neither
-/// is known: never a page that does not exist.
+/// `homepage`) of Cargo.toml. `None` (the field left out: SARIF makes it
+/// optional) when the package declares neither: an installed binary has no
+/// page of its own to point at (its documentation is `cargo portcheck docs`),
+/// and a made-up address would be a page that does not exist.
 pub fn information_uri() -> Option<String> {
-    let declared = [
+    [
         option_env!("CARGO_PKG_REPOSITORY"),
         option_env!("CARGO_PKG_HOMEPAGE"),
-    ];
-    if let Some(url) = declared.into_iter().flatten().find(|u| !u.is_empty()) {
-        return Some(url.to_string());
-    }
-    let docs = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/ci.md");
-    docs.is_file().then(|| file_uri(&docs))
-}
-
-/// The `file:` URI of an absolute path, its bytes outside RFC 3986's
-/// unreserved set and `/` percent-encoded.
-fn file_uri(path: &Path) -> String {
-    let mut uri = String::from("file://");
-    for &b in path.as_os_str().as_encoded_bytes() {
-        match b {
-            b'A'..=b'Z' | b'a'..=b'z' | b'0'..=b'9' | b'-' | b'.' | b'_' | b'~' | b'/' => {
-                uri.push(b as char)
-            }
-            _ => uri.push_str(&format!("%{b:02X}")),
-        }
-    }
-    uri
+    ]
+    .into_iter()
+    .flatten()
+    .find(|u| !u.is_empty())
+    .map(str::to_string)
 }
 
 /// The help of every rule: how to see the counterexample and what to change.
@@ -323,14 +306,6 @@ mod tests {
     use portcheck_results::verdict::Verdict;
 
     #[test]
-    fn file_uris_encode_what_is_not_a_path_character() {
-        assert_eq!(
-            file_uri(Path::new("/a b/c%d/é.md")),
-            "file:///a%20b/c%25d/%C3%A9.md"
-        );
-    }
-
-    #[test]
     fn one_result_per_non_safe_job_with_rule_and_location() {
         let mut u = record(&Verdict::Unsafe {
             counterexample: Box::new(cex()),
@@ -372,23 +347,15 @@ mod tests {
             let i = r["ruleIndex"].as_u64().unwrap() as usize;
             assert_eq!(rules[i]["id"], r["ruleId"]);
         }
-        // GitHub code scanning: the tool's page and a help per rule.
-        let uri = v["runs"][0]["tool"]["driver"]["informationUri"]
-            .as_str()
-            .unwrap();
-        assert_eq!(Some(uri.to_string()), information_uri());
-        match option_env!("CARGO_PKG_REPOSITORY").filter(|r| !r.is_empty()) {
-            Some(repository) => assert_eq!(uri, repository),
-            // No repository in Cargo.toml: the shipped page on the formats.
-            None => {
-                let page = uri
-                    .strip_prefix("file://")
-                    .unwrap_or_else(|| panic!("{uri}"));
-                assert!(Path::new(page).is_file(), "{uri} does not exist");
-                assert!(std::fs::read_to_string(page)
-                    .unwrap()
-                    .contains("SARIF 2.1.0"));
-            }
+        // GitHub code scanning: the tool's page (when the package declares
+        // one) and a help per rule.
+        let driver = &v["runs"][0]["tool"]["driver"];
+        assert_eq!(
+            driver["informationUri"].as_str().map(str::to_string),
+            information_uri()
+        );
+        if information_uri().is_none() {
+            assert!(driver.get("informationUri").is_none(), "{driver}");
         }
         for r in rules {
             for k in ["text", "markdown"] {
