@@ -221,7 +221,10 @@ mod tests {
         let rhs = vec![1.0, 0.0];
         let u = parallel_bound(&[2.0, 2.0 + 1e-15], &rows, &rhs, &lo, &hi);
         assert!((2.0..2.0 + 1e-12).contains(&u), "{u}");
-        assert_eq!(parallel_bound(&[1.0, -1.0], &rows, &rhs, &lo, &hi), f64::INFINITY);
+        assert_eq!(
+            parallel_bound(&[1.0, -1.0], &rows, &rhs, &lo, &hi),
+            f64::INFINITY
+        );
     }
 
     #[test]

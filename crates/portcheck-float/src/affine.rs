@@ -491,7 +491,9 @@ impl Mul for Affine {
         // Zero times a finite value is a zero in f64 (its sign only matters
         // to a division, which a range holding 0 makes anything).
         let finite = |x: &Affine| x.range().0.is_finite() && x.range().1.is_finite();
-        if (o.is_point() && o.c == 0.0 && finite(&self)) || (self.is_point() && self.c == 0.0 && finite(&o)) {
+        if (o.is_point() && o.c == 0.0 && finite(&self))
+            || (self.is_point() && self.c == 0.0 && finite(&o))
+        {
             return Affine::zero();
         }
         // By a point: no remainder.
