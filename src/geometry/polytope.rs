@@ -20,6 +20,19 @@ pub struct Polytope {
     pub rhs: Vec<f64>,
 }
 
+/// The row of `rows z <= rhs` that `z` violates most and by how much
+/// (`<= 0` inside); a row whose value is NaN counts as the worst.
+pub fn worst_row(rows: &[Vec<f64>], rhs: &[f64], z: &[f64]) -> (usize, f64) {
+    let mut worst = (0, f64::NEG_INFINITY);
+    for (i, (row, r)) in rows.iter().zip(rhs).enumerate() {
+        let s = dot(row, z) - r;
+        if s > worst.1 || s.is_nan() {
+            worst = (i, s);
+        }
+    }
+    worst
+}
+
 /// Result of normalising one inequality.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Row {

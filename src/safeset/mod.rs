@@ -17,6 +17,7 @@ pub mod reacquisition;
 pub mod union;
 
 use crate::config::vhc::{Boundary, LeadModel, ObjectClass, Profile, Vhc};
+use crate::geometry::polytope;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -182,20 +183,18 @@ pub struct Piece {
 }
 
 impl Piece {
-    /// Largest violation `max_i (A_i z - b_i)` (<= 0 inside).
+    /// Largest violation `max_i (A_i z - b_i)` (<= 0 inside; NaN counts as outside).
     pub fn excess(&self, z: &[f64]) -> f64 {
-        self.a
-            .iter()
-            .zip(&self.b)
-            .map(|(row, r)| row.iter().zip(z).map(|(x, y)| x * y).sum::<f64>() - r)
-            .fold(f64::NEG_INFINITY, |m, s| {
-                if s.is_nan() {
-                    f64::INFINITY
-                } else {
-                    m.max(s)
-                }
-            })
+        polytope::worst_row(&self.a, &self.b, z).1
     }
+}
+
+/// The text of a set file.
+pub(crate) fn read(path: &Path) -> Result<String, SafeSetError> {
+    std::fs::read_to_string(path).map_err(|source| SafeSetError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 /// The certified hash of the pieces: [`set_hash`] of the one piece, or of
@@ -237,14 +236,7 @@ impl SafeSet {
 
     /// Largest violation `max_i (A_i z - b_i)` (<= 0 inside).
     pub fn violation(&self, z: &[f64]) -> (usize, f64) {
-        let mut worst = (0, f64::NEG_INFINITY);
-        for (i, (row, r)) in self.a.iter().zip(&self.b).enumerate() {
-            let s: f64 = row.iter().zip(z).map(|(x, y)| x * y).sum::<f64>() - r;
-            if s > worst.1 || s.is_nan() {
-                worst = (i, s);
-            }
-        }
-        worst
+        polytope::worst_row(&self.a, &self.b, z)
     }
 
     pub fn contains(&self, z: &[f64], tol: f64) -> bool {
@@ -543,11 +535,7 @@ impl SafeSet {
     }
 
     pub fn load(path: &Path) -> Result<SafeSet, SafeSetError> {
-        let text = std::fs::read_to_string(path).map_err(|source| SafeSetError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        SafeSet::from_json(path, &text)
+        SafeSet::from_json(path, &read(path)?)
     }
 
     /// Load and check that the file belongs to this VHC as it is now.

@@ -30,11 +30,7 @@ impl SafeUnion {
     }
 
     pub fn load(path: &Path) -> Result<SafeUnion, SafeSetError> {
-        let text = std::fs::read_to_string(path).map_err(|source| SafeSetError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        SafeUnion::from_json(path, &text)
+        SafeUnion::from_json(path, &super::read(path)?)
     }
 
     /// Whether `z` lies in some piece, up to `tol`.
