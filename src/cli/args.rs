@@ -141,6 +141,8 @@ pub enum Topic {
     Supervisor,
     /// Network controllers: weight files and deployment code.
     NetworkFormat,
+    /// The case study: verdicts per controller and VHC beside the paper's Table II.
+    CaseStudy,
 }
 
 #[derive(Args, Debug, Clone)]

@@ -16,5 +16,6 @@ pub fn page(topic: Topic) -> &'static str {
         Topic::Report => include_str!("../../../docs/report.md"),
         Topic::Supervisor => include_str!("../../../docs/supervisor.md"),
         Topic::NetworkFormat => include_str!("../../../docs/network-format.md"),
+        Topic::CaseStudy => include_str!("../../../docs/case-study.md"),
     }
 }
