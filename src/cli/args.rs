@@ -235,6 +235,10 @@ pub struct RcisArgs {
     /// Give up (no file written) after this many iterations.
     #[arg(long, value_name = "N")]
     pub max_iterations: Option<usize>,
+    /// Write each set as a union of N overlapping lead-speed slabs, one polytope each (physical profile only;
+    /// docs/profiles.md).
+    #[arg(long, value_name = "N")]
+    pub slabs: Option<usize>,
 }
 
 #[derive(Args, Debug, Clone)]

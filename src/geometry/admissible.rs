@@ -23,11 +23,16 @@
 //! For `g > 0` that is exactly the pair `r . z_lin <= b` and
 //! `(r - g e_v) . z_lin <= b`, both linear, lifted as above; for `g <= 0` the
 //! first alone is sufficient. On the band where the speed-limited lead can
-//! stop (`lo` affine in `v_T`), the model credits it `t_s v_T / 2` of travel;
-//! a lead braking at `a_Tmin` stops earlier, at most `|a_Tmin| t_s^2 / 8`
-//! shorter, so rows with `r_h < 0` are tightened by `-r_h` times that.
+//! stop (`lo` affine in `v_T`), the model credits a lead that slows to
+//! `v_Tmin` within the cycle `t_s (v_T + v_Tmin) / 2` of travel; one braking
+//! at `a_Tmin` gets there earlier and travels `u^2 / (2 |a_Tmin|)` less,
+//! with `u = v_T - v_Tmin`, but never less than `t_s v_Tmin`. So rows with
+//! `r_h < 0` are tightened by `-r_h t_s u / 2`, which credits the lead only
+//! its floor speed on that band. The bound is affine in `v_T` and exact at
+//! `v_T = v_Tmin`: a stopped lead costs nothing, so a set holding a stopped
+//! ego behind it is not shrunk cycle after cycle.
 
-use crate::config::model::{Band, Model, RowRole, H, V, VT};
+use crate::config::model::{Affine, Band, Model, RowRole, H, V, VT};
 use crate::config::vhc::Profile;
 use crate::geometry::label;
 use portcheck_results::label::RowMeaning;
@@ -105,9 +110,11 @@ impl Admissible {
             let mut rows = Vec::with_capacity(g.len());
             let mut wc = Vec::with_capacity(g.len());
             for (i, (gi, ri)) in g.iter().zip(rhs).enumerate() {
-                let ri = *ri - lead_stop(model, &band, gi);
-                for target in successor_rows(model, gi, ri) {
-                    let (row, w) = Self::lift(model, &band, i, &target, ri);
+                let stop = lead_stop(model, &band, gi);
+                for target in successor_rows(model, gi, *ri) {
+                    let (mut row, w) = Self::lift(model, &band, i, &target, *ri);
+                    row.z[VT] += stop.c1;
+                    row.rhs -= stop.c0;
                     rows.push(row);
                     wc.push(w);
                 }
@@ -252,14 +259,18 @@ pub fn successor_rows(model: &Model, row: &[f64], rhs: f64) -> Vec<Vec<f64>> {
 }
 
 /// How much row `row` is tightened on `band` for a stopping lead (module
-/// docs): `-r_h |a_Tmin| t_s^2 / 8` on the band where the lead can stop in
-/// the physical profile, 0 elsewhere.
-pub fn lead_stop(model: &Model, band: &Band, row: &[f64]) -> f64 {
+/// docs), affine in the lead's speed: `-r_h t_s (v_T - v_Tmin) / 2` on the
+/// band where the lead can stop in the physical profile, 0 elsewhere.
+pub fn lead_stop(model: &Model, band: &Band, row: &[f64]) -> Affine {
     let v = &model.vhc;
     if v.profile == Profile::Physical && band.lo.c1 != 0.0 && row[H] < 0.0 {
-        -row[H] * v.a_t_min.abs() * v.t_s * v.t_s / 8.0
+        let slope = -row[H] * v.t_s / 2.0;
+        Affine {
+            c0: -slope * v.v_t_min,
+            c1: slope,
+        }
     } else {
-        0.0
+        Affine::constant(0.0)
     }
 }
 
@@ -418,27 +429,40 @@ mod tests {
         assert!(Admissible::new(&hazard, &g, &r).interval(&z).is_none());
     }
 
-    /// The lead-stop tightening is the largest gap between the model's
-    /// credit `t_s v_T / 2` and a real lead braking at `a_Tmin`, reached at
-    /// `v_T = |a_Tmin| t_s / 2`: 5 mm for `t_s = 0.2 s`, `a_Tmin = -1`.
+    /// The lead-stop tightening bounds the gap between the model's credit
+    /// `t_s (v_T + v_Tmin) / 2` and a real lead braking at `a_Tmin` to
+    /// `v_Tmin`, `t_s u / 2 - u^2 / (2 |a_Tmin|)` with `u = v_T - v_Tmin`,
+    /// over the whole band, and is 0 at `v_T = v_Tmin`.
     #[test]
-    fn lead_stop_bound_is_the_worst_shortfall() {
-        let m = Model::new(&physical(1));
-        let bands = m.bands();
-        let low = &bands[0];
-        assert!(low.lo.c1 != 0.0 && low.v_t_lo == 0.0);
-        let (ts, a) = (m.vhc.t_s, m.vhc.a_t_min.abs());
-        let bound = lead_stop(&m, low, &[0.0, 0.0, -1.0, 0.0]);
-        assert!((bound - 0.005).abs() < 1e-15, "{bound}");
-        let shortfall = |vt: f64| ts * vt / 2.0 - vt * vt / (2.0 * a);
-        let worst = (0..=1000)
-            .map(|i| shortfall(low.v_t_hi * i as f64 / 1000.0))
-            .fold(f64::NEG_INFINITY, f64::max);
-        assert!((worst - bound).abs() < 1e-12, "{worst} vs {bound}");
-        assert!((shortfall(a * ts / 2.0) - bound).abs() < 1e-15);
-        // Only on the band where the lead can stop, only for rows with r_h < 0.
-        assert_eq!(lead_stop(&m, &bands[1], &[0.0, 0.0, -1.0, 0.0]), 0.0);
-        assert_eq!(lead_stop(&m, low, &[0.0, 0.0, 1.0, 0.0]), 0.0);
+    fn lead_stop_bound_covers_the_shortfall() {
+        for v_t_min in [0.0, 1.0 / 3.6] {
+            let m = Model::new(&Vhc {
+                v_t_min,
+                ..physical(1)
+            });
+            let bands = m.bands();
+            let low = &bands[0];
+            assert!(low.lo.c1 != 0.0 && low.v_t_lo == v_t_min);
+            let (ts, a) = (m.vhc.t_s, m.vhc.a_t_min.abs());
+            let bound = lead_stop(&m, low, &[0.0, 0.0, -1.0, 0.0]);
+            assert!(bound.at(v_t_min).abs() < 1e-15, "{bound:?}");
+            let shortfall = |u: f64| ts * u / 2.0 - u * u / (2.0 * a);
+            for i in 0..=1000 {
+                let vt = low.v_t_lo + (low.v_t_hi - low.v_t_lo) * i as f64 / 1000.0;
+                assert!(bound.at(vt) >= shortfall(vt - v_t_min) - 1e-15, "{vt}");
+            }
+            // The lead's floor speed: 2 cm short at the band's top (t_s = 0.2 s, a_Tmin = -1).
+            assert!((bound.at(low.v_t_hi) - 0.02).abs() < 1e-12, "{bound:?}");
+            // Only on the band where the lead can stop, only for rows with r_h < 0.
+            assert_eq!(
+                lead_stop(&m, &bands[1], &[0.0, 0.0, -1.0, 0.0]),
+                Affine::constant(0.0)
+            );
+            assert_eq!(
+                lead_stop(&m, low, &[0.0, 0.0, 1.0, 0.0]),
+                Affine::constant(0.0)
+            );
+        }
     }
 
     /// `g = r_v + max(0, -r_h) t_s / 2`: a companion row for `g > 0` only.

@@ -54,7 +54,7 @@ pub use crate::safeset::certificate::{verify, verify_cached, CERT_MARGIN};
 /// tolerance ([`CUT_TOL`]) and the rounding of the stored rows leave the
 /// certificate about `CERT_MARGIN` of slack (Rungger and Tabuada: iterate on
 /// a shrunk target).
-const ITER_MARGIN: f64 = 2.0 * CERT_MARGIN;
+pub(crate) const ITER_MARGIN: f64 = 2.0 * CERT_MARGIN;
 
 #[derive(Debug, Clone)]
 pub struct RcisOptions {
@@ -104,27 +104,27 @@ pub fn ratchet(added: &[usize]) -> Option<usize> {
     (grew >= RATCHET_GROWS).then_some(grew)
 }
 
-fn trace() -> bool {
+pub(crate) fn trace() -> bool {
     std::env::var_os("PORTCHECK_RCIS_TRACE").is_some()
 }
 
 /// The working set in scaled coordinates, each row tagged with the iteration
 /// that introduced it.
-struct Working {
-    poly: Polytope,
-    born: Vec<usize>,
+pub(crate) struct Working {
+    pub poly: Polytope,
+    pub born: Vec<usize>,
 }
 
-struct Scaling {
-    s: Vec<f64>,
-    s_a: f64,
+pub(crate) struct Scaling {
+    pub s: Vec<f64>,
+    pub s_a: f64,
 }
 
 impl Scaling {
-    fn to_scaled(&self, row_z: &[f64]) -> Vec<f64> {
+    pub fn to_scaled(&self, row_z: &[f64]) -> Vec<f64> {
         row_z.iter().zip(&self.s).map(|(r, s)| r * s).collect()
     }
-    fn to_state(&self, row_y: &[f64]) -> Vec<f64> {
+    pub fn to_state(&self, row_y: &[f64]) -> Vec<f64> {
         row_y.iter().zip(&self.s).map(|(r, s)| r / s).collect()
     }
 }
@@ -154,23 +154,7 @@ pub fn compute_observed(
     };
 
     let (odd_rows, odd_rhs) = model.odd();
-    let mut work = Working {
-        poly: Polytope::empty_rep(),
-        born: Vec::new(),
-    };
-    for (r, b) in odd_rows.iter().zip(&odd_rhs) {
-        work.poly.push(&sc.to_scaled(r), *b, 0.0);
-        work.born.push(0);
-    }
-    if let Some(t) = vhc.t_rel {
-        // Shape row h - h_min >= t_rel (v - v_T): see the module docs.
-        let mut row = vec![0.0; n];
-        row[crate::config::model::V] = t;
-        row[VT] = -t;
-        row[crate::config::model::H] = -1.0;
-        work.poly.push(&sc.to_scaled(&row), -vhc.h_min, 0.0);
-        work.born.push(0);
-    }
+    let mut work = initial(vhc, &sc, &odd_rows, &odd_rhs);
     if work.poly.chebyshev().is_none() {
         return Err(empty("the ODD itself is empty".into()));
     }
@@ -197,16 +181,7 @@ pub fn compute_observed(
                 rows: work.poly.len(),
             });
         }
-        // The physical profile tells its exits and standstill rows by exact
-        // comparison with the ODD's (`Model::role`), so those get their exact
-        // form; the paper profile's rows stay as scaled.
-        let (rows_z, rhs_z) = match vhc.profile {
-            Profile::Paper => (
-                work.poly.rows.iter().map(|r| sc.to_state(r)).collect(),
-                work.poly.rhs.clone(),
-            ),
-            Profile::Physical => exact_odd_rows(&work.poly, &sc, &odd_rows, &odd_rhs),
-        };
+        let (rows_z, rhs_z) = state_rows(&work.poly, &sc, vhc, &odd_rows, &odd_rhs);
         let target = model.shrunk_rhs(&rows_z, &rhs_z, ITER_MARGIN);
         let adm = Admissible::new(&model, &rows_z, &target);
         let fresh = |row: usize| work.born[row] + 1 == iterations;
@@ -218,43 +193,16 @@ pub fn compute_observed(
         let (mut n_cands, mut n_lps) = (0usize, 0usize);
         for &b in &order {
             let band = &adm.bands[b];
-            let mut band_poly = Polytope::empty_rep();
-            let mut e = vec![0.0; n];
-            e[VT] = 1.0;
-            band_poly.push(&e, band.band.v_t_hi / sc.s[VT], 0.0);
-            e[VT] = -1.0;
-            band_poly.push(&e, -band.band.v_t_lo / sc.s[VT], 0.0);
-            let cands = candidates(&band.rows, &fresh, &sc, vhc, &r.poly.intersect(&band_poly))
-                .map_err(|_| {
+            let band_poly = lead_slab(n, &sc, band.band.v_t_lo, band.band.v_t_hi);
+            let cut = impose(&mut r, &band.rows, &fresh, &sc, vhc, &band_poly, iterations)?
+                .ok_or_else(|| {
                     empty(format!(
-                    "no command works anywhere on lead-speed band {b} at iteration {iterations}"
-                ))
+                        "no command works anywhere on lead-speed band {b} at iteration {iterations}"
+                    ))
                 })?;
-            n_cands += cands.len();
-            for (row, rhs) in cands {
-                if implied_by_parallel(&r.poly, &row, rhs) {
-                    continue;
-                }
-                n_lps += 1;
-                let region = r.poly.intersect(&band_poly);
-                let cut = match region.maximize(&row) {
-                    Solution::Optimal { value, .. } => value > rhs + CUT_TOL,
-                    Solution::Infeasible => false,
-                    Solution::Unbounded => true,
-                    Solution::Failed(detail) => {
-                        return Err(RcisError::Lp {
-                            stage: format!("iteration {iterations}"),
-                            detail,
-                        })
-                    }
-                };
-                if cut {
-                    r.poly.rows.push(row);
-                    r.poly.rhs.push(rhs);
-                    r.born.push(iterations);
-                    added += 1;
-                }
-            }
+            added += cut.added;
+            n_cands += cut.candidates;
+            n_lps += cut.lps;
         }
         if trace() {
             eprintln!(
@@ -309,14 +257,30 @@ pub fn compute_observed(
     }
 
     let (rows_z, rhs) = exact_odd_rows(&work.poly, &sc, &odd_rows, &odd_rhs);
-    let mut set = SafeSet {
+    let mut set = unchecked(vhc, rows_z, rhs, iterations, work.poly.len());
+    set.semantics = reacquisition::semantics(&set.a, &set.b, vhc);
+    set.schema = SafeSet::schema_of(&set.semantics).to_string();
+    set.certificate = verify(&set, vhc)?;
+    set.stats.seconds = (start.elapsed().as_secs_f64() * 1000.0).round() / 1000.0;
+    Ok(set)
+}
+
+/// The file's fields for rows `a z <= b`, not yet certified.
+pub(crate) fn unchecked(
+    vhc: &Vhc,
+    a: Vec<Vec<f64>>,
+    b: Vec<f64>,
+    iterations: usize,
+    inequalities: usize,
+) -> SafeSet {
+    SafeSet {
         schema: safeset::SCHEMA.to_string(),
         vhc: vhc.name.clone(),
         class: vhc.class,
         lead_model: vhc.lead_model,
         state: vhc.state_names(),
-        a: rows_z,
-        b: rhs,
+        a,
+        b,
         params: vhc
             .params()
             .into_iter()
@@ -333,15 +297,118 @@ pub fn compute_observed(
         stats: Stats {
             iterations,
             seconds: 0.0,
-            inequalities: work.poly.len(),
+            inequalities,
         },
         semantics: Semantics::Paper,
+    }
+}
+
+/// `S_0`: the ODD and, when the ODD asks for it, the shape row.
+pub(crate) fn initial(vhc: &Vhc, sc: &Scaling, odd_rows: &[Vec<f64>], odd_rhs: &[f64]) -> Working {
+    let mut work = Working {
+        poly: Polytope::empty_rep(),
+        born: Vec::new(),
     };
-    set.semantics = reacquisition::semantics(&set.a, &set.b, vhc);
-    set.schema = SafeSet::schema_of(&set.semantics).to_string();
-    set.certificate = verify(&set, vhc)?;
-    set.stats.seconds = (start.elapsed().as_secs_f64() * 1000.0).round() / 1000.0;
-    Ok(set)
+    for (r, b) in odd_rows.iter().zip(odd_rhs) {
+        work.poly.push(&sc.to_scaled(r), *b, 0.0);
+        work.born.push(0);
+    }
+    if let Some(t) = vhc.t_rel {
+        // Shape row h - h_min >= t_rel (v - v_T): see the module docs.
+        let mut row = vec![0.0; sc.s.len()];
+        row[crate::config::model::V] = t;
+        row[VT] = -t;
+        row[crate::config::model::H] = -1.0;
+        work.poly.push(&sc.to_scaled(&row), -vhc.h_min, 0.0);
+        work.born.push(0);
+    }
+    work
+}
+
+/// The working set's rows in state coordinates, as a target of `z+`. The
+/// physical profile tells its exits and standstill rows by exact comparison
+/// with the ODD's (`Model::role`), so the rows of `exact` get their exact
+/// form; the paper profile's rows stay as scaled.
+pub(crate) fn state_rows(
+    poly: &Polytope,
+    sc: &Scaling,
+    vhc: &Vhc,
+    exact: &[Vec<f64>],
+    exact_rhs: &[f64],
+) -> (Vec<Vec<f64>>, Vec<f64>) {
+    match vhc.profile {
+        Profile::Paper => (
+            poly.rows.iter().map(|r| sc.to_state(r)).collect(),
+            poly.rhs.clone(),
+        ),
+        Profile::Physical => exact_odd_rows(poly, sc, exact, exact_rhs),
+    }
+}
+
+/// `lo <= v_T <= hi` in scaled coordinates.
+pub(crate) fn lead_slab(n: usize, sc: &Scaling, lo: f64, hi: f64) -> Polytope {
+    let mut p = Polytope::empty_rep();
+    let mut e = vec![0.0; n];
+    e[VT] = 1.0;
+    p.push(&e, hi / sc.s[VT], 0.0);
+    e[VT] = -1.0;
+    p.push(&e, -lo / sc.s[VT], 0.0);
+    p
+}
+
+/// What one [`impose`] did.
+pub(crate) struct Cut {
+    pub added: usize,
+    pub candidates: usize,
+    pub lps: usize,
+}
+
+/// Add to `r` every Fourier-Motzkin row of `lifted` (the lifted rows of a
+/// target on one band) that `r ∩ slab` violates, so that afterwards
+/// `r ∩ slab` lies in the target's predecessor on that band. `None` when a
+/// combination holds nowhere (no command works on the band).
+pub(crate) fn impose(
+    r: &mut Working,
+    lifted: &[LiftedRow],
+    fresh: &dyn Fn(usize) -> bool,
+    sc: &Scaling,
+    vhc: &Vhc,
+    slab: &Polytope,
+    iteration: usize,
+) -> Result<Option<Cut>, RcisError> {
+    let Ok(cands) = candidates(lifted, fresh, sc, vhc, &r.poly.intersect(slab)) else {
+        return Ok(None);
+    };
+    let mut cut = Cut {
+        added: 0,
+        candidates: cands.len(),
+        lps: 0,
+    };
+    for (row, rhs) in cands {
+        if implied_by_parallel(&r.poly, &row, rhs) {
+            continue;
+        }
+        cut.lps += 1;
+        let region = r.poly.intersect(slab);
+        let violated = match region.maximize(&row) {
+            Solution::Optimal { value, .. } => value > rhs + CUT_TOL,
+            Solution::Infeasible => false,
+            Solution::Unbounded => true,
+            Solution::Failed(detail) => {
+                return Err(RcisError::Lp {
+                    stage: format!("iteration {iteration}"),
+                    detail,
+                })
+            }
+        };
+        if violated {
+            r.poly.rows.push(row);
+            r.poly.rhs.push(rhs);
+            r.born.push(iteration);
+            cut.added += 1;
+        }
+    }
+    Ok(Some(cut))
 }
 
 /// The rows of `S` in state coordinates, with every row that is an ODD row
@@ -349,7 +416,7 @@ pub fn compute_observed(
 /// exactly, so that the certificate sees `S ⊆ ODD` for it without an LP
 /// ([`verify`]: an identical row needs no tolerance; an LP bound on a row that
 /// `S` touches cannot show a slack of exactly zero).
-fn exact_odd_rows(
+pub(crate) fn exact_odd_rows(
     poly: &Polytope,
     sc: &Scaling,
     odd_rows: &[Vec<f64>],
@@ -486,7 +553,7 @@ fn implied_by_parallel(p: &Polytope, row: &[f64], rhs: f64) -> bool {
 }
 
 /// Redundancy removal that keeps the birth tags aligned with the rows.
-fn remove_redundant(w: &mut Working) {
+pub(crate) fn remove_redundant(w: &mut Working) {
     let keep = w.poly.irredundant(CUT_TOL);
     w.poly.retain(&keep);
     let mut it = keep.iter();

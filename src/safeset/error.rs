@@ -39,6 +39,15 @@ pub enum RcisError {
         grew: usize,
         window: usize,
     },
+    #[error(
+        "cannot cut the lead speeds of ({vhc}, {class}) into {count} slabs: {reason} (`--slabs` of `cargo portcheck rcis`)"
+    )]
+    Slabs {
+        vhc: String,
+        class: String,
+        count: usize,
+        reason: String,
+    },
     #[error("certificate failed for ({vhc}, {class}): {reason}")]
     Certificate {
         vhc: String,

@@ -14,6 +14,7 @@ pub mod certificate;
 pub mod compute;
 pub mod error;
 pub mod reacquisition;
+pub mod slabs;
 pub mod union;
 
 use crate::config::vhc::{Boundary, LeadModel, ObjectClass, Profile, Vhc};

@@ -81,6 +81,7 @@ pub fn run(g: &Global, a: RcisArgs) -> Result<i32> {
         a.out.as_deref(),
         a.verify.as_deref(),
         a.max_iterations,
+        a.slabs,
         Shown::of(g),
     )
 }
@@ -92,6 +93,7 @@ fn compute_or_verify(
     out: Option<&std::path::Path>,
     verify: Option<&std::path::Path>,
     max_iterations: Option<usize>,
+    slabs: Option<usize>,
     shown: Shown,
 ) -> Result<i32> {
     use crate::config::vhc;
@@ -162,26 +164,36 @@ fn compute_or_verify(
     for f in files {
         let file = vhc::load(f)?;
         for v in file.classes.values() {
-            let set = compute::compute_observed(v, &opts, &mut |it| shown.iteration(v, it));
+            let mut observe = |it: &Iteration| shown.iteration(v, it);
+            let union = match slabs {
+                None => compute::compute_observed(v, &opts, &mut observe).map(|set| {
+                    SafeUnion::new(set.clone(), vec![safeset::Piece { a: set.a, b: set.b }])
+                }),
+                Some(n) => safeset::slabs::compute(v, n, &opts, &mut observe),
+            };
             shown.done();
-            let set = set?;
+            let union = union?;
             let dir = out.map(|d| d.to_path_buf()).unwrap_or_else(|| {
                 f.parent()
                     .unwrap_or(std::path::Path::new("."))
                     .to_path_buf()
             });
             let p = dir.join(safeset::file_name(&v.name, v.class));
-            set.write(&p)?;
+            union.write(&p)?;
             if shown != Shown::Nothing {
+                let pieces = match union.pieces.len() {
+                    1 => String::new(),
+                    n => format!(" in {n} pieces"),
+                };
                 eprintln!(
-                    "{}: ({}, {}) {} inequalities after {} iterations, {:.1} s; {}",
+                    "{}: ({}, {}) {} inequalities{pieces} after {} iterations, {:.1} s; {}",
                     p.display(),
                     v.name,
                     v.class,
-                    set.a.len(),
-                    set.stats.iterations,
-                    set.stats.seconds,
-                    set.boundaries_in_words()
+                    union.pieces.iter().map(|p| p.a.len()).sum::<usize>(),
+                    union.set.stats.iterations,
+                    union.set.stats.seconds,
+                    union.set.boundaries_in_words()
                 );
             }
         }
