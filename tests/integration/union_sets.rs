@@ -8,6 +8,7 @@ use portcheck::config::vhc::{ObjectClass, Vhc};
 use portcheck::safeset::certificate::verify_pieces;
 use portcheck::safeset::compute::{self, RcisOptions};
 use portcheck::safeset::reacquisition::semantics_of_union;
+use portcheck::safeset::slabs;
 use portcheck::safeset::union::SafeUnion;
 use portcheck::safeset::{Piece, SafeSet};
 
@@ -52,8 +53,8 @@ fn split(v: &Vhc, set: &SafeSet) -> (Piece, Piece) {
 }
 
 /// The file's fields for these pieces: the union's semantics (a lead
-/// appearing at the sensor's edge is credited only where one piece holds
-/// every lead speed, so neither half credits it).
+/// appearing at the sensor's edge is credited up to the speed at which the
+/// two halves together hold every lead speed).
 fn meta(v: &Vhc, set: &SafeSet, pieces: &[Piece]) -> SafeSet {
     let mut m = set.clone();
     m.semantics = semantics_of_union(pieces, v);
@@ -148,4 +149,85 @@ fn a_union_with_an_enlarged_piece_is_not_certified() {
         .unwrap_err()
         .to_string();
     assert!(err.contains("not invariant"), "{err}");
+}
+
+/// The lead's lowest speed of the slab tests, km/h: a lead that nearly stops.
+const CRAWL_KMH: f64 = 0.1;
+
+/// [`physical_copy`] with the lead's floor lowered to [`CRAWL_KMH`] and no
+/// shape row (slabs need none).
+fn crawl_copy(dir: &std::path::Path) {
+    physical_copy(dir);
+    let path = dir.join("odd.toml");
+    let odd = std::fs::read_to_string(&path).unwrap();
+    assert!(odd.contains("v_T_min_kmh = 1.0\n") && odd.contains("safe_set_t_rel_s = 1.0\n"));
+    let odd = odd
+        .replace(
+            "v_T_min_kmh = 1.0\n",
+            &format!("v_T_min_kmh = {CRAWL_KMH}\n"),
+        )
+        .replace("safe_set_t_rel_s = 1.0\n", "");
+    std::fs::write(path, odd).unwrap();
+}
+
+/// `z` with `k` buffered commands 0.
+fn at(x: [f64; 3], k: usize) -> Vec<f64> {
+    let mut z = x.to_vec();
+    z.extend(std::iter::repeat_n(0.0, k));
+    z
+}
+
+/// Known answers, vhc1 pedestrian (lead speeds 0.03-2.78 m/s, h_max 80 m),
+/// three slabs. The iteration converges and its union is certified through
+/// the cover of neighbouring pieces (each slab alone is left by the lead at
+/// its edges), round-trips through schema 2 and certifies again from the
+/// file. A stopped ego 6 m behind a walking pedestrian (0.5 m/s) is safe:
+/// braking keeps it stopped while the gap grows. An ego at 30 m/s 40 m
+/// behind a pedestrian that stops is not: it needs more than 110 m to stop
+/// at `c1 a_min = -3.8 m/s^2`.
+#[test]
+fn slabs_of_a_crawling_pedestrian_converge_and_certify() {
+    let dir = tempfile::tempdir().unwrap();
+    crawl_copy(dir.path());
+    let v = class(dir.path(), "vhc1", ObjectClass::Pedestrian);
+    assert!((v.v_t_min - CRAWL_KMH / 3.6).abs() < 1e-12 && v.t_rel.is_none());
+    let union = slabs::compute(&v, 3, &RcisOptions::default(), &mut |_| {}).unwrap();
+    assert_eq!(union.pieces.len(), 3);
+    let cert = &union.set.certificate;
+    assert!(cert.checked && cert.worst_slack >= 0.0, "{cert:?}");
+    assert!(cert.method.contains("polytope-in-union"), "{}", cert.method);
+    let path = dir.path().join("vhc1.pedestrian.safeset.json");
+    union.write(&path).unwrap();
+    let back = SafeUnion::load(&path).unwrap();
+    assert!(
+        back == union,
+        "the union read back differs from the one written"
+    );
+    verify_pieces(&back.pieces, &back.set, &v).unwrap();
+    assert!(union.contains(&at([0.0, 0.5, 6.0], v.k), 0.0));
+    assert!(!union.contains(&at([30.0, 0.1, 40.0], v.k), 0.0));
+}
+
+/// Known answers, vhc1..vhc3 car (lead speeds 0.03-36.1 m/s), eight slabs:
+/// each union converges and certifies, and holds the probes of the
+/// physical sets ([`super::physical_sets`]): a stopped ego behind a lead
+/// driving off at 20 m/s at 6 m and 50 m, and v = 10, v_T = 30 at 100 m
+/// (vhc1, vhc2) or 40 m (vhc3). An ego at 30 m/s 100 m behind a lead that
+/// stops is in none: its braking distance at `c1 a_min` (at most
+/// 0.95 * 4 m/s^2) is more than 118 m, beyond the 95 m to `h_min`
+/// plus the crawling lead's few centimetres.
+#[test]
+fn slabs_of_a_stopping_car_hold_the_probes() {
+    let dir = tempfile::tempdir().unwrap();
+    crawl_copy(dir.path());
+    for (name, h_fast) in [("vhc1", 100.0), ("vhc2", 100.0), ("vhc3", 40.0)] {
+        let v = class(dir.path(), name, ObjectClass::Car);
+        let union = slabs::compute(&v, 8, &RcisOptions::default(), &mut |_| {}).unwrap();
+        assert!(union.set.certificate.checked, "{name}");
+        assert_eq!(union.pieces.len(), 8, "{name}");
+        for x in [[0.0, 20.0, 6.0], [0.0, 20.0, 50.0], [10.0, 30.0, h_fast]] {
+            assert!(union.contains(&at(x, v.k), 0.0), "{name} {x:?}");
+        }
+        assert!(!union.contains(&at([30.0, 0.1, 100.0], v.k), 0.0), "{name}");
+    }
 }
