@@ -227,6 +227,21 @@ impl<'a> Geometry<'a> {
         (rows, rhs)
     }
 
+    /// [`Self::cell_rows`] and each `a.z <= e` of `extra`.
+    pub fn cell_rows_with(
+        &self,
+        lo: &[f64],
+        hi: &[f64],
+        extra: &[(Vec<f64>, f64)],
+    ) -> (Vec<Vec<f64>>, Vec<f64>) {
+        let (mut rows, mut rhs) = self.cell_rows(lo, hi);
+        for (a, e) in extra {
+            rows.push(a.clone());
+            rhs.push(*e);
+        }
+        (rows, rhs)
+    }
+
     /// `[lo_req, hi_req]` for the cell (module docs), or `None` when no
     /// point of `S` is in the cell (rigorous).
     pub fn requirement(&self, band: usize, lo: &[f64], hi: &[f64]) -> Option<Requirement> {
@@ -295,11 +310,28 @@ impl<'a> Geometry<'a> {
 
     /// Rigorous upper bound on `c.z` over the box ∩ `S` (the box bound if the LP fails).
     pub fn max_over_cell(&self, c: &[f64], lo: &[f64], hi: &[f64]) -> f64 {
-        let (rows, rhs) = self.cell_rows(lo, hi);
+        self.max_over_cell_with(c, lo, hi, &[])
+    }
+
+    /// [`Self::max_over_cell`] on the states that also satisfy each
+    /// `a.z <= e` of `extra`; `-inf` when that set is proved empty
+    /// ([`lp::certify_empty`]: the box holds every point of it).
+    pub fn max_over_cell_with(
+        &self,
+        c: &[f64],
+        lo: &[f64],
+        hi: &[f64],
+        extra: &[(Vec<f64>, f64)],
+    ) -> f64 {
+        let (rows, rhs) = self.cell_rows_with(lo, hi, extra);
         let mut u = box_max(c, lo, hi).min(lp::parallel_bound(c, &rows, &rhs, lo, hi));
         self.lps.fetch_add(1, Ordering::Relaxed);
-        if let lp::Solution::Optimal { dual, .. } = lp::maximize(c, &rows, &rhs) {
-            u = u.min(lp::upper_bound(c, &rows, &rhs, &dual, lo, hi));
+        match lp::maximize(c, &rows, &rhs) {
+            lp::Solution::Optimal { dual, .. } => {
+                u = u.min(lp::upper_bound(c, &rows, &rhs, &dual, lo, hi))
+            }
+            _ if lp::certify_empty(&rows, &rhs, lo, hi) => return f64::NEG_INFINITY,
+            _ => {}
         }
         u
     }
@@ -316,6 +348,20 @@ impl<'a> Geometry<'a> {
         l: &[f64],
         binding: &[usize],
     ) -> (f64, f64) {
+        self.affine_range_with(band, lo, hi, l, binding, &[])
+    }
+
+    /// [`Self::affine_range`] on the states of the cell that also satisfy
+    /// each `a.z <= e` of `extra` (bounds over fewer states: as wide or wider).
+    pub fn affine_range_with(
+        &self,
+        band: usize,
+        lo: &[f64],
+        hi: &[f64],
+        l: &[f64],
+        binding: &[usize],
+        extra: &[(Vec<f64>, f64)],
+    ) -> (f64, f64) {
         let zmax: Vec<f64> = lo
             .iter()
             .zip(hi)
@@ -325,7 +371,7 @@ impl<'a> Geometry<'a> {
         let umax = self.adm.a_min.abs().max(self.adm.a_max.abs());
         // Any d of a saturated command lies within these: bounds that never bind.
         let (mut lo_d, mut hi_d) = (-(umax + lz) * 2.0 - 1.0, (umax + lz) * 2.0 + 1.0);
-        let (rows, rhs) = self.cell_rows(lo, hi);
+        let (rows, rhs) = self.cell_rows_with(lo, hi, extra);
         for &k in binding {
             let row = &self.adm.bands[band].rows[k];
             // row: coef.z + cmd*u <= rhs with u = d + l.z: (coef + cmd l).z + cmd d <= rhs

@@ -71,12 +71,27 @@ impl Domain for Affine {
 }
 
 /// Rigorous bounds of `l.z + [d_lo, d_hi]` over the states a run stands
-/// for (the box of the branch and bound intersected with `S`): `None`, not
-/// known. A comparison of doubles that the box leaves open is decided by
-/// it when the difference of its sides has one sign on the region: the
-/// sign of `x - y` in `f64` is that of the real difference (zero only when
-/// `x == y`), and the states outside the region are not asked about.
-pub type Region<'r> = &'r (dyn Fn(&[f64], f64, f64) -> Option<(f64, f64)> + Sync);
+/// for (the box of the branch and bound intersected with `S` and with the
+/// path's constraints, each `c.z <= e`): `None`, not known. A comparison of
+/// doubles that the box leaves open is decided by it when the difference
+/// of its sides has one sign on the region: the sign of `x - y` in `f64` is
+/// that of the real difference (zero only when `x == y`), and the states
+/// outside the region are not asked about. Bounds with `lo > hi` prove the
+/// region empty.
+pub type Region<'r> =
+    &'r (dyn Fn(&[f64], f64, f64, &[Constraint]) -> Option<(f64, f64)> + Sync);
+
+/// `c.z <= e`: what the states on a path satisfy.
+pub type Constraint = (Vec<f64>, f64);
+
+/// One decision path of a run on a region: its command, and what every
+/// state of the region that follows it satisfies besides the region (one
+/// constraint per comparison the region left open). The command encloses
+/// the `f64` command at those states; elsewhere it says nothing.
+pub struct Path<T> {
+    pub command: T,
+    pub constraints: Vec<Constraint>,
+}
 
 /// Every value `x` stands for is a finite double.
 fn finite<T: Domain>(x: &T) -> bool {
@@ -137,10 +152,16 @@ struct Run<'a, T> {
     /// Constant objects evaluated once per run.
     constants: RefCell<HashMap<&'a str, Val<'a, T>>>,
     region: Option<Region<'a>>,
+    /// What every state on this path satisfies: one constraint per
+    /// comparison the region left open, from the outcome taken ([`Run::taken`]).
+    path: RefCell<Vec<Constraint>>,
+    /// The region with the path's constraints is empty: no state follows
+    /// this path, and its value is not part of the enclosure.
+    vacuous: std::cell::Cell<bool>,
     loc: Loc,
 }
 
-type R<X> = Result<X, NotModelled>;
+pub type R<X> = Result<X, NotModelled>;
 
 fn undef_of<'a, T>(t: &Ty) -> Val<'a, T> {
     match t {
@@ -160,15 +181,19 @@ fn int_range(signed: bool, width: u32) -> (i128, i128) {
 
 /// The `f64` command of [`ENTRY`] at `z` (in `T`).
 pub fn command<T: Domain>(prog: &Program, z: &[T]) -> R<T> {
-    command_on(prog, z, None)
+    Ok(command_on(prog, z, None)?
+        .expect("without a region every path holds its states")
+        .command)
 }
 
-/// [`command`] for the states of `region` only (comparisons it decides).
+/// [`command`] for the states of `region` only (comparisons it decides);
+/// `None` when no state of the region follows the path the decision
+/// script took.
 pub fn command_on<'a, T: Domain>(
     prog: &'a Program,
     z: &'a [T],
     region: Option<Region<'a>>,
-) -> R<T> {
+) -> R<Option<Path<T>>> {
     let mut run = Run {
         prog,
         z,
@@ -178,14 +203,33 @@ pub fn command_on<'a, T: Domain>(
         decls: 0,
         constants: RefCell::new(HashMap::new()),
         region,
+        path: RefCell::new(vec![]),
+        vacuous: std::cell::Cell::new(false),
         loc: Loc::default(),
     };
     let state = Place {
         obj: Obj::State,
         path: vec![Step::Index(0)],
     };
-    match run.call(ENTRY, vec![Val::Ptr(state)])? {
-        Val::F(x) => Ok(x),
+    let ret = run.call(ENTRY, vec![Val::Ptr(state)])?;
+    // The last open comparisons are not followed by a region query that
+    // would see their constraints: ask whether any state follows the path.
+    if !run.vacuous.get() && !run.path.borrow().is_empty() {
+        if let Some(region) = run.region {
+            let zero = vec![0.0; z.len()];
+            if let Some((lo, hi)) = region(&zero, 0.0, 0.0, &run.path.borrow()) {
+                if lo > hi {
+                    run.vacuous.set(true);
+                }
+            }
+        }
+    }
+    match ret {
+        _ if run.vacuous.get() => Ok(None),
+        Val::F(command) => Ok(Some(Path {
+            command,
+            constraints: run.path.take(),
+        })),
         _ => run.no("an entry point that does not return a double"),
     }
 }
@@ -255,7 +299,7 @@ impl<'a, T: Domain> Run<'a, T> {
                     ret = match e {
                         Some(e) => self.eval(e)?,
                         None => Val::Undef,
-                    }
+                    };
                 }
                 Instr::End => break,
                 Instr::Call { lhs, callee, args } => {
@@ -473,14 +517,23 @@ impl<'a, T: Domain> Run<'a, T> {
                     }
                 }
                 Val::B(match (x, y) {
-                    (Val::F(x), Val::F(y)) => match c {
-                        Cmp::Lt => x < y,
-                        Cmp::Le => x <= y,
-                        Cmp::Gt => x > y,
-                        Cmp::Ge => x >= y,
-                        Cmp::Eq => x == y,
-                        Cmp::Ne => x != y,
-                    },
+                    (Val::F(x), Val::F(y)) => {
+                        let before = portcheck_float::interval::decisions();
+                        let r = match c {
+                            Cmp::Lt => x < y,
+                            Cmp::Le => x <= y,
+                            Cmp::Gt => x > y,
+                            Cmp::Ge => x >= y,
+                            Cmp::Eq => x == y,
+                            Cmp::Ne => x != y,
+                        };
+                        // Only a decision of the script says something the
+                        // box does not: the path's states satisfy its outcome.
+                        if portcheck_float::interval::decisions() > before {
+                            self.taken(*c, r, x, y);
+                        }
+                        r
+                    }
                     (Val::I(x), Val::I(y)) => match c {
                         Cmp::Lt => x < y,
                         Cmp::Le => x <= y,
@@ -536,7 +589,13 @@ impl<'a, T: Domain> Run<'a, T> {
             return None;
         }
         let (l, d_lo, d_hi) = diff.form()?;
-        let (lo, hi) = region(&l, d_lo, d_hi)?;
+        let (lo, hi) = region(&l, d_lo, d_hi, &self.path.borrow())?;
+        if lo > hi {
+            // No state follows this path: whatever it computes from here
+            // on is not asked about.
+            self.vacuous.set(true);
+            return Some(true);
+        }
         let (neg, pos, nonpos, nonneg) = (hi < 0.0, lo > 0.0, hi <= 0.0, lo >= 0.0);
         let decided = |yes: bool, no: bool| {
             if yes {
@@ -554,6 +613,31 @@ impl<'a, T: Domain> Run<'a, T> {
             Cmp::Ge => decided(nonneg, neg),
             Cmp::Eq => decided(false, neg || pos),
             Cmp::Ne => decided(neg || pos, false),
+        }
+    }
+
+    /// The states that take outcome `r` of an open comparison `x c y`
+    /// satisfy it in `f64`, so their real difference `x - y`, which lies in
+    /// `l.z + [d_lo, d_hi]`, has its sign: `x < y` gives `l.z <= -d_lo`,
+    /// `x >= y` gives `-l.z <= d_hi`, `x == y` both. A form exists only for
+    /// finite values (no NaN, for which every ordered comparison is false);
+    /// `x != y` and a false `x == y` constrain nothing convex.
+    fn taken(&self, c: Cmp, r: bool, x: T, y: T) {
+        if self.region.is_none() {
+            return;
+        }
+        let Some((l, d_lo, d_hi)) = (x - y).form() else {
+            return;
+        };
+        let neg: Vec<f64> = l.iter().map(|a| -a).collect();
+        let below = (l.clone(), -d_lo);
+        let above = (neg, d_hi);
+        let mut path = self.path.borrow_mut();
+        match (c, r) {
+            (Cmp::Lt | Cmp::Le, true) | (Cmp::Gt | Cmp::Ge, false) => path.push(below),
+            (Cmp::Gt | Cmp::Ge, true) | (Cmp::Lt | Cmp::Le, false) => path.push(above),
+            (Cmp::Eq, true) | (Cmp::Ne, false) => path.extend([below, above]),
+            (Cmp::Eq, false) | (Cmp::Ne, true) => {}
         }
     }
 

@@ -4,16 +4,16 @@
 //! the shipped sources for replays (a violation is reported only when the
 //! code that ships computes it).
 
-use super::eval::{self, Domain};
+use super::eval;
 use super::program::Program;
 use crate::check::cells::Geometry;
 use crate::check::harness;
 use crate::check::replay::{Replay, Stop};
-use crate::rust::driver::{Enclosure, Point};
+use crate::rust::driver::{Enclosure, Piece, Point};
 use crate::rust::evaluator::{Evaluator, Provable};
-use portcheck_float::driver::{enclose, Enclosing, Eval};
+use portcheck_float::driver::{enclose_feasible, Enclosing, Eval};
 use portcheck_float::interval::Mode;
-use portcheck_float::{affine, Interval};
+use portcheck_float::{affine, Affine, Interval};
 use std::time::Duration;
 
 pub struct GotoEvaluator<'g> {
@@ -36,23 +36,41 @@ fn mode(enumerate: bool) -> Mode {
     }
 }
 
+/// The decision paths of an affine run, each kept apart (joined, their
+/// forms would lose what each path's constraints say).
+struct Paths(Vec<eval::Path<Affine>>);
+impl Enclosing for Paths {
+    fn join(mut self, mut o: Paths) -> Paths {
+        self.0.append(&mut o.0);
+        self
+    }
+}
+
+/// A value of every path, joined (interval runs keep no constraints).
+struct Joined<T>(T);
+impl<T: Enclosing> Enclosing for Joined<T> {
+    fn join(self, o: Joined<T>) -> Joined<T> {
+        Joined(self.0.join(o.0))
+    }
+}
+
 impl GotoEvaluator<'_> {
-    fn boxed<T: Domain + Enclosing>(
+    fn boxed<E: Enclosing>(
         &self,
-        z: &[T],
-        region: Option<eval::Region>,
+        run: impl Fn() -> eval::R<Option<E>>,
         enumerate: bool,
-        done: impl FnOnce(T, usize) -> Enclosure,
+        done: impl FnOnce(E, usize) -> Enclosure,
     ) -> Result<Enclosure, String> {
-        Ok(
-            match enclose(|| eval::command_on(&self.prog, z, region), mode(enumerate)) {
-                Eval::Enclosure(t, paths) => done(t, paths),
-                Eval::Ambiguous(k) => Enclosure::Ambiguous(k),
-                Eval::Unsupported(op) => Enclosure::Unsupported(op.into()),
-                Eval::Panic(m) => Enclosure::Panic(m),
-                Eval::Failed(e) => return Err(e.to_string()),
-            },
-        )
+        Ok(match enclose_feasible(run, mode(enumerate)) {
+            Eval::Enclosure(t, paths) => done(t, paths),
+            Eval::Ambiguous(k) => Enclosure::Ambiguous(k),
+            // Box ∩ S is empty (every path contradicts itself on it):
+            // the branch and bound's own emptiness test decides.
+            Eval::Empty => Enclosure::Ambiguous(0),
+            Eval::Unsupported(op) => Enclosure::Unsupported(op.into()),
+            Eval::Panic(m) => Enclosure::Panic(m),
+            Eval::Failed(e) => return Err(e.to_string()),
+        })
     }
 }
 
@@ -92,7 +110,8 @@ impl Evaluator for GotoEvaluator<'_> {
             .zip(hi)
             .map(|(l, h)| Interval::new(*l, *h))
             .collect();
-        self.boxed(&z, None, enumerate, |t, paths| Enclosure::Within {
+        let run = || Ok(eval::command_on(&self.prog, &z, None)?.map(|p| Joined(p.command)));
+        self.boxed(run, enumerate, |Joined(t), paths| Enclosure::Within {
             lo: t.lo(),
             hi: t.hi(),
             paths,
@@ -107,29 +126,43 @@ impl Evaluator for GotoEvaluator<'_> {
         }
         let z = affine::inputs(lo, hi);
         let n = lo.len();
-        // l.z + d over box ∩ S by the rigorous LP bounds (full states only).
-        let region = |l: &[f64], d_lo: f64, d_hi: f64| {
+        // l.z + d over box ∩ S ∩ path by the rigorous LP bounds (full states only).
+        let region = |l: &[f64], d_lo: f64, d_hi: f64, path: &[eval::Constraint]| {
             if l.len() != self.geo.model.n || n != l.len() {
                 return None;
             }
             let neg: Vec<f64> = l.iter().map(|x| -x).collect();
-            let hi_r = harness::next_up(d_hi + self.geo.max_over_cell(l, lo, hi));
-            let lo_r = harness::next_down(d_lo - self.geo.max_over_cell(&neg, lo, hi));
+            let (up, down) = (
+                self.geo.max_over_cell_with(l, lo, hi, path),
+                self.geo.max_over_cell_with(&neg, lo, hi, path),
+            );
+            if up == f64::NEG_INFINITY || down == f64::NEG_INFINITY {
+                return Some((f64::INFINITY, f64::NEG_INFINITY)); // proved empty
+            }
+            let hi_r = harness::next_up(d_hi + up);
+            let lo_r = harness::next_down(d_lo - down);
             (lo_r.is_finite() && hi_r.is_finite()).then_some((lo_r, hi_r))
         };
-        self.boxed(&z, Some(&region), enumerate, |t, paths| match t.linear() {
-            Some((l, d_lo, d_hi)) => Enclosure::Linear {
-                l,
-                d_lo,
-                d_hi,
-                paths,
-            },
-            None => Enclosure::Linear {
-                l: vec![0.0; n],
-                d_lo: f64::NAN,
-                d_hi: f64::NAN,
-                paths,
-            },
+        let run = || Ok(eval::command_on(&self.prog, &z, Some(&region))?.map(|p| Paths(vec![p])));
+        self.boxed(run, enumerate, |Paths(paths), _| {
+            let mut pieces = Vec::with_capacity(paths.len());
+            for p in paths {
+                let Some((l, d_lo, d_hi)) = p.command.linear() else {
+                    return Enclosure::Linear {
+                        l: vec![0.0; n],
+                        d_lo: f64::NAN,
+                        d_hi: f64::NAN,
+                        paths: pieces.len() + 1,
+                    };
+                };
+                pieces.push(Piece {
+                    l,
+                    d_lo,
+                    d_hi,
+                    constraints: p.constraints,
+                });
+            }
+            Enclosure::Pieces(pieces)
         })
     }
 }

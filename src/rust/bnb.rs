@@ -57,7 +57,7 @@ use crate::check::replay::{judge, Judgement};
 use crate::check::JobResult;
 use crate::config::model::Model;
 use crate::controller::Params;
-use crate::rust::driver::{Driver, Enclosure, Point};
+use crate::rust::driver::{Driver, Enclosure, Piece, Point};
 use crate::rust::evaluator::{DriverEvaluator, Evaluator, Provable};
 use crate::safeset::SafeSet;
 use portcheck_float::Interval;
@@ -338,12 +338,29 @@ impl BranchAndBound<'_> {
             };
             let band = match e {
                 Ok(Enclosure::Within { lo, hi, .. }) if lo <= hi => Interval::new(lo, hi),
-                Ok(Enclosure::Linear { l, d_lo, d_hi, .. }) if d_lo <= d_hi => {
-                    let mut s = Interval::new(d_lo, d_hi);
-                    for (a, x) in l.iter().zip(z) {
-                        s = s + Interval::point(*a) * Interval::point(*x);
+                Ok(Enclosure::Linear { l, d_lo, d_hi, .. }) if d_lo <= d_hi => at(&l, d_lo, d_hi, z),
+                // At a state, the paths whose constraints hold there.
+                Ok(Enclosure::Pieces(p)) => {
+                    let holds = |c: &[(Vec<f64>, f64)]| {
+                        c.iter().all(|(a, e)| {
+                            let s = a.iter().zip(z).fold(Interval::point(0.0), |s, (a, x)| {
+                                s + Interval::point(*a) * Interval::point(*x)
+                            });
+                            s.lo() <= *e
+                        })
+                    };
+                    let mut band: Option<Interval> = None;
+                    for q in p.iter().filter(|q| q.d_lo <= q.d_hi && holds(&q.constraints)) {
+                        let b = at(&q.l, q.d_lo, q.d_hi, z);
+                        band = Some(match band {
+                            None => b,
+                            Some(x) => Interval::new(x.lo().min(b.lo()), x.hi().max(b.hi())),
+                        });
                     }
-                    s
+                    match band {
+                        Some(b) => b,
+                        None => continue,
+                    }
                 }
                 // No enclosure at this state (anything, ambiguous, unsupported, ...):
                 // nothing to compare; the proof meets it on its boxes.
@@ -521,7 +538,7 @@ impl BranchAndBound<'_> {
             Enclosure::NotGeneric => {
                 return CellVerdict::Undecided(NO_PROOF_BACKEND.into());
             }
-            Enclosure::Linear { .. } => {
+            Enclosure::Linear { .. } | Enclosure::Pieces(_) => {
                 return CellVerdict::Undecided(
                     "tool defect: the driver answered an interval request with an affine form".into(),
                 )
@@ -578,7 +595,8 @@ impl BranchAndBound<'_> {
         x.join(y)
     }
 
-    /// Affine mode (module docs): `Ok` when the box is proved.
+    /// Affine mode (module docs): `Ok` when the box is proved; a run with
+    /// several decision paths is proved path by path.
     fn affine(
         &self,
         band: usize,
@@ -592,8 +610,14 @@ impl BranchAndBound<'_> {
             .eval
             .affine(lo, hi, enumerate)
             .map_err(|e| format!("evaluation failed: {e}"))?;
-        let (l_read, d_lo, d_hi) = match e {
-            Enclosure::Linear { l, d_lo, d_hi, .. } => (l, d_lo, d_hi),
+        let pieces = match e {
+            Enclosure::Linear { l, d_lo, d_hi, .. } => vec![Piece {
+                l,
+                d_lo,
+                d_hi,
+                constraints: vec![],
+            }],
+            Enclosure::Pieces(p) => p,
             Enclosure::Ambiguous(_) => return Err("a comparison is ambiguous".into()),
             Enclosure::Unsupported(op) => return Err(format!("{op} has no sound affine version")),
             Enclosure::Panic(m) => return Err(format!("the affine evaluation panicked: {m}")),
@@ -604,24 +628,49 @@ impl BranchAndBound<'_> {
                 )
             }
         };
-        if !(d_lo.is_finite() && d_hi.is_finite()) || l_read.iter().any(|x| !x.is_finite()) {
+        for p in &pieces {
+            self.affine_piece(band, lo, hi, binding, p)?;
+        }
+        Ok(())
+    }
+
+    /// One affine form on the states of box ∩ S that satisfy its
+    /// constraints (all of them for [`Enclosure::Linear`]): `Ok` when every
+    /// command it stands for is admissible there.
+    fn affine_piece(
+        &self,
+        band: usize,
+        lo: &[f64],
+        hi: &[f64],
+        binding: &[usize],
+        p: &Piece,
+    ) -> Result<(), String> {
+        let (d_lo, d_hi, extra) = (p.d_lo, p.d_hi, &p.constraints);
+        if !(d_lo.is_finite() && d_hi.is_finite()) || p.l.iter().any(|x| !x.is_finite()) {
             return Err("no finite affine enclosure".into());
         }
         let n = self.model.n;
         let mut l = vec![0.0; n];
-        l[..l_read.len()].copy_from_slice(&l_read);
+        l[..p.l.len()].copy_from_slice(&p.l);
         // Saturation is the identity only if the band is in the actuator range
         // at every state of box ∩ S (rigorous LP bounds on l.z there).
         let neg: Vec<f64> = l.iter().map(|x| -x).collect();
-        let c_hi = harness::next_up(d_hi + self.geo.max_over_cell(&l, lo, hi));
-        let c_lo = harness::next_down(d_lo - self.geo.max_over_cell(&neg, lo, hi));
+        let (up, down) = (
+            self.geo.max_over_cell_with(&l, lo, hi, extra),
+            self.geo.max_over_cell_with(&neg, lo, hi, extra),
+        );
+        if up == f64::NEG_INFINITY || down == f64::NEG_INFINITY {
+            return Ok(()); // no state follows this path (proved empty)
+        }
+        let c_hi = harness::next_up(d_hi + up);
+        let c_lo = harness::next_down(d_lo - down);
         let (a_min, a_max) = (self.geo.adm.a_min, self.geo.adm.a_max);
         if !(c_lo >= a_min && c_hi <= a_max) {
             return Err(format!(
                 "the band [{c_lo:e}, {c_hi:e}] is not inside the actuator range [{a_min:e}, {a_max:e}]"
             ));
         }
-        let (lo_d, hi_d) = self.geo.affine_range(band, lo, hi, &l, binding);
+        let (lo_d, hi_d) = self.geo.affine_range_with(band, lo, hi, &l, binding, extra);
         if d_lo >= lo_d && d_hi <= hi_d {
             Ok(())
         } else {
@@ -672,4 +721,13 @@ impl BranchAndBound<'_> {
         }
         points
     }
+}
+
+/// `l.z + [d_lo, d_hi]` at the state `z`, outward rounded.
+fn at(l: &[f64], d_lo: f64, d_hi: f64, z: &[f64]) -> Interval {
+    let mut s = Interval::new(d_lo, d_hi);
+    for (a, x) in l.iter().zip(z) {
+        s = s + Interval::point(*a) * Interval::point(*x);
+    }
+    s
 }

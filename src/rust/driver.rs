@@ -286,6 +286,10 @@ pub enum Enclosure {
         d_hi: f64,
         paths: usize,
     },
+    /// Affine, one form per decision path: every `f64` command at a state
+    /// of the box that follows a path's decisions lies in its form. Each
+    /// piece is judged on the states its constraints allow.
+    Pieces(Vec<Piece>),
     /// A comparison was ambiguous on the box (`count` of them seen).
     Ambiguous(usize),
     /// An operation without a sound interval version.
@@ -294,6 +298,17 @@ pub enum Enclosure {
     Panic(String),
     /// The entry point is not generic.
     NotGeneric,
+}
+
+/// One decision path of an affine run: the command lies in
+/// `l.z + [d_lo, d_hi]` at every state of the box that satisfies each
+/// `c.z <= e` of `constraints` and follows the path.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Piece {
+    pub l: Vec<f64>,
+    pub d_lo: f64,
+    pub d_hi: f64,
+    pub constraints: Vec<(Vec<f64>, f64)>,
 }
 
 /// A running driver process.

@@ -58,11 +58,20 @@ struct Symbols {
     n: usize,
     mid: [f64; MAX_SYMBOLS],
     rad: [f64; MAX_SYMBOLS],
+    /// The box itself: an input stands for exactly `[lo_i, hi_i]`.
+    lo: [f64; MAX_SYMBOLS],
+    hi: [f64; MAX_SYMBOLS],
 }
 
 thread_local! {
     static SYM: RefCell<Symbols> = const {
-        RefCell::new(Symbols { n: 0, mid: [0.0; MAX_SYMBOLS], rad: [0.0; MAX_SYMBOLS] })
+        RefCell::new(Symbols {
+            n: 0,
+            mid: [0.0; MAX_SYMBOLS],
+            rad: [0.0; MAX_SYMBOLS],
+            lo: [0.0; MAX_SYMBOLS],
+            hi: [0.0; MAX_SYMBOLS],
+        })
     };
 }
 
@@ -92,6 +101,8 @@ pub fn inputs(lo: &[f64], hi: &[f64]) -> Vec<Affine> {
             let m = (lo[i] + (hi[i] - lo[i]) / 2.0).clamp(lo[i], hi[i]);
             s.mid[i] = m;
             s.rad[i] = next_up((hi[i] - m).max(m - lo[i]));
+            s.lo[i] = lo[i];
+            s.hi[i] = hi[i];
         }
         (0..lo.len())
             .map(|i| {
@@ -133,6 +144,25 @@ impl Affine {
     fn is_point(&self) -> bool {
         !self.may_be_nan() && self.r == 0.0 && self.a.iter().all(|x| *x == 0.0)
     }
+    /// The exact values of a double or of an input coordinate unchanged:
+    /// its end points, which the centre-radius form only encloses after
+    /// rounding (`z_i >= lo_i` is decided on the box, not left open).
+    fn exact_hull(&self) -> Option<(f64, f64)> {
+        if self.is_point() {
+            return Some((self.c, self.c));
+        }
+        if self.r != 0.0 || self.may_be_nan() {
+            return None;
+        }
+        let mut ones = self.a.iter().enumerate().filter(|(_, x)| **x != 0.0);
+        match (ones.next(), ones.next()) {
+            (Some((i, 1.0)), None) => SYM.with(|s| {
+                let s = s.borrow();
+                (i < s.n && self.c == s.mid[i]).then(|| (s.lo[i], s.hi[i]))
+            }),
+            _ => None,
+        }
+    }
     fn is_finite_form(&self) -> bool {
         self.c.is_finite() && self.r.is_finite() && self.a.iter().all(|x| x.is_finite())
     }
@@ -140,7 +170,8 @@ impl Affine {
     fn spread(&self) -> f64 {
         let rad = rad();
         let mut p = self.r;
-        for (a, r) in self.a.iter().zip(&rad) {
+        // A symbol the form does not use adds nothing, even of infinite radius.
+        for (a, r) in self.a.iter().zip(&rad).filter(|(a, _)| **a != 0.0) {
             p = up_add(p, up_mul(a.abs(), *r));
         }
         p
@@ -150,8 +181,8 @@ impl Affine {
         if self.may_be_nan() {
             return (f64::NAN, f64::NAN);
         }
-        if self.is_point() {
-            return (self.c, self.c);
+        if let Some(h) = self.exact_hull() {
+            return h;
         }
         let s = self.spread();
         (next_down(self.c - s), next_up(self.c + s))
@@ -338,6 +369,19 @@ impl Affine {
     }
 
     fn lt2(&self, o: &Affine) -> bool {
+        // Two doubles: the f64 comparison itself (their difference, outward
+        // rounded, would leave `0 < 0` open).
+        if self.is_point() && o.is_point() {
+            return self.c < o.c;
+        }
+        if let (Some(x), Some(y)) = (self.exact_hull(), o.exact_hull()) {
+            if x.1 < y.0 {
+                return true;
+            }
+            if x.0 >= y.1 {
+                return false;
+            }
+        }
         let (l, u) = self.diff_range(o);
         if l.is_nan() {
             interval::decide()
@@ -350,6 +394,17 @@ impl Affine {
         }
     }
     fn le2(&self, o: &Affine) -> bool {
+        if self.is_point() && o.is_point() {
+            return self.c <= o.c;
+        }
+        if let (Some(x), Some(y)) = (self.exact_hull(), o.exact_hull()) {
+            if x.1 <= y.0 {
+                return true;
+            }
+            if x.0 > y.1 {
+                return false;
+            }
+        }
         let (l, u) = self.diff_range(o);
         if l.is_nan() {
             interval::decide()

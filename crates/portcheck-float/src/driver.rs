@@ -31,7 +31,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 pub type Entry<T> = fn(&[T], &Params<T>) -> T;
 
 /// An enclosure type: the value of one decision path joined with another's.
-pub trait Enclosing: Copy {
+pub trait Enclosing: Sized {
     fn join(self, o: Self) -> Self;
 }
 impl Enclosing for Interval {
@@ -74,6 +74,8 @@ pub enum Eval<T, E = std::convert::Infallible> {
     Panic(String),
     /// The evaluated code itself gave up (a path returned `Err`).
     Failed(E),
+    /// No path has a point ([`enclose_feasible`]).
+    Empty,
 }
 
 /// The evaluation ended with one of portcheck's own unwinds.
@@ -90,6 +92,17 @@ fn eval<T: Enclosing>(f: Entry<T>, z: &[T], p: &Params<T>, mode: Mode) -> Eval<T
 /// point of the box follows one of those paths, so the join encloses them
 /// all. A path that returns `Err` ends the evaluation with it.
 pub fn enclose<T: Enclosing, E>(f: impl Fn() -> Result<T, E>, mode: Mode) -> Eval<T, E> {
+    enclose_feasible(|| f().map(Some), mode)
+}
+
+/// [`enclose`] for code that can tell that no point it is asked about
+/// follows the path it took (`Ok(None)`: its decisions contradict each
+/// other there); such a path adds nothing to the join. When no path has a
+/// point the answer is [`Eval::Empty`].
+pub fn enclose_feasible<T: Enclosing, E>(
+    f: impl Fn() -> Result<Option<T>, E>,
+    mode: Mode,
+) -> Eval<T, E> {
     let mut script = Some(Vec::new());
     let mut hull: Option<T> = None;
     let mut paths = 0;
@@ -105,13 +118,14 @@ pub fn enclose<T: Enclosing, E>(f: impl Fn() -> Result<T, E>, mode: Mode) -> Eva
             _ => {}
         }
         match r {
-            Ok(Ok(a)) => {
+            Ok(Ok(Some(a))) => {
                 paths += 1;
                 hull = Some(match hull {
                     None => a,
                     Some(h) => h.join(a),
                 });
             }
+            Ok(Ok(None)) => {}
             Ok(Err(e)) => return Eval::Failed(e),
             Err(e) if e.downcast_ref::<Ambiguous>().is_some() => return Eval::Ambiguous(ambiguous),
             Err(e) => {
@@ -126,7 +140,10 @@ pub fn enclose<T: Enclosing, E>(f: impl Fn() -> Result<T, E>, mode: Mode) -> Eva
             Mode::Enumerate => interval::next_script(taken),
         };
     }
-    Eval::Enclosure(hull.expect("one path ran"), paths)
+    match hull {
+        Some(h) => Eval::Enclosure(h, paths),
+        None => Eval::Empty,
+    }
 }
 
 fn answer<T>(e: Eval<T>, ok: impl FnOnce(T, usize) -> String) -> String {
@@ -136,6 +153,8 @@ fn answer<T>(e: Eval<T>, ok: impl FnOnce(T, usize) -> String) -> String {
         Eval::Unsupported(op) => format!("U {op}"),
         Eval::Panic(m) => format!("E {m}"),
         Eval::Failed(e) => match e {},
+        // (`enclose` gives every path a value; splitting is the safe answer.)
+        Eval::Empty => "A 0".into(),
     }
 }
 

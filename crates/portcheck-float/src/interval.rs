@@ -105,6 +105,13 @@ fn raise(r: Raised) {
     });
 }
 
+/// Comparisons decided by the script so far in this evaluation: code that
+/// learns something from a decision (a path constraint) reads it before
+/// and after a comparison.
+pub fn decisions() -> usize {
+    CTX.with(|c| c.borrow().pos)
+}
+
 /// After an evaluation: the decisions taken and how many comparisons were ambiguous.
 pub fn end() -> (Vec<bool>, usize) {
     CTX.with(|c| {

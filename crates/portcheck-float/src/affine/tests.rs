@@ -129,7 +129,8 @@ fn encloses_f64_results_on_special_values() {
                 (h0, h1),
                 (l0, h1),
                 (h0, l1),
-                (l0 + (h0 - l0) / 2.0, l1 + (h1 - l1) / 2.0),
+                // (halves first: `h - l` overflows on the widest box)
+                (l0 / 2.0 + h0 / 2.0, l1 / 2.0 + h1 / 2.0),
             ];
             for &(px, py) in &pts {
                 let (x, y) = (z[0], z[1]);
@@ -203,3 +204,4 @@ fn ambiguous_comparisons_never_pick_a_side() {
     let z = inputs(&[-1.0], &[1.0]);
     assert!((Affine::one() / z[0]).may_be_nan());
 }
+
