@@ -209,12 +209,19 @@ impl<'a> Geometry<'a> {
         lp::upper_bound(&obj, &rows, &rhs, &dual, &l, &h) < 0.0
     }
 
-    /// The cell's polytope for the LPs: rows of `S` and the box.
+    /// The cell's polytope for the LPs: the box and the rows of `S` that
+    /// cut it (a row that holds on the whole box, by a rigorous bound,
+    /// leaves box ∩ `S` as it is; on a small box most rows do).
     pub fn cell_rows(&self, lo: &[f64], hi: &[f64]) -> (Vec<Vec<f64>>, Vec<f64>) {
         let set = &self.set;
         let n = self.model.n;
-        let mut rows = set.a.clone();
-        let mut rhs = set.b.clone();
+        let (mut rows, mut rhs): (Vec<Vec<f64>>, Vec<f64>) = set
+            .a
+            .iter()
+            .zip(&set.b)
+            .filter(|(a, b)| !(box_max(a, lo, hi) <= **b))
+            .map(|(a, b)| (a.clone(), *b))
+            .unzip();
         for j in 0..n {
             let mut e = vec![0.0; n];
             e[j] = 1.0;

@@ -14,6 +14,8 @@ use crate::rust::evaluator::{Evaluator, Provable};
 use portcheck_float::driver::{enclose_feasible, Enclosing, Eval};
 use portcheck_float::interval::Mode;
 use portcheck_float::{affine, Affine, Interval};
+use std::collections::HashMap;
+use std::sync::Mutex;
 use std::time::Duration;
 
 pub struct GotoEvaluator<'g> {
@@ -127,10 +129,7 @@ impl Evaluator for GotoEvaluator<'_> {
         let z = affine::inputs(lo, hi);
         let n = lo.len();
         // l.z + d over box ∩ S ∩ path by the rigorous LP bounds (full states only).
-        let region = |l: &[f64], d_lo: f64, d_hi: f64, path: &[eval::Constraint]| {
-            if l.len() != self.geo.model.n || n != l.len() {
-                return None;
-            }
+        let bounds = |l: &[f64], d_lo: f64, d_hi: f64, path: &[eval::Constraint]| {
             let neg: Vec<f64> = l.iter().map(|x| -x).collect();
             let (up, down) = (
                 self.geo.max_over_cell_with(l, lo, hi, path),
@@ -142,6 +141,26 @@ impl Evaluator for GotoEvaluator<'_> {
             let hi_r = harness::next_up(d_hi + up);
             let lo_r = harness::next_down(d_lo - down);
             (lo_r.is_finite() && hi_r.is_finite()).then_some((lo_r, hi_r))
+        };
+        // Paths share the comparisons before their first different decision:
+        // each question is asked of the LPs once per box.
+        let asked: Mutex<HashMap<Vec<u64>, Option<(f64, f64)>>> = Mutex::new(HashMap::new());
+        let region = |l: &[f64], d_lo: f64, d_hi: f64, path: &[eval::Constraint]| {
+            if l.len() != self.geo.model.n || n != l.len() {
+                return None;
+            }
+            let key: Vec<u64> = l
+                .iter()
+                .chain([d_lo, d_hi].iter())
+                .chain(path.iter().flat_map(|(a, e)| a.iter().chain(std::iter::once(e))))
+                .map(|x| x.to_bits())
+                .collect();
+            if let Some(r) = asked.lock().expect("not poisoned").get(&key) {
+                return *r;
+            }
+            let r = bounds(l, d_lo, d_hi, path);
+            asked.lock().expect("not poisoned").insert(key, r);
+            r
         };
         let run = || Ok(eval::command_on(&self.prog, &z, Some(&region))?.map(|p| Paths(vec![p])));
         self.boxed(run, enumerate, |Paths(paths), _| {

@@ -662,14 +662,22 @@ impl BranchAndBound<'_> {
         if up == f64::NEG_INFINITY || down == f64::NEG_INFINITY {
             return Ok(()); // no state follows this path (proved empty)
         }
-        let c_hi = harness::next_up(d_hi + up);
-        let c_lo = harness::next_down(d_lo - down);
+        // (Adding an exact 0 needs no rounding: a constant command keeps its value.)
+        let c_hi = if up == 0.0 { d_hi } else { harness::next_up(d_hi + up) };
+        let c_lo = if down == 0.0 { d_lo } else { harness::next_down(d_lo - down) };
         let (a_min, a_max) = (self.geo.adm.a_min, self.geo.adm.a_max);
-        if !(c_lo >= a_min && c_hi <= a_max) {
+        // A band wholly at or beyond one limit saturates to that limit itself.
+        let (l, d_lo, d_hi) = if c_hi <= a_min {
+            (vec![0.0; n], a_min, a_min)
+        } else if c_lo >= a_max {
+            (vec![0.0; n], a_max, a_max)
+        } else if c_lo >= a_min && c_hi <= a_max {
+            (l, d_lo, d_hi)
+        } else {
             return Err(format!(
                 "the band [{c_lo:e}, {c_hi:e}] is not inside the actuator range [{a_min:e}, {a_max:e}]"
             ));
-        }
+        };
         let (lo_d, hi_d) = self.geo.affine_range_with(band, lo, hi, &l, binding, extra);
         if d_lo >= lo_d && d_hi <= hi_d {
             Ok(())

@@ -205,3 +205,26 @@ fn ambiguous_comparisons_never_pick_a_side() {
     assert!((Affine::one() / z[0]).may_be_nan());
 }
 
+
+/// Two doubles, and an input at its own box edge, compare as the `f64`
+/// values they stand for: `0 - 0 > 0` is false and `v_T >= v_Tmin` true on
+/// a box starting at `v_Tmin`, although the centre-radius form, rounded
+/// outward, reaches a little below the box.
+#[test]
+fn doubles_and_inputs_at_their_box_edges_compare_exactly() {
+    let vt_min = 1.0 / 3.6;
+    let z = inputs(&[vt_min, 0.0], &[0.2809027777777778, 4.0]);
+    begin(Mode::Split, vec![]);
+    let zero = Affine::point(0.0);
+    assert!(!(zero - zero > zero));
+    assert!(zero - zero <= zero);
+    assert!(z[0] >= Affine::point(vt_min));
+    assert!(!(z[0] < Affine::point(vt_min)));
+    assert!(z[1] <= Affine::point(4.0));
+    assert_eq!(z[0].range().0, vt_min);
+    assert_eq!(end().1, 0, "no comparison was left to the script");
+    // One double inside the box the comparison is open.
+    let inside = f64::from_bits(vt_min.to_bits() + 1);
+    let r = std::panic::catch_unwind(|| z[0] >= Affine::point(inside));
+    assert!(r.unwrap_err().downcast_ref::<Ambiguous>().is_some());
+}
