@@ -319,6 +319,11 @@ pub fn parallel_bound(c: &[f64], rows: &[Vec<f64>], rhs: &[f64], lo: &[f64], hi:
     let cc = dot(c, c);
     let mut best = f64::INFINITY;
     for (i, a) in rows.iter().enumerate() {
+        // The row itself: its right-hand side, exactly.
+        if a.as_slice() == c {
+            best = best.min(rhs[i]);
+            continue;
+        }
         let (ca, aa) = (dot(c, a), dot(a, a));
         // cos² of the angle within 1e-12 of 1 (the bound is valid for any λ >= 0)
         if !(ca > 0.0 && ca * ca >= (1.0 - 1e-12) * cc * aa) {

@@ -11,6 +11,15 @@
 //!   one outcome on the whole box, otherwise a decision of the thread's
 //!   branch script (`portcheck_float::interval`): the box is split or both
 //!   sides are run, never one picked silently;
+//! * on a [`Region`] run each decision of the script is also a fact about
+//!   the states that follow the path: `x < y` in `f64` makes the real
+//!   difference negative, and the difference lies in the affine form
+//!   `l.z + [d_lo, d_hi]`, so those states satisfy `l.z <= -d_lo` (a
+//!   non-strict relaxation: it holds wherever the path is taken). The
+//!   region's questions include the path's facts; a path whose facts and
+//!   box ∩ `S` are proved empty (a rigorous LP certificate) holds no
+//!   state and gives no value, and every other path returns its command
+//!   with its facts ([`Path`]), to be judged on its own states;
 //! * integers are only concrete (`i128` with the C type's width: unsigned
 //!   wraps, signed overflow, division by zero and out-of-range conversions
 //!   are [`NotModelled`]); a double converted to an integer is concrete on
@@ -50,6 +59,11 @@ pub trait Domain: Float {
     fn form(&self) -> Option<(Vec<f64>, f64, f64)> {
         None
     }
+    /// `l.z + d` with no rounding (affine arithmetic: a double, or an input
+    /// coordinate unchanged).
+    fn exact_form(&self) -> Option<(Vec<f64>, f64)> {
+        None
+    }
 }
 impl Domain for f64 {
     fn bounds(&self) -> (f64, f64) {
@@ -67,6 +81,9 @@ impl Domain for Affine {
     }
     fn form(&self) -> Option<(Vec<f64>, f64, f64)> {
         self.linear()
+    }
+    fn exact_form(&self) -> Option<(Vec<f64>, f64)> {
+        Affine::exact_form(self)
     }
 }
 
@@ -155,6 +172,10 @@ struct Run<'a, T> {
     /// What every state on this path satisfies: one constraint per
     /// comparison the region left open, from the outcome taken ([`Run::taken`]).
     path: RefCell<Vec<Constraint>>,
+    /// Strict facts `c.z < e` of the path, where the sides' forms are exact
+    /// (a coordinate against a double): the face `c.z = e`, which the
+    /// relaxed constraint admits, takes the other side.
+    strict: RefCell<Vec<Constraint>>,
     /// The region with the path's constraints is empty: no state follows
     /// this path, and its value is not part of the enclosure.
     vacuous: std::cell::Cell<bool>,
@@ -204,6 +225,7 @@ pub fn command_on<'a, T: Domain>(
         constants: RefCell::new(HashMap::new()),
         region,
         path: RefCell::new(vec![]),
+        strict: RefCell::new(vec![]),
         vacuous: std::cell::Cell::new(false),
         loc: Loc::default(),
     };
@@ -217,8 +239,16 @@ pub fn command_on<'a, T: Domain>(
     if !run.vacuous.get() && !run.path.borrow().is_empty() {
         if let Some(region) = run.region {
             let zero = vec![0.0; z.len()];
-            if let Some((lo, hi)) = region(&zero, 0.0, 0.0, &run.path.borrow()) {
+            let path = run.path.borrow();
+            if let Some((lo, hi)) = region(&zero, 0.0, 0.0, &path) {
                 if lo > hi {
+                    run.vacuous.set(true);
+                }
+            }
+            // A strict fact `c.z < e` no state of the region meets: the
+            // rigorous least `c.z` there is at least `e`.
+            for (c, e) in run.strict.borrow().iter() {
+                if matches!(region(c, 0.0, 0.0, &path), Some((lo, _)) if lo >= *e) {
                     run.vacuous.set(true);
                 }
             }
@@ -626,10 +656,31 @@ impl<'a, T: Domain> Run<'a, T> {
         if self.region.is_none() {
             return;
         }
-        let Some((l, d_lo, d_hi)) = (x - y).form() else {
+        // A coordinate against a double (or another coordinate): the
+        // difference `l.z + d` exactly, and a strict outcome kept strict.
+        let exact = match (x.exact_form(), y.exact_form()) {
+            (Some((lx, dx)), Some((ly, dy))) if dx == 0.0 || dy == 0.0 => {
+                let l: Vec<f64> = lx.iter().zip(&ly).map(|(a, b)| a - b).collect();
+                Some((l, dx - dy))
+            }
+            _ => None,
+        };
+        let Some((l, d_lo, d_hi)) = exact
+            .clone()
+            .map(|(l, d)| (l, d, d))
+            .or_else(|| (x - y).form())
+        else {
             return;
         };
         let neg: Vec<f64> = l.iter().map(|a| -a).collect();
+        if exact.is_some() {
+            let mut strict = self.strict.borrow_mut();
+            match (c, r) {
+                (Cmp::Lt, true) | (Cmp::Ge, false) => strict.push((l.clone(), -d_lo)),
+                (Cmp::Gt, true) | (Cmp::Le, false) => strict.push((neg.clone(), d_hi)),
+                _ => {}
+            }
+        }
         let below = (l.clone(), -d_lo);
         let above = (neg, d_hi);
         let mut path = self.path.borrow_mut();

@@ -86,6 +86,9 @@ impl Evaluator for GotoEvaluator<'_> {
     fn provable(&self) -> Provable {
         Provable::Yes
     }
+    fn paths_apart(&self) -> bool {
+        true
+    }
     fn command(&self, z: &[f64]) -> Result<Point, String> {
         eval::command(&self.prog, z)
             .map(Point::Command)
@@ -138,8 +141,9 @@ impl Evaluator for GotoEvaluator<'_> {
             if up == f64::NEG_INFINITY || down == f64::NEG_INFINITY {
                 return Some((f64::INFINITY, f64::NEG_INFINITY)); // proved empty
             }
-            let hi_r = harness::next_up(d_hi + up);
-            let lo_r = harness::next_down(d_lo - down);
+            // (Adding an exact 0 needs no rounding: the LP bound itself.)
+            let hi_r = if d_hi == 0.0 { up } else { harness::next_up(d_hi + up) };
+            let lo_r = if d_lo == 0.0 { -down } else { harness::next_down(d_lo - down) };
             (lo_r.is_finite() && hi_r.is_finite()).then_some((lo_r, hi_r))
         };
         // Paths share the comparisons before their first different decision:

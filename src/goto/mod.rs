@@ -4,8 +4,10 @@
 //! and bound of [`crate::rust::bnb`] ([`evaluator`]). Piecewise-affine code
 //! (min/max logic, saturation, tables, explicit MPC point location)
 //! decomposes along its own branches: a comparison that is ambiguous on a
-//! box splits the box or runs both sides, and the exact LPs on the lifted
-//! rows judge each box's enclosure.
+//! box splits the box or runs both sides; each side keeps its outcome as a
+//! linear fact about its states, a side with no state of `S` is dropped,
+//! and the exact LPs on the lifted rows judge each side's affine command on
+//! the states of box ∩ `S` that take it.
 //!
 //! A C job ([`check`]) runs:
 //! 1. the front end and the native replay build ([`crate::check::prepare`]:

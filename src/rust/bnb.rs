@@ -26,7 +26,9 @@
 //!    `portcheck_float::interval::Mode::Enumerate`, the union of the paths'
 //!    enclosures): a switching surface of the controller then costs boxes
 //!    around it only down to that depth, not down to the minimum size in
-//!    every direction. A box still undecided at the minimum size makes the
+//!    every direction. An evaluator that keeps the paths apart
+//!    ([`Evaluator::paths_apart`]: one affine form per path, judged on the
+//!    states that take it) enumerates in its affine runs at once. A box still undecided at the minimum size makes the
 //!    job INCONCLUSIVE.
 //!
 //! **Affine mode** ([`BnbOptions::affine`], on by default): where the
@@ -545,6 +547,7 @@ impl BranchAndBound<'_> {
             }
         };
         if self.opts.affine {
+            let enumerate = enumerate || self.eval.paths_apart();
             match self.affine(band, &lo, &hi, &binding, enumerate) {
                 Ok(()) => {
                     self.stats.proved_affine.fetch_add(1, Ordering::Relaxed);

@@ -34,8 +34,16 @@ pub trait Evaluator: Sync {
     /// Interval enclosure on the box; `enumerate`: run both sides of
     /// ambiguous comparisons instead of answering `Ambiguous`.
     fn enclosure(&self, lo: &[f64], hi: &[f64], enumerate: bool) -> Result<Enclosure, String>;
-    /// Affine enclosure on the box (`Enclosure::Linear`).
+    /// Affine enclosure on the box (`Enclosure::Linear`, or
+    /// `Enclosure::Pieces` one per decision path).
     fn affine(&self, lo: &[f64], hi: &[f64], enumerate: bool) -> Result<Enclosure, String>;
+    /// Its affine runs keep the decision paths apart, each judged on its
+    /// own states: running both sides of an open comparison then loses
+    /// nothing that splitting the box would gain, so the branch and bound
+    /// enumerates at once.
+    fn paths_apart(&self) -> bool {
+        false
+    }
 }
 
 /// A Rust entry point through a pool of driver processes.

@@ -146,6 +146,23 @@ fn an_infinite_value_minus_itself_is_never_safe() {
     not_safe(&run_goto("ctl_inf_sliver"));
 }
 
+/// A comparison of a state coordinate with the set's own bound is decided
+/// on the box exactly, and a side that no state of S takes is dropped:
+/// the band test of the generated supervisors costs nothing. Open at its
+/// end, the same band sends the face `v_T = 10` of S to full throttle:
+/// UNSAFE there.
+#[test]
+fn a_band_at_the_sets_own_bound_is_safe_and_open_at_it_is_unsafe() {
+    let r = run_goto("ctl_band");
+    assert_eq!(r.verdict, Verdict::Safe, "{:?}", r.notes);
+    assert!(has(&r, ENGINE_GOTO), "{:?}", r.notes);
+    let r = run_goto("ctl_band_open");
+    not_safe(&r);
+    if let Verdict::Unsafe { counterexample: cx } = &r.verdict {
+        assert_eq!((cx.state[1], cx.command), (10.0, 8.0), "{cx:?}");
+    }
+}
+
 #[test]
 fn one_bad_table_entry_is_unsafe() {
     let r = run_goto("ctl_table_bad");

@@ -220,6 +220,9 @@ impl Affine {
             let s = s.borrow();
             (s.n, s.mid)
         });
+        if let Some((l, d)) = self.exact_form() {
+            return Some((l, d, d));
+        }
         // d = c - Σ a_i m_i ± r, with outward rounding.
         let mut d = Interval::point(self.c);
         for (a, m) in self.a.iter().zip(&mid).take(n) {
@@ -230,6 +233,17 @@ impl Affine {
             return None;
         }
         Some((self.a[..n].to_vec(), d.lo(), d.hi()))
+    }
+
+    /// `l.z + d` with no rounding at all, for a double (`l = 0`) and for an
+    /// input coordinate unchanged (`l = e_i`, `d = 0`).
+    pub fn exact_form(&self) -> Option<(Vec<f64>, f64)> {
+        let n = SYM.with(|s| s.borrow().n);
+        if self.is_point() && self.c.is_finite() {
+            return Some((vec![0.0; n], self.c));
+        }
+        self.exact_hull()?;
+        Some((self.a[..n].to_vec(), 0.0))
     }
 
     /// `α x + β y + γ + [-extra, extra]` in the reals (no rounding of the
