@@ -95,8 +95,7 @@ impl Domain for Affine {
 /// that of the real difference (zero only when `x == y`), and the states
 /// outside the region are not asked about. Bounds with `lo > hi` prove the
 /// region empty.
-pub type Region<'r> =
-    &'r (dyn Fn(&[f64], f64, f64, &[Constraint]) -> Option<(f64, f64)> + Sync);
+pub type Region<'r> = &'r (dyn Fn(&[f64], f64, f64, &[Constraint]) -> Option<(f64, f64)> + Sync);
 
 /// `c.z <= e`: what the states on a path satisfy.
 pub type Constraint = (Vec<f64>, f64);

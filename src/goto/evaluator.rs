@@ -142,8 +142,16 @@ impl Evaluator for GotoEvaluator<'_> {
                 return Some((f64::INFINITY, f64::NEG_INFINITY)); // proved empty
             }
             // (Adding an exact 0 needs no rounding: the LP bound itself.)
-            let hi_r = if d_hi == 0.0 { up } else { harness::next_up(d_hi + up) };
-            let lo_r = if d_lo == 0.0 { -down } else { harness::next_down(d_lo - down) };
+            let hi_r = if d_hi == 0.0 {
+                up
+            } else {
+                harness::next_up(d_hi + up)
+            };
+            let lo_r = if d_lo == 0.0 {
+                -down
+            } else {
+                harness::next_down(d_lo - down)
+            };
             (lo_r.is_finite() && hi_r.is_finite()).then_some((lo_r, hi_r))
         };
         // Paths share the comparisons before their first different decision:
@@ -156,7 +164,10 @@ impl Evaluator for GotoEvaluator<'_> {
             let key: Vec<u64> = l
                 .iter()
                 .chain([d_lo, d_hi].iter())
-                .chain(path.iter().flat_map(|(a, e)| a.iter().chain(std::iter::once(e))))
+                .chain(
+                    path.iter()
+                        .flat_map(|(a, e)| a.iter().chain(std::iter::once(e))),
+                )
                 .map(|x| x.to_bits())
                 .collect();
             if let Some(r) = asked.lock().expect("not poisoned").get(&key) {

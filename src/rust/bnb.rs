@@ -340,7 +340,9 @@ impl BranchAndBound<'_> {
             };
             let band = match e {
                 Ok(Enclosure::Within { lo, hi, .. }) if lo <= hi => Interval::new(lo, hi),
-                Ok(Enclosure::Linear { l, d_lo, d_hi, .. }) if d_lo <= d_hi => at(&l, d_lo, d_hi, z),
+                Ok(Enclosure::Linear { l, d_lo, d_hi, .. }) if d_lo <= d_hi => {
+                    at(&l, d_lo, d_hi, z)
+                }
                 // At a state, the paths whose constraints hold there.
                 Ok(Enclosure::Pieces(p)) => {
                     let holds = |c: &[(Vec<f64>, f64)]| {
@@ -352,7 +354,10 @@ impl BranchAndBound<'_> {
                         })
                     };
                     let mut band: Option<Interval> = None;
-                    for q in p.iter().filter(|q| q.d_lo <= q.d_hi && holds(&q.constraints)) {
+                    for q in p
+                        .iter()
+                        .filter(|q| q.d_lo <= q.d_hi && holds(&q.constraints))
+                    {
                         let b = at(&q.l, q.d_lo, q.d_hi, z);
                         band = Some(match band {
                             None => b,
@@ -666,8 +671,16 @@ impl BranchAndBound<'_> {
             return Ok(()); // no state follows this path (proved empty)
         }
         // (Adding an exact 0 needs no rounding: a constant command keeps its value.)
-        let c_hi = if up == 0.0 { d_hi } else { harness::next_up(d_hi + up) };
-        let c_lo = if down == 0.0 { d_lo } else { harness::next_down(d_lo - down) };
+        let c_hi = if up == 0.0 {
+            d_hi
+        } else {
+            harness::next_up(d_hi + up)
+        };
+        let c_lo = if down == 0.0 {
+            d_lo
+        } else {
+            harness::next_down(d_lo - down)
+        };
         let (a_min, a_max) = (self.geo.adm.a_min, self.geo.adm.a_max);
         // A band wholly at or beyond one limit saturates to that limit itself.
         let (l, d_lo, d_hi) = if c_hi <= a_min {

@@ -205,7 +205,6 @@ fn ambiguous_comparisons_never_pick_a_side() {
     assert!((Affine::one() / z[0]).may_be_nan());
 }
 
-
 /// Two doubles, and an input at its own box edge, compare as the `f64`
 /// values they stand for: `0 - 0 > 0` is false and `v_T >= v_Tmin` true on
 /// a box starting at `v_Tmin`, although the centre-radius form, rounded
