@@ -109,6 +109,19 @@ pub struct Path<T> {
     pub constraints: Vec<Constraint>,
 }
 
+/// `x c y` in the type's own comparison (for enclosures: decided, or a
+/// decision of the branch script).
+fn compare<X: PartialOrd>(c: Cmp, x: &X, y: &X) -> bool {
+    match c {
+        Cmp::Lt => x < y,
+        Cmp::Le => x <= y,
+        Cmp::Gt => x > y,
+        Cmp::Ge => x >= y,
+        Cmp::Eq => x == y,
+        Cmp::Ne => x != y,
+    }
+}
+
 /// Every value `x` stands for is a finite double.
 fn finite<T: Domain>(x: &T) -> bool {
     let (lo, hi) = x.bounds();
@@ -548,14 +561,7 @@ impl<'a, T: Domain> Run<'a, T> {
                 Val::B(match (x, y) {
                     (Val::F(x), Val::F(y)) => {
                         let before = portcheck_float::interval::decisions();
-                        let r = match c {
-                            Cmp::Lt => x < y,
-                            Cmp::Le => x <= y,
-                            Cmp::Gt => x > y,
-                            Cmp::Ge => x >= y,
-                            Cmp::Eq => x == y,
-                            Cmp::Ne => x != y,
-                        };
+                        let r = compare(*c, &x, &y);
                         // Only a decision of the script says something the
                         // box does not: the path's states satisfy its outcome.
                         if portcheck_float::interval::decisions() > before {
@@ -563,14 +569,7 @@ impl<'a, T: Domain> Run<'a, T> {
                         }
                         r
                     }
-                    (Val::I(x), Val::I(y)) => match c {
-                        Cmp::Lt => x < y,
-                        Cmp::Le => x <= y,
-                        Cmp::Gt => x > y,
-                        Cmp::Ge => x >= y,
-                        Cmp::Eq => x == y,
-                        Cmp::Ne => x != y,
-                    },
+                    (Val::I(x), Val::I(y)) => compare(*c, &x, &y),
                     (Val::B(x), Val::B(y)) if matches!(c, Cmp::Eq | Cmp::Ne) => {
                         (x == y) == (*c == Cmp::Eq)
                     }
