@@ -364,10 +364,16 @@ impl BranchAndBound<'_> {
                             Some(x) => Interval::new(x.lo().min(b.lo()), x.hi().max(b.hi())),
                         });
                     }
-                    match band {
-                        Some(b) => b,
-                        None => continue,
-                    }
+                    // Every state follows some path: none holding it is a defect.
+                    let Some(b) = band else {
+                        return CellVerdict::Undecided(format!(
+                            "at {}: no decision path of the affine run of `{}` holds this state; \
+                             this is a defect of portcheck, please report it",
+                            render::state(z),
+                            self.eval.function()
+                        ));
+                    };
+                    b
                 }
                 // No enclosure at this state (anything, ambiguous, unsupported, ...):
                 // nothing to compare; the proof meets it on its boxes.
