@@ -174,12 +174,11 @@ pub fn compute_observed(
     loop {
         iterations += 1;
         if iterations > opts.max_iterations {
-            return Err(RcisError::NotConverged {
-                vhc: vhc.name.clone(),
-                class: vhc.class.to_string(),
-                iterations: opts.max_iterations,
-                rows: work.poly.len(),
-            });
+            return Err(RcisError::not_converged(
+                vhc,
+                opts.max_iterations,
+                work.poly.len(),
+            ));
         }
         let (rows_z, rhs_z) = state_rows(&work.poly, &sc, vhc, &odd_rows, &odd_rhs);
         let target = model.shrunk_rhs(&rows_z, &rhs_z, ITER_MARGIN);

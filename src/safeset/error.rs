@@ -57,3 +57,19 @@ pub enum RcisError {
     #[error("LP failure during {stage}: {detail}")]
     Lp { stage: String, detail: String },
 }
+
+impl RcisError {
+    /// The iteration for `vhc` ran out of its `iterations` with `rows` inequalities.
+    pub fn not_converged(
+        vhc: &crate::config::vhc::Vhc,
+        iterations: usize,
+        rows: usize,
+    ) -> RcisError {
+        RcisError::NotConverged {
+            vhc: vhc.name.clone(),
+            class: vhc.class.to_string(),
+            iterations,
+            rows,
+        }
+    }
+}

@@ -229,12 +229,11 @@ pub fn compute(
     loop {
         iterations += 1;
         if iterations > opts.max_iterations {
-            return Err(RcisError::NotConverged {
-                vhc: vhc.name.clone(),
-                class: vhc.class.to_string(),
-                iterations: opts.max_iterations,
-                rows: work.iter().map(|w| w.poly.len()).sum(),
-            });
+            return Err(RcisError::not_converged(
+                vhc,
+                opts.max_iterations,
+                work.iter().map(|w| w.poly.len()).sum(),
+            ));
         }
         let targets: Vec<Admissible> = work
             .iter()
