@@ -33,11 +33,14 @@
 //! harness defines `abort`, `exit`, `_Exit`, `quick_exit` and `pthread_exit`
 //! as failures, so they are allowed here.
 
-use super::goto::GotoTools;
+use super::goto::{GotoTools, Listing};
 use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
 use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
 use std::process::Command;
+use std::sync::{Arc, LazyLock, Mutex, OnceLock};
+use std::time::Instant;
 
 /// Functions the controller may call without a body in its sources.
 pub const ALLOWED: &[&str] = &[
@@ -128,12 +131,53 @@ pub struct Call {
     pub line: u32,
 }
 
+/// A goto object or program computed once per process: the jobs of one run
+/// that meet the same content (the other VHC's supervisor, the shared
+/// adapter, one unit's parameter combinations) wait for one goto-cc run
+/// instead of racing to the same file. The value is the seconds goto-cc ran
+/// for the caller that ran it (`None`: found on disk).
+type Once = Mutex<HashMap<PathBuf, Arc<OnceLock<Result<Option<f64>, String>>>>>;
+
+fn once(
+    map: &'static LazyLock<Once>,
+    out: &Path,
+    work: impl FnOnce() -> Result<(), String>,
+) -> Result<Option<f64>, String> {
+    let cell = map
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .entry(out.to_path_buf())
+        .or_default()
+        .clone();
+    let mut mine = false;
+    let done = cell.get_or_init(|| {
+        if out.is_file() {
+            return Ok(None);
+        }
+        mine = true;
+        let t = Instant::now();
+        work().map(|()| Some(t.elapsed().as_secs_f64()))
+    });
+    // Another job's goto-cc run is not this job's cost.
+    done.clone().map(|s| s.filter(|_| mine))
+}
+
+static COMPILES: LazyLock<Once> = LazyLock::new(Default::default);
+static LINKS: LazyLock<Once> = LazyLock::new(Default::default);
+
+/// A goto object and the seconds goto-cc took for it (`None`: cached).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Object {
+    pub path: PathBuf,
+    pub seconds: Option<f64>,
+}
+
 /// `file` compiled by goto-cc into a goto object under `objects`, named by
 /// the SHA-256 of goto-cc's path and the file's bytes: the jobs of one run
-/// (and later runs) compile a translation unit once. The object is written
-/// under a temporary name and renamed, so concurrent jobs never read half of
-/// one.
-fn goto_object(goto: &GotoTools, file: &Path, objects: &Path) -> Result<PathBuf, String> {
+/// (and later runs) compile a translation unit once ([`once`]). The object
+/// is written under a temporary name and renamed, so concurrent processes
+/// never read half of one.
+pub fn goto_object(goto: &GotoTools, file: &Path, objects: &Path) -> Result<Object, String> {
     use sha2::{Digest, Sha256};
     let bytes = std::fs::read(file).map_err(|e| format!("{}: {e}", file.display()))?;
     let mut h = Sha256::new();
@@ -142,12 +186,11 @@ fn goto_object(goto: &GotoTools, file: &Path, objects: &Path) -> Result<PathBuf,
     h.update(&bytes);
     let name: String = h.finalize().iter().map(|b| format!("{b:02x}")).collect();
     let obj = objects.join(format!("{name}.o"));
-    if obj.is_file() {
-        return Ok(obj);
-    }
-    std::fs::create_dir_all(objects).map_err(|e| format!("{}: {e}", objects.display()))?;
-    goto_cc(goto, &[OsStr::new("-c"), file.as_os_str()], &obj)?;
-    Ok(obj)
+    let seconds = once(&COMPILES, &obj, || {
+        std::fs::create_dir_all(objects).map_err(|e| format!("{}: {e}", objects.display()))?;
+        goto_cc(goto, &[OsStr::new("-c"), file.as_os_str()], &obj)
+    })?;
+    Ok(Object { path: obj, seconds })
 }
 
 /// goto-cc with `args`, its output written to a temporary and moved to `out`
@@ -190,71 +233,73 @@ pub struct Facts {
     pub const_member_statics: Vec<Call>,
 }
 
-/// The [`Facts`] of the unit made of `files`, and the linked goto program
-/// they were read from: each file compiled to a goto object cached under
-/// `objects` (all at once), the objects linked, and the two questions asked
-/// of the program at once. Program and answer are cached under `objects`
-/// too, named by the SHA-256 of both tools' paths and the objects' names
-/// (which name their bytes): the other jobs of a controller on the same
-/// preprocessed text, and later runs, read them back instead of linking
-/// again.
-pub fn facts(
-    goto: &GotoTools,
-    files: &[PathBuf],
-    objects: &Path,
-) -> Result<(Facts, PathBuf), String> {
+/// The linked goto program of a unit, and the seconds its link took
+/// (`None`: cached).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Program {
+    pub gb: PathBuf,
+    pub seconds: Option<f64>,
+}
+
+/// The goto objects `objs` ([`goto_object`]) linked by goto-cc into a
+/// program cached under `objects`, named by the SHA-256 of both tools' paths
+/// and the objects' names (which name their bytes): the other jobs of a
+/// controller on the same preprocessed text, and later runs, read it back.
+pub fn link(goto: &GotoTools, objs: &[Object], objects: &Path) -> Result<Program, String> {
     use sha2::{Digest, Sha256};
-    // Plain threads, not rayon: this runs on the front end's own thread
-    // ([`crate::check::front`]) while rayon workers may wait for it.
-    let objs = std::thread::scope(|s| {
-        let compiles: Vec<_> = files
-            .iter()
-            .map(|f| s.spawn(move || goto_object(goto, f, objects)))
-            .collect();
-        compiles
-            .into_iter()
-            .map(|c| c.join().unwrap_or_else(|_| Err("goto-cc crashed".into())))
-            .collect::<Result<Vec<_>, String>>()
-    })?;
     let mut h = Sha256::new();
     for part in [&goto.goto_cc, &goto.goto_instrument] {
         h.update(part.as_os_str().as_encoded_bytes());
         h.update([0]);
     }
-    for o in &objs {
-        h.update(o.as_os_str().as_encoded_bytes());
+    for o in objs {
+        h.update(o.path.as_os_str().as_encoded_bytes());
         h.update([0]);
     }
     let key: String = h.finalize().iter().map(|b| format!("{b:02x}")).collect();
     let gb = objects.join(format!("{key}.gb"));
-    let cached = objects.join(format!("{key}.facts.json"));
-    if gb.is_file() {
-        if let Some(f) = std::fs::read(&cached)
-            .ok()
-            .and_then(|b| serde_json::from_slice::<Facts>(&b).ok())
-        {
-            return Ok((f, gb));
-        }
+    let args: Vec<&OsStr> = objs.iter().map(|o| o.path.as_os_str()).collect();
+    let seconds = once(&LINKS, &gb, || goto_cc(goto, &args, &gb))?;
+    Ok(Program { gb, seconds })
+}
+
+/// The [`Facts`] of a linked program, cached next to it (`<key>.facts.json`):
+/// the two questions asked of the program at once. With the facts, the
+/// symbol table's JSON when it was read here (the goto evaluator reads the
+/// same listing), and the seconds it took (`None`: cached).
+pub fn facts(
+    goto: &GotoTools,
+    prog: &Program,
+) -> Result<(Facts, Option<Vec<u8>>, Option<f64>), String> {
+    let cached = prog.gb.with_extension("facts.json");
+    if let Some(f) = std::fs::read(&cached)
+        .ok()
+        .and_then(|b| serde_json::from_slice::<Facts>(&b).ok())
+    {
+        return Ok((f, None, None));
     }
-    let args: Vec<&OsStr> = objs.iter().map(|o| o.as_os_str()).collect();
-    goto_cc(goto, &args, &gb)?;
-    let (calls, statics) = std::thread::scope(|s| {
-        let statics = s.spawn(|| const_member_statics(goto, &gb));
-        let calls = body_less(goto, &gb);
-        let statics = statics
+    let t = Instant::now();
+    let gb = &prog.gb;
+    // Plain threads, not rayon: this runs on the front end's own thread
+    // ([`crate::check::front`]) while rayon workers may wait for it.
+    let (calls, table) = std::thread::scope(|s| {
+        let table = s.spawn(|| goto.listing(gb, Listing::SymbolTable));
+        let calls = body_less(goto, gb);
+        let table = table
             .join()
             .unwrap_or_else(|_| Err("goto-instrument crashed".into()));
-        (calls, statics)
+        (calls, table)
     });
+    let table = table?;
     let facts = Facts {
         body_less: calls?,
-        const_member_statics: statics?,
+        const_member_statics: const_member_statics(&table)?,
     };
-    // A cache: a failed write costs the next job a link, nothing else.
+    // A cache: a failed write costs the next job the facts, nothing else.
     if let Ok(json) = serde_json::to_vec(&facts) {
         let _ = crate::atomic_file::write(&cached, &json);
     }
-    Ok((facts, gb))
+    Ok((facts, Some(table), Some(t.elapsed().as_secs_f64())))
 }
 
 /// The body-less functions referenced by the functions of the linked goto
@@ -388,20 +433,10 @@ fn code_symbols(v: &serde_json::Value, out: &mut Vec<String>) {
 /// `const` as a whole) whose type holds a `const` member: CBMC 6.6's
 /// `--nondet-static` leaves such an object at its initial value (measured),
 /// so its writable members would be checked on the first call only. Read
-/// from the symbol table of the linked goto binary `gb`.
-fn const_member_statics(goto: &GotoTools, gb: &Path) -> Result<Vec<Call>, String> {
-    let o = Command::new(&goto.goto_instrument)
-        .args(["--show-symbol-table", "--json-ui"])
-        .arg(gb)
-        .output()
-        .map_err(|e| format!("cannot run {}: {e}", goto.goto_instrument.display()))?;
-    if !o.status.success() {
-        return Err(format!(
-            "goto-instrument could not print the controller's symbol table ({})",
-            o.status
-        ));
-    }
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout)
+/// from the symbol table of the linked goto binary (`goto-instrument
+/// --show-symbol-table --json-ui`).
+fn const_member_statics(symbol_table: &[u8]) -> Result<Vec<Call>, String> {
+    let v: serde_json::Value = serde_json::from_slice(symbol_table)
         .map_err(|e| format!("goto-instrument's symbol table is not JSON: {e}"))?;
     let table = v
         .as_array()

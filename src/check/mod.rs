@@ -369,19 +369,6 @@ impl<'a> CellProof<'a> {
         })
     }
 
-    /// What the front end cost the job: the seconds it waited for it beyond
-    /// the native builds and falsification, and each half's own time.
-    fn front_note(&self) -> String {
-        let f = &self.front;
-        let link = f.linked().map_or(0.0, |l| l.seconds);
-        format!(
-            "c front: {:.3} s before CBMC (waited for it; preprocessing and scans {:.3} s beside the native \
-             build, goto-cc link and facts {link:.3} s beside the native build and falsification)",
-            f.waited_prepare + f.waited().unwrap_or(0.0),
-            f.seconds
-        )
-    }
-
     fn note(&self, s: String) {
         (self.progress)(&s);
         self.notes.lock().unwrap().push(s);
@@ -397,7 +384,7 @@ impl<'a> CellProof<'a> {
         if let Err(reason) = self.front.linked() {
             return Verdict::Inconclusive { reason };
         }
-        self.notes.lock().unwrap().push(self.front_note());
+        self.notes.lock().unwrap().push(self.front.note());
         if let Some(v) = falsified {
             return v;
         }
@@ -549,6 +536,17 @@ pub fn prepare(
     opts: &CheckOptions,
     dir: &Path,
 ) -> Result<(front::Front, Replay), String> {
+    prepare_for(job, opts, dir, false)
+}
+
+/// [`prepare`]; with `listings`, the front end also reads the goto
+/// evaluator's listings beside its facts ([`front::Front::prepare_for`]).
+pub fn prepare_for(
+    job: &Job,
+    opts: &CheckOptions,
+    dir: &Path,
+    listings: bool,
+) -> Result<(front::Front, Replay), String> {
     let model = &job.model;
     std::fs::create_dir_all(dir.join("cells")).map_err(|e| format!("{}: {e}", dir.display()))?;
     // One directory for every job of the controller (its work directory
@@ -560,12 +558,13 @@ pub fn prepare(
     // here), prepared beside the native builds; their errors come first.
     let (front, replay, hz) = std::thread::scope(|s| {
         let front = s.spawn(|| {
-            front::Front::prepare(
+            front::Front::prepare_for(
                 &job.unit,
                 &adapter,
                 &dir.join("front"),
                 &shared.join("goto-objects"),
                 &goto,
+                listings,
             )
         });
         let replay = Replay::build(&job.unit, model.n, &dir.join("replay"), false)

@@ -41,7 +41,6 @@ pub mod evaluator;
 pub mod program;
 pub mod runtime;
 
-use crate::cbmc::goto::{GotoTools, Listing};
 use crate::check::{self, CheckOptions, Job, JobResult};
 use crate::rust::bnb::{self, BnbOptions};
 use evaluator::GotoEvaluator;
@@ -92,14 +91,13 @@ fn attempt(
     notes: &mut Vec<String>,
 ) -> Result<JobResult, String> {
     let dir = check::new_job_dir(opts, job).with_extension("goto");
-    let (front, replay) = check::prepare(job, opts, &dir)?;
-    let tools = GotoTools::locate(&opts.cbmc.path)?;
-    let gb = front.goto_binary()?;
-    let prog = program::parse(
-        &tools.listing(gb, Listing::Functions)?,
-        &tools.listing(gb, Listing::SymbolTable)?,
-    )
-    .map_err(|e| e.to_string())?;
+    let (front, replay) = check::prepare_for(job, opts, &dir, true)?;
+    let listings = front.listings()?;
+    notes.push(front.note());
+    progress(&notes[notes.len() - 1]);
+    let prog =
+        program::parse(&listings.functions, &listings.symbol_table).map_err(|e| e.to_string())?;
+    drop(listings);
     let ev = GotoEvaluator {
         prog,
         geo: check::cells::Geometry::new(&job.model, &job.set),

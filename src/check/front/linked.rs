@@ -19,6 +19,54 @@ pub struct Linked {
     pub gb: PathBuf,
     /// Seconds its thread took (compiles, link, facts).
     pub seconds: f64,
+    /// What each step of the thread took.
+    pub stages: Stages,
+    /// The goto evaluator's listings of `gb`, read beside the facts when the
+    /// job asked for them ([`super::Front::prepare_for`]); taken by their one
+    /// reader (tens of MB for a generated supervisor).
+    pub listings: Arc<Mutex<Option<Listings>>>,
+}
+
+/// `goto-instrument --json-ui` listings of a linked program.
+#[derive(Debug)]
+pub struct Listings {
+    pub functions: Vec<u8>,
+    pub symbol_table: Vec<u8>,
+}
+
+/// Seconds of each step of the link thread; `None`: cached (on disk, or
+/// done by another job of the run).
+#[derive(Debug, Clone, Default)]
+pub struct Stages {
+    /// Each unit's goto-cc compile, by the name of its preprocessed file.
+    pub compiles: Vec<(String, Option<f64>)>,
+    pub link: Option<f64>,
+    /// Reading the facts (undefined functions, symbol table).
+    pub facts: Option<f64>,
+    /// The evaluator's listing of the goto functions, beside the facts.
+    pub listings: Option<f64>,
+}
+
+impl std::fmt::Display for Stages {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let s = |x: Option<f64>| x.map_or("cached".to_string(), |x| format!("{x:.3} s"));
+        let compiles: Vec<String> = self
+            .compiles
+            .iter()
+            .map(|(n, x)| format!("{n} {}", s(*x)))
+            .collect();
+        write!(
+            f,
+            "goto-cc compile {}; link {}; facts {}",
+            compiles.join(", "),
+            s(self.link),
+            s(self.facts)
+        )?;
+        if let Some(l) = self.listings {
+            write!(f, "; evaluator's listing {l:.3} s beside the facts")?;
+        }
+        Ok(())
+    }
 }
 
 type Outcome = Result<Linked, String>;
@@ -90,6 +138,8 @@ mod tests {
             Ok(Linked {
                 gb: "u.gb".into(),
                 seconds: 0.0,
+                stages: Stages::default(),
+                listings: Default::default(),
             })
         });
         assert_eq!(ok.wait().unwrap().gb, PathBuf::from("u.gb"));

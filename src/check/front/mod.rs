@@ -56,16 +56,21 @@ mod scan;
 mod tests;
 
 pub use crate::controller::tokens::{tokens, Kind, Token};
-pub use linked::Linked;
+pub use linked::{Linked, Listings, Stages};
 pub use scan::{pragma_allowed, scan, Finding, ATTRIBUTES, BUILTINS};
 
+use crate::cbmc::calls::{self, Object};
 pub use crate::cbmc::goto::GotoTools;
+use crate::cbmc::goto::Listing;
 use crate::controller::reserved::{reserved_define, HARNESS_NONDET};
 use crate::controller::CUnit;
 use rayon::prelude::*;
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 use std::process::Command;
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::Instant;
 
 /// Compiler flags (of `CC`/`CFLAGS` as the native replay's compiler carries
 /// them) whose meaning CBMC models. An allow-list: anything else is refused.
@@ -143,12 +148,17 @@ pub struct Front {
     /// Seconds spent in [`Front::prepare`] (preprocessing and scans; the
     /// link runs on after it returns).
     pub seconds: f64,
+    /// `cc -E` seconds summed over the files at -O1 (the text CBMC reads),
+    /// -O0 and -Os, and the seconds of the scans and comparisons.
+    pub preprocessing: [f64; 3],
+    pub scans: f64,
     /// Seconds the job waited for [`Front::prepare`] after its native
     /// builds were done (set by [`crate::check::prepare`]).
     pub waited_prepare: f64,
     /// The adapter and the sources linked by goto-cc (the program CBMC
     /// checks), and its facts judged ([`linked`]).
     linked: linked::Pending,
+    goto: GotoTools,
 }
 
 fn define_arg(name: &str, value: &Option<String>) -> String {
@@ -172,7 +182,21 @@ impl Front {
         objects: &Path,
         goto: &GotoTools,
     ) -> Result<Front, String> {
-        let started = std::time::Instant::now();
+        Front::prepare_for(unit, adapter_c, dir, objects, goto, false)
+    }
+
+    /// [`Front::prepare`]; with `listings`, the link thread also reads the
+    /// goto evaluator's listings of the program beside the facts
+    /// ([`Front::listings`]).
+    pub fn prepare_for(
+        unit: &CUnit,
+        adapter_c: &Path,
+        dir: &Path,
+        objects: &Path,
+        goto: &GotoTools,
+        listings: bool,
+    ) -> Result<Front, String> {
+        let started = Instant::now();
         std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         let cc = crate::check::replay::compiler().map_err(|e| e.to_string())?;
         let bad: Vec<String> = cc
@@ -234,38 +258,80 @@ impl Front {
             sources.push((src.clone(), out.clone()));
             all.push((src.clone(), out));
         }
-        let mut findings = Vec::new();
         let adapter_name = adapter_c.to_string_lossy().into_owned();
-        // Each file at the three optimisation levels, files and levels in parallel.
+        // Each file at the three optimisation levels, files and levels in
+        // parallel; goto-cc compiles a file as soon as its -O1 text (the one
+        // CBMC reads) is written, beside the other levels and the scans. Its
+        // object is used only once every scan has accepted the unit.
         let per_file = all
             .par_iter()
-            .map(|(src, out)| -> Result<Vec<Finding>, String> {
-                let others = |level: &str| -> Result<Vec<Token>, String> {
+            .map(|(src, out)| -> Result<PerFile, String> {
+                let timed = |out: &Path, extra: &[&str]| {
+                    let t = Instant::now();
+                    preprocess(&pp, src, out, extra).map(|text| (text, t.elapsed().as_secs_f64()))
+                };
+                let others = |level: &str| -> Result<(Vec<Token>, f64), String> {
                     let alt = out.with_extension(&level[1..]);
-                    let text = preprocess(&pp, src, &alt, &[level]);
+                    let text = timed(&alt, &[level]);
                     let _ = std::fs::remove_file(&alt);
-                    Ok(tokens(&text?))
+                    text.map(|(t, s)| (tokens(&t), s))
                 };
                 let (reference, (o0, os)) = rayon::join(
-                    || preprocess(&pp, src, out, &[]),
+                    || {
+                        timed(out, &[]).map(|r| {
+                            let (goto, file, objects) =
+                                (goto.clone(), out.clone(), objects.to_path_buf());
+                            (
+                                r,
+                                std::thread::spawn(move || {
+                                    calls::goto_object(&goto, &file, &objects)
+                                }),
+                            )
+                        })
+                    },
                     || rayon::join(|| others("-O0"), || others("-Os")),
                 );
-                let toks = tokens(&reference?);
-                let mut found = scan(&toks, Some(adapter_name.as_str()));
-                for (level, other) in [("-O0", o0?), ("-Os", os?)] {
-                    found.extend(first_difference(&toks, &other, level));
+                let ((text, s1), compile) = reference?;
+                let t = Instant::now();
+                let toks = tokens(&text);
+                let mut findings = scan(&toks, Some(adapter_name.as_str()));
+                let (o0, os) = (o0?, os?);
+                for (level, other) in [("-O0", &o0.0), ("-Os", &os.0)] {
+                    findings.extend(first_difference(&toks, other, level));
                 }
-                Ok(found)
+                Ok(PerFile {
+                    findings,
+                    seconds: [s1, o0.1, os.1],
+                    scan: t.elapsed().as_secs_f64(),
+                    compile,
+                })
             })
             .collect::<Result<Vec<_>, String>>()?;
-        findings.extend(per_file.into_iter().flatten());
+        let mut preprocessing = [0.0; 3];
+        let mut scans = 0.0;
+        let mut findings = Vec::new();
+        let mut compiles = Vec::new();
+        for (f, (_, out)) in per_file.into_iter().zip(&all) {
+            for (sum, s) in preprocessing.iter_mut().zip(f.seconds) {
+                *sum += s;
+            }
+            scans += f.scan;
+            findings.extend(f.findings);
+            let name = out
+                .file_stem()
+                .map_or(String::new(), |s| s.to_string_lossy().into_owned());
+            compiles.push((name, f.compile));
+        }
         findings.dedup();
         if !findings.is_empty() {
+            // The compiles of the refused text are left to finish (no stray temporaries).
+            for (_, c) in compiles {
+                let _ = c.join();
+            }
             return Err(refusal(&findings));
         }
         // The link, the slow half, runs beside the job's native build.
-        let files: Vec<PathBuf> = all.into_iter().map(|(_, o)| o).collect();
-        let (goto, objects) = (goto.clone(), objects.to_path_buf());
+        let (tools, objects) = (goto.clone(), objects.to_path_buf());
         Ok(Front {
             pp,
             dir: dir.to_path_buf(),
@@ -273,8 +339,11 @@ impl Front {
             sources,
             suffix,
             seconds: started.elapsed().as_secs_f64(),
+            preprocessing,
+            scans,
             waited_prepare: 0.0,
-            linked: linked::Pending::spawn(move || judge(&goto, &files, &objects)),
+            linked: linked::Pending::spawn(move || judge(&tools, compiles, &objects, listings)),
+            goto: goto.clone(),
         })
     }
 
@@ -323,6 +392,38 @@ impl Front {
         self.linked.waited()
     }
 
+    /// The goto evaluator's listings of the linked program, once its facts
+    /// are accepted: read beside the facts when [`Front::prepare_for`] asked
+    /// for them, else now.
+    pub fn listings(&self) -> Result<Listings, String> {
+        let l = self.linked()?;
+        if let Some(x) = l.listings.lock().ok().and_then(|mut x| x.take()) {
+            return Ok(x);
+        }
+        Ok(Listings {
+            functions: self.goto.listing(&l.gb, Listing::Functions)?,
+            symbol_table: self.goto.listing(&l.gb, Listing::SymbolTable)?,
+        })
+    }
+
+    /// What the front end cost the job (a note of its result): the seconds
+    /// it waited for it, and each step's own time.
+    pub fn note(&self) -> String {
+        let waited = self.waited_prepare + self.waited().unwrap_or(0.0);
+        let [o1, o0, os] = self.preprocessing;
+        let link = match self.linked() {
+            Ok(l) => format!("{:.3} s ({})", l.seconds, l.stages),
+            Err(_) => "refused".into(),
+        };
+        format!(
+            "c front: {waited:.3} s before CBMC or the evaluator (waited for it); preprocessing and scans \
+             {:.3} s beside the native build (cc -E summed over the files: -O1 {o1:.3} s, -O0 {o0:.3} s, \
+             -Os {os:.3} s; scans and comparisons {:.3} s); goto-cc and facts {link} beside the native \
+             build and falsification",
+            self.seconds, self.scans
+        )
+    }
+
     /// The directory of the preprocessed files.
     pub fn dir(&self) -> &Path {
         &self.dir
@@ -352,12 +453,61 @@ fn preprocess(pp: &[OsString], src: &Path, out: &Path, extra: &[&str]) -> Result
     std::fs::read_to_string(out).map_err(|e| format!("{}: {e}", out.display()))
 }
 
-/// Link `files` ([`crate::cbmc::calls::facts`], objects cached under
-/// `objects`) and refuse what the facts show CBMC does not model as the
-/// native build runs it: a static whose struct has a const member, a call
-/// without a body that is not on [`crate::cbmc::calls::ALLOWED`].
-fn judge(goto: &GotoTools, files: &[PathBuf], objects: &Path) -> Result<Linked, String> {
-    let (facts, gb) = crate::cbmc::calls::facts(goto, files, objects)?;
+/// One file of [`Front::prepare`]: its findings, `cc -E` seconds at -O1,
+/// -O0 and -Os, scan seconds, and its goto-cc compile under way.
+struct PerFile {
+    findings: Vec<Finding>,
+    seconds: [f64; 3],
+    scan: f64,
+    compile: JoinHandle<Result<Object, String>>,
+}
+
+/// Link the compiled files ([`crate::cbmc::calls::link`], objects cached
+/// under `objects`) and refuse what the facts show CBMC does not model as
+/// the native build runs it: a static whose struct has a const member, a
+/// call without a body that is not on [`crate::cbmc::calls::ALLOWED`]. With
+/// `listings`, the goto evaluator's listings are read beside the facts and
+/// handed out only with accepted facts.
+fn judge(
+    goto: &GotoTools,
+    compiles: Vec<(String, JoinHandle<Result<Object, String>>)>,
+    objects: &Path,
+    listings: bool,
+) -> Result<Linked, String> {
+    let mut stages = Stages::default();
+    let mut objs = Vec::new();
+    for (name, c) in compiles {
+        let o = c.join().unwrap_or_else(|_| Err("goto-cc crashed".into()))?;
+        stages.compiles.push((name, o.seconds));
+        objs.push(o);
+    }
+    let prog = calls::link(goto, &objs, objects)?;
+    stages.link = prog.seconds;
+    let gb = &prog.gb;
+    let (facts, functions) = std::thread::scope(|s| {
+        let functions = listings.then(|| {
+            s.spawn(|| {
+                let t = Instant::now();
+                goto.listing(gb, Listing::Functions)
+                    .map(|l| (l, t.elapsed().as_secs_f64()))
+            })
+        });
+        let facts = calls::facts(goto, &prog).and_then(|(f, table, s)| {
+            // Cached facts read no symbol table: the evaluator's, beside its other listing.
+            let table = match table {
+                None if listings => Some(goto.listing(gb, Listing::SymbolTable)?),
+                t => t,
+            };
+            Ok((f, table, s))
+        });
+        let functions = functions.map(|f| {
+            f.join()
+                .unwrap_or_else(|_| Err("goto-instrument crashed".into()))
+        });
+        (facts, functions)
+    });
+    let (facts, table, seconds) = facts?;
+    stages.facts = seconds;
     if !facts.const_member_statics.is_empty() {
         let f: Vec<Finding> = facts
             .const_member_statics
@@ -388,7 +538,25 @@ fn judge(goto: &GotoTools, files: &[PathBuf], objects: &Path) -> Result<Linked, 
     if !refused.is_empty() {
         return Err(refusal(&refused));
     }
-    Ok(Linked { gb, seconds: 0.0 })
+    let listings = match functions {
+        Some(f) => {
+            let (functions, s) = f?;
+            stages.listings = Some(s);
+            let symbol_table =
+                table.ok_or("the symbol table of the linked program was not read")?;
+            Some(Listings {
+                functions,
+                symbol_table,
+            })
+        }
+        None => None,
+    };
+    Ok(Linked {
+        gb: prog.gb.clone(),
+        seconds: 0.0,
+        stages,
+        listings: Arc::new(std::sync::Mutex::new(listings)),
+    })
 }
 
 /// Replace the identifier `from` by `to` outside literals (a token-level edit).
