@@ -2,9 +2,11 @@
 //! the program, against an allow-list of functions whose CBMC 6.6 model is
 //! the C library's function.
 //!
-//! The preprocessed translation units ([`crate::check::front`]) are linked by
-//! `goto-cc` (CBMC's compiler, without CBMC's library) and the goto program
-//! is read back with `goto-instrument --show-goto-functions --json-ui`.
+//! The preprocessed translation units ([`crate::check::front`]) are compiled
+//! ([`goto_object`]) and linked ([`link`]) by `goto-cc` (CBMC's compiler,
+//! without CBMC's library) and the goto program is read back with
+//! `goto-instrument --list-undefined-functions` (and `--show-goto-functions
+//! --json-ui` to locate a refused call) ([`facts`]).
 //! Every function symbol referenced from a function with a body (a call or
 //! its address) whose definition is not in the sources is listed with the
 //! file:line of the instruction that refers to it. Every function of the
@@ -521,4 +523,49 @@ fn has_const_member(
             let ct = &c["namedSub"]["type"];
             is_const(ct) || has_const_member(ct, table, depth + 1)
         })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+
+    #[test]
+    fn front_goto_cc_runs_once_per_output_and_shares_its_failure() {
+        static MAP: LazyLock<Once> = LazyLock::new(Default::default);
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("x.o");
+        let runs = AtomicUsize::new(0);
+        let results: Vec<_> = std::thread::scope(|s| {
+            let hs: Vec<_> = (0..4)
+                .map(|_| {
+                    s.spawn(|| {
+                        once(&MAP, &out, || {
+                            runs.fetch_add(1, Ordering::SeqCst);
+                            std::thread::sleep(std::time::Duration::from_millis(50));
+                            std::fs::write(&out, b"o").map_err(|e| e.to_string())
+                        })
+                    })
+                })
+                .collect();
+            hs.into_iter().map(|h| h.join().unwrap()).collect()
+        });
+        assert_eq!(runs.load(Ordering::SeqCst), 1);
+        // Only the caller that ran goto-cc is charged its seconds.
+        assert_eq!(
+            results.iter().filter(|r| matches!(r, Ok(Some(_)))).count(),
+            1
+        );
+        assert_eq!(results.iter().filter(|r| matches!(r, Ok(None))).count(), 3);
+        // A file already on disk is not compiled again; a failure is every caller's.
+        let cached = dir.path().join("y.o");
+        std::fs::write(&cached, b"o").unwrap();
+        assert_eq!(once(&MAP, &cached, || panic!("compiled again")), Ok(None));
+        let bad = dir.path().join("z.o");
+        assert!(once(&MAP, &bad, || Err("goto-cc failed".into())).is_err());
+        assert_eq!(
+            once(&MAP, &bad, || Ok(())),
+            Err("goto-cc failed".to_string())
+        );
+    }
 }

@@ -1,7 +1,8 @@
-//! The slow half of the front end, off the job's critical path: goto-cc
-//! compiles the preprocessed units, links them and reads the facts
-//! ([`crate::cbmc::calls::facts`]) on a thread of its own, while the job
-//! builds its native replay and falsifies. Whatever reads the program CBMC
+//! The slow half of the front end, off the job's critical path: goto-cc's
+//! compiles of the preprocessed units (started by [`super::Front::prepare`]),
+//! the link and the facts ([`crate::cbmc::calls::facts`]), and for the goto
+//! evaluator its listings of the program, on a thread of its own while the
+//! job builds its native replay and falsifies. Whatever reads the program CBMC
 //! checks ([`super::Front::files`], [`super::Front::goto_binary`]) waits for
 //! it first, and a refusal found there ends the job INCONCLUSIVE exactly as
 //! if it had been found before the native build: nothing reaches CBMC

@@ -47,8 +47,12 @@
 //! suffix that the project cannot know ([`Front::files`]).
 //!
 //! The last two refusals come from goto-cc's link of the unit, the slow
-//! half: it runs beside the job's native builds and falsification
-//! ([`linked`]), and nothing reaches CBMC before it has accepted the unit.
+//! half: each unit's goto-cc compile starts as soon as its -O1 text is
+//! written (beside the other levels and the scans), and the link and facts
+//! run beside the job's native builds and falsification ([`linked`]);
+//! nothing reaches CBMC or the goto evaluator before the scans and the facts
+//! have accepted the unit. The job's note ([`Front::note`]) gives each step's
+//! seconds.
 
 mod linked;
 mod scan;
