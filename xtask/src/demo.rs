@@ -38,6 +38,9 @@ const SUPERVISED: (&str, &[&str]) = (
     "acc-gap + supervisor",
     &["acc-gap-supervised", "acc-gap-supervised-vhc3"],
 );
+/// Crates checked side by side (the machine's two cores).
+const CHECKS_AT_ONCE: usize = 2;
+
 /// Per VHC the verdict, its time and (if not SAFE) why.
 type Cell = (String, String, f64, Option<String>);
 
@@ -78,26 +81,47 @@ pub fn run() -> Result<()> {
         .map(|(n, _)| n.clone())
         .collect();
 
-    let mut rows: Vec<Row> = Vec::new();
-    let matrix = CONTROLLERS
+    let matrix: Vec<(&str, &[&str], bool)> = CONTROLLERS
         .iter()
         .map(|&(row, crates)| (row, crates, true))
-        .chain([(SUPERVISED.0, SUPERVISED.1, false)]);
-    for (row, crates, every_vhc) in matrix {
-        let mut cells = Vec::new();
-        for &c in crates {
-            cells.extend(check_crate(
-                &bin,
-                &root,
-                &out_dir,
-                c,
-                every_vhc.then_some(&with_sets[..]),
-            )?);
+        .chain([(SUPERVISED.0, SUPERVISED.1, false)])
+        .collect();
+    // Every crate is one `cargo portcheck check` of one job at a time;
+    // CHECKS_AT_ONCE of them run side by side, so no core idles while the
+    // last job of a crate runs alone.
+    let work: Vec<(usize, &str, bool)> = matrix
+        .iter()
+        .enumerate()
+        .flat_map(|(i, (_, crates, every_vhc))| crates.iter().map(move |c| (i, *c, *every_vhc)))
+        .collect();
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let done: std::sync::Mutex<Vec<(usize, usize, Result<Vec<Cell>>)>> = Default::default();
+    std::thread::scope(|scope| {
+        for _ in 0..CHECKS_AT_ONCE {
+            scope.spawn(|| loop {
+                let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                let Some(&(row, c, every_vhc)) = work.get(k) else {
+                    break;
+                };
+                let vhcs = every_vhc.then_some(&with_sets[..]);
+                let cells = check_crate(&bin, &root, &out_dir, c, vhcs);
+                done.lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .push((k, row, cells));
+            });
         }
-        rows.push(Row {
-            name: row.to_string(),
-            cells,
-        });
+    });
+    let mut done = done.into_inner().unwrap_or_else(|e| e.into_inner());
+    done.sort_by_key(|(k, _, _)| *k);
+    let mut rows: Vec<Row> = matrix
+        .iter()
+        .map(|(name, _, _)| Row {
+            name: name.to_string(),
+            cells: vec![],
+        })
+        .collect();
+    for (_, row, cells) in done {
+        rows[row].cells.extend(cells?);
     }
 
     let mut table = String::new();
@@ -172,6 +196,8 @@ fn check_crate(
         "portcheck",
         "check",
         "-q",
+        "--jobs",
+        "1",
         "--class",
         "car",
         "--format",

@@ -19,3 +19,19 @@ pub fn page(topic: Topic) -> &'static str {
         Topic::CaseStudy => include_str!("../../../docs/case-study.md"),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::ValueEnum;
+
+    /// Every topic `cargo portcheck docs` accepts prints a page with a title.
+    #[test]
+    fn every_topic_has_a_titled_page() {
+        for t in Topic::value_variants() {
+            let text = page(*t);
+            assert!(text.starts_with("# "), "{t:?}: no title");
+            assert!(text.lines().count() > 5, "{t:?}: a stub page");
+        }
+    }
+}
