@@ -1,25 +1,52 @@
 //! Training of the case study's neural-network ACC (paper section V: one
 //! hidden layer of 30 ReLU neurons, input the physical state `(v, v_T, h)`,
-//! output the command).
+//! output the command), repaired with the exact verifier's counterexamples
+//! until it is proved safe on vhc1's certified set (docs/network-repair.md).
 //!
-//! Imitation of the explicit MPC ([`crate::mpc`], computed in memory; the
-//! same law as the committed C): the network does not see the buffered
-//! command, so each sampled state is labelled with the MPC's *stationary*
-//! command, the fixed point `a = MPC(v, v_T, h, a_1 = a)` (what the MPC
-//! commands when it repeats itself, as a smooth closed loop does).
-//! Shaping: commanding more acceleration than the teacher costs
-//! [`OVER_WEIGHT`] times more than commanding less (the unsafe direction),
-//! and braking harder than a teacher already at full braking costs nothing
-//! (the actuators saturate it).
+//! * **Inputs.** vhc1 has a one-cycle delay, so its safe set `S` lives in
+//!   `(v, v_T, h, a_1)`. A network of `(v, v_T, h)` must give, at each
+//!   `x = (v, v_T, h)`, one command that is admissible for *every* `a_1` of
+//!   `S`'s slice at `x`. Each lifted row is affine in `a_1` and the slice is
+//!   an interval, so that holds exactly when the command is admissible at
+//!   both ends of the slice: the a_1-free interval `J(x)` is
+//!   `I(x, a1_lo) ∩ I(x, a1_hi)` ([`SafeTarget::interval`]). It is nonempty
+//!   at every sampled state of `S` (test `a1_free_interval_exists`), so the
+//!   three inputs of the paper's network suffice.
+//! * **Teacher.** The robust explicit MPC (`examples/acc-mpc-robust`, the
+//!   committed C), at its *stationary* command, the fixed point
+//!   `a = MPC(v, v_T, h, a_1 = a)`, moved [`MARGIN`] inside `J(x)` at an end
+//!   the actuators do not saturate (braking margin where the set bounds
+//!   acceleration): the label is a command the set admits at `x`.
+//! * **Loss (shaping).** Squared error to the label, [`OVER_WEIGHT`] times
+//!   heavier toward more acceleration, plus [`HINGE_WEIGHT`] times the
+//!   squared distance outside `J(x)` (shrunk by [`HINGE_KEEP`] at ends the
+//!   actuators do not saturate).
+//! * **Repair.** Train; falsify on [`FALSIFY_STATES`] fixed states of `S`;
+//!   when nothing is found, run the exact verifier (step 3 of the three-step
+//!   check, `portcheck::network::verify`) on vhc1; add the violating states
+//!   and a fixed neighbourhood of each to the data; retrain from the same
+//!   seed; repeat until SAFE or [`ROUNDS`] rounds. The added states are
+//!   committed (`nn/repair.json`), so `--check` retrains once from them and
+//!   re-runs the verifier.
 //!
 //! Plain Rust: splitmix64 seed, He initialisation, Adam, fixed-order
-//! mini-batches, one thread: the weights file is reproducible byte for byte.
+//! mini-batches, one thread: the files are reproducible byte for byte.
 
 use crate::mpc::regions::Rng;
-use crate::mpc::{workspace_root, Design, Explicit};
+use crate::mpc::robust::DEFAULT_SET;
+use crate::mpc::{workspace_root, Design, T_HD, V_D};
 use anyhow::{bail, Context, Result};
+use portcheck::config::model::Model;
+use portcheck::config::vhc::ObjectClass;
+use portcheck::controller::Params;
+use portcheck::geometry::admissible::Admissible;
+use portcheck::network::verify::{verify, NetVerifyOptions};
+use portcheck::network::Network;
+use portcheck::safeset::SafeSet;
+use portcheck_results::verdict::Verdict;
 use serde_json::json;
 use std::fmt::Write as _;
+use std::path::Path;
 
 /// Hidden neurons (paper: 30).
 pub const HIDDEN: usize = 30;
@@ -28,8 +55,24 @@ const NI: usize = 3;
 const SEED: u64 = 0xACC0_2024;
 /// Extra weight of errors toward more acceleration than the teacher.
 const OVER_WEIGHT: f64 = 4.0;
+/// Weight of the squared distance outside the admissible interval.
+const HINGE_WEIGHT: f64 = 100.0;
+/// Distance of a label from an unsaturated end of the admissible interval [m/s^2].
+const MARGIN: f64 = 0.3;
+/// Distance the hinge keeps from such an end (at most a quarter of the width).
+const HINGE_KEEP: f64 = 0.02;
 /// Bisection steps for the stationary MPC command (interval 6 m/s^2 / 2^40).
 const BISECTIONS: usize = 40;
+/// Budget of repair rounds (trainings).
+pub const ROUNDS: usize = 20;
+/// Fixed states of `S` each round's falsification evaluates.
+const FALSIFY_STATES: usize = 200_000;
+/// Most falsified states added per round (largest violations first).
+const MAX_FALSIFIED: usize = 128;
+/// Half-widths of the neighbourhood grid around an added state (v, v_T, h).
+const NEIGHBOURHOOD: [f64; NI] = [0.05, 0.05, 0.1];
+/// Step 3 gives up after this long in a repair round.
+const VERIFY_TIMEOUT_S: u64 = 300;
 
 /// Size of one training run.
 #[derive(Debug, Clone, Copy)]
@@ -43,7 +86,7 @@ pub struct Config {
 impl Config {
     pub const DEFAULT: Config = Config {
         samples: 32_000,
-        epochs: 500,
+        epochs: 300,
         batch: 128,
         lr: 3e-3,
     };
@@ -92,23 +135,187 @@ impl Net {
     }
 }
 
-/// A labelled state.
+/// A labelled state: the label `y` and the interval `[lo, hi]` the loss
+/// keeps the output in (infinite at an end the actuators saturate).
 #[derive(Debug, Clone, Copy)]
 pub struct Sample {
     pub x: [f64; NI],
     pub y: f64,
+    pub lo: f64,
+    pub hi: f64,
 }
 
-/// The MPC's stationary command at `(v, v_T, h)` (fixed point in `a_1`).
-pub fn teacher(design: &Design, ex: &Explicit, x: &[f64; NI]) -> f64 {
-    // g(a) = MPC(x, a) - a is continuous in a (one mode per x, the mpQP law
-    // is continuous), >= 0 at a_min and <= 0 at a_max: bisect its root.
-    let g = |a: f64| {
-        ex.eval(design, &[x[0], x[1], x[2], a])
-            .unwrap_or(design.vhc.a_min)
-            - a
-    };
-    let (mut lo, mut hi) = (design.vhc.a_min, design.vhc.a_max);
+/// vhc1's certified set and its lifted rows (unshrunk, as step 3 checks them).
+pub struct SafeTarget {
+    pub model: Model,
+    pub set: SafeSet,
+    pub adm: Admissible,
+}
+
+impl SafeTarget {
+    pub fn load(root: &Path) -> Result<SafeTarget> {
+        let path = root.join(DEFAULT_SET);
+        let design = Design::case_study(root)?;
+        let set = SafeSet::load_for(&path, &design.vhc)
+            .with_context(|| format!("loading the safe set {}", path.display()))?;
+        let model = Model::new(&design.vhc);
+        let adm = Admissible::new(&model, &set.a, &set.b);
+        Ok(SafeTarget { model, set, adm })
+    }
+
+    /// The interval of `a_1` with `(x, a_1)` in `S` (`None`: `x` is not in
+    /// `S`'s projection).
+    pub fn slice(&self, x: &[f64; NI]) -> Option<(f64, f64)> {
+        let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
+        for (row, b) in self.set.a.iter().zip(&self.set.b) {
+            let rest = (0..NI).map(|i| row[i] * x[i]).sum::<f64>() - b;
+            let c = row[NI];
+            if c > 0.0 {
+                hi = hi.min(-rest / c);
+            } else if c < 0.0 {
+                lo = lo.max(-rest / c);
+            } else if rest > 0.0 {
+                return None;
+            }
+        }
+        (lo <= hi).then_some((lo, hi))
+    }
+
+    /// `J(x)`: the saturated commands admissible at `x` for every `a_1` of
+    /// the slice. Each lifted row is affine in `a_1`, so the ends of the
+    /// slice are the worst cases.
+    pub fn interval(&self, x: &[f64; NI]) -> Option<(f64, f64)> {
+        let (s_lo, s_hi) = self.slice(x)?;
+        let at = |a1: f64| self.adm.interval(&[x[0], x[1], x[2], a1]);
+        let ((l1, h1), (l2, h2)) = (at(s_lo)?, at(s_hi)?);
+        let (lo, hi) = (l1.max(l2), h1.min(h2));
+        (lo <= hi).then_some((lo, hi))
+    }
+
+    fn a_min(&self) -> f64 {
+        self.adm.a_min
+    }
+
+    fn a_max(&self) -> f64 {
+        self.adm.a_max
+    }
+
+    /// How far `sat(a)` lies outside `J(x)` [m/s^2] (0 inside).
+    fn miss(&self, x: &[f64; NI], a: f64) -> f64 {
+        match self.interval(x) {
+            None => f64::INFINITY,
+            Some((lo, hi)) => {
+                let a = a.clamp(self.a_min(), self.a_max());
+                (lo - a).max(a - hi).max(0.0)
+            }
+        }
+    }
+
+    /// The sample of `x`: the teacher's stationary command, moved [`MARGIN`]
+    /// inside an end of `J(x)` the actuators do not saturate (`J(x)` has at
+    /// most one such end on vhc1's set: test `a1_free_interval_exists_and_holds_the_labels`).
+    /// Braking below `a_min` or accelerating above `a_max` is left to the
+    /// saturation, so such a label is the saturated end and costs nothing beyond it.
+    pub fn sample(&self, x: [f64; NI]) -> Option<Sample> {
+        let (l, u) = self.interval(&x)?;
+        let (a_min, a_max) = (self.a_min(), self.a_max());
+        let keep = HINGE_KEEP.min(0.25 * (u - l));
+        let mut y = teacher(&x);
+        // Past a saturated end the label keeps its margin (a command beyond
+        // a_max or a_min is applied as that end, which J(x) then holds).
+        if u < a_max {
+            y = y.clamp(l.max(a_min - MARGIN), u - MARGIN);
+        }
+        if l > a_min {
+            y = y.clamp(l + MARGIN, u.min(a_max + MARGIN));
+        }
+        Some(Sample {
+            x,
+            y,
+            lo: if l > a_min { l + keep } else { f64::NEG_INFINITY },
+            hi: if u < a_max { u - keep } else { f64::INFINITY },
+        })
+    }
+
+    /// `n` states of `S`'s projection drawn uniformly from the ODD box.
+    pub fn states(&self, n: usize, seed: u64) -> Vec<[f64; NI]> {
+        let v = &self.model.vhc;
+        let (lo, hi) = ([v.v_min, v.v_t_min, v.h_min], [v.v_max, v.v_t_max, v.h_max]);
+        let mut rng = Rng::new(seed);
+        let mut out = Vec::with_capacity(n);
+        while out.len() < n {
+            let x: [f64; NI] = std::array::from_fn(|i| rng.range(lo[i], hi[i]));
+            if self.interval(&x).is_some() {
+                out.push(x);
+            }
+        }
+        out
+    }
+
+    pub fn samples(&self, n: usize, seed: u64) -> Vec<Sample> {
+        self.states(n, seed)
+            .into_iter()
+            .filter_map(|x| self.sample(x))
+            .collect()
+    }
+
+    /// `x` and the states of its neighbourhood grid that lie in `S`'s projection.
+    fn neighbourhood(&self, x: &[f64; NI]) -> Vec<Sample> {
+        let mut out = Vec::new();
+        for k in 0..27 {
+            let off = [k % 3, (k / 3) % 3, k / 9];
+            let y: [f64; NI] =
+                std::array::from_fn(|i| x[i] + (off[i] as f64 - 1.0) * NEIGHBOURHOOD[i]);
+            out.extend(self.sample(y));
+        }
+        out
+    }
+
+    /// States among `states` where the network's saturated command leaves
+    /// `J(x)`, largest miss first, at most `max`.
+    fn falsify(&self, net: &Net, states: &[[f64; NI]], max: usize) -> (Vec<[f64; NI]>, usize, f64) {
+        let mut bad: Vec<(f64, [f64; NI])> = states
+            .iter()
+            .map(|x| (self.miss(x, net.eval(x)), *x))
+            .filter(|(m, _)| *m > 1e-9)
+            .collect();
+        bad.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let (count, worst) = (bad.len(), bad.first().map_or(0.0, |b| b.0));
+        (bad.into_iter().take(max).map(|(_, x)| x).collect(), count, worst)
+    }
+
+    /// Step 3 of the three-step check on vhc1 (the library's verifier).
+    pub fn verify(&self, net: &Net) -> Result<portcheck::network::verify::NetVerifyResult> {
+        let file = Path::new(WEIGHTS);
+        let net = Network::from_json(file, &net.to_json())?;
+        let params = Params {
+            v_d: V_D,
+            t_hd: T_HD,
+            class: ObjectClass::Car,
+            extra: Default::default(),
+        };
+        let opts = NetVerifyOptions {
+            timeout: std::time::Duration::from_secs(VERIFY_TIMEOUT_S),
+            ..Default::default()
+        };
+        Ok(verify(
+            &net,
+            &net.input_map(),
+            &params,
+            &self.model,
+            &self.set,
+            &opts,
+        ))
+    }
+}
+
+/// The robust MPC's stationary command at `(v, v_T, h)` (fixed point in `a_1`).
+pub fn teacher(x: &[f64; NI]) -> f64 {
+    let (a_min, a_max) = (acc_mpc_robust::A_MIN, acc_mpc_robust::A_MAX);
+    // g(a) = MPC(x, a) - a is >= 0 at a_min and <= 0 at a_max: bisect a root
+    // (outside S the law is full braking, which keeps g's signs at the ends).
+    let g = |a: f64| acc_mpc_robust::acc_mpc_robust_step(x[0], x[1], x[2], a) - a;
+    let (mut lo, mut hi) = (a_min, a_max);
     for _ in 0..BISECTIONS {
         let mid = 0.5 * (lo + hi);
         if g(mid) >= 0.0 {
@@ -120,50 +327,36 @@ pub fn teacher(design: &Design, ex: &Explicit, x: &[f64; NI]) -> f64 {
     0.5 * (lo + hi)
 }
 
-/// Largest `|MPC(x, a) - a|` at the labels: how stationary they are.
-pub fn fixed_point_residual(design: &Design, ex: &Explicit, data: &[Sample]) -> f64 {
-    data.iter()
-        .map(|s| {
-            (ex.eval(design, &[s.x[0], s.x[1], s.x[2], s.y])
-                .unwrap_or(design.vhc.a_min)
-                - s.y)
-                .abs()
-        })
-        .fold(0.0, f64::max)
-}
-
-pub fn samples(design: &Design, ex: &Explicit, n: usize, seed: u64) -> Vec<Sample> {
-    let mut rng = Rng::new(seed);
-    design
-        .sample_states(&mut rng, n)
-        .into_iter()
-        .map(|th| {
-            let x = [th[0], th[1], th[2]];
-            Sample {
-                x,
-                y: teacher(design, ex, &x),
-            }
-        })
-        .collect()
-}
-
-/// Shaped squared error and its derivative in the output.
-fn loss(y: f64, label: f64, a_min: f64) -> (f64, f64) {
-    let e = y - label;
-    if label <= a_min + 1e-9 && e < 0.0 {
-        return (0.0, 0.0);
-    }
-    let w = if e > 0.0 { OVER_WEIGHT } else { 1.0 };
-    (w * e * e, 2.0 * w * e)
+/// Shaped loss and its derivative in the output.
+fn loss(y: f64, s: &Sample, a_min: f64, a_max: f64) -> (f64, f64) {
+    let e = y - s.y;
+    // Beyond a label at or past a saturated end the actuators apply the same command.
+    let saturated = (s.y <= a_min + 1e-9 && e < 0.0) || (s.y >= a_max - 1e-9 && e > 0.0);
+    let (mut l, mut d) = if saturated {
+        (0.0, 0.0)
+    } else {
+        let w = if e > 0.0 { OVER_WEIGHT } else { 1.0 };
+        (w * e * e, 2.0 * w * e)
+    };
+    let out = if y > s.hi {
+        y - s.hi
+    } else if y < s.lo {
+        y - s.lo
+    } else {
+        0.0
+    };
+    l += HINGE_WEIGHT * out * out;
+    d += 2.0 * HINGE_WEIGHT * out;
+    (l, d)
 }
 
 /// Mean shaped loss, and mean squared error of the saturated command
-/// (what the design VHC's actuators apply) against the teacher.
+/// (what the design VHC's actuators apply) against the label.
 pub fn evaluate(net: &Net, data: &[Sample], a_min: f64, a_max: f64) -> (f64, f64) {
     let (mut l, mut m) = (0.0, 0.0);
     for s in data {
         let y = net.eval(&s.x);
-        l += loss(y, s.y, a_min).0;
+        l += loss(y, s, a_min, a_max).0;
         let e = y.clamp(a_min, a_max) - s.y;
         m += e * e;
     }
@@ -182,7 +375,7 @@ pub fn train(design: &Design, data: &[Sample], cfg: Config, log: &mut dyn FnMut(
     let mu: Vec<f64> = (0..NI).map(|i| 0.5 * (lo[i] + hi[i])).collect();
     let sd: Vec<f64> = (0..NI).map(|i| 0.5 * (hi[i] - lo[i])).collect();
     let ys = design.vhc.a_min.abs().max(design.vhc.a_max.abs());
-    let a_min = design.vhc.a_min;
+    let (a_min, a_max) = (design.vhc.a_min, design.vhc.a_max);
     let xs: Vec<[f64; NI]> = data
         .iter()
         .map(|s| std::array::from_fn(|i| (s.x[i] - mu[i]) / sd[i]))
@@ -231,7 +424,7 @@ pub fn train(design: &Design, data: &[Sample], cfg: Config, log: &mut dyn FnMut(
                         y += p[o_w2 + j] * zj;
                     }
                 }
-                let (l, dl) = loss(y * ys, data[k].y, a_min);
+                let (l, dl) = loss(y * ys, &data[k], a_min, a_max);
                 epoch_loss += l;
                 let dy = dl * ys / chunk.len() as f64;
                 grad[o_b2] += dy;
@@ -287,139 +480,205 @@ pub fn train(design: &Design, data: &[Sample], cfg: Config, log: &mut dyn FnMut(
 /// Paths of the outputs, relative to the workspace root.
 pub const WEIGHTS: &str = "examples/acc-nn/nn/weights.json";
 pub const README: &str = "examples/acc-nn/nn/README.md";
+/// The repair loop's rounds and the states each added (input of `--check`).
+pub const REPAIR: &str = "examples/acc-nn/nn/repair.json";
 
-fn readme(cfg: Config, train: (f64, f64), test: (f64, f64), ex: &Explicit, resid: f64) -> String {
+/// One round of the repair loop as committed (no timings: reproducible).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Round {
+    /// Training samples of the round's network.
+    pub samples: usize,
+    /// Falsified states added after the round (before their neighbourhoods).
+    pub falsified: Vec<[f64; NI]>,
+    /// The verifier's verdict (`None`: not run, falsification found states).
+    pub verdict: Option<String>,
+    /// The verifier's counterexample `(v, v_T, h, a_1)`, added with its neighbourhood.
+    pub counterexample: Option<Vec<f64>>,
+    pub regions: usize,
+}
+
+impl Round {
+    fn added(&self) -> Vec<[f64; NI]> {
+        let mut v = self.falsified.clone();
+        v.extend(
+            self.counterexample
+                .as_ref()
+                .map(|z| [z[0], z[1], z[2]]),
+        );
+        v
+    }
+}
+
+fn repair_json(rounds: &[Round]) -> String {
+    let v = json!({
+        "schema": "portcheck.nn-repair/1",
+        "set": DEFAULT_SET,
+        "rounds": rounds.iter().map(|r| json!({
+            "samples": r.samples,
+            "falsified": r.falsified,
+            "verdict": r.verdict,
+            "counterexample": r.counterexample,
+            "regions": r.regions,
+        })).collect::<Vec<_>>(),
+    });
+    serde_json::to_string_pretty(&v).expect("plain numbers serialise") + "\n"
+}
+
+fn parse_repair(path: &Path, text: &str) -> Result<Vec<Round>> {
+    let v: serde_json::Value = serde_json::from_str(text)
+        .with_context(|| format!("{}: not JSON; rerun `cargo xtask nn-train`", path.display()))?;
+    let bad = || anyhow::anyhow!("{}: not a portcheck.nn-repair/1 file; rerun `cargo xtask nn-train`", path.display());
+    let triple = |p: &serde_json::Value| -> Option<[f64; NI]> {
+        let a = p.as_array()?;
+        (a.len() == NI).then_some(())?;
+        Some(std::array::from_fn(|i| a[i].as_f64().unwrap_or(f64::NAN)))
+    };
+    v["rounds"]
+        .as_array()
+        .ok_or_else(bad)?
+        .iter()
+        .map(|r| {
+            Ok(Round {
+                samples: r["samples"].as_u64().ok_or_else(bad)? as usize,
+                falsified: r["falsified"]
+                    .as_array()
+                    .ok_or_else(bad)?
+                    .iter()
+                    .map(|p| triple(p).ok_or_else(bad))
+                    .collect::<Result<_>>()?,
+                verdict: r["verdict"].as_str().map(str::to_string),
+                counterexample: r["counterexample"].as_array().map(|a| {
+                    a.iter().map(|x| x.as_f64().unwrap_or(f64::NAN)).collect()
+                }),
+                regions: r["regions"].as_u64().unwrap_or(0) as usize,
+            })
+        })
+        .collect()
+}
+
+/// The training data of round `r` (0-based): the base samples and every
+/// state added by the rounds before it, each with its neighbourhood.
+fn data_for(target: &SafeTarget, base: &[Sample], rounds: &[Round]) -> Vec<Sample> {
+    let mut data = base.to_vec();
+    for r in rounds {
+        for x in r.added() {
+            data.extend(target.neighbourhood(&x));
+        }
+    }
+    data
+}
+
+fn fmt_state(z: &[f64]) -> String {
+    let s: Vec<String> = z.iter().map(|x| format!("{x:.3}")).collect();
+    format!("({})", s.join(", "))
+}
+
+fn readme(cfg: Config, rounds: &[Round], train: (f64, f64), test: (f64, f64)) -> String {
     let mut s = String::new();
-    writeln!(s, "# Weights of the neural-network ACC\n").unwrap();
-    writeln!(
-        s,
-        "`weights.json` (schema `portcheck.network/1`) is written by `cargo xtask nn-train`"
-    )
-    .unwrap();
-    writeln!(
-        s,
-        "(xtask/src/nn_train.rs); do not edit it by hand. The file maps raw SI inputs"
-    )
-    .unwrap();
-    writeln!(
-        s,
-        "`(v [m/s], v_T [m/s], h [m])` to the command [m/s^2]: input normalisation and the"
-    )
-    .unwrap();
-    writeln!(
-        s,
-        "output scale are folded into the first and last layer.\n"
-    )
-    .unwrap();
-    writeln!(s, "- Architecture: 3 inputs, one hidden layer of {HIDDEN} ReLU neurons, linear output (paper section V).").unwrap();
-    writeln!(
-        s,
-        "- Teacher: the explicit MPC of `examples/acc-mpc` ({} critical regions, {} after merging;\n  computed in memory by the same",
-        ex.explored,
-        ex.regions.len()
-    )
-    .unwrap();
-    writeln!(s, "  generator as the committed C). The network does not see the buffered command, so each state").unwrap();
-    writeln!(s, "  is labelled with the MPC's stationary command, the fixed point `a = MPC(v, v_T, h, a_1 = a)`").unwrap();
-    writeln!(
-        s,
-        "  (bisection in `[a_min, a_max]`; largest residual `|MPC(x, a) - a|` {resid:.1e} m/s^2)."
-    )
-    .unwrap();
-    writeln!(
-        s,
-        "- Data: {} states drawn uniformly from the ODD of vhc1 (`h >= t_hmin v`), seed-fixed; a second",
-        cfg.samples
-    )
-    .unwrap();
-    writeln!(
-        s,
-        "  independent set of the same size for the held-out figures below."
-    )
-    .unwrap();
-    writeln!(
-        s,
-        "- Loss (shaping): squared error, {OVER_WEIGHT}x heavier when the network commands more"
-    )
-    .unwrap();
-    writeln!(
-        s,
-        "  acceleration than the teacher; no loss for braking beyond a teacher at full braking"
-    )
-    .unwrap();
-    writeln!(s, "  (the actuators saturate it).").unwrap();
-    writeln!(
-        s,
-        "- Optimiser: Adam, step {} with cosine decay to 1%, batch {}, {} epochs, He initialisation,",
-        cfg.lr, cfg.batch, cfg.epochs
-    )
-    .unwrap();
-    writeln!(
-        s,
-        "  splitmix64 seed {SEED:#x}; single-threaded and fixed-order, so the file is reproducible"
-    )
-    .unwrap();
-    writeln!(s, "  byte for byte on the same platform.\n").unwrap();
-    writeln!(
-        s,
-        "Final figures of the written (folded) network, in (m/s^2)^2:\n"
-    )
-    .unwrap();
-    writeln!(
-        s,
-        "| set | shaped loss | MSE of the saturated command vs teacher | RMSE [m/s^2] |"
-    )
-    .unwrap();
-    writeln!(s, "|---|---|---|---|").unwrap();
+    let w = &mut s;
+    writeln!(w, "# Weights of the neural-network ACC\n").unwrap();
+    writeln!(w, "`weights.json` (schema `portcheck.network/1`) and `repair.json` are written by").unwrap();
+    writeln!(w, "`cargo xtask nn-train` (xtask/src/nn_train.rs); do not edit them by hand. The network").unwrap();
+    writeln!(w, "maps raw SI inputs `(v [m/s], v_T [m/s], h [m])` to the command [m/s^2]: input").unwrap();
+    writeln!(w, "normalisation and the output scale are folded into the first and last layer.\n").unwrap();
+    writeln!(w, "- Architecture: 3 inputs, one hidden layer of {HIDDEN} ReLU neurons, linear output (paper section V).").unwrap();
+    writeln!(w, "- Teacher: the robust explicit MPC `examples/acc-mpc-robust` (the committed C), at its stationary").unwrap();
+    writeln!(w, "  command `a = MPC(v, v_T, h, a_1 = a)`, moved {MARGIN} m/s^2 inside the commands that").unwrap();
+    writeln!(w, "  `{DEFAULT_SET}` admits at `(v, v_T, h)` for every `a_1` of its slice (`J(x)`,").unwrap();
+    writeln!(w, "  the intersection of the lifted rows' intervals at both ends of the slice).").unwrap();
+    writeln!(w, "- Data: {} states of the set's projection drawn uniformly from the ODD box of vhc1, seed-fixed,", cfg.samples).unwrap();
+    writeln!(w, "  plus the states the repair loop added (below), each with its 27-point neighbourhood").unwrap();
+    writeln!(w, "  (half-widths {:?} in v, v_T, h) inside the projection.", NEIGHBOURHOOD).unwrap();
+    writeln!(w, "- Loss (shaping): squared error, {OVER_WEIGHT}x heavier toward more acceleration, plus {HINGE_WEIGHT}x").unwrap();
+    writeln!(w, "  the squared distance outside `J(x)` shrunk by {HINGE_KEEP} m/s^2 (at most a quarter of its width)").unwrap();
+    writeln!(w, "  at an end the actuators do not saturate; labels are {MARGIN} m/s^2 inside such an end.").unwrap();
+    writeln!(w, "- Optimiser: Adam, step {} with cosine decay to 1%, batch {}, {} epochs, He initialisation,", cfg.lr, cfg.batch, cfg.epochs).unwrap();
+    writeln!(w, "  splitmix64 seed {SEED:#x}, every round from the same seed; single-threaded and fixed-order,").unwrap();
+    writeln!(w, "  so the files are reproducible byte for byte on the same platform.\n").unwrap();
+    writeln!(w, "## Repair rounds\n").unwrap();
+    writeln!(w, "Each round trains, falsifies the network on {FALSIFY_STATES} fixed states of the set (adds up to").unwrap();
+    writeln!(w, "{MAX_FALSIFIED} where the command leaves `J(x)`) and, when none is found, runs the exact verifier").unwrap();
+    writeln!(w, "(step 3 of the three-step check) on vhc1 and adds its counterexample. Budget: {ROUNDS} rounds.\n").unwrap();
+    writeln!(w, "| round | training samples | falsified states added | verifier on vhc1 | regions | counterexample (v, v_T, h, a_1) |").unwrap();
+    writeln!(w, "|---|---|---|---|---|---|").unwrap();
+    for (i, r) in rounds.iter().enumerate() {
+        writeln!(
+            w,
+            "| {} | {} | {} | {} | {} | {} |",
+            i + 1,
+            r.samples,
+            r.falsified.len(),
+            r.verdict.as_deref().unwrap_or("not run"),
+            if r.verdict.is_some() { r.regions.to_string() } else { "-".into() },
+            r.counterexample.as_deref().map(fmt_state).unwrap_or_else(|| "-".into()),
+        )
+        .unwrap();
+    }
+    writeln!(w, "\nFinal figures of the written (folded) network against its labels, in (m/s^2)^2:\n").unwrap();
+    writeln!(w, "| set | shaped loss | MSE of the saturated command vs label | RMSE [m/s^2] |").unwrap();
+    writeln!(w, "|---|---|---|---|").unwrap();
     for (name, (l, m)) in [("training", train), ("held-out", test)] {
-        writeln!(s, "| {name} | {l:.5} | {m:.5} | {:.4} |", m.sqrt()).unwrap();
+        writeln!(w, "| {name} | {l:.5} | {m:.5} | {:.4} |", m.sqrt()).unwrap();
     }
     s
 }
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Retrain in memory and fail if the committed files are stale.
+    /// Retrain the final round from the committed `repair.json`, re-run the
+    /// verifier, and fail if a committed file is stale.
     #[arg(long)]
     pub check: bool,
 }
 
 /// `cargo xtask nn-train [--check]`.
 pub fn run(args: Args) -> Result<()> {
-    let (root, cfg, check) = (workspace_root(), Config::DEFAULT, args.check);
+    let root = workspace_root();
     let root = root.as_path();
+    let cfg = Config::DEFAULT;
     let t0 = std::time::Instant::now();
     let design = Design::case_study(root)?;
-    let ex = design.explicit(&mut |_| {})?;
-    let data = samples(&design, &ex, cfg.samples, SEED ^ 1);
-    let held = samples(&design, &ex, cfg.samples, SEED ^ 2);
-    let resid = fixed_point_residual(&design, &ex, &data);
+    let target = SafeTarget::load(root)?;
+    let base = target.samples(cfg.samples, SEED ^ 1);
+    let held = target.samples(cfg.samples, SEED ^ 2);
     eprintln!(
-        "teacher: {} regions, {} samples labelled in {:.1} s, fixed-point residual {resid:.1e} m/s^2",
-        ex.regions.len(),
-        data.len(),
+        "{} samples labelled in {:.1} s",
+        base.len(),
         t0.elapsed().as_secs_f64()
     );
-    let net = train(&design, &data, cfg, &mut |m| eprintln!("{m}"));
     let (a_min, a_max) = (design.vhc.a_min, design.vhc.a_max);
+    let (net, rounds, data) = if args.check {
+        let path = root.join(REPAIR);
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("reading {}; run `cargo xtask nn-train`", path.display()))?;
+        let rounds = parse_repair(&path, &text)?;
+        let last = rounds.last().context("repair.json has no rounds; run `cargo xtask nn-train`")?;
+        let data = data_for(&target, &base, &rounds[..rounds.len() - 1]);
+        if data.len() != last.samples {
+            bail!("{}: the last round trained on {} samples, the committed states give {}; run `cargo xtask nn-train`", path.display(), last.samples, data.len());
+        }
+        let net = train(&design, &data, cfg, &mut |m| eprintln!("{m}"));
+        let r = target.verify(&net)?;
+        let verdict = r.verdict.label();
+        eprintln!("step 3 on vhc1: {verdict} ({} regions, {:.1} s)", r.stats.regions, r.stats.seconds);
+        if last.verdict.as_deref() != Some(verdict) || (verdict == "SAFE") != matches!(r.verdict, Verdict::Safe) {
+            bail!("{}: the last round records {:?}, the verifier says {verdict}; run `cargo xtask nn-train`", path.display(), last.verdict);
+        }
+        (net, rounds, data)
+    } else {
+        repair(&design, &target, &base, cfg, t0)?
+    };
     let (tr, te) = (
         evaluate(&net, &data, a_min, a_max),
         evaluate(&net, &held, a_min, a_max),
     );
-    eprintln!(
-        "trained in {:.1} s: training loss {:.5} (MSE {:.5}), held-out loss {:.5} (MSE {:.5})",
-        t0.elapsed().as_secs_f64(),
-        tr.0,
-        tr.1,
-        te.0,
-        te.1
-    );
     for (rel, text) in [
         (WEIGHTS, net.to_json()),
-        (README, readme(cfg, tr, te, &ex, resid)),
+        (REPAIR, repair_json(&rounds)),
+        (README, readme(cfg, &rounds, tr, te)),
     ] {
         let path = root.join(rel);
-        if check {
+        if args.check {
             if std::fs::read_to_string(&path).ok().as_deref() != Some(text.as_str()) {
                 bail!(
                     "{} is stale: run `cargo xtask nn-train` and commit the result",
@@ -429,12 +688,62 @@ pub fn run(args: Args) -> Result<()> {
             eprintln!("{} is up to date", path.display());
             continue;
         }
-        std::fs::create_dir_all(path.parent().expect("a file in a directory"))
-            .with_context(|| format!("creating {}", path.display()))?;
         std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))?;
         eprintln!("wrote {}", path.display());
     }
+    eprintln!("done in {:.1} s", t0.elapsed().as_secs_f64());
     Ok(())
+}
+
+/// The repair loop: returns the last network, the rounds and its training data.
+fn repair(
+    design: &Design,
+    target: &SafeTarget,
+    base: &[Sample],
+    cfg: Config,
+    t0: std::time::Instant,
+) -> Result<(Net, Vec<Round>, Vec<Sample>)> {
+    let probe = target.states(FALSIFY_STATES, SEED ^ 3);
+    let mut rounds: Vec<Round> = Vec::new();
+    loop {
+        let data = data_for(target, base, &rounds);
+        let t = std::time::Instant::now();
+        let net = train(design, &data, cfg, &mut |_| {});
+        let train_s = t.elapsed().as_secs_f64();
+        let (falsified, count, worst) = target.falsify(&net, &probe, MAX_FALSIFIED);
+        let mut round = Round {
+            samples: data.len(),
+            falsified,
+            verdict: None,
+            counterexample: None,
+            regions: 0,
+        };
+        let mut verify_s = 0.0;
+        if round.falsified.is_empty() {
+            let r = target.verify(&net)?;
+            verify_s = r.stats.seconds;
+            round.verdict = Some(r.verdict.label().to_string());
+            round.regions = r.stats.regions;
+            if let Verdict::Unsafe { counterexample } = &r.verdict {
+                round.counterexample = Some(counterexample.state.clone());
+            }
+        }
+        eprintln!(
+            "round {}: {} samples, trained in {train_s:.1} s, {count} violations (worst {worst:.3} m/s^2), {} added, verifier {} ({} regions, {verify_s:.1} s){}; {:.0} s so far",
+            rounds.len() + 1,
+            round.samples,
+            round.falsified.len(),
+            round.verdict.as_deref().unwrap_or("not run"),
+            round.regions,
+            round.counterexample.as_deref().map(|z| format!(" at {}", fmt_state(z))).unwrap_or_default(),
+            t0.elapsed().as_secs_f64()
+        );
+        let finished = round.verdict.as_deref().is_some_and(|v| v != "UNSAFE");
+        rounds.push(round);
+        if finished || rounds.len() == ROUNDS {
+            return Ok((net, rounds, data));
+        }
+    }
 }
 
 #[cfg(test)]
@@ -448,8 +757,8 @@ mod tests {
     #[test]
     fn training_is_deterministic_and_learns() {
         let d = Design::case_study(&root()).unwrap();
-        let ex = d.explicit(&mut |_| {}).unwrap();
-        let data = samples(&d, &ex, 2000, 3);
+        let t = SafeTarget::load(&root()).unwrap();
+        let data = t.samples(2000, 3);
         let cfg = Config {
             samples: 2000,
             epochs: 30,
@@ -464,6 +773,40 @@ mod tests {
         let var = data.iter().map(|s| (s.y - mean).powi(2)).sum::<f64>() / data.len() as f64;
         let (_, mse) = evaluate(&a, &data, d.vhc.a_min, d.vhc.a_max);
         assert!(mse < 0.5 * var, "mse {mse} vs variance {var}");
+    }
+
+    /// The input decision: at every sampled state of S's projection some
+    /// command is admissible for every a_1 of the slice, so (v, v_T, h)
+    /// suffice; and the labels lie in that interval.
+    #[test]
+    fn a1_free_interval_exists_and_holds_the_labels() {
+        let t = SafeTarget::load(&root()).unwrap();
+        let v = &t.model.vhc;
+        let mut rng = Rng::new(11);
+        let (mut inside, mut n) = (0, 0);
+        while n < 5000 {
+            let x = [
+                rng.range(v.v_min, v.v_max),
+                rng.range(v.v_t_min, v.v_t_max),
+                rng.range(v.h_min, v.h_max),
+            ];
+            let Some((lo, hi)) = t.slice(&x) else { continue };
+            n += 1;
+            // Every a_1 of the slice: J(x) is admissible there.
+            let (jl, jh) = t.interval(&x).unwrap_or_else(|| panic!("J empty at {x:?}"));
+            for k in 0..=8 {
+                let a1 = lo + (hi - lo) * k as f64 / 8.0;
+                let (l, h) = t.adm.interval(&[x[0], x[1], x[2], a1]).unwrap();
+                assert!(l <= jl + 1e-12 && jh <= h + 1e-12, "{x:?} a_1={a1}");
+            }
+            let s = t.sample(x).unwrap();
+            let y = s.y.clamp(v.a_min, v.a_max);
+            assert!(y >= jl && y <= jh, "saturated label {y} outside [{jl}, {jh}] at {x:?}");
+            inside += 1;
+        }
+        assert_eq!(inside, 5000);
+        // A state outside the projection (closer than h_min) has no interval.
+        assert!(t.interval(&[10.0, 10.0, 1.0]).is_none());
     }
 
     #[test]
@@ -486,39 +829,26 @@ mod tests {
         assert_eq!(l[1]["bias"][0].as_f64(), Some(0.3));
     }
 
-    /// The committed weights are a network of the contract's shape that
-    /// follows its teacher (the file is what `cargo xtask nn-train` wrote).
     #[test]
-    fn committed_weights_follow_the_teacher() {
-        let text = std::fs::read_to_string(root().join(WEIGHTS)).unwrap();
-        let v: serde_json::Value = serde_json::from_str(&text).unwrap();
-        let l = v["layers"].as_array().unwrap();
-        let f = |x: &serde_json::Value| x.as_f64().unwrap();
-        let net = Net {
-            w1: l[0]["weights"]
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|r| std::array::from_fn(|i| f(&r[i])))
-                .collect(),
-            b1: l[0]["bias"].as_array().unwrap().iter().map(f).collect(),
-            w2: l[1]["weights"][0]
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(f)
-                .collect(),
-            b2: f(&l[1]["bias"][0]),
-        };
-        assert_eq!(
-            net.to_json(),
-            text,
-            "weights.json is not in the writer's canonical form"
-        );
-        let d = Design::case_study(&root()).unwrap();
-        let ex = d.explicit(&mut |_| {}).unwrap();
-        let data = samples(&d, &ex, 1000, 99);
-        let (_, mse) = evaluate(&net, &data, d.vhc.a_min, d.vhc.a_max);
-        assert!(mse < 0.5, "mse {mse}");
+    fn repair_file_round_trips() {
+        let rounds = vec![
+            Round {
+                samples: 10,
+                falsified: vec![[1.0, 2.0, 30.5]],
+                verdict: None,
+                counterexample: None,
+                regions: 0,
+            },
+            Round {
+                samples: 37,
+                falsified: vec![],
+                verdict: Some("SAFE".into()),
+                counterexample: Some(vec![1.0, 2.0, 3.0, -1.5]),
+                regions: 12,
+            },
+        ];
+        let p = Path::new("repair.json");
+        assert_eq!(parse_repair(p, &repair_json(&rounds)).unwrap(), rounds);
+        assert!(parse_repair(p, "{}").is_err());
     }
 }
