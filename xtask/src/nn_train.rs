@@ -9,9 +9,13 @@
 //!   `S`'s slice at `x`. Each lifted row is affine in `a_1` and the slice is
 //!   an interval, so that holds exactly when the command is admissible at
 //!   both ends of the slice: the a_1-free interval `J(x)` is
-//!   `I(x, a1_lo) ∩ I(x, a1_hi)` ([`SafeTarget::interval`]). It is nonempty
-//!   at every sampled state of `S` (test `a1_free_interval_exists`), so the
-//!   three inputs of the paper's network suffice.
+//!   `I(x, a1_lo) ∩ I(x, a1_hi)` ([`SafeTarget::interval`]). It exists at
+//!   uniformly sampled states, but not everywhere: at the corner `h = h_min`
+//!   with ego and lead crawling the two intervals are disjoint (test
+//!   `no_a1_free_command_at_the_corner`), so no network of `(v, v_T, h)` is
+//!   safe on vhc1's set. The network keeps the paper's three inputs (the
+//!   network format and deployment code take no `a_1`); the loop shows how
+//!   far repair gets and where it stops (docs/network-repair.md).
 //! * **Teacher.** The robust explicit MPC (`examples/acc-mpc-robust`, the
 //!   committed C), at its *stationary* command, the fixed point
 //!   `a = MPC(v, v_T, h, a_1 = a)`, moved [`MARGIN`] inside `J(x)` at an end
@@ -60,17 +64,19 @@ const HINGE_WEIGHT: f64 = 100.0;
 /// Distance of a label from an unsaturated end of the admissible interval [m/s^2].
 const MARGIN: f64 = 0.3;
 /// Distance the hinge keeps from such an end (at most a quarter of the width).
-const HINGE_KEEP: f64 = 0.02;
+const HINGE_KEEP: f64 = 0.05;
 /// Bisection steps for the stationary MPC command (interval 6 m/s^2 / 2^40).
 const BISECTIONS: usize = 40;
 /// Budget of repair rounds (trainings).
-pub const ROUNDS: usize = 20;
+pub const ROUNDS: usize = 40;
 /// Fixed states of `S` each round's falsification evaluates.
 const FALSIFY_STATES: usize = 200_000;
 /// Most falsified states added per round (largest violations first).
 const MAX_FALSIFIED: usize = 128;
 /// Half-widths of the neighbourhood grid around an added state (v, v_T, h).
 const NEIGHBOURHOOD: [f64; NI] = [0.05, 0.05, 0.1];
+/// Times each added state's neighbourhood enters the data.
+const REPAIR_WEIGHT: usize = 4;
 /// Step 3 gives up after this long in a repair round.
 const VERIFY_TIMEOUT_S: u64 = 300;
 
@@ -89,6 +95,13 @@ impl Config {
         epochs: 300,
         batch: 128,
         lr: 3e-3,
+    };
+    /// A repair round: continue from the previous round's network.
+    pub const REPAIR: Config = Config {
+        samples: 0,
+        epochs: 60,
+        batch: 128,
+        lr: 1e-3,
     };
 }
 
@@ -213,7 +226,7 @@ impl SafeTarget {
 
     /// The sample of `x`: the teacher's stationary command, moved [`MARGIN`]
     /// inside an end of `J(x)` the actuators do not saturate (`J(x)` has at
-    /// most one such end on vhc1's set: test `a1_free_interval_exists_and_holds_the_labels`).
+    /// most one such end at sampled states of vhc1's set).
     /// Braking below `a_min` or accelerating above `a_max` is left to the
     /// saturation, so such a label is the saturated end and costs nothing beyond it.
     pub fn sample(&self, x: [f64; NI]) -> Option<Sample> {
@@ -223,17 +236,15 @@ impl SafeTarget {
         let mut y = teacher(&x);
         // Past a saturated end the label keeps its margin (a command beyond
         // a_max or a_min is applied as that end, which J(x) then holds).
-        if u < a_max {
-            y = y.clamp(l.max(a_min - MARGIN), u - MARGIN);
-        }
-        if l > a_min {
-            y = y.clamp(l + MARGIN, u.min(a_max + MARGIN));
-        }
+        let lo = if l > a_min { l } else { f64::NEG_INFINITY };
+        let hi = if u < a_max { u } else { f64::INFINITY };
+        let m = MARGIN.min(0.5 * (hi - lo));
+        y = y.max(lo + m).min(hi - m);
         Some(Sample {
             x,
             y,
-            lo: if l > a_min { l + keep } else { f64::NEG_INFINITY },
-            hi: if u < a_max { u - keep } else { f64::INFINITY },
+            lo: lo + keep,
+            hi: hi - keep,
         })
     }
 
@@ -281,7 +292,11 @@ impl SafeTarget {
             .collect();
         bad.sort_by(|a, b| b.0.total_cmp(&a.0));
         let (count, worst) = (bad.len(), bad.first().map_or(0.0, |b| b.0));
-        (bad.into_iter().take(max).map(|(_, x)| x).collect(), count, worst)
+        (
+            bad.into_iter().take(max).map(|(_, x)| x).collect(),
+            count,
+            worst,
+        )
     }
 
     /// Step 3 of the three-step check on vhc1 (the library's verifier).
@@ -369,8 +384,23 @@ fn gauss(rng: &mut Rng) -> f64 {
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
 
-/// Train on normalised inputs/outputs, return the network folded to raw SI.
+/// Normalised parameters of a training run (what a warm start continues from).
+pub type Params0 = Vec<f64>;
+
+/// Train on normalised inputs/outputs from the seed, return the network folded to raw SI.
+#[cfg(test)]
 pub fn train(design: &Design, data: &[Sample], cfg: Config, log: &mut dyn FnMut(&str)) -> Net {
+    train_from(design, data, cfg, None, log).0
+}
+
+/// Train from `init` (warm start) or from the seed's He initialisation.
+pub fn train_from(
+    design: &Design,
+    data: &[Sample],
+    cfg: Config,
+    init: Option<&Params0>,
+    log: &mut dyn FnMut(&str),
+) -> (Net, Params0) {
     let (lo, hi) = design.domain_box();
     let mu: Vec<f64> = (0..NI).map(|i| 0.5 * (lo[i] + hi[i])).collect();
     let sd: Vec<f64> = (0..NI).map(|i| 0.5 * (hi[i] - lo[i])).collect();
@@ -396,6 +426,9 @@ pub fn train(design: &Design, data: &[Sample], cfg: Config, log: &mut dyn FnMut(
     }
     for k in 0..HIDDEN {
         p[o_w2 + k] = gauss(&mut rng) * (1.0 / HIDDEN as f64).sqrt();
+    }
+    if let Some(init) = init {
+        p.clone_from(init);
     }
     let (mut m1, mut m2) = (vec![0.0; np], vec![0.0; np]);
     let (beta1, beta2, eps) = (0.9_f64, 0.999_f64, 1e-8);
@@ -474,7 +507,7 @@ pub fn train(design: &Design, data: &[Sample], cfg: Config, log: &mut dyn FnMut(
         net.b1[j] = b;
         net.w2[j] = ys * p[o_w2 + j];
     }
-    net
+    (net, p)
 }
 
 /// Paths of the outputs, relative to the workspace root.
@@ -500,11 +533,7 @@ pub struct Round {
 impl Round {
     fn added(&self) -> Vec<[f64; NI]> {
         let mut v = self.falsified.clone();
-        v.extend(
-            self.counterexample
-                .as_ref()
-                .map(|z| [z[0], z[1], z[2]]),
-        );
+        v.extend(self.counterexample.as_ref().map(|z| [z[0], z[1], z[2]]));
         v
     }
 }
@@ -527,7 +556,12 @@ fn repair_json(rounds: &[Round]) -> String {
 fn parse_repair(path: &Path, text: &str) -> Result<Vec<Round>> {
     let v: serde_json::Value = serde_json::from_str(text)
         .with_context(|| format!("{}: not JSON; rerun `cargo xtask nn-train`", path.display()))?;
-    let bad = || anyhow::anyhow!("{}: not a portcheck.nn-repair/1 file; rerun `cargo xtask nn-train`", path.display());
+    let bad = || {
+        anyhow::anyhow!(
+            "{}: not a portcheck.nn-repair/1 file; rerun `cargo xtask nn-train`",
+            path.display()
+        )
+    };
     let triple = |p: &serde_json::Value| -> Option<[f64; NI]> {
         let a = p.as_array()?;
         (a.len() == NI).then_some(())?;
@@ -547,9 +581,9 @@ fn parse_repair(path: &Path, text: &str) -> Result<Vec<Round>> {
                     .map(|p| triple(p).ok_or_else(bad))
                     .collect::<Result<_>>()?,
                 verdict: r["verdict"].as_str().map(str::to_string),
-                counterexample: r["counterexample"].as_array().map(|a| {
-                    a.iter().map(|x| x.as_f64().unwrap_or(f64::NAN)).collect()
-                }),
+                counterexample: r["counterexample"]
+                    .as_array()
+                    .map(|a| a.iter().map(|x| x.as_f64().unwrap_or(f64::NAN)).collect()),
                 regions: r["regions"].as_u64().unwrap_or(0) as usize,
             })
         })
@@ -562,10 +596,30 @@ fn data_for(target: &SafeTarget, base: &[Sample], rounds: &[Round]) -> Vec<Sampl
     let mut data = base.to_vec();
     for r in rounds {
         for x in r.added() {
-            data.extend(target.neighbourhood(&x));
+            let near = target.neighbourhood(&x);
+            // Weighted: a few points against the base samples.
+            for _ in 0..REPAIR_WEIGHT {
+                data.extend_from_slice(&near);
+            }
         }
     }
     data
+}
+
+/// Round `i`'s training: the first from the seed, the others continue
+/// from the previous round's parameters on the grown data.
+fn train_round(
+    design: &Design,
+    data: &[Sample],
+    i: usize,
+    prev: Option<&Params0>,
+) -> (Net, Params0) {
+    let cfg = if i == 0 {
+        Config::DEFAULT
+    } else {
+        Config::REPAIR
+    };
+    train_from(design, data, cfg, prev, &mut |_| {})
 }
 
 fn fmt_state(z: &[f64]) -> String {
@@ -577,24 +631,76 @@ fn readme(cfg: Config, rounds: &[Round], train: (f64, f64), test: (f64, f64)) ->
     let mut s = String::new();
     let w = &mut s;
     writeln!(w, "# Weights of the neural-network ACC\n").unwrap();
-    writeln!(w, "`weights.json` (schema `portcheck.network/1`) and `repair.json` are written by").unwrap();
-    writeln!(w, "`cargo xtask nn-train` (xtask/src/nn_train.rs); do not edit them by hand. The network").unwrap();
-    writeln!(w, "maps raw SI inputs `(v [m/s], v_T [m/s], h [m])` to the command [m/s^2]: input").unwrap();
-    writeln!(w, "normalisation and the output scale are folded into the first and last layer.\n").unwrap();
+    writeln!(
+        w,
+        "`weights.json` (schema `portcheck.network/1`) and `repair.json` are written by"
+    )
+    .unwrap();
+    writeln!(
+        w,
+        "`cargo xtask nn-train` (xtask/src/nn_train.rs); do not edit them by hand. The network"
+    )
+    .unwrap();
+    writeln!(
+        w,
+        "maps raw SI inputs `(v [m/s], v_T [m/s], h [m])` to the command [m/s^2]: input"
+    )
+    .unwrap();
+    writeln!(
+        w,
+        "normalisation and the output scale are folded into the first and last layer.\n"
+    )
+    .unwrap();
     writeln!(w, "- Architecture: 3 inputs, one hidden layer of {HIDDEN} ReLU neurons, linear output (paper section V).").unwrap();
     writeln!(w, "- Teacher: the robust explicit MPC `examples/acc-mpc-robust` (the committed C), at its stationary").unwrap();
-    writeln!(w, "  command `a = MPC(v, v_T, h, a_1 = a)`, moved {MARGIN} m/s^2 inside the commands that").unwrap();
-    writeln!(w, "  `{DEFAULT_SET}` admits at `(v, v_T, h)` for every `a_1` of its slice (`J(x)`,").unwrap();
-    writeln!(w, "  the intersection of the lifted rows' intervals at both ends of the slice).").unwrap();
+    writeln!(
+        w,
+        "  command `a = MPC(v, v_T, h, a_1 = a)`, moved {MARGIN} m/s^2 inside the commands that"
+    )
+    .unwrap();
+    writeln!(
+        w,
+        "  `{DEFAULT_SET}` admits at `(v, v_T, h)` for every `a_1` of its slice (`J(x)`,"
+    )
+    .unwrap();
+    writeln!(
+        w,
+        "  the intersection of the lifted rows' intervals at both ends of the slice)."
+    )
+    .unwrap();
     writeln!(w, "- Data: {} states of the set's projection drawn uniformly from the ODD box of vhc1, seed-fixed,", cfg.samples).unwrap();
-    writeln!(w, "  plus the states the repair loop added (below), each with its 27-point neighbourhood").unwrap();
-    writeln!(w, "  (half-widths {:?} in v, v_T, h) inside the projection.", NEIGHBOURHOOD).unwrap();
+    writeln!(
+        w,
+        "  plus the states the repair loop added (below), each with its 27-point neighbourhood"
+    )
+    .unwrap();
+    writeln!(
+        w,
+        "  (half-widths {:?} in v, v_T, h) inside the projection, {REPAIR_WEIGHT} times.",
+        NEIGHBOURHOOD
+    )
+    .unwrap();
     writeln!(w, "- Loss (shaping): squared error, {OVER_WEIGHT}x heavier toward more acceleration, plus {HINGE_WEIGHT}x").unwrap();
     writeln!(w, "  the squared distance outside `J(x)` shrunk by {HINGE_KEEP} m/s^2 (at most a quarter of its width)").unwrap();
-    writeln!(w, "  at an end the actuators do not saturate; labels are {MARGIN} m/s^2 inside such an end.").unwrap();
+    writeln!(
+        w,
+        "  at an end the actuators do not saturate; labels are {MARGIN} m/s^2 inside such an end."
+    )
+    .unwrap();
     writeln!(w, "- Optimiser: Adam, step {} with cosine decay to 1%, batch {}, {} epochs, He initialisation,", cfg.lr, cfg.batch, cfg.epochs).unwrap();
-    writeln!(w, "  splitmix64 seed {SEED:#x}, every round from the same seed; single-threaded and fixed-order,").unwrap();
-    writeln!(w, "  so the files are reproducible byte for byte on the same platform.\n").unwrap();
+    writeln!(w, "  splitmix64 seed {SEED:#x}; each repair round continues from the previous round's network for").unwrap();
+    writeln!(
+        w,
+        "  {} epochs at step {} (same decay); single-threaded and fixed-order,",
+        Config::REPAIR.epochs,
+        Config::REPAIR.lr
+    )
+    .unwrap();
+    writeln!(
+        w,
+        "  so the files are reproducible byte for byte on the same platform.\n"
+    )
+    .unwrap();
     writeln!(w, "## Repair rounds\n").unwrap();
     writeln!(w, "Each round trains, falsifies the network on {FALSIFY_STATES} fixed states of the set (adds up to").unwrap();
     writeln!(w, "{MAX_FALSIFIED} where the command leaves `J(x)`) and, when none is found, runs the exact verifier").unwrap();
@@ -609,13 +715,28 @@ fn readme(cfg: Config, rounds: &[Round], train: (f64, f64), test: (f64, f64)) ->
             r.samples,
             r.falsified.len(),
             r.verdict.as_deref().unwrap_or("not run"),
-            if r.verdict.is_some() { r.regions.to_string() } else { "-".into() },
-            r.counterexample.as_deref().map(fmt_state).unwrap_or_else(|| "-".into()),
+            if r.verdict.is_some() {
+                r.regions.to_string()
+            } else {
+                "-".into()
+            },
+            r.counterexample
+                .as_deref()
+                .map(fmt_state)
+                .unwrap_or_else(|| "-".into()),
         )
         .unwrap();
     }
-    writeln!(w, "\nFinal figures of the written (folded) network against its labels, in (m/s^2)^2:\n").unwrap();
-    writeln!(w, "| set | shaped loss | MSE of the saturated command vs label | RMSE [m/s^2] |").unwrap();
+    writeln!(
+        w,
+        "\nFinal figures of the written (folded) network against its labels, in (m/s^2)^2:\n"
+    )
+    .unwrap();
+    writeln!(
+        w,
+        "| set | shaped loss | MSE of the saturated command vs label | RMSE [m/s^2] |"
+    )
+    .unwrap();
     writeln!(w, "|---|---|---|---|").unwrap();
     for (name, (l, m)) in [("training", train), ("held-out", test)] {
         writeln!(w, "| {name} | {l:.5} | {m:.5} | {:.4} |", m.sqrt()).unwrap();
@@ -652,21 +773,34 @@ pub fn run(args: Args) -> Result<()> {
         let text = std::fs::read_to_string(&path)
             .with_context(|| format!("reading {}; run `cargo xtask nn-train`", path.display()))?;
         let rounds = parse_repair(&path, &text)?;
-        let last = rounds.last().context("repair.json has no rounds; run `cargo xtask nn-train`")?;
-        let data = data_for(&target, &base, &rounds[..rounds.len() - 1]);
-        if data.len() != last.samples {
-            bail!("{}: the last round trained on {} samples, the committed states give {}; run `cargo xtask nn-train`", path.display(), last.samples, data.len());
+        let last = rounds
+            .last()
+            .context("repair.json has no rounds; run `cargo xtask nn-train`")?;
+        // Replay every round's training from the committed states.
+        let mut prev: Option<(Net, Params0)> = None;
+        let mut data = Vec::new();
+        for (i, r) in rounds.iter().enumerate() {
+            data = data_for(&target, &base, &rounds[..i]);
+            if data.len() != r.samples {
+                bail!("{}: round {} trained on {} samples, the committed states give {}; run `cargo xtask nn-train`", path.display(), i + 1, r.samples, data.len());
+            }
+            prev = Some(train_round(&design, &data, i, prev.as_ref().map(|p| &p.1)));
         }
-        let net = train(&design, &data, cfg, &mut |m| eprintln!("{m}"));
+        let net = prev.expect("at least one round").0;
         let r = target.verify(&net)?;
         let verdict = r.verdict.label();
-        eprintln!("step 3 on vhc1: {verdict} ({} regions, {:.1} s)", r.stats.regions, r.stats.seconds);
-        if last.verdict.as_deref() != Some(verdict) || (verdict == "SAFE") != matches!(r.verdict, Verdict::Safe) {
+        eprintln!(
+            "step 3 on vhc1: {verdict} ({} regions, {:.1} s)",
+            r.stats.regions, r.stats.seconds
+        );
+        if last.verdict.as_deref() != Some(verdict)
+            || (verdict == "SAFE") != matches!(r.verdict, Verdict::Safe)
+        {
             bail!("{}: the last round records {:?}, the verifier says {verdict}; run `cargo xtask nn-train`", path.display(), last.verdict);
         }
         (net, rounds, data)
     } else {
-        repair(&design, &target, &base, cfg, t0)?
+        repair(&design, &target, &base, t0)?
     };
     let (tr, te) = (
         evaluate(&net, &data, a_min, a_max),
@@ -700,15 +834,16 @@ fn repair(
     design: &Design,
     target: &SafeTarget,
     base: &[Sample],
-    cfg: Config,
     t0: std::time::Instant,
 ) -> Result<(Net, Vec<Round>, Vec<Sample>)> {
     let probe = target.states(FALSIFY_STATES, SEED ^ 3);
     let mut rounds: Vec<Round> = Vec::new();
+    let mut prev: Option<Params0> = None;
     loop {
         let data = data_for(target, base, &rounds);
         let t = std::time::Instant::now();
-        let net = train(design, &data, cfg, &mut |_| {});
+        let (net, p) = train_round(design, &data, rounds.len(), prev.as_ref());
+        prev = Some(p);
         let train_s = t.elapsed().as_secs_f64();
         let (falsified, count, worst) = target.falsify(&net, &probe, MAX_FALSIFIED);
         let mut round = Round {
@@ -768,18 +903,24 @@ mod tests {
         let a = train(&d, &data, cfg, &mut |_| {});
         let b = train(&d, &data, cfg, &mut |_| {});
         assert_eq!(a.to_json(), b.to_json());
-        // Better than the best constant command.
+        // Better than the constant mean label under the shaped loss.
         let mean = data.iter().map(|s| s.y).sum::<f64>() / data.len() as f64;
-        let var = data.iter().map(|s| (s.y - mean).powi(2)).sum::<f64>() / data.len() as f64;
-        let (_, mse) = evaluate(&a, &data, d.vhc.a_min, d.vhc.a_max);
-        assert!(mse < 0.5 * var, "mse {mse} vs variance {var}");
+        let constant = Net {
+            w1: vec![[0.0; NI]; HIDDEN],
+            b1: vec![0.0; HIDDEN],
+            w2: vec![0.0; HIDDEN],
+            b2: mean,
+        };
+        let (lc, _) = evaluate(&constant, &data, d.vhc.a_min, d.vhc.a_max);
+        let (la, _) = evaluate(&a, &data, d.vhc.a_min, d.vhc.a_max);
+        assert!(la < 0.5 * lc, "shaped loss {la} vs constant {lc}");
     }
 
-    /// The input decision: at every sampled state of S's projection some
-    /// command is admissible for every a_1 of the slice, so (v, v_T, h)
-    /// suffice; and the labels lie in that interval.
+    /// Where `J(x)` exists it is admissible for every a_1 of the slice and
+    /// holds the (saturated) label; it exists at uniformly sampled states
+    /// (it is empty only in thin corners, test `no_a1_free_command_at_the_corner`).
     #[test]
-    fn a1_free_interval_exists_and_holds_the_labels() {
+    fn a1_free_interval_holds_the_labels() {
         let t = SafeTarget::load(&root()).unwrap();
         let v = &t.model.vhc;
         let mut rng = Rng::new(11);
@@ -790,7 +931,9 @@ mod tests {
                 rng.range(v.v_t_min, v.v_t_max),
                 rng.range(v.h_min, v.h_max),
             ];
-            let Some((lo, hi)) = t.slice(&x) else { continue };
+            let Some((lo, hi)) = t.slice(&x) else {
+                continue;
+            };
             n += 1;
             // Every a_1 of the slice: J(x) is admissible there.
             let (jl, jh) = t.interval(&x).unwrap_or_else(|| panic!("J empty at {x:?}"));
@@ -801,12 +944,38 @@ mod tests {
             }
             let s = t.sample(x).unwrap();
             let y = s.y.clamp(v.a_min, v.a_max);
-            assert!(y >= jl && y <= jh, "saturated label {y} outside [{jl}, {jh}] at {x:?}");
+            assert!(
+                y >= jl && y <= jh,
+                "saturated label {y} outside [{jl}, {jh}] at {x:?}"
+            );
             inside += 1;
         }
         assert_eq!(inside, 5000);
         // A state outside the projection (closer than h_min) has no interval.
         assert!(t.interval(&[10.0, 10.0, 1.0]).is_none());
+    }
+
+    /// The state of vhc1's set where the verifier's counterexample of every
+    /// repair round lies (h = h_min, ego and lead crawling): the commands
+    /// admissible at the two ends of its a_1 slice do not overlap, so no
+    /// network of (v, v_T, h) alone is safe on this set (docs/network-repair.md).
+    #[test]
+    fn no_a1_free_command_at_the_corner() {
+        let t = SafeTarget::load(&root()).unwrap();
+        let z = [
+            0.4733903982060912,
+            0.4777777777776778,
+            5.000000000099258,
+            -1.0348696897302945,
+        ];
+        assert!(t.set.contains(&z, 1e-9), "{z:?} is not in S");
+        let x = [z[0], z[1], z[2]];
+        let (s_lo, s_hi) = t.slice(&x).unwrap();
+        let at = |a1: f64| t.adm.interval(&[x[0], x[1], x[2], a1]).unwrap();
+        let ((l1, h1), (l2, h2)) = (at(s_lo), at(s_hi));
+        eprintln!("slice [{s_lo}, {s_hi}]: I = [{l1}, {h1}] and [{l2}, {h2}]");
+        assert!(h1 < l2 || h2 < l1, "the intervals overlap");
+        assert!(t.interval(&x).is_none());
     }
 
     #[test]
