@@ -250,17 +250,17 @@ pub enum NativeError {
     },
 }
 
-const DRIVER: &str = r#"/* portcheck native evaluation driver: reads lines of 5 doubles as
- * 16-hex-digit bit patterns (v v_T h v_d t_hd), prints the command's bits. */
+const DRIVER: &str = r#"/* portcheck native evaluation driver: reads lines of 6 doubles as
+ * 16-hex-digit bit patterns (v v_T h a_1 v_d t_hd), prints the command's bits. */
 #include <stdio.h>
 #include <string.h>
 #include <stdint.h>
 #include "ENTRY.h"
 static double from_bits(unsigned long long b) { double x; memcpy(&x, &b, sizeof x); return x; }
 int main(void) {
-    unsigned long long b[5];
-    while (scanf("%llx %llx %llx %llx %llx", &b[0], &b[1], &b[2], &b[3], &b[4]) == 5) {
-        double a = ENTRY(from_bits(b[0]), from_bits(b[1]), from_bits(b[2]), from_bits(b[3]), from_bits(b[4]));
+    unsigned long long b[6];
+    while (scanf("%llx %llx %llx %llx %llx %llx", &b[0], &b[1], &b[2], &b[3], &b[4], &b[5]) == 6) {
+        double a = ENTRY(from_bits(b[0]), from_bits(b[1]), from_bits(b[2]), from_bits(b[3]), from_bits(b[4]), from_bits(b[5]));
         unsigned long long r; memcpy(&r, &a, sizeof r);
         printf("%016llx\n", r);
     }
@@ -319,8 +319,15 @@ impl Native {
         Ok(Native { exe })
     }
 
-    /// Commands for inputs `[v, v_T, h, v_d, t_hd]`, bit-exact.
-    pub fn eval(&self, inputs: &[[f64; 5]]) -> Result<Vec<f64>, NativeError> {
+    /// The entry point's arguments `[v, v_T, h, a_1, v_d, t_hd]` for state
+    /// `z = [v, v_T, h, a_1, ..]` (`a_1 = 0` without a delay).
+    pub fn arguments(z: &[f64], params: &crate::controller::Params) -> [f64; 6] {
+        let a_1 = z.get(3).copied().unwrap_or(0.0);
+        [z[0], z[1], z[2], a_1, params.v_d, params.t_hd]
+    }
+
+    /// Commands for the entry point's arguments ([`Native::arguments`]), bit-exact.
+    pub fn eval(&self, inputs: &[[f64; 6]]) -> Result<Vec<f64>, NativeError> {
         use std::io::Write;
         let run = |message: String| NativeError::Run {
             exe: self.exe.clone(),

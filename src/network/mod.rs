@@ -16,8 +16,9 @@ use std::path::{Path, PathBuf};
 
 pub const SCHEMA: &str = "portcheck.network/1";
 
-/// Names a network input may be expressed in (SI units).
-pub const SOURCES: [&str; 5] = ["v", "v_T", "h", "v_d", "t_hd"];
+/// Names a network input may be expressed in (SI units). `a_1` is the
+/// command issued one cycle ago (DESIGN.md section 1), for VHCs with a delay.
+pub const SOURCES: [&str; 6] = ["v", "v_T", "h", "v_d", "t_hd", "a_1"];
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -61,9 +62,9 @@ impl InputMap {
         )
     }
 
-    /// Coefficients of input `i`: `[v, v_T, h, v_d, t_hd, const]`.
-    pub fn coefficients(&self, i: usize) -> [f64; 6] {
-        let mut k = [0.0; 6];
+    /// Coefficients of input `i`: `[v, v_T, h, v_d, t_hd, const, a_1]`.
+    pub fn coefficients(&self, i: usize) -> [f64; 7] {
+        let mut k = [0.0; 7];
         for (name, coef) in &self.0[i] {
             let slot = match name.as_str() {
                 "v" => 0,
@@ -72,6 +73,7 @@ impl InputMap {
                 "v_d" => 3,
                 "t_hd" => 4,
                 "const" => 5,
+                "a_1" => 6,
                 other => unreachable!("input map source {other:?} passed validation"),
             };
             k[slot] += coef;
@@ -79,27 +81,36 @@ impl InputMap {
         k
     }
 
-    /// `x = P [v, v_T, h] + q` for one parameter combination; `q` is
+    /// `x = P [v, v_T, h, a_1] + q` for one parameter combination; `q` is
     /// evaluated in the fixed order of the generated C.
-    pub fn resolve(&self, params: &Params) -> (Vec<[f64; 3]>, Vec<f64>) {
+    pub fn resolve(&self, params: &Params) -> (Vec<[f64; 4]>, Vec<f64>) {
         (0..self.0.len())
             .map(|i| {
                 let k = self.coefficients(i);
                 (
-                    [k[0], k[1], k[2]],
+                    [k[0], k[1], k[2], k[6]],
                     k[5] + k[3] * params.v_d + k[4] * params.t_hd,
                 )
             })
             .unzip()
     }
 
-    /// The network input for physical state `(v, v_T, h)`; same order of
-    /// operations as the generated C.
+    /// Some input depends on the previous command `a_1`.
+    pub fn reads_a1(&self) -> bool {
+        (0..self.0.len()).any(|i| self.coefficients(i)[6] != 0.0)
+    }
+
+    /// The network input for physical state `[v, v_T, h, a_1, ..]` (`a_1`
+    /// read only when an input uses it); same order of operations as the
+    /// generated C.
     pub fn apply(&self, state: &[f64], params: &Params) -> Vec<f64> {
         let (p, q) = self.resolve(params);
+        let a_1 = state.get(3).copied().unwrap_or(0.0);
         p.iter()
             .zip(&q)
-            .map(|(row, c)| c + row[0] * state[0] + row[1] * state[1] + row[2] * state[2])
+            .map(|(row, c)| {
+                c + row[0] * state[0] + row[1] * state[1] + row[2] * state[2] + row[3] * a_1
+            })
             .collect()
     }
 }

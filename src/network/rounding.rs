@@ -60,16 +60,18 @@ pub fn command_error(
     }
     let (p, q) = map.resolve(params);
     // Input i: the constant c = k5 + k3 v_d + k4 t_hd (equal to q_i unless the
-    // compiler contracts it, then within 2 gamma(3) of it), then c + k0 v + k1 v_T + k2 h.
+    // compiler contracts it, then within 2 gamma(3) of it), then
+    // c + k0 v + k1 v_T + k2 h + k6 a_1 (a_1: 0 on a box without it).
     let mut x = Vec::with_capacity(q.len());
     let mut e = Vec::with_capacity(q.len());
     for i in 0..q.len() {
         let k = map.coefficients(i);
         let constant = k[5].abs() + (k[3] * params.v_d).abs() + (k[4] * params.t_hd).abs();
         let dc = up(2.0 * gamma(3) * constant + 2.0 * ETA);
-        let linear: f64 = (0..3).map(|j| p[i][j].abs() * z[j]).sum();
+        let a_1 = z.get(3).copied().unwrap_or(0.0);
+        let linear: f64 = (0..3).map(|j| p[i][j].abs() * z[j]).sum::<f64>() + p[i][3].abs() * a_1;
         x.push(up(q[i].abs() + linear));
-        e.push(up(dc + gamma(5) * (q[i].abs() + dc + linear) + 3.0 * ETA));
+        e.push(up(dc + gamma(7) * (q[i].abs() + dc + linear) + 5.0 * ETA));
     }
     for (l, layer) in net.layers.iter().enumerate() {
         let n = layer.inputs();

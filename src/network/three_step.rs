@@ -87,7 +87,7 @@ pub fn three_step(job: &ThreeStep, code_check: Option<CodeCheck>) -> ThreeStepRe
         let p = job.params.clone();
         opts.replay = Some(Arc::new(move |z: &[f64]| {
             native
-                .eval(&[[z[0], z[1], z[2], p.v_d, p.t_hd]])
+                .eval(&[Native::arguments(z, &p)])
                 .map(|v| v[0])
                 .map_err(|e| e.to_string())
         }));
@@ -220,8 +220,10 @@ pub fn state_box(set: &SafeSet) -> Result<(Vec<f64>, Vec<f64>), String> {
 fn code_level_unit(job: &ThreeStep, weights_dir: &std::path::Path) -> crate::controller::CUnit {
     use crate::network::deploy::c_double;
     let adapter = format!(
-        "/* portcheck adapter for the network deployment code */\n#include \"{e}.h\"\ndouble {f}(const double *z)\n{{\n    return {e}(z[0], z[1], z[2], {vd}, {th});\n}}\n",
+        "/* portcheck adapter for the network deployment code */\n#include \"{e}.h\"\ndouble {f}(const double *z)\n{{\n    return {e}(z[0], z[1], z[2], {a1}, {vd}, {th});\n}}\n",
         e = job.entry,
+        // The state has a_1 only with a delay; without one the argument is 0.
+        a1 = if job.model.n > 3 { "z[3]" } else { "0.0" },
         f = crate::controller::ADAPTER_FN,
         vd = c_double(job.params.v_d),
         th = c_double(job.params.t_hd)
@@ -302,9 +304,9 @@ fn integration(
     t0: Instant,
 ) -> StepOutcome {
     let states = representative_states(job.model, job.set, 2000);
-    let inputs: Vec<[f64; 5]> = states
+    let inputs: Vec<[f64; 6]> = states
         .iter()
-        .map(|z| [z[0], z[1], z[2], job.params.v_d, job.params.t_hd])
+        .map(|z| crate::network::deploy::Native::arguments(z, job.params))
         .collect();
     let got = match native.eval(&inputs) {
         Ok(g) => g,

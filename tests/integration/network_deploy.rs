@@ -116,12 +116,13 @@ fn native_code_matches_rust_evaluation() {
         let dir = tmp.path().join(format!("n{i}"));
         deploy::write(net, "nn_cmd", "test", &dir).unwrap();
         let native = Native::build(&dir, "nn_cmd", &dir, &dir.join("bin")).unwrap();
-        let inputs: Vec<[f64; 5]> = (0..500)
+        let inputs: Vec<[f64; 6]> = (0..500)
             .map(|_| {
                 [
                     1.0 + 35.0 * lcg(&mut seed),
                     1.0 + 35.0 * lcg(&mut seed),
                     5.0 + 200.0 * lcg(&mut seed),
+                    -3.0 + 5.0 * lcg(&mut seed),
                     30.0,
                     1.4,
                 ]
@@ -130,12 +131,12 @@ fn native_code_matches_rust_evaluation() {
         let got = native.eval(&inputs).unwrap();
         for (x, c) in inputs.iter().zip(&got) {
             let p = portcheck::controller::Params {
-                v_d: x[3],
-                t_hd: x[4],
+                v_d: x[4],
+                t_hd: x[5],
                 class: portcheck::config::vhc::ObjectClass::Car,
                 extra: Default::default(),
             };
-            let want = net.command(&x[..3], &p);
+            let want = net.command(&x[..4], &p);
             assert_eq!(
                 c.to_bits(),
                 want.to_bits(),

@@ -360,7 +360,7 @@ fn deployment_code_that_is_not_the_generated_code_is_not_safe() {
     let z = [20.99005, 20.00005, 30.0005];
     assert!(s.contains(&z, 0.0), "{z:?}");
     let native = deploy::Native::build(&code, "nn_cmd", &code, &tmp.path().join("n")).unwrap();
-    let cmd = native.eval(&[[z[0], z[1], z[2], p.v_d, p.t_hd]]).unwrap()[0];
+    let cmd = native.eval(&[deploy::Native::arguments(&z, &p)]).unwrap()[0];
     assert_eq!(cmd, 2.0);
     assert!(!s.contains(&m.step(&z, m.sat(cmd), 0.0, 0.0), 1e-9));
 

@@ -1,37 +1,33 @@
 //! Training of the case study's neural-network ACC (paper section V: one
-//! hidden layer of 30 ReLU neurons, input the physical state `(v, v_T, h)`,
-//! output the command), repaired with the exact verifier's counterexamples
-//! until it is proved safe on vhc1's certified set (docs/network-repair.md).
+//! hidden layer of 30 ReLU neurons, output the command), repaired with the
+//! exact verifier's counterexamples until it is proved safe on vhc1's
+//! certified set (docs/network-repair.md).
 //!
-//! * **Inputs.** vhc1 has a one-cycle delay, so its safe set `S` lives in
-//!   `(v, v_T, h, a_1)`. A network of `(v, v_T, h)` must give, at each
-//!   `x = (v, v_T, h)`, one command that is admissible for *every* `a_1` of
-//!   `S`'s slice at `x`. Each lifted row is affine in `a_1` and the slice is
-//!   an interval, so that holds exactly when the command is admissible at
-//!   both ends of the slice: the a_1-free interval `J(x)` is
-//!   `I(x, a1_lo) ∩ I(x, a1_hi)` ([`SafeTarget::interval`]). It exists at
-//!   uniformly sampled states, but not everywhere: at the corner `h = h_min`
-//!   with ego and lead crawling the two intervals are disjoint (test
-//!   `no_a1_free_command_at_the_corner`), so no network of `(v, v_T, h)` is
-//!   safe on vhc1's set. The network keeps the paper's three inputs (the
-//!   network format and deployment code take no `a_1`); the loop shows how
-//!   far repair gets and where it stops (docs/network-repair.md).
+//! * **Inputs `(v, v_T, h, a_1)`.** vhc1 has a one-cycle delay, so its safe
+//!   set `S` lives in `(v, v_T, h, a_1)`. A network of `(v, v_T, h)` alone
+//!   must give, at each `x = (v, v_T, h)`, one command admissible for
+//!   *every* `a_1` of `S`'s slice at `x`. Each lifted row is affine in `a_1`
+//!   and the slice is an interval, so that holds exactly when the command is
+//!   admissible at both ends of the slice ([`SafeTarget::a1_free_interval`]).
+//!   At the corner `h = h_min` with ego and lead crawling the two intervals
+//!   are disjoint (test `no_a1_free_command_at_the_corner`): no network of
+//!   `(v, v_T, h)` is safe on vhc1's set, so the network also reads `a_1`
+//!   (the input map's source `a_1`, docs/network-format.md).
 //! * **Teacher.** The robust explicit MPC (`examples/acc-mpc-robust`, the
-//!   committed C), at its *stationary* command, the fixed point
-//!   `a = MPC(v, v_T, h, a_1 = a)`, moved [`MARGIN`] inside `J(x)` at an end
-//!   the actuators do not saturate (braking margin where the set bounds
-//!   acceleration): the label is a command the set admits at `x`.
+//!   committed C, safe on `S` by construction) at the same state, moved
+//!   [`MARGIN`] inside the admissible interval at an end the actuators do
+//!   not saturate (braking margin where the set bounds acceleration).
 //! * **Loss (shaping).** Squared error to the label, [`OVER_WEIGHT`] times
 //!   heavier toward more acceleration, plus [`HINGE_WEIGHT`] times the
-//!   squared distance outside `J(x)` (shrunk by [`HINGE_KEEP`] at ends the
-//!   actuators do not saturate).
-//! * **Repair.** Train; falsify on [`FALSIFY_STATES`] fixed states of `S`;
-//!   when nothing is found, run the exact verifier (step 3 of the three-step
-//!   check, `portcheck::network::verify`) on vhc1; add the violating states
-//!   and a fixed neighbourhood of each to the data; retrain from the same
-//!   seed; repeat until SAFE or [`ROUNDS`] rounds. The added states are
-//!   committed (`nn/repair.json`), so `--check` retrains once from them and
-//!   re-runs the verifier.
+//!   squared distance outside the admissible interval (shrunk by
+//!   [`HINGE_KEEP`] at ends the actuators do not saturate).
+//! * **Repair.** Train; falsify on fixed states of `S` (uniform and its
+//!   corner); when nothing is found, run the exact verifier (step 3 of the
+//!   three-step check, `portcheck::network::verify`) on vhc1; add the
+//!   violating states and their neighbours to the data; continue training
+//!   from the previous round; repeat until SAFE or [`ROUNDS`] rounds. The
+//!   added states are committed (`nn/repair.json`), so `--check` replays the
+//!   trainings from them (no falsification) and re-runs the verifier once.
 //!
 //! Plain Rust: splitmix64 seed, He initialisation, Adam, fixed-order
 //! mini-batches, one thread: the files are reproducible byte for byte.
@@ -54,8 +50,8 @@ use std::path::Path;
 
 /// Hidden neurons (paper: 30).
 pub const HIDDEN: usize = 30;
-/// Inputs `(v, v_T, h)`.
-const NI: usize = 3;
+/// Inputs `(v, v_T, h, a_1)`.
+const NI: usize = 4;
 const SEED: u64 = 0xACC0_2024;
 /// Extra weight of errors toward more acceleration than the teacher.
 const OVER_WEIGHT: f64 = 4.0;
@@ -65,16 +61,16 @@ const HINGE_WEIGHT: f64 = 100.0;
 const MARGIN: f64 = 0.3;
 /// Distance the hinge keeps from such an end (at most a quarter of the width).
 const HINGE_KEEP: f64 = 0.05;
-/// Bisection steps for the stationary MPC command (interval 6 m/s^2 / 2^40).
-const BISECTIONS: usize = 40;
 /// Budget of repair rounds (trainings).
-pub const ROUNDS: usize = 40;
+pub const ROUNDS: usize = 80;
 /// Fixed states of `S` each round's falsification evaluates.
 const FALSIFY_STATES: usize = 200_000;
 /// Most falsified states added per round (largest violations first).
 const MAX_FALSIFIED: usize = 128;
 /// Half-widths of the neighbourhood grid around an added state (v, v_T, h).
-const NEIGHBOURHOOD: [f64; NI] = [0.05, 0.05, 0.1];
+const NEIGHBOURHOOD: [f64; NI] = [0.05, 0.05, 0.1, 0.05];
+/// Samples of the corner of crawling vehicles at `h_min` added to the uniform ones.
+const CORNER_SAMPLES: usize = 4000;
 /// Times each added state's neighbourhood enters the data.
 const REPAIR_WEIGHT: usize = 4;
 /// Step 3 gives up after this long in a repair round.
@@ -130,7 +126,7 @@ impl Net {
     pub fn to_json(&self) -> String {
         let v = json!({
             "schema": "portcheck.network/1",
-            "inputs": ["v", "v_T", "h"],
+            "inputs": ["v", "v_T", "h", "a_1"],
             "layers": [
                 {
                     "weights": self.w1.iter().map(|r| r.to_vec()).collect::<Vec<_>>(),
@@ -178,11 +174,12 @@ impl SafeTarget {
 
     /// The interval of `a_1` with `(x, a_1)` in `S` (`None`: `x` is not in
     /// `S`'s projection).
-    pub fn slice(&self, x: &[f64; NI]) -> Option<(f64, f64)> {
+    #[cfg(test)]
+    pub fn slice(&self, x: &[f64; 3]) -> Option<(f64, f64)> {
         let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
         for (row, b) in self.set.a.iter().zip(&self.set.b) {
-            let rest = (0..NI).map(|i| row[i] * x[i]).sum::<f64>() - b;
-            let c = row[NI];
+            let rest = (0..3).map(|i| row[i] * x[i]).sum::<f64>() - b;
+            let c = row[3];
             if c > 0.0 {
                 hi = hi.min(-rest / c);
             } else if c < 0.0 {
@@ -197,7 +194,8 @@ impl SafeTarget {
     /// `J(x)`: the saturated commands admissible at `x` for every `a_1` of
     /// the slice. Each lifted row is affine in `a_1`, so the ends of the
     /// slice are the worst cases.
-    pub fn interval(&self, x: &[f64; NI]) -> Option<(f64, f64)> {
+    #[cfg(test)]
+    pub fn a1_free_interval(&self, x: &[f64; 3]) -> Option<(f64, f64)> {
         let (s_lo, s_hi) = self.slice(x)?;
         let at = |a1: f64| self.adm.interval(&[x[0], x[1], x[2], a1]);
         let ((l1, h1), (l2, h2)) = (at(s_lo)?, at(s_hi)?);
@@ -214,6 +212,14 @@ impl SafeTarget {
     }
 
     /// How far `sat(a)` lies outside `J(x)` [m/s^2] (0 inside).
+    /// The saturated commands that keep `z+` in `S` (`None`: `z` not in `S`).
+    pub fn interval(&self, z: &[f64; NI]) -> Option<(f64, f64)> {
+        if !self.set.contains(z, 0.0) {
+            return None;
+        }
+        self.adm.interval(z)
+    }
+
     fn miss(&self, x: &[f64; NI], a: f64) -> f64 {
         match self.interval(x) {
             None => f64::INFINITY,
@@ -224,7 +230,7 @@ impl SafeTarget {
         }
     }
 
-    /// The sample of `x`: the teacher's stationary command, moved [`MARGIN`]
+    /// The sample of `x`: the teacher's command, moved [`MARGIN`]
     /// inside an end of `J(x)` the actuators do not saturate (`J(x)` has at
     /// most one such end at sampled states of vhc1's set).
     /// Braking below `a_min` or accelerating above `a_max` is left to the
@@ -248,14 +254,54 @@ impl SafeTarget {
         })
     }
 
-    /// `n` states of `S`'s projection drawn uniformly from the ODD box.
+    /// `n` states of `S` drawn uniformly from the ODD box.
     pub fn states(&self, n: usize, seed: u64) -> Vec<[f64; NI]> {
         let v = &self.model.vhc;
-        let (lo, hi) = ([v.v_min, v.v_t_min, v.h_min], [v.v_max, v.v_t_max, v.h_max]);
+        let lo = [v.v_min, v.v_t_min, v.h_min, v.a_min];
+        let hi = [v.v_max, v.v_t_max, v.h_max, v.a_max];
+        self.states_in(lo, hi, n, seed)
+    }
+
+    /// `n` states of `S` in its corner of crawling vehicles at `h_min`, where
+    /// the admissible commands are narrowest and uniform samples are rare.
+    pub fn corner_states(&self, n: usize, seed: u64) -> Vec<[f64; NI]> {
+        let v = &self.model.vhc;
+        let lo = [v.v_min, v.v_t_min, v.h_min, v.a_min];
+        let hi = [v.v_min + 3.0, v.v_t_min + 3.0, v.h_min + 5.0, v.a_max];
+        self.states_in(lo, hi, n, seed)
+    }
+
+    /// Uniform states of `S` in a box; every second one is moved onto a face
+    /// the verifier checks exactly and uniform samples never hit: a border
+    /// of the lead-speed bands (both bands' rows hold there), `a_1` at a
+    /// bound of the actuators, or `h = h_min`.
+    fn states_in(&self, lo: [f64; NI], hi: [f64; NI], n: usize, seed: u64) -> Vec<[f64; NI]> {
+        let borders: Vec<f64> = self
+            .adm
+            .bands
+            .iter()
+            .map(|b| b.band.v_t_lo)
+            .filter(|&b| b > lo[1] && b < hi[1])
+            .collect();
+        let v = &self.model.vhc;
         let mut rng = Rng::new(seed);
         let mut out = Vec::with_capacity(n);
         while out.len() < n {
-            let x: [f64; NI] = std::array::from_fn(|i| rng.range(lo[i], hi[i]));
+            let mut x: [f64; NI] = std::array::from_fn(|i| rng.range(lo[i], hi[i]));
+            match out.len() % 8 {
+                1 | 3 if !borders.is_empty() => {
+                    x[1] = borders[rng.next_u64() as usize % borders.len()]
+                }
+                5 => {
+                    x[3] = if rng.uniform() < 0.5 {
+                        v.a_min
+                    } else {
+                        v.a_max
+                    }
+                }
+                7 => x[2] = v.h_min,
+                _ => {}
+            }
             if self.interval(&x).is_some() {
                 out.push(x);
             }
@@ -263,21 +309,23 @@ impl SafeTarget {
         out
     }
 
+    /// `n` uniform samples of `S` and [`CORNER_SAMPLES`] of its corner.
     pub fn samples(&self, n: usize, seed: u64) -> Vec<Sample> {
-        self.states(n, seed)
-            .into_iter()
-            .filter_map(|x| self.sample(x))
-            .collect()
+        let mut states = self.states(n, seed);
+        states.extend(self.corner_states(CORNER_SAMPLES, seed ^ 0x5EED));
+        states.into_iter().filter_map(|x| self.sample(x)).collect()
     }
 
-    /// `x` and the states of its neighbourhood grid that lie in `S`'s projection.
+    /// `x` and its neighbours along each axis that lie in `S`.
     fn neighbourhood(&self, x: &[f64; NI]) -> Vec<Sample> {
         let mut out = Vec::new();
-        for k in 0..27 {
-            let off = [k % 3, (k / 3) % 3, k / 9];
-            let y: [f64; NI] =
-                std::array::from_fn(|i| x[i] + (off[i] as f64 - 1.0) * NEIGHBOURHOOD[i]);
-            out.extend(self.sample(y));
+        out.extend(self.sample(*x));
+        for i in 0..NI {
+            for sign in [-1.0, 1.0] {
+                let mut y = *x;
+                y[i] += sign * NEIGHBOURHOOD[i];
+                out.extend(self.sample(y));
+            }
         }
         out
     }
@@ -324,22 +372,9 @@ impl SafeTarget {
     }
 }
 
-/// The robust MPC's stationary command at `(v, v_T, h)` (fixed point in `a_1`).
-pub fn teacher(x: &[f64; NI]) -> f64 {
-    let (a_min, a_max) = (acc_mpc_robust::A_MIN, acc_mpc_robust::A_MAX);
-    // g(a) = MPC(x, a) - a is >= 0 at a_min and <= 0 at a_max: bisect a root
-    // (outside S the law is full braking, which keeps g's signs at the ends).
-    let g = |a: f64| acc_mpc_robust::acc_mpc_robust_step(x[0], x[1], x[2], a) - a;
-    let (mut lo, mut hi) = (a_min, a_max);
-    for _ in 0..BISECTIONS {
-        let mid = 0.5 * (lo + hi);
-        if g(mid) >= 0.0 {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    0.5 * (lo + hi)
+/// The robust MPC's command at `(v, v_T, h, a_1)` (the committed C).
+pub fn teacher(z: &[f64; NI]) -> f64 {
+    acc_mpc_robust::acc_mpc_robust_step(z[0], z[1], z[2], z[3])
 }
 
 /// Shaped loss and its derivative in the output.
@@ -533,7 +568,11 @@ pub struct Round {
 impl Round {
     fn added(&self) -> Vec<[f64; NI]> {
         let mut v = self.falsified.clone();
-        v.extend(self.counterexample.as_ref().map(|z| [z[0], z[1], z[2]]));
+        v.extend(
+            self.counterexample
+                .as_ref()
+                .map(|z| [z[0], z[1], z[2], z[3]]),
+        );
         v
     }
 }
@@ -643,7 +682,7 @@ fn readme(cfg: Config, rounds: &[Round], train: (f64, f64), test: (f64, f64)) ->
     .unwrap();
     writeln!(
         w,
-        "maps raw SI inputs `(v [m/s], v_T [m/s], h [m])` to the command [m/s^2]: input"
+        "maps raw SI inputs `(v [m/s], v_T [m/s], h [m], a_1 [m/s^2])` to the command [m/s^2]: input"
     )
     .unwrap();
     writeln!(
@@ -651,32 +690,26 @@ fn readme(cfg: Config, rounds: &[Round], train: (f64, f64), test: (f64, f64)) ->
         "normalisation and the output scale are folded into the first and last layer.\n"
     )
     .unwrap();
-    writeln!(w, "- Architecture: 3 inputs, one hidden layer of {HIDDEN} ReLU neurons, linear output (paper section V).").unwrap();
-    writeln!(w, "- Teacher: the robust explicit MPC `examples/acc-mpc-robust` (the committed C), at its stationary").unwrap();
+    writeln!(w, "- Architecture: 4 inputs, one hidden layer of {HIDDEN} ReLU neurons, linear output (paper section V).").unwrap();
+    writeln!(w, "- Teacher: the robust explicit MPC `examples/acc-mpc-robust` (the committed C) at the same").unwrap();
     writeln!(
         w,
-        "  command `a = MPC(v, v_T, h, a_1 = a)`, moved {MARGIN} m/s^2 inside the commands that"
+        "  state, moved {MARGIN} m/s^2 inside the commands that `{DEFAULT_SET}` admits there"
+    )
+    .unwrap();
+    writeln!(w, "  (the lifted rows' interval) at an end the actuators do not saturate. The network reads `a_1`:").unwrap();
+    writeln!(w, "  at the set's corner `h = h_min` no command of `(v, v_T, h)` alone is admissible for every `a_1`").unwrap();
+    writeln!(w, "  (docs/network-repair.md).").unwrap();
+    writeln!(w, "- Data: {} states of the set drawn uniformly from the ODD box of vhc1 and {CORNER_SAMPLES} from its corner", cfg.samples).unwrap();
+    writeln!(w, "  `v, v_T <= 3 m/s above their minimum, h <= h_min + 5 m` (where the admissible commands are narrowest), seed-fixed,").unwrap();
+    writeln!(
+        w,
+        "  plus the states the repair loop added (below), each with its neighbours"
     )
     .unwrap();
     writeln!(
         w,
-        "  `{DEFAULT_SET}` admits at `(v, v_T, h)` for every `a_1` of its slice (`J(x)`,"
-    )
-    .unwrap();
-    writeln!(
-        w,
-        "  the intersection of the lifted rows' intervals at both ends of the slice)."
-    )
-    .unwrap();
-    writeln!(w, "- Data: {} states of the set's projection drawn uniformly from the ODD box of vhc1, seed-fixed,", cfg.samples).unwrap();
-    writeln!(
-        w,
-        "  plus the states the repair loop added (below), each with its 27-point neighbourhood"
-    )
-    .unwrap();
-    writeln!(
-        w,
-        "  (half-widths {:?} in v, v_T, h) inside the projection, {REPAIR_WEIGHT} times.",
+        "  (steps {:?} along v, v_T, h, a_1) inside the set, {REPAIR_WEIGHT} times.",
         NEIGHBOURHOOD
     )
     .unwrap();
@@ -702,7 +735,7 @@ fn readme(cfg: Config, rounds: &[Round], train: (f64, f64), test: (f64, f64)) ->
     )
     .unwrap();
     writeln!(w, "## Repair rounds\n").unwrap();
-    writeln!(w, "Each round trains, falsifies the network on {FALSIFY_STATES} fixed states of the set (adds up to").unwrap();
+    writeln!(w, "Each round trains, falsifies the network on {FALSIFY_STATES} fixed states of the set and {} of its corner (adds up to", FALSIFY_STATES / 4).unwrap();
     writeln!(w, "{MAX_FALSIFIED} where the command leaves `J(x)`) and, when none is found, runs the exact verifier").unwrap();
     writeln!(w, "(step 3 of the three-step check) on vhc1 and adds its counterexample. Budget: {ROUNDS} rounds.\n").unwrap();
     writeln!(w, "| round | training samples | falsified states added | verifier on vhc1 | regions | counterexample (v, v_T, h, a_1) |").unwrap();
@@ -836,7 +869,8 @@ fn repair(
     base: &[Sample],
     t0: std::time::Instant,
 ) -> Result<(Net, Vec<Round>, Vec<Sample>)> {
-    let probe = target.states(FALSIFY_STATES, SEED ^ 3);
+    let mut probe = target.states(FALSIFY_STATES, SEED ^ 3);
+    probe.extend(target.corner_states(FALSIFY_STATES / 4, SEED ^ 4));
     let mut rounds: Vec<Round> = Vec::new();
     let mut prev: Option<Params0> = None;
     loop {
@@ -916,43 +950,29 @@ mod tests {
         assert!(la < 0.5 * lc, "shaped loss {la} vs constant {lc}");
     }
 
-    /// Where `J(x)` exists it is admissible for every a_1 of the slice and
-    /// holds the (saturated) label; it exists at uniformly sampled states
-    /// (it is empty only in thin corners, test `no_a1_free_command_at_the_corner`).
+    /// The labels: in S, the saturated label keeps z+ in S (it lies in the
+    /// admissible interval), and the teacher itself is admissible there
+    /// (the robust MPC is safe on S by construction).
     #[test]
-    fn a1_free_interval_holds_the_labels() {
+    fn labels_and_teacher_are_admissible() {
         let t = SafeTarget::load(&root()).unwrap();
         let v = &t.model.vhc;
-        let mut rng = Rng::new(11);
-        let (mut inside, mut n) = (0, 0);
-        while n < 5000 {
-            let x = [
-                rng.range(v.v_min, v.v_max),
-                rng.range(v.v_t_min, v.v_t_max),
-                rng.range(v.h_min, v.h_max),
-            ];
-            let Some((lo, hi)) = t.slice(&x) else {
-                continue;
-            };
-            n += 1;
-            // Every a_1 of the slice: J(x) is admissible there.
-            let (jl, jh) = t.interval(&x).unwrap_or_else(|| panic!("J empty at {x:?}"));
-            for k in 0..=8 {
-                let a1 = lo + (hi - lo) * k as f64 / 8.0;
-                let (l, h) = t.adm.interval(&[x[0], x[1], x[2], a1]).unwrap();
-                assert!(l <= jl + 1e-12 && jh <= h + 1e-12, "{x:?} a_1={a1}");
-            }
-            let s = t.sample(x).unwrap();
+        for z in t.states(5000, 11) {
+            let (lo, hi) = t.interval(&z).unwrap();
+            let s = t.sample(z).unwrap();
             let y = s.y.clamp(v.a_min, v.a_max);
             assert!(
-                y >= jl && y <= jh,
-                "saturated label {y} outside [{jl}, {jh}] at {x:?}"
+                y >= lo && y <= hi,
+                "saturated label {y} outside [{lo}, {hi}] at {z:?}"
             );
-            inside += 1;
+            let a = teacher(&z).clamp(v.a_min, v.a_max);
+            assert!(
+                a >= lo - 1e-6 && a <= hi + 1e-6,
+                "teacher {a} outside [{lo}, {hi}] at {z:?}"
+            );
         }
-        assert_eq!(inside, 5000);
-        // A state outside the projection (closer than h_min) has no interval.
-        assert!(t.interval(&[10.0, 10.0, 1.0]).is_none());
+        // Closer than h_min is outside S.
+        assert!(t.interval(&[10.0, 10.0, 1.0, 0.0]).is_none());
     }
 
     /// The state of vhc1's set where the verifier's counterexample of every
@@ -975,23 +995,23 @@ mod tests {
         let ((l1, h1), (l2, h2)) = (at(s_lo), at(s_hi));
         eprintln!("slice [{s_lo}, {s_hi}]: I = [{l1}, {h1}] and [{l2}, {h2}]");
         assert!(h1 < l2 || h2 < l1, "the intervals overlap");
-        assert!(t.interval(&x).is_none());
+        assert!(t.a1_free_interval(&x).is_none());
     }
 
     #[test]
     fn folded_file_is_the_schema_and_round_trips() {
         let net = Net {
-            w1: vec![[0.5, -0.25, 1e-3]; HIDDEN],
+            w1: vec![[0.5, -0.25, 1e-3, 0.1]; HIDDEN],
             b1: vec![0.1; HIDDEN],
             w2: vec![-0.2; HIDDEN],
             b2: 0.3,
         };
         let v: serde_json::Value = serde_json::from_str(&net.to_json()).unwrap();
         assert_eq!(v["schema"], "portcheck.network/1");
-        assert_eq!(v["inputs"], json!(["v", "v_T", "h"]));
+        assert_eq!(v["inputs"], json!(["v", "v_T", "h", "a_1"]));
         let l = v["layers"].as_array().unwrap();
         assert_eq!(l[0]["weights"].as_array().unwrap().len(), HIDDEN);
-        assert_eq!(l[0]["weights"][0].as_array().unwrap().len(), 3);
+        assert_eq!(l[0]["weights"][0].as_array().unwrap().len(), NI);
         assert_eq!(l[1]["weights"][0].as_array().unwrap().len(), HIDDEN);
         assert_eq!(l[0]["activation"], "relu");
         assert_eq!(l[1]["activation"], "identity");
@@ -1003,7 +1023,7 @@ mod tests {
         let rounds = vec![
             Round {
                 samples: 10,
-                falsified: vec![[1.0, 2.0, 30.5]],
+                falsified: vec![[1.0, 2.0, 30.5, -0.5]],
                 verdict: None,
                 counterexample: None,
                 regions: 0,

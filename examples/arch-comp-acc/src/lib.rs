@@ -3,20 +3,21 @@
 //! (`cargo test -p cargo-portcheck --test integration network_deploy::` checks it is current).
 
 extern "C" {
-    fn arch_comp_acc_command(v: f64, v_t: f64, h: f64, v_d: f64, t_hd: f64) -> f64;
+    fn arch_comp_acc_command(v: f64, v_t: f64, h: f64, a_1: f64, v_d: f64, t_hd: f64) -> f64;
 }
 
 /// The network's (unsaturated) acceleration command [m/s^2].
-pub fn command(v: f64, v_t: f64, h: f64, v_d: f64, t_hd: f64) -> f64 {
-    // SAFETY: a pure C function of five doubles.
-    unsafe { arch_comp_acc_command(v, v_t, h, v_d, t_hd) }
+/// `a_1` is the previous command [m/s^2] (read only by a network with an `a_1` input).
+pub fn command(v: f64, v_t: f64, h: f64, a_1: f64, v_d: f64, t_hd: f64) -> f64 {
+    // SAFETY: a pure C function of six doubles.
+    unsafe { arch_comp_acc_command(v, v_t, h, a_1, v_d, t_hd) }
 }
 
 #[cfg(test)]
 mod tests {
     #[test]
     fn command_is_finite_on_the_training_point() {
-        let a = super::command(25.0, 24.0, 60.0, 30.0, 1.4);
+        let a = super::command(25.0, 24.0, 60.0, 0.0, 30.0, 1.4);
         assert!(a.is_finite());
     }
 }

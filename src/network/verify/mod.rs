@@ -407,13 +407,28 @@ pub fn verify(
             None,
         );
     }
+    if map.reads_a1() && n < 4 {
+        return done(
+            Verdict::Inconclusive {
+                reason: format!(
+                    "the network reads the previous command a_1, but {} has no delay (no a_1 in its state); ship it only to VHCs with a delay",
+                    model.vhc.name
+                ),
+            },
+            stats,
+            None,
+        );
+    }
     let (p, q) = map.resolve(params);
     let input: Vec<Aff> = p
         .iter()
         .zip(&q)
         .map(|(row, c)| {
             let mut a = Aff::zero(n);
-            a.c[..3].copy_from_slice(row);
+            a.c[..3].copy_from_slice(&row[..3]);
+            if n > 3 {
+                a.c[3] = row[3];
+            }
             a.d = *c;
             a
         })
