@@ -3,7 +3,8 @@
 #define PORTCHECK_ACC_NN_COMMAND_H
 
 /* The command [m/s^2] of the network controller at state (v, v_T, h) [SI]
- * for desired speed v_d [m/s] and time gap t_hd [s]; unsaturated. */
-double acc_nn_command(double v, double v_T, double h, double v_d, double t_hd);
+ * and previous command a_1 [m/s^2] (0 without a delay) for desired speed
+ * v_d [m/s] and time gap t_hd [s]; unsaturated. */
+double acc_nn_command(double v, double v_T, double h, double a_1, double v_d, double t_hd);
 
 #endif

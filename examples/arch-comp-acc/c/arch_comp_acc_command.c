@@ -5,17 +5,17 @@
 #include "arch_comp_acc_command.h"
 #include "nn_weights.h"
 
-double arch_comp_acc_command(double v, double v_T, double h, double v_d, double t_hd)
+double arch_comp_acc_command(double v, double v_T, double h, double a_1, double v_d, double t_hd)
 {
     double buf[2][NN_MAX_WIDTH];
     int cur = 0;
     int w_off = 0;
     int b_off = 0;
     for (int i = 0; i < NN_N_INPUTS; i++) {
-        /* input i = const + c_vd*v_d + c_thd*t_hd + c_v*v + c_vT*v_T + c_h*h */
+        /* input i = const + c_vd*v_d + c_thd*t_hd + c_v*v + c_vT*v_T + c_h*h + c_a1*a_1 */
         const double *k = NN_INPUT_MAP[i];
         double c = k[5] + k[3] * v_d + k[4] * t_hd;
-        buf[0][i] = c + k[0] * v + k[1] * v_T + k[2] * h;
+        buf[0][i] = c + k[0] * v + k[1] * v_T + k[2] * h + k[6] * a_1;
     }
     for (int l = 0; l < NN_N_LAYERS; l++) {
         const int n_in = NN_SIZES[l];

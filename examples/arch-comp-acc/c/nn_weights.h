@@ -7,13 +7,13 @@
 #define NN_N_LAYERS 6
 #define NN_MAX_WIDTH 20
 
-/* Per input: coefficients of v, v_T, h, v_d, t_hd and the constant. */
-static const double NN_INPUT_MAP[NN_N_INPUTS][6] = {
-    { 0e0, 0e0, 0e0, 1e0, 0e0, 0e0 },
-    { 0e0, 0e0, 0e0, 0e0, 1e0, 0e0 },
-    { 1e0, 0e0, 0e0, 0e0, 0e0, 0e0 },
-    { 0e0, 0e0, 1e0, 0e0, 0e0, 0e0 },
-    { -1e0, 1e0, 0e0, 0e0, 0e0, 0e0 },
+/* Per input: coefficients of v, v_T, h, v_d, t_hd, the constant and a_1. */
+static const double NN_INPUT_MAP[NN_N_INPUTS][7] = {
+    { 0e0, 0e0, 0e0, 1e0, 0e0, 0e0, 0e0 },
+    { 0e0, 0e0, 0e0, 0e0, 1e0, 0e0, 0e0 },
+    { 1e0, 0e0, 0e0, 0e0, 0e0, 0e0, 0e0 },
+    { 0e0, 0e0, 1e0, 0e0, 0e0, 0e0, 0e0 },
+    { -1e0, 1e0, 0e0, 0e0, 0e0, 0e0, 0e0 },
 };
 static const int NN_SIZES[NN_N_LAYERS + 1] = { 5, 20, 20, 20, 20, 20, 1 };
 static const int NN_RELU[NN_N_LAYERS] = { 1, 1, 1, 1, 1, 0 };
