@@ -73,7 +73,7 @@ fn safe_network_needs_all_three_steps() {
     assert!(
         u.adapter
             .contains("double portcheck_command(const double *z)")
-            && u.adapter.contains("nn_cmd(z[0], z[1], z[2], 3e1, 1.4e0)"),
+            && u.adapter.contains("nn_cmd(z[0], z[1], z[2], 0.0, 3e1, 1.4e0)"),
         "{}",
         u.adapter
     );
@@ -298,7 +298,7 @@ fn code_level_step_runs_cbmc_on_the_deployment_code() {
         sources: vec![bad_dir.join("nn_cmd.c")],
         include_dirs: vec![bad_dir.clone()],
         defines: vec![],
-        adapter: "#include \"nn_cmd.h\"\ndouble portcheck_command(const double *z) { return nn_cmd(z[0], z[1], z[2], 30.0, 1.4); }\n".into(),
+        adapter: "#include \"nn_cmd.h\"\ndouble portcheck_command(const double *z) { return nn_cmd(z[0], z[1], z[2], 0.0, 30.0, 1.4); }\n".into(),
         reads_previous: false,
     };
     let v = engine(&unit);
@@ -312,7 +312,7 @@ fn code_level_step_runs_cbmc_on_the_deployment_code() {
     // harness defines it as a failure.
     let ends = portcheck::controller::CUnit {
         name: "ends".into(),
-        adapter: "#include <stdlib.h>\n#include \"nn_cmd.h\"\ndouble portcheck_command(const double *z) { abort(); return nn_cmd(z[0], z[1], z[2], 30.0, 1.4); }\n".into(),
+        adapter: "#include <stdlib.h>\n#include \"nn_cmd.h\"\ndouble portcheck_command(const double *z) { abort(); return nn_cmd(z[0], z[1], z[2], 0.0, 30.0, 1.4); }\n".into(),
         sources: vec![code.join("nn_cmd.c")],
         include_dirs: vec![code.clone()],
         ..unit
@@ -327,7 +327,7 @@ fn code_level_step_runs_cbmc_on_the_deployment_code() {
     // there, so the infinite command of the native build is what CBMC sees.
     let split = portcheck::controller::CUnit {
         name: "split".into(),
-        adapter: "#include \"nn_cmd.h\"\ndouble portcheck_command(const double *z) {\n#ifdef __CPROVER__\n    return nn_cmd(z[0], z[1], z[2], 30.0, 1.4);\n#else\n    return z[0] > 0.0 ? 1.0 / 0.0 : 0.0;\n#endif\n}\n".into(),
+        adapter: "#include \"nn_cmd.h\"\ndouble portcheck_command(const double *z) {\n#ifdef __CPROVER__\n    return nn_cmd(z[0], z[1], z[2], 0.0, 30.0, 1.4);\n#else\n    return z[0] > 0.0 ? 1.0 / 0.0 : 0.0;\n#endif\n}\n".into(),
         ..ends
     };
     let v = engine(&split);

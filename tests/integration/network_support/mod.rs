@@ -154,7 +154,7 @@ pub fn write_crate(dir: &std::path::Path, net: &Network, shipped: &Network) {
 [package.metadata.portcheck]\nentry = \"nn_cmd\"\nheader = \"c/nn_cmd.h\"\n\
 sources = [\"c/nn_cmd.c\"]\ninclude-dirs = [\"c\"]\nvhc = [\"vhc/nntest.toml\"]\nclasses = [\"car\"]\n\n\
 [package.metadata.portcheck.roles]\nv = \"v\"\nv_T = \"v_T\"\nh = \"h\"\nv_d = \"v_d\"\nt_hd = \"t_hd\"\n\
-a_1 = \"a1_none\"\ncommand = \"return\"\n\n[package.metadata.portcheck.params]\nv_d_kmh = [108.0]\nt_hd_s = [1.4]\n\
+a1_none = \"a_1\"\ncommand = \"return\"\n\n[package.metadata.portcheck.params]\nv_d_kmh = [108.0]\nt_hd_s = [1.4]\n\
 # No delay, no previous command: the entry point's a_1 is 0.\na1_none = [0.0]\n\n\
 [package.metadata.portcheck.network]\nweights = \"nn/weights.json\"\nformat = \"portcheck\"\n\
 reduced = \"nn/reduced.json\"\ntolerance = 1e-9\n",
