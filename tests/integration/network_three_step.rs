@@ -73,7 +73,8 @@ fn safe_network_needs_all_three_steps() {
     assert!(
         u.adapter
             .contains("double portcheck_command(const double *z)")
-            && u.adapter.contains("nn_cmd(z[0], z[1], z[2], 0.0, 3e1, 1.4e0)"),
+            && u.adapter
+                .contains("nn_cmd(z[0], z[1], z[2], 0.0, 3e1, 1.4e0)"),
         "{}",
         u.adapter
     );
