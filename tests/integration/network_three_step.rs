@@ -73,7 +73,8 @@ fn safe_network_needs_all_three_steps() {
     assert!(
         u.adapter
             .contains("double portcheck_command(const double *z)")
-            && u.adapter.contains("nn_cmd(z[0], z[1], z[2], 3e1, 1.4e0)"),
+            && u.adapter
+                .contains("nn_cmd(z[0], z[1], z[2], 0.0, 3e1, 1.4e0)"),
         "{}",
         u.adapter
     );
@@ -298,7 +299,7 @@ fn code_level_step_runs_cbmc_on_the_deployment_code() {
         sources: vec![bad_dir.join("nn_cmd.c")],
         include_dirs: vec![bad_dir.clone()],
         defines: vec![],
-        adapter: "#include \"nn_cmd.h\"\ndouble portcheck_command(const double *z) { return nn_cmd(z[0], z[1], z[2], 30.0, 1.4); }\n".into(),
+        adapter: "#include \"nn_cmd.h\"\ndouble portcheck_command(const double *z) { return nn_cmd(z[0], z[1], z[2], 0.0, 30.0, 1.4); }\n".into(),
         reads_previous: false,
     };
     let v = engine(&unit);
@@ -312,7 +313,7 @@ fn code_level_step_runs_cbmc_on_the_deployment_code() {
     // harness defines it as a failure.
     let ends = portcheck::controller::CUnit {
         name: "ends".into(),
-        adapter: "#include <stdlib.h>\n#include \"nn_cmd.h\"\ndouble portcheck_command(const double *z) { abort(); return nn_cmd(z[0], z[1], z[2], 30.0, 1.4); }\n".into(),
+        adapter: "#include <stdlib.h>\n#include \"nn_cmd.h\"\ndouble portcheck_command(const double *z) { abort(); return nn_cmd(z[0], z[1], z[2], 0.0, 30.0, 1.4); }\n".into(),
         sources: vec![code.join("nn_cmd.c")],
         include_dirs: vec![code.clone()],
         ..unit
@@ -327,7 +328,7 @@ fn code_level_step_runs_cbmc_on_the_deployment_code() {
     // there, so the infinite command of the native build is what CBMC sees.
     let split = portcheck::controller::CUnit {
         name: "split".into(),
-        adapter: "#include \"nn_cmd.h\"\ndouble portcheck_command(const double *z) {\n#ifdef __CPROVER__\n    return nn_cmd(z[0], z[1], z[2], 30.0, 1.4);\n#else\n    return z[0] > 0.0 ? 1.0 / 0.0 : 0.0;\n#endif\n}\n".into(),
+        adapter: "#include \"nn_cmd.h\"\ndouble portcheck_command(const double *z) {\n#ifdef __CPROVER__\n    return nn_cmd(z[0], z[1], z[2], 0.0, 30.0, 1.4);\n#else\n    return z[0] > 0.0 ? 1.0 / 0.0 : 0.0;\n#endif\n}\n".into(),
         ..ends
     };
     let v = engine(&split);
@@ -360,7 +361,7 @@ fn deployment_code_that_is_not_the_generated_code_is_not_safe() {
     let z = [20.99005, 20.00005, 30.0005];
     assert!(s.contains(&z, 0.0), "{z:?}");
     let native = deploy::Native::build(&code, "nn_cmd", &code, &tmp.path().join("n")).unwrap();
-    let cmd = native.eval(&[[z[0], z[1], z[2], p.v_d, p.t_hd]]).unwrap()[0];
+    let cmd = native.eval(&[deploy::Native::arguments(&z, &p)]).unwrap()[0];
     assert_eq!(cmd, 2.0);
     assert!(!s.contains(&m.step(&z, m.sat(cmd), 0.0, 0.0), 1e-9));
 
