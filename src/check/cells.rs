@@ -344,23 +344,12 @@ impl<'a> Geometry<'a> {
     }
 
     /// The widest `[lo_d, hi_d]` such that every saturated command `u` with
-    /// `u - l.z` in it is admissible on the whole cell, for the binding rows
-    /// (rigorous LP bounds, directed rounding; the rest admit any command).
-    /// `l` has one entry per coordinate of the state (zeros where unused).
+    /// `u - l.z` in it is admissible on the states of the cell that also
+    /// satisfy each `a.z <= e` of `extra` (bounds over fewer states: as wide
+    /// or wider), for the binding rows (rigorous LP bounds, directed
+    /// rounding; the rest admit any command). `l` has one entry per
+    /// coordinate of the state (zeros where unused).
     pub fn affine_range(
-        &self,
-        band: usize,
-        lo: &[f64],
-        hi: &[f64],
-        l: &[f64],
-        binding: &[usize],
-    ) -> (f64, f64) {
-        self.affine_range_with(band, lo, hi, l, binding, &[])
-    }
-
-    /// [`Self::affine_range`] on the states of the cell that also satisfy
-    /// each `a.z <= e` of `extra` (bounds over fewer states: as wide or wider).
-    pub fn affine_range_with(
         &self,
         band: usize,
         lo: &[f64],

@@ -183,7 +183,9 @@ impl<'a> CellProof<'a> {
                 }
                 let mut found = None;
                 for l in candidates {
-                    let (lo_d, hi_d) = self.geo.affine_range(c.band, &c.lo, &c.hi, &l, &binding);
+                    let (lo_d, hi_d) =
+                        self.geo
+                            .affine_range(c.band, &c.lo, &c.hi, &l, &binding, &[]);
                     let fits = lo_d <= hi_d
                         && sampled.iter().all(|(z, u)| {
                             let d = u - dot(&l, z);

@@ -700,7 +700,7 @@ impl BranchAndBound<'_> {
                 "the band [{c_lo:e}, {c_hi:e}] is not inside the actuator range [{a_min:e}, {a_max:e}]"
             ));
         };
-        let (lo_d, hi_d) = self.geo.affine_range_with(band, lo, hi, &l, binding, extra);
+        let (lo_d, hi_d) = self.geo.affine_range(band, lo, hi, &l, binding, extra);
         if d_lo >= lo_d && d_hi <= hi_d {
             Ok(())
         } else {
