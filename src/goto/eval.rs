@@ -11,6 +11,14 @@
 //!   one outcome on the whole box, otherwise a decision of the thread's
 //!   branch script (`portcheck_float::interval`): the box is split or both
 //!   sides are run, never one picked silently;
+//! * every double carries a value number ([`Node`]): the operation and the
+//!   numbers of its operands, a constant's bits or the input coordinate.
+//!   Equal numbers are the same IEEE 754 computation on the same inputs,
+//!   so the same double at every state; a comparison of two numbered
+//!   doubles that the path has already decided (by the region or by the
+//!   script) is answered by that outcome, not decided again. Point location
+//!   over regions that share a facet asks one question per facet, not one
+//!   per region;
 //! * on a [`Region`] run each decision of the script is also a fact about
 //!   the states that follow the path: `x < y` in `f64` makes the real
 //!   difference negative, and the difference lies in the affine form
@@ -64,10 +72,18 @@ pub trait Domain: Float {
     fn exact_form(&self) -> Option<(Vec<f64>, f64)> {
         None
     }
+    /// Whether comparisons may be left open, so that value numbers pay
+    /// for themselves (`f64` decides every comparison).
+    fn numbered() -> bool {
+        true
+    }
 }
 impl Domain for f64 {
     fn bounds(&self) -> (f64, f64) {
         (*self, *self)
+    }
+    fn numbered() -> bool {
+        false
     }
 }
 impl Domain for Interval {
@@ -107,6 +123,16 @@ pub type Constraint = (Vec<f64>, f64);
 pub struct Path<T> {
     pub command: T,
     pub constraints: Vec<Constraint>,
+}
+
+/// One key for `x c y` and its mirror `y c' x` (`x > y` is `y < x`).
+fn outcome_key(c: Cmp, x: Vn, y: Vn) -> (Cmp, Vn, Vn) {
+    match c {
+        Cmp::Gt => (Cmp::Lt, y, x),
+        Cmp::Ge => (Cmp::Le, y, x),
+        Cmp::Eq | Cmp::Ne => (c, x.min(y), x.max(y)),
+        Cmp::Lt | Cmp::Le => (c, x, y),
+    }
 }
 
 /// `x c y` in the type's own comparison (for enclosures: decided, or a
@@ -158,9 +184,24 @@ struct Place<'a> {
     path: Vec<Step>,
 }
 
+/// The value number of a double ([`Node`]).
+type Vn = u32;
+
+/// How a double was computed: equal nodes (with equal operand numbers) are
+/// the same computation, so the same double at every state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+enum Node {
+    Const(u64),
+    Input(usize),
+    Arith(Arith, Vn, Vn),
+    Neg(Vn),
+    Library(Library, Vn, Vn),
+}
+
 #[derive(Debug, Clone)]
 enum Val<'a, T> {
-    F(T),
+    /// A double and its value number.
+    F(T, Vn),
     I(i128),
     B(bool),
     Ptr(Place<'a>),
@@ -191,6 +232,10 @@ struct Run<'a, T> {
     /// The region with the path's constraints is empty: no state follows
     /// this path, and its value is not part of the enclosure.
     vacuous: std::cell::Cell<bool>,
+    /// Value numbers of the doubles computed so far.
+    numbers: RefCell<HashMap<Node, Vn>>,
+    /// Outcomes of the comparisons of numbered doubles this path decided.
+    outcomes: RefCell<HashMap<(Cmp, Vn, Vn), bool>>,
     loc: Loc,
 }
 
@@ -239,6 +284,8 @@ pub fn command_on<'a, T: Domain>(
         path: RefCell::new(vec![]),
         strict: RefCell::new(vec![]),
         vacuous: std::cell::Cell::new(false),
+        numbers: RefCell::new(HashMap::new()),
+        outcomes: RefCell::new(HashMap::new()),
         loc: Loc::default(),
     };
     let state = Place {
@@ -268,7 +315,7 @@ pub fn command_on<'a, T: Domain>(
     }
     match ret {
         _ if run.vacuous.get() => Ok(None),
-        Val::F(command) => Ok(Some(Path {
+        Val::F(command, _) => Ok(Some(Path {
             command,
             constraints: run.path.take(),
         })),
@@ -371,16 +418,21 @@ impl<'a, T: Domain> Run<'a, T> {
 
     fn library(&self, l: Library, args: Vec<Val<'a, T>>) -> R<Val<'a, T>> {
         let f = |i: usize| match args.get(i) {
-            Some(Val::F(x)) => Ok(*x),
+            Some(Val::F(x, n)) => Ok((*x, *n)),
             _ => self.no(format!("a call of {l:?} without double arguments")),
         };
-        Ok(Val::F(match l {
-            Library::Fabs => f(0)?.abs(),
-            Library::Sqrt => f(0)?.sqrt(),
+        let ((x, m), (y, n)) = match l {
+            Library::Fabs | Library::Sqrt => (f(0)?, (T::zero(), Vn::MAX)),
+            Library::Fmin | Library::Fmax => (f(0)?, f(1)?),
+        };
+        let v = match l {
+            Library::Fabs => x.abs(),
+            Library::Sqrt => x.sqrt(),
             // C's fmin/fmax return the other operand for one NaN, as Rust's min/max.
-            Library::Fmin => f(0)?.min(f(1)?),
-            Library::Fmax => f(0)?.max(f(1)?),
-        }))
+            Library::Fmin => x.min(y),
+            Library::Fmax => x.max(y),
+        };
+        Ok(Val::F(v, self.number(Node::Library(l, m, n))))
     }
 
     fn truth(&self, e: &'a Expr) -> R<bool> {
@@ -511,23 +563,30 @@ impl<'a, T: Domain> Run<'a, T> {
                 Some(p) => Val::Ptr(p),
                 None => return self.no("the address of a value that is not an object"),
             },
-            Expr::Float(x) => Val::F(T::from(*x).expect("a double is a T")),
+            Expr::Float(x) => self.constant(*x),
             Expr::Int(i, _) => Val::I(*i),
             Expr::Bool(b) => Val::B(*b),
             Expr::Arith(op, a, b, ty) => {
                 let (x, y) = (self.eval(a)?, self.eval(b)?);
                 match (x, y, ty) {
-                    (Val::F(x), Val::F(y), Ty::F64) => Val::F(match op {
-                        Arith::Add => x + y,
-                        // `e - e` of one expression is one double minus
-                        // itself: +0 when it is finite (`x - x`, the usual
-                        // finiteness test), which `T` alone cannot know.
-                        Arith::Sub if a == b && finite(&x) => T::zero(),
-                        Arith::Sub => x - y,
-                        Arith::Mul => x * y,
-                        Arith::Div => x / y,
-                        Arith::Rem => return self.no("the remainder of doubles"),
-                    }),
+                    // `e - e` of one expression is one double minus
+                    // itself: +0 when it is finite (`x - x`, the usual
+                    // finiteness test), which `T` alone cannot know.
+                    (Val::F(x, _), Val::F(..), Ty::F64)
+                        if *op == Arith::Sub && a == b && finite(&x) =>
+                    {
+                        self.constant(0.0)
+                    }
+                    (Val::F(x, m), Val::F(y, n), Ty::F64) => {
+                        let v = match op {
+                            Arith::Add => x + y,
+                            Arith::Sub => x - y,
+                            Arith::Mul => x * y,
+                            Arith::Div => x / y,
+                            Arith::Rem => return self.no("the remainder of doubles"),
+                        };
+                        Val::F(v, self.number(Node::Arith(*op, m, n)))
+                    }
                     (Val::I(x), Val::I(y), Ty::Int { signed, width }) => {
                         Val::I(self.int_op(*op, x, y, *signed, *width)?)
                     }
@@ -540,32 +599,41 @@ impl<'a, T: Domain> Run<'a, T> {
                 }
             }
             Expr::Neg(a, _) => match self.eval(a)? {
-                Val::F(x) => Val::F(-x),
+                Val::F(x, n) => Val::F(-x, self.number(Node::Neg(n))),
                 Val::I(_) => return self.no("the negation of an integer"),
                 _ => return self.no("a negation of this type"),
             },
             Expr::Cmp(c, a, b) => {
                 let (x, y) = (self.eval(a)?, self.eval(b)?);
-                if let (true, Val::F(v)) = (a == b, &x) {
+                if let (true, Val::F(v, _)) = (a == b, &x) {
                     // One expression compared with itself: one double, equal
                     // to itself unless NaN (`d == d`, the usual NaN test).
                     if !v.bounds().0.is_nan() {
                         return Ok(Val::B(matches!(c, Cmp::Le | Cmp::Ge | Cmp::Eq)));
                     }
                 }
-                if let (Val::F(a), Val::F(b)) = (&x, &y) {
+                let key = match (&x, &y) {
+                    (Val::F(_, m), Val::F(_, n)) if T::numbered() => Some(outcome_key(*c, *m, *n)),
+                    _ => None,
+                };
+                if let Some(r) = key.and_then(|k| self.outcomes.borrow().get(&k).copied()) {
+                    return Ok(Val::B(r));
+                }
+                if let (Val::F(a, _), Val::F(b, _)) = (&x, &y) {
                     if let Some(r) = self.on_region(*c, *a, *b) {
+                        self.remember(key, r);
                         return Ok(Val::B(r));
                     }
                 }
                 Val::B(match (x, y) {
-                    (Val::F(x), Val::F(y)) => {
+                    (Val::F(x, _), Val::F(y, _)) => {
                         let before = portcheck_float::interval::decisions();
                         let r = compare(*c, &x, &y);
                         // Only a decision of the script says something the
                         // box does not: the path's states satisfy its outcome.
                         if portcheck_float::interval::decisions() > before {
                             self.taken(*c, r, x, y);
+                            self.remember(key, r);
                         }
                         r
                     }
@@ -606,6 +674,32 @@ impl<'a, T: Domain> Run<'a, T> {
             }
             Expr::Aggregate(v) => Val::Agg(v.iter().map(|x| self.eval(x)).collect::<R<Vec<_>>>()?),
         })
+    }
+
+    /// The value number of `node` (0 for every double of a type that
+    /// decides all its comparisons: nothing asks for it).
+    fn number(&self, node: Node) -> Vn {
+        if !T::numbered() {
+            return 0;
+        }
+        let mut numbers = self.numbers.borrow_mut();
+        let next = numbers.len() as Vn;
+        *numbers.entry(node).or_insert(next)
+    }
+
+    /// A double constant, numbered by its bits.
+    fn constant(&self, x: f64) -> Val<'a, T> {
+        Val::F(
+            T::from(x).expect("a double is a T"),
+            self.number(Node::Const(x.to_bits())),
+        )
+    }
+
+    /// The path's states take outcome `r` of the comparison `key`.
+    fn remember(&self, key: Option<(Cmp, Vn, Vn)>, r: bool) {
+        if let Some(k) = key {
+            self.outcomes.borrow_mut().insert(k, r);
+        }
     }
 
     /// `x c y` decided on the [`Region`] where the box leaves it open.
@@ -718,7 +812,7 @@ impl<'a, T: Domain> Run<'a, T> {
 
     fn state(&self, k: i128) -> R<Val<'a, T>> {
         match usize::try_from(k).ok().and_then(|k| self.z.get(k)) {
-            Some(x) => Ok(Val::F(*x)),
+            Some(x) => Ok(Val::F(*x, self.number(Node::Input(k as usize)))),
             None => self.no(format!(
                 "a read of z[{k}], outside the {} state coordinates",
                 self.z.len()
@@ -752,11 +846,9 @@ impl<'a, T: Domain> Run<'a, T> {
     fn cast(&self, v: Val<'a, T>, ty: &Ty) -> R<Val<'a, T>> {
         const EXACT: i128 = 1 << 53;
         Ok(match (v, ty) {
-            (Val::F(x), Ty::F64) => Val::F(x),
-            (Val::I(i), Ty::F64) if (-EXACT..=EXACT).contains(&i) => {
-                Val::F(T::from(i as f64).expect("exact"))
-            }
-            (Val::B(b), Ty::F64) => Val::F(if b { T::one() } else { T::zero() }),
+            (v @ Val::F(..), Ty::F64) => v,
+            (Val::I(i), Ty::F64) if (-EXACT..=EXACT).contains(&i) => self.constant(i as f64),
+            (Val::B(b), Ty::F64) => self.constant(if b { 1.0 } else { 0.0 }),
             (Val::I(i), Ty::Int { signed, width }) => {
                 let (lo, hi) = int_range(*signed, *width);
                 if *signed {
@@ -771,10 +863,10 @@ impl<'a, T: Domain> Run<'a, T> {
                 }
             }
             (Val::B(b), Ty::Int { .. }) => Val::I(b as i128),
-            (Val::F(x), Ty::Int { signed, width }) => Val::I(self.truncate(x, *signed, *width)?),
+            (Val::F(x, _), Ty::Int { signed, width }) => Val::I(self.truncate(x, *signed, *width)?),
             (Val::I(i), Ty::Bool) => Val::B(i != 0),
             (Val::B(b), Ty::Bool) => Val::B(b),
-            (Val::F(x), Ty::Bool) => Val::B(x != T::zero()),
+            (Val::F(x, _), Ty::Bool) => Val::B(x != T::zero()),
             (p @ Val::Ptr(_), Ty::Ptr(_)) => p,
             (v @ Val::Agg(_), Ty::Array(..) | Ty::Struct(_)) => v,
             _ => return self.no(format!("a conversion to {ty:?}")),

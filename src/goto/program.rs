@@ -55,7 +55,7 @@ pub enum Ty {
     Struct(Vec<(String, Ty)>),
 }
 
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Arith {
     Add,
     Sub,
@@ -64,7 +64,7 @@ pub enum Arith {
     Rem,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Cmp {
     Lt,
     Le,
@@ -75,7 +75,7 @@ pub enum Cmp {
 }
 
 /// A library function with a sound enclosure (IEEE 754: exact or correctly rounded).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Library {
     Fabs,
     Fmin,

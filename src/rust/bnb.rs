@@ -695,6 +695,11 @@ impl BranchAndBound<'_> {
             (vec![0.0; n], a_max, a_max)
         } else if c_lo >= a_min && c_hi <= a_max {
             (l, d_lo, d_hi)
+        } else if c_lo <= c_hi {
+            // Across a limit: saturation is monotone, so every saturated
+            // command lies in the band cut to the actuator range (a
+            // constant band, loose only where the form reaches far past it).
+            (vec![0.0; n], c_lo.max(a_min), c_hi.min(a_max))
         } else {
             return Err(format!(
                 "the band [{c_lo:e}, {c_hi:e}] is not inside the actuator range [{a_min:e}, {a_max:e}]"

@@ -52,12 +52,16 @@ fn run_job(unit: CUnit, v: &Vhc, set: SafeSet, o: &CheckOptions) -> JobResult {
 
 /// A controller of `ctl_goto.c` on the hand-made set.
 fn run_goto(entry: &str) -> JobResult {
+    run_goto_on(entry, vhc())
+}
+
+/// [`run_goto`] on a variant of the hand-made VHC.
+fn run_goto_on(entry: &str, v: Vhc) -> JobResult {
     let mut u = unit(entry);
     u.sources.push(common::fixtures().join("ctl_goto.c"));
     u.adapter = format!(
         "#include \"ctl_goto.h\"\ndouble portcheck_command(const double *z) {{ return {entry}(z[0], z[1], z[2]); }}\n"
     );
-    let v = vhc();
     run_job(u, &v, set(&v), &opts(Duration::from_secs(120)))
 }
 
@@ -218,4 +222,55 @@ fn unmodelled_constructs_fall_back_to_the_cell_engine() {
             r.verdict
         );
     }
+}
+
+/// The hand-made VHC with the actuator range [-5, 5].
+fn vhc_narrow() -> Vhc {
+    Vhc {
+        a_min: -5.0,
+        a_max: 5.0,
+        ..vhc()
+    }
+}
+
+/// A command whose affine form crosses an actuator limit inside a box is
+/// judged through the saturation (monotone: the band cut to the range), so
+/// the boxes along the limit's hyperplane are proved instead of split to
+/// the minimum size.
+#[test]
+fn a_command_across_an_actuator_limit_is_safe_where_its_saturation_is() {
+    let r = run_goto_on("ctl_saturating", vhc_narrow());
+    assert_eq!(r.verdict, Verdict::Safe, "{:?}", r.notes);
+    assert!(has(&r, ENGINE_GOTO), "{:?}", r.notes);
+}
+
+/// The same judgement where the saturated command is not admissible:
+/// UNSAFE at the limit.
+#[test]
+fn a_command_across_an_actuator_limit_is_unsafe_where_its_saturation_is() {
+    let r = run_goto_on("ctl_saturating_bad", vhc_narrow());
+    let Verdict::Unsafe { counterexample: cx } = &r.verdict else {
+        panic!("{:?}", r.notes)
+    };
+    // (the command as the controller returns it, before saturation)
+    assert!(cx.replayed && cx.command >= 5.0, "{cx:?}");
+}
+
+/// A facet shared by 16 regions of a sequential point location is one
+/// question per path: the outcome of a comparison of the same computation
+/// is reused (value numbers), so a box across the facet takes two paths
+/// instead of more than the decisions one path may hold.
+#[test]
+fn a_facet_shared_by_many_regions_is_decided_once_per_path() {
+    let r = run_goto("ctl_shared_facet");
+    assert_eq!(r.verdict, Verdict::Safe, "{:?}", r.notes);
+    assert!(has(&r, ENGINE_GOTO), "{:?}", r.notes);
+}
+
+/// Two computations of one real value in another order are different
+/// doubles (at h = 40 exactly): their comparisons are not merged, so the
+/// full throttle where they disagree is never proved away.
+#[test]
+fn reassociated_computations_are_different_values() {
+    not_safe(&run_goto("ctl_reassociated"));
 }
