@@ -51,8 +51,8 @@ use super::program::{
     Arith, Callee, Cmp, Expr, Instr, Library, Loc, NotModelled, Program, Ty, ENTRY,
 };
 use portcheck_float::{Affine, Float, Interval};
+use rustc_hash::FxHashMap as HashMap;
 use std::cell::RefCell;
-use std::collections::HashMap;
 
 /// Instructions one evaluation may execute (loops over constant tables fit; a
 /// loop that does not end within it declines).
@@ -184,14 +184,18 @@ struct Place<'a> {
     path: Vec<Step>,
 }
 
-/// The value number of a double ([`Node`]).
-type Vn = u32;
+/// The value number of a double: a constant by its bits, any other
+/// double by its interned [`Node`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+enum Vn {
+    Const(u64),
+    Node(u32),
+}
 
 /// How a double was computed: equal nodes (with equal operand numbers) are
 /// the same computation, so the same double at every state.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 enum Node {
-    Const(u64),
     Input(usize),
     Arith(Arith, Vn, Vn),
     Neg(Vn),
@@ -236,8 +240,14 @@ struct Run<'a, T> {
     numbers: RefCell<HashMap<Node, Vn>>,
     /// Outcomes of the comparisons of numbered doubles this path decided.
     outcomes: RefCell<HashMap<(Cmp, Vn, Vn), bool>>,
-    loc: Loc,
+    loc: &'a Loc,
 }
+
+/// Where a run is before its first instruction.
+static NOWHERE: Loc = Loc {
+    file: String::new(),
+    line: 0,
+};
 
 pub type R<X> = Result<X, NotModelled>;
 
@@ -279,14 +289,14 @@ pub fn command_on<'a, T: Domain>(
         stack: vec![],
         frames: vec![],
         decls: 0,
-        constants: RefCell::new(HashMap::new()),
+        constants: RefCell::new(HashMap::default()),
         region,
         path: RefCell::new(vec![]),
         strict: RefCell::new(vec![]),
         vacuous: std::cell::Cell::new(false),
-        numbers: RefCell::new(HashMap::new()),
-        outcomes: RefCell::new(HashMap::new()),
-        loc: Loc::default(),
+        numbers: RefCell::new(HashMap::default()),
+        outcomes: RefCell::new(HashMap::default()),
+        loc: &NOWHERE,
     };
     let state = Place {
         obj: Obj::State,
@@ -348,7 +358,7 @@ impl<'a, T: Domain> Run<'a, T> {
             return self.no(format!("a call of `{name}` with {} arguments", args.len()));
         }
         self.stack.push(name);
-        let mut frame = Frame::new();
+        let mut frame = Frame::default();
         for (p, v) in f.params.iter().zip(args) {
             let d = self.decl();
             frame.insert(p.as_str(), (d, v));
@@ -359,7 +369,7 @@ impl<'a, T: Domain> Run<'a, T> {
         while pc < f.body.len() {
             self.steps += 1;
             let (ins, loc) = &f.body[pc];
-            self.loc = loc.clone();
+            self.loc = loc;
             if self.steps > MAX_STEPS {
                 return self.no(format!(
                     "more than {MAX_STEPS} executed instructions (a loop that does not end within the bound)"
@@ -396,7 +406,7 @@ impl<'a, T: Domain> Run<'a, T> {
                     let out = match callee {
                         Callee::Body(n) => {
                             let v = self.call(n, vals)?;
-                            self.loc = loc.clone();
+                            self.loc = loc;
                             v
                         }
                         Callee::Library(l) => self.library(*l, vals)?,
@@ -422,7 +432,7 @@ impl<'a, T: Domain> Run<'a, T> {
             _ => self.no(format!("a call of {l:?} without double arguments")),
         };
         let ((x, m), (y, n)) = match l {
-            Library::Fabs | Library::Sqrt => (f(0)?, (T::zero(), Vn::MAX)),
+            Library::Fabs | Library::Sqrt => (f(0)?, (T::zero(), Vn::Const(0))),
             Library::Fmin | Library::Fmax => (f(0)?, f(1)?),
         };
         let v = match l {
@@ -676,23 +686,20 @@ impl<'a, T: Domain> Run<'a, T> {
         })
     }
 
-    /// The value number of `node` (0 for every double of a type that
-    /// decides all its comparisons: nothing asks for it).
+    /// The value number of `node` (one number for every double of a type
+    /// that decides all its comparisons: nothing asks for it).
     fn number(&self, node: Node) -> Vn {
         if !T::numbered() {
-            return 0;
+            return Vn::Node(0);
         }
         let mut numbers = self.numbers.borrow_mut();
-        let next = numbers.len() as Vn;
+        let next = Vn::Node(numbers.len() as u32);
         *numbers.entry(node).or_insert(next)
     }
 
     /// A double constant, numbered by its bits.
     fn constant(&self, x: f64) -> Val<'a, T> {
-        Val::F(
-            T::from(x).expect("a double is a T"),
-            self.number(Node::Const(x.to_bits())),
-        )
+        Val::F(T::from(x).expect("a double is a T"), Vn::Const(x.to_bits()))
     }
 
     /// The path's states take outcome `r` of the comparison `key`.

@@ -134,10 +134,13 @@ impl Evaluator for GotoEvaluator<'_> {
         // l.z + d over box ∩ S ∩ path by the rigorous LP bounds (full states only).
         let bounds = |l: &[f64], d_lo: f64, d_hi: f64, path: &[eval::Constraint]| {
             let neg: Vec<f64> = l.iter().map(|x| -x).collect();
-            let (up, down) = (
-                self.geo.max_over_cell_with(l, lo, hi, path),
-                self.geo.max_over_cell_with(&neg, lo, hi, path),
-            );
+            let up = self.geo.max_over_cell_with(l, lo, hi, path);
+            // A zero objective (is any state on the path?) is one LP, not two.
+            let down = if l.iter().all(|x| *x == 0.0) {
+                up
+            } else {
+                self.geo.max_over_cell_with(&neg, lo, hi, path)
+            };
             if up == f64::NEG_INFINITY || down == f64::NEG_INFINITY {
                 return Some((f64::INFINITY, f64::NEG_INFINITY)); // proved empty
             }
