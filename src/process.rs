@@ -67,6 +67,10 @@ pub struct Finished {
     pub exit: Exit,
     pub stdout: Vec<u8>,
     pub stderr: Vec<u8>,
+    /// The leader's peak resident memory in kB as last sampled while it ran
+    /// (`VmHWM`, read at each poll: a lower bound, 0 for a run shorter than
+    /// one poll).
+    pub peak_rss_kb: u64,
 }
 
 /// A child in a process group of its own; dropping it kills the group.
@@ -140,10 +144,12 @@ pub fn run_limited(mut cmd: Command, limits: Limits<'_>) -> std::io::Result<Fini
     let t_err = drain(group.child.stderr.take().map(|p| Box::new(p) as _));
     let deadline = Instant::now() + limits.timeout;
     let (mut timed_out, mut cancelled) = (false, false);
+    let mut peak_rss_kb = 0;
     let status = loop {
         if let Some(s) = group.child.try_wait()? {
             break s;
         }
+        peak_rss_kb = peak_rss_kb.max(high_water_kb(group.child.id()));
         cancelled = limits.cancel.is_some_and(|c| c.load(Ordering::Relaxed));
         if cancelled || Instant::now() >= deadline {
             timed_out = !cancelled;
@@ -169,7 +175,20 @@ pub fn run_limited(mut cmd: Command, limits: Limits<'_>) -> std::io::Result<Fini
         exit,
         stdout,
         stderr,
+        peak_rss_kb,
     })
+}
+
+/// `VmHWM` of a live process in kB (0 when it cannot be read).
+fn high_water_kb(pid: u32) -> u64 {
+    std::fs::read_to_string(format!("/proc/{pid}/status"))
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find_map(|l| l.strip_prefix("VmHWM:"))
+                .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+        })
+        .unwrap_or(0)
 }
 
 #[cfg(test)]
@@ -186,6 +205,17 @@ mod tests {
         assert_eq!(shown, r"cc -o 'a b' 'it'\''s' ''");
         assert!(!format!("{cmd:?}").is_empty());
         assert!(!shown.contains("portcheck-unit-secret"));
+    }
+
+    /// dd's 64 MiB block buffer is resident while it copies (well over one
+    /// poll), so the sampled peak holds it.
+    #[test]
+    fn the_peak_memory_of_a_run_is_sampled() {
+        let mut cmd = Command::new("dd");
+        cmd.args(["if=/dev/zero", "of=/dev/null", "bs=64M", "count=40"]);
+        let f = run_limited(cmd, Limits::timeout(Duration::from_secs(60))).unwrap();
+        assert_eq!(f.exit, Exit::Code(0));
+        assert!(f.peak_rss_kb >= 60_000, "{} kB", f.peak_rss_kb);
     }
 
     #[test]

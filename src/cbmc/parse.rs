@@ -99,6 +99,8 @@ pub struct RunOutcome {
     pub seconds: f64,
     /// Error and warning messages CBMC printed (for reasons).
     pub messages: Vec<String>,
+    /// CBMC's peak resident memory in kB, sampled (0: not measured).
+    pub peak_rss_kb: u64,
 }
 
 impl RunOutcome {
@@ -253,6 +255,7 @@ pub(super) fn interpret(kind: Exit, stdout: &[u8], stderr: &[u8], seconds: f64) 
         properties,
         seconds,
         messages,
+        peak_rss_kb: 0,
     };
     if kind == Exit::Timeout {
         return done(RunStatus::Timeout, vec![], messages);

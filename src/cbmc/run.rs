@@ -60,10 +60,14 @@ impl Cbmc {
                     properties: vec![],
                     seconds,
                     messages: vec![],
+                    peak_rss_kb: 0,
                 }
             }
         };
-        interpret(finished.exit, &finished.stdout, &finished.stderr, seconds)
+        RunOutcome {
+            peak_rss_kb: finished.peak_rss_kb,
+            ..interpret(finished.exit, &finished.stdout, &finished.stderr, seconds)
+        }
     }
 }
 

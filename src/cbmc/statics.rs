@@ -22,6 +22,7 @@ impl Cbmc {
             exit,
             stdout,
             stderr,
+            ..
         } = run_limited(cmd, Limits::timeout(timeout))
             .map_err(|e| format!("cannot start {}: {e}", self.path.display()))?;
         if !matches!(exit, Exit::Code(0)) {

@@ -123,7 +123,7 @@ use crate::safeset::SafeSet;
 use harness::{Meta, Row, StepState};
 use portcheck_results::verdict::{Counterexample, Verdict, Violated};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::{Duration, Instant};
 
@@ -198,7 +198,7 @@ pub fn check(job: &Job, opts: &CheckOptions, progress: &(dyn Fn(&str) + Sync)) -
     let seconds = started.elapsed().as_secs_f64();
     notes.push(format!(
         "stats: seconds={seconds:.2} falsify_states={} falsify_seconds={:.2} cells={} cells_cbmc={} range_runs={} affine_runs={} row_runs={} cells_empty={} cells_split={} \
-         cbmc_runs={} cbmc_seconds={:.2} lps={}",
+         cbmc_runs={} cbmc_seconds={:.2} cbmc_peak_rss_mb={:.0} lps={}",
         st.falsify_states.load(Ordering::Relaxed),
         *st.falsify_seconds.lock().unwrap(),
         st.cells.load(Ordering::Relaxed),
@@ -210,6 +210,7 @@ pub fn check(job: &Job, opts: &CheckOptions, progress: &(dyn Fn(&str) + Sync)) -
         st.cells_split.load(Ordering::Relaxed),
         st.cbmc_runs.load(Ordering::Relaxed),
         *st.cbmc_seconds.lock().unwrap(),
+        st.cbmc_peak_rss_kb.load(Ordering::Relaxed) as f64 / 1024.0,
         engine.geo.lps.load(Ordering::Relaxed),
     ));
     JobResult {
@@ -234,6 +235,8 @@ struct Stats {
     cells_split: AtomicUsize,
     cbmc_runs: AtomicUsize,
     cbmc_seconds: Mutex<f64>,
+    /// The largest peak memory of one CBMC run (kB, sampled).
+    cbmc_peak_rss_kb: AtomicU64,
 }
 
 /// A box of the state space within one band.
@@ -431,6 +434,7 @@ impl<'a> CellProof<'a> {
                     properties: vec![],
                     seconds: 0.0,
                     messages: vec![],
+                    peak_rss_kb: 0,
                 }
             }
         };
@@ -444,6 +448,9 @@ impl<'a> CellProof<'a> {
         let out = self.opts.cbmc.run(&input, &self.run_opts);
         self.stats.cbmc_runs.fetch_add(1, Ordering::Relaxed);
         *self.stats.cbmc_seconds.lock().unwrap() += out.seconds;
+        self.stats
+            .cbmc_peak_rss_kb
+            .fetch_max(out.peak_rss_kb, Ordering::Relaxed);
         out
     }
 
@@ -469,6 +476,7 @@ impl<'a> CellProof<'a> {
                 properties: vec![],
                 seconds: 0.0,
                 messages: vec![],
+                peak_rss_kb: 0,
             };
             return (out, path);
         }

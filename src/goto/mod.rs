@@ -130,9 +130,13 @@ fn attempt(
     }
     progress("goto evaluator: containment proved; CBMC run-time checks on S");
     match runtime::check(job, opts, &front, &dir) {
-        RuntimeChecks::Proved { seconds } => {
+        RuntimeChecks::Proved {
+            seconds,
+            peak_rss_kb,
+        } => {
             notes.push(format!(
-                "runtime checks: CBMC proved them on S in {seconds:.2} s"
+                "runtime checks: CBMC proved them on S in {seconds:.2} s (peak memory {:.0} MB)",
+                peak_rss_kb as f64 / 1024.0
             ));
             notes.push(ENGINE_GOTO.into());
             Ok(JobResult {

@@ -18,6 +18,8 @@ use std::path::Path;
 pub enum RuntimeChecks {
     Proved {
         seconds: f64,
+        /// CBMC's peak resident memory (kB, sampled).
+        peak_rss_kb: u64,
     },
     /// A failed check, a timeout or a tool failure (the reason).
     NotProved(String),
@@ -83,6 +85,7 @@ pub fn check(job: &Job, opts: &CheckOptions, front: &Front, dir: &Path) -> Runti
     if out.proved() {
         return RuntimeChecks::Proved {
             seconds: out.seconds,
+            peak_rss_kb: out.peak_rss_kb,
         };
     }
     let why = out.problem().unwrap_or_else(|| {

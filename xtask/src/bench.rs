@@ -495,7 +495,7 @@ fn check_bench(a: Args) -> Result<()> {
          CBMC timeout {} s; load average at start {load0}",
         a.timeout
     );
-    println!("| controller | VHC / set | rows | dim | solver | engine | verdict | cells | CBMC runs | falsify s | CBMC s | seconds (median) | min-max |");
+    println!("| controller | VHC / set | rows | dim | solver | engine | verdict | cells | CBMC runs | falsify s | CBMC s | CBMC peak MB | seconds (median) | min-max |");
     println!("|---|---|---:|---:|---|---|---|---:|---:|---:|---:|---:|---:|");
     for c in &cases {
         // Counterexample rows: CBMC only confirms a concrete state; the solver hardly matters.
@@ -542,12 +542,23 @@ fn check_bench(a: Args) -> Result<()> {
                     .unwrap_or("-")
                     .to_string()
             };
+            // Largest peak memory of one CBMC run: the cells' stats, or the
+            // goto engine's run-time check.
+            let peak = match stat("cbmc_peak_rss_mb") {
+                p if p != "-" => p,
+                _ => r
+                    .notes
+                    .iter()
+                    .find_map(|n| n.split_once("(peak memory ").and_then(|(_, t)| t.split(' ').next()))
+                    .unwrap_or("-")
+                    .to_string(),
+            };
             let (lo, hi) = (
                 secs.iter().copied().fold(f64::INFINITY, f64::min),
                 secs.iter().copied().fold(0.0, f64::max),
             );
             println!(
-                "| {} | {} | {} | {} | {solver} | {} | {} | {} | {} | {} | {} | {:.2} | {lo:.2}-{hi:.2} ({} runs) |",
+                "| {} | {} | {} | {} | {solver} | {} | {} | {} | {} | {} | {} | {peak} | {:.2} | {lo:.2}-{hi:.2} ({} runs) |",
                 c.controller,
                 c.set,
                 c.job.set.a.len(),
