@@ -496,7 +496,7 @@ fn check_bench(a: Args) -> Result<()> {
         a.timeout
     );
     println!("| controller | VHC / set | rows | dim | solver | engine | verdict | cells | CBMC runs | falsify s | CBMC s | CBMC peak MB | seconds (median) | min-max |");
-    println!("|---|---|---:|---:|---|---|---|---:|---:|---:|---:|---:|---:|");
+    println!("|---|---|---:|---:|---|---|---|---:|---:|---:|---:|---:|---:|---:|");
     for c in &cases {
         // Counterexample rows: CBMC only confirms a concrete state; the solver hardly matters.
         let row_solvers = if c.proof { &solvers[..] } else { &solvers[..1] };
