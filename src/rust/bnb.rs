@@ -66,6 +66,7 @@ use portcheck_float::Interval;
 use portcheck_results::render;
 use portcheck_results::verdict::{Counterexample, Verdict, Violated};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 /// The reason given for an entry point that only the falsification can run on.
@@ -130,6 +131,10 @@ struct Stats {
     enclosures: AtomicUsize,
     affine_calls: AtomicUsize,
     proved_affine: AtomicUsize,
+    /// Scaled volume of the initial boxes, and of the boxes proved or
+    /// empty without a split (for progress).
+    volume: Mutex<f64>,
+    settled: Mutex<f64>,
 }
 
 /// The branch and bound of one job over boxes of the safe set.
@@ -284,6 +289,8 @@ impl BranchAndBound<'_> {
             }
         };
         let boxes = self.geo.initial_boxes();
+        *self.stats.volume.lock().expect("not poisoned") =
+            boxes.iter().map(|(_, lo, hi)| self.volume(lo, hi)).sum();
         (self.progress)(&format!("branch and bound: {} initial boxes", boxes.len()));
         let out = pool.install(|| {
             use rayon::prelude::*;
@@ -474,13 +481,33 @@ impl BranchAndBound<'_> {
         }
         let n = self.stats.cells.fetch_add(1, Ordering::Relaxed) + 1;
         if n % 1000 == 0 {
-            (self.progress)(&format!("branch and bound: {n} boxes"));
+            let settled = *self.stats.settled.lock().expect("not poisoned");
+            let whole = *self.stats.volume.lock().expect("not poisoned");
+            (self.progress)(&format!(
+                "branch and bound: {n} boxes, {:.2} % of the volume settled",
+                100.0 * settled / whole
+            ));
         }
-        let out = self.prove_box(band, lo, hi, ambiguous);
-        if !matches!(out, CellVerdict::Proved | CellVerdict::Stopped) {
-            self.stop.store(true, Ordering::Relaxed);
+        let volume = self.volume(&lo, &hi);
+        let mut split = false;
+        let out = self.prove_box(band, lo, hi, ambiguous, &mut split);
+        match out {
+            CellVerdict::Proved if !split => {
+                *self.stats.settled.lock().expect("not poisoned") += volume
+            }
+            CellVerdict::Proved | CellVerdict::Stopped => {}
+            _ => self.stop.store(true, Ordering::Relaxed),
         }
         out
+    }
+
+    /// The box's volume in scaled units.
+    fn volume(&self, lo: &[f64], hi: &[f64]) -> f64 {
+        lo.iter()
+            .zip(hi)
+            .zip(&self.scale)
+            .map(|((l, h), s)| (h - l) / s)
+            .product()
     }
 
     fn widest(&self, lo: &[f64], hi: &[f64]) -> Option<usize> {
@@ -492,7 +519,16 @@ impl BranchAndBound<'_> {
         (w > self.opts.min_width).then_some(j)
     }
 
-    fn prove_box(&self, band: usize, lo: Vec<f64>, hi: Vec<f64>, ambiguous: u32) -> CellVerdict {
+    /// One box: proved, refuted or undecided on its own, or split into two
+    /// (`split` set).
+    fn prove_box(
+        &self,
+        band: usize,
+        lo: Vec<f64>,
+        hi: Vec<f64>,
+        ambiguous: u32,
+        split: &mut bool,
+    ) -> CellVerdict {
         let Some(Requirement {
             lo: lo_req,
             hi: hi_req,
@@ -598,6 +634,7 @@ impl BranchAndBound<'_> {
             ));
         }
         self.stats.split.fetch_add(1, Ordering::Relaxed);
+        *split = true;
         let mid = lo[j] + (hi[j] - lo[j]) / 2.0;
         let (mut hi_a, mut lo_b) = (hi.clone(), lo.clone());
         hi_a[j] = mid;

@@ -549,7 +549,10 @@ fn check_bench(a: Args) -> Result<()> {
                 _ => r
                     .notes
                     .iter()
-                    .find_map(|n| n.split_once("(peak memory ").and_then(|(_, t)| t.split(' ').next()))
+                    .find_map(|n| {
+                        n.split_once("(peak memory ")
+                            .and_then(|(_, t)| t.split(' ').next())
+                    })
                     .unwrap_or("-")
                     .to_string(),
             };
