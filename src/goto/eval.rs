@@ -236,6 +236,10 @@ struct Run<'a, T> {
     /// The region with the path's constraints is empty: no state follows
     /// this path, and its value is not part of the enclosure.
     vacuous: std::cell::Cell<bool>,
+    /// Whether comparisons can be remembered: on a region or when the
+    /// script enumerates (a split run stops at its first open comparison,
+    /// and `f64` leaves none open), so only then are doubles numbered.
+    numbered: bool,
     /// Value numbers of the doubles computed so far.
     numbers: RefCell<HashMap<Node, Vn>>,
     /// Outcomes of the comparisons of numbered doubles this path decided.
@@ -294,6 +298,9 @@ pub fn command_on<'a, T: Domain>(
         path: RefCell::new(vec![]),
         strict: RefCell::new(vec![]),
         vacuous: std::cell::Cell::new(false),
+        numbered: T::numbered()
+            && (region.is_some()
+                || portcheck_float::interval::mode() == portcheck_float::interval::Mode::Enumerate),
         numbers: RefCell::new(HashMap::default()),
         outcomes: RefCell::new(HashMap::default()),
         loc: &NOWHERE,
@@ -623,7 +630,7 @@ impl<'a, T: Domain> Run<'a, T> {
                     }
                 }
                 let key = match (&x, &y) {
-                    (Val::F(_, m), Val::F(_, n)) if T::numbered() => Some(outcome_key(*c, *m, *n)),
+                    (Val::F(_, m), Val::F(_, n)) if self.numbered => Some(outcome_key(*c, *m, *n)),
                     _ => None,
                 };
                 if let Some(r) = key.and_then(|k| self.outcomes.borrow().get(&k).copied()) {
@@ -686,10 +693,10 @@ impl<'a, T: Domain> Run<'a, T> {
         })
     }
 
-    /// The value number of `node` (one number for every double of a type
-    /// that decides all its comparisons: nothing asks for it).
+    /// The value number of `node` (one number for every double of a run
+    /// that remembers no comparison: nothing asks for it).
     fn number(&self, node: Node) -> Vn {
-        if !T::numbered() {
+        if !self.numbered {
             return Vn::Node(0);
         }
         let mut numbers = self.numbers.borrow_mut();

@@ -90,6 +90,11 @@ pub fn begin(mode: Mode, script: Vec<bool>) {
     });
 }
 
+/// The mode of the evaluation under way.
+pub fn mode() -> Mode {
+    CTX.with(|c| c.borrow().mode)
+}
+
 /// The first [`Ambiguous`] / [`Unsupported`] unwind of the evaluation, if
 /// any. An evaluation that returns a value although one was raised caught
 /// it (`catch_unwind` in the controller, e.g. a fall-back command): that
