@@ -22,12 +22,15 @@ pub const ROW_REL: f64 = 1e-12;
 /// What the LPs say about a cell.
 /// Every saturated command in `[lo, hi]` is admissible on the whole cell;
 /// `binding` are the band rows that some command in `[a_min, a_max]`
-/// violates somewhere in the cell, `points` the LP maximisers (the worst
-/// states of those rows, for the native pre-screen).
+/// violates somewhere in the cell, with `bounds` the bound of each (every
+/// saturated command above it, below for a row that limits the command
+/// from above, satisfies the row on the whole cell), `points` the LP
+/// maximisers (the worst states of those rows, for the native pre-screen).
 pub struct Requirement {
     pub lo: f64,
     pub hi: f64,
     pub binding: Vec<usize>,
+    pub bounds: Vec<f64>,
     pub points: Vec<Vec<f64>>,
 }
 
@@ -51,6 +54,14 @@ pub fn box_max(coef: &[f64], lo: &[f64], hi: &[f64]) -> f64 {
         mag += t.abs();
     }
     s + (coef.len() + 2) as f64 * f64::EPSILON * mag + f64::MIN_POSITIVE
+}
+
+/// `max(|lo_j|, |hi_j|)` per coordinate: a bound on `|z|` over the box.
+pub fn abs_max(lo: &[f64], hi: &[f64]) -> Vec<f64> {
+    lo.iter()
+        .zip(hi)
+        .map(|(l, h)| l.abs().max(h.abs()))
+        .collect()
 }
 
 pub fn dot(a: &[f64], b: &[f64]) -> f64 {
@@ -254,17 +265,17 @@ impl<'a> Geometry<'a> {
     pub fn requirement(&self, band: usize, lo: &[f64], hi: &[f64]) -> Option<Requirement> {
         let (a_min, a_max) = (self.adm.a_min, self.adm.a_max);
         let (mut lo_req, mut hi_req) = (a_min, a_max);
-        let zmax: Vec<f64> = lo
-            .iter()
-            .zip(hi)
-            .map(|(l, h)| l.abs().max(h.abs()))
-            .collect();
+        let zmax = abs_max(lo, hi);
         let mut lp_rows: Option<(Vec<Vec<f64>>, Vec<f64>)> = None;
         let mut binding = Vec::new();
+        let mut bounds = Vec::new();
         let mut points = Vec::new();
         for (k, row) in self.adm.bands[band].rows.iter().enumerate() {
             if row.cmd == 0.0 {
                 continue; // state-only: covered by the safe set's certificate
+            }
+            if self.never_binds(row) {
+                continue;
             }
             let margin = self.row_margin(row, &zmax);
             let bound_of = |u: f64| -> f64 {
@@ -297,6 +308,7 @@ impl<'a> Geometry<'a> {
                 continue;
             }
             binding.push(k);
+            bounds.push(b);
             if row.cmd > 0.0 {
                 hi_req = hi_req.min(b);
             } else {
@@ -311,6 +323,7 @@ impl<'a> Geometry<'a> {
             lo: lo_req,
             hi: hi_req,
             binding,
+            bounds,
             points,
         })
     }
@@ -331,16 +344,12 @@ impl<'a> Geometry<'a> {
         extra: &[(Vec<f64>, f64)],
     ) -> f64 {
         let (rows, rhs) = self.cell_rows_with(lo, hi, extra);
-        let mut u = box_max(c, lo, hi).min(lp::parallel_bound(c, &rows, &rhs, lo, hi));
+        let u = box_max(c, lo, hi).min(lp::parallel_bound(c, &rows, &rhs, lo, hi));
         self.lps.fetch_add(1, Ordering::Relaxed);
-        match lp::maximize(c, &rows, &rhs) {
-            lp::Solution::Optimal { dual, .. } => {
-                u = u.min(lp::upper_bound(c, &rows, &rhs, &dual, lo, hi))
-            }
-            _ if lp::certify_empty(&rows, &rhs, lo, hi) => return f64::NEG_INFINITY,
-            _ => {}
+        match lp::bound_max(c, &rows, &rhs, lo, hi) {
+            Some(b) => u.min(b),
+            None => f64::NEG_INFINITY,
         }
-        u
     }
 
     /// The widest `[lo_d, hi_d]` such that every saturated command `u` with
@@ -358,11 +367,7 @@ impl<'a> Geometry<'a> {
         binding: &[usize],
         extra: &[(Vec<f64>, f64)],
     ) -> (f64, f64) {
-        let zmax: Vec<f64> = lo
-            .iter()
-            .zip(hi)
-            .map(|(a, b)| a.abs().max(b.abs()))
-            .collect();
+        let zmax = abs_max(lo, hi);
         let lz: f64 = l.iter().zip(&zmax).map(|(a, b)| a.abs() * b).sum();
         let umax = self.adm.a_min.abs().max(self.adm.a_max.abs());
         // Any d of a saturated command lies within these: bounds that never bind.
@@ -370,34 +375,133 @@ impl<'a> Geometry<'a> {
         let (rows, rhs) = self.cell_rows_with(lo, hi, extra);
         for &k in binding {
             let row = &self.adm.bands[band].rows[k];
-            // row: coef.z + cmd*u <= rhs with u = d + l.z: (coef + cmd l).z + cmd d <= rhs
-            let cz: Vec<f64> = row.z.iter().zip(l).map(|(a, b)| a + row.cmd * b).collect();
-            let margin = self.row_margin(row, &zmax) + ROW_REL * row.cmd.abs() * lz;
-            let mut u = box_max(&cz, lo, hi);
-            self.lps.fetch_add(1, Ordering::Relaxed);
-            if let lp::Solution::Optimal { dual, .. } = lp::maximize(&cz, &rows, &rhs) {
-                u = u.min(lp::upper_bound(&cz, &rows, &rhs, &dual, lo, hi));
-            }
+            let b = self.row_limit(row, lo, hi, l, &zmax, Some((&rows, &rhs)));
             if row.cmd > 0.0 {
-                hi_d = hi_d.min(harness::next_down(harness::next_down(
-                    (row.rhs - u - margin) / row.cmd,
-                )));
+                hi_d = hi_d.min(b);
             } else {
-                lo_d = lo_d.max(harness::next_up(harness::next_up(
-                    (u - row.rhs + margin) / -row.cmd,
-                )));
+                lo_d = lo_d.max(b);
             }
         }
         (lo_d, hi_d)
     }
 
+    /// For the command `u = l.z + d` (saturated where it is in range) and
+    /// the lifted row `coef.z + cmd u <= rhs`: the largest `d` that
+    /// satisfies the row at every state of the cell (`cmd > 0`; the
+    /// smallest for `cmd < 0`), bounding `(coef + cmd l).z` over the box,
+    /// and by the rigorous LP over `cell` (rows and right-hand sides, see
+    /// [`Self::cell_rows_with`]) when given. Directed rounding; `zmax`
+    /// bounds `|z|` on the box ([`abs_max`]).
+    pub fn row_limit(
+        &self,
+        row: &LiftedRow,
+        lo: &[f64],
+        hi: &[f64],
+        l: &[f64],
+        zmax: &[f64],
+        cell: Option<(&[Vec<f64>], &[f64])>,
+    ) -> f64 {
+        let lz: f64 = l.iter().zip(zmax).map(|(a, b)| a.abs() * b).sum();
+        // row: coef.z + cmd*u <= rhs with u = d + l.z: (coef + cmd l).z + cmd d <= rhs
+        let cz: Vec<f64> = row.z.iter().zip(l).map(|(a, b)| a + row.cmd * b).collect();
+        let margin = self.row_margin(row, zmax) + ROW_REL * row.cmd.abs() * lz;
+        let mut u = box_max(&cz, lo, hi);
+        if let Some((rows, rhs)) = cell {
+            self.lps.fetch_add(1, Ordering::Relaxed);
+            // (No state in the cell: any d holds; the bound says so.)
+            u = u.min(lp::bound_max(&cz, rows, rhs, lo, hi).unwrap_or(f64::NEG_INFINITY));
+        }
+        if row.cmd > 0.0 {
+            harness::next_down(harness::next_down((row.rhs - u - margin) / row.cmd))
+        } else {
+            harness::next_up(harness::next_up((u - row.rhs + margin) / -row.cmd))
+        }
+    }
+
     /// Bound on the rounding of a lifted row (see [`ROW_REL`]) over the box `|z| <= zmax`.
     pub fn row_margin(&self, row: &LiftedRow, zmax: &[f64]) -> f64 {
         let amax = self.adm.a_min.abs().max(self.adm.a_max.abs());
+        self.row_margin_to(row, zmax, amax)
+    }
+
+    /// [`Self::row_margin`] for commands up to `umax` in magnitude (none
+    /// for a row lifted exactly).
+    fn row_margin_to(&self, row: &LiftedRow, zmax: &[f64], umax: f64) -> f64 {
+        if row.exact {
+            return 0.0;
+        }
         ROW_REL
             * (row.rhs.abs()
                 + dot(&row.z.iter().map(|x| x.abs()).collect::<Vec<_>>(), zmax)
-                + row.cmd.abs() * amax)
+                + row.cmd.abs() * umax)
+    }
+
+    /// Whether every saturated command satisfies the lifted row at every
+    /// state: a row on the command alone (`cmd u <= rhs`, lifted exactly)
+    /// that the actuator limit farthest along `cmd` meets exactly.
+    fn never_binds(&self, row: &LiftedRow) -> bool {
+        if !row.exact || row.z.iter().any(|c| *c != 0.0) {
+            return false;
+        }
+        let far = if row.cmd > 0.0 {
+            self.adm.a_max
+        } else {
+            self.adm.a_min
+        };
+        let p = row.cmd * far;
+        row.cmd.mul_add(far, -p) == 0.0 && p <= row.rhs
+    }
+
+    /// Whether the lifted row `coef.z + cmd u <= rhs` holds for every `u`
+    /// with `u >= l.z + d` for each `(l, d)` of `lower` and `u <= l.z + d`
+    /// for each of `upper`, at every state of `cell` (rows and right-hand
+    /// sides of [`Self::cell_rows_with`] on the box `lo..hi`): one rigorous
+    /// LP in `(z, u)`, with `u` within `u_box` wherever the forms hold. A
+    /// row implied by several forms together (a filter that dropped it as
+    /// implied by the rows it keeps) holds here and by no single form.
+    #[allow(clippy::too_many_arguments)]
+    pub fn row_holds_within(
+        &self,
+        row: &LiftedRow,
+        lo: &[f64],
+        hi: &[f64],
+        cell: (&[Vec<f64>], &[f64]),
+        lower: &[(Vec<f64>, f64)],
+        upper: &[(Vec<f64>, f64)],
+        u_box: (f64, f64),
+    ) -> bool {
+        let n = lo.len();
+        let (mut rows, mut rhs): (Vec<Vec<f64>>, Vec<f64>) = cell
+            .0
+            .iter()
+            .map(|r| r.iter().copied().chain([0.0]).collect())
+            .zip(cell.1.iter().copied())
+            .unzip();
+        for (l, d) in lower {
+            rows.push(l.iter().copied().chain([-1.0]).collect());
+            rhs.push(-d);
+        }
+        for (l, d) in upper {
+            rows.push(l.iter().map(|x| -x).chain([1.0]).collect());
+            rhs.push(*d);
+        }
+        let c: Vec<f64> = row.z.iter().copied().chain([row.cmd]).collect();
+        let (mut blo, mut bhi) = (lo.to_vec(), hi.to_vec());
+        blo.push(u_box.0);
+        bhi.push(u_box.1);
+        debug_assert_eq!(c.len(), n + 1);
+        self.lps.fetch_add(1, Ordering::Relaxed);
+        // u within its box, so that the LP is bounded.
+        rows.push([vec![0.0; n], vec![1.0]].concat());
+        rhs.push(u_box.1);
+        rows.push([vec![0.0; n], vec![-1.0]].concat());
+        rhs.push(-u_box.0);
+        // No state with a command within the forms: the row holds.
+        let Some(u) = lp::bound_max(&c, &rows, &rhs, &blo, &bhi) else {
+            return true;
+        };
+        let umax = u_box.0.abs().max(u_box.1.abs());
+        u + self.row_margin_to(row, &abs_max(lo, hi), umax) <= row.rhs
     }
 }
 

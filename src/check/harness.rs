@@ -211,6 +211,17 @@ pub struct Cell<'a> {
     /// Row mode: assert these lifted rows `z.coef + cmd*sat(a) <= rhs`
     /// (tightened by their rounding bound plus `extra_margin`).
     pub lifted: Vec<Lifted<'a>>,
+    pub finite: Finite,
+}
+
+/// Who proves that the command is a finite number.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Finite {
+    /// The harness asserts it (CBMC proves it).
+    Asserted,
+    /// The caller proved it on the harness's states (the goto evaluator's
+    /// enclosures): no assertion.
+    Proved,
 }
 
 /// A lifted row of [`crate::geometry::admissible`] to assert in a cell harness.
@@ -269,7 +280,7 @@ pub fn cell(meta: &Meta, c: &Cell) -> String {
             class => safe_name(&meta.class), band => c.band, adapter => ADAPTER_FN, n => c.lo.len(),
             coords => Value::from(minijinja::value::Serde(&coords)), rows => Value::from(minijinja::value::Serde(&rows)), a_min => hexf(c.a_min), a_max => hexf(c.a_max),
             a_min_dec => c.a_min.to_string(), a_max_dec => c.a_max.to_string(),
-            range => c.range.is_some(), affine => affine.clone().unwrap_or_default(), affine_margin => format!("{affine_margin:.3e}"), lifted => Value::from(minijinja::value::Serde(&lifted)),
+            assert_finite => c.finite == Finite::Asserted, range => c.range.is_some(), affine => affine.clone().unwrap_or_default(), affine_margin => format!("{affine_margin:.3e}"), lifted => Value::from(minijinja::value::Serde(&lifted)),
             lo_req => hexf(lo_req), hi_req => hexf(hi_req),
             lo_req_dec => format!("{lo_req:.17e}"), hi_req_dec => format!("{hi_req:.17e}"),
         },
@@ -518,6 +529,7 @@ mod tests {
                     rhs: 3.0,
                     extra_margin: 0.0,
                 }],
+                finite: Finite::Asserted,
             },
         );
         assert!(

@@ -126,6 +126,7 @@ impl<'a> CellProof<'a> {
             hi: hi_req,
             binding,
             points,
+            ..
         }) = self.requirement(&c)
         else {
             self.stats.cells_empty.fetch_add(1, Ordering::Relaxed);
@@ -381,6 +382,7 @@ impl<'a> CellProof<'a> {
                 range,
                 affine,
                 lifted,
+                finite: harness::Finite::Asserted,
             },
         );
         let rows_tag = if with_rows { "" } else { "-box" };

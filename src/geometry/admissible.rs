@@ -44,6 +44,10 @@ pub struct LiftedRow {
     pub z: Vec<f64>,
     pub cmd: f64,
     pub rhs: f64,
+    /// Every product and sum of the lifting was exact in `f64` (rows on a
+    /// coordinate the model copies, such as the buffered commands): the
+    /// row is the exact one and needs no rounding margin.
+    pub exact: bool,
 }
 
 impl LiftedRow {
@@ -51,6 +55,26 @@ impl LiftedRow {
     pub fn excess(&self, z: &[f64], a: f64) -> f64 {
         self.z.iter().zip(z).map(|(c, x)| c * x).sum::<f64>() + self.cmd * a - self.rhs
     }
+}
+
+/// Whether `Σ a b` over `terms`, left to right from 0, is exact in `f64`:
+/// every product (its fused remainder is 0) and every partial sum (its
+/// two-sum error is 0).
+fn exact_dot(terms: impl Iterator<Item = (f64, f64)>) -> bool {
+    let mut s = 0.0f64;
+    for (a, b) in terms {
+        let p = a * b;
+        if !p.is_finite() || a.mul_add(b, -p) != 0.0 {
+            return false;
+        }
+        let t = s + p;
+        let v = t - s;
+        if (s - (t - v)) + (p - v) != 0.0 {
+            return false;
+        }
+        s = t;
+    }
+    true
 }
 
 /// The lifted rows of one band of lead speeds.
@@ -146,8 +170,14 @@ impl Admissible {
         let eps: f64 = (0..n).map(|r| gi[r] * model.e[r]).sum();
         let lead_hi = beta >= 0.0;
         let end = if lead_hi { band.hi } else { band.lo };
-        coef[VT] += beta * end.c1;
         let w = if eps >= 0.0 { v.w_max } else { v.w_min };
+        let exact = (0..n).all(|j| exact_dot((0..n).map(|r| (gi[r], model.a[(r, j)]))))
+            && [&model.b, &model.bf, &model.e]
+                .iter()
+                .all(|col| exact_dot((0..n).map(|r| (gi[r], col[r]))))
+            && exact_dot([(1.0, coef[VT]), (beta, end.c1)].into_iter())
+            && exact_dot([(1.0, ri), (-beta, end.c0), (-eps, w)].into_iter());
+        coef[VT] += beta * end.c1;
         let rhs = ri - beta * end.c0 - eps * w;
         (
             LiftedRow {
@@ -155,6 +185,7 @@ impl Admissible {
                 z: coef,
                 cmd,
                 rhs,
+                exact,
             },
             WorstCase { lead_hi, w },
         )

@@ -336,6 +336,26 @@ pub fn parallel_bound(c: &[f64], rows: &[Vec<f64>], rhs: &[f64], lo: &[f64], hi:
     best
 }
 
+/// Rigorous bound on `max c.x` over `rows x <= rhs` within the box `[lo,
+/// hi]`, which must contain every feasible point: the dense simplex's dual
+/// (a vertex's, exact to rounding) through [`upper_bound`], clarabel's where
+/// the simplex stalls; `None` when the rows are proved empty on the box
+/// (a certified ray); `+inf` when neither solver answers.
+pub fn bound_max(c: &[f64], rows: &[Vec<f64>], rhs: &[f64], lo: &[f64], hi: &[f64]) -> Option<f64> {
+    let zero = vec![0.0; lo.len()];
+    match maximize_box(c, rows, rhs, lo, hi) {
+        Dense::Optimal { dual, .. } => return Some(upper_bound(c, rows, rhs, &dual, lo, hi)),
+        Dense::Infeasible { ray } if upper_bound(&zero, rows, rhs, &ray, lo, hi) < 0.0 => {
+            return None
+        }
+        _ => {}
+    }
+    match maximize(c, rows, rhs) {
+        Solution::Optimal { dual, .. } => Some(upper_bound(c, rows, rhs, &dual, lo, hi)),
+        _ => Some(f64::INFINITY),
+    }
+}
+
 /// Rigorous: no point of the box `[lo, hi]` satisfies `rows . x <= rhs`
 /// (a Farkas ray of the dense simplex, checked by [`upper_bound`]). `false`
 /// means "not shown", never "not empty". A caller may use it to accept an

@@ -123,6 +123,66 @@ pub type Constraint = (Vec<f64>, f64);
 pub struct Path<T> {
     pub command: T,
     pub constraints: Vec<Constraint>,
+    /// `(l, d)`: the command is at least `l.z + d` at every state of the
+    /// path (the enclosures of the doubles it is known to be at least:
+    /// operands of a maximum, the smaller side of a comparison the path
+    /// decided, transitively). Its own enclosure is the first.
+    pub lower: Vec<Constraint>,
+    /// `(l, d)`: the command is at most `l.z + d` there (as [`Self::lower`]).
+    pub upper: Vec<Constraint>,
+}
+
+/// LPs one comparison may spend on the order of maxima and minima.
+const LPS_PER_ORDER: usize = 256;
+fn lps_per_order() -> usize {
+    std::env::var("PORTCHECK_LPS")
+        .ok()
+        .and_then(|x| x.parse().ok())
+        .unwrap_or(LPS_PER_ORDER)
+}
+/// Operand levels [`Run::at_most`] descends (a maximum over a table of
+/// rows is one level per row), and the pairs it may compare.
+const MAX_ORDER_DEPTH: usize = 4096;
+const MAX_ORDER_PAIRS: usize = 200_000;
+/// Enclosures [`Run::bounds`] returns per side.
+const MAX_BOUNDS: usize = 4096;
+
+/// `!(x c y)` as a comparison, for doubles that are not NaN.
+fn negated(c: Cmp) -> Option<Cmp> {
+    match c {
+        Cmp::Lt => Some(Cmp::Ge),
+        Cmp::Le => Some(Cmp::Gt),
+        Cmp::Gt => Some(Cmp::Le),
+        Cmp::Ge => Some(Cmp::Lt),
+        Cmp::Eq | Cmp::Ne => None,
+    }
+}
+
+/// `y c' x` for `x c y`.
+fn mirrored(c: Cmp) -> Cmp {
+    match c {
+        Cmp::Lt => Cmp::Gt,
+        Cmp::Le => Cmp::Ge,
+        Cmp::Gt => Cmp::Lt,
+        Cmp::Ge => Cmp::Le,
+        c => c,
+    }
+}
+
+/// Whether taking `e` when `e c m` keeps the larger of `e` and `m`
+/// (`None`: an equality says nothing of order).
+fn keeps_larger(c: Cmp) -> Option<bool> {
+    match c {
+        Cmp::Gt | Cmp::Ge => Some(true),
+        Cmp::Lt | Cmp::Le => Some(false),
+        Cmp::Eq | Cmp::Ne => None,
+    }
+}
+
+/// What [`Run::at_most`] may still spend on one question.
+struct Budget {
+    lps: usize,
+    pairs: usize,
 }
 
 /// One key for `x c y` and its mirror `y c' x` (`x > y` is `y < x`).
@@ -200,6 +260,19 @@ enum Node {
     Arith(Arith, Vn, Vn),
     Neg(Vn),
     Library(Library, Vn, Vn),
+    /// The larger / smaller of two finite doubles: what `if (x > m) m = x;`
+    /// and `x < y ? x : y` leave where the region does not decide them
+    /// ([`Run::join`]). Operands in order: `max(x, y)` is `max(y, x)`.
+    Max(Vn, Vn),
+    Min(Vn, Vn),
+}
+
+/// What a run knows of a double besides its own enclosure: the doubles it
+/// is at least (lower) or at most (upper).
+#[derive(Clone, Copy, PartialEq)]
+enum Side {
+    Lower,
+    Upper,
 }
 
 #[derive(Debug, Clone)]
@@ -240,8 +313,18 @@ struct Run<'a, T> {
     /// script enumerates (a split run stops at its first open comparison,
     /// and `f64` leaves none open), so only then are doubles numbered.
     numbered: bool,
-    /// Value numbers of the doubles computed so far.
+    /// Value numbers of the doubles computed so far, and each node with
+    /// its value by number.
     numbers: RefCell<HashMap<Node, Vn>>,
+    nodes: RefCell<Vec<(Node, T)>>,
+    /// `(x, y)`: `x <= y` for the finite doubles of every state on the path
+    /// (the comparisons it decided, whoever decided them).
+    order: RefCell<Vec<(Vn, Vn)>>,
+    ordered: RefCell<rustc_hash::FxHashSet<(Vn, Vn)>>,
+    /// The first double operation of the path whose enclosure may be an
+    /// infinity or NaN from operands that are not (`None`: none): CBMC's
+    /// float-overflow and NaN checks, decided on the enclosures.
+    fault: std::cell::Cell<Option<&'a Loc>>,
     /// Outcomes of the comparisons of numbered doubles this path decided.
     outcomes: RefCell<HashMap<(Cmp, Vn, Vn), bool>>,
     loc: &'a Loc,
@@ -302,7 +385,11 @@ pub fn command_on<'a, T: Domain>(
             && (region.is_some()
                 || portcheck_float::interval::mode() == portcheck_float::interval::Mode::Enumerate),
         numbers: RefCell::new(HashMap::default()),
+        nodes: RefCell::new(vec![]),
+        order: RefCell::new(vec![]),
+        ordered: RefCell::new(Default::default()),
         outcomes: RefCell::new(HashMap::default()),
+        fault: std::cell::Cell::new(None),
         loc: &NOWHERE,
     };
     let state = Place {
@@ -332,9 +419,18 @@ pub fn command_on<'a, T: Domain>(
     }
     match ret {
         _ if run.vacuous.get() => Ok(None),
-        Val::F(command, _) => Ok(Some(Path {
+        // A state on this path may overflow or make a NaN: no enclosure.
+        Val::F(_, _) if run.fault.get().is_some() => Ok(Some(Path {
+            command: T::nan(),
+            constraints: run.path.take(),
+            lower: vec![],
+            upper: vec![],
+        })),
+        Val::F(command, n) => Ok(Some(Path {
             command,
             constraints: run.path.take(),
+            lower: run.bounds(n, Side::Lower),
+            upper: run.bounds(n, Side::Upper),
         })),
         _ => run.no("an entry point that does not return a double"),
     }
@@ -397,7 +493,9 @@ impl<'a, T: Domain> Run<'a, T> {
                     self.store(lhs, v)?;
                 }
                 Instr::Goto(g, t) => {
-                    if self.truth(g)? {
+                    if let Some(next) = self.join(g, *t, pc, &f.body)? {
+                        pc = next;
+                    } else if self.truth(g)? {
                         pc = *t;
                     }
                 }
@@ -449,7 +547,8 @@ impl<'a, T: Domain> Run<'a, T> {
             Library::Fmin => x.min(y),
             Library::Fmax => x.max(y),
         };
-        Ok(Val::F(v, self.number(Node::Library(l, m, n))))
+        self.check_float(v, &[x, y]);
+        Ok(self.num(Node::Library(l, m, n), v))
     }
 
     fn truth(&self, e: &'a Expr) -> R<bool> {
@@ -602,7 +701,8 @@ impl<'a, T: Domain> Run<'a, T> {
                             Arith::Div => x / y,
                             Arith::Rem => return self.no("the remainder of doubles"),
                         };
-                        Val::F(v, self.number(Node::Arith(*op, m, n)))
+                        self.check_float(v, &[x, y]);
+                        self.num(Node::Arith(*op, m, n), v)
                     }
                     (Val::I(x), Val::I(y), Ty::Int { signed, width }) => {
                         Val::I(self.int_op(*op, x, y, *signed, *width)?)
@@ -616,7 +716,7 @@ impl<'a, T: Domain> Run<'a, T> {
                 }
             }
             Expr::Neg(a, _) => match self.eval(a)? {
-                Val::F(x, n) => Val::F(-x, self.number(Node::Neg(n))),
+                Val::F(x, n) => self.num(Node::Neg(n), -x),
                 Val::I(_) => return self.no("the negation of an integer"),
                 _ => return self.no("a negation of this type"),
             },
@@ -629,31 +729,22 @@ impl<'a, T: Domain> Run<'a, T> {
                         return Ok(Val::B(matches!(c, Cmp::Le | Cmp::Ge | Cmp::Eq)));
                     }
                 }
-                let key = match (&x, &y) {
-                    (Val::F(_, m), Val::F(_, n)) if self.numbered => Some(outcome_key(*c, *m, *n)),
-                    _ => None,
-                };
-                if let Some(r) = key.and_then(|k| self.outcomes.borrow().get(&k).copied()) {
-                    return Ok(Val::B(r));
-                }
-                if let (Val::F(a, _), Val::F(b, _)) = (&x, &y) {
-                    if let Some(r) = self.on_region(*c, *a, *b) {
-                        self.remember(key, r);
+                if let (Val::F(p, m), Val::F(q, n)) = (&x, &y) {
+                    let (x, y) = ((*p, *m), (*q, *n));
+                    if let Some(r) = self.decided(*c, x, y, lps_per_order()) {
                         return Ok(Val::B(r));
                     }
+                    let before = portcheck_float::interval::decisions();
+                    let r = compare(*c, &x.0, &y.0);
+                    // Only a decision of the script says something the
+                    // box does not: the path's states satisfy its outcome.
+                    if portcheck_float::interval::decisions() > before {
+                        self.taken(*c, r, x.0, y.0);
+                        self.learn(*c, x, y, r);
+                    }
+                    return Ok(Val::B(r));
                 }
                 Val::B(match (x, y) {
-                    (Val::F(x, _), Val::F(y, _)) => {
-                        let before = portcheck_float::interval::decisions();
-                        let r = compare(*c, &x, &y);
-                        // Only a decision of the script says something the
-                        // box does not: the path's states satisfy its outcome.
-                        if portcheck_float::interval::decisions() > before {
-                            self.taken(*c, r, x, y);
-                            self.remember(key, r);
-                        }
-                        r
-                    }
                     (Val::I(x), Val::I(y)) => compare(*c, &x, &y),
                     (Val::B(x), Val::B(y)) if matches!(c, Cmp::Eq | Cmp::Ne) => {
                         (x == y) == (*c == Cmp::Eq)
@@ -679,6 +770,9 @@ impl<'a, T: Domain> Run<'a, T> {
                 Val::B(false)
             }
             Expr::If(c, a, b) => {
+                if let Some(v) = self.select(c, a, b)? {
+                    return Ok(v);
+                }
                 if self.truth(c)? {
                     self.eval(a)?
                 } else {
@@ -693,15 +787,53 @@ impl<'a, T: Domain> Run<'a, T> {
         })
     }
 
-    /// The value number of `node` (one number for every double of a run
-    /// that remembers no comparison: nothing asks for it).
-    fn number(&self, node: Node) -> Vn {
+    /// The double `v` computed as `node`, with its value number (one
+    /// number for every double of a run that remembers no comparison:
+    /// nothing asks for it).
+    fn num(&self, node: Node, v: T) -> Val<'a, T> {
         if !self.numbered {
-            return Vn::Node(0);
+            return Val::F(v, Vn::Node(0));
         }
         let mut numbers = self.numbers.borrow_mut();
         let next = Vn::Node(numbers.len() as u32);
-        *numbers.entry(node).or_insert(next)
+        let n = *numbers.entry(node).or_insert(next);
+        if n == next {
+            self.nodes.borrow_mut().push((node, v));
+        }
+        Val::F(v, n)
+    }
+
+    /// CBMC's float-overflow and NaN checks on one operation, from the
+    /// enclosures (which hold every `f64` result at the run's states): an
+    /// infinity or NaN from finite operands, or a NaN from operands that are
+    /// not NaN, is a fault of the path (only where enclosures are computed:
+    /// an `f64` run is one state, and the cell engine's CBMC run judges it).
+    fn check_float(&self, v: T, operands: &[T]) {
+        if !T::numbered() || self.fault.get().is_some() {
+            return;
+        }
+        let nan = |x: &T| x.bounds().0.is_nan() || x.bounds().1.is_nan();
+        let from_finite = !finite(&v) && operands.iter().all(finite);
+        let new_nan = nan(&v) && !operands.iter().any(nan);
+        if from_finite || new_nan {
+            self.fault.set(Some(self.loc));
+        }
+    }
+
+    /// The node and value of a numbered double (`None`: a constant).
+    fn node(&self, n: Vn) -> Option<(Node, T)> {
+        match n {
+            Vn::Node(k) => self.nodes.borrow().get(k as usize).copied(),
+            Vn::Const(_) => None,
+        }
+    }
+
+    /// The enclosure of the double numbered `n`.
+    fn value(&self, n: Vn) -> Option<T> {
+        match n {
+            Vn::Const(b) => T::from(f64::from_bits(b)),
+            Vn::Node(_) => self.node(n).map(|(_, v)| v),
+        }
     }
 
     /// A double constant, numbered by its bits.
@@ -709,11 +841,267 @@ impl<'a, T: Domain> Run<'a, T> {
         Val::F(T::from(x).expect("a double is a T"), Vn::Const(x.to_bits()))
     }
 
-    /// The path's states take outcome `r` of the comparison `key`.
-    fn remember(&self, key: Option<(Cmp, Vn, Vn)>, r: bool) {
-        if let Some(k) = key {
-            self.outcomes.borrow_mut().insert(k, r);
+    /// The path's states take outcome `r` of `x c y`: remembered by value
+    /// number, and as an order between finite doubles (`!(x < y)` is
+    /// `x >= y` only without NaN).
+    fn learn(&self, c: Cmp, x: (T, Vn), y: (T, Vn), r: bool) {
+        if !self.numbered {
+            return;
         }
+        self.outcomes
+            .borrow_mut()
+            .insert(outcome_key(c, x.1, y.1), r);
+        if !(finite(&x.0) && finite(&y.0)) {
+            return;
+        }
+        let (m, n) = (x.1, y.1);
+        let edges: &[(Vn, Vn)] = match (c, r) {
+            (Cmp::Lt | Cmp::Le, true) | (Cmp::Gt | Cmp::Ge, false) => &[(m, n)],
+            (Cmp::Gt | Cmp::Ge, true) | (Cmp::Lt | Cmp::Le, false) => &[(n, m)],
+            (Cmp::Eq, true) | (Cmp::Ne, false) => &[(m, n), (n, m)],
+            (Cmp::Eq, false) | (Cmp::Ne, true) => &[],
+        };
+        for e in edges {
+            if self.ordered.borrow_mut().insert(*e) {
+                self.order.borrow_mut().push(*e);
+            }
+        }
+    }
+
+    /// `x c y` where no script decision is needed: an outcome of the path,
+    /// the region's LPs, the enclosures themselves, or an order of the
+    /// path's maxima and minima ([`Self::at_most`], with up to `lps` LPs).
+    /// The outcome is learnt.
+    fn decided(&self, c: Cmp, x: (T, Vn), y: (T, Vn), lps: usize) -> Option<bool> {
+        if self.numbered {
+            let key = outcome_key(c, x.1, y.1);
+            if let Some(r) = self.outcomes.borrow().get(&key).copied() {
+                return Some(r);
+            }
+        }
+        let r = self
+            .on_region(c, x.0, y.0)
+            .or_else(|| portcheck_float::interval::settled(|| compare(c, &x.0, &y.0)))
+            .or_else(|| self.by_order(c, x, y, lps))?;
+        self.learn(c, x, y, r);
+        Some(r)
+    }
+
+    /// `x c y` from `x <= y` or `y <= x` ([`Self::at_most`]); only where
+    /// either side is a maximum or minimum (elsewhere the region's LP on
+    /// the difference already said all it can).
+    fn by_order(&self, c: Cmp, x: (T, Vn), y: (T, Vn), lps: usize) -> Option<bool> {
+        if self.region.is_none() || !self.numbered {
+            return None;
+        }
+        let joined = |n: Vn| matches!(self.node(n), Some((Node::Max(..) | Node::Min(..), _)));
+        if !(joined(x.1) || joined(y.1)) || !(finite(&x.0) && finite(&y.0)) {
+            return None;
+        }
+        let mut budget = Budget {
+            lps,
+            pairs: MAX_ORDER_PAIRS,
+        };
+        let le = |a: Vn, b: Vn, budget: &mut Budget| self.at_most(a, b, budget, 0);
+        match c {
+            Cmp::Le if le(x.1, y.1, &mut budget) => Some(true),
+            Cmp::Gt if le(x.1, y.1, &mut budget) => Some(false),
+            Cmp::Ge if le(y.1, x.1, &mut budget) => Some(true),
+            Cmp::Lt if le(y.1, x.1, &mut budget) => Some(false),
+            _ => None,
+        }
+    }
+
+    /// Whether `a <= b` at every state of the path: `a` a maximum, each of
+    /// its operands; `b` a minimum, each of its; `a` a minimum or `b` a
+    /// maximum, one operand suffices; otherwise the path's order, or the
+    /// enclosure of `a - b` (an LP on the region while `budget` lasts).
+    fn at_most(&self, a: Vn, b: Vn, budget: &mut Budget, depth: usize) -> bool {
+        if a == b || self.ordered.borrow().contains(&(a, b)) {
+            return true;
+        }
+        if budget.pairs == 0 {
+            return false;
+        }
+        budget.pairs -= 1;
+        let (Some(x), Some(y)) = (self.value(a), self.value(b)) else {
+            return false;
+        };
+        let (na, nb) = (self.node(a).map(|n| n.0), self.node(b).map(|n| n.0));
+        let leaf = |n: Option<Node>| !matches!(n, Some(Node::Max(..) | Node::Min(..)));
+        let diff = x - y;
+        if diff.bounds().1 <= 0.0 {
+            return true;
+        }
+        if leaf(na) && leaf(nb) {
+            if budget.lps == 0 {
+                return false;
+            }
+            budget.lps -= 1;
+            let (Some((l, d_lo, d_hi)), Some(region)) = (diff.form(), self.region) else {
+                return false;
+            };
+            return matches!(region(&l, d_lo, d_hi, &self.path.borrow()), Some((_, hi)) if hi <= 0.0);
+        }
+        if depth > MAX_ORDER_DEPTH {
+            return false;
+        }
+        let d = depth + 1;
+        match (na, nb) {
+            (Some(Node::Max(p, q)), _) => {
+                self.at_most(p, b, budget, d) && self.at_most(q, b, budget, d)
+            }
+            (_, Some(Node::Min(p, q))) => {
+                self.at_most(a, p, budget, d) && self.at_most(a, q, budget, d)
+            }
+            (Some(Node::Min(p, q)), _) => {
+                self.at_most(p, b, budget, d) || self.at_most(q, b, budget, d)
+            }
+            (_, Some(Node::Max(p, q))) => {
+                self.at_most(a, p, budget, d) || self.at_most(a, q, budget, d)
+            }
+            _ => false,
+        }
+    }
+
+    /// `if (x c y) m = e;` (one assignment jumped over by the guard), where
+    /// `m` and `e` are the compared expressions: for finite doubles it
+    /// leaves `max(m, e)` or `min(m, e)` in `m` (ties: either side, the
+    /// same double up to the sign of zero, which no comparison or sum
+    /// with a nonzero operand tells apart; enclosures hold both). Where
+    /// the outcome is decided the branch is taken as usual; where it is
+    /// open on a region the maximum (minimum) is stored and the run goes
+    /// on after the assignment, one path instead of two. The next
+    /// instruction's index, or `None`: not this shape (run as usual).
+    fn join(
+        &mut self,
+        g: &'a Expr,
+        t: usize,
+        pc: usize,
+        body: &'a [(Instr, Loc)],
+    ) -> R<Option<usize>> {
+        if self.region.is_none() || !self.numbered || t != pc + 1 {
+            return Ok(None);
+        }
+        let Some((Instr::Assign(m, e), _)) = body.get(pc) else {
+            return Ok(None);
+        };
+        // The assignment runs when the guard is false.
+        let (c, a, b) = match g {
+            Expr::Not(inner) => match inner.as_ref() {
+                Expr::Cmp(c, a, b) => (*c, a, b),
+                _ => return Ok(None),
+            },
+            Expr::Cmp(c, a, b) => match negated(*c) {
+                Some(c) => (c, a, b),
+                None => return Ok(None),
+            },
+            _ => return Ok(None),
+        };
+        // As `e OP m`: the assignment keeps the larger (OP = >) or smaller.
+        let op = if (a.as_ref(), b.as_ref()) == (e, m) {
+            c
+        } else if (a.as_ref(), b.as_ref()) == (m, e) {
+            mirrored(c)
+        } else {
+            return Ok(None);
+        };
+        let Some(larger) = keeps_larger(op) else {
+            return Ok(None);
+        };
+        let (Val::F(p, i), Val::F(q, j)) = (self.eval(a)?, self.eval(b)?) else {
+            return Ok(None);
+        };
+        // (`c` may be the guard's negation, which is its complement only
+        // without NaN.)
+        if !(finite(&p) && finite(&q)) {
+            return Ok(None);
+        }
+        if let Some(r) = self.decided(c, (p, i), (q, j), 0) {
+            // Guard false (assignment) when the comparison holds.
+            return Ok(Some(if r { pc } else { t }));
+        }
+        let v = self.extremum(larger, (p, i), (q, j));
+        self.store(m, v)?;
+        Ok(Some(t))
+    }
+
+    /// `x c y ? a : b` with `{a, b}` the compared expressions: as
+    /// [`Self::join`], the maximum or minimum where the region leaves the
+    /// outcome open; `None`: not this shape, or decided (run as usual).
+    fn select(&self, cond: &'a Expr, a: &'a Expr, b: &'a Expr) -> R<Option<Val<'a, T>>> {
+        if self.region.is_none() || !self.numbered {
+            return Ok(None);
+        }
+        let Expr::Cmp(c, x, y) = cond else {
+            return Ok(None);
+        };
+        // `x c y ? x : y`: the larger for c = >; `x c y ? y : x` the other.
+        let larger = match keeps_larger(*c) {
+            Some(l) if (x.as_ref(), y.as_ref()) == (a, b) => l,
+            Some(l) if (x.as_ref(), y.as_ref()) == (b, a) => !l,
+            _ => return Ok(None),
+        };
+        let (Val::F(p, i), Val::F(q, j)) = (self.eval(x)?, self.eval(y)?) else {
+            return Ok(None);
+        };
+        if self.decided(*c, (p, i), (q, j), 0).is_some() || !(finite(&p) && finite(&q)) {
+            return Ok(None);
+        }
+        Ok(Some(self.extremum(larger, (p, i), (q, j))))
+    }
+
+    /// `max(x, y)` or `min(x, y)` of finite doubles, numbered.
+    fn extremum(&self, larger: bool, x: (T, Vn), y: (T, Vn)) -> Val<'a, T> {
+        let (m, n) = (x.1.min(y.1), x.1.max(y.1));
+        if larger {
+            self.num(Node::Max(m, n), x.0.max(y.0))
+        } else {
+            self.num(Node::Min(m, n), x.0.min(y.0))
+        }
+    }
+
+    /// The enclosures of the doubles the double `n` is known to be at least
+    /// (`Lower`) or at most (`Upper`) on this path, its own first, as
+    /// `(l, d)`: `n >= l.z + d` (`<=`). Maxima give their operands (lower),
+    /// minima theirs (upper), the path's order the other sides.
+    fn bounds(&self, n: Vn, side: Side) -> Vec<Constraint> {
+        if !self.numbered || self.region.is_none() {
+            return vec![];
+        }
+        let order = self.order.borrow();
+        let mut seen = rustc_hash::FxHashSet::default();
+        seen.insert(n);
+        let mut todo = vec![n];
+        let mut out = vec![];
+        while let Some(k) = todo.pop() {
+            if out.len() >= MAX_BOUNDS {
+                break;
+            }
+            if let Some((l, d_lo, d_hi)) = self.value(k).and_then(|v| v.form()) {
+                out.push((l, if side == Side::Lower { d_lo } else { d_hi }));
+            }
+            let mut next = vec![];
+            match (self.node(k).map(|x| x.0), side) {
+                (Some(Node::Max(p, q)), Side::Lower) | (Some(Node::Min(p, q)), Side::Upper) => {
+                    next.extend([p, q])
+                }
+                _ => {}
+            }
+            for &(x, y) in order.iter() {
+                match side {
+                    Side::Lower if y == k => next.push(x),
+                    Side::Upper if x == k => next.push(y),
+                    _ => {}
+                }
+            }
+            for x in next {
+                if seen.insert(x) {
+                    todo.push(x);
+                }
+            }
+        }
+        out
     }
 
     /// `x c y` decided on the [`Region`] where the box leaves it open.
@@ -826,7 +1214,7 @@ impl<'a, T: Domain> Run<'a, T> {
 
     fn state(&self, k: i128) -> R<Val<'a, T>> {
         match usize::try_from(k).ok().and_then(|k| self.z.get(k)) {
-            Some(x) => Ok(Val::F(*x, self.number(Node::Input(k as usize)))),
+            Some(x) => Ok(self.num(Node::Input(k as usize), *x)),
             None => self.no(format!(
                 "a read of z[{k}], outside the {} state coordinates",
                 self.z.len()

@@ -197,6 +197,8 @@ impl Evaluator for GotoEvaluator<'_> {
                     d_lo,
                     d_hi,
                     constraints: p.constraints,
+                    lower: p.lower,
+                    upper: p.upper,
                 });
             }
             Enclosure::Pieces(pieces)

@@ -1,10 +1,16 @@
-//! The run-time checks of a C controller on the safe set, by CBMC: the
-//! evaluator proves where the command lies, CBMC proves that computing it
-//! is free of run-time errors (array bounds, pointers, division by zero,
-//! overflow, NaN, conversions, unwinding assertions) and that it is finite,
+//! The run-time checks of a C controller on the safe set. The evaluator
+//! proves where the command lies and, from the same enclosures, that no
+//! operation on doubles overflows or makes a NaN and that the command is
+//! finite at every state of `S` (an operation whose enclosure may be an
+//! infinity or NaN from operands that are not is a fault of its path, which
+//! then proves nothing: [`super::eval`]). CBMC proves that computing the
+//! command is free of every other run-time error (array bounds, pointers,
+//! division by zero, integer overflow, conversions, unwinding assertions)
 //! at every state of `S`. One harness: the rows of `S` assumed (loosened by
-//! their rounding bound, so a superset of `S`) over `S`'s bounding box, the
-//! command asserted finite, no containment assertion.
+//! their rounding bound, so a superset of `S`) over `S`'s bounding box, no
+//! assertion of its own. CBMC's double checks over hundreds of rows of
+//! floating-point arithmetic (a generated filter) exhaust its memory, where
+//! interval enclosures of the same operations settle them per box.
 
 use crate::cbmc::{self, RunOptions};
 use crate::check::cells::{odd_box, Geometry};
@@ -62,6 +68,7 @@ pub fn check(job: &Job, opts: &CheckOptions, front: &Front, dir: &Path) -> Runti
             range: None,
             affine: None,
             lifted: vec![],
+            finite: harness::Finite::Proved,
         },
     );
     let path = dir.join("runtime.c");
@@ -78,10 +85,12 @@ pub fn check(job: &Job, opts: &CheckOptions, front: &Front, dir: &Path) -> Runti
         defines: vec![],
         entry: harness::ENTRY.into(),
     };
-    let out = opts.cbmc.run(
-        &input,
-        &RunOptions::new(opts.timeout, opts.unwind, opts.solver.clone()),
-    );
+    let mut run = RunOptions::new(opts.timeout, opts.unwind, opts.solver.clone());
+    // Overflow and NaN of doubles, and a finite command, are the evaluator's
+    // (module docs): CBMC keeps every other check.
+    run.checks.float_overflow = false;
+    run.checks.nan = false;
+    let out = opts.cbmc.run(&input, &run);
     if out.proved() {
         return RuntimeChecks::Proved {
             seconds: out.seconds,

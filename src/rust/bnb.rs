@@ -52,7 +52,7 @@
 //! every box, and the LPs range over the full state. State-only rows of
 //! `S` hold by its certificate (as in the C checker).
 
-use crate::check::cells::{CellVerdict, Geometry, Requirement};
+use crate::check::cells::{box_max, CellVerdict, Geometry, Requirement};
 use crate::check::falsify::Rng;
 use crate::check::harness;
 use crate::check::replay::{judge, Judgement};
@@ -102,6 +102,13 @@ impl Default for BnbOptions {
         }
     }
 }
+
+/// The binding lifted rows of a box and their bounds ([`Requirement`]).
+type Binding<'b> = (&'b [usize], &'b [f64]);
+
+/// Forms of a command judged by LP per lifted row ([`BranchAndBound::bounded_piece`]),
+/// the closest by their box bounds.
+const LP_FORMS_PER_ROW: usize = 2;
 
 /// A box on which a comparison is ambiguous is split this many times
 /// (along its widest coordinate) before both sides are run on it.
@@ -533,6 +540,7 @@ impl BranchAndBound<'_> {
             lo: lo_req,
             hi: hi_req,
             binding,
+            bounds,
             points,
         }) = self.geo.requirement(band, &lo, &hi)
         else {
@@ -595,8 +603,11 @@ impl BranchAndBound<'_> {
         };
         if self.opts.affine {
             let enumerate = enumerate || self.eval.paths_apart();
-            match self.affine(band, &lo, &hi, &binding, enumerate) {
+            match self.affine(band, &lo, &hi, (&binding, &bounds), enumerate) {
                 Ok(()) => {
+                    if std::env::var_os("PORTCHECK_TRACE_SPLITS").is_some() {
+                        eprintln!("proved {}", render::state_box(&lo, &hi));
+                    }
                     self.stats.proved_affine.fetch_add(1, Ordering::Relaxed);
                     return CellVerdict::Proved;
                 }
@@ -633,6 +644,9 @@ impl BranchAndBound<'_> {
                 self.opts.max_cells
             ));
         }
+        if std::env::var_os("PORTCHECK_TRACE_SPLITS").is_some() {
+            eprintln!("split {} {}: {why}", render::state_box(&lo, &hi), ambiguous);
+        }
         self.stats.split.fetch_add(1, Ordering::Relaxed);
         *split = true;
         let mid = lo[j] + (hi[j] - lo[j]) / 2.0;
@@ -653,7 +667,7 @@ impl BranchAndBound<'_> {
         band: usize,
         lo: &[f64],
         hi: &[f64],
-        binding: &[usize],
+        binding: Binding,
         enumerate: bool,
     ) -> Result<(), String> {
         self.stats.affine_calls.fetch_add(1, Ordering::Relaxed);
@@ -667,6 +681,8 @@ impl BranchAndBound<'_> {
                 d_lo,
                 d_hi,
                 constraints: vec![],
+                lower: vec![],
+                upper: vec![],
             }],
             Enclosure::Pieces(p) => p,
             Enclosure::Ambiguous(_) => return Err("a comparison is ambiguous".into()),
@@ -680,7 +696,122 @@ impl BranchAndBound<'_> {
             }
         };
         for p in &pieces {
-            self.affine_piece(band, lo, hi, binding, p)?;
+            self.affine_piece(band, lo, hi, binding.0, p).or_else(|e| {
+                if p.lower.is_empty() && p.upper.is_empty() {
+                    return Err(e);
+                }
+                self.bounded_piece(band, lo, hi, binding, p)
+                    .map_err(|b| format!("{e}; bounds: {b}"))
+            })?;
+        }
+        Ok(())
+    }
+
+    /// A piece whose command the evaluator also bounds by other forms
+    /// ([`Piece::lower`], [`Piece::upper`]: a filter's maximum over its
+    /// lower rows is at least each of them): `Ok` when every binding row
+    /// holds by one form on the piece's states of box ∩ S. A row that
+    /// limits the command from below (`cmd < 0`) needs a lower form `u >=
+    /// l.z + d` with `d` at least its [`Geometry::row_limit`], and the
+    /// upper actuator limit admissible for it on the box (its bound of the
+    /// requirement): a command beyond `a_max` saturates to `a_max`, any
+    /// other saturates to at least itself, so to at least the form. Rows
+    /// from above alike with `a_min`. The band of the piece is one form of
+    /// each side.
+    fn bounded_piece(
+        &self,
+        band: usize,
+        lo: &[f64],
+        hi: &[f64],
+        (binding, bounds): Binding,
+        p: &Piece,
+    ) -> Result<(), String> {
+        let n = self.model.n;
+        let full = |l: &[f64], d: f64| {
+            let mut v = vec![0.0; n];
+            v[..l.len()].copy_from_slice(l);
+            (v, d)
+        };
+        let forms = |own: f64, more: &[(Vec<f64>, f64)]| -> Vec<(Vec<f64>, f64)> {
+            std::iter::once(full(&p.l, own))
+                .chain(more.iter().map(|(l, d)| full(l, *d)))
+                .filter(|(l, d)| d.is_finite() && l.iter().all(|x| x.is_finite()))
+                .collect()
+        };
+        let (lower, upper) = (forms(p.d_lo, &p.lower), forms(p.d_hi, &p.upper));
+        let (a_min, a_max) = (self.geo.adm.a_min, self.geo.adm.a_max);
+        let zmax = crate::check::cells::abs_max(lo, hi);
+        let mut cell: Option<(Vec<Vec<f64>>, Vec<f64>)> = None;
+        let mut u_box: Option<(f64, f64)> = None;
+        for (&k, &bound) in binding.iter().zip(bounds) {
+            let row = &self.geo.adm.bands[band].rows[k];
+            let above = row.cmd > 0.0;
+            let (forms, far) = if above {
+                (&upper, a_min)
+            } else {
+                (&lower, a_max)
+            };
+            // The far limit itself must satisfy the row (saturation).
+            if (above && bound < far) || (!above && bound > far) {
+                return Err(format!(
+                    "lifted row {k} admits no command at the actuator limit {far:e} somewhere on the box"
+                ));
+            }
+            // The excess of each form over its limit: box bounds first,
+            // then the LP for the closest few.
+            let excess = |limit: f64, d: f64| if above { d - limit } else { limit - d };
+            let mut tried: Vec<(f64, usize)> = Vec::with_capacity(forms.len());
+            let mut held = false;
+            for (i, (l, d)) in forms.iter().enumerate() {
+                let e = excess(self.geo.row_limit(row, lo, hi, l, &zmax, None), *d);
+                if e <= 0.0 {
+                    held = true;
+                    break;
+                }
+                tried.push((e, i));
+            }
+            if held {
+                continue;
+            }
+            tried.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let (rows, rhs) =
+                cell.get_or_insert_with(|| self.geo.cell_rows_with(lo, hi, &p.constraints));
+            let mut least = f64::INFINITY;
+            for &(_, i) in tried.iter().take(LP_FORMS_PER_ROW) {
+                let (l, d) = &forms[i];
+                let e = excess(
+                    self.geo.row_limit(row, lo, hi, l, &zmax, Some((rows, rhs))),
+                    *d,
+                );
+                least = least.min(e);
+                if e <= 0.0 {
+                    held = true;
+                    break;
+                }
+            }
+            // Several forms together (a row the code dropped as implied).
+            if !held {
+                let u_box = *u_box.get_or_insert_with(|| {
+                    let (l, _) = full(&p.l, 0.0);
+                    let neg: Vec<f64> = l.iter().map(|x| -x).collect();
+                    (
+                        harness::next_down(p.d_lo - box_max(&neg, lo, hi)),
+                        harness::next_up(p.d_hi + box_max(&l, lo, hi)),
+                    )
+                });
+                held = self
+                    .geo
+                    .row_holds_within(row, lo, hi, (rows, rhs), &lower, &upper, u_box);
+            }
+            if !held {
+                return Err(format!(
+                    "lifted row {k} (from {}) holds by none of the {} {} bounds of the command (closest by {least:e}), \
+                     nor by all together",
+                    if above { "above" } else { "below" },
+                    forms.len(),
+                    if above { "upper" } else { "lower" },
+                ));
+            }
         }
         Ok(())
     }

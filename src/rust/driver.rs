@@ -309,6 +309,11 @@ pub struct Piece {
     pub d_lo: f64,
     pub d_hi: f64,
     pub constraints: Vec<(Vec<f64>, f64)>,
+    /// `(l', d')`: the command is also at least `l'.z + d'` (at most, for
+    /// `upper`) on the piece's states: bounds an evaluator knows besides the
+    /// band, e.g. the rows a filter's maximum was taken over (empty: none).
+    pub lower: Vec<(Vec<f64>, f64)>,
+    pub upper: Vec<(Vec<f64>, f64)>,
 }
 
 /// A running driver process.

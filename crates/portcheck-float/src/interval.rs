@@ -65,6 +65,9 @@ struct Ctx {
     ambiguous: usize,
     /// The first unwind raised in this evaluation (see [`raised`]).
     raised: Option<Raised>,
+    /// Inside [`settled`]: an ambiguous comparison is noted, not decided.
+    probing: bool,
+    probed: bool,
 }
 
 /// An unwind portcheck started during an evaluation.
@@ -75,7 +78,7 @@ pub enum Raised {
 }
 
 thread_local! {
-    static CTX: RefCell<Ctx> = const { RefCell::new(Ctx { mode: Mode::Split, script: Vec::new(), pos: 0, ambiguous: 0, raised: None }) };
+    static CTX: RefCell<Ctx> = const { RefCell::new(Ctx { mode: Mode::Split, script: Vec::new(), pos: 0, ambiguous: 0, raised: None, probing: false, probed: false }) };
 }
 
 /// Start an evaluation: set the mode and the decision script.
@@ -117,6 +120,41 @@ pub fn decisions() -> usize {
     CTX.with(|c| c.borrow().pos)
 }
 
+/// `f()` when every comparison in it is decided without the script (the
+/// enclosures alone settle it), else `None`. Nothing of the evaluation's
+/// script, counts or raised unwinds changes: code can ask whether a
+/// comparison is already settled before it chooses how to treat it.
+pub fn settled<R>(f: impl FnOnce() -> R) -> Option<R> {
+    let outer = CTX.with(|c| {
+        let mut c = c.borrow_mut();
+        let saved = (c.probing, c.probed, c.ambiguous, c.raised);
+        c.probing = true;
+        c.probed = false;
+        saved
+    });
+    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
+    let ours = r
+        .as_ref()
+        .err()
+        .is_none_or(|e| e.downcast_ref::<Ambiguous>().is_some());
+    let probed = CTX.with(|c| {
+        let mut c = c.borrow_mut();
+        let probed = c.probed;
+        (c.probing, c.probed, c.ambiguous) = (outer.0, outer.1, outer.2);
+        // Another unwind (unsupported, a panic) goes on as it would have.
+        if ours {
+            c.raised = outer.3;
+        }
+        probed
+    });
+    match r {
+        Ok(r) if !probed => Some(r),
+        Ok(_) => None,
+        Err(_) if ours => None,
+        Err(e) => std::panic::resume_unwind(e),
+    }
+}
+
 /// After an evaluation: the decisions taken and how many comparisons were ambiguous.
 pub fn end() -> (Vec<bool>, usize) {
     CTX.with(|c| {
@@ -142,6 +180,10 @@ pub fn next_script(mut taken: Vec<bool>) -> Option<Vec<bool>> {
 pub(crate) fn decide() -> bool {
     let d = CTX.with(|c| {
         let mut c = c.borrow_mut();
+        if c.probing {
+            c.probed = true;
+            return Some(false);
+        }
         c.ambiguous += 1;
         match c.mode {
             Mode::Split => None,
@@ -171,6 +213,9 @@ pub(crate) fn decide() -> bool {
 
 /// A three-way comparison that is not decided: counted, then unwinds.
 pub(crate) fn ambiguous_ordering() -> ! {
+    if CTX.with(|c| c.borrow().probing) {
+        unwind(Ambiguous)
+    }
     CTX.with(|c| c.borrow_mut().ambiguous += 1);
     raise(Raised::Ambiguous);
     unwind(Ambiguous)
