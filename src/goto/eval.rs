@@ -19,6 +19,24 @@
 //!   script) is answered by that outcome, not decided again. Point location
 //!   over regions that share a facet asks one question per facet, not one
 //!   per region;
+//! * on a [`Region`] run, `if (x > m) m = x;` (one assignment the guard
+//!   jumps over, of one compared side to the other) and `x > m ? x : m`
+//!   whose comparison is open leave `max(x, m)` (or `min`) of the two
+//!   finite doubles: the `f64` run keeps one of them, the larger (ties:
+//!   equal values), which `T`'s maximum encloses ([`Node::Max`]). One path
+//!   goes on instead of two. A maximum is at least each operand and a
+//!   minimum at most each; with the order of the doubles the path decided
+//!   (`x <= y` for its states, transitively), a command carries the
+//!   enclosures of the doubles it is known to be at least or at most
+//!   ([`Path::lower`], [`Path::upper`]): a filter's command, the larger of
+//!   its lower rows, is at least every one of them. A comparison of a
+//!   maximum with a minimum is decided by its operands pairwise
+//!   ([`Run::at_most`]: rigorous bounds of each difference, LPs on the
+//!   region while a budget lasts);
+//! * a double operation whose enclosure may be an infinity or NaN from
+//!   operands that are not (CBMC's float-overflow and NaN checks) makes
+//!   the run not modelled: the evaluator proves no such run-time error
+//!   away, the cell engine's CBMC run judges it;
 //! * on a [`Region`] run each decision of the script is also a fact about
 //!   the states that follow the path: `x < y` in `f64` makes the real
 //!   difference negative, and the difference lies in the affine form
@@ -419,13 +437,14 @@ pub fn command_on<'a, T: Domain>(
     }
     match ret {
         _ if run.vacuous.get() => Ok(None),
-        // A state on this path may overflow or make a NaN: no enclosure.
-        Val::F(_, _) if run.fault.get().is_some() => Ok(Some(Path {
-            command: T::nan(),
-            constraints: run.path.take(),
-            lower: vec![],
-            upper: vec![],
-        })),
+        // A state on this path may overflow or make a NaN: not modelled (the
+        // cell engine's CBMC run checks it).
+        Val::F(..) if run.fault.get().is_some() => Err(NotModelled {
+            what: "an operation on doubles that may overflow or make a NaN on the box (CBMC's \
+                   float-overflow and NaN checks)"
+                .into(),
+            at: run.fault.get().cloned().unwrap_or_default(),
+        }),
         Val::F(command, n) => Ok(Some(Path {
             command,
             constraints: run.path.take(),
@@ -806,8 +825,9 @@ impl<'a, T: Domain> Run<'a, T> {
     /// CBMC's float-overflow and NaN checks on one operation, from the
     /// enclosures (which hold every `f64` result at the run's states): an
     /// infinity or NaN from finite operands, or a NaN from operands that are
-    /// not NaN, is a fault of the path (only where enclosures are computed:
-    /// an `f64` run is one state, and the cell engine's CBMC run judges it).
+    /// not NaN, is a fault of the path, and a path with a fault that holds a
+    /// state is not modelled (only where enclosures are computed: an `f64`
+    /// run is one state, and the cell engine's CBMC run judges it).
     fn check_float(&self, v: T, operands: &[T]) {
         if !T::numbered() || self.fault.get().is_some() {
             return;

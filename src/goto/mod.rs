@@ -31,10 +31,12 @@
 //! decides a comparison on box ∩ `S` only, [`eval::Region`], which is all
 //! the branch and bound claims anything about). The goto
 //! program is the one CBMC checks, so CBMC's semantics of the C code are
-//! the evaluator's; CBMC itself proves that no run-time error happens on
-//! `S` (where the evaluator declines everything CBMC would flag, the
-//! run-time checks are a second line). Writable statics decline (CBMC's
-//! `--nondet-static` reads them as any value).
+//! the evaluator's. No operation on doubles overflows or makes a NaN on
+//! `S`: every enclosure of a path that holds a state is finite, else the
+//! run is not modelled ([`eval`]). CBMC itself proves that no other
+//! run-time error happens on `S` (where the evaluator declines everything
+//! CBMC would flag, these checks are a second line). Writable statics
+//! decline (CBMC's `--nondet-static` reads them as any value).
 
 pub mod eval;
 pub mod evaluator;

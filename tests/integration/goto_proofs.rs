@@ -145,9 +145,13 @@ fn finiteness_tests_and_constant_rows_are_safe_from_the_goto_program() {
 
 /// The same test where the value can be infinite (on a sliver of gaps
 /// about 1e-8 m wide): `s - s` is NaN there, so it must not be read as 0.
+/// The division that overflows is a run-time error the evaluator does not
+/// prove away: it says so and the cell engine judges the job.
 #[test]
 fn an_infinite_value_minus_itself_is_never_safe() {
-    not_safe(&run_goto("ctl_inf_sliver"));
+    let r = run_goto("ctl_inf_sliver");
+    assert_ne!(r.verdict, Verdict::Safe, "{:?}", r.notes);
+    assert!(has(&r, "may overflow or make a NaN"), "{:?}", r.notes);
 }
 
 /// A comparison of a state coordinate with the set's own bound is decided
@@ -273,4 +277,36 @@ fn a_facet_shared_by_many_regions_is_decided_once_per_path() {
 #[test]
 fn reassociated_computations_are_different_values() {
     not_safe(&run_goto("ctl_reassociated"));
+}
+
+/// A maximum joined where the region leaves its comparison open is bounded
+/// from below by its operands, never from above: each way of writing it is
+/// never SAFE where the larger operand leaves `S` on a sliver.
+#[test]
+fn a_joined_maximum_is_never_safe_where_its_larger_operand_is_not() {
+    for entry in [
+        "ctl_join_max",
+        "ctl_join_max_mirrored",
+        "ctl_join_max_select",
+    ] {
+        not_safe(&run_goto(entry));
+    }
+}
+
+/// The smaller of a safe law and a constant that is safe where it binds.
+#[test]
+fn a_joined_minimum_of_safe_commands_is_safe() {
+    let r = run_goto("ctl_join_min");
+    assert_eq!(r.verdict, Verdict::Safe, "{:?}", r.notes);
+    assert!(has(&r, ENGINE_GOTO), "{:?}", r.notes);
+}
+
+/// An overflow of doubles on S is not proved by the evaluator, which says
+/// so; the cell engine's CBMC run (its float-overflow check) judges it.
+#[test]
+fn an_overflow_that_the_command_ignores_is_never_safe() {
+    let r = run_goto("ctl_overflow");
+    assert_ne!(r.verdict, Verdict::Safe, "{:?}", r.notes);
+    assert!(has(&r, "may overflow or make a NaN"), "{:?}", r.notes);
+    assert!(has(&r, ENGINE_CELLS), "{:?}", r.notes);
 }

@@ -407,3 +407,42 @@ fn edited_supervisor_is_rejected_by_the_plan() {
     let other = plan("acc-gap");
     assert!(other.subject.supervisor().is_none());
 }
+
+/// The same supervised code without its contract (no `supervisors` key:
+/// the plan matches no supervisor) is proved from its goto program: the
+/// filter's maxima and minima over its rows are joined, each carrying the
+/// rows it was taken over, and the branch and bound judges every lifted row
+/// by them; CBMC proves the remaining run-time checks on S.
+#[test]
+fn supervised_code_without_its_contract_is_safe_from_its_goto_program() {
+    for (example, vhc) in [
+        ("acc-gap-supervised", "vhc1"),
+        ("acc-gap-supervised", "vhc2"),
+        ("acc-gap-supervised-vhc3", "vhc3"),
+    ] {
+        let sup = plan_on(example, vhc);
+        let dir = tempfile::tempdir().unwrap();
+        let job = portcheck::check::Job {
+            supervisor: None,
+            ..job_with_glue(&sup, None, dir.path())
+        };
+        let r = portcheck::goto::check(&job, &check_options(&format!("sup-goto-{vhc}")), &|m| {
+            eprintln!("[{vhc}] {m}")
+        });
+        eprintln!(
+            "{vhc}: {:?} in {:.1} s; {:?}",
+            r.verdict, r.seconds, r.notes
+        );
+        assert_eq!(
+            r.verdict,
+            portcheck_results::verdict::Verdict::Safe,
+            "{vhc}: {:?}",
+            r.notes
+        );
+        assert!(
+            r.notes.iter().any(|n| n == portcheck::goto::ENGINE_GOTO),
+            "{vhc}: {:?}",
+            r.notes
+        );
+    }
+}
