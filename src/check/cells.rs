@@ -333,6 +333,19 @@ impl<'a> Geometry<'a> {
         self.max_over_cell_with(c, lo, hi, &[])
     }
 
+    /// An upper bound on `c.z` over the box ∩ `S` ∩ `extra` without an LP:
+    /// the box's, or a row parallel to `c` ([`lp::parallel_bound`]).
+    pub fn parallel_max_with(
+        &self,
+        c: &[f64],
+        lo: &[f64],
+        hi: &[f64],
+        extra: &[(Vec<f64>, f64)],
+    ) -> f64 {
+        let (rows, rhs) = self.cell_rows_with(lo, hi, extra);
+        box_max(c, lo, hi).min(lp::parallel_bound(c, &rows, &rhs, lo, hi))
+    }
+
     /// [`Self::max_over_cell`] on the states that also satisfy each
     /// `a.z <= e` of `extra`; `-inf` when that set is proved empty
     /// ([`lp::certify_empty`]: the box holds every point of it).

@@ -132,19 +132,8 @@ impl Evaluator for GotoEvaluator<'_> {
         let z = affine::inputs(lo, hi);
         let n = lo.len();
         // l.z + d over box ∩ S ∩ path by the rigorous LP bounds (full states only).
-        let bounds = |l: &[f64], d_lo: f64, d_hi: f64, path: &[eval::Constraint]| {
-            let neg: Vec<f64> = l.iter().map(|x| -x).collect();
-            let up = self.geo.max_over_cell_with(l, lo, hi, path);
-            // A zero objective (is any state on the path?) is one LP, not two.
-            let down = if l.iter().all(|x| *x == 0.0) {
-                up
-            } else {
-                self.geo.max_over_cell_with(&neg, lo, hi, path)
-            };
-            if up == f64::NEG_INFINITY || down == f64::NEG_INFINITY {
-                return Some((f64::INFINITY, f64::NEG_INFINITY)); // proved empty
-            }
-            // (Adding an exact 0 needs no rounding: the LP bound itself.)
+        // (Adding an exact 0 needs no rounding: the bound itself.)
+        let rounded = |up: f64, down: f64, d_lo: f64, d_hi: f64| {
             let hi_r = if d_hi == 0.0 {
                 up
             } else {
@@ -155,6 +144,34 @@ impl Evaluator for GotoEvaluator<'_> {
             } else {
                 harness::next_down(d_lo - down)
             };
+            (lo_r, hi_r)
+        };
+        let bounds = |l: &[f64], d_lo: f64, d_hi: f64, path: &[eval::Constraint]| {
+            let neg: Vec<f64> = l.iter().map(|x| -x).collect();
+            let zero = l.iter().all(|x| *x == 0.0);
+            // The box and the rows parallel to l first: where they give the
+            // sign (a state coordinate against a bound of S), no LP.
+            if !zero {
+                let (up, down) = (
+                    self.geo.parallel_max_with(l, lo, hi, path),
+                    self.geo.parallel_max_with(&neg, lo, hi, path),
+                );
+                let (lo_r, hi_r) = rounded(up, down, d_lo, d_hi);
+                if lo_r > 0.0 || hi_r < 0.0 {
+                    return Some((lo_r, hi_r));
+                }
+            }
+            let up = self.geo.max_over_cell_with(l, lo, hi, path);
+            // A zero objective (is any state on the path?) is one LP, not two.
+            let down = if zero {
+                up
+            } else {
+                self.geo.max_over_cell_with(&neg, lo, hi, path)
+            };
+            if up == f64::NEG_INFINITY || down == f64::NEG_INFINITY {
+                return Some((f64::INFINITY, f64::NEG_INFINITY)); // proved empty
+            }
+            let (lo_r, hi_r) = rounded(up, down, d_lo, d_hi);
             (lo_r.is_finite() && hi_r.is_finite()).then_some((lo_r, hi_r))
         };
         // Paths share the comparisons before their first different decision:
