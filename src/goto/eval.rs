@@ -152,12 +152,6 @@ pub struct Path<T> {
 
 /// LPs one comparison may spend on the order of maxima and minima.
 const LPS_PER_ORDER: usize = 256;
-fn lps_per_order() -> usize {
-    std::env::var("PORTCHECK_LPS")
-        .ok()
-        .and_then(|x| x.parse().ok())
-        .unwrap_or(LPS_PER_ORDER)
-}
 /// Operand levels [`Run::at_most`] descends (a maximum over a table of
 /// rows is one level per row), and the pairs it may compare.
 const MAX_ORDER_DEPTH: usize = 4096;
@@ -750,7 +744,7 @@ impl<'a, T: Domain> Run<'a, T> {
                 }
                 if let (Val::F(p, m), Val::F(q, n)) = (&x, &y) {
                     let (x, y) = ((*p, *m), (*q, *n));
-                    if let Some(r) = self.decided(*c, x, y, lps_per_order()) {
+                    if let Some(r) = self.decided(*c, x, y, LPS_PER_ORDER) {
                         return Ok(Val::B(r));
                     }
                     let before = portcheck_float::interval::decisions();

@@ -113,6 +113,8 @@ const LP_FORMS_PER_ROW: usize = 2;
 /// A box on which a comparison is ambiguous is split this many times
 /// (along its widest coordinate) before both sides are run on it.
 const AMBIGUOUS_SPLITS: u32 = 6;
+/// Falsification states per cross-check of the enclosures ([`BranchAndBound::cross_check`]).
+const CROSS_CHECK_EVERY: usize = 4;
 /// Random states per undecided box for the `f64` screen.
 const SCREEN_POINTS: usize = 4;
 const SCREEN_TRIES: usize = 40;
@@ -322,9 +324,16 @@ impl BranchAndBound<'_> {
             0x5eed,
         );
         (self.progress)(&format!("falsify: {} states of S", states.len()));
-        for z in &states {
+        for (i, z) in states.iter().enumerate() {
+            // The enclosures are checked against the f64 command at one
+            // state in CROSS_CHECK_EVERY (a screen for code that computes
+            // differently per float type, or a defect): three runs per
+            // state where the falsification needs one.
             let out = match self.screen(z) {
-                (CellVerdict::Proved, Some(cmd)) => self.cross_check(z, cmd),
+                (CellVerdict::Proved, Some(cmd)) if i % CROSS_CHECK_EVERY == 0 => {
+                    self.cross_check(z, cmd)
+                }
+                (CellVerdict::Proved, _) => CellVerdict::Proved,
                 (out, _) => out,
             };
             match out {
@@ -605,9 +614,6 @@ impl BranchAndBound<'_> {
             let enumerate = enumerate || self.eval.paths_apart();
             match self.affine(band, &lo, &hi, (&binding, &bounds), enumerate) {
                 Ok(()) => {
-                    if std::env::var_os("PORTCHECK_TRACE_SPLITS").is_some() {
-                        eprintln!("proved {}", render::state_box(&lo, &hi));
-                    }
                     self.stats.proved_affine.fetch_add(1, Ordering::Relaxed);
                     return CellVerdict::Proved;
                 }
@@ -643,9 +649,6 @@ impl BranchAndBound<'_> {
                 "more than {} boxes needed; last: {why}",
                 self.opts.max_cells
             ));
-        }
-        if std::env::var_os("PORTCHECK_TRACE_SPLITS").is_some() {
-            eprintln!("split {} {}: {why}", render::state_box(&lo, &hi), ambiguous);
         }
         self.stats.split.fetch_add(1, Ordering::Relaxed);
         *split = true;
