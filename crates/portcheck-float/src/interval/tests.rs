@@ -304,3 +304,19 @@ fn ambiguous_comparisons_never_pick_a_side() {
         [(false, false), (false, true), (true, false), (true, true)]
     );
 }
+
+#[test]
+fn settled_answers_only_what_the_enclosures_decide_and_leaves_the_script_alone() {
+    let (a, b) = (Interval::new(0.0, 1.0), Interval::new(2.0, 3.0));
+    begin(Mode::Enumerate, vec![true]);
+    assert_eq!(settled(|| a < b), Some(true));
+    // Overlapping: open, and no decision of the script is taken or counted.
+    assert_eq!(settled(|| a < Interval::new(0.5, 2.0)), None);
+    assert_eq!(decisions(), 0);
+    assert_eq!(raised(), None);
+    // The script's first decision is still there for the run itself.
+    assert!(a < Interval::new(0.5, 2.0));
+    assert_eq!(decisions(), 1);
+    let (_, ambiguous) = end();
+    assert_eq!(ambiguous, 1);
+}
