@@ -56,6 +56,11 @@ pub fn box_max(coef: &[f64], lo: &[f64], hi: &[f64]) -> f64 {
     s + (coef.len() + 2) as f64 * f64::EPSILON * mag + f64::MIN_POSITIVE
 }
 
+/// The box's bound on `c.z`, or a row parallel to `c` ([`lp::parallel_bound`]).
+fn parallel_max(c: &[f64], lo: &[f64], hi: &[f64], rows: &[Vec<f64>], rhs: &[f64]) -> f64 {
+    box_max(c, lo, hi).min(lp::parallel_bound(c, rows, rhs, lo, hi))
+}
+
 /// `max(|lo_j|, |hi_j|)` per coordinate: a bound on `|z|` over the box.
 pub fn abs_max(lo: &[f64], hi: &[f64]) -> Vec<f64> {
     lo.iter()
@@ -355,7 +360,7 @@ impl<'a> Geometry<'a> {
         extra: &[(Vec<f64>, f64)],
     ) -> f64 {
         let (rows, rhs) = self.cell_rows_with(lo, hi, extra);
-        box_max(c, lo, hi).min(lp::parallel_bound(c, &rows, &rhs, lo, hi))
+        parallel_max(c, lo, hi, &rows, &rhs)
     }
 
     /// [`Self::max_over_cell`] on the states that also satisfy each
@@ -369,7 +374,7 @@ impl<'a> Geometry<'a> {
         extra: &[(Vec<f64>, f64)],
     ) -> f64 {
         let (rows, rhs) = self.cell_rows_with(lo, hi, extra);
-        let u = box_max(c, lo, hi).min(lp::parallel_bound(c, &rows, &rhs, lo, hi));
+        let u = parallel_max(c, lo, hi, &rows, &rhs);
         self.lps.fetch_add(1, Ordering::Relaxed);
         match lp::bound_max(c, &rows, &rhs, lo, hi) {
             Some(b) => u.min(b),

@@ -258,6 +258,26 @@ fn job_with_glue(
     }
 }
 
+fn assert_safe(vhc: &str, r: &portcheck::check::JobResult) {
+    eprintln!(
+        "{vhc}: {:?} in {:.1} s; {:?}",
+        r.verdict, r.seconds, r.notes
+    );
+    assert_eq!(
+        r.verdict,
+        portcheck_results::verdict::Verdict::Safe,
+        "{vhc}: {:?}",
+        r.notes
+    );
+}
+
+/// The supervised crates and the VHC of each supervisor.
+const SUPERVISED: [(&str, &str); 3] = [
+    ("acc-gap-supervised", "vhc1"),
+    ("acc-gap-supervised", "vhc2"),
+    ("acc-gap-supervised-vhc3", "vhc3"),
+];
+
 const GLUE: &str = include_str!("../../examples/acc-gap-supervised/c/acc_supervised.c");
 
 /// The full proof by `cargo portcheck`'s engine on the three case-study
@@ -267,11 +287,7 @@ const GLUE: &str = include_str!("../../examples/acc-gap-supervised/c/acc_supervi
 /// and the legacy ACC: SAFE, where the ACC alone is UNSAFE on each.
 #[test]
 fn supervised_acc_is_safe_on_vhc1_vhc2_vhc3() {
-    for (example, vhc) in [
-        ("acc-gap-supervised", "vhc1"),
-        ("acc-gap-supervised", "vhc2"),
-        ("acc-gap-supervised-vhc3", "vhc3"),
-    ] {
+    for (example, vhc) in SUPERVISED {
         let sup = plan_on(example, vhc);
         let contract = sup
             .subject
@@ -285,16 +301,7 @@ fn supervised_acc_is_safe_on_vhc1_vhc2_vhc3() {
             &check_options(&format!("sup-safe-{vhc}")),
             &|m| eprintln!("[{vhc}] {m}"),
         );
-        eprintln!(
-            "{vhc}: {:?} in {:.1} s; {:?}",
-            r.verdict, r.seconds, r.notes
-        );
-        assert_eq!(
-            r.verdict,
-            portcheck_results::verdict::Verdict::Safe,
-            "{vhc}: {:?}",
-            r.notes
-        );
+        assert_safe(vhc, &r);
         assert_eq!(r.cbmc_runs, 1, "{vhc}: one modular CBMC run");
     }
 }
@@ -415,11 +422,7 @@ fn edited_supervisor_is_rejected_by_the_plan() {
 /// by them; CBMC proves the remaining run-time checks on S.
 #[test]
 fn supervised_code_without_its_contract_is_safe_from_its_goto_program() {
-    for (example, vhc) in [
-        ("acc-gap-supervised", "vhc1"),
-        ("acc-gap-supervised", "vhc2"),
-        ("acc-gap-supervised-vhc3", "vhc3"),
-    ] {
+    for (example, vhc) in SUPERVISED {
         let sup = plan_on(example, vhc);
         let dir = tempfile::tempdir().unwrap();
         let job = portcheck::check::Job {
@@ -429,16 +432,7 @@ fn supervised_code_without_its_contract_is_safe_from_its_goto_program() {
         let r = portcheck::goto::check(&job, &check_options(&format!("sup-goto-{vhc}")), &|m| {
             eprintln!("[{vhc}] {m}")
         });
-        eprintln!(
-            "{vhc}: {:?} in {:.1} s; {:?}",
-            r.verdict, r.seconds, r.notes
-        );
-        assert_eq!(
-            r.verdict,
-            portcheck_results::verdict::Verdict::Safe,
-            "{vhc}: {:?}",
-            r.notes
-        );
+        assert_safe(vhc, &r);
         assert!(
             r.notes.iter().any(|n| n == portcheck::goto::ENGINE_GOTO),
             "{vhc}: {:?}",
