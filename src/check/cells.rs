@@ -300,25 +300,13 @@ impl<'a> Geometry<'a> {
             // The box alone is not enough: the LP over the cell.
             let (rows, rhs) = lp_rows.get_or_insert_with(|| self.cell_rows(lo, hi));
             self.lps.fetch_add(1, Ordering::Relaxed);
-            // The dense simplex first (a vertex and its dual), clarabel where it stalls.
-            match lp::maximize_box(&row.z, rows, rhs, lo, hi) {
-                lp::Dense::Optimal { dual, x, .. } => {
+            match lp::maximize(&row.z, rows, rhs) {
+                lp::Solution::Optimal { dual, x, .. } => {
                     u = u.min(lp::upper_bound(&row.z, rows, rhs, &dual, lo, hi));
                     points.push(x);
                 }
-                lp::Dense::Infeasible { ray }
-                    if lp::upper_bound(&vec![0.0; lo.len()], rows, rhs, &ray, lo, hi) < 0.0 =>
-                {
-                    return None
-                }
-                _ => match lp::maximize(&row.z, rows, rhs) {
-                    lp::Solution::Optimal { dual, x, .. } => {
-                        u = u.min(lp::upper_bound(&row.z, rows, rhs, &dual, lo, hi));
-                        points.push(x);
-                    }
-                    lp::Solution::Infeasible if self.is_empty(lo, hi) => return None,
-                    _ => {}
-                },
+                lp::Solution::Infeasible if self.is_empty(lo, hi) => return None,
+                _ => {}
             }
             let b = bound_of(u);
             if !binds(b) {
