@@ -288,6 +288,7 @@ fn a_joined_maximum_is_never_safe_where_its_larger_operand_is_not() {
         "ctl_join_max",
         "ctl_join_max_mirrored",
         "ctl_join_max_select",
+        "ctl_join_bump",
     ] {
         not_safe(&run_goto(entry));
     }
