@@ -132,8 +132,10 @@ pub(crate) fn lex_line(s: &str, file: &str, line: u32, system: bool, out: &mut V
             }
             push(out, &s[start..i], Kind::Number);
         } else {
-            push(out, &s[i..i + 1], Kind::Punct);
-            i += 1;
+            // One character (a byte of ASCII, or all of a multi-byte one).
+            let len = s[i..].chars().next().map_or(1, char::len_utf8);
+            push(out, &s[i..i + len], Kind::Punct);
+            i += len;
         }
     }
 }
@@ -149,5 +151,18 @@ pub(crate) fn long_double_literal(n: &str) -> bool {
         body.contains('p')
     } else {
         body.contains('.') || body.contains('e')
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_character_of_several_bytes_is_one_token() {
+        let mut out = vec![];
+        lex_line("-1.7😀%D", "f.c", 1, false, &mut out);
+        let texts: Vec<&str> = out.iter().map(|t| t.text.as_str()).collect();
+        assert_eq!(texts, ["-", "1.7", "😀", "%", "D"]);
     }
 }
