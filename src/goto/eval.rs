@@ -66,11 +66,15 @@
 //!   [`MAX_STEPS`] instructions.
 
 use super::program::{
-    Arith, Callee, Cmp, Expr, Instr, Library, Loc, NotModelled, Program, Ty, ENTRY,
+    Arith, Callee, Cmp, Expr, Function, Instr, Library, Loc, NotModelled, Program, Ty, ENTRY,
 };
 use portcheck_float::{Affine, Float, Interval};
 use rustc_hash::FxHashMap as HashMap;
-use std::cell::RefCell;
+use std::cell::{Cell, RefCell};
+use std::rc::Rc;
+
+mod merge;
+pub use merge::{paths, MAX_RUNS};
 
 /// Instructions one evaluation may execute (loops over constant tables fit; a
 /// loop that does not end within it declines).
@@ -134,6 +138,9 @@ pub type Region<'r> = &'r (dyn Fn(&[f64], f64, f64, &[Constraint]) -> Option<(f6
 /// `c.z <= e`: what the states on a path satisfy.
 pub type Constraint = (Vec<f64>, f64);
 
+/// One of these conjunctions holds.
+pub type Clause = Vec<Vec<Constraint>>;
+
 /// One decision path of a run on a region: its command, and what every
 /// state of the region that follows it satisfies besides the region (one
 /// constraint per comparison the region left open). The command encloses
@@ -141,6 +148,12 @@ pub type Constraint = (Vec<f64>, f64);
 pub struct Path<T> {
     pub command: T,
     pub constraints: Vec<Constraint>,
+    /// Disjunctions the states of the path also satisfy: in each clause,
+    /// one alternative (a conjunction of constraints) holds. Runs that met
+    /// in one state keep their common constraints as constraints and the
+    /// rest as a clause ([`paths`]); the command is judged on the
+    /// constraints alone first, which is weaker and so sound.
+    pub clauses: Vec<Clause>,
     /// `(l, d)`: the command is at least `l.z + d` at every state of the
     /// path (the enclosures of the doubles it is known to be at least:
     /// operands of a maximum, the smaller side of a comparison the path
@@ -298,37 +311,58 @@ enum Val<'a, T> {
     Undef,
 }
 
-/// A frame: its variables, each with the number of its declaration.
-type Frame<'a, T> = HashMap<&'a str, (u64, Val<'a, T>)>;
+/// The variables of a frame, each with the number of its declaration.
+type Vars<'a, T> = HashMap<&'a str, (u64, Val<'a, T>)>;
 
+/// A call under way.
+#[derive(Clone)]
+struct Frame<'a, T> {
+    name: &'a str,
+    func: &'a Function,
+    /// The next instruction; in a caller, the call under way.
+    pc: usize,
+    vars: Vars<'a, T>,
+    /// Where the caller stores the value returned.
+    ret_to: Option<&'a Expr>,
+    ret: Val<'a, T>,
+    /// The loops under way, outermost first: head, latch, iteration.
+    loops: Vec<(usize, usize, u32)>,
+}
+
+/// What the runs of one evaluation share: value numbers (a node is the
+/// same computation on every path, so the same double) and the constant
+/// objects.
+struct Shared<'a, T> {
+    constants: RefCell<HashMap<&'a str, Val<'a, T>>>,
+    numbers: RefCell<HashMap<Node, Vn>>,
+    nodes: RefCell<Vec<(Node, T)>>,
+}
+
+#[derive(Clone)]
 struct Run<'a, T> {
     prog: &'a Program,
     z: &'a [T],
     steps: usize,
-    stack: Vec<&'a str>,
     frames: Vec<Frame<'a, T>>,
     decls: u64,
-    /// Constant objects evaluated once per run.
-    constants: RefCell<HashMap<&'a str, Val<'a, T>>>,
+    shared: Rc<Shared<'a, T>>,
     region: Option<Region<'a>>,
     /// What every state on this path satisfies: one constraint per
     /// comparison the region left open, from the outcome taken ([`Run::taken`]).
     path: RefCell<Vec<Constraint>>,
+    /// Disjunctions of constraints of runs merged into this one ([`Path::clauses`]).
+    clauses: Vec<Clause>,
     /// Strict facts `c.z < e` of the path, where the sides' forms are exact
     /// (a coordinate against a double): the face `c.z = e`, which the
     /// relaxed constraint admits, takes the other side.
     strict: RefCell<Vec<Constraint>>,
     /// The region with the path's constraints is empty: no state follows
     /// this path, and its value is not part of the enclosure.
-    vacuous: std::cell::Cell<bool>,
+    vacuous: Cell<bool>,
     /// Whether comparisons can be remembered: on a region or when the
     /// script enumerates (a split run stops at its first open comparison,
     /// and `f64` leaves none open), so only then are doubles numbered.
     numbered: bool,
-    /// Value numbers of the doubles computed so far, and each node with
-    /// its value by number.
-    numbers: RefCell<HashMap<Node, Vn>>,
-    nodes: RefCell<Vec<(Node, T)>>,
     /// `(x, y)`: `x <= y` for the finite doubles of every state on the path
     /// (the comparisons it decided, whoever decided them).
     order: RefCell<Vec<(Vn, Vn)>>,
@@ -336,7 +370,7 @@ struct Run<'a, T> {
     /// The first double operation of the path whose enclosure may be an
     /// infinity or NaN from operands that are not (`None`: none): CBMC's
     /// float-overflow and NaN checks, decided on the enclosures.
-    fault: std::cell::Cell<Option<&'a Loc>>,
+    fault: Cell<Option<&'a Loc>>,
     /// Outcomes of the comparisons of numbered doubles this path decided.
     outcomes: RefCell<HashMap<(Cmp, Vn, Vn), bool>>,
     loc: &'a Loc,
@@ -381,75 +415,95 @@ pub fn command_on<'a, T: Domain>(
     z: &'a [T],
     region: Option<Region<'a>>,
 ) -> R<Option<Path<T>>> {
-    let mut run = Run {
-        prog,
-        z,
-        steps: 0,
-        stack: vec![],
-        frames: vec![],
-        decls: 0,
-        constants: RefCell::new(HashMap::default()),
-        region,
-        path: RefCell::new(vec![]),
-        strict: RefCell::new(vec![]),
-        vacuous: std::cell::Cell::new(false),
-        numbered: T::numbered()
-            && (region.is_some()
-                || portcheck_float::interval::mode() == portcheck_float::interval::Mode::Enumerate),
-        numbers: RefCell::new(HashMap::default()),
-        nodes: RefCell::new(vec![]),
-        order: RefCell::new(vec![]),
-        ordered: RefCell::new(Default::default()),
-        outcomes: RefCell::new(HashMap::default()),
-        fault: std::cell::Cell::new(None),
-        loc: &NOWHERE,
-    };
-    let state = Place {
-        obj: Obj::State,
-        path: vec![Step::Index(0)],
-    };
-    let ret = run.call(ENTRY, vec![Val::Ptr(state)])?;
-    // The last open comparisons are not followed by a region query that
-    // would see their constraints: ask whether any state follows the path.
-    if !run.vacuous.get() && !run.path.borrow().is_empty() {
-        if let Some(region) = run.region {
-            let zero = vec![0.0; z.len()];
-            let path = run.path.borrow();
-            if let Some((lo, hi)) = region(&zero, 0.0, 0.0, &path) {
-                if lo > hi {
-                    run.vacuous.set(true);
-                }
-            }
-            // A strict fact `c.z < e` no state of the region meets: the
-            // rigorous least `c.z` there is at least `e`.
-            for (c, e) in run.strict.borrow().iter() {
-                if matches!(region(c, 0.0, 0.0, &path), Some((lo, _)) if lo >= *e) {
-                    run.vacuous.set(true);
-                }
-            }
+    let numbered = T::numbered()
+        && (region.is_some()
+            || portcheck_float::interval::mode() == portcheck_float::interval::Mode::Enumerate);
+    let mut run = Run::start(prog, z, region, numbered)?;
+    let ret = loop {
+        if let Some(v) = run.step()? {
+            break v;
         }
-    }
-    match ret {
-        _ if run.vacuous.get() => Ok(None),
-        // A state on this path may overflow or make a NaN: not modelled (the
-        // cell engine's CBMC run checks it).
-        Val::F(..) if run.fault.get().is_some() => Err(NotModelled {
-            what: "an operation on doubles that may overflow or make a NaN on the box (CBMC's \
-                   float-overflow and NaN checks)"
-                .into(),
-            at: run.fault.get().cloned().unwrap_or_default(),
-        }),
-        Val::F(command, n) => Ok(Some(Path {
-            command,
-            constraints: run.path.take(),
-            lower: run.bounds(n, Side::Lower),
-            upper: run.bounds(n, Side::Upper),
-        })),
-        _ => run.no("an entry point that does not return a double"),
-    }
+    };
+    run.finish(ret)
 }
 
 impl<'a, T: Domain> Run<'a, T> {
+    /// A run about to execute [`ENTRY`] on the state array.
+    fn start(prog: &'a Program, z: &'a [T], region: Option<Region<'a>>, numbered: bool) -> R<Self> {
+        let mut run = Run {
+            prog,
+            z,
+            steps: 0,
+            frames: vec![],
+            decls: 0,
+            shared: Rc::new(Shared {
+                constants: RefCell::new(HashMap::default()),
+                numbers: RefCell::new(HashMap::default()),
+                nodes: RefCell::new(vec![]),
+            }),
+            region,
+            path: RefCell::new(vec![]),
+            clauses: vec![],
+            strict: RefCell::new(vec![]),
+            vacuous: Cell::new(false),
+            numbered,
+            order: RefCell::new(vec![]),
+            ordered: RefCell::new(Default::default()),
+            outcomes: RefCell::new(HashMap::default()),
+            fault: Cell::new(None),
+            loc: &NOWHERE,
+        };
+        let state = Place {
+            obj: Obj::State,
+            path: vec![Step::Index(0)],
+        };
+        run.enter(ENTRY, vec![Val::Ptr(state)], None)?;
+        Ok(run)
+    }
+
+    /// The path of a run that returned `ret`: `None` when no state follows it.
+    fn finish(mut self, ret: Val<'a, T>) -> R<Option<Path<T>>> {
+        // The last open comparisons are not followed by a region query that
+        // would see their constraints: ask whether any state follows the path.
+        if !self.vacuous.get() && !self.path.borrow().is_empty() {
+            if let Some(region) = self.region {
+                let zero = vec![0.0; self.z.len()];
+                let path = self.path.borrow();
+                if let Some((lo, hi)) = region(&zero, 0.0, 0.0, &path) {
+                    if lo > hi {
+                        self.vacuous.set(true);
+                    }
+                }
+                // A strict fact `c.z < e` no state of the region meets: the
+                // rigorous least `c.z` there is at least `e`.
+                for (c, e) in self.strict.borrow().iter() {
+                    if matches!(region(c, 0.0, 0.0, &path), Some((lo, _)) if lo >= *e) {
+                        self.vacuous.set(true);
+                    }
+                }
+            }
+        }
+        match ret {
+            _ if self.vacuous.get() => Ok(None),
+            // A state on this path may overflow or make a NaN: not modelled (the
+            // cell engine's CBMC run checks it).
+            Val::F(..) if self.fault.get().is_some() => Err(NotModelled {
+                what: "an operation on doubles that may overflow or make a NaN on the box (CBMC's \
+                       float-overflow and NaN checks)"
+                    .into(),
+                at: self.fault.get().cloned().unwrap_or_default(),
+            }),
+            Val::F(command, n) => Ok(Some(Path {
+                command,
+                constraints: self.path.take(),
+                clauses: std::mem::take(&mut self.clauses),
+                lower: self.bounds(n, Side::Lower),
+                upper: self.bounds(n, Side::Upper),
+            })),
+            _ => self.no("an entry point that does not return a double"),
+        }
+    }
+
     fn no<X>(&self, what: impl Into<String>) -> R<X> {
         Err(NotModelled {
             what: what.into(),
@@ -462,86 +516,151 @@ impl<'a, T: Domain> Run<'a, T> {
         self.decls
     }
 
-    fn call(&mut self, name: &'a str, args: Vec<Val<'a, T>>) -> R<Val<'a, T>> {
+    /// Push a frame for a call of `name` (its value goes to `ret_to` in
+    /// the caller).
+    fn enter(&mut self, name: &'a str, args: Vec<Val<'a, T>>, ret_to: Option<&'a Expr>) -> R<()> {
         let prog = self.prog;
         let Some(f) = prog.functions.get(name) else {
             return self.no(format!("the function `{name}`"));
         };
-        if self.stack.contains(&name) {
+        if self.frames.iter().any(|fr| fr.name == name) {
             return self.no(format!("recursion (`{name}`)"));
         }
         if f.params.len() != args.len() {
             return self.no(format!("a call of `{name}` with {} arguments", args.len()));
         }
-        self.stack.push(name);
-        let mut frame = Frame::default();
+        let mut vars = Vars::default();
         for (p, v) in f.params.iter().zip(args) {
             let d = self.decl();
-            frame.insert(p.as_str(), (d, v));
+            vars.insert(p.as_str(), (d, v));
         }
-        self.frames.push(frame);
-        let mut ret = Val::Undef;
-        let mut pc = 0;
-        while pc < f.body.len() {
-            self.steps += 1;
-            let (ins, loc) = &f.body[pc];
-            self.loc = loc;
-            if self.steps > MAX_STEPS {
-                return self.no(format!(
-                    "more than {MAX_STEPS} executed instructions (a loop that does not end within the bound)"
-                ));
-            }
-            pc += 1;
-            match ins {
-                Instr::Decl(v, t) => {
-                    let d = self.decl();
-                    self.top().insert(v.as_str(), (d, undef_of(t)));
-                }
-                Instr::Dead(v) => {
-                    self.top().remove(v.as_str());
-                }
-                Instr::Skip => {}
-                Instr::Assign(lhs, rhs) => {
-                    let v = self.eval(rhs)?;
-                    self.store(lhs, v)?;
-                }
-                Instr::Goto(g, t) => {
-                    if let Some(next) = self.join(g, *t, pc, &f.body)? {
-                        pc = next;
-                    } else if self.truth(g)? {
-                        pc = *t;
-                    }
-                }
-                Instr::Return(e) => {
-                    ret = match e {
-                        Some(e) => self.eval(e)?,
-                        None => Val::Undef,
-                    };
-                }
-                Instr::End => break,
-                Instr::Call { lhs, callee, args } => {
-                    let vals = args.iter().map(|a| self.eval(a)).collect::<R<Vec<_>>>()?;
-                    let out = match callee {
-                        Callee::Body(n) => {
-                            let v = self.call(n, vals)?;
-                            self.loc = loc;
-                            v
-                        }
-                        Callee::Library(l) => self.library(*l, vals)?,
-                    };
-                    if let Some(lhs) = lhs {
-                        self.store(lhs, out)?;
-                    }
-                }
-            }
-        }
-        self.frames.pop();
-        self.stack.pop();
-        Ok(ret)
+        self.frames.push(Frame {
+            name,
+            func: f,
+            pc: 0,
+            vars,
+            ret_to,
+            ret: Val::Undef,
+            loops: vec![],
+        });
+        let depth = self.frames.len() - 1;
+        self.goto(depth, usize::MAX, 0);
+        Ok(())
     }
 
-    fn top(&mut self) -> &mut Frame<'a, T> {
-        self.frames.last_mut().expect("a call has a frame")
+    /// Execute one instruction of the innermost call; the value of
+    /// [`ENTRY`] when it returns. An instruction changes nothing that the
+    /// path does not know until it completes (its next instruction is set
+    /// last), so one that unwinds at an open comparison can run again.
+    fn step(&mut self) -> R<Option<Val<'a, T>>> {
+        let depth = self.frames.len() - 1;
+        let (f, pc) = (self.frames[depth].func, self.frames[depth].pc);
+        if pc >= f.body.len() {
+            return self.leave();
+        }
+        self.steps += 1;
+        let (ins, loc) = &f.body[pc];
+        self.loc = loc;
+        if self.steps > MAX_STEPS {
+            return self.no(format!(
+                "more than {MAX_STEPS} executed instructions (a loop that does not end within the bound)"
+            ));
+        }
+        let mut next = pc + 1;
+        match ins {
+            Instr::Decl(v, t) => {
+                let d = self.decl();
+                self.top().insert(v.as_str(), (d, undef_of(t)));
+            }
+            Instr::Dead(v) => {
+                self.top().remove(v.as_str());
+            }
+            Instr::Skip => {}
+            Instr::Assign(lhs, rhs) => {
+                let v = self.eval(rhs)?;
+                self.store(lhs, v)?;
+            }
+            Instr::Goto(g, t) => {
+                if let Some(n) = self.join(g, *t, next, &f.body)? {
+                    next = n;
+                } else if self.truth(g)? {
+                    next = *t;
+                }
+            }
+            Instr::Return(e) => {
+                let v = match e {
+                    Some(e) => self.eval(e)?,
+                    None => Val::Undef,
+                };
+                self.frames[depth].ret = v;
+            }
+            Instr::End => return self.leave(),
+            Instr::Call { lhs, callee, args } => {
+                let vals = args.iter().map(|a| self.eval(a)).collect::<R<Vec<_>>>()?;
+                match callee {
+                    // The caller stays at the call until the callee returns.
+                    Callee::Body(n) => {
+                        self.enter(n, vals, lhs.as_ref())?;
+                        return Ok(None);
+                    }
+                    Callee::Library(l) => {
+                        let out = self.library(*l, vals)?;
+                        if let Some(lhs) = lhs {
+                            self.store(lhs, out)?;
+                        }
+                    }
+                }
+            }
+        }
+        self.goto(depth, pc, next);
+        Ok(None)
+    }
+
+    /// The innermost call returns: its value goes to the caller, which
+    /// goes on after the call; `Some` when [`ENTRY`] returns.
+    fn leave(&mut self) -> R<Option<Val<'a, T>>> {
+        let fr = self.frames.pop().expect("a call has a frame");
+        let Some(caller) = self.frames.last() else {
+            return Ok(Some(fr.ret));
+        };
+        let pc = caller.pc;
+        self.loc = &caller.func.body[pc].1;
+        if let Some(lhs) = fr.ret_to {
+            self.store(lhs, fr.ret)?;
+        }
+        let depth = self.frames.len() - 1;
+        self.goto(depth, pc, pc + 1);
+        Ok(None)
+    }
+
+    /// Move the frame at `depth` from instruction `from` to `to`, keeping
+    /// its loops: a jump back to a loop's head starts its next iteration
+    /// (and ends the loops inside it); a loop is entered at iteration 0.
+    fn goto(&mut self, depth: usize, from: usize, to: usize) {
+        let fr = &mut self.frames[depth];
+        fr.pc = to;
+        if to <= from {
+            if let Some(k) = fr.loops.iter().position(|l| l.0 == to) {
+                fr.loops.truncate(k + 1);
+                fr.loops[k].2 += 1;
+                return;
+            }
+        }
+        fr.loops.retain(|&(h, l, _)| h <= to && to <= l);
+        let mut entered = false;
+        for &(h, l) in &fr.func.flow.loops {
+            if h <= to && to <= l && !fr.loops.iter().any(|x| x.0 == h) {
+                fr.loops.push((h, l, 0));
+                entered = true;
+            }
+        }
+        if entered {
+            fr.loops.sort_by_key(|l| (l.0, std::cmp::Reverse(l.1)));
+        }
+    }
+
+    fn top(&mut self) -> &mut Vars<'a, T> {
+        &mut self.frames.last_mut().expect("a call has a frame").vars
     }
 
     fn library(&self, l: Library, args: Vec<Val<'a, T>>) -> R<Val<'a, T>> {
@@ -584,7 +703,7 @@ impl<'a, T: Domain> Run<'a, T> {
         Ok(Some(match e {
             Expr::Sym(s) => {
                 let depth = self.frames.len().wrapping_sub(1);
-                if let Some((decl, _)) = self.frames.last().and_then(|f| f.get(s.as_str())) {
+                if let Some((decl, _)) = self.frames.last().and_then(|f| f.vars.get(s.as_str())) {
                     let obj = Obj::Local {
                         depth,
                         name: s.as_str(),
@@ -658,19 +777,19 @@ impl<'a, T: Domain> Run<'a, T> {
                 _ => self.no("an access to the state array other than one element"),
             },
             Obj::Local { depth, name, decl } => {
-                match self.frames.get(*depth).and_then(|f| f.get(name)) {
+                match self.frames.get(*depth).and_then(|f| f.vars.get(name)) {
                     Some((d, v)) if d == decl => self.walk(v, &p.path).cloned(),
                     _ => self.no(format!("an access to `{name}` after its lifetime")),
                 }
             }
             Obj::Constant(name) => {
-                if let Some(v) = self.constants.borrow().get(name) {
+                if let Some(v) = self.shared.constants.borrow().get(name) {
                     return self.walk(v, &p.path).cloned();
                 }
                 let (_, init) = &self.prog.constants[*name];
                 let v = self.eval(init)?;
                 let out = self.walk(&v, &p.path).cloned();
-                self.constants.borrow_mut().insert(name, v);
+                self.shared.constants.borrow_mut().insert(name, v);
                 out
             }
         }
@@ -807,11 +926,11 @@ impl<'a, T: Domain> Run<'a, T> {
         if !self.numbered {
             return Val::F(v, Vn::Node(0));
         }
-        let mut numbers = self.numbers.borrow_mut();
+        let mut numbers = self.shared.numbers.borrow_mut();
         let next = Vn::Node(numbers.len() as u32);
         let n = *numbers.entry(node).or_insert(next);
         if n == next {
-            self.nodes.borrow_mut().push((node, v));
+            self.shared.nodes.borrow_mut().push((node, v));
         }
         Val::F(v, n)
     }
@@ -837,7 +956,7 @@ impl<'a, T: Domain> Run<'a, T> {
     /// The node and value of a numbered double (`None`: a constant).
     fn node(&self, n: Vn) -> Option<(Node, T)> {
         match n {
-            Vn::Node(k) => self.nodes.borrow().get(k as usize).copied(),
+            Vn::Node(k) => self.shared.nodes.borrow().get(k as usize).copied(),
             Vn::Const(_) => None,
         }
     }
@@ -1333,7 +1452,7 @@ impl<'a, T: Domain> Run<'a, T> {
                 at: loc.clone(),
             })
         };
-        let mut slot = match self.frames.get_mut(depth).and_then(|f| f.get_mut(name)) {
+        let mut slot = match self.frames.get_mut(depth).and_then(|f| f.vars.get_mut(name)) {
             Some((d, v)) if *d == decl => v,
             _ => return no(format!("an access to `{name}` after its lifetime")),
         };

@@ -197,8 +197,7 @@ impl Evaluator for GotoEvaluator<'_> {
             asked.lock().expect("not poisoned").insert(key, r);
             r
         };
-        let run = || Ok(eval::command_on(&self.prog, &z, Some(&region))?.map(|p| Paths(vec![p])));
-        self.boxed(run, enumerate, |Paths(paths), _| {
+        let to_pieces = |paths: Vec<eval::Path<Affine>>| {
             let mut pieces = Vec::with_capacity(paths.len());
             for p in paths {
                 let Some((l, d_lo, d_hi)) = p.command.linear() else {
@@ -216,9 +215,23 @@ impl Evaluator for GotoEvaluator<'_> {
                     constraints: p.constraints,
                     lower: p.lower,
                     upper: p.upper,
+                    clauses: p.clauses,
                 });
             }
             Enclosure::Pieces(pieces)
-        })
+        };
+        if enumerate {
+            // Every path, runs that meet merged (eval::paths).
+            return Ok(match eval::paths(&self.prog, &z, &region) {
+                Eval::Enclosure(paths, _) => to_pieces(paths),
+                Eval::Ambiguous(k) => Enclosure::Ambiguous(k),
+                Eval::Empty => Enclosure::Ambiguous(0),
+                Eval::Unsupported(op) => Enclosure::Unsupported(op.into()),
+                Eval::Panic(m) => Enclosure::Panic(m),
+                Eval::Failed(e) => return Err(e.to_string()),
+            });
+        }
+        let run = || Ok(eval::command_on(&self.prog, &z, Some(&region))?.map(|p| Paths(vec![p])));
+        self.boxed(run, enumerate, |Paths(paths), _| to_pieces(paths))
     }
 }

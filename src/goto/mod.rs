@@ -40,6 +40,7 @@
 
 pub mod eval;
 pub mod evaluator;
+pub mod flow;
 pub mod program;
 pub mod runtime;
 

@@ -147,6 +147,14 @@ pub enum Callee {
 pub struct Function {
     pub params: Vec<String>,
     pub body: Vec<(Instr, Loc)>,
+    pub flow: super::flow::Flow,
+}
+
+impl Function {
+    pub fn new(params: Vec<String>, body: Vec<(Instr, Loc)>) -> Function {
+        let flow = super::flow::Flow::of(&body);
+        Function { params, body, flow }
+    }
 }
 
 /// The functions reachable from [`ENTRY`] and the constant objects they read.
@@ -536,7 +544,7 @@ pub fn parse(functions_json: &[u8], symbols_json: &[u8]) -> Result<Program, NotM
             };
             body.push((instr, ctx.loc.clone()));
         }
-        prog.functions.insert(name, Function { params, body });
+        prog.functions.insert(name, Function::new(params, body));
     }
     // The objects of static lifetime the functions name.
     let mut named_syms = BTreeSet::new();
@@ -589,7 +597,7 @@ fn symbols_of_instr(i: &Instr, out: &mut BTreeSet<String>) {
     }
 }
 
-fn symbols_of(e: &Expr, out: &mut BTreeSet<String>) {
+pub(super) fn symbols_of(e: &Expr, out: &mut BTreeSet<String>) {
     match e {
         Expr::Sym(s) => {
             out.insert(s.clone());

@@ -106,6 +106,9 @@ impl Default for BnbOptions {
 /// The binding lifted rows of a box and their bounds ([`Requirement`]).
 type Binding<'b> = (&'b [usize], &'b [f64]);
 
+/// LPs one piece with clauses may spend on its parts ([`BranchAndBound::piece_in_parts`]).
+const LPS_PER_PIECE: usize = 4096;
+
 /// Forms of a command judged by LP per lifted row ([`BranchAndBound::bounded_piece`]),
 /// the closest by their box bounds.
 const LP_FORMS_PER_ROW: usize = 2;
@@ -686,6 +689,7 @@ impl BranchAndBound<'_> {
                 constraints: vec![],
                 lower: vec![],
                 upper: vec![],
+                clauses: vec![],
             }],
             Enclosure::Pieces(p) => p,
             Enclosure::Ambiguous(_) => return Err("a comparison is ambiguous".into()),
@@ -699,13 +703,100 @@ impl BranchAndBound<'_> {
             }
         };
         for p in &pieces {
-            self.affine_piece(band, lo, hi, binding.0, p).or_else(|e| {
-                if p.lower.is_empty() && p.upper.is_empty() {
+            self.judged_piece(band, lo, hi, binding, p).or_else(|e| {
+                if p.clauses.is_empty() {
                     return Err(e);
                 }
-                self.bounded_piece(band, lo, hi, binding, p)
-                    .map_err(|b| format!("{e}; bounds: {b}"))
+                let mut budget = LPS_PER_PIECE;
+                self.piece_in_parts(band, lo, hi, binding, p, &mut budget)
+                    .map_err(|w| format!("{e}; in parts: {w}"))
             })?;
+        }
+        Ok(())
+    }
+
+    /// A piece judged by its affine band, else by the bounds it carries.
+    fn judged_piece(
+        &self,
+        band: usize,
+        lo: &[f64],
+        hi: &[f64],
+        binding: Binding,
+        p: &Piece,
+    ) -> Result<(), String> {
+        self.affine_piece(band, lo, hi, binding.0, p).or_else(|e| {
+            if p.lower.is_empty() && p.upper.is_empty() {
+                return Err(e);
+            }
+            self.bounded_piece(band, lo, hi, binding, p)
+                .map_err(|b| format!("{e}; bounds: {b}"))
+        })
+    }
+
+    /// A piece that its constraints alone do not prove, judged in parts:
+    /// each of its states satisfies one alternative of each clause, so the
+    /// piece holds when, for every alternative of one clause, the piece
+    /// with that alternative added (and the other clauses) holds. A clause
+    /// is dropped where nothing of the part is outside its alternatives'
+    /// union as far as a cheap test tells (the part misses the states that
+    /// fail the last constraint of every alternative: for point location,
+    /// the region the clause keeps out), which only weakens what is known;
+    /// the part splits on the first clause left, an alternative with no
+    /// state of box ∩ S and the part's constraints (a rigorous LP) is
+    /// dropped, and a part that satisfies every clause left is judged. At
+    /// most `budget` LPs: where they run out, the box is split.
+    fn piece_in_parts(
+        &self,
+        band: usize,
+        lo: &[f64],
+        hi: &[f64],
+        binding: Binding,
+        p: &Piece,
+        budget: &mut usize,
+    ) -> Result<(), String> {
+        let zero = vec![0.0; self.model.n];
+        let spend = |budget: &mut usize| {
+            if *budget == 0 {
+                return Err(format!("more than {LPS_PER_PIECE} LPs"));
+            }
+            *budget -= 1;
+            Ok(())
+        };
+        let holds = |c: &[(Vec<f64>, f64)]| {
+            self.geo.max_over_cell_with(&zero, lo, hi, c) != f64::NEG_INFINITY
+        };
+        let mut clauses = vec![];
+        for clause in &p.clauses {
+            // The states outside every alternative's last constraint.
+            let mut c = p.constraints.clone();
+            c.extend(clause.iter().filter_map(|alt| alt.last()).map(|(l, e)| {
+                (l.iter().map(|x| -x).collect::<Vec<f64>>(), -e)
+            }));
+            spend(budget)?;
+            if holds(&c) {
+                clauses.push(clause);
+            }
+        }
+        let Some((first, rest)) = clauses.split_first() else {
+            let part = Piece {
+                clauses: vec![],
+                ..p.clone()
+            };
+            return self.judged_piece(band, lo, hi, binding, &part);
+        };
+        for alt in first.iter() {
+            let mut c = p.constraints.clone();
+            c.extend(alt.iter().cloned());
+            spend(budget)?;
+            if !holds(&c) {
+                continue;
+            }
+            let part = Piece {
+                constraints: c,
+                clauses: rest.iter().map(|c| (*c).clone()).collect(),
+                ..p.clone()
+            };
+            self.piece_in_parts(band, lo, hi, binding, &part, budget)?;
         }
         Ok(())
     }

@@ -314,6 +314,10 @@ pub struct Piece {
     /// band, e.g. the rows a filter's maximum was taken over (empty: none).
     pub lower: Vec<(Vec<f64>, f64)>,
     pub upper: Vec<(Vec<f64>, f64)>,
+    /// Disjunctions the piece's states also satisfy (each: one of its
+    /// conjunctions of constraints holds), for judging the piece in parts
+    /// where its constraints alone do not prove it (empty: none).
+    pub clauses: Vec<Vec<Vec<(Vec<f64>, f64)>>>,
 }
 
 /// A running driver process.

@@ -311,3 +311,28 @@ fn an_overflow_that_the_command_ignores_is_never_safe() {
     assert!(has(&r, "may overflow or make a NaN"), "{:?}", r.notes);
     assert!(has(&r, ENGINE_CELLS), "{:?}", r.notes);
 }
+
+/// Sequential point location whose regions cover S: the runs that fail a
+/// region at different rows are merged, the fallback after the last region
+/// keeps what they knew as clauses, and judged in parts it has no state of
+/// S: SAFE.
+#[test]
+fn point_location_whose_regions_cover_the_set_is_safe() {
+    let r = run_goto("ctl_locate_covering");
+    assert_eq!(r.verdict, Verdict::Safe, "{:?}", r.notes);
+    assert!(has(&r, ENGINE_GOTO), "{:?}", r.notes);
+}
+
+/// The same point location with a gap 1e-8 m wide between its regions,
+/// where the fallback is full throttle: never SAFE.
+#[test]
+fn point_location_with_a_sliver_outside_its_regions_is_never_safe() {
+    not_safe(&run_goto("ctl_locate_gap"));
+}
+
+/// Runs of a table loop that differ in a variable read after the loop are
+/// not merged: full throttle on a sliver is never proved away.
+#[test]
+fn runs_that_differ_in_a_live_variable_are_not_merged() {
+    not_safe(&run_goto("ctl_merge_live"));
+}
