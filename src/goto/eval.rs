@@ -626,7 +626,17 @@ impl<'a, T: Domain> Run<'a, T> {
         let pc = caller.pc;
         self.loc = &caller.func.body[pc].1;
         if let Some(lhs) = fr.ret_to {
-            self.store(lhs, fr.ret)?;
+            // An unwind in the store (an open comparison in an index) must
+            // leave the call as it was, so that the return can run again.
+            let ret = fr.ret.clone();
+            let stored = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.store(lhs, ret)));
+            match stored {
+                Ok(r) => r?,
+                Err(e) => {
+                    self.frames.push(fr);
+                    std::panic::resume_unwind(e)
+                }
+            }
         }
         let depth = self.frames.len() - 1;
         self.goto(depth, pc, pc + 1);

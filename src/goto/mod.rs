@@ -7,7 +7,8 @@
 //! box splits the box or runs both sides; each side keeps its outcome as a
 //! linear fact about its states, a side with no state of `S` is dropped,
 //! and the exact LPs on the lifted rows judge each side's affine command on
-//! the states of box ∩ `S` that take it.
+//! the states of box ∩ `S` that take it. Sides that meet again at a loop
+//! head in one state go on as one run ([`eval::paths`], [`flow`]).
 //!
 //! A C job ([`check`]) runs:
 //! 1. the front end and the native replay build ([`crate::check::prepare`]:
