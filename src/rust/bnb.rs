@@ -58,6 +58,7 @@ use crate::check::harness;
 use crate::check::replay::{judge, Judgement};
 use crate::check::JobResult;
 use crate::config::model::Model;
+use crate::geometry::lp;
 use crate::controller::Params;
 use crate::rust::driver::{Driver, Enclosure, Piece, Point};
 use crate::rust::evaluator::{DriverEvaluator, Evaluator, Provable};
@@ -741,7 +742,7 @@ impl BranchAndBound<'_> {
     /// union as far as a cheap test tells (the part misses the states that
     /// fail the last constraint of every alternative: for point location,
     /// the region the clause keeps out), which only weakens what is known;
-    /// the part splits on the first clause left, an alternative with no
+    /// the part splits on the clause left with the fewest alternatives, an alternative with no
     /// state of box ∩ S and the part's constraints (a rigorous LP) is
     /// dropped, and a part that satisfies every clause left is judged. At
     /// most `budget` LPs: where they run out, the box is split.
@@ -765,25 +766,63 @@ impl BranchAndBound<'_> {
         let holds = |c: &[(Vec<f64>, f64)]| {
             self.geo.max_over_cell_with(&zero, lo, hi, c) != f64::NEG_INFINITY
         };
-        let mut clauses = vec![];
-        for clause in &p.clauses {
-            // The states outside every alternative's last constraint.
-            let mut c = p.constraints.clone();
-            c.extend(clause.iter().filter_map(|alt| alt.last()).map(|(l, e)| {
-                (l.iter().map(|x| -x).collect::<Vec<f64>>(), -e)
-            }));
-            spend(budget)?;
-            if holds(&c) {
-                clauses.push(clause);
-            }
-        }
-        let Some((first, rest)) = clauses.split_first() else {
-            let part = Piece {
-                clauses: vec![],
-                ..p.clone()
-            };
-            return self.judged_piece(band, lo, hi, binding, &part);
+        // A state of the part (the midpoint of two vertices, not
+        // rigorous: it only chooses the clause): the clause whose kept-out
+        // states contain it removes something from the part.
+        let (rows, rhs) = self.geo.cell_rows_with(lo, hi, &p.constraints);
+        let vertex = |sign: f64| match lp::maximize_box(&vec![sign; self.model.n], &rows, &rhs, lo, hi) {
+            lp::Dense::Optimal { x, .. } => Some(x),
+            _ => None,
         };
+        spend(budget)?;
+        spend(budget)?;
+        let witness = vertex(1.0)
+            .zip(vertex(-1.0))
+            .map(|(a, b)| a.iter().zip(&b).map(|(x, y)| 0.5 * (x + y)).collect::<Vec<f64>>());
+        let kept_out = |clause: &[Vec<(Vec<f64>, f64)>]| -> Vec<(Vec<f64>, f64)> {
+            clause
+                .iter()
+                .filter_map(|alt| alt.last())
+                .map(|(l, e)| (l.iter().map(|x| -x).collect::<Vec<f64>>(), -e))
+                .collect()
+        };
+        let contains = |w: &[f64], cs: &[(Vec<f64>, f64)]| {
+            cs.iter()
+                .all(|(l, e)| l.iter().zip(w).map(|(a, b)| a * b).sum::<f64>() <= *e)
+        };
+        let by_witness = witness.as_ref().and_then(|w| {
+            p.clauses
+                .iter()
+                .position(|c| contains(w, &kept_out(c)))
+        });
+        let mut clauses: Vec<&Vec<Vec<(Vec<f64>, f64)>>> = vec![];
+        let k = match by_witness {
+            Some(k) => {
+                clauses.extend(p.clauses.iter());
+                k
+            }
+            None => {
+                for clause in &p.clauses {
+                    let mut c = p.constraints.clone();
+                    c.extend(kept_out(clause));
+                    spend(budget)?;
+                    if holds(&c) {
+                        clauses.push(clause);
+                    }
+                }
+                // The clause with the fewest alternatives: the fewest parts.
+                let Some(k) = (0..clauses.len()).min_by_key(|&k| clauses[k].len()) else {
+                    let part = Piece {
+                        clauses: vec![],
+                        ..p.clone()
+                    };
+                    return self.judged_piece(band, lo, hi, binding, &part);
+                };
+                k
+            }
+        };
+        let first = clauses.swap_remove(k);
+        let rest = clauses;
         for alt in first.iter() {
             let mut c = p.constraints.clone();
             c.extend(alt.iter().cloned());
