@@ -737,15 +737,17 @@ impl BranchAndBound<'_> {
     /// A piece that its constraints alone do not prove, judged in parts:
     /// each of its states satisfies one alternative of each clause, so the
     /// piece holds when, for every alternative of one clause, the piece
-    /// with that alternative added (and the other clauses) holds. A clause
-    /// is dropped where nothing of the part is outside its alternatives'
-    /// union as far as a cheap test tells (the part misses the states that
-    /// fail the last constraint of every alternative: for point location,
-    /// the region the clause keeps out), which only weakens what is known;
-    /// the part splits on the clause left with the fewest alternatives, an alternative with no
-    /// state of box ∩ S and the part's constraints (a rigorous LP) is
-    /// dropped, and a part that satisfies every clause left is judged. At
-    /// most `budget` LPs: where they run out, the box is split.
+    /// with that alternative added (and the other clauses) holds. What a
+    /// clause keeps out is taken to be the states that fail the last
+    /// constraint of every alternative (for point location: the region it
+    /// failed). The part splits on a clause that keeps out a state of the
+    /// part (that removes something); without one, clauses that keep out
+    /// nothing of the part are dropped (which only weakens what is known)
+    /// and it splits on the one left with the fewest alternatives. An
+    /// alternative with no state of box ∩ S and the part's constraints (a
+    /// rigorous LP) is dropped, and a part that satisfies every clause left
+    /// is judged. At most `budget` LPs: where they run out, the box is
+    /// split.
     fn piece_in_parts(
         &self,
         band: usize,
