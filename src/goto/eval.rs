@@ -161,6 +161,10 @@ pub struct Path<T> {
     pub lower: Vec<Constraint>,
     /// `(l, d)`: the command is at most `l.z + d` there (as [`Self::lower`]).
     pub upper: Vec<Constraint>,
+    /// The most iterations a loop ran in the evaluation (jumps back to its
+    /// head): CBMC's unwinding bound for the same code on the same states
+    /// must exceed it.
+    pub iterations: u32,
 }
 
 /// LPs one comparison may spend on the order of maxima and minima.
@@ -336,6 +340,8 @@ struct Shared<'a, T> {
     constants: RefCell<HashMap<&'a str, Val<'a, T>>>,
     numbers: RefCell<HashMap<Node, Vn>>,
     nodes: RefCell<Vec<(Node, T)>>,
+    /// The most iterations any loop ran (jumps back to its head).
+    iterations: Cell<u32>,
 }
 
 #[derive(Clone)]
@@ -440,6 +446,7 @@ impl<'a, T: Domain> Run<'a, T> {
                 constants: RefCell::new(HashMap::default()),
                 numbers: RefCell::new(HashMap::default()),
                 nodes: RefCell::new(vec![]),
+                iterations: Cell::new(0),
             }),
             region,
             path: RefCell::new(vec![]),
@@ -499,6 +506,7 @@ impl<'a, T: Domain> Run<'a, T> {
                 clauses: std::mem::take(&mut self.clauses),
                 lower: self.bounds(n, Side::Lower),
                 upper: self.bounds(n, Side::Upper),
+                iterations: self.shared.iterations.get(),
             })),
             _ => self.no("an entry point that does not return a double"),
         }
@@ -653,6 +661,9 @@ impl<'a, T: Domain> Run<'a, T> {
             if let Some(k) = fr.loops.iter().position(|l| l.0 == to) {
                 fr.loops.truncate(k + 1);
                 fr.loops[k].2 += 1;
+                let it = fr.loops[k].2;
+                let most = &self.shared.iterations;
+                most.set(most.get().max(it));
                 return;
             }
         }

@@ -15,6 +15,7 @@ use portcheck_float::driver::{enclose_feasible, Enclosing, Eval};
 use portcheck_float::interval::Mode;
 use portcheck_float::{affine, Affine, Interval};
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicU32, Ordering};
 use std::sync::Mutex;
 use std::time::Duration;
 
@@ -28,6 +29,8 @@ pub struct GotoEvaluator<'g> {
     pub previous: usize,
     pub replay: Replay,
     pub timeout: Duration,
+    /// The most iterations a loop ran in any evaluation on a box.
+    pub iterations: AtomicU32,
 }
 
 fn mode(enumerate: bool) -> Mode {
@@ -115,7 +118,12 @@ impl Evaluator for GotoEvaluator<'_> {
             .zip(hi)
             .map(|(l, h)| Interval::new(*l, *h))
             .collect();
-        let run = || Ok(eval::command_on(&self.prog, &z, None)?.map(|p| Joined(p.command)));
+        let run = || {
+            Ok(eval::command_on(&self.prog, &z, None)?.map(|p| {
+                self.iterations.fetch_max(p.iterations, Ordering::Relaxed);
+                Joined(p.command)
+            }))
+        };
         self.boxed(run, enumerate, |Joined(t), paths| Enclosure::Within {
             lo: t.lo(),
             hi: t.hi(),
@@ -200,6 +208,7 @@ impl Evaluator for GotoEvaluator<'_> {
         let to_pieces = |paths: Vec<eval::Path<Affine>>| {
             let mut pieces = Vec::with_capacity(paths.len());
             for p in paths {
+                self.iterations.fetch_max(p.iterations, Ordering::Relaxed);
                 let Some((l, d_lo, d_hi)) = p.command.linear() else {
                     return Enclosure::Linear {
                         l: vec![0.0; n],

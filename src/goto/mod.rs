@@ -113,6 +113,7 @@ fn attempt(
         },
         replay,
         timeout: opts.timeout.min(Duration::from_secs(10)),
+        iterations: Default::default(),
     };
     cross_check(&ev, job, opts)?;
     let bo = BnbOptions {
@@ -133,13 +134,20 @@ fn attempt(
         Verdict::Inconclusive { reason } => return Err(reason.clone()),
     }
     progress("goto evaluator: containment proved; CBMC run-time checks on S");
-    match runtime::check(job, opts, &front, &dir) {
+    // Loops over constant tables run a fixed number of times: unwound that
+    // far, CBMC decides their exits and indices by constant propagation
+    // (cut short, its unwinding assertion is a search over the doubles).
+    // Any bound is sound: CBMC's unwinding assertions check it.
+    let ran = ev.iterations.load(std::sync::atomic::Ordering::Relaxed);
+    let unwind = opts.unwind.max(ran.saturating_add(2));
+    match runtime::check(job, opts, unwind, &front, &dir) {
         RuntimeChecks::Proved {
             seconds,
             peak_rss_kb,
         } => {
             notes.push(format!(
-                "runtime checks: CBMC proved them on S in {seconds:.2} s (peak memory {:.0} MB)",
+                "runtime checks: CBMC proved them on S in {seconds:.2} s (peak memory {:.0} MB, \
+                 unwinding bound {unwind}: loops ran at most {ran} iterations in the evaluator)",
                 peak_rss_kb as f64 / 1024.0
             ));
             notes.push(ENGINE_GOTO.into());

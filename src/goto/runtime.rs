@@ -31,7 +31,8 @@ pub enum RuntimeChecks {
     NotProved(String),
 }
 
-pub fn check(job: &Job, opts: &CheckOptions, front: &Front, dir: &Path) -> RuntimeChecks {
+/// The harness under CBMC with loops unwound `unwind` times.
+pub fn check(job: &Job, opts: &CheckOptions, unwind: u32, front: &Front, dir: &Path) -> RuntimeChecks {
     let model = &job.model;
     let set = &job.set;
     let geo = Geometry::new(model, set);
@@ -85,7 +86,7 @@ pub fn check(job: &Job, opts: &CheckOptions, front: &Front, dir: &Path) -> Runti
         defines: vec![],
         entry: harness::ENTRY.into(),
     };
-    let mut run = RunOptions::new(opts.timeout, opts.unwind, opts.solver.clone());
+    let mut run = RunOptions::new(opts.timeout, unwind, opts.solver.clone());
     // Overflow and NaN of doubles, and a finite command, are the evaluator's
     // (module docs): CBMC keeps every other check.
     run.checks.float_overflow = false;
