@@ -637,7 +637,8 @@ impl<'a, T: Domain> Run<'a, T> {
             // An unwind in the store (an open comparison in an index) must
             // leave the call as it was, so that the return can run again.
             let ret = fr.ret.clone();
-            let stored = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.store(lhs, ret)));
+            let stored =
+                std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.store(lhs, ret)));
             match stored {
                 Ok(r) => r?,
                 Err(e) => {
@@ -1473,7 +1474,11 @@ impl<'a, T: Domain> Run<'a, T> {
                 at: loc.clone(),
             })
         };
-        let mut slot = match self.frames.get_mut(depth).and_then(|f| f.vars.get_mut(name)) {
+        let mut slot = match self
+            .frames
+            .get_mut(depth)
+            .and_then(|f| f.vars.get_mut(name))
+        {
             Some((d, v)) if *d == decl => v,
             _ => return no(format!("an access to `{name}` after its lifetime")),
         };

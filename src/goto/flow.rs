@@ -186,21 +186,45 @@ mod tests {
         Expr::Sym(s.into())
     }
     fn int(i: i128) -> Expr {
-        Expr::Int(i, Ty::Int { signed: true, width: 32 })
+        Expr::Int(
+            i,
+            Ty::Int {
+                signed: true,
+                width: 32,
+            },
+        )
     }
 
     /// `for (c = 0; c < 3; c++) s = s + c; return s;`: `c` is dead where
     /// it is written first, `s` live through the loop; one loop.
     #[test]
     fn a_loop_counter_is_dead_before_it_is_set() {
-        let t = Ty::Int { signed: true, width: 32 };
+        let t = Ty::Int {
+            signed: true,
+            width: 32,
+        };
         let body = vec![
-            Instr::Assign(sym("c"), int(0)),                                    // 0
-            Instr::Goto(Expr::Not(Box::new(Expr::Cmp(crate::goto::program::Cmp::Lt, Box::new(sym("c")), Box::new(int(3))))), 4), // 1
-            Instr::Assign(sym("s"), Expr::Arith(Arith::Add, Box::new(sym("s")), Box::new(sym("c")), t.clone())), // 2
-            Instr::Goto(Expr::Bool(true), 1),                                   // 3
-            Instr::Return(Some(sym("s"))),                                      // 4
-            Instr::End,                                                         // 5
+            Instr::Assign(sym("c"), int(0)), // 0
+            Instr::Goto(
+                Expr::Not(Box::new(Expr::Cmp(
+                    crate::goto::program::Cmp::Lt,
+                    Box::new(sym("c")),
+                    Box::new(int(3)),
+                ))),
+                4,
+            ), // 1
+            Instr::Assign(
+                sym("s"),
+                Expr::Arith(
+                    Arith::Add,
+                    Box::new(sym("s")),
+                    Box::new(sym("c")),
+                    t.clone(),
+                ),
+            ), // 2
+            Instr::Goto(Expr::Bool(true), 1), // 3
+            Instr::Return(Some(sym("s"))),   // 4
+            Instr::End,                      // 5
         ];
         let body: Vec<(Instr, Loc)> = body.into_iter().map(|i| (i, Loc::default())).collect();
         let f = Flow::of(&body);

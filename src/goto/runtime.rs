@@ -32,7 +32,13 @@ pub enum RuntimeChecks {
 }
 
 /// The harness under CBMC with loops unwound `unwind` times.
-pub fn check(job: &Job, opts: &CheckOptions, unwind: u32, front: &Front, dir: &Path) -> RuntimeChecks {
+pub fn check(
+    job: &Job,
+    opts: &CheckOptions,
+    unwind: u32,
+    front: &Front,
+    dir: &Path,
+) -> RuntimeChecks {
     let model = &job.model;
     let set = &job.set;
     let geo = Geometry::new(model, set);

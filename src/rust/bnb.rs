@@ -58,8 +58,8 @@ use crate::check::harness;
 use crate::check::replay::{judge, Judgement};
 use crate::check::JobResult;
 use crate::config::model::Model;
-use crate::geometry::lp;
 use crate::controller::Params;
+use crate::geometry::lp;
 use crate::rust::driver::{Driver, Enclosure, Piece, Point};
 use crate::rust::evaluator::{DriverEvaluator, Evaluator, Provable};
 use crate::safeset::SafeSet;
@@ -772,15 +772,19 @@ impl BranchAndBound<'_> {
         // rigorous: it only chooses the clause): the clause whose kept-out
         // states contain it removes something from the part.
         let (rows, rhs) = self.geo.cell_rows_with(lo, hi, &p.constraints);
-        let vertex = |sign: f64| match lp::maximize_box(&vec![sign; self.model.n], &rows, &rhs, lo, hi) {
-            lp::Dense::Optimal { x, .. } => Some(x),
-            _ => None,
-        };
+        let vertex =
+            |sign: f64| match lp::maximize_box(&vec![sign; self.model.n], &rows, &rhs, lo, hi) {
+                lp::Dense::Optimal { x, .. } => Some(x),
+                _ => None,
+            };
         spend(budget)?;
         spend(budget)?;
-        let witness = vertex(1.0)
-            .zip(vertex(-1.0))
-            .map(|(a, b)| a.iter().zip(&b).map(|(x, y)| 0.5 * (x + y)).collect::<Vec<f64>>());
+        let witness = vertex(1.0).zip(vertex(-1.0)).map(|(a, b)| {
+            a.iter()
+                .zip(&b)
+                .map(|(x, y)| 0.5 * (x + y))
+                .collect::<Vec<f64>>()
+        });
         let kept_out = |clause: &[Vec<(Vec<f64>, f64)>]| -> Vec<(Vec<f64>, f64)> {
             clause
                 .iter()
@@ -792,11 +796,9 @@ impl BranchAndBound<'_> {
             cs.iter()
                 .all(|(l, e)| l.iter().zip(w).map(|(a, b)| a * b).sum::<f64>() <= *e)
         };
-        let by_witness = witness.as_ref().and_then(|w| {
-            p.clauses
-                .iter()
-                .position(|c| contains(w, &kept_out(c)))
-        });
+        let by_witness = witness
+            .as_ref()
+            .and_then(|w| p.clauses.iter().position(|c| contains(w, &kept_out(c))));
         let mut clauses: Vec<&Vec<Vec<(Vec<f64>, f64)>>> = vec![];
         let k = match by_witness {
             Some(k) => {

@@ -29,3 +29,45 @@ fn robust_mpc_is_generated_from_the_committed_set() {
         assert!(head.contains(needle), "{needle} not in:\n{head}");
     }
 }
+
+/// The robust explicit MPC (205 regions, 2650 lines of C) on its design
+/// VHC, checked by `cargo portcheck` as a user runs it: SAFE from the
+/// shipped code, by the goto evaluator's branch and bound (the region
+/// location's runs merged, the fallback shown never taken on `S`) and
+/// CBMC's run-time checks, not through any contract.
+#[test]
+fn robust_mpc_is_safe_on_vhc1_from_its_code() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("results.json");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_cargo-portcheck"))
+        .args([
+            "portcheck",
+            "check",
+            "-q",
+            "--vhc",
+            "vhc1",
+            "--no-cache",
+            "--timeout",
+            "900",
+        ])
+        .arg("--manifest-path")
+        .arg(root().join("examples/acc-mpc-robust/Cargo.toml"))
+        .arg("--target-dir")
+        .arg(dir.path().join("target"))
+        .args(["--format", "json", "--output"])
+        .arg(&json)
+        .output()
+        .unwrap();
+    let results =
+        portcheck::results::Results::from_json(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    eprintln!("{}", String::from_utf8_lossy(&out.stderr));
+    let job = &results.jobs[0];
+    assert_eq!(results.jobs.len(), 1);
+    assert_eq!(job.verdict, "SAFE", "{:?}: {:?}", job.reason, job.notes);
+    assert!(
+        job.notes.iter().any(|n| n == portcheck::goto::ENGINE_GOTO),
+        "{:?}",
+        job.notes
+    );
+    assert_eq!(out.status.code(), Some(0));
+}

@@ -159,7 +159,9 @@ fn same_val<T>(a: &Val<'_, T>, b: &Val<'_, T>) -> bool {
         (Val::I(x), Val::I(y)) => x == y,
         (Val::B(x), Val::B(y)) => x == y,
         (Val::Ptr(p), Val::Ptr(q)) => p == q,
-        (Val::Agg(x), Val::Agg(y)) => x.len() == y.len() && x.iter().zip(y).all(|(a, b)| same_val(a, b)),
+        (Val::Agg(x), Val::Agg(y)) => {
+            x.len() == y.len() && x.iter().zip(y).all(|(a, b)| same_val(a, b))
+        }
         (Val::Undef, Val::Undef) => true,
         _ => false,
     }
@@ -232,14 +234,17 @@ impl<'a, T: Domain> Run<'a, T> {
         let rest = |p: &[Constraint]| -> Vec<Constraint> {
             p.iter().filter(|c| !kept.contains(c)).cloned().collect()
         };
-        let alternatives: Clause = std::iter::once(rest(&mine)).chain(paths.iter().map(|p| rest(p))).collect();
+        let alternatives: Clause = std::iter::once(rest(&mine))
+            .chain(paths.iter().map(|p| rest(p)))
+            .collect();
         let clause_refs: Vec<&[Clause]> = others.iter().map(|r| r.clauses.as_slice()).collect();
         let mut clauses = common(&self.clauses, &clause_refs);
         // An alternative with nothing left: the disjunction holds anyway.
         if alternatives.iter().all(|a| !a.is_empty()) {
             clauses.push(alternatives);
         }
-        let stricts: Vec<Vec<Constraint>> = others.iter().map(|r| r.strict.borrow().clone()).collect();
+        let stricts: Vec<Vec<Constraint>> =
+            others.iter().map(|r| r.strict.borrow().clone()).collect();
         let strict_refs: Vec<&[Constraint]> = stricts.iter().map(|p| p.as_slice()).collect();
         let strict = common(&self.strict.borrow(), &strict_refs);
         let orders: Vec<Vec<(Vn, Vn)>> = others.iter().map(|r| r.order.borrow().clone()).collect();
