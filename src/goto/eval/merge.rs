@@ -167,10 +167,10 @@ fn same_val<T>(a: &Val<'_, T>, b: &Val<'_, T>) -> bool {
     }
 }
 
-/// The elements of `a` that are in every one of `others`.
-fn common<X: PartialEq + Clone>(a: &[X], others: &[&[X]]) -> Vec<X> {
-    a.iter()
-        .filter(|x| others.iter().all(|o| o.contains(x)))
+/// The elements of `mine` that every one of `others` has too (`has`).
+fn common<X: Clone, R>(mine: &[X], others: &[R], has: impl Fn(&R, &X) -> bool) -> Vec<X> {
+    mine.iter()
+        .filter(|x| others.iter().all(|o| has(o, x)))
         .cloned()
         .collect()
 }
@@ -227,29 +227,25 @@ impl<'a, T: Domain> Run<'a, T> {
     /// This run and `others` (in [`Self::same_state`]) as one: what they
     /// all know, and one clause of what each knows besides.
     fn merged(self, others: Vec<Run<'a, T>>) -> Run<'a, T> {
-        let paths: Vec<Vec<Constraint>> = others.iter().map(|r| r.path.borrow().clone()).collect();
-        let refs: Vec<&[Constraint]> = paths.iter().map(|p| p.as_slice()).collect();
         let mine = self.path.borrow().clone();
-        let kept = common(&mine, &refs);
+        let kept = common(&mine, &others, |r, c| r.path.borrow().contains(c));
         let rest = |p: &[Constraint]| -> Vec<Constraint> {
             p.iter().filter(|c| !kept.contains(c)).cloned().collect()
         };
         let alternatives: Clause = std::iter::once(rest(&mine))
-            .chain(paths.iter().map(|p| rest(p)))
+            .chain(others.iter().map(|r| rest(&r.path.borrow())))
             .collect();
-        let clause_refs: Vec<&[Clause]> = others.iter().map(|r| r.clauses.as_slice()).collect();
-        let mut clauses = common(&self.clauses, &clause_refs);
+        let mut clauses = common(&self.clauses, &others, |r, c| r.clauses.contains(c));
         // An alternative with nothing left: the disjunction holds anyway.
         if alternatives.iter().all(|a| !a.is_empty()) {
             clauses.push(alternatives);
         }
-        let stricts: Vec<Vec<Constraint>> =
-            others.iter().map(|r| r.strict.borrow().clone()).collect();
-        let strict_refs: Vec<&[Constraint]> = stricts.iter().map(|p| p.as_slice()).collect();
-        let strict = common(&self.strict.borrow(), &strict_refs);
-        let orders: Vec<Vec<(Vn, Vn)>> = others.iter().map(|r| r.order.borrow().clone()).collect();
-        let order_refs: Vec<&[(Vn, Vn)]> = orders.iter().map(|p| p.as_slice()).collect();
-        let order = common(&self.order.borrow(), &order_refs);
+        let strict = common(&self.strict.borrow(), &others, |r, c| {
+            r.strict.borrow().contains(c)
+        });
+        let order = common(&self.order.borrow(), &others, |r, e| {
+            r.ordered.borrow().contains(e)
+        });
         let outcomes: HashMap<(Cmp, Vn, Vn), bool> = self
             .outcomes
             .borrow()
