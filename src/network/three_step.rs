@@ -75,13 +75,16 @@ pub fn three_step(job: &ThreeStep, code_check: Option<CodeCheck>) -> ThreeStepRe
         Err(e) => err(format!("step 1 (integration): {e}")),
         Ok(native) => integration(job, native, t0),
     };
-    // Step 2: the code is the generated code; its rounding; CBMC on it with the reduced weights.
-    let (code_level, command_error) = code_level(job, code_check);
+    // Step 2, first half: the code is the generated code; its rounding.
+    let code = code_conformance(job, code_check);
     // Step 3: the dedicated verifier, replaying counterexamples natively.
     let mut opts = job.opts.clone();
     // Without a rounding bound step 2 is not SAFE, so neither is the job;
     // step 3 still looks for a (natively replayed) counterexample.
-    opts.command_error = command_error.unwrap_or(0.0);
+    opts.command_error = match &code {
+        Ok((eps, _)) => *eps,
+        Err((_, eps)) => eps.unwrap_or(0.0),
+    };
     if let Ok(native) = &native {
         let native = native.clone();
         let p = job.params.clone();
@@ -92,6 +95,7 @@ pub fn three_step(job: &ThreeStep, code_check: Option<CodeCheck>) -> ThreeStepRe
                 .map_err(|e| e.to_string())
         }));
     }
+    let replayed = opts.replay.is_some();
     let verifier = verify(
         job.net,
         &job.net.input_map(),
@@ -100,6 +104,20 @@ pub fn three_step(job: &ThreeStep, code_check: Option<CodeCheck>) -> ThreeStepRe
         job.set,
         &opts,
     );
+    // Step 2, second half: CBMC on the code with the reduced weights. A
+    // counterexample of step 3 that the shipped code replays decides the job
+    // alone (UNSAFE whatever step 2 finds), so CBMC is not run for it.
+    let code_level = match code {
+        Err((outcome, _)) => outcome,
+        Ok(_) if replayed && matches!(verifier.verdict, Verdict::Unsafe { .. }) => StepOutcome {
+            verdict: Verdict::Inconclusive {
+                reason: "step 2 (code-level) not run: step 3 found a counterexample that the deployment code replays".into(),
+            },
+            seconds: 0.0,
+            note: "not run: the counterexample of step 3, replayed natively, decides the job".into(),
+        },
+        Ok((eps, run)) => run(eps),
+    };
     // Combined: any UNSAFE (first in step order), else any INCONCLUSIVE, else SAFE.
     let steps = [&integration.verdict, &code_level.verdict, &verifier.verdict];
     let verdict = steps
@@ -120,14 +138,22 @@ pub fn three_step(job: &ThreeStep, code_check: Option<CodeCheck>) -> ThreeStepRe
     }
 }
 
+/// The CBMC half of step 2 for a rounding bound: the step's outcome.
+type CodeRun<'r> = Box<dyn FnOnce(f64) -> StepOutcome + 'r>;
+
 /// Step 2, in order: the deployment files are byte for byte what
 /// [`deploy::files`] generates for the weight file (so the code is the
 /// template's, with its known order of double operations, and the weights
 /// are the file's); the rounding of that code on a box around `S` is bounded
 /// ([`crate::network::rounding`], also: the command is finite there); CBMC
 /// finds no run-time error in the code with the reduced weights header.
-/// Returns the step and the rounding bound for step 3 (when the first two hold).
-fn code_level(job: &ThreeStep, code_check: Option<CodeCheck>) -> (StepOutcome, Option<f64>) {
+/// Returns the rounding bound (for step 3) with the CBMC half still to run,
+/// or the step's outcome when the first two fail or it cannot run (with the
+/// rounding bound when that much holds).
+fn code_conformance<'r>(
+    job: &'r ThreeStep,
+    code_check: Option<CodeCheck<'r>>,
+) -> Result<(f64, CodeRun<'r>), (StepOutcome, Option<f64>)> {
     use crate::network::deploy;
     let t0 = Instant::now();
     let err = |reason: String| StepOutcome {
@@ -136,54 +162,64 @@ fn code_level(job: &ThreeStep, code_check: Option<CodeCheck>) -> (StepOutcome, O
         note: String::new(),
     };
     if let Err(e) = deploy::conformance(job.net, job.entry, "<weight file>", job.code_dir) {
-        return (err(format!("step 2 (code-level): {e}")), None);
+        return Err((err(format!("step 2 (code-level): {e}")), None));
     }
     let eps = match state_box(job.set)
         .and_then(|(lo, hi)| crate::network::rounding::command_error(job.net, job.params, &lo, &hi))
     {
         Ok(eps) => eps,
         Err(e) => {
-            return (
+            return Err((
                 err(format!(
                     "step 2 (code-level): no rounding bound for the deployment code: {e}"
                 )),
                 None,
-            )
+            ))
         }
     };
     let (red, check) = match (job.reduced, code_check) {
-        (None, _) => return (err("step 2 (code-level) needs a reduced network: set `reduced = \"nn/reduced.json\"` in [package.metadata.portcheck.network]".into()), Some(eps)),
-        (_, None) => return (err("step 2 (code-level) was not run: no CBMC engine was given".into()), Some(eps)),
+        (None, _) => return Err((err("step 2 (code-level) needs a reduced network: set `reduced = \"nn/reduced.json\"` in [package.metadata.portcheck.network]".into()), Some(eps))),
+        (_, None) => return Err((err("step 2 (code-level) was not run: no CBMC engine was given".into()), Some(eps))),
         (Some(red), Some(check)) => (red, check),
     };
-    let dir = job.work_dir.join("reduced");
-    // The crate's own code, byte for byte, next to the reduced weights
-    // header (a quoted include finds the header beside the .c first).
-    let copied = deploy::write(red, job.entry, "reduced network", &dir)
-        .map_err(|e| e.to_string())
-        .and_then(|_| {
-            for f in [format!("{}.c", job.entry), format!("{}.h", job.entry)] {
-                std::fs::copy(job.code_dir.join(&f), dir.join(&f))
-                    .map_err(|e| format!("{}: {e}", job.code_dir.join(&f).display()))?;
-            }
-            Ok(())
-        });
-    if let Err(e) = copied {
-        return (err(format!("step 2: {e}")), Some(eps));
-    }
-    let verdict = check(&code_level_unit(job, &dir));
-    let note = format!(
-        "generated code of the weight file, rounding bound {eps:e} m/s^2 on the box of S; reduced network {}",
-        red.shape()
-    );
-    (
+    // The time of step 2 is its own: step 3 runs between its halves.
+    let prepared = t0.elapsed().as_secs_f64();
+    let run = move |eps: f64| {
+        let t1 = Instant::now();
+        let seconds = move || prepared + t1.elapsed().as_secs_f64();
+        let dir = job.work_dir.join("reduced");
+        // The crate's own code, byte for byte, next to the reduced weights
+        // header (a quoted include finds the header beside the .c first).
+        let copied = deploy::write(red, job.entry, "reduced network", &dir)
+            .map_err(|e| e.to_string())
+            .and_then(|_| {
+                for f in [format!("{}.c", job.entry), format!("{}.h", job.entry)] {
+                    std::fs::copy(job.code_dir.join(&f), dir.join(&f))
+                        .map_err(|e| format!("{}: {e}", job.code_dir.join(&f).display()))?;
+                }
+                Ok(())
+            });
+        if let Err(reason) = copied {
+            return StepOutcome {
+                verdict: Verdict::Inconclusive {
+                    reason: format!("step 2: {reason}"),
+                },
+                seconds: seconds(),
+                note: String::new(),
+            };
+        }
+        let verdict = check(&code_level_unit(job, &dir));
+        let note = format!(
+            "generated code of the weight file, rounding bound {eps:e} m/s^2 on the box of S; reduced network {}",
+            red.shape()
+        );
         StepOutcome {
             verdict,
-            seconds: t0.elapsed().as_secs_f64(),
+            seconds: seconds(),
             note,
-        },
-        Some(eps),
-    )
+        }
+    };
+    Ok((eps, Box::new(run)))
 }
 
 /// A box around `S`: per coordinate the rigorous LP bound

@@ -71,6 +71,12 @@ fn unsafe_network_is_unsafe_with_a_replayed_counterexample() {
     assert_eq!(raw["verdict"], "UNSAFE", "{raw}");
     step(&r, "step 1 (integration): SAFE");
     step(&r, "step 3 (verifier): UNSAFE");
+    // The replayed counterexample decides the job: CBMC's step is not run.
+    assert!(
+        step(&r, "step 2 (CBMC, reduced network): INCONCLUSIVE").contains("not run"),
+        "{:?}",
+        r.notes
+    );
     let cex = r.counterexample.as_ref().expect("UNSAFE carries its state");
     assert!(cex.replayed, "{cex:?}");
     assert_eq!(raw["counterexample"]["replayed"], true);

@@ -20,10 +20,12 @@ use std::process::Command;
 
 /// C and Rust controllers, checked through `cargo portcheck` on every VHC
 /// with a safe set: (row, crates).
-const CONTROLLERS: [(&str, &[&str]); 6] = [
+const CONTROLLERS: [(&str, &[&str]); 7] = [
     ("acc-gap", &["acc-gap"]),
     ("acc-gap-rs", &["acc-gap-rs"]),
     ("acc-mpc", &["acc-mpc"]),
+    // The explicit MPC designed for vhc1 (safe there by construction), proved from its code.
+    ("acc-mpc-robust", &["acc-mpc-robust"]),
     // acc-gap behind the vhc1 supervisor, one build for every VHC: the
     // portability question itself (the per-VHC supervisors below are the fix).
     ("acc-gap + vhc1 supervisor", &["acc-gap-ported"]),
@@ -40,6 +42,9 @@ const SUPERVISED: (&str, &[&str]) = (
 );
 /// Crates checked side by side (the machine's two cores).
 const CHECKS_AT_ONCE: usize = 2;
+/// The crate whose proof takes longest starts first, so that the other core
+/// checks the rest beside it instead of it running alone at the end.
+const LONGEST: &str = "acc-mpc-robust";
 
 /// Per VHC the verdict, its time and (if not SAFE) why.
 type Cell = (String, String, f64, Option<String>);
@@ -89,11 +94,13 @@ pub fn run() -> Result<()> {
     // Every crate is one `cargo portcheck check` of one job at a time;
     // CHECKS_AT_ONCE of them run side by side, so no core idles while the
     // last job of a crate runs alone.
-    let work: Vec<(usize, &str, bool)> = matrix
+    let mut work: Vec<(usize, &str, bool)> = matrix
         .iter()
         .enumerate()
         .flat_map(|(i, (_, crates, every_vhc))| crates.iter().map(move |c| (i, *c, *every_vhc)))
         .collect();
+    // Stable: the rest keeps the matrix order.
+    work.sort_by_key(|&(_, c, _)| c != LONGEST);
     let next = std::sync::atomic::AtomicUsize::new(0);
     let done: std::sync::Mutex<Vec<(usize, usize, Result<Vec<Cell>>)>> = Default::default();
     std::thread::scope(|scope| {
