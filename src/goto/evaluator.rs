@@ -60,6 +60,13 @@ impl<T: Enclosing> Enclosing for Joined<T> {
 }
 
 impl GotoEvaluator<'_> {
+    fn hung(&self) -> String {
+        format!(
+            "the native controller did not return within {}",
+            portcheck_results::render::duration(self.timeout)
+        )
+    }
+
     fn boxed<E: Enclosing>(
         &self,
         run: impl Fn() -> eval::R<Option<E>>,
@@ -97,6 +104,31 @@ impl Evaluator for GotoEvaluator<'_> {
             .map(Point::Command)
             .map_err(|e| e.to_string())
     }
+    /// The native build, one process for all the states: it is the code
+    /// that ships, and faster than interpreting the goto program by far
+    /// (on the explicit MPC, 22 of the branch and bound's 85 s). States
+    /// after a stop of the process are interpreted.
+    fn commands(&self, zs: &[Vec<f64>]) -> Vec<Result<Point, String>> {
+        let mut out: Vec<Result<Point, String>> = match self.replay.run(zs, self.timeout) {
+            Err(_) => vec![],
+            Ok(b) => {
+                let mut out: Vec<_> = b
+                    .commands
+                    .into_iter()
+                    .map(|c| Ok(Point::Command(c)))
+                    .collect();
+                match b.stop {
+                    Stop::Done => {}
+                    Stop::Crashed { message, .. } => out.push(Ok(Point::Panic(message))),
+                    Stop::Hung { .. } => out.push(Err(self.hung())),
+                }
+                out
+            }
+        };
+        out.truncate(zs.len());
+        out.extend(zs[out.len()..].iter().map(|z| self.command(z)));
+        out
+    }
     fn replay(&self, z: &[f64]) -> Result<Point, String> {
         let b = self
             .replay
@@ -105,10 +137,7 @@ impl Evaluator for GotoEvaluator<'_> {
         match (b.commands.first(), b.stop) {
             (Some(c), _) => Ok(Point::Command(*c)),
             (None, Stop::Crashed { message, .. }) => Ok(Point::Panic(message)),
-            (None, Stop::Hung { .. }) => Err(format!(
-                "the native controller did not return within {}",
-                portcheck_results::render::duration(self.timeout)
-            )),
+            (None, Stop::Hung { .. }) => Err(self.hung()),
             (None, Stop::Done) => Err("the native replay printed no command".into()),
         }
     }

@@ -267,9 +267,11 @@ fn validate(eval: &dyn Evaluator, m: &Model, s: &SafeSet) -> Result<(), String> 
 }
 
 impl BranchAndBound<'_> {
-    fn command(&self, z: &[f64]) -> Result<Point, String> {
-        self.stats.evaluations.fetch_add(1, Ordering::Relaxed);
-        self.eval.command(z)
+    fn commands(&self, zs: &[Vec<f64>]) -> Vec<Result<Point, String>> {
+        self.stats
+            .evaluations
+            .fetch_add(zs.len(), Ordering::Relaxed);
+        self.eval.commands(zs)
     }
 
     fn run(&self) -> Verdict {
@@ -328,12 +330,13 @@ impl BranchAndBound<'_> {
             0x5eed,
         );
         (self.progress)(&format!("falsify: {} states of S", states.len()));
-        for (i, z) in states.iter().enumerate() {
+        let points = self.commands(&states);
+        for (i, (z, point)) in states.iter().zip(points).enumerate() {
             // The enclosures are checked against the f64 command at one
             // state in CROSS_CHECK_EVERY (a screen for code that computes
             // differently per float type, or a defect): three runs per
             // state where the falsification needs one.
-            let out = match self.screen(z) {
+            let out = match self.screen(z, point) {
                 (CellVerdict::Proved, Some(cmd)) if i % CROSS_CHECK_EVERY == 0 => {
                     self.cross_check(z, cmd)
                 }
@@ -428,10 +431,11 @@ impl BranchAndBound<'_> {
         )
     }
 
-    /// The `f64` instantiation at a state of `S`: `Proved` means admissible
-    /// (or within the tolerance) at this state only; with the command.
-    fn screen(&self, z: &[f64]) -> (CellVerdict, Option<f64>) {
-        let point = match self.command(z) {
+    /// The `f64` command `point` at a state `z` of `S`: `Proved` means
+    /// admissible (or within the tolerance) at this state only; with the
+    /// command. A violation is confirmed on a fresh replay.
+    fn screen(&self, z: &[f64], point: Result<Point, String>) -> (CellVerdict, Option<f64>) {
+        let point = match point {
             Ok(p) => p,
             Err(e) => {
                 return (
@@ -625,16 +629,17 @@ impl BranchAndBound<'_> {
             }
         }
         // The real f64 instantiation on states of the box.
-        for z in self.box_points(&lo, &hi, points) {
+        let points = self.box_points(&lo, &hi, points);
+        for (z, point) in points.iter().zip(self.commands(&points)) {
             // (an LP maximiser may lie a rounding error outside the box)
             let in_box = (0..z.len()).all(|j| lo[j] <= z[j] && z[j] <= hi[j]);
-            match self.screen(&z) {
+            match self.screen(z, point) {
                 (CellVerdict::Proved, Some(cmd)) => match within {
                     Some((c_lo, c_hi))
                         if in_box && c_lo <= c_hi && !(c_lo <= cmd && cmd <= c_hi) =>
                     {
                         let band = Interval::new(c_lo, c_hi);
-                        return CellVerdict::Undecided(self.disagreement(&z, cmd, band, false));
+                        return CellVerdict::Undecided(self.disagreement(z, cmd, band, false));
                     }
                     _ => {}
                 },
@@ -703,7 +708,12 @@ impl BranchAndBound<'_> {
                 )
             }
         };
-        for p in &pieces {
+        // Pieces with clauses first: they are the ones judged in parts, and
+        // where one fails the box splits, so the LPs that proved the others
+        // on it would be spent for nothing (on the explicit MPC, 45 % of all).
+        let mut order: Vec<&Piece> = pieces.iter().collect();
+        order.sort_by_key(|p| std::cmp::Reverse(p.clauses.len()));
+        for p in order {
             self.judged_piece(band, lo, hi, binding, p).or_else(|e| {
                 if p.clauses.is_empty() {
                     return Err(e);

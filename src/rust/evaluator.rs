@@ -28,6 +28,12 @@ pub trait Evaluator: Sync {
     fn provable(&self) -> Provable;
     /// The `f64` command at `z = [v, v_T, h, a_1, ..]` (at least the coordinates it reads).
     fn command(&self, z: &[f64]) -> Result<Point, String>;
+    /// The `f64` commands at many states, in order (for the screens of the
+    /// branch and bound, which look for violations and check the
+    /// enclosures against the command).
+    fn commands(&self, zs: &[Vec<f64>]) -> Vec<Result<Point, String>> {
+        zs.iter().map(|z| self.command(z)).collect()
+    }
     /// The command of the code that ships at `z`, on a fresh process: a
     /// violation is reported only if this gives the same answer.
     fn replay(&self, z: &[f64]) -> Result<Point, String>;

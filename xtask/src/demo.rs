@@ -131,36 +131,27 @@ pub fn run() -> Result<()> {
         rows[row].cells.extend(cells?);
     }
 
-    let mut table = String::new();
-    let w = 30;
-    // Cells carry the consequence of an UNSAFE: wider than the row names.
-    let cw = 44;
-    write!(table, "{:<w$}", "operation")?;
-    for (name, _) in &columns {
-        write!(table, "{name:>cw$}")?;
-    }
-    writeln!(table)?;
-    write!(table, "{:<w$}", "RCIS computation [s]")?;
-    for (_, s) in &columns {
-        let cell = s
-            .as_ref()
-            .map_or("no safe set".into(), |s| format!("{:.1}", s.stats.seconds));
-        write!(table, "{cell:>cw$}")?;
-    }
-    writeln!(table)?;
-    write!(table, "{:<w$}", "RCIS inequalities")?;
-    for (_, s) in &columns {
-        let cell = s
-            .as_ref()
-            .map_or("-".into(), |s| s.stats.inequalities.to_string());
-        write!(table, "{cell:>cw$}")?;
-    }
-    writeln!(table)?;
+    // The table's cells, header first; every column as wide as its widest cell.
+    let mut grid: Vec<Vec<String>> = Vec::new();
+    let per_vhc = |name: &str, cell: &dyn Fn(&(String, Option<SafeSet>)) -> String| {
+        std::iter::once(name.to_string())
+            .chain(columns.iter().map(cell))
+            .collect::<Vec<_>>()
+    };
+    grid.push(per_vhc("operation", &|(name, _)| name.clone()));
+    grid.push(per_vhc("RCIS computation [s]", &|(_, s)| {
+        s.as_ref()
+            .map_or("no safe set".into(), |s| format!("{:.1}", s.stats.seconds))
+    }));
+    grid.push(per_vhc("RCIS inequalities", &|(_, s)| {
+        s.as_ref()
+            .map_or("-".into(), |s| s.stats.inequalities.to_string())
+    }));
     let mut lines = Vec::new();
     for row in &rows {
-        write!(table, "{:<w$}", format!("{} checking", row.name))?;
+        let mut cells = vec![format!("{} checking", row.name)];
         for (name, _) in &columns {
-            let cell = match row.cells.iter().find(|c| &c.0 == name) {
+            cells.push(match row.cells.iter().find(|c| &c.0 == name) {
                 None => "-".to_string(),
                 Some((_, verdict, secs, reason)) => {
                     if let Some(reason) = reason {
@@ -168,8 +159,21 @@ pub fn run() -> Result<()> {
                     }
                     format!("{verdict} {secs:.0} s")
                 }
-            };
-            write!(table, "{cell:>cw$}")?;
+            });
+        }
+        grid.push(cells);
+    }
+    let width = |k: usize| grid.iter().map(|r| r[k].chars().count()).max().unwrap_or(0);
+    let widths: Vec<usize> = (0..grid[0].len()).map(width).collect();
+    let mut table = String::new();
+    for r in &grid {
+        for (k, cell) in r.iter().enumerate() {
+            let w = widths[k];
+            if k == 0 {
+                write!(table, "{cell:<w$}")?;
+            } else {
+                write!(table, "  {cell:>w$}")?;
+            }
         }
         writeln!(table)?;
     }
