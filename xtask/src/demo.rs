@@ -57,6 +57,10 @@ struct Row {
 
 pub fn run() -> Result<()> {
     let root = root();
+    // Built first, in the caller's environment: loading libclang below sets
+    // `LIBCLANG_PATH`, which bindgen's build script watches, so a build after
+    // it would compile bindgen and everything above it again.
+    let bin = crate::release_binary()?;
     // The tools a fresh machine lacks, provisioned without root (`cargo portcheck setup`).
     if portcheck::cbmc::Cbmc::locate().is_err() {
         println!("demo: provisioning CBMC");
@@ -66,7 +70,6 @@ pub fn run() -> Result<()> {
         println!("demo: provisioning libclang");
         portcheck::setup::provision(Tool::Libclang)?;
     }
-    let bin = crate::release_binary()?;
     let out_dir = root.join("target/portcheck/demo");
     std::fs::create_dir_all(&out_dir)?;
 
@@ -223,9 +226,12 @@ fn check_crate(
     }
     let on = vhcs.map_or("the VHCs of its manifest".into(), |v| v.join(", "));
     println!("demo: checking {c} on {on} ...");
+    let t0 = std::time::Instant::now();
     let status = cmd
         .status()
         .with_context(|| format!("running {}", bin.display()))?;
+    // The crate's wall time: its jobs and what they need (builds, drivers).
+    println!("demo: {c} checked in {:.0} s", t0.elapsed().as_secs_f64());
     if !matches!(status.code(), Some(0 | 10 | 20)) {
         bail!("cargo portcheck failed on {c} (exit {status})");
     }
