@@ -1,8 +1,9 @@
 //! The C controller's goto program as an [`Evaluator`] of the branch and
 //! bound: enclosures from [`super::eval`] over `Interval` / `Affine`, the
-//! `f64` command from the same evaluator (screens), and the native build of
-//! the shipped sources for replays (a violation is reported only when the
-//! code that ships computes it).
+//! `f64` command from the same evaluator (one state at a time), and the
+//! native build of the shipped sources for the screens of many states and
+//! for replays (a violation is reported only when the code that ships
+//! computes it).
 
 use super::eval;
 use super::program::Program;
