@@ -82,7 +82,7 @@ pub fn three_step(job: &ThreeStep, code_check: Option<CodeCheck>) -> ThreeStepRe
     // Without a rounding bound step 2 is not SAFE, so neither is the job;
     // step 3 still looks for a (natively replayed) counterexample.
     opts.command_error = match &code {
-        Ok((eps, _)) => *eps,
+        Ok(c) => c.eps,
         Err((_, eps)) => eps.unwrap_or(0.0),
     };
     if let Ok(native) = &native {
@@ -116,7 +116,7 @@ pub fn three_step(job: &ThreeStep, code_check: Option<CodeCheck>) -> ThreeStepRe
             seconds: 0.0,
             note: "not run: the counterexample of step 3, replayed natively, decides the job".into(),
         },
-        Ok((eps, run)) => run(eps),
+        Ok(c) => c.run(job),
     };
     // Combined: any UNSAFE (first in step order), else any INCONCLUSIVE, else SAFE.
     let steps = [&integration.verdict, &code_level.verdict, &verifier.verdict];
@@ -138,8 +138,15 @@ pub fn three_step(job: &ThreeStep, code_check: Option<CodeCheck>) -> ThreeStepRe
     }
 }
 
-/// The CBMC half of step 2 for a rounding bound: the step's outcome.
-type CodeRun<'r> = Box<dyn FnOnce(f64) -> StepOutcome + 'r>;
+/// Step 2 with its first half passed: the rounding bound, and what the
+/// CBMC half needs.
+struct Conformed<'r> {
+    eps: f64,
+    reduced: &'r Network,
+    check: CodeCheck<'r>,
+    /// Seconds of the first half (step 3 runs between the halves).
+    prepared: f64,
+}
 
 /// Step 2, in order: the deployment files are byte for byte what
 /// [`deploy::files`] generates for the weight file (so the code is the
@@ -147,13 +154,13 @@ type CodeRun<'r> = Box<dyn FnOnce(f64) -> StepOutcome + 'r>;
 /// are the file's); the rounding of that code on a box around `S` is bounded
 /// ([`crate::network::rounding`], also: the command is finite there); CBMC
 /// finds no run-time error in the code with the reduced weights header.
-/// Returns the rounding bound (for step 3) with the CBMC half still to run,
-/// or the step's outcome when the first two fail or it cannot run (with the
+/// The first two here: [`Conformed`] (the rounding bound for step 3, and
+/// [`Conformed::run`] for CBMC), or the step's outcome when the first two fail or it cannot run (with the
 /// rounding bound when that much holds).
 fn code_conformance<'r>(
     job: &'r ThreeStep,
     code_check: Option<CodeCheck<'r>>,
-) -> Result<(f64, CodeRun<'r>), (StepOutcome, Option<f64>)> {
+) -> Result<Conformed<'r>, (StepOutcome, Option<f64>)> {
     use crate::network::deploy;
     let t0 = Instant::now();
     let err = |reason: String| StepOutcome {
@@ -182,23 +189,32 @@ fn code_conformance<'r>(
         (_, None) => return Err((err("step 2 (code-level) was not run: no CBMC engine was given".into()), Some(eps))),
         (Some(red), Some(check)) => (red, check),
     };
-    // The time of step 2 is its own: step 3 runs between its halves.
-    let prepared = t0.elapsed().as_secs_f64();
-    let run = move |eps: f64| {
+    Ok(Conformed {
+        eps,
+        reduced: red,
+        check,
+        prepared: t0.elapsed().as_secs_f64(),
+    })
+}
+
+impl Conformed<'_> {
+    /// The CBMC half: the deployment code beside the reduced weights header.
+    fn run(self, job: &ThreeStep) -> StepOutcome {
         let t1 = Instant::now();
-        let seconds = move || prepared + t1.elapsed().as_secs_f64();
+        let seconds = || self.prepared + t1.elapsed().as_secs_f64();
         let dir = job.work_dir.join("reduced");
         // The crate's own code, byte for byte, next to the reduced weights
         // header (a quoted include finds the header beside the .c first).
-        let copied = deploy::write(red, job.entry, "reduced network", &dir)
-            .map_err(|e| e.to_string())
-            .and_then(|_| {
-                for f in [format!("{}.c", job.entry), format!("{}.h", job.entry)] {
-                    std::fs::copy(job.code_dir.join(&f), dir.join(&f))
-                        .map_err(|e| format!("{}: {e}", job.code_dir.join(&f).display()))?;
-                }
-                Ok(())
-            });
+        let copied =
+            crate::network::deploy::write(self.reduced, job.entry, "reduced network", &dir)
+                .map_err(|e| e.to_string())
+                .and_then(|_| {
+                    for f in [format!("{}.c", job.entry), format!("{}.h", job.entry)] {
+                        std::fs::copy(job.code_dir.join(&f), dir.join(&f))
+                            .map_err(|e| format!("{}: {e}", job.code_dir.join(&f).display()))?;
+                    }
+                    Ok(())
+                });
         if let Err(reason) = copied {
             return StepOutcome {
                 verdict: Verdict::Inconclusive {
@@ -208,18 +224,18 @@ fn code_conformance<'r>(
                 note: String::new(),
             };
         }
-        let verdict = check(&code_level_unit(job, &dir));
+        let verdict = (self.check)(&code_level_unit(job, &dir));
         let note = format!(
-            "generated code of the weight file, rounding bound {eps:e} m/s^2 on the box of S; reduced network {}",
-            red.shape()
+            "generated code of the weight file, rounding bound {:e} m/s^2 on the box of S; reduced network {}",
+            self.eps,
+            self.reduced.shape()
         );
         StepOutcome {
             verdict,
             seconds: seconds(),
             note,
         }
-    };
-    Ok((eps, Box::new(run)))
+    }
 }
 
 /// A box around `S`: per coordinate the rigorous LP bound
