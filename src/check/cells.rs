@@ -73,6 +73,23 @@ pub fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
+/// Which maximisers of the binding rows a [`Requirement`] carries (any
+/// dual bounds rigorously; only the states screened natively differ).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Maximisers {
+    /// Clarabel's interior-point optimum: the cell engine pre-screens them.
+    Interior,
+    /// The dense simplex's vertex (clarabel where it stalls): no set-up
+    /// per problem, for the branch and bound's thousands of boxes.
+    Vertex,
+}
+
+/// The rows of `S` that cut one box ([`Geometry::cut`]).
+pub struct Cut {
+    pub rows: Vec<Vec<f64>>,
+    pub rhs: Vec<f64>,
+}
+
 /// A safe set with its lifted rows and ODD box, and an LP counter.
 pub struct Geometry<'a> {
     pub model: &'a Model,
@@ -115,7 +132,8 @@ impl<'a> Geometry<'a> {
                 let mut c = vec![0.0; n];
                 c[j] = sign;
                 self.lps.fetch_add(1, Ordering::Relaxed);
-                if let lp::Solution::Optimal { dual, .. } = lp::maximize(&c, &set.a, &set.b) {
+                let within = lp::maximize_within(&c, &set.a, &set.b, &self.odd_lo, &self.odd_hi);
+                if let lp::Solution::Optimal { dual, .. } = within {
                     let ub = lp::upper_bound(&c, &set.a, &set.b, &dual, &self.odd_lo, &self.odd_hi);
                     if sign > 0.0 {
                         hi[j] = hi[j].min(ub);
@@ -151,7 +169,9 @@ impl<'a> Geometry<'a> {
                 let mut c = vec![0.0; n];
                 c[j] = sign;
                 self.lps.fetch_add(1, Ordering::Relaxed);
-                let lp::Solution::Optimal { dual, .. } = lp::maximize(&c, &rows, &rhs) else {
+                let lp::Solution::Optimal { dual, .. } =
+                    lp::maximize_within(&c, &rows, &rhs, lo, hi)
+                else {
                     return (lo.to_vec(), hi.to_vec());
                 };
                 let ub = lp::upper_bound(&c, &rows, &rhs, &dual, lo, hi);
@@ -214,14 +234,15 @@ impl<'a> Geometry<'a> {
         add(e, big);
         let mut obj = vec![0.0; n + 1];
         obj[n] = 1.0;
-        self.lps.fetch_add(1, Ordering::Relaxed);
-        let lp::Solution::Optimal { dual, .. } = lp::maximize(&obj, &rows, &rhs) else {
-            return false;
-        };
         let mut l = lo.to_vec();
         l.push(-big);
         let mut h = hi.to_vec();
         h.push(t_hi.max(-big));
+        self.lps.fetch_add(1, Ordering::Relaxed);
+        let lp::Solution::Optimal { dual, .. } = lp::maximize_within(&obj, &rows, &rhs, &l, &h)
+        else {
+            return false;
+        };
         lp::upper_bound(&obj, &rows, &rhs, &dual, &l, &h) < 0.0
     }
 
@@ -250,6 +271,58 @@ impl<'a> Geometry<'a> {
         (rows, rhs)
     }
 
+    /// The rows of `S` that cut the box (those of [`Self::cell_rows`]
+    /// without the box's own), for many questions about one box.
+    pub fn cut(&self, lo: &[f64], hi: &[f64]) -> Cut {
+        let (rows, rhs) = self
+            .set
+            .a
+            .iter()
+            .zip(&self.set.b)
+            .filter(|(a, b)| !(box_max(a, lo, hi) <= **b))
+            .map(|(a, b)| (a.clone(), *b))
+            .unzip();
+        Cut { rows, rhs }
+    }
+
+    /// [`Self::parallel_max_with`] on a box whose rows of `S` are `cut`.
+    pub fn parallel_max_in(
+        &self,
+        cut: &Cut,
+        c: &[f64],
+        lo: &[f64],
+        hi: &[f64],
+        extra: &[(Vec<f64>, f64)],
+    ) -> f64 {
+        // The least bound over the cut rows and the extra rows: the bound over both.
+        let (rows, rhs): (Vec<Vec<f64>>, Vec<f64>) = extra.iter().cloned().unzip();
+        parallel_max(c, lo, hi, &cut.rows, &cut.rhs).min(lp::parallel_bound(c, &rows, &rhs, lo, hi))
+    }
+
+    /// [`Self::max_over_cell_with`] on a box whose rows of `S` are `cut`:
+    /// the LP has the box as its bounds.
+    pub fn max_over_in(
+        &self,
+        cut: &Cut,
+        c: &[f64],
+        lo: &[f64],
+        hi: &[f64],
+        extra: &[(Vec<f64>, f64)],
+    ) -> f64 {
+        let u = self.parallel_max_in(cut, c, lo, hi, extra);
+        let mut rows = cut.rows.clone();
+        let mut rhs = cut.rhs.clone();
+        for (a, e) in extra {
+            rows.push(a.clone());
+            rhs.push(*e);
+        }
+        self.lps.fetch_add(1, Ordering::Relaxed);
+        match lp::bound_max(c, &rows, &rhs, lo, hi) {
+            Some(b) => u.min(b),
+            None => f64::NEG_INFINITY,
+        }
+    }
+
     /// [`Self::cell_rows`] and each `a.z <= e` of `extra`.
     pub fn cell_rows_with(
         &self,
@@ -266,8 +339,15 @@ impl<'a> Geometry<'a> {
     }
 
     /// `[lo_req, hi_req]` for the cell (module docs), or `None` when no
-    /// point of `S` is in the cell (rigorous).
-    pub fn requirement(&self, band: usize, lo: &[f64], hi: &[f64]) -> Option<Requirement> {
+    /// point of `S` is in the cell (rigorous), with the row maximisers
+    /// that `maximisers` asks for.
+    pub fn requirement(
+        &self,
+        band: usize,
+        lo: &[f64],
+        hi: &[f64],
+        maximisers: Maximisers,
+    ) -> Option<Requirement> {
         let (a_min, a_max) = (self.adm.a_min, self.adm.a_max);
         let (mut lo_req, mut hi_req) = (a_min, a_max);
         let zmax = abs_max(lo, hi);
@@ -300,7 +380,11 @@ impl<'a> Geometry<'a> {
             // The box alone is not enough: the LP over the cell.
             let (rows, rhs) = lp_rows.get_or_insert_with(|| self.cell_rows(lo, hi));
             self.lps.fetch_add(1, Ordering::Relaxed);
-            match lp::maximize(&row.z, rows, rhs) {
+            let solved = match maximisers {
+                Maximisers::Interior => lp::maximize(&row.z, rows, rhs),
+                Maximisers::Vertex => lp::maximize_within(&row.z, rows, rhs, lo, hi),
+            };
+            match solved {
                 lp::Solution::Optimal { dual, x, .. } => {
                     u = u.min(lp::upper_bound(&row.z, rows, rhs, &dual, lo, hi));
                     points.push(x);

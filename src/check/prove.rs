@@ -2,6 +2,7 @@
 //! requirement per cell and the CBMC run on it.
 
 use super::*;
+use crate::check::cells::Maximisers;
 
 impl<'a> CellProof<'a> {
     /// The ODD box tightened to `S`, cut at the band borders ([`Geometry::initial_boxes`]).
@@ -20,7 +21,8 @@ impl<'a> CellProof<'a> {
     }
 
     pub(super) fn requirement(&self, c: &CellBox) -> Option<Requirement> {
-        self.geo.requirement(c.band, &c.lo, &c.hi)
+        self.geo
+            .requirement(c.band, &c.lo, &c.hi, Maximisers::Interior)
     }
 
     pub(super) fn row_margin(

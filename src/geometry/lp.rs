@@ -154,6 +154,53 @@ pub fn maximize(c: &[f64], rows: &[Vec<f64>], rhs: &[f64]) -> Solution {
     }
 }
 
+/// [`maximize`] over a feasible set inside the box `[lo, hi]` (the rows
+/// imply it, or it is part of the problem): the dense simplex
+/// ([`maximize_box`]), whose set-up costs nothing beside clarabel's, with
+/// clarabel on the rows and the box where it stalls. `Infeasible` only with
+/// a ray that [`upper_bound`] certifies. The dual covers `rows` (the box's
+/// duals are left out); like every optimum here it is approximate, so a
+/// decision goes through [`upper_bound`] with the same box.
+pub fn maximize_within(
+    c: &[f64],
+    rows: &[Vec<f64>],
+    rhs: &[f64],
+    lo: &[f64],
+    hi: &[f64],
+) -> Solution {
+    match maximize_box(c, rows, rhs, lo, hi) {
+        Dense::Optimal { x, value, dual } => return Solution::Optimal { x, value, dual },
+        Dense::Infeasible { ray }
+            if upper_bound(&vec![0.0; c.len()], rows, rhs, &ray, lo, hi) < 0.0 =>
+        {
+            return Solution::Infeasible
+        }
+        _ => {}
+    }
+    maximize_boxed(c, rows, rhs, lo, hi)
+}
+
+/// Clarabel on the rows and the box `[lo, hi]`, the dual truncated to the rows.
+fn maximize_boxed(c: &[f64], rows: &[Vec<f64>], rhs: &[f64], lo: &[f64], hi: &[f64]) -> Solution {
+    let (mut all, mut all_rhs) = (rows.to_vec(), rhs.to_vec());
+    for j in 0..c.len() {
+        let mut e = vec![0.0; c.len()];
+        e[j] = 1.0;
+        all.push(e.clone());
+        all_rhs.push(hi[j]);
+        e[j] = -1.0;
+        all.push(e);
+        all_rhs.push(-lo[j]);
+    }
+    match maximize(c, &all, &all_rhs) {
+        Solution::Optimal { x, value, mut dual } => {
+            dual.truncate(rows.len());
+            Solution::Optimal { x, value, dual }
+        }
+        other => other,
+    }
+}
+
 /// A bound on `max { c.x : rows x <= rhs, lo <= x <= hi }` that holds for the
 /// exact optimum whatever the accuracy of `dual` (weak duality: for `y >= 0`,
 /// `c.x = y'(rows x) + (c - rows'y).x <= y'rhs + max_box (c - rows'y).x`).
@@ -350,7 +397,7 @@ pub fn bound_max(c: &[f64], rows: &[Vec<f64>], rhs: &[f64], lo: &[f64], hi: &[f6
         }
         _ => {}
     }
-    match maximize(c, rows, rhs) {
+    match maximize_boxed(c, rows, rhs, lo, hi) {
         Solution::Optimal { dual, .. } => Some(upper_bound(c, rows, rhs, &dual, lo, hi)),
         _ => Some(f64::INFINITY),
     }
@@ -670,6 +717,56 @@ mod box_tests {
                 (_, r) => panic!("disagree with clarabel: {r:?}"),
             }
         }
+    }
+
+    /// On the LPs above, `maximize_within` over the rows alone and the box
+    /// gives clarabel's optimum over the rows and the box, a dual whose
+    /// `upper_bound` holds that optimum, and `Infeasible` only where
+    /// clarabel finds none; its clarabel branch (rows and box, the dual cut
+    /// to the rows) bounds the optimum too.
+    #[test]
+    fn maximize_within_agrees_with_clarabel_and_bounds_rigorously() {
+        let mut seed = 7u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let (mut optimal, mut infeasible) = (0, 0);
+        for i in 0..200 {
+            let n = 4;
+            // Mostly feasible for even i, mostly empty for odd i.
+            let offset = if i % 2 == 0 { 0.45 } else { 0.1 };
+            let rows: Vec<Vec<f64>> = (0..30).map(|_| (0..n).map(|_| rnd()).collect()).collect();
+            let rhs: Vec<f64> = (0..30).map(|_| offset + rnd()).collect();
+            let c: Vec<f64> = (0..n).map(|_| rnd()).collect();
+            let (lo, hi) = (vec![-10.0; n], vec![10.0; n]);
+            let reference = maximize_boxed(&c, &rows, &rhs, &lo, &hi);
+            match (maximize_within(&c, &rows, &rhs, &lo, &hi), &reference) {
+                (
+                    Solution::Optimal { value, dual, .. },
+                    Solution::Optimal {
+                        value: v2,
+                        dual: d2,
+                        ..
+                    },
+                ) => {
+                    assert!((value - v2).abs() < 1e-6, "{value} vs {v2}");
+                    assert_eq!((dual.len(), d2.len()), (rows.len(), rows.len()));
+                    for d in [&dual, d2] {
+                        assert!(upper_bound(&c, &rows, &rhs, d, &lo, &hi) >= v2 - 1e-7);
+                    }
+                    optimal += 1;
+                }
+                (Solution::Infeasible, Solution::Infeasible) => infeasible += 1,
+                (got, r) => panic!("{got:?} where clarabel finds {r:?}"),
+            }
+        }
+        assert!(
+            optimal > 20 && infeasible > 20,
+            "{optimal} optimal, {infeasible} infeasible"
+        );
     }
 
     #[test]

@@ -184,6 +184,8 @@ impl Evaluator for GotoEvaluator<'_> {
             };
             (lo_r, hi_r)
         };
+        // The rows of S that cut the box, once for every question below.
+        let cut = self.geo.cut(lo, hi);
         let bounds = |l: &[f64], d_lo: f64, d_hi: f64, path: &[eval::Constraint]| {
             let neg: Vec<f64> = l.iter().map(|x| -x).collect();
             let zero = l.iter().all(|x| *x == 0.0);
@@ -191,20 +193,20 @@ impl Evaluator for GotoEvaluator<'_> {
             // sign (a state coordinate against a bound of S), no LP.
             if !zero {
                 let (up, down) = (
-                    self.geo.parallel_max_with(l, lo, hi, path),
-                    self.geo.parallel_max_with(&neg, lo, hi, path),
+                    self.geo.parallel_max_in(&cut, l, lo, hi, path),
+                    self.geo.parallel_max_in(&cut, &neg, lo, hi, path),
                 );
                 let (lo_r, hi_r) = rounded(up, down, d_lo, d_hi);
                 if lo_r > 0.0 || hi_r < 0.0 {
                     return Some((lo_r, hi_r));
                 }
             }
-            let up = self.geo.max_over_cell_with(l, lo, hi, path);
+            let up = self.geo.max_over_in(&cut, l, lo, hi, path);
             // A zero objective (is any state on the path?) is one LP, not two.
             let down = if zero {
                 up
             } else {
-                self.geo.max_over_cell_with(&neg, lo, hi, path)
+                self.geo.max_over_in(&cut, &neg, lo, hi, path)
             };
             if up == f64::NEG_INFINITY || down == f64::NEG_INFINITY {
                 return Some((f64::INFINITY, f64::NEG_INFINITY)); // proved empty

@@ -52,7 +52,7 @@
 //! every box, and the LPs range over the full state. State-only rows of
 //! `S` hold by its certificate (as in the C checker).
 
-use crate::check::cells::{box_max, CellVerdict, Geometry, Requirement};
+use crate::check::cells::{box_max, CellVerdict, Geometry, Maximisers, Requirement};
 use crate::check::falsify::Rng;
 use crate::check::harness;
 use crate::check::replay::{judge, Judgement};
@@ -119,6 +119,10 @@ const LP_FORMS_PER_ROW: usize = 2;
 const AMBIGUOUS_SPLITS: u32 = 6;
 /// Falsification states per cross-check of the enclosures ([`BranchAndBound::cross_check`]).
 const CROSS_CHECK_EVERY: usize = 4;
+
+/// Falsification states judged in parallel before the next are looked at:
+/// a counterexample early in the order stops the job after its chunk.
+const FALSIFY_CHUNK: usize = 64;
 /// Random states per undecided box for the `f64` screen.
 const SCREEN_POINTS: usize = 4;
 const SCREEN_TRIES: usize = 40;
@@ -275,7 +279,18 @@ impl BranchAndBound<'_> {
     }
 
     fn run(&self) -> Verdict {
-        if let Some(v) = self.falsify() {
+        let pool = match rayon::ThreadPoolBuilder::new()
+            .num_threads(self.opts.threads.max(1))
+            .build()
+        {
+            Ok(p) => p,
+            Err(e) => {
+                return Verdict::Inconclusive {
+                    reason: format!("cannot start worker threads: {e}"),
+                }
+            }
+        };
+        if let Some(v) = pool.install(|| self.falsify()) {
             return v;
         }
         match self.eval.provable() {
@@ -292,17 +307,6 @@ impl BranchAndBound<'_> {
             }
             Provable::Refused(reason) => return Verdict::Inconclusive { reason },
         }
-        let pool = match rayon::ThreadPoolBuilder::new()
-            .num_threads(self.opts.threads.max(1))
-            .build()
-        {
-            Ok(p) => p,
-            Err(e) => {
-                return Verdict::Inconclusive {
-                    reason: format!("cannot start worker threads: {e}"),
-                }
-            }
-        };
         let boxes = self.geo.initial_boxes();
         *self.stats.volume.lock().expect("not poisoned") =
             boxes.iter().map(|(_, lo, hi)| self.volume(lo, hi)).sum();
@@ -331,22 +335,33 @@ impl BranchAndBound<'_> {
         );
         (self.progress)(&format!("falsify: {} states of S", states.len()));
         let points = self.commands(&states);
-        for (i, (z, point)) in states.iter().zip(points).enumerate() {
+        // The states are judged in parallel, a chunk at a time: the first
+        // state in order that decides the job decides it, as one at a time.
+        let judged = |i: usize| {
             // The enclosures are checked against the f64 command at one
             // state in CROSS_CHECK_EVERY (a screen for code that computes
             // differently per float type, or a defect): three runs per
             // state where the falsification needs one.
-            let out = match self.screen(z, point) {
+            match self.screen(&states[i], points[i].clone()) {
                 (CellVerdict::Proved, Some(cmd)) if i % CROSS_CHECK_EVERY == 0 => {
-                    self.cross_check(z, cmd)
+                    self.cross_check(&states[i], cmd)
                 }
                 (CellVerdict::Proved, _) => CellVerdict::Proved,
                 (out, _) => out,
-            };
-            match out {
-                CellVerdict::Proved | CellVerdict::Stopped => {}
-                CellVerdict::Unsafe(cx) => return Some(Verdict::Unsafe { counterexample: cx }),
-                CellVerdict::Undecided(reason) => return Some(Verdict::Inconclusive { reason }),
+            }
+        };
+        for start in (0..states.len()).step_by(FALSIFY_CHUNK) {
+            use rayon::prelude::*;
+            let end = (start + FALSIFY_CHUNK).min(states.len());
+            let outs: Vec<CellVerdict> = (start..end).into_par_iter().map(judged).collect();
+            for out in outs {
+                match out {
+                    CellVerdict::Proved | CellVerdict::Stopped => {}
+                    CellVerdict::Unsafe(cx) => return Some(Verdict::Unsafe { counterexample: cx }),
+                    CellVerdict::Undecided(reason) => {
+                        return Some(Verdict::Inconclusive { reason })
+                    }
+                }
             }
         }
         None
@@ -559,7 +574,7 @@ impl BranchAndBound<'_> {
             binding,
             bounds,
             points,
-        }) = self.geo.requirement(band, &lo, &hi)
+        }) = self.geo.requirement(band, &lo, &hi, Maximisers::Vertex)
         else {
             self.stats.empty.fetch_add(1, Ordering::Relaxed);
             return CellVerdict::Proved;
