@@ -250,24 +250,8 @@ impl<'a> Geometry<'a> {
     /// cut it (a row that holds on the whole box, by a rigorous bound,
     /// leaves box ∩ `S` as it is; on a small box most rows do).
     pub fn cell_rows(&self, lo: &[f64], hi: &[f64]) -> (Vec<Vec<f64>>, Vec<f64>) {
-        let set = &self.set;
-        let n = self.model.n;
-        let (mut rows, mut rhs): (Vec<Vec<f64>>, Vec<f64>) = set
-            .a
-            .iter()
-            .zip(&set.b)
-            .filter(|(a, b)| !(box_max(a, lo, hi) <= **b))
-            .map(|(a, b)| (a.clone(), *b))
-            .unzip();
-        for j in 0..n {
-            let mut e = vec![0.0; n];
-            e[j] = 1.0;
-            rows.push(e.clone());
-            rhs.push(hi[j]);
-            e[j] = -1.0;
-            rows.push(e);
-            rhs.push(-lo[j]);
-        }
+        let Cut { mut rows, mut rhs } = self.cut(lo, hi);
+        lp::push_box(&mut rows, &mut rhs, lo, hi);
         (rows, rhs)
     }
 
@@ -310,8 +294,7 @@ impl<'a> Geometry<'a> {
         extra: &[(Vec<f64>, f64)],
     ) -> f64 {
         let u = self.parallel_max_in(cut, c, lo, hi, extra);
-        let mut rows = cut.rows.clone();
-        let mut rhs = cut.rhs.clone();
+        let (mut rows, mut rhs) = (cut.rows.clone(), cut.rhs.clone());
         for (a, e) in extra {
             rows.push(a.clone());
             rhs.push(*e);
@@ -605,6 +588,19 @@ impl<'a> Geometry<'a> {
         let umax = u_box.0.abs().max(u_box.1.abs());
         u + self.row_margin_to(row, &abs_max(lo, hi), umax) <= row.rhs
     }
+}
+
+/// The threads that judge the cells or boxes of one job; an INCONCLUSIVE
+/// verdict naming why when they cannot start.
+pub(crate) fn worker_pool(
+    threads: usize,
+) -> Result<rayon::ThreadPool, portcheck_results::verdict::Verdict> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.max(1))
+        .build()
+        .map_err(|e| portcheck_results::verdict::Verdict::Inconclusive {
+            reason: format!("cannot start worker threads: {e}"),
+        })
 }
 
 /// The outcome of a cell (or of the whole proof), for every engine that

@@ -394,16 +394,9 @@ impl<'a> CellProof<'a> {
         if let Some(c) = &self.job.supervisor {
             return self.contract(c);
         }
-        let pool = match rayon::ThreadPoolBuilder::new()
-            .num_threads(self.opts.threads.max(1))
-            .build()
-        {
+        let pool = match crate::check::cells::worker_pool(self.opts.threads) {
             Ok(p) => p,
-            Err(e) => {
-                return Verdict::Inconclusive {
-                    reason: format!("cannot start worker threads: {e}"),
-                }
-            }
+            Err(verdict) => return verdict,
         };
         let cells = self.initial_cells();
         (self.progress)(&format!("proof: {} initial cells", cells.len()));

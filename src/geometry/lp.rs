@@ -180,18 +180,23 @@ pub fn maximize_within(
     maximize_boxed(c, rows, rhs, lo, hi)
 }
 
+/// Append the box `[lo, hi]` to `rows x <= rhs`, two rows per coordinate.
+pub fn push_box(rows: &mut Vec<Vec<f64>>, rhs: &mut Vec<f64>, lo: &[f64], hi: &[f64]) {
+    for j in 0..lo.len() {
+        let mut e = vec![0.0; lo.len()];
+        e[j] = 1.0;
+        rows.push(e.clone());
+        rhs.push(hi[j]);
+        e[j] = -1.0;
+        rows.push(e);
+        rhs.push(-lo[j]);
+    }
+}
+
 /// Clarabel on the rows and the box `[lo, hi]`, the dual truncated to the rows.
 fn maximize_boxed(c: &[f64], rows: &[Vec<f64>], rhs: &[f64], lo: &[f64], hi: &[f64]) -> Solution {
     let (mut all, mut all_rhs) = (rows.to_vec(), rhs.to_vec());
-    for j in 0..c.len() {
-        let mut e = vec![0.0; c.len()];
-        e[j] = 1.0;
-        all.push(e.clone());
-        all_rhs.push(hi[j]);
-        e[j] = -1.0;
-        all.push(e);
-        all_rhs.push(-lo[j]);
-    }
+    push_box(&mut all, &mut all_rhs, lo, hi);
     match maximize(c, &all, &all_rhs) {
         Solution::Optimal { x, value, mut dual } => {
             dual.truncate(rows.len());

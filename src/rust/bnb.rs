@@ -279,16 +279,9 @@ impl BranchAndBound<'_> {
     }
 
     fn run(&self) -> Verdict {
-        let pool = match rayon::ThreadPoolBuilder::new()
-            .num_threads(self.opts.threads.max(1))
-            .build()
-        {
+        let pool = match crate::check::cells::worker_pool(self.opts.threads) {
             Ok(p) => p,
-            Err(e) => {
-                return Verdict::Inconclusive {
-                    reason: format!("cannot start worker threads: {e}"),
-                }
-            }
+            Err(verdict) => return verdict,
         };
         if let Some(v) = pool.install(|| self.falsify()) {
             return v;
