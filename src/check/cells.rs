@@ -269,7 +269,10 @@ impl<'a> Geometry<'a> {
         Cut { rows, rhs }
     }
 
-    /// [`Self::parallel_max_with`] on a box whose rows of `S` are `cut`.
+    /// An upper bound on `c.z` over the box ∩ `S` ∩ `extra` without an LP:
+    /// the box's, or a row parallel to `c` ([`lp::parallel_bound`]), with
+    /// the rows of `S` that cut the box given ([`Self::cut`]: found once
+    /// for many questions).
     pub fn parallel_max_in(
         &self,
         cut: &Cut,
@@ -283,8 +286,8 @@ impl<'a> Geometry<'a> {
         parallel_max(c, lo, hi, &cut.rows, &cut.rhs).min(lp::parallel_bound(c, &rows, &rhs, lo, hi))
     }
 
-    /// [`Self::max_over_cell_with`] on a box whose rows of `S` are `cut`:
-    /// the LP has the box as its bounds.
+    /// [`Self::max_over_cell_with`] with the rows of `S` that cut the box
+    /// given: the LP has the box as its bounds.
     pub fn max_over_in(
         &self,
         cut: &Cut,
@@ -405,19 +408,6 @@ impl<'a> Geometry<'a> {
         self.max_over_cell_with(c, lo, hi, &[])
     }
 
-    /// An upper bound on `c.z` over the box ∩ `S` ∩ `extra` without an LP:
-    /// the box's, or a row parallel to `c` ([`lp::parallel_bound`]).
-    pub fn parallel_max_with(
-        &self,
-        c: &[f64],
-        lo: &[f64],
-        hi: &[f64],
-        extra: &[(Vec<f64>, f64)],
-    ) -> f64 {
-        let (rows, rhs) = self.cell_rows_with(lo, hi, extra);
-        parallel_max(c, lo, hi, &rows, &rhs)
-    }
-
     /// [`Self::max_over_cell`] on the states that also satisfy each
     /// `a.z <= e` of `extra`; `-inf` when that set is proved empty
     /// ([`lp::certify_empty`]: the box holds every point of it).
@@ -428,13 +418,7 @@ impl<'a> Geometry<'a> {
         hi: &[f64],
         extra: &[(Vec<f64>, f64)],
     ) -> f64 {
-        let (rows, rhs) = self.cell_rows_with(lo, hi, extra);
-        let u = parallel_max(c, lo, hi, &rows, &rhs);
-        self.lps.fetch_add(1, Ordering::Relaxed);
-        match lp::bound_max(c, &rows, &rhs, lo, hi) {
-            Some(b) => u.min(b),
-            None => f64::NEG_INFINITY,
-        }
+        self.max_over_in(&self.cut(lo, hi), c, lo, hi, extra)
     }
 
     /// The widest `[lo_d, hi_d]` such that every saturated command `u` with
