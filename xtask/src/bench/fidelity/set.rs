@@ -216,17 +216,8 @@ impl Piece {
                     Dense::Infeasible { .. } => None,
                     Dense::Stalled => {
                         // The general solver, the box as rows.
-                        let mut rows = rows;
-                        let mut rhs = rhs;
-                        for j in 0..=p.k {
-                            let mut e = vec![0.0; 1 + p.k];
-                            e[j] = 1.0;
-                            rows.push(e.clone());
-                            rhs.push(hi[j]);
-                            e[j] = -1.0;
-                            rows.push(e);
-                            rhs.push(-lo[j]);
-                        }
+                        let (mut rows, mut rhs) = (rows, rhs);
+                        lp::push_box(&mut rows, &mut rhs, &lo, &hi);
                         match lp::maximize(&c, &rows, &rhs) {
                             Solution::Optimal { value, .. } => Some(-value),
                             _ => None,
