@@ -68,7 +68,12 @@ pub const MEMBER_REL: f64 = 1e-9;
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Lang {
     C,
+    /// `f64` only, no dependencies.
     Rust,
+    /// Generic over `portcheck_float::Float`: ships as `filter::<f64>`,
+    /// and `cargo portcheck` proves a controller that calls it by branch
+    /// and bound (docs/supervisor.md).
+    RustGeneric,
 }
 
 /// One bound of the filter: `coef.z + cmd*a <= rhs` (from row `row` of `S`),
@@ -485,14 +490,16 @@ impl Supervisor {
                 (format!("{p}.h"), render("supervisor.h.j2", &ctx)),
                 (format!("{p}.c"), render("supervisor.c.j2", &ctx)),
             ],
-            Lang::Rust => vec![(format!("{p}.rs"), render("supervisor.rs.j2", &ctx))],
+            Lang::Rust | Lang::RustGeneric => {
+                vec![(format!("{p}.rs"), render("supervisor.rs.j2", &ctx))]
+            }
         }
     }
 
     fn context(&self, lang: Lang) -> minijinja::Value {
         let lit = |x: f64| match lang {
             Lang::C => hexf(x),
-            Lang::Rust => rust_lit(x),
+            Lang::Rust | Lang::RustGeneric => rust_lit(x),
         };
         // C: straight-line code (CBMC unrolls no loops); zero terms skipped.
         let expr = |coef: &[f64]| -> String {
@@ -570,6 +577,15 @@ impl Supervisor {
             set_hash => &self.set_hash,
             source_hash => &self.source_hash,
             version => env!("CARGO_PKG_VERSION"),
+            generic => lang == Lang::RustGeneric,
+            // The float type of the Rust code and its generic parameter.
+            t => if lang == Lang::RustGeneric { "T" } else { "f64" },
+            g => if lang == Lang::RustGeneric { "<T: Float>" } else { "" },
+            lang_flag => match lang {
+                Lang::C => "c",
+                Lang::Rust => "rust",
+                Lang::RustGeneric => "rust-generic",
+            },
         }
     }
 }

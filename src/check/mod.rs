@@ -112,6 +112,7 @@ pub mod front;
 pub mod harness;
 mod prove;
 mod refute;
+pub mod region;
 pub mod replay;
 
 use crate::cbmc::{self, Cbmc, Property, PropertyKind, RunOptions};

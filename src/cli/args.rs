@@ -266,6 +266,8 @@ pub struct SupervisorArgs {
 pub enum SupLang {
     C,
     Rust,
+    /// Rust generic over `portcheck_float::Float` (provable by `cargo portcheck`).
+    RustGeneric,
 }
 
 pub fn parse_seconds(s: &str) -> Result<f64, String> {

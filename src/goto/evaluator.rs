@@ -8,16 +8,14 @@
 use super::eval;
 use super::program::Program;
 use crate::check::cells::Geometry;
-use crate::check::harness;
+use crate::check::region::Region;
 use crate::check::replay::{Replay, Stop};
 use crate::rust::driver::{Enclosure, Piece, Point};
-use crate::rust::evaluator::{Evaluator, Provable};
+use crate::rust::evaluator::{Branching, Evaluator, Provable};
 use portcheck_float::driver::{enclose_feasible, Enclosing, Eval};
 use portcheck_float::interval::Mode;
 use portcheck_float::{affine, Affine, Interval};
-use std::collections::HashMap;
 use std::sync::atomic::{AtomicU32, Ordering};
-use std::sync::Mutex;
 use std::time::Duration;
 
 pub struct GotoEvaluator<'g> {
@@ -160,7 +158,9 @@ impl Evaluator for GotoEvaluator<'_> {
             paths,
         })
     }
-    fn affine(&self, lo: &[f64], hi: &[f64], enumerate: bool) -> Result<Enclosure, String> {
+    fn affine(&self, lo: &[f64], hi: &[f64], paths: Branching) -> Result<Enclosure, String> {
+        // (runs that meet are merged: every path at any size)
+        let enumerate = paths != Branching::One;
         if lo.len() > affine::MAX_SYMBOLS {
             return Ok(Enclosure::Unsupported(format!(
                 "more than {} state coordinates in affine arithmetic",
@@ -170,72 +170,9 @@ impl Evaluator for GotoEvaluator<'_> {
         let z = affine::inputs(lo, hi);
         let n = lo.len();
         // l.z + d over box ∩ S ∩ path by the rigorous LP bounds (full states only).
-        // (Adding an exact 0 needs no rounding: the bound itself.)
-        let rounded = |up: f64, down: f64, d_lo: f64, d_hi: f64| {
-            let hi_r = if d_hi == 0.0 {
-                up
-            } else {
-                harness::next_up(d_hi + up)
-            };
-            let lo_r = if d_lo == 0.0 {
-                -down
-            } else {
-                harness::next_down(d_lo - down)
-            };
-            (lo_r, hi_r)
-        };
-        // The rows of S that cut the box, once for every question below.
-        let cut = self.geo.cut(lo, hi);
-        let bounds = |l: &[f64], d_lo: f64, d_hi: f64, path: &[eval::Constraint]| {
-            let neg: Vec<f64> = l.iter().map(|x| -x).collect();
-            let zero = l.iter().all(|x| *x == 0.0);
-            // The box and the rows parallel to l first: where they give the
-            // sign (a state coordinate against a bound of S), no LP.
-            if !zero {
-                let (up, down) = (
-                    self.geo.parallel_max_in(&cut, l, lo, hi, path),
-                    self.geo.parallel_max_in(&cut, &neg, lo, hi, path),
-                );
-                let (lo_r, hi_r) = rounded(up, down, d_lo, d_hi);
-                if lo_r > 0.0 || hi_r < 0.0 {
-                    return Some((lo_r, hi_r));
-                }
-            }
-            let up = self.geo.max_over_in(&cut, l, lo, hi, path);
-            // A zero objective (is any state on the path?) is one LP, not two.
-            let down = if zero {
-                up
-            } else {
-                self.geo.max_over_in(&cut, &neg, lo, hi, path)
-            };
-            if up == f64::NEG_INFINITY || down == f64::NEG_INFINITY {
-                return Some((f64::INFINITY, f64::NEG_INFINITY)); // proved empty
-            }
-            let (lo_r, hi_r) = rounded(up, down, d_lo, d_hi);
-            (lo_r.is_finite() && hi_r.is_finite()).then_some((lo_r, hi_r))
-        };
-        // Paths share the comparisons before their first different decision:
-        // each question is asked of the LPs once per box.
-        let asked: Mutex<HashMap<Vec<u64>, Option<(f64, f64)>>> = Mutex::new(HashMap::new());
+        let bounds = Region::new(&self.geo, lo, hi);
         let region = |l: &[f64], d_lo: f64, d_hi: f64, path: &[eval::Constraint]| {
-            if l.len() != self.geo.model.n || n != l.len() {
-                return None;
-            }
-            let key: Vec<u64> = l
-                .iter()
-                .chain([d_lo, d_hi].iter())
-                .chain(
-                    path.iter()
-                        .flat_map(|(a, e)| a.iter().chain(std::iter::once(e))),
-                )
-                .map(|x| x.to_bits())
-                .collect();
-            if let Some(r) = asked.lock().expect("not poisoned").get(&key) {
-                return *r;
-            }
-            let r = bounds(l, d_lo, d_hi, path);
-            asked.lock().expect("not poisoned").insert(key, r);
-            r
+            bounds.bounds(l, d_lo, d_hi, path)
         };
         let to_pieces = |paths: Vec<eval::Path<Affine>>| {
             let mut pieces = Vec::with_capacity(paths.len());

@@ -61,7 +61,7 @@ use crate::config::model::Model;
 use crate::controller::Params;
 use crate::geometry::lp;
 use crate::rust::driver::{Driver, Enclosure, Piece, Point};
-use crate::rust::evaluator::{DriverEvaluator, Evaluator, Provable};
+use crate::rust::evaluator::{Branching, DriverEvaluator, Evaluator, Provable};
 use crate::safeset::SafeSet;
 use portcheck_float::Interval;
 use portcheck_results::render;
@@ -171,7 +171,8 @@ struct BranchAndBound<'a> {
 
 /// Check one job: falsification, then (generic entry points) the proof.
 pub fn check(job: &BnbJob, opts: &BnbOptions, progress: &(dyn Fn(&str) + Sync)) -> JobResult {
-    let eval = DriverEvaluator::new(&job.driver, &job.params, opts.timeout);
+    let geo = Geometry::new(&job.model, &job.set);
+    let eval = DriverEvaluator::new(&job.driver, &job.params, opts.timeout, geo);
     prove(&eval, &job.model, &job.set, opts, progress)
 }
 
@@ -372,7 +373,7 @@ impl BranchAndBound<'_> {
         }
         for affine in [false, true] {
             let e = if affine {
-                self.eval.affine(z, z, false)
+                self.eval.affine(z, z, Branching::One)
             } else {
                 self.eval.enclosure(z, z, false)
             };
@@ -627,8 +628,14 @@ impl BranchAndBound<'_> {
             }
         };
         if self.opts.affine {
-            let enumerate = enumerate || self.eval.paths_apart();
-            match self.affine(band, &lo, &hi, (&binding, &bounds), enumerate) {
+            // Paths kept apart lose nothing to enumeration; their budget
+            // grows only where the box is split no further.
+            let paths = match (split_dim, self.eval.paths_apart(), enumerate) {
+                (None, _, _) | (Some(_), false, true) => Branching::Exhaustive,
+                (Some(_), true, _) => Branching::All,
+                (Some(_), false, false) => Branching::One,
+            };
+            match self.affine(band, &lo, &hi, (&binding, &bounds), paths) {
                 Ok(()) => {
                     self.stats.proved_affine.fetch_add(1, Ordering::Relaxed);
                     return CellVerdict::Proved;
@@ -688,12 +695,12 @@ impl BranchAndBound<'_> {
         lo: &[f64],
         hi: &[f64],
         binding: Binding,
-        enumerate: bool,
+        paths: Branching,
     ) -> Result<(), String> {
         self.stats.affine_calls.fetch_add(1, Ordering::Relaxed);
         let e = self
             .eval
-            .affine(lo, hi, enumerate)
+            .affine(lo, hi, paths)
             .map_err(|e| format!("evaluation failed: {e}"))?;
         let pieces = match e {
             Enclosure::Linear { l, d_lo, d_hi, .. } => vec![Piece {
@@ -705,7 +712,19 @@ impl BranchAndBound<'_> {
                 upper: vec![],
                 clauses: vec![],
             }],
-            Enclosure::Pieces(p) => p,
+            // Constraints over the coordinates the evaluator reads, as rows of the state.
+            Enclosure::Pieces(mut p) => {
+                if p.len() > 1 {
+                    self.stats.enumerated.fetch_add(p.len(), Ordering::Relaxed);
+                }
+                for q in p.iter_mut() {
+                    let alternatives = q.clauses.iter_mut().flatten();
+                    for c in q.constraints.iter_mut().chain(alternatives.flatten()) {
+                        c.0.resize(self.model.n, 0.0);
+                    }
+                }
+                p
+            }
             Enclosure::Ambiguous(_) => return Err("a comparison is ambiguous".into()),
             Enclosure::Unsupported(op) => return Err(format!("{op} has no sound affine version")),
             Enclosure::Panic(m) => return Err(format!("the affine evaluation panicked: {m}")),

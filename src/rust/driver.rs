@@ -320,6 +320,36 @@ pub struct Piece {
     pub clauses: Vec<Vec<Vec<(Vec<f64>, f64)>>>,
 }
 
+/// Bounds of `l.z + [d_lo, d_hi]` over the states of a box that satisfy
+/// the constraints `c.z <= e` (over the coordinates sent): `None`, not
+/// known; `lo > hi`, no such state.
+pub type Bounds<'r> = dyn Fn(&[f64], f64, f64, &[(Vec<f64>, f64)]) -> Option<(f64, f64)> + 'r;
+
+/// The most paths and region questions of one `Y` request: beyond them
+/// the driver answers `Ambiguous` and the box is split.
+#[derive(Debug, Clone, Copy)]
+pub struct Budget {
+    pub paths: usize,
+    pub questions: usize,
+}
+
+impl Budget {
+    /// For a box that can still be split: a run that needs more costs more
+    /// than the boxes of a split (a few paths and questions each).
+    pub const SPLITTABLE: Budget = Budget {
+        paths: 64,
+        questions: 100,
+    };
+    /// For a box the branch and bound splits no further.
+    pub const LAST: Budget = Budget {
+        paths: 1024,
+        questions: 20_000,
+    };
+}
+
+/// A region question of the driver: `(l, d_lo, d_hi, path)`.
+type Question = (Vec<f64>, f64, f64, Vec<(Vec<f64>, f64)>);
+
 /// A running driver process.
 pub struct Client {
     /// Dropping it kills the driver and whatever it started.
@@ -371,9 +401,19 @@ impl Client {
     }
 
     fn request(&mut self, line: &str) -> Result<String, String> {
+        self.send(line)?;
+        self.receive()
+    }
+
+    fn send(&mut self, line: &str) -> Result<(), String> {
         writeln!(self.stdin, "{line}")
             .and_then(|_| self.stdin.flush())
-            .map_err(|e| format!("the driver process died ({e})"))?;
+            .map_err(|e| format!("the driver process died ({e})"))
+    }
+
+    /// The next line of the driver (within the timeout: the controller runs
+    /// at most that long between two lines).
+    fn receive(&mut self) -> Result<String, String> {
         match self.rx.recv_timeout(self.timeout) {
             Ok(l) => Ok(l),
             Err(RecvTimeoutError::Timeout) => {
@@ -422,8 +462,105 @@ impl Client {
     }
 
     /// The affine enclosure of the command on the box (`Enclosure::Linear`).
-    pub fn affine(&mut self, lo: &[f64], hi: &[f64], enumerate: bool) -> Result<Enclosure, String> {
-        self.boxed('X', lo, hi, enumerate)
+    pub fn affine(&mut self, lo: &[f64], hi: &[f64]) -> Result<Enclosure, String> {
+        self.boxed('X', lo, hi, false)
+    }
+
+    /// One affine form per decision path with the path's constraints
+    /// (`Enclosure::Pieces`); the driver asks `region` about the
+    /// comparisons the box leaves open (portcheck_float::driver, `Y`).
+    pub fn affine_apart(
+        &mut self,
+        lo: &[f64],
+        hi: &[f64],
+        budget: Budget,
+        region: &Bounds,
+    ) -> Result<Enclosure, String> {
+        let mut line = format!("Y {} {}", budget.paths, budget.questions);
+        for j in 0..self.states {
+            line.push_str(&format!(" {} {}", hex(lo[j]), hex(hi[j])));
+        }
+        self.send(&line)?;
+        let r = loop {
+            let r = self.receive()?;
+            let Some(q) = r.strip_prefix("R ") else {
+                break r;
+            };
+            let reply = match self.question(q) {
+                Some(q) => match region(&q.0, q.1, q.2, &q.3) {
+                    Some((lo, hi)) => format!("R {} {}", hex(lo), hex(hi)),
+                    None => "R -".to_string(),
+                },
+                None => return Err(format!("bad driver question `{r}`")),
+            };
+            self.send(&reply)?;
+        };
+        match r.strip_prefix("Y ") {
+            Some(rest) => self
+                .pieces(rest)
+                .ok_or_else(|| format!("bad driver answer `{r}`")),
+            None => self.answer(&r),
+        }
+    }
+
+    /// A region question `l_1 .. l_n d_lo d_hi k (c_1 .. c_n e) x k`.
+    fn question(&self, q: &str) -> Option<Question> {
+        let n = self.states;
+        let w: Vec<&str> = q.split(' ').collect();
+        let num = |i: usize| w.get(i).and_then(|s| unhex(s));
+        let l: Vec<f64> = (0..n).map(num).collect::<Option<_>>()?;
+        let (d_lo, d_hi) = (num(n)?, num(n + 1)?);
+        let k: usize = w.get(n + 2)?.parse().ok()?;
+        let path = (0..k)
+            .map(|c| {
+                let at = n + 3 + c * (n + 1);
+                let row: Vec<f64> = (0..n).map(|j| num(at + j)).collect::<Option<_>>()?;
+                Some((row, num(at + n)?))
+            })
+            .collect::<Option<Vec<_>>>()?;
+        (w.len() == n + 3 + k * (n + 1)).then_some((l, d_lo, d_hi, path))
+    }
+
+    /// The pieces of a `Y` answer (portcheck_float::driver).
+    fn pieces(&self, rest: &str) -> Option<Enclosure> {
+        let n = self.states;
+        let mut parts = rest.split(" | ");
+        let count: usize = parts.next()?.trim().parse().ok()?;
+        let mut pieces = Vec::with_capacity(count);
+        for part in parts {
+            let w: Vec<&str> = part.split(' ').collect();
+            let num = |i: usize| w.get(i).and_then(|s| unhex(s));
+            let (d_lo, d_hi) = (num(0)?, num(1)?);
+            let l: Vec<f64> = (0..n).map(|j| num(2 + j)).collect::<Option<_>>()?;
+            // A count, then that many constraints `c_1 .. c_n e`, from `*at` on.
+            let list = |at: &mut usize| -> Option<Vec<(Vec<f64>, f64)>> {
+                let k: usize = w.get(*at)?.parse().ok()?;
+                *at += 1;
+                (0..k)
+                    .map(|_| {
+                        let row: Vec<f64> = (0..n).map(|j| num(*at + j)).collect::<Option<_>>()?;
+                        let e = num(*at + n)?;
+                        *at += n + 1;
+                        Some((row, e))
+                    })
+                    .collect()
+            };
+            let mut at = 2 + n;
+            let constraints = list(&mut at)?;
+            if w.len() != at {
+                return None;
+            }
+            pieces.push(Piece {
+                l,
+                d_lo,
+                d_hi,
+                constraints,
+                lower: vec![],
+                upper: vec![],
+                clauses: vec![],
+            });
+        }
+        (pieces.len() == count).then_some(Enclosure::Pieces(pieces))
     }
 
     fn boxed(
@@ -438,6 +575,11 @@ impl Client {
             line.push_str(&format!(" {} {}", hex(lo[j]), hex(hi[j])));
         }
         let r = self.request(&line)?;
+        self.answer(&r)
+    }
+
+    /// An `I`, `L`, `A`, `U`, `E` or `N` answer.
+    fn answer(&self, r: &str) -> Result<Enclosure, String> {
         let w: Vec<&str> = r.splitn(2, ' ').collect();
         let rest = w.get(1).copied().unwrap_or("");
         let bad = || format!("bad driver answer `{r}`");

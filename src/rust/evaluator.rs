@@ -5,8 +5,10 @@
 //! ([`DriverEvaluator`]) and the goto-program evaluator of a C controller
 //! ([`crate::goto`]).
 
+use crate::check::cells::Geometry;
+use crate::check::region::Region;
 use crate::controller::Params;
-use crate::rust::driver::{Client, Driver, Enclosure, Point};
+use crate::rust::driver::{Budget, Client, Driver, Enclosure, Point};
 use std::sync::Mutex;
 use std::time::Duration;
 
@@ -18,6 +20,19 @@ pub enum Provable {
     NotGeneric,
     /// A construct outside the evaluator's allow-list (named in the reason).
     Refused(String),
+}
+
+/// How an affine run treats the comparisons a box leaves open.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Branching {
+    /// One run: an open comparison answers `Ambiguous` (the box is split).
+    One,
+    /// Every path, within the budget of a box that can still be split
+    /// (beyond it, splitting is cheaper).
+    All,
+    /// Every path, within the budget of a box the branch and bound splits
+    /// no further for ambiguity (the minimum size, or split often for it).
+    Exhaustive,
 }
 
 pub trait Evaluator: Sync {
@@ -42,7 +57,7 @@ pub trait Evaluator: Sync {
     fn enclosure(&self, lo: &[f64], hi: &[f64], enumerate: bool) -> Result<Enclosure, String>;
     /// Affine enclosure on the box (`Enclosure::Linear`, or
     /// `Enclosure::Pieces` one per decision path).
-    fn affine(&self, lo: &[f64], hi: &[f64], enumerate: bool) -> Result<Enclosure, String>;
+    fn affine(&self, lo: &[f64], hi: &[f64], paths: Branching) -> Result<Enclosure, String>;
     /// Its affine runs keep the decision paths apart, each judged on its
     /// own states: running both sides of an open comparison then loses
     /// nothing that splitting the box would gain, so the branch and bound
@@ -57,15 +72,24 @@ pub struct DriverEvaluator<'a> {
     pub driver: &'a Driver,
     pub params: &'a Params,
     pub timeout: Duration,
+    /// The safe set's geometry: the driver's affine runs decide comparisons
+    /// on box ∩ `S` ([`Region`]).
+    pub geo: Geometry<'a>,
     clients: Mutex<Vec<Client>>,
 }
 
 impl<'a> DriverEvaluator<'a> {
-    pub fn new(driver: &'a Driver, params: &'a Params, timeout: Duration) -> DriverEvaluator<'a> {
+    pub fn new(
+        driver: &'a Driver,
+        params: &'a Params,
+        timeout: Duration,
+        geo: Geometry<'a>,
+    ) -> DriverEvaluator<'a> {
         DriverEvaluator {
             driver,
             params,
             timeout,
+            geo,
             clients: Mutex::new(Vec::new()),
         }
     }
@@ -107,10 +131,35 @@ impl Evaluator for DriverEvaluator<'_> {
     fn replay(&self, z: &[f64]) -> Result<Point, String> {
         Client::spawn(self.driver, self.params, self.timeout).and_then(|mut c| c.command(z))
     }
-    fn enclosure(&self, lo: &[f64], hi: &[f64], enumerate: bool) -> Result<Enclosure, String> {
-        self.client(|c| c.enclosure(lo, hi, enumerate))
+    /// One interval run: where a comparison is open the affine run, which
+    /// keeps the paths apart, judges the box; enumerating here would run
+    /// up to 2^12 paths for a union that loses what each path knows.
+    fn enclosure(&self, lo: &[f64], hi: &[f64], _enumerate: bool) -> Result<Enclosure, String> {
+        self.client(|c| c.enclosure(lo, hi, false))
     }
-    fn affine(&self, lo: &[f64], hi: &[f64], enumerate: bool) -> Result<Enclosure, String> {
-        self.client(|c| c.affine(lo, hi, enumerate))
+    fn affine(&self, lo: &[f64], hi: &[f64], paths: Branching) -> Result<Enclosure, String> {
+        let budget = match paths {
+            Branching::One => return self.client(|c| c.affine(lo, hi)),
+            Branching::All => Budget::SPLITTABLE,
+            Branching::Exhaustive => Budget::LAST,
+        };
+        // The driver's coordinates as full states of the set (the rest 0).
+        let n = self.geo.model.n;
+        let full = |l: &[f64]| {
+            let mut v = l.to_vec();
+            v.resize(n, 0.0);
+            v
+        };
+        let region = Region::new(&self.geo, lo, hi);
+        let bounds = |l: &[f64], d_lo: f64, d_hi: f64, path: &[(Vec<f64>, f64)]| {
+            let path: Vec<(Vec<f64>, f64)> = path.iter().map(|(c, e)| (full(c), *e)).collect();
+            region.bounds(&full(l), d_lo, d_hi, &path)
+        };
+        self.client(|c| c.affine_apart(lo, hi, budget, &bounds))
+    }
+    /// The driver answers one form per path with the path's constraints
+    /// (`portcheck_float::driver::enclose_apart`), deciding on box ∩ `S`.
+    fn paths_apart(&self) -> bool {
+        true
     }
 }

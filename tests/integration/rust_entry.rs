@@ -245,14 +245,14 @@ fn thin_unsafe_sliver_is_found_by_branch_and_bound() {
     assert!(stat(&r, "ambiguous") >= 1 && stat(&r, "cells_split") >= 1);
 }
 
-/// `v < 10.1` straddles the initial box: it must split (never pick a side),
-/// and boxes on v = 10.1 at the minimum size run both sides.
+/// `v < 10.1` straddles the initial box: the interval run never picks a
+/// side (ambiguous), the affine run keeps both sides apart, each judged on
+/// the states its constraint allows.
 #[test]
-fn ambiguous_comparison_forces_splits_and_both_sides() {
+fn ambiguous_comparison_runs_both_sides() {
     let r = run("rust_ctl::ambiguous", true, opts(0));
     assert_eq!(r.verdict, Verdict::Safe);
     assert!(stat(&r, "ambiguous") >= 1, "{:?}", r.notes);
-    assert!(stat(&r, "cells_split") >= 1);
     assert!(stat(&r, "enumerated_paths") >= 2, "{:?}", r.notes);
 }
 

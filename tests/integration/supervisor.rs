@@ -247,15 +247,40 @@ fn generated_c_matches_reference() {
     }
 }
 
-/// The supervisor committed in examples/acc-gap-supervised is what the
-/// generator makes from the committed vhc1 car set (regenerate with
-/// `cargo portcheck supervisor --vhc vhc/vhc1.toml --class car --lang c --out examples/acc-gap-supervised/c`).
+/// The generic Rust supervisor, instantiated with `f64` (as
+/// examples/acc-gap-supervised-rs ships it), is the reference bit for bit.
+#[test]
+fn generic_rust_supervisor_is_the_reference_for_f64() {
+    use acc_gap_supervised_rs::sup_vhc1_car;
+    let (model, set) = load("vhc1", ObjectClass::Car);
+    let sup = Supervisor::new(&model, &set, DEFAULT_MARGIN_REL).unwrap();
+    let cases = cases(&model, &set, 3000);
+    for (z, p) in &cases {
+        let zz: [f64; sup_vhc1_car::N] = z[..sup_vhc1_car::N].try_into().unwrap();
+        let got = sup_vhc1_car::filter(&zz, *p);
+        assert_eq!(got.to_bits(), sup.filter(z, *p).to_bits(), "z={z:?} p={p}");
+    }
+}
+
+/// The supervisors committed in examples/acc-gap-supervised and
+/// examples/acc-gap-supervised-rs are what the generator makes from the
+/// committed vhc1 car set (regenerate with
+/// `cargo portcheck supervisor --vhc vhc/vhc1.toml --class car --lang c --out examples/acc-gap-supervised/c`
+/// and `--lang rust-generic --out examples/acc-gap-supervised-rs/src`).
 #[test]
 fn committed_example_supervisor_is_fresh() {
     let (model, set) = load("vhc1", ObjectClass::Car);
     let sup = Supervisor::new(&model, &set, DEFAULT_MARGIN_REL).unwrap();
-    for (name, text) in sup.render(Lang::C) {
-        let path = root().join("examples/acc-gap-supervised/c").join(&name);
+    let c = sup
+        .render(Lang::C)
+        .into_iter()
+        .map(|f| ("examples/acc-gap-supervised/c", f));
+    let rust = sup
+        .render(Lang::RustGeneric)
+        .into_iter()
+        .map(|f| ("examples/acc-gap-supervised-rs/src", f));
+    for (dir, (name, text)) in c.chain(rust) {
+        let path = root().join(dir).join(&name);
         let committed = std::fs::read_to_string(&path).unwrap();
         assert!(
             committed == text,

@@ -30,6 +30,22 @@
 //! [`crate::interval::Unsupported`] (the same list as for [`Interval`]);
 //! `sqrt`, `floor`, `ceil`, `round`, `trunc`, `signum` go through
 //! [`Interval`] (sound, but the result loses its linear part).
+//!
+//! **Paths kept apart** ([`keep_paths`]): each comparison the script
+//! decides also records what its outcome says about the state, a
+//! constraint `l.z <= e` (the states that take `x < y` have a real
+//! difference `x - y < 0`, which lies in the form of `x - y`, so
+//! `l.z <= -d_lo`; the other side `-l.z <= d_hi`), and an open `min` or
+//! `max` is decided like a comparison (its value on each side is the
+//! operand itself, exactly, instead of a relaxation). [`end_path`] gives
+//! the constraints of the path run: every state of the box that follows
+//! the path satisfies them, so the value of the path need only be judged
+//! there. A decision without a finite form records nothing (a weaker
+//! constraint, never a wrong one). A [`Region`] (the caller's rigorous
+//! bounds over the box, the path's constraints and what else its states
+//! satisfy) decides an open comparison without a branch where the
+//! difference of its sides has one sign there, and drops a path whose
+//! region is empty.
 
 use crate::interval::{self, next_down, next_up, Interval};
 use num_traits::{Float, Num, NumCast, One, ToPrimitive, Zero};
@@ -73,6 +89,143 @@ thread_local! {
             hi: [0.0; MAX_SYMBOLS],
         })
     };
+}
+
+/// A path constraint `l.z <= e` over the input coordinates.
+pub type Constraint = (Vec<f64>, f64);
+
+/// Bounds of `l.z + [d_lo, d_hi]` over the states of the box (and of what
+/// else the caller knows they satisfy, e.g. a safe set) that satisfy the
+/// path's constraints: `None`, not known; `lo > hi`, no such state.
+pub type Region = Box<dyn Fn(&[f64], f64, f64, &[Constraint]) -> Option<(f64, f64)>>;
+
+/// What is kept of the path under way when paths are kept apart.
+struct Kept {
+    constraints: Vec<Constraint>,
+    region: Option<Region>,
+    /// The region of the path was proved empty: no state follows it.
+    empty: bool,
+}
+
+thread_local! {
+    static PATH: RefCell<Option<Kept>> = const { RefCell::new(None) };
+}
+
+/// Keep the decision paths apart in this thread (module docs), deciding
+/// open comparisons by `region` where it gives them one sign; `stop_keeping`
+/// ends it.
+pub fn keep_paths(region: Option<Region>) {
+    PATH.with(|p| {
+        *p.borrow_mut() = Some(Kept {
+            constraints: Vec::new(),
+            region,
+            empty: false,
+        })
+    });
+}
+
+pub fn stop_keeping() {
+    PATH.with(|p| *p.borrow_mut() = None);
+}
+
+fn keeping() -> bool {
+    PATH.with(|p| p.borrow().is_some()) && !interval::probing()
+}
+
+/// Start a path: no constraints yet.
+pub fn begin_path() {
+    PATH.with(|p| {
+        if let Some(k) = p.borrow_mut().as_mut() {
+            k.constraints.clear();
+            k.empty = false;
+        }
+    });
+}
+
+/// The constraints recorded on the path run, or `None` when the region
+/// showed that no state follows it.
+pub fn end_path() -> Option<Vec<Constraint>> {
+    PATH.with(|p| match p.borrow_mut().as_mut() {
+        Some(k) if k.empty => None,
+        Some(k) => Some(std::mem::take(&mut k.constraints)),
+        None => Some(Vec::new()),
+    })
+}
+
+/// Which side of `x - y` a decided outcome puts the path's states on.
+#[derive(Clone, Copy)]
+enum Sign {
+    /// `x - y <= 0` (or `< 0`).
+    Below,
+    /// `x - y >= 0` (or `> 0`).
+    Above,
+    /// `x == y`.
+    Zero,
+}
+
+/// The form `l.z + [d_lo, d_hi]` of the real difference `x - y`.
+fn difference(x: &Affine, y: &Affine) -> Option<(Vec<f64>, f64, f64)> {
+    Affine::combine(1.0, x, -1.0, y, 0.0, 0.0).linear()
+}
+
+/// Record the constraint of `sign` on `x - y` for the path (when kept).
+fn record(x: &Affine, y: &Affine, sign: Sign) {
+    if !keeping() {
+        return;
+    }
+    let Some((l, d_lo, d_hi)) = difference(x, y) else {
+        return;
+    };
+    let neg: Vec<f64> = l.iter().map(|a| -a).collect();
+    PATH.with(|p| {
+        if let Some(k) = p.borrow_mut().as_mut() {
+            match sign {
+                Sign::Below => k.constraints.push((l, -d_lo)),
+                Sign::Above => k.constraints.push((neg, d_hi)),
+                Sign::Zero => k.constraints.extend([(l, -d_lo), (neg, d_hi)]),
+            }
+        }
+    });
+}
+
+/// `x < y` (`strict`) or `x <= y` as the region of the path decides it:
+/// the sign of the `f64` difference is that of the real one, which lies in
+/// the form of `x - y`. An empty region marks the path (any answer will do).
+fn by_region(x: &Affine, y: &Affine, strict: bool) -> Option<bool> {
+    if !keeping() {
+        return None;
+    }
+    let (l, d_lo, d_hi) = difference(x, y)?;
+    let bounds = PATH.with(|p| {
+        let p = p.borrow();
+        let k = p.as_ref()?;
+        k.region.as_ref()?(&l, d_lo, d_hi, &k.constraints)
+    })?;
+    match bounds {
+        (lo, hi) if lo > hi => {
+            PATH.with(|p| {
+                if let Some(k) = p.borrow_mut().as_mut() {
+                    k.empty = true;
+                }
+            });
+            Some(false)
+        }
+        (_, hi) if hi < 0.0 || (!strict && hi <= 0.0) => Some(true),
+        (lo, _) if lo > 0.0 || (strict && lo >= 0.0) => Some(false),
+        _ => None,
+    }
+}
+
+/// An open comparison `x < y` (`strict`) or `x <= y`: decided by the
+/// region where it can, else by the script (`true`: the path is below,
+/// the `x - y <= 0` side), recorded when kept.
+fn decide_order(x: &Affine, y: &Affine, strict: bool) -> bool {
+    if let Some(d) = by_region(x, y, strict) {
+        return d;
+    }
+    let below = interval::decide();
+    record(x, y, if below { Sign::Below } else { Sign::Above });
+    below
 }
 
 fn rad() -> [f64; MAX_SYMBOLS] {
@@ -398,13 +551,13 @@ impl Affine {
         }
         let (l, u) = self.diff_range(o);
         if l.is_nan() {
-            interval::decide()
+            decide_order(self, o, true)
         } else if u < 0.0 {
             true
         } else if l >= 0.0 {
             false
         } else {
-            interval::decide()
+            decide_order(self, o, true)
         }
     }
     fn le2(&self, o: &Affine) -> bool {
@@ -421,13 +574,13 @@ impl Affine {
         }
         let (l, u) = self.diff_range(o);
         if l.is_nan() {
-            interval::decide()
+            decide_order(self, o, false)
         } else if u <= 0.0 {
             true
         } else if l > 0.0 {
             false
         } else {
-            interval::decide()
+            decide_order(self, o, false)
         }
     }
 
@@ -478,6 +631,15 @@ impl Affine {
         if !(self.is_finite_form() && o.is_finite_form()) {
             return Affine::from_interval(self.to_interval().max(o.to_interval()));
         }
+        // Paths kept apart: each side's value is an operand, exactly (f64
+        // `max` returns one of them; where they are equal, either).
+        if keeping() {
+            return if decide_order(&o, &self, false) {
+                self
+            } else {
+                o
+            };
+        }
         let lambda = (u / (u - l)).clamp(0.0, 1.0);
         let mu = up_mul(lambda, -l).max(up_mul(next_up(1.0 - lambda), u));
         let d = Affine::combine(1.0, &self, -1.0, &o, 0.0, 0.0);
@@ -495,7 +657,11 @@ impl PartialEq for Affine {
         if !l.is_nan() && (l > 0.0 || u < 0.0) {
             return false;
         }
-        interval::decide()
+        let equal = interval::decide();
+        if equal {
+            record(self, o, Sign::Zero);
+        }
+        equal
     }
 }
 

@@ -15,6 +15,8 @@
 //! | `I S|E lo_1 hi_1 .. lo_n hi_n` | `I lo hi paths` (interval enclosure), `A count` (ambiguous), `U op` (no sound version), `E message`, `N` (entry not generic) |
 //! | `X S|E lo_1 hi_1 .. lo_n hi_n` | `L d_lo d_hi paths l_1 .. l_n` (affine enclosure: `cmd` in `l.z + [d_lo, d_hi]` on the box; NaN `d`: none), or `A`/`U`/`E`/`N` as for `I` |
 //!
+//! | `Y paths questions lo_1 hi_1 .. lo_n hi_n` | `Y count` then per decision path ([`enclose_apart`]) ` \| d_lo d_hi l_1 .. l_n k` and its `k` constraints `c_1 .. c_n e` (`c.z <= e` on its states); in between, region questions `R ..` to the checker ([`ask_checker`]); `L` with NaN `d` when a path has no finite form; `A count` beyond `paths` paths or `questions` questions; or `U`/`E`/`N` as for `I` |
+//!
 //! `S` evaluates once and answers `A` at the first ambiguous comparison;
 //! `E` runs every path of decisions (see [`crate::interval`]) and answers
 //! the union, or `A` when a path needs more than
@@ -23,7 +25,7 @@
 use crate::affine::{self, Affine};
 use crate::interval::{self, Ambiguous, Interval, Mode, Raised, Unsupported};
 use crate::{Class, Params};
-use std::io::{BufRead, Write};
+use std::io::Write;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 /// The shape of an entry point as the driver calls it: `(z, params) -> command`
@@ -103,11 +105,84 @@ pub fn enclose_feasible<T: Enclosing, E>(
     f: impl Fn() -> Result<Option<T>, E>,
     mode: Mode,
 ) -> Eval<T, E> {
-    let mut script = Some(Vec::new());
     let mut hull: Option<T> = None;
+    let ran = each_path(f, mode, interval::MAX_DECISIONS, |a| {
+        hull = Some(match hull.take() {
+            None => a,
+            Some(h) => h.join(a),
+        });
+        true
+    });
+    match (ran, hull) {
+        (Eval::Enclosure((), paths), Some(h)) => Eval::Enclosure(h, paths),
+        (Eval::Enclosure((), _), None) => Eval::Empty,
+        (other, _) => other.without_value(),
+    }
+}
+
+/// Affine values one per decision path, each with the constraints its
+/// decisions put on the state ([`affine::keep_paths`]; `region` decides
+/// the comparisons it can and drops the paths it shows empty): every state
+/// of the box (that `region` is asked about) follows one path and satisfies
+/// its constraints, and its value lies in that path's form. More than
+/// `most` paths, more than [`MAX_APART_DECISIONS`] on one, or `spent()`
+/// after a path: [`Eval::Ambiguous`] (the box is split instead).
+pub fn enclose_apart(
+    f: impl Fn() -> Affine,
+    region: Option<affine::Region>,
+    most: usize,
+    spent: &dyn Fn() -> bool,
+) -> Eval<Vec<(Affine, Vec<affine::Constraint>)>> {
+    let mut pieces = Vec::new();
+    affine::keep_paths(region);
+    let ran = each_path(
+        || {
+            affine::begin_path();
+            let a = f();
+            Ok::<_, std::convert::Infallible>(affine::end_path().map(|c| (a, c)))
+        },
+        Mode::Enumerate,
+        MAX_APART_DECISIONS,
+        |piece| {
+            pieces.push(piece);
+            pieces.len() <= most && !spent()
+        },
+    );
+    affine::stop_keeping();
+    match ran {
+        Eval::Enclosure((), _) if pieces.len() > most || spent() => Eval::Ambiguous(pieces.len()),
+        Eval::Enclosure((), _) if pieces.is_empty() => Eval::Empty,
+        Eval::Enclosure((), paths) => Eval::Enclosure(pieces, paths),
+        other => other.without_value(),
+    }
+}
+
+impl<E> Eval<(), E> {
+    /// An outcome without a value as the outcome of an evaluation of `T`.
+    fn without_value<T>(self) -> Eval<T, E> {
+        match self {
+            Eval::Enclosure((), _) | Eval::Empty => Eval::Empty,
+            Eval::Ambiguous(n) => Eval::Ambiguous(n),
+            Eval::Unsupported(op) => Eval::Unsupported(op),
+            Eval::Panic(m) => Eval::Panic(m),
+            Eval::Failed(e) => Eval::Failed(e),
+        }
+    }
+}
+
+/// Run `f` once ([`Mode::Split`]) or on every path of decisions
+/// ([`Mode::Enumerate`]), handing each value to `visit` until it answers
+/// `false`. `Enclosure((), paths)`: the paths with a value, all run.
+fn each_path<T, E>(
+    f: impl Fn() -> Result<Option<T>, E>,
+    mode: Mode,
+    limit: usize,
+    mut visit: impl FnMut(T) -> bool,
+) -> Eval<(), E> {
+    let mut script = Some(Vec::new());
     let mut paths = 0;
     while let Some(s) = script {
-        interval::begin(mode, s);
+        interval::begin_limited(mode, s, limit);
         let r = catch_unwind(AssertUnwindSafe(&f));
         let (taken, ambiguous) = interval::end();
         // An unwind of ours that the controller caught (or replaced by its
@@ -120,10 +195,9 @@ pub fn enclose_feasible<T: Enclosing, E>(
         match r {
             Ok(Ok(Some(a))) => {
                 paths += 1;
-                hull = Some(match hull {
-                    None => a,
-                    Some(h) => h.join(a),
-                });
+                if !visit(a) {
+                    return Eval::Enclosure((), paths);
+                }
             }
             Ok(Ok(None)) => {}
             Ok(Err(e)) => return Eval::Failed(e),
@@ -140,10 +214,7 @@ pub fn enclose_feasible<T: Enclosing, E>(
             Mode::Enumerate => interval::next_script(taken),
         };
     }
-    match hull {
-        Some(h) => Eval::Enclosure(h, paths),
-        None => Eval::Empty,
-    }
+    Eval::Enclosure((), paths)
 }
 
 fn answer<T>(e: Eval<T>, ok: impl FnOnce(T, usize) -> String) -> String {
@@ -158,6 +229,32 @@ fn answer<T>(e: Eval<T>, ok: impl FnOnce(T, usize) -> String) -> String {
     }
 }
 
+/// Most decision paths of one `Y` answer, whatever the request asks.
+pub const MAX_PIECES: usize = 4096;
+/// Most decisions on one of them (the requests' budgets bound the work).
+pub const MAX_APART_DECISIONS: usize = 64;
+
+/// The `Y` answer for the paths of [`enclose_apart`].
+fn pieces_answer(pieces: &[(Affine, Vec<affine::Constraint>)], paths: usize) -> String {
+    let mut out = format!("Y {}", pieces.len());
+    for (a, constraints) in pieces {
+        let Some((l, d_lo, d_hi)) = a.linear() else {
+            return format!("L {} {} {paths}", hex(f64::NAN), hex(f64::NAN));
+        };
+        out.push_str(&format!(" | {} {}", hex(d_lo), hex(d_hi)));
+        for x in &l {
+            out.push_str(&format!(" {}", hex(*x)));
+        }
+        out.push_str(&format!(" {}", constraints.len()));
+        for (c, e) in constraints {
+            for x in c.iter().chain(std::iter::once(e)) {
+                out.push_str(&format!(" {}", hex(*x)));
+            }
+        }
+    }
+    out
+}
+
 /// Serve requests until stdin closes; a state has `states` coordinates.
 pub fn serve(
     states: usize,
@@ -168,14 +265,19 @@ pub fn serve(
     // Panics are answers here, not noise on stderr.
     std::panic::set_hook(Box::new(|_| {}));
     let stdin = std::io::stdin();
-    let mut out = std::io::stdout().lock();
     let mut p64 = Params {
         v_d: 0.0,
         t_hd: 0.0,
         class: Class::Car,
     };
-    for line in stdin.lock().lines() {
-        let Ok(line) = line else { break };
+    // Line by line without holding stdin: a `Y` evaluation reads the
+    // checker's answers to its region questions in between.
+    loop {
+        let mut line = String::new();
+        if !matches!(stdin.read_line(&mut line), Ok(n) if n > 0) {
+            break;
+        }
+        let line = line.trim_end();
         let w: Vec<&str> = line.split_whitespace().collect();
         let nums: Vec<f64> = w.iter().skip(1).filter_map(|s| unhex(s)).collect();
         let answer = match (w.first().copied(), nums.len()) {
@@ -196,6 +298,34 @@ pub fn serve(
                 match catch_unwind(|| f64_entry(&nums, &p64)) {
                     Ok(a) => format!("F {}", hex(a)),
                     Err(e) => format!("E {}", message(&*e)),
+                }
+            }
+            (Some("Y"), _) if w.len() == 3 + 2 * states => {
+                let budget: Option<(usize, usize)> = w[1].parse().ok().zip(w[2].parse().ok());
+                let b: Vec<f64> = w[3..].iter().filter_map(|s| unhex(s)).collect();
+                let ok = b.len() == 2 * states && (0..states).all(|i| b[2 * i] <= b[2 * i + 1]);
+                match (affine_entry, budget) {
+                    _ if !ok || states > affine::MAX_SYMBOLS => format!("E bad request: {line}"),
+                    (Some(f), Some((most, questions))) => {
+                        let lo: Vec<f64> = (0..states).map(|i| b[2 * i]).collect();
+                        let hi: Vec<f64> = (0..states).map(|i| b[2 * i + 1]).collect();
+                        let p = p64.cast();
+                        ASKED.with(|a| a.borrow_mut().clear());
+                        answer(
+                            enclose_apart(
+                                || {
+                                    let z = affine::inputs(&lo, &hi);
+                                    f(&z, &p)
+                                },
+                                Some(Box::new(ask_checker)),
+                                most.min(MAX_PIECES),
+                                &|| ASKED.with(|a| a.borrow().len() > questions),
+                            ),
+                            |pieces, paths| pieces_answer(&pieces, paths),
+                        )
+                    }
+                    (None, _) => "N".into(),
+                    (_, None) => format!("E bad request: {line}"),
                 }
             }
             (Some(kind @ ("I" | "X")), _) if w.len() == 2 + 2 * states => {
@@ -238,10 +368,57 @@ pub fn serve(
             }
             _ => format!("E bad request: {line}"),
         };
-        if writeln!(out, "{answer}").and_then(|_| out.flush()).is_err() {
+        if send(&answer).is_err() {
             break;
         }
     }
+}
+
+fn send(line: &str) -> std::io::Result<()> {
+    let mut out = std::io::stdout().lock();
+    writeln!(out, "{line}").and_then(|_| out.flush())
+}
+
+/// The region of a `Y` evaluation, asked of the checker over the pipe:
+/// `R l_1 .. l_n d_lo d_hi k` and `k` constraints `c_1 .. c_n e` out,
+/// `R lo hi` (bounds of `l.z + [d_lo, d_hi]` over box ∩ S ∩ path;
+/// `lo > hi`: empty) or `R -` (not known) back.
+fn ask_checker(l: &[f64], d_lo: f64, d_hi: f64, path: &[affine::Constraint]) -> Option<(f64, f64)> {
+    let mut q = String::from("R");
+    let answer = |q: &str| {
+        send(q).ok()?;
+        let mut line = String::new();
+        std::io::stdin().read_line(&mut line).ok()?;
+        let w: Vec<&str> = line.split_whitespace().collect();
+        match w.as_slice() {
+            ["R", lo, hi] => Some((unhex(lo)?, unhex(hi)?)),
+            _ => None,
+        }
+    };
+    for x in l.iter().chain([d_lo, d_hi].iter()) {
+        q.push_str(&format!(" {}", hex(*x)));
+    }
+    q.push_str(&format!(" {}", path.len()));
+    for (c, e) in path {
+        for x in c.iter().chain(std::iter::once(e)) {
+            q.push_str(&format!(" {}", hex(*x)));
+        }
+    }
+    // Paths share the questions before their first different decision.
+    ASKED.with(|a| {
+        if let Some(r) = a.borrow().get(&q) {
+            return *r;
+        }
+        let r = answer(&q);
+        a.borrow_mut().insert(q, r);
+        r
+    })
+}
+
+thread_local! {
+    /// The region questions of the `Y` request under way, answered.
+    static ASKED: std::cell::RefCell<std::collections::HashMap<String, Option<(f64, f64)>>> =
+        std::cell::RefCell::new(std::collections::HashMap::new());
 }
 
 #[cfg(test)]
@@ -302,5 +479,70 @@ mod tests {
             eval(fallback::<Affine>, &za, &params::<Affine>(), Mode::Split),
             Eval::Ambiguous(_)
         ));
+    }
+    fn kink<T: Float>(z: &[T], _: &Params<T>) -> T {
+        z[0].min(T::from(10.0).unwrap() - z[0])
+    }
+
+    /// Known answers, paths apart: on `v` in [5, 15] the branch gives `v`
+    /// where `v < 10` and `v - 100` where `v >= 10`; on [0, 10] the `min`
+    /// gives `v` where `v <= 5` and `10 - v` where `v >= 5`. Each piece is
+    /// the exact form with the constraint of its side (up to rounding).
+    #[test]
+    fn paths_apart_give_exact_forms_with_their_constraints() {
+        let p = params::<Affine>();
+        let run = |f: Entry<Affine>, lo: f64, hi: f64| {
+            let (lo, hi) = ([lo], [hi]);
+            match enclose_apart(
+                || {
+                    let z = affine::inputs(&lo, &hi);
+                    f(&z, &p)
+                },
+                None,
+                MAX_PIECES,
+                &|| false,
+            ) {
+                Eval::Enclosure(pieces, 2) => pieces
+                    .into_iter()
+                    .map(|(a, c)| (a.linear().unwrap(), c))
+                    .collect::<Vec<_>>(),
+                _ => panic!("expected two paths"),
+            }
+        };
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-9;
+        for (f, lo, hi, split, sides) in [
+            (
+                fallback::<Affine> as Entry<Affine>,
+                5.0,
+                15.0,
+                10.0,
+                [(1.0, 0.0), (1.0, -100.0)],
+            ),
+            (kink::<Affine>, 0.0, 10.0, 5.0, [(1.0, 0.0), (-1.0, 10.0)]),
+        ] {
+            let pieces = run(f, lo, hi);
+            for ((l, d_lo, d_hi), c) in &pieces {
+                assert_eq!(c.len(), 1, "{c:?}");
+                // (scaled: the min's constraint is on `v - (10 - v)`)
+                let (cl, e) = (&c[0].0, c[0].1 / c[0].0[0].abs());
+                // The side below the split has `z <= split`, the other `-z <= -split`.
+                let below = cl[0] > 0.0;
+                assert!(close(e, if below { split } else { -split }), "{c:?}");
+                let want = sides
+                    .iter()
+                    .find(|(sl, sd)| close(l[0], *sl) && close(*d_lo, *sd) && close(*d_hi, *sd));
+                assert!(want.is_some(), "{l:?} {d_lo} {d_hi}");
+                // `v` itself (slope 1, offset 0) on the low side only.
+                assert_eq!(below, close(*d_lo, 0.0) && close(l[0], 1.0), "{pieces:?}");
+            }
+        }
+        // Off: the min is relaxed, one path, no constraints recorded.
+        let z = affine::inputs(&[0.0], &[10.0]);
+        match eval(kink::<Affine>, &z, &p, Mode::Enumerate) {
+            Eval::Enclosure(a, 1) => {
+                assert!(affine::end_path() == Some(vec![]) && a.linear().is_some())
+            }
+            _ => panic!("expected one path"),
+        }
     }
 }

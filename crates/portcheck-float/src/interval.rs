@@ -60,6 +60,8 @@ pub const MAX_DECISIONS: usize = 12;
 
 struct Ctx {
     mode: Mode,
+    /// Most decisions on one path ([`MAX_DECISIONS`] unless [`begin_limited`]).
+    limit: usize,
     script: Vec<bool>,
     pos: usize,
     ambiguous: usize,
@@ -78,14 +80,21 @@ pub enum Raised {
 }
 
 thread_local! {
-    static CTX: RefCell<Ctx> = const { RefCell::new(Ctx { mode: Mode::Split, script: Vec::new(), pos: 0, ambiguous: 0, raised: None, probing: false, probed: false }) };
+    static CTX: RefCell<Ctx> = const { RefCell::new(Ctx { mode: Mode::Split, limit: MAX_DECISIONS, script: Vec::new(), pos: 0, ambiguous: 0, raised: None, probing: false, probed: false }) };
 }
 
 /// Start an evaluation: set the mode and the decision script.
 pub fn begin(mode: Mode, script: Vec<bool>) {
+    begin_limited(mode, script, MAX_DECISIONS)
+}
+
+/// [`begin`] with at most `limit` decisions per path (for runs that keep
+/// paths apart, whose number of paths is bounded by other means).
+pub fn begin_limited(mode: Mode, script: Vec<bool>, limit: usize) {
     CTX.with(|c| {
         let mut c = c.borrow_mut();
         c.mode = mode;
+        c.limit = limit;
         c.script = script;
         c.pos = 0;
         c.ambiguous = 0;
@@ -176,6 +185,11 @@ pub fn next_script(mut taken: Vec<bool>) -> Option<Vec<bool>> {
     None
 }
 
+/// Inside [`settled`]: decisions are probes, not steps of the path.
+pub(crate) fn probing() -> bool {
+    CTX.with(|c| c.borrow().probing)
+}
+
 /// An ambiguous two-way decision (shared with [`crate::affine`]).
 pub(crate) fn decide() -> bool {
     let d = CTX.with(|c| {
@@ -192,7 +206,7 @@ pub(crate) fn decide() -> bool {
                     let d = c.script[c.pos];
                     c.pos += 1;
                     Some(d)
-                } else if c.script.len() < MAX_DECISIONS {
+                } else if c.script.len() < c.limit {
                     c.script.push(false);
                     c.pos += 1;
                     Some(false)
@@ -213,7 +227,7 @@ pub(crate) fn decide() -> bool {
 
 /// A three-way comparison that is not decided: counted, then unwinds.
 pub(crate) fn ambiguous_ordering() -> ! {
-    if CTX.with(|c| c.borrow().probing) {
+    if probing() {
         unwind(Ambiguous)
     }
     CTX.with(|c| c.borrow_mut().ambiguous += 1);

@@ -32,6 +32,7 @@ pub fn run(g: &Global, a: SupervisorArgs) -> Result<i32> {
     let lang = match a.lang {
         SupLang::C => Lang::C,
         SupLang::Rust => Lang::Rust,
+        SupLang::RustGeneric => Lang::RustGeneric,
     };
     let dir = a
         .out

@@ -558,6 +558,8 @@ fn constant_iterable(e: &Expr) -> bool {
         match e {
             Expr::Path(p) => p.path.segments.len() == 1 && p.qself.is_none(),
             Expr::Reference(r) => sequence(&r.expr),
+            // A slice or array field of one (`band.rows`): as long as the value holds.
+            Expr::Field(f) => sequence(&f.base),
             Expr::Array(_) => true,
             Expr::Paren(p) => sequence(&p.expr),
             Expr::MethodCall(m) => {
