@@ -9,11 +9,9 @@
 
 use super::cells::{Cut, Geometry};
 use super::harness;
+use portcheck_float::affine::Constraint;
 use std::collections::HashMap;
 use std::sync::Mutex;
-
-/// A path constraint `c.z <= e`.
-pub type Constraint = (Vec<f64>, f64);
 
 /// The questions of one box: the rows of `S` that cut it found once, and
 /// each question answered once (paths share the comparisons before their

@@ -450,20 +450,15 @@ impl Client {
         }
     }
 
-    /// The interval enclosure of the command on the box `[lo, hi]`;
-    /// `enumerate`: run both sides of ambiguous comparisons instead of failing.
-    pub fn enclosure(
-        &mut self,
-        lo: &[f64],
-        hi: &[f64],
-        enumerate: bool,
-    ) -> Result<Enclosure, String> {
-        self.boxed('I', lo, hi, enumerate)
+    /// The interval enclosure of the command on the box `[lo, hi]` (one
+    /// run: `Ambiguous` at an open comparison).
+    pub fn enclosure(&mut self, lo: &[f64], hi: &[f64]) -> Result<Enclosure, String> {
+        self.boxed('I', lo, hi)
     }
 
     /// The affine enclosure of the command on the box (`Enclosure::Linear`).
     pub fn affine(&mut self, lo: &[f64], hi: &[f64]) -> Result<Enclosure, String> {
-        self.boxed('X', lo, hi, false)
+        self.boxed('X', lo, hi)
     }
 
     /// One affine form per decision path with the path's constraints
@@ -476,10 +471,12 @@ impl Client {
         budget: Budget,
         region: &Bounds,
     ) -> Result<Enclosure, String> {
-        let mut line = format!("Y {} {}", budget.paths, budget.questions);
-        for j in 0..self.states {
-            line.push_str(&format!(" {} {}", hex(lo[j]), hex(hi[j])));
-        }
+        let line = format!(
+            "Y {} {}{}",
+            budget.paths,
+            budget.questions,
+            self.box_words(lo, hi)
+        );
         self.send(&line)?;
         let r = loop {
             let r = self.receive()?;
@@ -563,18 +560,16 @@ impl Client {
         (pieces.len() == count).then_some(Enclosure::Pieces(pieces))
     }
 
-    fn boxed(
-        &mut self,
-        kind: char,
-        lo: &[f64],
-        hi: &[f64],
-        enumerate: bool,
-    ) -> Result<Enclosure, String> {
-        let mut line = format!("{kind} {}", if enumerate { "E" } else { "S" });
-        for j in 0..self.states {
-            line.push_str(&format!(" {} {}", hex(lo[j]), hex(hi[j])));
-        }
-        let r = self.request(&line)?;
+    /// ` lo_1 hi_1 .. lo_n hi_n` of a request, over the coordinates sent.
+    fn box_words(&self, lo: &[f64], hi: &[f64]) -> String {
+        (0..self.states)
+            .map(|j| format!(" {} {}", hex(lo[j]), hex(hi[j])))
+            .collect()
+    }
+
+    /// One `I` or `X` run (`S`: an open comparison answers `A`).
+    fn boxed(&mut self, kind: char, lo: &[f64], hi: &[f64]) -> Result<Enclosure, String> {
+        let r = self.request(&format!("{kind} S{}", self.box_words(lo, hi)))?;
         self.answer(&r)
     }
 

@@ -135,7 +135,7 @@ impl Evaluator for DriverEvaluator<'_> {
     /// keeps the paths apart, judges the box; enumerating here would run
     /// up to 2^12 paths for a union that loses what each path knows.
     fn enclosure(&self, lo: &[f64], hi: &[f64], _enumerate: bool) -> Result<Enclosure, String> {
-        self.client(|c| c.enclosure(lo, hi, false))
+        self.client(|c| c.enclosure(lo, hi))
     }
     fn affine(&self, lo: &[f64], hi: &[f64], paths: Branching) -> Result<Enclosure, String> {
         let budget = match paths {
