@@ -14,7 +14,6 @@
 //! | `F z_1 .. z_n` | `F cmd` or `E message` (a panic) |
 //! | `I S|E lo_1 hi_1 .. lo_n hi_n` | `I lo hi paths` (interval enclosure), `A count` (ambiguous), `U op` (no sound version), `E message`, `N` (entry not generic) |
 //! | `X S|E lo_1 hi_1 .. lo_n hi_n` | `L d_lo d_hi paths l_1 .. l_n` (affine enclosure: `cmd` in `l.z + [d_lo, d_hi]` on the box; NaN `d`: none), or `A`/`U`/`E`/`N` as for `I` |
-//!
 //! | `Y paths questions lo_1 hi_1 .. lo_n hi_n` | `Y count` then per decision path ([`enclose_apart`]) ` \| d_lo d_hi l_1 .. l_n k` and its `k` constraints `c_1 .. c_n e` (`c.z <= e` on its states); in between, region questions `R ..` to the checker ([`ask_checker`]); `L` with NaN `d` when a path has no finite form; `A count` beyond `paths` paths or `questions` questions; or `U`/`E`/`N` as for `I` |
 //!
 //! `S` evaluates once and answers `A` at the first ambiguous comparison;
