@@ -94,11 +94,13 @@ pub fn slabs(vhc: &Vhc, count: usize) -> Result<Vec<Slab>, RcisError> {
     let cut = |k: usize| vhc.v_t_min + width * k as f64;
     Ok((0..count)
         .map(|k| Slab {
-            lo: if k == 0 { vhc.v_t_min } else { cut(k) - d },
+            // Clipped: with more slabs than the range has cycles of speed
+            // change, `d` exceeds a slab's width.
+            lo: if k == 0 { vhc.v_t_min } else { (cut(k) - d).max(vhc.v_t_min) },
             hi: if k + 1 == count {
                 vhc.v_t_max
             } else {
-                cut(k + 1) + d
+                (cut(k + 1) + d).min(vhc.v_t_max)
             },
         })
         .collect())

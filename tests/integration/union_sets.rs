@@ -231,3 +231,19 @@ fn slabs_of_a_stopping_car_hold_the_probes() {
         assert!(!union.contains(&at([30.0, 0.1, 100.0], v.k), 0.0), "{name}");
     }
 }
+
+/// More slabs than a pedestrian's lead speeds (0.03-2.78 m/s) have cycles
+/// of speed change (0.4 m/s on vhc1): the slabs are clipped to the range
+/// and a slab too narrow for one cycle is an error that says to use fewer
+/// slabs, not a crash.
+#[test]
+fn too_many_slabs_are_an_error_naming_the_fix() {
+    let dir = tempfile::tempdir().unwrap();
+    crawl_copy(dir.path());
+    let v = class(dir.path(), "vhc1", ObjectClass::Pedestrian);
+    for s in slabs::slabs(&v, 64).unwrap() {
+        assert!(s.lo >= v.v_t_min && s.hi <= v.v_t_max, "{s:?}");
+    }
+    let err = slabs::compute(&v, 64, &RcisOptions::default(), &mut |_| {}).unwrap_err();
+    assert!(err.to_string().contains("use fewer slabs"), "{err}");
+}
