@@ -96,7 +96,11 @@ pub fn slabs(vhc: &Vhc, count: usize) -> Result<Vec<Slab>, RcisError> {
         .map(|k| Slab {
             // Clipped: with more slabs than the range has cycles of speed
             // change, `d` exceeds a slab's width.
-            lo: if k == 0 { vhc.v_t_min } else { (cut(k) - d).max(vhc.v_t_min) },
+            lo: if k == 0 {
+                vhc.v_t_min
+            } else {
+                (cut(k) - d).max(vhc.v_t_min)
+            },
             hi: if k + 1 == count {
                 vhc.v_t_max
             } else {
