@@ -8,8 +8,10 @@
 
 use crate::check::harness;
 use crate::config::model::{Model, VT};
-use crate::geometry::admissible::{Admissible, LiftedRow};
+use crate::geometry::admissible::LiftedRow;
 use crate::geometry::lp;
+use crate::geometry::target::Target;
+use crate::safeset::union::Reach;
 use crate::safeset::SafeSet;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -29,6 +31,8 @@ pub const ROW_REL: f64 = 1e-12;
 pub struct Requirement {
     pub lo: f64,
     pub hi: f64,
+    /// The piece of the target the range keeps `z+` in (0 for a polytope).
+    pub target: usize,
     pub binding: Vec<usize>,
     pub bounds: Vec<f64>,
     pub points: Vec<Vec<f64>>,
@@ -90,11 +94,13 @@ pub struct Cut {
     pub rhs: Vec<f64>,
 }
 
-/// A safe set with its lifted rows and ODD box, and an LP counter.
+/// The polytope the boxes cover (`set`: `S`, or one piece of a union),
+/// where the next state must lie ([`Target`]), the ODD box, and an LP
+/// counter.
 pub struct Geometry<'a> {
     pub model: &'a Model,
     pub set: &'a SafeSet,
-    pub adm: Admissible,
+    pub target: Target,
     pub odd_lo: Vec<f64>,
     pub odd_hi: Vec<f64>,
     /// LPs solved so far.
@@ -102,12 +108,23 @@ pub struct Geometry<'a> {
 }
 
 impl<'a> Geometry<'a> {
+    /// `S` into itself.
     pub fn new(model: &'a Model, set: &'a SafeSet) -> Geometry<'a> {
+        Geometry::into_target(model, set, Target::itself(model, &set.a, &set.b))
+    }
+
+    /// The polytope `set` into what `reach` says: itself, or the union
+    /// of which it is one piece.
+    pub fn reaching(model: &'a Model, set: &'a SafeSet, reach: &Reach) -> Geometry<'a> {
+        Geometry::into_target(model, set, Target::reaching(model, set, reach))
+    }
+
+    fn into_target(model: &'a Model, set: &'a SafeSet, target: Target) -> Geometry<'a> {
         let (odd_lo, odd_hi) = odd_box(model);
         Geometry {
             model,
             set,
-            adm: Admissible::new(model, &set.a, &set.b),
+            target,
             odd_lo,
             odd_hi,
             lps: AtomicUsize::new(0),
@@ -144,7 +161,7 @@ impl<'a> Geometry<'a> {
             }
         }
         let mut cells = Vec::new();
-        for (b, band) in self.adm.bands.iter().enumerate() {
+        for (b, band) in self.target.bands(0).iter().enumerate() {
             let mut l = lo.clone();
             let mut h = hi.clone();
             l[VT] = l[VT].max(band.band.v_t_lo);
@@ -334,16 +351,61 @@ impl<'a> Geometry<'a> {
         hi: &[f64],
         maximisers: Maximisers,
     ) -> Option<Requirement> {
-        let (a_min, a_max) = (self.adm.a_min, self.adm.a_max);
+        let mut lp_rows: Option<(Vec<Vec<f64>>, Vec<f64>)> = None;
+        let mut best: Option<Requirement> = None;
+        for piece in 0..self.target.len() {
+            // A cell that misses `S` misses it whatever the piece.
+            let req = self.requirement_into(piece, band, lo, hi, maximisers, &mut lp_rows)?;
+            // The widest range; a piece that admits no command ranks last.
+            let width = |r: &Requirement| {
+                if r.binding.is_empty() && r.lo > r.hi {
+                    f64::NEG_INFINITY
+                } else {
+                    r.hi - r.lo
+                }
+            };
+            if best.as_ref().is_none_or(|b| width(&req) > width(b)) {
+                best = Some(req);
+            }
+        }
+        best
+    }
+
+    /// [`Self::requirement`] for `z+` in piece `piece` of the target alone;
+    /// for a union, a piece whose state-only rows fail somewhere on the
+    /// cell admits no command there (`lo > hi`, nothing binding).
+    fn requirement_into(
+        &self,
+        piece: usize,
+        band: usize,
+        lo: &[f64],
+        hi: &[f64],
+        maximisers: Maximisers,
+        lp_rows: &mut Option<(Vec<Vec<f64>>, Vec<f64>)>,
+    ) -> Option<Requirement> {
+        let (a_min, a_max) = (self.target.a_min, self.target.a_max);
         let (mut lo_req, mut hi_req) = (a_min, a_max);
         let zmax = abs_max(lo, hi);
-        let mut lp_rows: Option<(Vec<Vec<f64>>, Vec<f64>)> = None;
         let mut binding = Vec::new();
         let mut bounds = Vec::new();
         let mut points = Vec::new();
-        for (k, row) in self.adm.bands[band].rows.iter().enumerate() {
+        for (k, row) in self.target.rows(piece, band).iter().enumerate() {
             if row.cmd == 0.0 {
-                continue; // state-only: covered by the safe set's certificate
+                if !self.target.checks_state_rows() {
+                    continue; // covered by the safe set's certificate
+                }
+                if !self.state_row_holds(row, lo, hi, &zmax, lp_rows) {
+                    // No command keeps the cell's successors in this piece.
+                    return Some(Requirement {
+                        lo: a_max,
+                        hi: a_min,
+                        target: piece,
+                        binding: vec![],
+                        bounds: vec![],
+                        points,
+                    });
+                }
+                continue;
             }
             if self.never_binds(row) {
                 continue;
@@ -397,10 +459,33 @@ impl<'a> Geometry<'a> {
         Some(Requirement {
             lo: lo_req,
             hi: hi_req,
+            target: piece,
             binding,
             bounds,
             points,
         })
+    }
+
+    /// Rigorous: the state-only lifted row holds at every state of the cell.
+    fn state_row_holds(
+        &self,
+        row: &LiftedRow,
+        lo: &[f64],
+        hi: &[f64],
+        zmax: &[f64],
+        lp_rows: &mut Option<(Vec<Vec<f64>>, Vec<f64>)>,
+    ) -> bool {
+        let margin = self.row_margin(row, zmax);
+        // A row the polytope has itself bounds exactly (a coordinate the
+        // model copies, such as a constant lead speed, lands on its facet).
+        let own = parallel_max(&row.z, lo, hi, &self.set.a, &self.set.b);
+        if own + margin <= row.rhs {
+            return true;
+        }
+        let (rows, rhs) = lp_rows.get_or_insert_with(|| self.cell_rows(lo, hi));
+        self.lps.fetch_add(1, Ordering::Relaxed);
+        // No bound: the cell holds no state of `S`, and the row holds vacuously.
+        lp::bound_max(&row.z, rows, rhs, lo, hi).is_none_or(|u| u + margin <= row.rhs)
     }
 
     /// Rigorous upper bound on `c.z` over the box ∩ `S` (the box bound if the LP fails).
@@ -429,6 +514,7 @@ impl<'a> Geometry<'a> {
     /// coordinate of the state (zeros where unused).
     pub fn affine_range(
         &self,
+        target: usize,
         band: usize,
         lo: &[f64],
         hi: &[f64],
@@ -438,12 +524,12 @@ impl<'a> Geometry<'a> {
     ) -> (f64, f64) {
         let zmax = abs_max(lo, hi);
         let lz: f64 = l.iter().zip(&zmax).map(|(a, b)| a.abs() * b).sum();
-        let umax = self.adm.a_min.abs().max(self.adm.a_max.abs());
+        let umax = self.target.a_min.abs().max(self.target.a_max.abs());
         // Any d of a saturated command lies within these: bounds that never bind.
         let (mut lo_d, mut hi_d) = (-(umax + lz) * 2.0 - 1.0, (umax + lz) * 2.0 + 1.0);
         let (rows, rhs) = self.cell_rows_with(lo, hi, extra);
         for &k in binding {
-            let row = &self.adm.bands[band].rows[k];
+            let row = &self.target.rows(target, band)[k];
             let b = self.row_limit(row, lo, hi, l, &zmax, Some((&rows, &rhs)));
             if row.cmd > 0.0 {
                 hi_d = hi_d.min(b);
@@ -489,7 +575,7 @@ impl<'a> Geometry<'a> {
 
     /// Bound on the rounding of a lifted row (see [`ROW_REL`]) over the box `|z| <= zmax`.
     pub fn row_margin(&self, row: &LiftedRow, zmax: &[f64]) -> f64 {
-        let amax = self.adm.a_min.abs().max(self.adm.a_max.abs());
+        let amax = self.target.a_min.abs().max(self.target.a_max.abs());
         self.row_margin_to(row, zmax, amax)
     }
 
@@ -513,9 +599,9 @@ impl<'a> Geometry<'a> {
             return false;
         }
         let far = if row.cmd > 0.0 {
-            self.adm.a_max
+            self.target.a_max
         } else {
-            self.adm.a_min
+            self.target.a_min
         };
         let p = row.cmd * far;
         row.cmd.mul_add(far, -p) == 0.0 && p <= row.rhs

@@ -40,7 +40,7 @@ impl<'a> CellProof<'a> {
                     _ => self.confirm_runtime(z, None),
                 };
             };
-            return match judge(self.model(), &self.geo.adm, z, first, self.opts.tol) {
+            return match judge(self.model(), &self.geo.target, z, first, self.opts.tol) {
                 j @ Judgement::Violated { .. } => self.confirm_violation_first(z, first, j),
                 _ => self.needs_internal_state(
                     &state,
@@ -118,8 +118,12 @@ impl<'a> CellProof<'a> {
             ));
             return cx(a_t, w, violated);
         }
-        // Prefer CBMC's own witness of the same row (its a_T and w are exact).
-        if let Violated::Containment { row, .. } = &violated {
+        // Prefer CBMC's own witness of the same row (its a_T and w are exact);
+        // the row of a union's piece is judged by the corner that found it.
+        if let Violated::Containment {
+            row, piece: None, ..
+        } = &violated
+        {
             let id = format!("{}{row}:", harness::ROW);
             if let Some(p) = fails.iter().find(|p| p.description.starts_with(&id)) {
                 if let (Some(at), Some(ww)) = (

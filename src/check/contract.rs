@@ -118,10 +118,12 @@ impl<'a> CellProof<'a> {
                 continue;
             };
             let outcome = match (batch.commands.first(), batch.stop) {
-                (Some(&a), _) => match judge(self.model(), &self.geo.adm, &z, a, self.opts.tol) {
-                    j @ Judgement::Violated { .. } => self.confirm_violation(&z, a, j),
-                    _ => continue,
-                },
+                (Some(&a), _) => {
+                    match judge(self.model(), &self.geo.target, &z, a, self.opts.tol) {
+                        j @ Judgement::Violated { .. } => self.confirm_violation(&z, a, j),
+                        _ => continue,
+                    }
+                }
                 (None, Stop::Crashed { message, .. }) => self.confirm_runtime(&z, Some(&message)),
                 (None, _) => continue,
             };

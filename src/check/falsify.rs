@@ -12,8 +12,8 @@
 use crate::check::cells::CellVerdict;
 use crate::check::replay::{judge, Judgement, Replay, ReplayError, Stop};
 use crate::config::model::{Model, VT};
-use crate::geometry::admissible::Admissible;
 use crate::geometry::lp;
+use crate::geometry::target::Target;
 use portcheck_results::render;
 use portcheck_results::verdict::Verdict;
 use std::sync::atomic::Ordering;
@@ -240,7 +240,7 @@ impl Finding {
 /// Run the controller on `states`; the worst violation (or the first crash).
 pub fn search(
     model: &Model,
-    adm: &Admissible,
+    target: &Target,
     replay: &Replay,
     states: &[Vec<f64>],
     tol: f64,
@@ -249,7 +249,7 @@ pub fn search(
     let batch = replay.run(states, timeout)?;
     let mut worst: Option<(f64, Finding)> = None;
     for (z, &cmd) in states.iter().zip(&batch.commands) {
-        if let j @ Judgement::Violated { .. } = judge(model, adm, z, cmd, tol) {
+        if let j @ Judgement::Violated { .. } = judge(model, target, z, cmd, tol) {
             let size = match &j {
                 Judgement::Violated {
                     violated: portcheck_results::verdict::Violated::Containment { excess, .. },
@@ -307,7 +307,7 @@ impl<'a> super::CellProof<'a> {
         let budget = self.opts.timeout * (1 + states.len() as u32 / 1000);
         let found = crate::check::falsify::search(
             self.model(),
-            &self.geo.adm,
+            &self.geo.target,
             &self.replay,
             &states,
             self.opts.tol,
@@ -319,7 +319,7 @@ impl<'a> super::CellProof<'a> {
             Ok(None) => match self.checked_replay() {
                 Ok(checked) => crate::check::falsify::search(
                     self.model(),
-                    &self.geo.adm,
+                    &self.geo.target,
                     checked,
                     &states,
                     self.opts.tol,

@@ -120,6 +120,7 @@ use crate::check::cells::{box_max, dot, CellVerdict, Geometry, Requirement};
 use crate::check::replay::{judge, Judgement, Replay, Stop};
 use crate::config::model::{Model, VT};
 use crate::controller::{CUnit, Params};
+use crate::safeset::union::Reach;
 use crate::safeset::SafeSet;
 use harness::{Meta, Row, StepState};
 use portcheck_results::verdict::{Counterexample, Verdict, Violated};
@@ -149,7 +150,9 @@ pub struct CheckOptions {
 pub struct Job {
     pub unit: CUnit,
     pub model: Model,
+    /// The polytope checked: `S`, or one piece of a union (`reach`).
     pub set: SafeSet,
+    pub reach: Reach,
     pub params: Params,
     /// The controller wraps this generated supervisor (checked fresh by
     /// the supervisor module's `contract_for`): proved through its contract.
@@ -339,7 +342,7 @@ impl<'a> CellProof<'a> {
         }
         let dir = job_dir(&opts.work_dir, job);
         let (front, replay) = prepare(job, opts, &dir)?;
-        let geo = Geometry::new(model, set);
+        let geo = Geometry::reaching(model, set, &job.reach);
         let split_dims = if job.unit.reads_previous {
             (0..model.n).collect()
         } else {

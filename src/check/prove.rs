@@ -126,6 +126,7 @@ impl<'a> CellProof<'a> {
         let Some(Requirement {
             lo: lo_req,
             hi: hi_req,
+            target,
             binding,
             points,
             ..
@@ -148,7 +149,7 @@ impl<'a> CellProof<'a> {
                 let in_s = self.in_set(z);
                 if in_s {
                     if let j @ Judgement::Violated { .. } =
-                        judge(self.model(), &self.geo.adm, z, cmd, self.opts.tol)
+                        judge(self.model(), &self.geo.target, z, cmd, self.opts.tol)
                     {
                         return self.confirm_violation(z, cmd, j);
                     }
@@ -188,7 +189,7 @@ impl<'a> CellProof<'a> {
                 for l in candidates {
                     let (lo_d, hi_d) =
                         self.geo
-                            .affine_range(c.band, &c.lo, &c.hi, &l, &binding, &[]);
+                            .affine_range(target, c.band, &c.lo, &c.hi, &l, &binding, &[]);
                     let fits = lo_d <= hi_d
                         && sampled.iter().all(|(z, u)| {
                             let d = u - dot(&l, z);
@@ -202,7 +203,7 @@ impl<'a> CellProof<'a> {
                 let (l, lo_d, hi_d, fits) = found.expect("one candidate");
                 if fits {
                     self.stats.cells_affine.fetch_add(1, Ordering::Relaxed);
-                    match self.run_mode(&c, Some((lo_d, hi_d)), Some(&l), &[]) {
+                    match self.run_mode(&c, Some((lo_d, hi_d)), Some(&l), (target, &[])) {
                         CellRun::Proved => return CellVerdict::Proved,
                         CellRun::Decided(o) => return o,
                         CellRun::Admissible(w) => why = w,
@@ -215,7 +216,7 @@ impl<'a> CellProof<'a> {
         }
         if range_ok {
             self.stats.cells_range.fetch_add(1, Ordering::Relaxed);
-            match self.run_mode(&c, Some((lo_req, hi_req)), None, &[]) {
+            match self.run_mode(&c, Some((lo_req, hi_req)), None, (target, &[])) {
                 CellRun::Proved => return CellVerdict::Proved,
                 CellRun::Decided(o) => return o,
                 CellRun::Admissible(w) => why = w,
@@ -224,7 +225,7 @@ impl<'a> CellProof<'a> {
         }
         if !binding.is_empty() && binding.len() <= MAX_LIFTED && self.can_split(&c).is_none() {
             self.stats.cells_rows.fetch_add(1, Ordering::Relaxed);
-            match self.run_mode(&c, None, None, &binding) {
+            match self.run_mode(&c, None, None, (target, &binding)) {
                 CellRun::Proved => return CellVerdict::Proved,
                 CellRun::Decided(o) => return o,
                 CellRun::Admissible(w) => why = w,
@@ -271,7 +272,7 @@ impl<'a> CellProof<'a> {
         c: &CellBox,
         range: Option<(f64, f64)>,
         affine: Option<&[f64]>,
-        lifted: &[usize],
+        lifted: (usize, &[usize]),
     ) -> CellRun {
         if let Some(range) = range.filter(|r| self.box_answers(c, *r, affine)) {
             match self.run_cell(c, Some(range), affine, lifted, false) {
@@ -323,13 +324,14 @@ impl<'a> CellProof<'a> {
     }
 
     /// One CBMC run on a cell harness: range mode (`range`) or row mode
-    /// (`lifted` band rows); `with_rows`: assume the rows of `S` that cut the box.
+    /// (`lifted`: a piece of the target and its band rows); `with_rows`:
+    /// assume the rows of `S` that cut the box.
     pub(super) fn run_cell(
         &self,
         c: &CellBox,
         range: Option<(f64, f64)>,
         affine: Option<&[f64]>,
-        lifted: &[usize],
+        (target, lifted): (usize, &[usize]),
         with_rows: bool,
     ) -> CellRun {
         let set = &self.job.set;
@@ -350,7 +352,7 @@ impl<'a> CellProof<'a> {
                 .zip(&c.hi)
                 .map(|(l, h)| l.abs().max(h.abs()))
                 .collect();
-        let band_rows = &self.geo.adm.bands[c.band].rows;
+        let band_rows = self.geo.target.rows(target, c.band);
         let lifted: Vec<harness::Lifted> = lifted
             .iter()
             .map(|&k| {
@@ -379,8 +381,8 @@ impl<'a> CellProof<'a> {
                 lo: &c.lo,
                 hi: &c.hi,
                 rows,
-                a_min: self.geo.adm.a_min,
-                a_max: self.geo.adm.a_max,
+                a_min: self.geo.target.a_min,
+                a_max: self.geo.target.a_max,
                 range,
                 affine,
                 lifted,

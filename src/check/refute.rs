@@ -92,18 +92,24 @@ impl<'a> CellProof<'a> {
                 "CBMC's command {a:e} and the native {command:e} differ at {at}"
             ));
         }
-        match judge(self.model(), &self.geo.adm, &z, command, self.opts.tol) {
+        match judge(self.model(), &self.geo.target, &z, command, self.opts.tol) {
             j @ Judgement::Violated { .. } => CellRun::Decided(self.confirm_violation(&z, command, j)),
             Judgement::WithinTolerance { row, excess } => CellRun::Decided(CellVerdict::Undecided(format!(
                 "at {at} the command {command:e} violates row {row} of S by {excess:e}, within the tolerance {:e}: \
                  numerically undecided",
                 self.opts.tol
             ))),
+            Judgement::AcrossPieces { excess } => CellRun::Admissible(format!(
+                "CBMC refuted {} at {at}: the command {command:e} keeps z+ in no single piece of the union for \
+                 every (a_T, w) (the least worst-case excess {excess:e}), though no corner of (a_T, w) takes it out \
+                 of all of them",
+                p.description
+            )),
             Judgement::Admissible => {
                 // CBMC's own command is not admissible at z: every cell that
                 // contains z is refuted with it again, splitting cannot help.
                 let inadmissible = cbmc_a
-                    .filter(|&a| judge(self.model(), &self.geo.adm, &z, a, self.opts.tol) != Judgement::Admissible);
+                    .filter(|&a| judge(self.model(), &self.geo.target, &z, a, self.opts.tol) != Judgement::Admissible);
                 match (inadmissible, self.internal_state()) {
                     (Some(a), Some(state)) => CellRun::Decided(self.needs_internal_state(
                         &state,

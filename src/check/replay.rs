@@ -5,7 +5,7 @@
 //! AddressSanitizer/UndefinedBehaviorSanitizer and floating-point traps, to
 //! reproduce the run-time errors CBMC reports (bounds, pointer, overflow,
 //! division by zero, NaN). The decision whether a state and command violate
-//! the safe set is [`judge`], built on [`Admissible::violation`].
+//! the safe set is [`judge`], built on [`Target::landing`].
 //!
 //! The batch runs all states in one process: a controller that keeps static
 //! state between calls is outside the contract (a command is a function of
@@ -15,7 +15,7 @@
 
 use crate::config::model::Model;
 use crate::controller::CUnit;
-use crate::geometry::admissible::Admissible;
+use crate::geometry::target::{Landing, Target};
 use crate::process::{run_limited, Exit, Limits};
 use portcheck_results::verdict::Violated;
 use std::path::{Path, PathBuf};
@@ -299,6 +299,9 @@ pub enum Judgement {
     Admissible,
     /// Violated, but by no more than the tolerance (numerically undecided).
     WithinTolerance { row: usize, excess: f64 },
+    /// A union: every piece is missed for some `(a_T, w)` (the least worst
+    /// case `excess`), yet no single `(a_T, w)` found misses all of them.
+    AcrossPieces { excess: f64 },
     /// A real violation, with the worst-case lead acceleration and disturbance.
     Violated {
         violated: Violated,
@@ -308,7 +311,7 @@ pub enum Judgement {
 }
 
 /// Judge the controller's `command` at `z` (before saturation).
-pub fn judge(model: &Model, adm: &Admissible, z: &[f64], command: f64, tol: f64) -> Judgement {
+pub fn judge(model: &Model, target: &Target, z: &[f64], command: f64, tol: f64) -> Judgement {
     if !command.is_finite() {
         return Judgement::Violated {
             violated: Violated::NonFiniteCommand,
@@ -316,20 +319,21 @@ pub fn judge(model: &Model, adm: &Admissible, z: &[f64], command: f64, tol: f64)
             w: 0.0,
         };
     }
-    let u = model.sat(command);
-    match adm.violation(model, z, u, tol) {
-        Some(v) => Judgement::Violated {
-            violated: v.violated(),
-            a_t: v.a_t,
-            w: v.w,
-        },
-        None => match adm.violation(model, z, u, 0.0) {
-            Some(v) => Judgement::WithinTolerance {
-                row: v.row,
-                excess: v.excess,
-            },
-            None => Judgement::Admissible,
-        },
+    match target.landing(model, z, model.sat(command), tol) {
+        Landing::Outside { violation, piece } => {
+            let violated = violation.violated();
+            Judgement::Violated {
+                violated: match piece {
+                    Some(p) => violated.in_piece(p),
+                    None => violated,
+                },
+                a_t: violation.a_t,
+                w: violation.w,
+            }
+        }
+        Landing::WithinTolerance { row, excess } => Judgement::WithinTolerance { row, excess },
+        Landing::AcrossPieces { excess } => Judgement::AcrossPieces { excess },
+        Landing::Inside => Judgement::Admissible,
     }
 }
 

@@ -78,6 +78,7 @@ pub fn replayable(p: &crate::run::plan::Planned) -> crate::report::replayable::R
         params: &p.params,
         model: &p.model,
         set: &p.set,
+        reach: &p.reach,
         code: p.code(),
         work_dir: &p.work_dir,
     }

@@ -12,6 +12,7 @@
 use crate::config::model::{Model, H, V, VT};
 use crate::config::vhc::Vhc;
 use crate::consequence::native::Native;
+use crate::safeset::union::Reach;
 use crate::safeset::SafeSet;
 pub use portcheck_results::consequence::{End, Hazard, Segment, Trajectory};
 use portcheck_results::verdict::Counterexample;
@@ -60,7 +61,7 @@ pub fn lead_range(v: &Vhc, v_t: f64) -> (f64, f64) {
 /// before the first segment keep the counterexample's inputs).
 pub fn run(
     model: &Model,
-    set: &SafeSet,
+    (set, reach): (&SafeSet, &Reach),
     ctl: &mut Native,
     cx: &Counterexample,
     inputs: &[Segment],
@@ -74,7 +75,7 @@ pub fn run(
         command: vec![],
         a_t: vec![],
         w: vec![],
-        excess: vec![set.violation(&z).1],
+        excess: vec![reach.excess(set, &z)],
         end: End::Horizon,
     };
     let mut seg = (cx.a_t, cx.w);
@@ -107,7 +108,7 @@ pub fn run(
         tr.w.push(w);
         z = model.step_standstill(&z, model.sat(a), a_t, w);
         tr.t.push((k + 1) as f64 * v.t_s);
-        tr.excess.push(set.violation(&z).1);
+        tr.excess.push(reach.excess(set, &z));
         tr.z.push(z.clone());
         if let Some(hazard) = hazard(v, &z) {
             tr.end = End::Hazard { hazard };

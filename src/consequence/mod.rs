@@ -21,6 +21,7 @@ pub mod closed_loop;
 pub mod native;
 
 use crate::config::model::Model;
+use crate::safeset::union::Reach;
 use crate::safeset::SafeSet;
 use closed_loop::{Hazard, Segment};
 use native::{Code, Native};
@@ -55,7 +56,7 @@ impl Default for Options {
 /// Search the consequence of `cx` for `code` on (`model`, `set`); files under `dir`.
 pub fn search(
     model: &Model,
-    set: &SafeSet,
+    set: (&SafeSet, &Reach),
     code: Code,
     cx: &Counterexample,
     dir: &Path,
@@ -156,7 +157,7 @@ struct Closest {
 
 struct Search<'a> {
     model: &'a Model,
-    set: &'a SafeSet,
+    set: (&'a SafeSet, &'a Reach),
     cx: &'a Counterexample,
     cycles: usize,
     ctl: &'a mut Native,

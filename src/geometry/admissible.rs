@@ -124,8 +124,50 @@ struct WorstCase {
     w: f64,
 }
 
+/// Which lead acceleration and disturbance a lifted row is for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Disturbance {
+    /// The worst for each row: "`z+` in the target for every `(a_T, w)`".
+    Worst,
+    /// One corner of the band's `(a_T, w)` box, the same for every row:
+    /// "`z+` in the target for this `(a_T, w)`" (a union's counterexamples).
+    Corner { lead_hi: bool, w_max: bool },
+}
+
+impl Disturbance {
+    /// The four corners of the `(a_T, w)` box.
+    pub const CORNERS: [Disturbance; 4] = [
+        Disturbance::Corner {
+            lead_hi: false,
+            w_max: false,
+        },
+        Disturbance::Corner {
+            lead_hi: false,
+            w_max: true,
+        },
+        Disturbance::Corner {
+            lead_hi: true,
+            w_max: false,
+        },
+        Disturbance::Corner {
+            lead_hi: true,
+            w_max: true,
+        },
+    ];
+}
+
 impl Admissible {
     pub fn new(model: &Model, g: &[Vec<f64>], rhs: &[f64]) -> Admissible {
+        Admissible::for_disturbance(model, g, rhs, Disturbance::Worst)
+    }
+
+    /// The lifted rows of the target for `disturbance`.
+    pub fn for_disturbance(
+        model: &Model,
+        g: &[Vec<f64>],
+        rhs: &[f64],
+        disturbance: Disturbance,
+    ) -> Admissible {
         let n = model.n;
         let v = &model.vhc;
         let mut bands = Vec::new();
@@ -136,7 +178,7 @@ impl Admissible {
             for (i, (gi, ri)) in g.iter().zip(rhs).enumerate() {
                 let stop = lead_stop(model, &band, gi);
                 for target in successor_rows(model, gi, *ri) {
-                    let (mut row, w) = Self::lift(model, &band, i, &target, *ri);
+                    let (mut row, w) = Self::lift(model, &band, i, &target, *ri, disturbance);
                     row.z[VT] += stop.c1;
                     row.rhs -= stop.c0;
                     rows.push(row);
@@ -157,7 +199,14 @@ impl Admissible {
     }
 
     /// Row `i` of the target, `gi . z+ <= ri`, for the worst `(a_T, w)` on `band`.
-    fn lift(model: &Model, band: &Band, i: usize, gi: &[f64], ri: f64) -> (LiftedRow, WorstCase) {
+    fn lift(
+        model: &Model,
+        band: &Band,
+        i: usize,
+        gi: &[f64],
+        ri: f64,
+        disturbance: Disturbance,
+    ) -> (LiftedRow, WorstCase) {
         let n = model.n;
         let v = &model.vhc;
         // gi . (A z + B a + Bf aT + E w)
@@ -168,9 +217,12 @@ impl Admissible {
         let cmd: f64 = (0..n).map(|r| gi[r] * model.b[r]).sum();
         let beta: f64 = (0..n).map(|r| gi[r] * model.bf[r]).sum();
         let eps: f64 = (0..n).map(|r| gi[r] * model.e[r]).sum();
-        let lead_hi = beta >= 0.0;
+        let (lead_hi, w_max) = match disturbance {
+            Disturbance::Worst => (beta >= 0.0, eps >= 0.0),
+            Disturbance::Corner { lead_hi, w_max } => (lead_hi, w_max),
+        };
         let end = if lead_hi { band.hi } else { band.lo };
-        let w = if eps >= 0.0 { v.w_max } else { v.w_min };
+        let w = if w_max { v.w_max } else { v.w_min };
         let exact = (0..n).all(|j| exact_dot((0..n).map(|r| (gi[r], model.a[(r, j)]))))
             && [&model.b, &model.bf, &model.e]
                 .iter()
@@ -230,25 +282,9 @@ impl Admissible {
         let mut any = false;
         for b in self.bands_at(z[VT]) {
             any = true;
-            for (k, row) in self.bands[b].rows.iter().enumerate() {
-                let ex = row.excess(z, a);
-                let ex = if ex.is_nan() { f64::INFINITY } else { ex };
-                if ex > tol && worst.as_ref().is_none_or(|w| ex > w.excess) {
-                    let wc = self.worst[b][k];
-                    let band = &self.bands[b].band;
-                    let a_t = if wc.lead_hi {
-                        band.hi.at(z[VT])
-                    } else {
-                        band.lo.at(z[VT])
-                    };
-                    worst = Some(Violation {
-                        row: row.row,
-                        band: b,
-                        excess: ex,
-                        a_t,
-                        w: wc.w,
-                        meaning: self.meanings[row.row],
-                    });
+            if let Some(v) = self.violation_in(b, z, a, tol) {
+                if worst.as_ref().is_none_or(|w| v.excess > w.excess) {
+                    worst = Some(v);
                 }
             }
         }
@@ -262,6 +298,35 @@ impl Admissible {
                 w: 0.0,
                 meaning: RowMeaning::OTHER,
             });
+        }
+        worst
+    }
+}
+
+impl Admissible {
+    /// [`Self::violation`] on band `b` alone (`z[VT]` in it).
+    pub fn violation_in(&self, b: usize, z: &[f64], a: f64, tol: f64) -> Option<Violation> {
+        let mut worst: Option<Violation> = None;
+        for (k, row) in self.bands[b].rows.iter().enumerate() {
+            let ex = row.excess(z, a);
+            let ex = if ex.is_nan() { f64::INFINITY } else { ex };
+            if ex > tol && worst.as_ref().is_none_or(|w| ex > w.excess) {
+                let wc = self.worst[b][k];
+                let band = &self.bands[b].band;
+                let a_t = if wc.lead_hi {
+                    band.hi.at(z[VT])
+                } else {
+                    band.lo.at(z[VT])
+                };
+                worst = Some(Violation {
+                    row: row.row,
+                    band: b,
+                    excess: ex,
+                    a_t,
+                    w: wc.w,
+                    meaning: self.meanings[row.row],
+                });
+            }
         }
         worst
     }

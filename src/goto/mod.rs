@@ -123,7 +123,7 @@ fn attempt(
         timeout: ev.timeout,
         ..BnbOptions::default()
     };
-    let r = bnb::prove(&ev, &job.model, &job.set, &bo, progress);
+    let r = bnb::prove(&ev, &job.model, &job.set, &job.reach, &bo, progress);
     notes.extend(r.notes.iter().cloned());
     match &r.verdict {
         Verdict::Safe => {}

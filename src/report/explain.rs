@@ -12,7 +12,7 @@
 //! [`trajectory`]: crate::report::trajectory
 
 use crate::check::replay::{judge, Judgement, Replay, Stop};
-use crate::geometry::admissible::Admissible;
+use crate::geometry::target::Target;
 use crate::report::replayable::Replayable;
 use crate::report::trajectory::{ending, Trajectory};
 use crate::results::{describe, Record, Results};
@@ -117,10 +117,10 @@ pub fn replay(job: &Replayable, cx: &Counterexample, tol: f64) -> Again {
         Err(e) => Again::Failed(e.to_string()),
         Ok(b) => match (b.commands.first(), b.stop) {
             (Some(&command), _) => {
-                let adm = Admissible::new(job.model, &job.set.a, &job.set.b);
+                let target = Target::reaching(job.model, job.set, job.reach);
                 Again::Command {
                     command,
-                    judgement: judge(job.model, &adm, &cx.state, command, tol),
+                    judgement: judge(job.model, &target, &cx.state, command, tol),
                 }
             }
             (None, Stop::Crashed { message, .. }) => Again::Crashed(message),
@@ -247,6 +247,10 @@ pub fn render(r: &Record, state_names: &[String], again: Option<(&Again, &Replay
                     Judgement::WithinTolerance { row, excess } => format!(
                         "no longer a violation beyond the tolerance (row {row}, {excess:.3e})"
                     ),
+                    Judgement::AcrossPieces { excess } => format!(
+                        "undecided: no single piece of the union holds z+ for every (a_T, w) (least excess \
+                         {excess:.3e}), and no corner of (a_T, w) takes it out of all of them"
+                    ),
                     Judgement::Admissible =>
                         "no longer a violation: the command is admissible".into(),
                 }
@@ -254,7 +258,7 @@ pub fn render(r: &Record, state_names: &[String], again: Option<(&Again, &Replay
             if r.consequence.is_none() && command.is_finite() {
                 match crate::report::trajectory::run(
                     job.model,
-                    job.set,
+                    (job.set, job.reach),
                     job.code,
                     cx,
                     5,

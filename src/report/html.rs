@@ -797,7 +797,7 @@ pub fn prepare<'a>(
         let n = cycles.unwrap_or_else(|| default_cycles(&p.model));
         match crate::report::trajectory::run(
             p.model,
-            p.set,
+            (p.set, p.reach),
             p.code,
             cx,
             n,

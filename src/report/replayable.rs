@@ -6,6 +6,7 @@ use crate::config::model::Model;
 use crate::config::vhc::Vhc;
 use crate::consequence::native::Code;
 use crate::controller::{CUnit, Params};
+use crate::safeset::union::Reach;
 use crate::safeset::SafeSet;
 use std::path::Path;
 
@@ -16,7 +17,9 @@ pub struct Replayable<'a> {
     pub vhc: &'a Vhc,
     pub params: &'a Params,
     pub model: &'a Model,
+    /// `S`, or the first piece of a union (`reach`).
     pub set: &'a SafeSet,
+    pub reach: &'a Reach,
     pub code: Code<'a>,
     /// Where the replay builds go.
     pub work_dir: &'a Path,

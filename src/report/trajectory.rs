@@ -7,6 +7,7 @@
 use crate::config::model::Model;
 use crate::consequence::closed_loop::{self, Segment};
 use crate::consequence::native::{Code, Native};
+use crate::safeset::union::Reach;
 use crate::safeset::SafeSet;
 use portcheck_results::verdict::Counterexample;
 use std::path::Path;
@@ -18,7 +19,7 @@ pub use crate::consequence::closed_loop::{End, Trajectory};
 /// controller is built under `dir`.
 pub fn run(
     model: &Model,
-    set: &SafeSet,
+    set: (&SafeSet, &Reach),
     code: Code,
     cx: &Counterexample,
     cycles: usize,

@@ -6,7 +6,10 @@
 use crate::cbmc::{Cbmc, CbmcError};
 use crate::check::{CheckOptions, Job};
 use crate::run::cache::RunKey;
+use crate::run::pieces::per_piece;
 use crate::run::plan::{Engine, Outcome, Planned, Subject};
+use crate::safeset::union::Reach;
+use crate::safeset::SafeSet;
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -95,28 +98,51 @@ impl Engine for Checker {
             work_dir: job.work_dir.clone(),
         };
         let (unit, supervisor) = match &job.subject {
+            Subject::Network { .. } if matches!(job.reach, Reach::Union(_)) => {
+                return Outcome {
+                    consequence: None,
+                    verdict: portcheck_results::verdict::Verdict::Inconclusive {
+                        reason: crate::safeset::refusal(
+                            match &job.reach {
+                                Reach::Union(p) => p.len(),
+                                Reach::Itself => 1,
+                            },
+                            "the network verifier",
+                        ),
+                    },
+                    seconds: 0.0,
+                    cbmc_runs: 0,
+                    cells: 0,
+                    notes: vec![],
+                }
+            }
             Subject::Network { manifest, .. } => return self.run_network(job, manifest, timeout),
             Subject::Rust(driver) => {
-                return self.run_rust(job, driver, timeout, opts.tol, progress)
+                return per_piece(job, progress, |set, reach, progress| {
+                    self.run_rust(job, set, reach, driver, timeout, opts.tol, progress)
+                })
             }
             Subject::C { unit, supervisor } => (unit, supervisor),
         };
-        let j = Job {
-            unit: unit.clone(),
-            model: job.model.clone(),
-            set: job.set.clone(),
-            params: job.params.clone(),
-            supervisor: supervisor.clone(),
-        };
-        let r = crate::goto::check(&j, &opts, progress);
-        Outcome {
-            consequence: None,
-            verdict: r.verdict,
-            seconds: r.seconds,
-            cbmc_runs: r.cbmc_runs,
-            cells: r.cells,
-            notes: r.notes,
-        }
+        per_piece(job, progress, |set, reach, progress| {
+            let j = Job {
+                unit: unit.clone(),
+                model: job.model.clone(),
+                set: set.clone(),
+                reach: reach.clone(),
+                params: job.params.clone(),
+                supervisor: supervisor.clone(),
+            };
+            let r = crate::goto::check(&j, &opts, progress);
+            Outcome {
+                consequence: None,
+                verdict: r.verdict,
+                seconds: r.seconds,
+                cbmc_runs: r.cbmc_runs,
+                cells: r.cells,
+                notes: r.notes,
+            }
+        })
     }
 }
 
@@ -124,9 +150,12 @@ impl Checker {
     /// A Rust entry point: the interval branch and bound (generic entry
     /// points) after falsification; Kani, when installed, for what the
     /// branch and bound leaves undecided.
+    #[allow(clippy::too_many_arguments)]
     fn run_rust(
         &self,
         job: &Planned,
+        set: &SafeSet,
+        reach: &Reach,
         driver: &crate::rust::driver::Driver,
         timeout: Duration,
         tol: f64,
@@ -146,7 +175,8 @@ impl Checker {
         let bj = BnbJob {
             driver: driver.clone(),
             model: job.model.clone(),
-            set: job.set.clone(),
+            set: set.clone(),
+            reach: reach.clone(),
             params: job.params.clone(),
         };
         let r = bnb::check(&bj, &opts, progress);
@@ -160,7 +190,7 @@ impl Checker {
             let text = crate::rust::kani::harness(
                 &driver.function,
                 &job.model,
-                &job.set,
+                set,
                 &job.params,
                 self.unwind,
             );

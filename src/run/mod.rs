@@ -4,6 +4,7 @@
 
 pub mod cache;
 pub mod engine;
+pub mod pieces;
 pub mod plan;
 pub mod session;
 pub mod shard;

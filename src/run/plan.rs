@@ -14,6 +14,7 @@ use crate::controller::{adapter, prototype};
 use crate::controller::{CUnit, Params};
 use crate::results::Record;
 use crate::rust::driver::Driver;
+use crate::safeset::union::{Reach, SafeUnion};
 use crate::safeset::{self, SafeSet};
 use portcheck_results::verdict::Verdict;
 use rayon::prelude::*;
@@ -41,7 +42,9 @@ pub struct Planned {
     pub vhc: Vhc,
     pub vhc_file: PathBuf,
     pub set_path: PathBuf,
+    /// `S`, or the first piece of a union (`reach`) with the file's fields.
     pub set: SafeSet,
+    pub reach: Reach,
     pub model: Model,
     pub params: Params,
     /// What is proved, and so by which engine.
@@ -200,9 +203,10 @@ pub fn plan(controllers: &[Controller], filter: &Filter) -> Result<Vec<Planned>,
                         vhc_path.display()
                     )));
                 }
-                let set = SafeSet::load_for(&set_path, v).map_err(PlanError::from)?;
+                let union = SafeUnion::load(&set_path).map_err(PlanError::from)?;
+                union.set.matches(&set_path, v).map_err(PlanError::from)?;
                 // The hash only shows the file is as certified, not that it is invariant.
-                crate::safeset::compute::verify_cached(&set, v, &c.target_dir.join("portcheck/certified"))
+                crate::safeset::certificate::verify_union_cached(&union, v, &c.target_dir.join("portcheck/certified"))
                     .map_err(|e| {
                         PlanError(format!(
                             "{}: not a safe set of ({}, {class}), it is not checked against: {e}; recompute it with \
@@ -225,8 +229,24 @@ pub fn plan(controllers: &[Controller], filter: &Filter) -> Result<Vec<Planned>,
                         if v.k == 0 { "no previous commands".to_string() } else { format!("a_1..a_{}", v.k) }
                     )));
                 }
+                let (set, reach) = match union.pieces.len() {
+                    1 => (union.set, Reach::Itself),
+                    _ => (union.set, Reach::Union(union.pieces)),
+                };
                 let model = Model::new(v);
+                let mut set_notes = Vec::new();
                 let supervisor = match &binding {
+                    // The generated filter keeps one polytope.
+                    Some(_) if matches!(reach, Reach::Union(_)) => {
+                        if !c.supervisors.is_empty() {
+                            set_notes.push(format!(
+                                "the supervisor's contract does not apply: {} is a union of pieces and the \
+                                 generated filter keeps one polytope; the code is checked as it is",
+                                set_path.display()
+                            ));
+                        }
+                        None
+                    }
                     Some(_) => {
                         crate::supervisor::contract_for(&model, &set, &set_path, &c.supervisors)
                             .map_err(|e| PlanError(e.to_string()))?
@@ -240,6 +260,7 @@ pub fn plan(controllers: &[Controller], filter: &Filter) -> Result<Vec<Planned>,
                     let mut model = model.clone();
                     model.vhc.sensor_range = sensor_range;
                     let mut notes = notes.clone();
+                    notes.extend(set_notes.iter().cloned());
                     notes.extend(why);
                     // The supervisor keeps S under the set's own boundaries: its
                     // contract proves nothing about a job that sees an exit of
@@ -289,6 +310,7 @@ pub fn plan(controllers: &[Controller], filter: &Filter) -> Result<Vec<Planned>,
                         vhc_file: vhc_path.clone(),
                         set_path: set_path.clone(),
                         set: set.clone(),
+                        reach: reach.clone(),
                         model: model.clone(),
                         params,
                         subject,
@@ -491,7 +513,7 @@ fn with_consequence(job: &Planned, mut out: Outcome) -> Outcome {
     if let (Verdict::Unsafe { counterexample }, None) = (&out.verdict, &out.consequence) {
         out.consequence = Some(crate::consequence::search(
             &job.model,
-            &job.set,
+            (&job.set, &job.reach),
             job.code(),
             counterexample,
             &job.work_dir.join("consequence"),
@@ -575,6 +597,7 @@ mod tests {
                 },
                 semantics: crate::safeset::Semantics::Paper,
             },
+            reach: Reach::Itself,
             vhc_file: "vhc1.toml".into(),
             set_path: "vhc1.car.safeset.json".into(),
             vhc: v,

@@ -62,6 +62,7 @@ use crate::controller::Params;
 use crate::geometry::lp;
 use crate::rust::driver::{Driver, Enclosure, Piece, Point};
 use crate::rust::evaluator::{Branching, DriverEvaluator, Evaluator, Provable};
+use crate::safeset::union::Reach;
 use crate::safeset::SafeSet;
 use portcheck_float::Interval;
 use portcheck_results::render;
@@ -104,8 +105,9 @@ impl Default for BnbOptions {
     }
 }
 
-/// The binding lifted rows of a box and their bounds ([`Requirement`]).
-type Binding<'b> = (&'b [usize], &'b [f64]);
+/// The piece of the target, the binding lifted rows of a box into it and
+/// their bounds ([`Requirement`]).
+type Binding<'b> = (usize, &'b [usize], &'b [f64]);
 
 /// LPs one piece with clauses may spend on its parts ([`BranchAndBound::piece_in_parts`]).
 const LPS_PER_PIECE: usize = 4096;
@@ -132,7 +134,9 @@ const SCREEN_TRIES: usize = 40;
 pub struct BnbJob {
     pub driver: Driver,
     pub model: Model,
+    /// The polytope checked: `S`, or one piece of a union (`reach`).
     pub set: SafeSet,
+    pub reach: Reach,
     pub params: Params,
 }
 
@@ -173,15 +177,17 @@ struct BranchAndBound<'a> {
 pub fn check(job: &BnbJob, opts: &BnbOptions, progress: &(dyn Fn(&str) + Sync)) -> JobResult {
     let geo = Geometry::new(&job.model, &job.set);
     let eval = DriverEvaluator::new(&job.driver, &job.params, opts.timeout, geo);
-    prove(&eval, &job.model, &job.set, opts, progress)
+    prove(&eval, &job.model, &job.set, &job.reach, opts, progress)
 }
 
-/// The branch and bound of any [`Evaluator`] on `set` (falsification, then
-/// the proof where the evaluator is [`Provable::Yes`]).
+/// The branch and bound of any [`Evaluator`] on `set` into what `reach`
+/// says (falsification, then the proof where the evaluator is
+/// [`Provable::Yes`]).
 pub fn prove(
     eval: &dyn Evaluator,
     model: &Model,
     set: &SafeSet,
+    reach: &Reach,
     opts: &BnbOptions,
     progress: &(dyn Fn(&str) + Sync),
 ) -> JobResult {
@@ -229,7 +235,7 @@ pub fn prove(
         model,
         set,
         opts,
-        geo: Geometry::new(model, set),
+        geo: Geometry::reaching(model, set, reach),
         scale: model.scale(),
         split_dims: (0..3 + eval.previous()).collect(),
         stop: AtomicBool::new(false),
@@ -455,7 +461,7 @@ impl BranchAndBound<'_> {
         };
         let out = match point {
             Point::Command(cmd) => {
-                return match judge(self.model, &self.geo.adm, z, cmd, self.opts.tol) {
+                return match judge(self.model, &self.geo.target, z, cmd, self.opts.tol) {
                     Judgement::Violated { violated, a_t, w } => {
                         (self.confirm(z, cmd, violated, a_t, w), Some(cmd))
                     }
@@ -565,6 +571,7 @@ impl BranchAndBound<'_> {
         let Some(Requirement {
             lo: lo_req,
             hi: hi_req,
+            target,
             binding,
             bounds,
             points,
@@ -586,7 +593,7 @@ impl BranchAndBound<'_> {
                 ))
             }
         };
-        let (a_min, a_max) = (self.geo.adm.a_min, self.geo.adm.a_max);
+        let (a_min, a_max) = (self.geo.target.a_min, self.geo.target.a_max);
         // The interval enclosure on the box, to check the f64 screen against.
         let mut within = None;
         let mut why = match enclosure {
@@ -635,7 +642,7 @@ impl BranchAndBound<'_> {
                 (Some(_), true, _) => Branching::All,
                 (Some(_), false, false) => Branching::One,
             };
-            match self.affine(band, &lo, &hi, (&binding, &bounds), paths) {
+            match self.affine(band, &lo, &hi, (target, &binding, &bounds), paths) {
                 Ok(()) => {
                     self.stats.proved_affine.fetch_add(1, Ordering::Relaxed);
                     return CellVerdict::Proved;
@@ -762,13 +769,14 @@ impl BranchAndBound<'_> {
         binding: Binding,
         p: &Piece,
     ) -> Result<(), String> {
-        self.affine_piece(band, lo, hi, binding.0, p).or_else(|e| {
-            if p.lower.is_empty() && p.upper.is_empty() {
-                return Err(e);
-            }
-            self.bounded_piece(band, lo, hi, binding, p)
-                .map_err(|b| format!("{e}; bounds: {b}"))
-        })
+        self.affine_piece(band, lo, hi, (binding.0, binding.1), p)
+            .or_else(|e| {
+                if p.lower.is_empty() && p.upper.is_empty() {
+                    return Err(e);
+                }
+                self.bounded_piece(band, lo, hi, binding, p)
+                    .map_err(|b| format!("{e}; bounds: {b}"))
+            })
     }
 
     /// A piece that its constraints alone do not prove, judged in parts:
@@ -897,7 +905,7 @@ impl BranchAndBound<'_> {
         band: usize,
         lo: &[f64],
         hi: &[f64],
-        (binding, bounds): Binding,
+        (target, binding, bounds): Binding,
         p: &Piece,
     ) -> Result<(), String> {
         let n = self.model.n;
@@ -913,12 +921,12 @@ impl BranchAndBound<'_> {
                 .collect()
         };
         let (lower, upper) = (forms(p.d_lo, &p.lower), forms(p.d_hi, &p.upper));
-        let (a_min, a_max) = (self.geo.adm.a_min, self.geo.adm.a_max);
+        let (a_min, a_max) = (self.geo.target.a_min, self.geo.target.a_max);
         let zmax = crate::check::cells::abs_max(lo, hi);
         let mut cell: Option<(Vec<Vec<f64>>, Vec<f64>)> = None;
         let mut u_box: Option<(f64, f64)> = None;
         for (&k, &bound) in binding.iter().zip(bounds) {
-            let row = &self.geo.adm.bands[band].rows[k];
+            let row = &self.geo.target.rows(target, band)[k];
             let above = row.cmd > 0.0;
             let (forms, far) = if above {
                 (&upper, a_min)
@@ -998,7 +1006,7 @@ impl BranchAndBound<'_> {
         band: usize,
         lo: &[f64],
         hi: &[f64],
-        binding: &[usize],
+        (target, binding): (usize, &[usize]),
         p: &Piece,
     ) -> Result<(), String> {
         let (d_lo, d_hi, extra) = (p.d_lo, p.d_hi, &p.constraints);
@@ -1029,7 +1037,7 @@ impl BranchAndBound<'_> {
         } else {
             harness::next_down(d_lo - down)
         };
-        let (a_min, a_max) = (self.geo.adm.a_min, self.geo.adm.a_max);
+        let (a_min, a_max) = (self.geo.target.a_min, self.geo.target.a_max);
         // A band wholly at or beyond one limit saturates to that limit itself.
         let (l, d_lo, d_hi) = if c_hi <= a_min {
             (vec![0.0; n], a_min, a_min)
@@ -1047,7 +1055,9 @@ impl BranchAndBound<'_> {
                 "the band [{c_lo:e}, {c_hi:e}] is not inside the actuator range [{a_min:e}, {a_max:e}]"
             ));
         };
-        let (lo_d, hi_d) = self.geo.affine_range(band, lo, hi, &l, binding, extra);
+        let (lo_d, hi_d) = self
+            .geo
+            .affine_range(target, band, lo, hi, &l, binding, extra);
         if d_lo >= lo_d && d_hi <= hi_d {
             Ok(())
         } else {

@@ -45,6 +45,31 @@ pub const CERT_MARGIN: f64 = 1e-6;
 /// "verify again"; a failure is never remembered. Failing to write the marker
 /// (a full disk) only costs the next run the verification.
 pub fn verify_cached(set: &SafeSet, vhc: &Vhc, dir: &std::path::Path) -> Result<(), RcisError> {
+    verify_cached_json(&set.to_json(), vhc, dir, || verify(set, vhc).map(drop))
+}
+
+/// [`verify_cached`] of a union (one piece or several: [`verify_pieces`]).
+pub fn verify_union_cached(
+    union: &crate::safeset::union::SafeUnion,
+    vhc: &Vhc,
+    dir: &std::path::Path,
+) -> Result<(), RcisError> {
+    verify_cached_json(&union.to_json(), vhc, dir, || {
+        match union.pieces.as_slice() {
+            [_] => verify(&union.set, vhc).map(drop),
+            pieces => verify_pieces(pieces, &union.set, vhc).map(drop),
+        }
+    })
+}
+
+/// Run `verify` unless a marker under `dir` says this file (`json`) was
+/// verified for these VHC inputs by this version.
+fn verify_cached_json(
+    json: &str,
+    vhc: &Vhc,
+    dir: &std::path::Path,
+    verify: impl FnOnce() -> Result<(), RcisError>,
+) -> Result<(), RcisError> {
     use sha2::{Digest, Sha256};
     let mut h = Sha256::new();
     h.update(b"portcheck.certified/1\0");
@@ -52,13 +77,13 @@ pub fn verify_cached(set: &SafeSet, vhc: &Vhc, dir: &std::path::Path) -> Result<
     h.update(b"\0");
     h.update(vhc.source_hash().as_bytes());
     h.update(b"\0");
-    h.update(set.to_json().as_bytes());
+    h.update(json.as_bytes());
     let key: String = h.finalize().iter().map(|b| format!("{b:02x}")).collect();
     let marker = dir.join(format!("{key}.ok"));
     if std::fs::read_to_string(&marker).is_ok_and(|t| t.trim() == key) {
         return Ok(());
     }
-    verify(set, vhc)?;
+    verify()?;
     let _ = std::fs::create_dir_all(dir).and_then(|_| std::fs::write(&marker, format!("{key}\n")));
     Ok(())
 }

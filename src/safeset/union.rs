@@ -47,3 +47,35 @@ impl SafeUnion {
         crate::safeset::write_certified(path, &self.set.certificate, &self.to_json())
     }
 }
+
+/// Where a checker must take the next states of a job's set.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Reach {
+    /// The set is `S`, one polytope, and `z+` must stay in it.
+    Itself,
+    /// The set is one piece of this union, and `z+` must lie in some piece.
+    Union(Vec<Piece>),
+}
+
+impl Reach {
+    /// How far `z` is outside: the largest excess of a row of `set`
+    /// (`set.violation`), or for a union the least over its pieces.
+    pub fn excess(&self, set: &SafeSet, z: &[f64]) -> f64 {
+        match self {
+            Reach::Itself => set.violation(z).1,
+            Reach::Union(pieces) => pieces
+                .iter()
+                .map(|p| p.excess(z))
+                .fold(f64::INFINITY, f64::min),
+        }
+    }
+
+    /// `set` with piece `i` of a union as its polytope.
+    pub fn piece_as_set(set: &SafeSet, piece: &Piece) -> SafeSet {
+        SafeSet {
+            a: piece.a.clone(),
+            b: piece.b.clone(),
+            ..set.clone()
+        }
+    }
+}

@@ -58,6 +58,7 @@ fn run_job(
         unit,
         model: Model::new(v),
         set,
+        reach: portcheck::safeset::union::Reach::Itself,
         params: Params {
             v_d: 30.0,
             t_hd: 1.8,

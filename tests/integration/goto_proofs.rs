@@ -39,6 +39,7 @@ fn run_job(unit: CUnit, v: &Vhc, set: SafeSet, o: &CheckOptions) -> JobResult {
         unit,
         model: Model::new(v),
         set,
+        reach: portcheck::safeset::union::Reach::Itself,
         params: Params {
             v_d: 10.0,
             t_hd: 1.8,

@@ -8,7 +8,7 @@
 use crate::common;
 
 use portcheck::config::vhc::ObjectClass;
-use portcheck::geometry::admissible::Admissible;
+use portcheck::geometry::target::Target;
 use portcheck::results::{Record, Results};
 use portcheck::safeset::SafeSet;
 use portcheck_results::verdict::{Counterexample, Verdict};
@@ -28,7 +28,7 @@ fn acc_gap_counterexample() -> (Results, SafeSet) {
         false,
     )
     .unwrap();
-    let adm = Admissible::new(&p.model, &p.set.a, &p.set.b);
+    let adm = Target::itself(&p.model, &p.set.a, &p.set.b);
     let states = portcheck::check::falsify::samples(&p.model, &p.set.a, &p.set.b, 2000, 0x5eed);
     let found = portcheck::check::falsify::search(
         &p.model,
@@ -81,7 +81,7 @@ fn acc_gap_counterexample() -> (Results, SafeSet) {
     // Its consequence, searched natively as `check` does after the verdict.
     r.consequence = Some(portcheck::consequence::search(
         &p.model,
-        &p.set,
+        (&p.set, &p.reach),
         p.code(),
         &cx,
         &dir.path().join("consequence"),

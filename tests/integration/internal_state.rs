@@ -46,6 +46,7 @@ fn run(entry: &str, falsify_samples: usize) -> JobResult {
         unit: unit(entry),
         model: Model::new(&v),
         set: set(&v),
+        reach: portcheck::safeset::union::Reach::Itself,
         params: Params {
             v_d: 30.0,
             t_hd: 1.8,

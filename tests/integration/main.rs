@@ -42,4 +42,5 @@ mod safeset;
 mod soundness;
 mod supervisor;
 mod supervisor_proof;
+mod union_check;
 mod union_sets;

@@ -44,6 +44,7 @@ fn run(function: &str) -> JobResult {
         driver: driver(function),
         model: Model::new(&v),
         set: common::set(&v),
+        reach: portcheck::safeset::union::Reach::Itself,
         params: Params {
             v_d: 30.0,
             t_hd: 1.8,

@@ -20,7 +20,7 @@
 use portcheck::cbmc::{Cbmc, Input, RunOptions};
 use portcheck::check::harness::{self, Meta, StepState};
 use portcheck::check::replay::Replay;
-use portcheck::geometry::admissible::Admissible;
+use portcheck::geometry::target::Target;
 use portcheck::run::plan::Planned;
 use std::path::PathBuf;
 use std::time::Duration;
@@ -79,7 +79,7 @@ fn concrete(p: &Planned, z: &[f64], dir: &std::path::Path, tag: &str) -> Option<
 fn worst_state(p: &Planned, count: usize) -> Option<Vec<f64>> {
     let dir = tempfile::tempdir().unwrap();
     let replay = Replay::build(p.subject.c_unit().unwrap(), p.model.n, dir.path(), false).unwrap();
-    let adm = Admissible::new(&p.model, &p.set.a, &p.set.b);
+    let adm = Target::itself(&p.model, &p.set.a, &p.set.b);
     let states = portcheck::check::falsify::samples(&p.model, &p.set.a, &p.set.b, count, 0x5eed);
     let found = portcheck::check::falsify::search(
         &p.model,
@@ -121,7 +121,7 @@ fn supervised_acc_passes_native_falsification() {
     let dir = tempfile::tempdir().unwrap();
     let replay =
         Replay::build(sup.subject.c_unit().unwrap(), sup.model.n, dir.path(), true).unwrap();
-    let adm = Admissible::new(&sup.model, &sup.set.a, &sup.set.b);
+    let adm = Target::itself(&sup.model, &sup.set.a, &sup.set.b);
     // The corner states come from a set without a robustness margin; each is
     // taken to the boundary of the committed S along the segment to an
     // interior state (bisection), which keeps them corners.
@@ -253,6 +253,7 @@ fn job_with_glue(
         unit,
         model: sup.model.clone(),
         set: sup.set.clone(),
+        reach: portcheck::safeset::union::Reach::Itself,
         params: sup.params.clone(),
         supervisor: sup.subject.supervisor().cloned(),
     }

@@ -157,6 +157,7 @@ pub fn run(a: Args) -> Result<()> {
             driver: acc.clone(),
             model: Model::new(v),
             set: set.clone(),
+            reach: portcheck::safeset::union::Reach::Itself,
             params: params(ObjectClass::Car),
         };
         for samples in [0, BnbOptions::default().falsify_samples] {
@@ -193,6 +194,7 @@ pub fn run(a: Args) -> Result<()> {
             )?,
             model: Model::new(v),
             set,
+            reach: portcheck::safeset::union::Reach::Itself,
             params: params(ObjectClass::Car),
         };
         let opts = BnbOptions {

@@ -149,7 +149,17 @@ fn amount(x: f64) -> String {
 /// A violated safe-set row with what it protects: `braking distance to the
 /// lead exceeds the gap by 0.020 m after one step (safe-set row 152)`; a row
 /// without a physical label keeps its own units and says so.
-fn containment(row: usize, excess: f64, label: Label, physical: Option<f64>) -> String {
+fn containment(
+    row: usize,
+    excess: f64,
+    label: Label,
+    physical: Option<f64>,
+    piece: Option<usize>,
+) -> String {
+    let row = match piece {
+        Some(p) => format!("{row} of piece {p}, the piece z+ misses least"),
+        None => row.to_string(),
+    };
     match (label.quantity(), physical) {
         (Some(q), Some(x)) => {
             let how = match label {
@@ -180,7 +190,8 @@ pub fn violated(v: &Violated) -> String {
             excess,
             label,
             physical_excess,
-        } => containment(*row, *excess, *label, *physical_excess),
+            piece,
+        } => containment(*row, *excess, *label, *physical_excess, *piece),
         Violated::NonFiniteCommand => "the command is NaN or infinite".to_string(),
         Violated::RuntimeError {
             property,

@@ -18,6 +18,11 @@ pub enum Violated {
         /// `excess` in the label's unit (m, m/s or m/s²); absent for `other`.
         #[serde(default, skip_serializing_if = "Option::is_none")]
         physical_excess: Option<f64>,
+        /// For a safe set that is a union of pieces: the piece whose row
+        /// it is, the one `z+` misses least (`z+` lies in no piece); absent
+        /// for one polytope.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        piece: Option<usize>,
     },
     /// The command is NaN or infinite.
     NonFiniteCommand,
@@ -36,6 +41,27 @@ impl Violated {
             excess,
             label: meaning.label,
             physical_excess: meaning.physical(excess),
+            piece: None,
+        }
+    }
+
+    /// This violation, of a row of piece `piece` of a union.
+    pub fn in_piece(self, piece: usize) -> Violated {
+        match self {
+            Violated::Containment {
+                row,
+                excess,
+                label,
+                physical_excess,
+                ..
+            } => Violated::Containment {
+                row,
+                excess,
+                label,
+                physical_excess,
+                piece: Some(piece),
+            },
+            other => other,
         }
     }
 }

@@ -1,0 +1,222 @@
+//! Known answers of the checkers on safe sets that are unions of pieces
+//! (DESIGN.md section 3.2), with the real CBMC: each piece is checked with
+//! the whole union as where the next state must lie.
+//!
+//! The plant and set are the hand-made ones of [`super::engine_verdicts`]
+//! (`e = v - v_T`, `g = h - e/2`, one step `e+ = e + u`, `v_T+ = v_T`,
+//! `g+ = g - e - u`; `S`: `|e| <= 4`, `10 <= v_T <= 10.25`, `20 <= g <= 60`).
+//!
+//! *Crossing pieces*: `P_a = S ∩ {e <= 1}`, `P_b = S ∩ {e >= -1}`, whose
+//! union is `S`. `ctl_safe` gives `e+ = 0.1 (g - 40)` in `[-2, 2]` and
+//! `g+ = 40 + 0.9 (g - 40)`: `z+` is in `S`, so in the union, but a state of
+//! `P_a` with `g > 50` lands at `e+ > 1`, outside `P_a` (and inside `P_b`).
+//! SAFE into the union; UNSAFE into `P_a` alone.
+//!
+//! *A piece that must not be credited*: `P_low = S ∩ {v_T <= 10.15}` and
+//! `P_high = {|e| <= 2} ∩ S ∩ {v_T >= 10.1}`. `ctl_fast_lead_push` is
+//! `ctl_safe` plus 1.5 where `v_T >= 10.2`. On `P_low` it is `ctl_safe`
+//! (lead speeds below 10.2): `|e+| <= 2`, `z+` in `P_low`. On `P_high` at
+//! `v_T >= 10.2` and `g > 45` it gives `e+ = 0.1 (g - 40) + 1.5 > 2`: `z+`
+//! misses `P_high` by its `e` row and `P_low` by its lead-speed row (`v_T+ =
+//! v_T >= 10.2 > 10.15`), though every command row of `P_low` (`|e+| <= 4`,
+//! `g+` in `[20, 60]`) holds there. A checker that credited `P_low` without
+//! its state-only rows would prove that piece; the known answer is UNSAFE.
+
+use crate::engine as common;
+
+use common::{set, unit, vhc};
+use portcheck::cbmc::Cbmc;
+use portcheck::check::cells::{Geometry, Maximisers};
+use portcheck::check::{check, CheckOptions, Job, JobResult};
+use portcheck::config::model::Model;
+use portcheck::config::vhc::{ObjectClass, Vhc};
+use portcheck::controller::Params;
+use portcheck::safeset::union::Reach;
+use portcheck::safeset::{Piece, SafeSet};
+use portcheck_results::verdict::{Verdict, Violated};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::Duration;
+
+fn opts(falsify_samples: usize) -> CheckOptions {
+    CheckOptions {
+        cbmc: Cbmc::locate().expect("CBMC is installed (bash .ci/install-cbmc.sh)"),
+        timeout: Duration::from_secs(60),
+        threads: 2,
+        unwind: 8,
+        solver: None,
+        tol: 1e-9,
+        falsify_samples,
+        work_dir: PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("union-check"),
+    }
+}
+
+/// `S` with the rows `row . z <= rhs` added.
+fn piece(s: &SafeSet, rows: &[([f64; 3], f64)]) -> Piece {
+    let mut p = Piece {
+        a: s.a.clone(),
+        b: s.b.clone(),
+    };
+    for (r, rhs) in rows {
+        p.a.push(r.to_vec());
+        p.b.push(*rhs);
+    }
+    p
+}
+
+/// `e <= 1` and `-e <= 1`.
+const E_AT_MOST_1: ([f64; 3], f64) = ([1.0, -1.0, 0.0], 1.0);
+const E_AT_LEAST_MINUS_1: ([f64; 3], f64) = ([-1.0, 1.0, 0.0], 1.0);
+
+fn crossing(s: &SafeSet) -> Vec<Piece> {
+    vec![piece(s, &[E_AT_MOST_1]), piece(s, &[E_AT_LEAST_MINUS_1])]
+}
+
+fn credited(s: &SafeSet) -> Vec<Piece> {
+    vec![
+        piece(s, &[([0.0, 1.0, 0.0], 10.15)]),
+        piece(
+            s,
+            &[
+                ([1.0, -1.0, 0.0], 2.0),
+                ([-1.0, 1.0, 0.0], 2.0),
+                ([0.0, -1.0, 0.0], -10.1),
+            ],
+        ),
+    ]
+}
+
+/// Piece `i` of `pieces` checked with `reach`.
+fn run(
+    entry: &str,
+    v: &Vhc,
+    pieces: &[Piece],
+    i: usize,
+    reach: Reach,
+    o: &CheckOptions,
+) -> JobResult {
+    let job = Job {
+        unit: unit(entry),
+        model: Model::new(v),
+        set: Reach::piece_as_set(&set(v), &pieces[i]),
+        reach,
+        params: Params {
+            v_d: 30.0,
+            t_hd: 1.8,
+            class: ObjectClass::Car,
+            extra: BTreeMap::new(),
+        },
+        supervisor: None,
+    };
+    let r = check(&job, o, &|m| eprintln!("[{entry} piece {i}] {m}"));
+    eprintln!("[{entry} piece {i}] {:?}\n{:#?}", r.verdict, r.notes);
+    r
+}
+
+#[test]
+fn states_handed_to_another_piece_are_safe_into_the_union() {
+    let v = vhc();
+    let pieces = crossing(&set(&v));
+    for samples in [300, 0] {
+        for i in 0..2 {
+            let r = run(
+                "ctl_safe",
+                &v,
+                &pieces,
+                i,
+                Reach::Union(pieces.clone()),
+                &opts(samples),
+            );
+            assert_eq!(
+                r.verdict,
+                Verdict::Safe,
+                "piece {i}, samples {samples}: {:?}",
+                r.notes
+            );
+        }
+    }
+    // Into P_a alone the same code leaves it (e+ > 1 where g > 50).
+    let r = run("ctl_safe", &v, &pieces, 0, Reach::Itself, &opts(300));
+    let Verdict::Unsafe { counterexample: cx } = &r.verdict else {
+        panic!("{:?}", r.verdict)
+    };
+    let g = cx.state[2] - 0.5 * (cx.state[0] - cx.state[1]);
+    assert!(g > 50.0 - 1e-9, "{cx:?}");
+}
+
+#[test]
+fn a_piece_is_credited_only_with_its_state_rows() {
+    let v = vhc();
+    let pieces = credited(&set(&v));
+    let union = Reach::Union(pieces.clone());
+    // P_low: the push is off there, SAFE.
+    let r = run(
+        "ctl_fast_lead_push",
+        &v,
+        &pieces,
+        0,
+        union.clone(),
+        &opts(300),
+    );
+    assert_eq!(r.verdict, Verdict::Safe, "{:?}", r.notes);
+    // P_high: UNSAFE, by falsification and by the cells alone.
+    for samples in [300, 0] {
+        let r = run(
+            "ctl_fast_lead_push",
+            &v,
+            &pieces,
+            1,
+            union.clone(),
+            &opts(samples),
+        );
+        let Verdict::Unsafe { counterexample: cx } = &r.verdict else {
+            panic!("samples {samples}: {:?}", r.verdict)
+        };
+        let (e, vt) = (cx.state[0] - cx.state[1], cx.state[1]);
+        let g = cx.state[2] - 0.5 * e;
+        assert!(vt >= 10.2 && g > 45.0 - 1e-9, "{cx:?}");
+        let Violated::Containment { piece, excess, .. } = cx.violated else {
+            panic!("{cx:?}")
+        };
+        // The piece z+ misses least, and by how much (by hand).
+        let e_next = 0.1 * (g - 40.0) + 1.5;
+        let want = (vt - 10.15).min(e_next - 2.0);
+        assert!(
+            piece.is_some() && (excess - want).abs() < 1e-6,
+            "{cx:?}: want {want}"
+        );
+    }
+}
+
+/// The requirement of a cell of `P_high` where the lead is fast: `P_low`
+/// admits the widest commands there on its command rows, but its lead-speed
+/// row fails on the whole cell, so the cell is judged into `P_high`.
+#[test]
+fn a_cell_is_judged_into_a_piece_that_holds_its_successors() {
+    let v = vhc();
+    let s = set(&v);
+    let pieces = credited(&s);
+    let model = Model::new(&v);
+    let high = Reach::piece_as_set(&s, &pieces[1]);
+    let geo = Geometry::reaching(&model, &high, &Reach::Union(pieces.clone()));
+    // v in [vt - 2, vt + 2], h with g in [20, 60].
+    let (lo, hi) = (vec![8.2, 10.2, 19.0], vec![12.25, 10.25, 61.0]);
+    let req = geo.requirement(0, &lo, &hi, Maximisers::Vertex).unwrap();
+    assert_eq!(req.target, 1, "judged into P_low: [{}, {}]", req.lo, req.hi);
+    // Into P_high the command keeps |e+| <= 2: e+ = e + u, so at e = 2 no
+    // command above 0 is admissible (and at e = -2 none below 0).
+    assert!(
+        req.hi <= 1e-9 && req.lo >= -1e-9,
+        "[{}, {}]",
+        req.lo,
+        req.hi
+    );
+    // Into itself (one polytope) the same geometry credits the same piece alone.
+    let own = Geometry::reaching(&model, &high, &Reach::Itself);
+    assert_eq!(
+        own.requirement(0, &lo, &hi, Maximisers::Vertex)
+            .unwrap()
+            .target,
+        0
+    );
+}
