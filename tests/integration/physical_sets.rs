@@ -173,7 +173,7 @@ fn the_sensor_range_is_a_hazard_where_reacquisition_falls_short() {
 #[test]
 fn the_supervisor_contract_is_not_applied_where_the_job_sees_an_exit_as_a_hazard() {
     use portcheck::config::model::Model;
-    use portcheck::supervisor::{contract_for, Lang, Supervisor, DEFAULT_MARGIN_REL};
+    use portcheck::supervisor::contract_for;
     let dir = tempfile::tempdir().unwrap();
     let vhc_dir = dir.path().join("vhc");
     std::fs::create_dir(&vhc_dir).unwrap();
@@ -197,46 +197,15 @@ fn the_supervisor_contract_is_not_applied_where_the_job_sees_an_exit_as_a_hazard
         v.v_max.max(v_d) > v_reacq,
         "re-acquisition covers every speed: {v_reacq}"
     );
-    // The supervised ACC of examples/acc-gap-supervised, with this set's supervisor.
-    let c = dir.path().join("crate/c");
-    std::fs::create_dir_all(&c).unwrap();
-    for f in [
-        "acc-gap-supervised/c/acc_supervised.c",
-        "acc-gap-supervised/c/acc_supervised.h",
-        "acc-gap/c/acc.c",
-        "acc-gap/c/acc.h",
-    ] {
-        let from = root().join("examples").join(f);
-        std::fs::copy(&from, c.join(from.file_name().unwrap())).unwrap();
-    }
     let model = Model::new(&v);
-    for (name, text) in Supervisor::new(&model, &set, DEFAULT_MARGIN_REL)
-        .unwrap()
-        .render(Lang::C)
-    {
-        std::fs::write(c.join(name), text).unwrap();
-    }
+    let manifest = supervised_crate(&dir.path().join("crate"), &model, &set, 130.0);
     // The contract itself matches: only the job's boundaries can turn it away.
-    let sup = c.join("sup_vhc1_car.c");
+    let sup = dir.path().join("crate/c/sup_vhc1_car.c");
     assert!(
         contract_for(&model, &set, &set_path, std::slice::from_ref(&sup))
             .unwrap()
             .is_some()
     );
-    std::fs::create_dir_all(dir.path().join("crate/src")).unwrap();
-    std::fs::write(dir.path().join("crate/src/lib.rs"), "").unwrap();
-    let manifest = dir.path().join("crate/Cargo.toml");
-    std::fs::write(
-        &manifest,
-        "[package]\nname = \"guarded\"\nversion = \"0.1.0\"\nedition = \"2021\"\n\n\
-         [package.metadata.portcheck]\nentry = \"acc_supervised_step\"\nheader = \"c/acc_supervised.h\"\n\
-         sources = [\"c/acc_supervised.c\", \"c/sup_vhc1_car.c\", \"c/acc.c\"]\ninclude-dirs = [\"c\"]\n\
-         supervisors = [\"c/sup_vhc1_car.c\"]\nvhc = [\"../vhc/vhc1.toml\"]\nclasses = [\"car\"]\n\n\
-         [package.metadata.portcheck.roles]\nv = \"v_ego\"\nv_T = \"v_lead\"\nh = \"gap\"\nv_d = \"v_set\"\n\
-         t_hd = \"t_gap\"\na_1 = \"prev\"\ncommand = \"return\"\n\n\
-         [package.metadata.portcheck.params]\nv_d_kmh = [130.0]\nt_hd_s = [1.8]\n",
-    )
-    .unwrap();
     let jobs = crate::common::plan_of(manifest, &[], None);
     assert_eq!(jobs.len(), 1);
     let job = &jobs[0];
@@ -252,4 +221,50 @@ fn the_supervisor_contract_is_not_applied_where_the_job_sees_an_exit_as_a_hazard
         "{:?}",
         job.notes
     );
+}
+
+/// A crate in `dir` (its manifest returned): the supervised ACC of
+/// examples/acc-gap-supervised on vhc1's car class (`../vhc/vhc1.toml`),
+/// with the supervisor generated for `set` and the set speed `v_d_kmh`.
+pub fn supervised_crate(
+    dir: &Path,
+    model: &portcheck::config::model::Model,
+    set: &SafeSet,
+    v_d_kmh: f64,
+) -> PathBuf {
+    use portcheck::supervisor::{Lang, Supervisor, DEFAULT_MARGIN_REL};
+    let c = dir.join("c");
+    std::fs::create_dir_all(&c).unwrap();
+    for f in [
+        "acc-gap-supervised/c/acc_supervised.c",
+        "acc-gap-supervised/c/acc_supervised.h",
+        "acc-gap/c/acc.c",
+        "acc-gap/c/acc.h",
+    ] {
+        let from = root().join("examples").join(f);
+        std::fs::copy(&from, c.join(from.file_name().unwrap())).unwrap();
+    }
+    for (name, text) in Supervisor::new(model, set, DEFAULT_MARGIN_REL)
+        .unwrap()
+        .render(Lang::C)
+    {
+        std::fs::write(c.join(name), text).unwrap();
+    }
+    std::fs::create_dir_all(dir.join("src")).unwrap();
+    std::fs::write(dir.join("src/lib.rs"), "").unwrap();
+    let manifest = dir.join("Cargo.toml");
+    std::fs::write(
+        &manifest,
+        format!(
+            "[package]\nname = \"guarded\"\nversion = \"0.1.0\"\nedition = \"2021\"\n\n\
+             [package.metadata.portcheck]\nentry = \"acc_supervised_step\"\nheader = \"c/acc_supervised.h\"\n\
+             sources = [\"c/acc_supervised.c\", \"c/sup_vhc1_car.c\", \"c/acc.c\"]\ninclude-dirs = [\"c\"]\n\
+             supervisors = [\"c/sup_vhc1_car.c\"]\nvhc = [\"../vhc/vhc1.toml\"]\nclasses = [\"car\"]\n\n\
+             [package.metadata.portcheck.roles]\nv = \"v_ego\"\nv_T = \"v_lead\"\nh = \"gap\"\nv_d = \"v_set\"\n\
+             t_hd = \"t_gap\"\na_1 = \"prev\"\ncommand = \"return\"\n\n\
+             [package.metadata.portcheck.params]\nv_d_kmh = [{v_d_kmh:?}]\nt_hd_s = [1.8]\n"
+        ),
+    )
+    .unwrap();
+    manifest
 }

@@ -220,3 +220,73 @@ fn a_cell_is_judged_into_a_piece_that_holds_its_successors() {
         0
     );
 }
+
+/// End to end (`cargo portcheck check`): the hand-made crate with its ODD
+/// in the physical profile (its set never comes near a standstill or the
+/// sensor range, so the known answers above stand), and the crossing
+/// pieces written as a certified schema-2 union. `hand_safe` is
+/// `ctl_safe`: SAFE, piece by piece, with the supervisor contract nowhere
+/// involved. `hand_full` (`u = 8`, `e+ = e + 8 > 4`): UNSAFE, the
+/// counterexample naming the piece `z+` misses least.
+#[test]
+fn a_union_file_is_checked_end_to_end() {
+    use portcheck::safeset::certificate::verify_pieces;
+    use portcheck::safeset::reacquisition::semantics_of_union;
+    use portcheck::safeset::union::SafeUnion;
+    let c = crate::common::hand_crate("hand_safe");
+    let odd = c.path("vhc/odd.toml");
+    let text = std::fs::read_to_string(&odd).unwrap();
+    assert!(text.contains("v_min_kmh = 1.08\n") && text.contains("profile = \"paper\"\n"));
+    std::fs::write(
+        &odd,
+        text.replace("v_min_kmh = 1.08\n", "v_min_kmh = 0.0\n")
+            .replace("profile = \"paper\"\n", "profile = \"physical\"\n"),
+    )
+    .unwrap();
+    let v = portcheck::config::vhc::load(&c.path("vhc/hand.toml"))
+        .unwrap()
+        .classes[&ObjectClass::Car]
+        .clone();
+    let mut meta = set(&v);
+    meta.source_hash = v.source_hash();
+    meta.params = v
+        .params()
+        .into_iter()
+        .map(|(k, x)| (k.to_string(), x))
+        .collect();
+    let pieces = crossing(&meta);
+    meta.semantics = semantics_of_union(&pieces, &v);
+    meta.certificate = verify_pieces(&pieces, &meta, &v).unwrap();
+    let union = SafeUnion::new(meta, pieces);
+    union.write(&c.path("vhc/hand.car.safeset.json")).unwrap();
+
+    let out = c.run(&["check", "-v", "--timeout", "60"], &[]);
+    let text = crate::common::terminal(&out);
+    assert_eq!(out.status.code(), Some(0), "{text}");
+    assert!(text.contains("piece 1 of 2"), "{text}");
+
+    c.edit(
+        "Cargo.toml",
+        "entry = \"hand_safe\"",
+        "entry = \"hand_full\"",
+    );
+    let json = c.path("target/results.json");
+    let out = c.run(
+        &[
+            "check",
+            "--format",
+            "json",
+            "--output",
+            json.to_str().unwrap(),
+        ],
+        &[],
+    );
+    assert_eq!(
+        out.status.code(),
+        Some(10),
+        "{}",
+        crate::common::terminal(&out)
+    );
+    let results = std::fs::read_to_string(&json).unwrap();
+    assert!(results.contains("\"piece\""), "{results}");
+}

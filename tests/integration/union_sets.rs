@@ -40,7 +40,7 @@ fn pedestrian_in(dir: &tempfile::TempDir) -> (Vhc, SafeSet) {
     (v, set)
 }
 
-fn split(v: &Vhc, set: &SafeSet) -> (Piece, Piece) {
+pub fn split(v: &Vhc, set: &SafeSet) -> (Piece, Piece) {
     let n = v.state_names().len();
     let whole = Piece {
         a: set.a.clone(),
@@ -55,7 +55,7 @@ fn split(v: &Vhc, set: &SafeSet) -> (Piece, Piece) {
 /// The file's fields for these pieces: the union's semantics (a lead
 /// appearing at the sensor's edge is credited up to the speed at which the
 /// two halves together hold every lead speed).
-fn meta(v: &Vhc, set: &SafeSet, pieces: &[Piece]) -> SafeSet {
+pub fn meta(v: &Vhc, set: &SafeSet, pieces: &[Piece]) -> SafeSet {
     let mut m = set.clone();
     m.semantics = semantics_of_union(pieces, v);
     m
