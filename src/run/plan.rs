@@ -229,28 +229,17 @@ pub fn plan(controllers: &[Controller], filter: &Filter) -> Result<Vec<Planned>,
                         if v.k == 0 { "no previous commands".to_string() } else { format!("a_1..a_{}", v.k) }
                     )));
                 }
-                let (set, reach) = match union.pieces.len() {
-                    1 => (union.set, Reach::Itself),
-                    _ => (union.set, Reach::Union(union.pieces)),
-                };
+                let reach = union.reach();
+                let set = union.set;
                 let model = Model::new(v);
-                let mut set_notes = Vec::new();
                 let supervisor = match &binding {
-                    // The generated filter keeps one polytope.
-                    Some(_) if matches!(reach, Reach::Union(_)) => {
-                        if !c.supervisors.is_empty() {
-                            set_notes.push(format!(
-                                "the supervisor's contract does not apply: {} is a union of pieces and the \
-                                 generated filter keeps one polytope; the code is checked as it is",
-                                set_path.display()
-                            ));
-                        }
-                        None
-                    }
-                    Some(_) => {
-                        crate::supervisor::contract_for(&model, &set, &set_path, &c.supervisors)
-                            .map_err(|e| PlanError(e.to_string()))?
-                    }
+                    Some(_) => crate::supervisor::contract_for(
+                        &model,
+                        (&set, &reach),
+                        &set_path,
+                        &c.supervisors,
+                    )
+                    .map_err(|e| PlanError(e.to_string()))?,
                     None => None,
                 };
                 for params in c.combinations(class) {
@@ -260,7 +249,6 @@ pub fn plan(controllers: &[Controller], filter: &Filter) -> Result<Vec<Planned>,
                     let mut model = model.clone();
                     model.vhc.sensor_range = sensor_range;
                     let mut notes = notes.clone();
-                    notes.extend(set_notes.iter().cloned());
                     notes.extend(why);
                     // The supervisor keeps S under the set's own boundaries: its
                     // contract proves nothing about a job that sees an exit of

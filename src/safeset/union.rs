@@ -33,6 +33,15 @@ impl SafeUnion {
         SafeUnion::from_json(path, &super::read(path)?)
     }
 
+    /// Where a checker or a filter must take the next state of the
+    /// first piece's fields: itself for one piece, else the union.
+    pub fn reach(&self) -> Reach {
+        match self.pieces.len() {
+            1 => Reach::Itself,
+            _ => Reach::Union(self.pieces.clone()),
+        }
+    }
+
     /// Whether `z` lies in some piece, up to `tol`.
     pub fn contains(&self, z: &[f64], tol: f64) -> bool {
         self.pieces.iter().any(|p| p.excess(z) <= tol)

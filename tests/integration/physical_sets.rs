@@ -201,11 +201,14 @@ fn the_supervisor_contract_is_not_applied_where_the_job_sees_an_exit_as_a_hazard
     let manifest = supervised_crate(&dir.path().join("crate"), &model, &set, 130.0);
     // The contract itself matches: only the job's boundaries can turn it away.
     let sup = dir.path().join("crate/c/sup_vhc1_car.c");
-    assert!(
-        contract_for(&model, &set, &set_path, std::slice::from_ref(&sup))
-            .unwrap()
-            .is_some()
-    );
+    assert!(contract_for(
+        &model,
+        (&set, &portcheck::safeset::union::Reach::Itself),
+        &set_path,
+        std::slice::from_ref(&sup)
+    )
+    .unwrap()
+    .is_some());
     let jobs = crate::common::plan_of(manifest, &[], None);
     assert_eq!(jobs.len(), 1);
     let job = &jobs[0];
@@ -247,6 +250,7 @@ pub fn supervised_crate(
     for (name, text) in Supervisor::new(model, set, DEFAULT_MARGIN_REL)
         .unwrap()
         .render(Lang::C)
+        .unwrap()
     {
         std::fs::write(c.join(name), text).unwrap();
     }

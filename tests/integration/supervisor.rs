@@ -67,7 +67,7 @@ fn reference_filter_is_the_admissible_interval() {
         let sup = Supervisor::new(&model, &set, 0.0).unwrap();
         let marg = Supervisor::new(&model, &set, DEFAULT_MARGIN_REL).unwrap();
         let (u, l, s) = sup.kept();
-        let lifted: usize = sup.bands.iter().map(|b| b.lifted_rows).sum();
+        let lifted = sup.lifted_rows();
         eprintln!(
             "{name} {class}: {lifted} lifted rows, kept {u} upper, {l} lower, {s} state-only"
         );
@@ -144,7 +144,7 @@ fn generated_rust_matches_admissible_interval() {
     let dir = tempfile::tempdir().unwrap();
     for margin in [0.0, DEFAULT_MARGIN_REL] {
         let sup = Supervisor::new(&model, &set, margin).unwrap();
-        let files = sup.render(Lang::Rust);
+        let files = sup.render(Lang::Rust).unwrap();
         assert_eq!(files[0].0, "sup_vhc1_car.rs");
         write_all(dir.path(), &files);
         let main = dir.path().join("main.rs");
@@ -200,24 +200,36 @@ fn generated_c_matches_reference() {
     let (model, set) = load("vhc1", ObjectClass::Car);
     let sup = Supervisor::new(&model, &set, DEFAULT_MARGIN_REL).unwrap();
     let cases = cases(&model, &set, 3000);
+    for ((z, p), g) in cases.iter().zip(&native_c(&sup, &cases)) {
+        assert_eq!(g.to_bits(), sup.filter(z, *p).to_bits(), "z={z:?} p={p}");
+    }
+}
+
+/// The generated C filter of `sup`, compiled with cc (no FMA contraction,
+/// warnings as errors), at each case.
+fn native_c(sup: &Supervisor, cases: &[(Vec<f64>, f64)]) -> Vec<f64> {
     let dir = tempfile::tempdir().unwrap();
-    write_all(dir.path(), &sup.render(Lang::C));
+    write_all(dir.path(), &sup.render(Lang::C).unwrap());
+    let p = sup.prefix();
+    let up = p.to_uppercase();
     let main = dir.path().join("main.c");
     std::fs::write(
         &main,
-        "#include <stdio.h>\n#include <stdint.h>\n#include <string.h>\n#include \"sup_vhc1_car.h\"\n\
-         static double d(uint64_t b) { double x; memcpy(&x, &b, 8); return x; }\n\
-         static uint64_t u(double x) { uint64_t b; memcpy(&b, &x, 8); return b; }\n\
-         int main(int argc, char **argv) {\n\
-           FILE *f = fopen(argv[1], \"r\"); unsigned long long b[SUP_VHC1_CAR_N + 1]; int i;\n\
-           (void)argc;\n\
-           for (;;) {\n\
-             double z[SUP_VHC1_CAR_N];\n\
-             for (i = 0; i <= SUP_VHC1_CAR_N; i++) if (fscanf(f, \"%llx\", &b[i]) != 1) return 0;\n\
-             for (i = 0; i < SUP_VHC1_CAR_N; i++) z[i] = d(b[i]);\n\
-             printf(\"%016llx\\n\", (unsigned long long)u(sup_vhc1_car_filter(z, d(b[SUP_VHC1_CAR_N]))));\n\
-           }\n\
-         }\n",
+        format!(
+            "#include <stdio.h>\n#include <stdint.h>\n#include <string.h>\n#include \"{p}.h\"\n\
+             static double d(uint64_t b) {{ double x; memcpy(&x, &b, 8); return x; }}\n\
+             static uint64_t u(double x) {{ uint64_t b; memcpy(&b, &x, 8); return b; }}\n\
+             int main(int argc, char **argv) {{\n\
+               FILE *f = fopen(argv[1], \"r\"); unsigned long long b[{up}_N + 1]; int i;\n\
+               (void)argc;\n\
+               for (;;) {{\n\
+                 double z[{up}_N];\n\
+                 for (i = 0; i <= {up}_N; i++) if (fscanf(f, \"%llx\", &b[i]) != 1) return 0;\n\
+                 for (i = 0; i < {up}_N; i++) z[i] = d(b[i]);\n\
+                 printf(\"%016llx\\n\", (unsigned long long)u({p}_filter(z, d(b[{up}_N]))));\n\
+               }}\n\
+             }}\n"
+        ),
     )
     .unwrap();
     let exe = dir.path().join("sup-c");
@@ -233,17 +245,74 @@ fn generated_c_matches_reference() {
     ])
     .arg(&exe)
     .arg(&main)
-    .arg(dir.path().join("sup_vhc1_car.c"));
+    .arg(dir.path().join(format!("{p}.c")));
     let out = cmd.output().unwrap();
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let got = run_native(&exe, &cases);
+    let got = run_native(&exe, cases);
     assert_eq!(got.len(), cases.len());
-    for ((z, p), g) in cases.iter().zip(&got) {
-        assert_eq!(g.to_bits(), sup.filter(z, *p).to_bits(), "z={z:?} p={p}");
+    got
+}
+
+/// Known answers, by construction: the filter into a union returns, at
+/// every state of every piece and for any proposal, a command that keeps
+/// `z+` in one piece for every admissible lead and disturbance (the union's
+/// certificate gives each state a piece with a command; the filter clamps
+/// into the nearest such piece's interval, moved inward by its margins),
+/// and keeps a proposal inside a piece's interval. Two unions: vhc1's
+/// physical pedestrian set split by lead speed
+/// ([`super::union_sets::certified_split`]), and the hand-made pieces of
+/// [`super::union_check::credited`], where the piece with the wider command
+/// interval (`|e+| <= 4`) cannot hold a state of the other at a fast lead
+/// (its lead-speed row): a filter that skipped a piece's state rows would
+/// clamp into it there. The generated C computes the same doubles; the
+/// Rust languages refuse a union by name.
+#[test]
+fn the_filter_into_a_union_keeps_the_next_state_in_it() {
+    use portcheck::check::replay::{judge, Judgement};
+    use portcheck::geometry::target::Target;
+    use portcheck::safeset::certificate::verify_pieces;
+    use portcheck::safeset::union::{Reach, SafeUnion};
+    let (v, split) = super::union_sets::certified_split();
+    let hand = crate::engine::vhc();
+    let mut meta = crate::engine::set(&hand);
+    let pieces = super::union_check::credited(&meta);
+    meta.certificate = verify_pieces(&pieces, &meta, &hand).unwrap();
+    for (v, union) in [(v, split), (hand, SafeUnion::new(meta, pieces))] {
+        let model = Model::new(&v);
+        let sup =
+            Supervisor::reaching(&model, &union.set, &union.reach(), DEFAULT_MARGIN_REL).unwrap();
+        assert_eq!(sup.pieces.len(), 2);
+        let target = Target::union(&model, &union.pieces);
+        let mut all = Vec::new();
+        let mut kept = 0;
+        for piece in &union.pieces {
+            for (z, p) in cases(&model, &Reach::piece_as_set(&union.set, piece), 1500) {
+                let a = sup.filter(&z, p);
+                if union.contains(&z, 0.0) {
+                    assert_eq!(
+                        judge(&model, &target, &z, a, 0.0),
+                        Judgement::Admissible,
+                        "{}: z={z:?} p={p} a={a}",
+                        v.name
+                    );
+                    kept += usize::from(a.to_bits() == p.to_bits());
+                }
+                all.push((z, p));
+            }
+        }
+        assert!(kept > 100, "{}: only {kept} proposals kept", v.name);
+        for ((z, p), g) in all.iter().zip(&native_c(&sup, &all)) {
+            assert_eq!(g.to_bits(), sup.filter(z, *p).to_bits(), "z={z:?} p={p}");
+        }
+        let err = sup.render(Lang::Rust).unwrap_err().to_string();
+        assert!(
+            err.contains("union of 2 pieces") && err.contains("--lang c"),
+            "{err}"
+        );
     }
 }
 
@@ -273,10 +342,12 @@ fn committed_example_supervisor_is_fresh() {
     let sup = Supervisor::new(&model, &set, DEFAULT_MARGIN_REL).unwrap();
     let c = sup
         .render(Lang::C)
+        .unwrap()
         .into_iter()
         .map(|f| ("examples/acc-gap-supervised/c", f));
     let rust = sup
         .render(Lang::RustGeneric)
+        .unwrap()
         .into_iter()
         .map(|f| ("examples/acc-gap-supervised-rs/src", f));
     for (dir, (name, text)) in c.chain(rust) {

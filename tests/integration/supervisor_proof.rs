@@ -393,10 +393,14 @@ fn edited_supervisor_is_rejected_by_the_plan() {
     let edited = text.replacen("0x1p+1", "0x1.0000000000001p+1", 1);
     assert_ne!(text, edited);
     std::fs::write(&copy, edited).unwrap();
-    let err =
-        portcheck::supervisor::contract_for(&sup.model, &sup.set, &sup.set_path, &[copy.clone()])
-            .unwrap_err()
-            .to_string();
+    let err = portcheck::supervisor::contract_for(
+        &sup.model,
+        (&sup.set, &sup.reach),
+        &sup.set_path,
+        &[copy.clone()],
+    )
+    .unwrap_err()
+    .to_string();
     assert!(
         err.contains("sup_vhc1_car.c")
             && err.contains("differs from it from line")
@@ -406,7 +410,7 @@ fn edited_supervisor_is_rejected_by_the_plan() {
     // The original passes, and a supervisor for another VHC is not matched.
     assert!(portcheck::supervisor::contract_for(
         &sup.model,
-        &sup.set,
+        (&sup.set, &sup.reach),
         &sup.set_path,
         &[src.clone()]
     )

@@ -72,7 +72,7 @@ fn crossing(s: &SafeSet) -> Vec<Piece> {
     vec![piece(s, &[E_AT_MOST_1]), piece(s, &[E_AT_LEAST_MINUS_1])]
 }
 
-fn credited(s: &SafeSet) -> Vec<Piece> {
+pub fn credited(s: &SafeSet) -> Vec<Piece> {
     vec![
         piece(s, &[([0.0, 1.0, 0.0], 10.15)]),
         piece(
@@ -221,26 +221,29 @@ fn a_cell_is_judged_into_a_piece_that_holds_its_successors() {
     );
 }
 
-/// End to end (`cargo portcheck check`): the hand-made crate with its ODD
-/// in the physical profile (its set never comes near a standstill or the
-/// sensor range, so the known answers above stand), and the crossing
-/// pieces written as a certified schema-2 union. `hand_safe` is
-/// `ctl_safe`: SAFE, piece by piece, with the supervisor contract nowhere
-/// involved. `hand_full` (`u = 8`, `e+ = e + 8 > 4`): UNSAFE, the
-/// counterexample naming the piece `z+` misses least.
-#[test]
-fn a_union_file_is_checked_end_to_end() {
+/// The hand-made crate checking `entry`, with its ODD in the physical
+/// profile and the sensor range a hazard (its set never comes near a
+/// standstill or the sensor range, so the known answers above stand), and
+/// the crossing pieces written as a certified schema-2 union beside its VHC.
+fn hand_union_crate(
+    entry: &str,
+) -> (
+    crate::common::Crate,
+    Vhc,
+    portcheck::safeset::union::SafeUnion,
+) {
     use portcheck::safeset::certificate::verify_pieces;
     use portcheck::safeset::reacquisition::semantics_of_union;
     use portcheck::safeset::union::SafeUnion;
-    let c = crate::common::hand_crate("hand_safe");
+    let c = crate::common::hand_crate(entry);
     let odd = c.path("vhc/odd.toml");
     let text = std::fs::read_to_string(&odd).unwrap();
     assert!(text.contains("v_min_kmh = 1.08\n") && text.contains("profile = \"paper\"\n"));
     std::fs::write(
         &odd,
         text.replace("v_min_kmh = 1.08\n", "v_min_kmh = 0.0\n")
-            .replace("profile = \"paper\"\n", "profile = \"physical\"\n"),
+            .replace("profile = \"paper\"\n", "profile = \"physical\"\n")
+            + "\n[boundaries]\nh_max = \"hazard\"\n",
     )
     .unwrap();
     let v = portcheck::config::vhc::load(&c.path("vhc/hand.toml"))
@@ -259,7 +262,15 @@ fn a_union_file_is_checked_end_to_end() {
     meta.certificate = verify_pieces(&pieces, &meta, &v).unwrap();
     let union = SafeUnion::new(meta, pieces);
     union.write(&c.path("vhc/hand.car.safeset.json")).unwrap();
+    (c, v, union)
+}
 
+/// End to end (`cargo portcheck check`) on [`hand_union_crate`]: `hand_safe`
+/// is `ctl_safe`, SAFE piece by piece; `hand_full` (`u = 8`, `e+ = e + 8 >
+/// 4`) is UNSAFE, the counterexample naming the piece `z+` misses least.
+#[test]
+fn a_union_file_is_checked_end_to_end() {
+    let (c, _, _) = hand_union_crate("hand_safe");
     let out = c.run(&["check", "-v", "--timeout", "60"], &[]);
     let text = crate::common::terminal(&out);
     assert_eq!(out.status.code(), Some(0), "{text}");
@@ -289,4 +300,53 @@ fn a_union_file_is_checked_end_to_end() {
     );
     let results = std::fs::read_to_string(&json).unwrap();
     assert!(results.contains("\"piece\""), "{results}");
+}
+
+/// The generated filter into the union of [`hand_union_crate`] behind a
+/// controller that always proposes full throttle: the filter keeps `z+` in
+/// the union by construction (tests/integration/supervisor.rs), and the
+/// controller returns its result, so the job is SAFE through the
+/// supervisor's contract, piece by piece. The contract applies because the
+/// generated file is byte-identical to what the generator makes of the
+/// certified union.
+#[test]
+fn a_controller_behind_the_filter_into_a_union_is_safe_through_its_contract() {
+    use portcheck::supervisor::{Lang, Supervisor, DEFAULT_MARGIN_REL};
+    let (c, v, union) = hand_union_crate("hand_guarded");
+    let sup = Supervisor::reaching(
+        &Model::new(&v),
+        &union.set,
+        &union.reach(),
+        DEFAULT_MARGIN_REL,
+    )
+    .unwrap();
+    for (name, text) in sup.render(Lang::C).unwrap() {
+        std::fs::write(c.path("c").join(name), text).unwrap();
+    }
+    std::fs::write(
+        c.path("c/guard.c"),
+        "#include \"hand.h\"\n#include \"sup_hand_car.h\"\n\
+         double hand_guarded(double v, double vt, double h, double v_set)\n{\n\
+             double z[SUP_HAND_CAR_N];\n    (void)v_set;\n    z[0] = v;\n    z[1] = vt;\n    z[2] = h;\n\
+             return sup_hand_car_filter(z, 8.0);\n}\n",
+    )
+    .unwrap();
+    c.edit(
+        "c/hand.h",
+        "#endif",
+        "double hand_guarded(double v, double vt, double h, double v_set);\n#endif",
+    );
+    c.edit(
+        "Cargo.toml",
+        "sources = [\"c/hand.c\"]",
+        "sources = [\"c/hand.c\", \"c/guard.c\", \"c/sup_hand_car.c\"]\nsupervisors = [\"c/sup_hand_car.c\"]",
+    );
+    let out = c.run(&["check", "-v", "--timeout", "60"], &[]);
+    let text = crate::common::terminal(&out);
+    assert_eq!(out.status.code(), Some(0), "{text}");
+    assert!(
+        text.contains("piece 1 of 2: proof: modular, through the contract of sup_hand_car")
+            && !text.contains("does not apply"),
+        "{text}"
+    );
 }

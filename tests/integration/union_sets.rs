@@ -29,6 +29,18 @@ fn with_lead_row(piece: &Piece, n: usize, c: f64, b: f64) -> Piece {
 
 /// The certified physical set of vhc1's pedestrian class (lead speeds
 /// 0.28-2.78 m/s) and its VHC.
+/// vhc1's physical pedestrian set `S` as the certified union of
+/// `S ∩ {v_T <= 1.9}` and `S ∩ {v_T >= 0.9}` (the known answer of
+/// [`a_union_whose_pieces_alone_are_not_invariant_is_certified`]).
+pub fn certified_split() -> (Vhc, SafeUnion) {
+    let (v, set) = pedestrian();
+    let (low, high) = split(&v, &set);
+    let pieces = vec![low, high];
+    let mut union = SafeUnion::new(meta(&v, &set, &pieces), pieces);
+    union.set.certificate = verify_pieces(&union.pieces, &union.set, &v).unwrap();
+    (v, union)
+}
+
 fn pedestrian() -> (Vhc, SafeSet) {
     pedestrian_in(&tempfile::tempdir().unwrap())
 }

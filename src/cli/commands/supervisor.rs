@@ -19,16 +19,18 @@ pub fn run(g: &Global, a: SupervisorArgs) -> Result<i32> {
         )
     })?;
     let set_path = crate::safeset::beside(&file, &v.name, v.class);
-    let set = crate::safeset::SafeSet::load_for(&set_path, v).with_context(|| {
-        format!(
-            "no usable safe set for ({}, {}); compute it with `cargo portcheck rcis {}`",
-            v.name,
-            v.class,
-            file.display()
-        )
-    })?;
+    let union = crate::safeset::union::SafeUnion::load(&set_path)
+        .and_then(|u| u.set.matches(&set_path, v).map(|()| u))
+        .with_context(|| {
+            format!(
+                "no usable safe set for ({}, {}); compute it with `cargo portcheck rcis {}`",
+                v.name,
+                v.class,
+                file.display()
+            )
+        })?;
     let model = crate::config::model::Model::new(v);
-    let sup = Supervisor::new(&model, &set, a.margin)?;
+    let sup = Supervisor::reaching(&model, &union.set, &union.reach(), a.margin)?;
     let lang = match a.lang {
         SupLang::C => Lang::C,
         SupLang::Rust => Lang::Rust,
@@ -39,7 +41,7 @@ pub fn run(g: &Global, a: SupervisorArgs) -> Result<i32> {
         .unwrap_or_else(|| PathBuf::from("target/portcheck/supervisor"));
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let (u, l, s) = sup.kept();
-    for (name, text) in sup.render(lang) {
+    for (name, text) in sup.render(lang)? {
         let p = dir.join(name);
         std::fs::write(&p, text).with_context(|| format!("cannot write {}", p.display()))?;
         if !g.quiet {
@@ -48,12 +50,14 @@ pub fn run(g: &Global, a: SupervisorArgs) -> Result<i32> {
     }
     if !g.quiet {
         eprintln!(
-            "supervisor for ({}, {}) from {}: {} rows of S, {u} upper / {l} lower / {s} state-only lifted rows kept of {}",
+            "supervisor for ({}, {}) from {}: {} rows of S in {} piece(s), {u} upper / {l} lower / {s} state-only lifted \
+             rows kept of {}",
             v.name,
             v.class,
             set_path.display(),
-            set.a.len(),
-            sup.bands.iter().map(|b| b.lifted_rows).sum::<usize>()
+            union.pieces.iter().map(|p| p.a.len()).sum::<usize>(),
+            union.pieces.len(),
+            sup.lifted_rows()
         );
     }
     Ok(exit::SAFE)
