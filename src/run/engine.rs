@@ -118,13 +118,13 @@ impl Engine for Checker {
             }
             Subject::Network { manifest, .. } => return self.run_network(job, manifest, timeout),
             Subject::Rust(driver) => {
-                return per_piece(job, progress, |set, reach, progress| {
+                return per_piece(job, opts.tol, progress, |set, reach, progress| {
                     self.run_rust(job, set, reach, driver, timeout, opts.tol, progress)
                 })
             }
             Subject::C { unit, supervisor } => (unit, supervisor),
         };
-        per_piece(job, progress, |set, reach, progress| {
+        per_piece(job, opts.tol, progress, |set, reach, progress| {
             let j = Job {
                 unit: unit.clone(),
                 model: job.model.clone(),

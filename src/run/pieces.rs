@@ -6,14 +6,24 @@
 //! UNSAFE as soon as one piece has a counterexample, INCONCLUSIVE
 //! otherwise (naming the piece).
 
+use crate::check::replay::{judge, Judgement};
+use crate::consequence::native::Native;
+use crate::geometry::target::Target;
 use crate::run::plan::{Outcome, Planned};
 use crate::safeset::union::Reach;
-use crate::safeset::SafeSet;
+use crate::safeset::{Piece, SafeSet};
 use portcheck_results::verdict::Verdict;
+use std::time::Duration;
 
-/// Run `check` on the job's set, or on each piece of its union.
+/// States per piece of the native screen that orders the pieces.
+const SCREEN_STATES: usize = 500;
+
+/// Run `check` on the job's set, or on each piece of its union (those
+/// where the native controller already leaves the union first,
+/// [`screen`]).
 pub fn per_piece(
     job: &Planned,
+    tol: f64,
     progress: &(dyn Fn(&str) + Sync),
     check: impl Fn(&SafeSet, &Reach, &(dyn Fn(&str) + Sync)) -> Outcome,
 ) -> Outcome {
@@ -21,6 +31,7 @@ pub fn per_piece(
         return check(&job.set, &job.reach, progress);
     };
     let n = pieces.len();
+    let order = screen(job, pieces, tol);
     let mut joined = Outcome {
         verdict: Verdict::Safe,
         seconds: 0.0,
@@ -29,8 +40,8 @@ pub fn per_piece(
         notes: vec![],
         consequence: None,
     };
-    for (i, piece) in pieces.iter().enumerate() {
-        let set = Reach::piece_as_set(&job.set, piece);
+    for i in order {
+        let set = Reach::piece_as_set(&job.set, &pieces[i]);
         let named = |m: &str| progress(&format!("piece {i} of {n}: {m}"));
         let o = check(&set, &job.reach, &named);
         joined.seconds += o.seconds;
@@ -59,4 +70,38 @@ pub fn per_piece(
         }
     }
     joined
+}
+
+/// The order in which to check the pieces: first those where the
+/// controller, run natively at states of the piece, takes a state out of
+/// the union (so an UNSAFE comes without proving the other pieces), then
+/// the rest, each group in file order. Only the order depends on it: every
+/// piece is still checked until one is UNSAFE. Where the controller does
+/// not run natively, the file order (its check says why).
+fn screen(job: &Planned, pieces: &[Piece], tol: f64) -> Vec<usize> {
+    let in_order: Vec<usize> = (0..pieces.len()).collect();
+    let dir = job.work_dir.join("screen");
+    let Ok(mut ctl) = Native::start(job.code(), job.model.n, &dir, Duration::from_secs(10)) else {
+        return in_order;
+    };
+    let target = Target::union(&job.model, pieces);
+    let (mut first, mut rest) = (Vec::new(), Vec::new());
+    for (i, p) in pieces.iter().enumerate() {
+        let states = crate::check::falsify::samples(&job.model, &p.a, &p.b, SCREEN_STATES, 0x5c4e);
+        let leaves = states.iter().any(|z| {
+            ctl.command(z).is_ok_and(|a| {
+                matches!(
+                    judge(&job.model, &target, z, a, tol),
+                    Judgement::Violated { .. }
+                )
+            })
+        });
+        if leaves {
+            first.push(i);
+        } else {
+            rest.push(i);
+        }
+    }
+    first.extend(rest);
+    first
 }

@@ -224,9 +224,10 @@ fn a_cell_is_judged_into_a_piece_that_holds_its_successors() {
 /// The hand-made crate checking `entry`, with its ODD in the physical
 /// profile and the sensor range a hazard (its set never comes near a
 /// standstill or the sensor range, so the known answers above stand), and
-/// the crossing pieces written as a certified schema-2 union beside its VHC.
+/// `pieces` of its set written as a certified schema-2 union beside its VHC.
 fn hand_union_crate(
     entry: &str,
+    pieces: fn(&SafeSet) -> Vec<Piece>,
 ) -> (
     crate::common::Crate,
     Vhc,
@@ -257,7 +258,7 @@ fn hand_union_crate(
         .into_iter()
         .map(|(k, x)| (k.to_string(), x))
         .collect();
-    let pieces = crossing(&meta);
+    let pieces = pieces(&meta);
     meta.semantics = semantics_of_union(&pieces, &v);
     meta.certificate = verify_pieces(&pieces, &meta, &v).unwrap();
     let union = SafeUnion::new(meta, pieces);
@@ -270,7 +271,7 @@ fn hand_union_crate(
 /// 4`) is UNSAFE, the counterexample naming the piece `z+` misses least.
 #[test]
 fn a_union_file_is_checked_end_to_end() {
-    let (c, _, _) = hand_union_crate("hand_safe");
+    let (c, _, _) = hand_union_crate("hand_safe", crossing);
     let out = c.run(&["check", "-v", "--timeout", "60"], &[]);
     let text = crate::common::terminal(&out);
     assert_eq!(out.status.code(), Some(0), "{text}");
@@ -312,7 +313,7 @@ fn a_union_file_is_checked_end_to_end() {
 #[test]
 fn a_controller_behind_the_filter_into_a_union_is_safe_through_its_contract() {
     use portcheck::supervisor::{Lang, Supervisor, DEFAULT_MARGIN_REL};
-    let (c, v, union) = hand_union_crate("hand_guarded");
+    let (c, v, union) = hand_union_crate("hand_guarded", crossing);
     let sup = Supervisor::reaching(
         &Model::new(&v),
         &union.set,
@@ -347,6 +348,22 @@ fn a_controller_behind_the_filter_into_a_union_is_safe_through_its_contract() {
     assert!(
         text.contains("piece 1 of 2: proof: modular, through the contract of sup_hand_car")
             && !text.contains("does not apply"),
+        "{text}"
+    );
+}
+
+/// [`hand_union_crate`] with the pieces of [`credited`] and
+/// `hand_fast_lead_push` (`ctl_fast_lead_push`): UNSAFE in piece 1 only.
+/// The native screen of the pieces puts piece 1 first, so the job is UNSAFE
+/// without a proof of piece 0.
+#[test]
+fn the_piece_the_controller_leaves_natively_is_checked_first() {
+    let (c, _, _) = hand_union_crate("hand_fast_lead_push", credited);
+    let out = c.run(&["check", "-v", "--timeout", "60"], &[]);
+    let text = crate::common::terminal(&out);
+    assert_eq!(out.status.code(), Some(10), "{text}");
+    assert!(
+        text.contains("piece 1 of 2") && !text.contains("piece 0 of 2"),
         "{text}"
     );
 }
