@@ -29,7 +29,7 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Duration;
 
-fn opts(timeout: Duration, falsify_samples: usize) -> CheckOptions {
+pub fn opts(timeout: Duration, falsify_samples: usize) -> CheckOptions {
     CheckOptions {
         cbmc: Cbmc::locate().expect("CBMC is installed (bash .ci/install-cbmc.sh)"),
         timeout,
@@ -53,12 +53,23 @@ fn run_job(
     set: portcheck::safeset::SafeSet,
     o: &CheckOptions,
 ) -> JobResult {
+    run_into(unit, v, set, portcheck::safeset::union::Reach::Itself, o)
+}
+
+/// [`run_job`] with `z+` required where `reach` says.
+pub fn run_into(
+    unit: portcheck::controller::CUnit,
+    v: &portcheck::config::vhc::Vhc,
+    set: portcheck::safeset::SafeSet,
+    reach: portcheck::safeset::union::Reach,
+    o: &CheckOptions,
+) -> JobResult {
     let entry = unit.name.clone();
     let job = Job {
         unit,
         model: Model::new(v),
         set,
-        reach: portcheck::safeset::union::Reach::Itself,
+        reach,
         params: Params {
             v_d: 30.0,
             t_hd: 1.8,

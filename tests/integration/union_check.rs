@@ -25,30 +25,17 @@
 use crate::engine as common;
 
 use common::{set, unit, vhc};
-use portcheck::cbmc::Cbmc;
 use portcheck::check::cells::{Geometry, Maximisers};
-use portcheck::check::{check, CheckOptions, Job, JobResult};
+use portcheck::check::{CheckOptions, JobResult};
 use portcheck::config::model::Model;
 use portcheck::config::vhc::{ObjectClass, Vhc};
-use portcheck::controller::Params;
 use portcheck::safeset::union::Reach;
 use portcheck::safeset::{Piece, SafeSet};
 use portcheck_results::verdict::{Verdict, Violated};
-use std::collections::BTreeMap;
-use std::path::PathBuf;
 use std::time::Duration;
 
 fn opts(falsify_samples: usize) -> CheckOptions {
-    CheckOptions {
-        cbmc: Cbmc::locate().expect("CBMC is installed (bash .ci/install-cbmc.sh)"),
-        timeout: Duration::from_secs(60),
-        threads: 2,
-        unwind: 8,
-        solver: None,
-        tol: 1e-9,
-        falsify_samples,
-        work_dir: PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("union-check"),
-    }
+    super::engine_verdicts::opts(Duration::from_secs(60), falsify_samples)
 }
 
 /// `S` with the rows `row . z <= rhs` added.
@@ -95,22 +82,8 @@ fn run(
     reach: Reach,
     o: &CheckOptions,
 ) -> JobResult {
-    let job = Job {
-        unit: unit(entry),
-        model: Model::new(v),
-        set: Reach::piece_as_set(&set(v), &pieces[i]),
-        reach,
-        params: Params {
-            v_d: 30.0,
-            t_hd: 1.8,
-            class: ObjectClass::Car,
-            extra: BTreeMap::new(),
-        },
-        supervisor: None,
-    };
-    let r = check(&job, o, &|m| eprintln!("[{entry} piece {i}] {m}"));
-    eprintln!("[{entry} piece {i}] {:?}\n{:#?}", r.verdict, r.notes);
-    r
+    let set = Reach::piece_as_set(&set(v), &pieces[i]);
+    super::engine_verdicts::run_into(unit(entry), v, set, reach, o)
 }
 
 #[test]
