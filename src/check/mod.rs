@@ -104,6 +104,7 @@
 //! buffered commands keep their full range in every cell (the LPs still
 //! range over the full state).
 
+mod builds;
 pub mod cells;
 mod confirm;
 pub mod contract;
@@ -483,13 +484,14 @@ impl<'a> CellProof<'a> {
     fn checked_replay(&self) -> Result<&Replay, String> {
         self.checked
             .get_or_init(|| {
-                Replay::build(
+                let shared = self.opts.work_dir.parent().unwrap_or(&self.opts.work_dir);
+                builds::replay(
                     &self.job.unit,
                     self.model().n,
+                    shared,
                     &self.dir.join("replay-checked"),
                     true,
                 )
-                .map_err(|e| e.to_string())
             })
             .as_ref()
             .map_err(|e| e.clone())
@@ -572,10 +574,8 @@ pub fn prepare_for(
                 listings,
             )
         });
-        let replay = Replay::build(&job.unit, model.n, &dir.join("replay"), false)
-            .map_err(|e| e.to_string());
-        let hz = crate::check::replay::hazards(&job.unit, &dir.join("hazards"))
-            .map_err(|e| e.to_string());
+        let replay = builds::replay(&job.unit, model.n, shared, &dir.join("replay"), false);
+        let hz = builds::hazards(&job.unit, shared, &dir.join("hazards"));
         let t = Instant::now();
         let front = front
             .join()
