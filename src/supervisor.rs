@@ -338,8 +338,9 @@ pub enum SupervisorError {
     #[error("margin_rel must be finite and >= 0, got {0}")]
     Margin(f64),
     #[error(
-        "the safe set is a union of {pieces} pieces and the Rust supervisor keeps one polytope; generate the \
-         supervisor with `--lang c`, or compute the set as one polytope with `cargo portcheck rcis` (no `--slabs`)"
+        "the safe set is a union of {pieces} pieces and the generic Rust supervisor keeps one polytope; generate \
+         the supervisor with `--lang c` or `--lang rust`, or compute the set as one polytope with `cargo portcheck \
+         rcis` (no `--slabs`)"
     )]
     UnionLang { pieces: usize },
     #[error("{file}: {reason}")]
@@ -631,8 +632,8 @@ impl Supervisor {
     }
 
     /// The generated files `(file name, text)`: C gives `<prefix>.h` and
-    /// `<prefix>.c`, Rust gives `<prefix>.rs`. The Rust filter keeps one
-    /// polytope: a union is generated in C only.
+    /// `<prefix>.c`, Rust gives `<prefix>.rs`. The generic Rust filter keeps
+    /// one polytope: a union is generated in C and `f64` Rust.
     pub fn render(&self, lang: Lang) -> Result<Vec<(String, String)>, SupervisorError> {
         let p = self.prefix();
         let ctx = self.context(lang);
@@ -641,11 +642,9 @@ impl Supervisor {
                 (format!("{p}.h"), render("supervisor.h.j2", &ctx)),
                 (format!("{p}.c"), render("supervisor.c.j2", &ctx)),
             ]),
-            Lang::Rust | Lang::RustGeneric if self.pieces.len() > 1 => {
-                Err(SupervisorError::UnionLang {
-                    pieces: self.pieces.len(),
-                })
-            }
+            Lang::RustGeneric if self.pieces.len() > 1 => Err(SupervisorError::UnionLang {
+                pieces: self.pieces.len(),
+            }),
             Lang::Rust | Lang::RustGeneric => {
                 Ok(vec![(format!("{p}.rs"), render("supervisor.rs.j2", &ctx))])
             }

@@ -5,7 +5,8 @@
 //!
 //! A build is shared only between units that read the same inputs: the key
 //! is the unit's name, flags and adapter, the state dimension, the contents
-//! of its sources and of every file under its include directories. A unit
+//! of its sources, of every file under its include directories and of the
+//! files beside each source (where `#include "x.h"` looks first). A unit
 //! whose include directories hold more than [`MAX_FILES`] files, or that
 //! cannot be read, is built on its own in the caller's directory.
 
@@ -88,7 +89,24 @@ fn key(unit: &CUnit, tag: &str) -> Option<String> {
     for d in &unit.include_dirs {
         walk(d, &mut files)?;
     }
+    // `#include "x.h"` also searches the including file's own directory.
+    for s in &unit.sources {
+        let dir = s
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        for e in std::fs::read_dir(dir).ok()? {
+            let p = e.ok()?.path();
+            if p.is_file() {
+                files.push(p);
+            }
+        }
+        if files.len() > MAX_FILES {
+            return None;
+        }
+    }
     files.sort();
+    files.dedup();
     for f in files {
         field("header", f.to_string_lossy().as_bytes());
         field("text", &std::fs::read(&f).ok()?);
@@ -111,4 +129,42 @@ fn walk(dir: &Path, out: &mut Vec<std::path::PathBuf>) -> Option<()> {
         }
     }
     Some(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A header beside the source, and one in an include directory, are
+    /// inputs of the build: editing either gives another key.
+    #[test]
+    fn every_file_a_build_reads_is_in_its_key() {
+        let dir = tempfile::tempdir().unwrap();
+        let (src, inc) = (dir.path().join("src"), dir.path().join("inc"));
+        std::fs::create_dir_all(&src).unwrap();
+        std::fs::create_dir_all(&inc).unwrap();
+        std::fs::write(
+            src.join("ctl.c"),
+            "#include \"near.h\"\n#include \"far.h\"\n",
+        )
+        .unwrap();
+        std::fs::write(src.join("near.h"), "#define A 1\n").unwrap();
+        std::fs::write(inc.join("far.h"), "#define B 1\n").unwrap();
+        let unit = CUnit {
+            name: "ctl".into(),
+            sources: vec![src.join("ctl.c")],
+            include_dirs: vec![inc.clone()],
+            defines: vec![],
+            adapter: String::new(),
+            reads_previous: false,
+        };
+        let k0 = key(&unit, "t").unwrap();
+        assert_eq!(key(&unit, "t").unwrap(), k0);
+        assert_ne!(key(&unit, "u").unwrap(), k0);
+        std::fs::write(src.join("near.h"), "#define A 2\n").unwrap();
+        let k1 = key(&unit, "t").unwrap();
+        assert_ne!(k1, k0);
+        std::fs::write(inc.join("far.h"), "#define B 2\n").unwrap();
+        assert_ne!(key(&unit, "t").unwrap(), k1);
+    }
 }

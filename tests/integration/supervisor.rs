@@ -141,45 +141,10 @@ fn generated_rust_matches_admissible_interval() {
     let (model, set) = load("vhc1", ObjectClass::Car);
     let adm = Admissible::new(&model, &set.a, &supervisor::target_rhs(&model, &set));
     let cases = cases(&model, &set, 3000);
-    let dir = tempfile::tempdir().unwrap();
     for margin in [0.0, DEFAULT_MARGIN_REL] {
         let sup = Supervisor::new(&model, &set, margin).unwrap();
-        let files = sup.render(Lang::Rust).unwrap();
-        assert_eq!(files[0].0, "sup_vhc1_car.rs");
-        write_all(dir.path(), &files);
-        let main = dir.path().join("main.rs");
-        std::fs::write(
-            &main,
-            "#[path = \"sup_vhc1_car.rs\"] mod sup;\n\
-             fn main() {\n\
-                 let text = std::fs::read_to_string(std::env::args().nth(1).unwrap()).unwrap();\n\
-                 for line in text.lines() {\n\
-                     let v: Vec<f64> = line.split_whitespace().map(|w| f64::from_bits(u64::from_str_radix(w, 16).unwrap())).collect();\n\
-                     let mut z = [0.0; sup::N];\n\
-                     z.copy_from_slice(&v[..sup::N]);\n\
-                     println!(\"{:016x}\", sup::filter(&z, v[sup::N]).to_bits());\n\
-                 }\n\
-                 let mut s = sup::Supervisor::new(0.0);\n\
-                 let a = s.step(20.0, 20.0, 60.0, 5.0);\n\
-                 assert!(a <= sup::A_MAX && s.issued[0] == a);\n\
-             }\n",
-        )
-        .unwrap();
-        let exe = dir.path().join(format!("sup-rs-{}", margin > 0.0));
-        let rustc = std::env::var("RUSTC").unwrap_or_else(|_| "rustc".into());
-        let out = Command::new(rustc)
-            .args(["--edition", "2021", "-O", "-o"])
-            .arg(&exe)
-            .arg(&main)
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let got = run_native(&exe, &cases);
-        assert_eq!(got.len(), cases.len());
+        assert_eq!(sup.render(Lang::Rust).unwrap()[0].0, "sup_vhc1_car.rs");
+        let got = native_rust(&sup, &cases);
         let mut compared = 0;
         for ((z, p), g) in cases.iter().zip(&got) {
             // The generated code is the reference, bit for bit.
@@ -257,6 +222,50 @@ fn native_c(sup: &Supervisor, cases: &[(Vec<f64>, f64)]) -> Vec<f64> {
     got
 }
 
+/// The generated `f64` Rust filter of `sup`, compiled with rustc, at each
+/// case (its `Supervisor::step` run once as well).
+fn native_rust(sup: &Supervisor, cases: &[(Vec<f64>, f64)]) -> Vec<f64> {
+    let dir = tempfile::tempdir().unwrap();
+    write_all(dir.path(), &sup.render(Lang::Rust).unwrap());
+    let main = dir.path().join("main.rs");
+    std::fs::write(
+        &main,
+        format!(
+            "#[path = \"{}.rs\"] mod sup;\n\
+             fn main() {{\n\
+                 let text = std::fs::read_to_string(std::env::args().nth(1).unwrap()).unwrap();\n\
+                 for line in text.lines() {{\n\
+                     let v: Vec<f64> = line.split_whitespace().map(|w| f64::from_bits(u64::from_str_radix(w, 16).unwrap())).collect();\n\
+                     let mut z = [0.0; sup::N];\n\
+                     z.copy_from_slice(&v[..sup::N]);\n\
+                     println!(\"{{:016x}}\", sup::filter(&z, v[sup::N]).to_bits());\n\
+                 }}\n\
+                 let mut s = sup::Supervisor::new(0.0);\n\
+                 let a = s.step(20.0, 20.0, 60.0, 5.0);\n\
+                 assert!(a <= sup::A_MAX && s.issued.first().map_or(true, |&x| x == a));\n\
+             }}\n",
+            sup.prefix()
+        ),
+    )
+    .unwrap();
+    let exe = dir.path().join("sup-rs");
+    let rustc = std::env::var("RUSTC").unwrap_or_else(|_| "rustc".into());
+    let out = Command::new(rustc)
+        .args(["--edition", "2021", "-O", "-o"])
+        .arg(&exe)
+        .arg(&main)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let got = run_native(&exe, cases);
+    assert_eq!(got.len(), cases.len());
+    got
+}
+
 /// Known answers, by construction: the filter into a union returns, at
 /// every state of every piece and for any proposal, a command that keeps
 /// `z+` in one piece for every admissible lead and disturbance (the union's
@@ -268,8 +277,8 @@ fn native_c(sup: &Supervisor, cases: &[(Vec<f64>, f64)]) -> Vec<f64> {
 /// [`super::union_check::credited`], where the piece with the wider command
 /// interval (`|e+| <= 4`) cannot hold a state of the other at a fast lead
 /// (its lead-speed row): a filter that skipped a piece's state rows would
-/// clamp into it there. The generated C computes the same doubles; the
-/// Rust languages refuse a union by name.
+/// clamp into it there. The generated C and `f64` Rust compute the same
+/// doubles; the generic Rust refuses a union by name.
 #[test]
 fn the_filter_into_a_union_keeps_the_next_state_in_it() {
     use portcheck::check::replay::{judge, Judgement};
@@ -305,12 +314,14 @@ fn the_filter_into_a_union_keeps_the_next_state_in_it() {
             }
         }
         assert!(kept > 100, "{}: only {kept} proposals kept", v.name);
-        for ((z, p), g) in all.iter().zip(&native_c(&sup, &all)) {
-            assert_eq!(g.to_bits(), sup.filter(z, *p).to_bits(), "z={z:?} p={p}");
+        for got in [native_c(&sup, &all), native_rust(&sup, &all)] {
+            for ((z, p), g) in all.iter().zip(&got) {
+                assert_eq!(g.to_bits(), sup.filter(z, *p).to_bits(), "z={z:?} p={p}");
+            }
         }
-        let err = sup.render(Lang::Rust).unwrap_err().to_string();
+        let err = sup.render(Lang::RustGeneric).unwrap_err().to_string();
         assert!(
-            err.contains("union of 2 pieces") && err.contains("--lang c"),
+            err.contains("union of 2 pieces") && err.contains("--lang rust"),
             "{err}"
         );
     }

@@ -276,8 +276,9 @@ fn a_union_file_is_checked_end_to_end() {
     assert!(results.contains("\"piece\""), "{results}");
 }
 
-/// The generated filter into the union of [`hand_union_crate`] behind a
-/// controller that always proposes full throttle: the filter keeps `z+` in
+/// The filter `cargo portcheck supervisor` generates into the union of
+/// [`hand_union_crate`], behind a controller that always proposes full
+/// throttle: the filter keeps `z+` in
 /// the union by construction (tests/integration/supervisor.rs), and the
 /// controller returns its result, so the job is SAFE through the
 /// supervisor's contract, piece by piece. The contract applies because the
@@ -285,18 +286,27 @@ fn a_union_file_is_checked_end_to_end() {
 /// certified union.
 #[test]
 fn a_controller_behind_the_filter_into_a_union_is_safe_through_its_contract() {
-    use portcheck::supervisor::{Lang, Supervisor, DEFAULT_MARGIN_REL};
-    let (c, v, union) = hand_union_crate("hand_guarded", crossing);
-    let sup = Supervisor::reaching(
-        &Model::new(&v),
-        &union.set,
-        &union.reach(),
-        DEFAULT_MARGIN_REL,
-    )
-    .unwrap();
-    for (name, text) in sup.render(Lang::C).unwrap() {
-        std::fs::write(c.path("c").join(name), text).unwrap();
-    }
+    let (c, _, _) = hand_union_crate("hand_guarded", crossing);
+    let out = std::process::Command::new(crate::common::BIN)
+        .args([
+            "portcheck",
+            "supervisor",
+            "--class",
+            "car",
+            "--lang",
+            "c",
+            "--vhc",
+        ])
+        .arg(c.path("vhc/hand.toml"))
+        .arg("--out")
+        .arg(c.path("c"))
+        .output()
+        .unwrap();
+    let text = crate::common::terminal(&out);
+    assert!(
+        out.status.success() && text.contains("in 2 piece(s)"),
+        "{text}"
+    );
     std::fs::write(
         c.path("c/guard.c"),
         "#include \"hand.h\"\n#include \"sup_hand_car.h\"\n\
