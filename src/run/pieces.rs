@@ -77,7 +77,8 @@ pub fn per_piece(
 /// the union (so an UNSAFE comes without proving the other pieces), then
 /// the rest, each group in file order. Only the order depends on it: every
 /// piece is still checked until one is UNSAFE. Where the controller does
-/// not run natively, the file order (its check says why).
+/// not run natively, or crashes or hangs at a state, the file order (the
+/// checks find and say why).
 fn screen(job: &Planned, pieces: &[Piece], tol: f64) -> Vec<usize> {
     let in_order: Vec<usize> = (0..pieces.len()).collect();
     let dir = job.work_dir.join("screen");
@@ -88,14 +89,23 @@ fn screen(job: &Planned, pieces: &[Piece], tol: f64) -> Vec<usize> {
     let (mut first, mut rest) = (Vec::new(), Vec::new());
     for (i, p) in pieces.iter().enumerate() {
         let states = crate::check::falsify::samples(&job.model, &p.a, &p.b, SCREEN_STATES, 0x5c4e);
-        let leaves = states.iter().any(|z| {
-            ctl.command(z).is_ok_and(|a| {
-                matches!(
-                    judge(&job.model, &target, z, a, tol),
-                    Judgement::Violated { .. }
-                )
-            })
-        });
+        let mut leaves = false;
+        for z in &states {
+            match ctl.command(z) {
+                Ok(a) => {
+                    if matches!(
+                        judge(&job.model, &target, z, a, tol),
+                        Judgement::Violated { .. }
+                    ) {
+                        leaves = true;
+                        break;
+                    }
+                }
+                // A crash or a hang: the checks find and confirm it; a
+                // screen that waits for more of them would only cost time.
+                Err(_) => return in_order,
+            }
+        }
         if leaves {
             first.push(i);
         } else {
