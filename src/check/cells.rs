@@ -21,6 +21,12 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 /// `n <= 11`); 1e-12 leaves a wide margin.
 pub const ROW_REL: f64 = 1e-12;
 
+/// Why a cell is not proved when no piece of a union holds the successors
+/// of all its states ([`Requirement::target`]).
+pub const NO_PIECE: &str =
+    "no piece of the safe set holds the next states of the whole cell whatever the command \
+     (its state-only rows fail somewhere on it)";
+
 /// What the LPs say about a cell.
 /// Every saturated command in `[lo, hi]` is admissible on the whole cell;
 /// `binding` are the band rows that some command in `[a_min, a_max]`
@@ -31,8 +37,11 @@ pub const ROW_REL: f64 = 1e-12;
 pub struct Requirement {
     pub lo: f64,
     pub hi: f64,
-    /// The piece of the target the range keeps `z+` in (0 for a polytope).
-    pub target: usize,
+    /// The piece of the target the range keeps `z+` in (0 for a
+    /// polytope); `None` when no piece holds the successors of every state
+    /// of the cell whatever the command (a union's state-only rows): then
+    /// nothing is proved on the cell, `lo > hi` and nothing binds.
+    pub target: Option<usize>,
     pub binding: Vec<usize>,
     pub bounds: Vec<f64>,
     pub points: Vec<Vec<f64>>,
@@ -357,12 +366,9 @@ impl<'a> Geometry<'a> {
             // A cell that misses `S` misses it whatever the piece.
             let req = self.requirement_into(piece, band, lo, hi, maximisers, &mut lp_rows)?;
             // The widest range; a piece that admits no command ranks last.
-            let width = |r: &Requirement| {
-                if r.binding.is_empty() && r.lo > r.hi {
-                    f64::NEG_INFINITY
-                } else {
-                    r.hi - r.lo
-                }
+            let width = |r: &Requirement| match r.target {
+                Some(_) => r.hi - r.lo,
+                None => f64::NEG_INFINITY,
             };
             if best.as_ref().is_none_or(|b| width(&req) > width(b)) {
                 best = Some(req);
@@ -399,7 +405,7 @@ impl<'a> Geometry<'a> {
                     return Some(Requirement {
                         lo: a_max,
                         hi: a_min,
-                        target: piece,
+                        target: None,
                         binding: vec![],
                         bounds: vec![],
                         points,
@@ -459,7 +465,7 @@ impl<'a> Geometry<'a> {
         Some(Requirement {
             lo: lo_req,
             hi: hi_req,
-            target: piece,
+            target: Some(piece),
             binding,
             bounds,
             points,

@@ -117,7 +117,7 @@ pub mod region;
 pub mod replay;
 
 use crate::cbmc::{self, Cbmc, Property, PropertyKind, RunOptions};
-use crate::check::cells::{box_max, dot, CellVerdict, Geometry, Requirement};
+use crate::check::cells::{box_max, dot, CellVerdict, Geometry, Requirement, NO_PIECE};
 use crate::check::replay::{judge, Judgement, Replay, Stop};
 use crate::config::model::{Model, VT};
 use crate::controller::{CUnit, Params};

@@ -173,6 +173,9 @@ impl<'a> CellProof<'a> {
                 _ => range_ok = false,
             }
         }
+        let Some(target) = target else {
+            return self.split(c, NO_PIECE);
+        };
         let mut why =
             format!("no single command range fits the cell (lo_req {lo_req:e}, hi_req {hi_req:e})");
         // Affine mode: the controller minus a fitted l.z, within a range the LPs allow.

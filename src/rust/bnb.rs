@@ -52,7 +52,7 @@
 //! every box, and the LPs range over the full state. State-only rows of
 //! `S` hold by its certificate (as in the C checker).
 
-use crate::check::cells::{box_max, CellVerdict, Geometry, Maximisers, Requirement};
+use crate::check::cells::{box_max, CellVerdict, Geometry, Maximisers, Requirement, NO_PIECE};
 use crate::check::falsify::Rng;
 use crate::check::harness;
 use crate::check::replay::{judge, Judgement};
@@ -580,6 +580,17 @@ impl BranchAndBound<'_> {
             self.stats.empty.fetch_add(1, Ordering::Relaxed);
             return CellVerdict::Proved;
         };
+        let Some(target) = target else {
+            return self.screen_or_split(
+                band,
+                (lo, hi),
+                points,
+                None,
+                NO_PIECE.into(),
+                ambiguous,
+                split,
+            );
+        };
         let split_dim = self.widest(&lo, &hi);
         self.stats.enclosures.fetch_add(1, Ordering::Relaxed);
         let enumerate = split_dim.is_none() || ambiguous >= AMBIGUOUS_SPLITS;
@@ -650,6 +661,25 @@ impl BranchAndBound<'_> {
                 Err(w) => why = format!("{why}; affine: {w}"),
             }
         }
+        self.screen_or_split(band, (lo, hi), points, within, why, child_ambiguous, split)
+    }
+
+    /// The end of [`Self::prove_box`] when the box is not proved on its own:
+    /// the `f64` screen at states of the box (a counterexample, or an
+    /// instantiation outside the enclosure `within`), then the split, or
+    /// undecided at the minimum size (`why`).
+    #[allow(clippy::too_many_arguments)]
+    fn screen_or_split(
+        &self,
+        band: usize,
+        (lo, hi): (Vec<f64>, Vec<f64>),
+        points: Vec<Vec<f64>>,
+        within: Option<(f64, f64)>,
+        why: String,
+        child_ambiguous: u32,
+        split: &mut bool,
+    ) -> CellVerdict {
+        let split_dim = self.widest(&lo, &hi);
         // The real f64 instantiation on states of the box.
         let points = self.box_points(&lo, &hi, points);
         for (z, point) in points.iter().zip(self.commands(&points)) {

@@ -211,15 +211,7 @@ fn native_c(sup: &Supervisor, cases: &[(Vec<f64>, f64)]) -> Vec<f64> {
     .arg(&exe)
     .arg(&main)
     .arg(dir.path().join(format!("{p}.c")));
-    let out = cmd.output().unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let got = run_native(&exe, cases);
-    assert_eq!(got.len(), cases.len());
-    got
+    built(cmd.output().unwrap(), &exe, cases)
 }
 
 /// The generated `f64` Rust filter of `sup`, compiled with rustc, at each
@@ -256,12 +248,17 @@ fn native_rust(sup: &Supervisor, cases: &[(Vec<f64>, f64)]) -> Vec<f64> {
         .arg(&main)
         .output()
         .unwrap();
+    built(out, &exe, cases)
+}
+
+/// The commands of `exe`, which the compiler's `out` says was built, at each case.
+fn built(out: std::process::Output, exe: &Path, cases: &[(Vec<f64>, f64)]) -> Vec<f64> {
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let got = run_native(&exe, cases);
+    let got = run_native(exe, cases);
     assert_eq!(got.len(), cases.len());
     got
 }

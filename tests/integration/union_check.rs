@@ -175,7 +175,13 @@ fn a_cell_is_judged_into_a_piece_that_holds_its_successors() {
     // v in [vt - 2, vt + 2], h with g in [20, 60].
     let (lo, hi) = (vec![8.2, 10.2, 19.0], vec![12.25, 10.25, 61.0]);
     let req = geo.requirement(0, &lo, &hi, Maximisers::Vertex).unwrap();
-    assert_eq!(req.target, 1, "judged into P_low: [{}, {}]", req.lo, req.hi);
+    assert_eq!(
+        req.target,
+        Some(1),
+        "judged into P_low: [{}, {}]",
+        req.lo,
+        req.hi
+    );
     // Into P_high the command keeps |e+| <= 2: e+ = e + u, so at e = 2 no
     // command above 0 is admissible (and at e = -2 none below 0).
     assert!(
@@ -190,7 +196,7 @@ fn a_cell_is_judged_into_a_piece_that_holds_its_successors() {
         own.requirement(0, &lo, &hi, Maximisers::Vertex)
             .unwrap()
             .target,
-        0
+        Some(0)
     );
 }
 
@@ -348,5 +354,66 @@ fn the_piece_the_controller_leaves_natively_is_checked_first() {
     assert!(
         text.contains("piece 1 of 2") && !text.contains("piece 0 of 2"),
         "{text}"
+    );
+}
+
+/// A box on which no piece holds the successors of every state: the whole
+/// hand-made `S` checked into the union of `S ∩ {v_T <= 10.15}` and
+/// `S ∩ {v_T >= 10.1}` (the same set, so every state has a piece), and an
+/// initial box spanning lead speeds 10 to 10.25 m/s, where each piece's
+/// lead-speed row fails somewhere. `ctl_accel` (`u = 8`, `e+ = e + 8 > 4`)
+/// is UNSAFE; with falsification off, the box must be split, never proved:
+/// the goto evaluator's branch and bound and the cells alike.
+#[test]
+fn a_box_no_piece_holds_is_never_proved() {
+    let v = vhc();
+    let s = set(&v);
+    let pieces = vec![
+        piece(&s, &[([0.0, 1.0, 0.0], 10.15)]),
+        piece(&s, &[([0.0, -1.0, 0.0], -10.1)]),
+    ];
+    let o = opts(0);
+    let job = portcheck::check::Job {
+        unit: unit("ctl_accel"),
+        model: Model::new(&v),
+        set: s.clone(),
+        reach: Reach::Union(pieces.clone()),
+        params: portcheck::controller::Params {
+            v_d: 30.0,
+            t_hd: 1.8,
+            class: ObjectClass::Car,
+            extra: Default::default(),
+        },
+        supervisor: None,
+    };
+    let r = portcheck::goto::check(&job, &o, &|m| eprintln!("[accel] {m}"));
+    assert!(
+        matches!(r.verdict, Verdict::Unsafe { .. }),
+        "{:?}\n{:#?}",
+        r.verdict,
+        r.notes
+    );
+    let r = run(
+        "ctl_accel",
+        &v,
+        &[s.a.iter().zip(&s.b).fold(
+            Piece {
+                a: vec![],
+                b: vec![],
+            },
+            |mut p, (a, b)| {
+                p.a.push(a.clone());
+                p.b.push(*b);
+                p
+            },
+        )],
+        0,
+        Reach::Union(pieces),
+        &o,
+    );
+    assert!(
+        matches!(r.verdict, Verdict::Unsafe { .. }),
+        "{:?}",
+        r.verdict
     );
 }
