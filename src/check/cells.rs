@@ -170,7 +170,7 @@ impl<'a> Geometry<'a> {
             }
         }
         let mut cells = Vec::new();
-        for (b, band) in self.target.bands(0).iter().enumerate() {
+        for (b, band) in self.target.bands().iter().enumerate() {
             let mut l = lo.clone();
             let mut h = hi.clone();
             l[VT] = l[VT].max(band.band.v_t_lo);

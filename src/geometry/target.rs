@@ -125,9 +125,10 @@ impl Target {
         self.kind == Kind::Union
     }
 
-    /// The bands of the model, each with the lifted rows of piece `piece`.
-    pub fn bands(&self, piece: usize) -> &[BandRows] {
-        &self.pieces[piece].bands
+    /// The lead-speed bands of the model (the same for every piece), with
+    /// the lifted rows of the first piece.
+    pub fn bands(&self) -> &[BandRows] {
+        &self.pieces[0].bands
     }
 
     /// The lifted rows of piece `piece` on band `band`.
