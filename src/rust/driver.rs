@@ -335,10 +335,12 @@ pub struct Budget {
 
 impl Budget {
     /// For a box that can still be split: a run that needs more costs more
-    /// than the boxes of a split (a few paths and questions each).
+    /// than the boxes of a split. A filter over a few hundred lifted rows
+    /// asks a few hundred questions per path (its state rows and the order
+    /// of its running extrema, portcheck_float::affine).
     pub const SPLITTABLE: Budget = Budget {
         paths: 64,
-        questions: 100,
+        questions: 1000,
     };
     /// For a box the branch and bound splits no further.
     pub const LAST: Budget = Budget {
@@ -544,6 +546,8 @@ impl Client {
             };
             let mut at = 2 + n;
             let constraints = list(&mut at)?;
+            let lower = list(&mut at)?;
+            let upper = list(&mut at)?;
             if w.len() != at {
                 return None;
             }
@@ -552,8 +556,8 @@ impl Client {
                 d_lo,
                 d_hi,
                 constraints,
-                lower: vec![],
-                upper: vec![],
+                lower,
+                upper,
                 clauses: vec![],
             });
         }

@@ -534,3 +534,26 @@ fn previous_commands_through_cargo_portcheck() {
         "{cx:?}: the law gives {expect}"
     );
 }
+
+/// The Rust ACC behind the generated generic supervisor
+/// (examples/acc-gap-supervised-rs), checked as code with no contract: the
+/// filter is safe by construction on vhc1's car set, so the branch and
+/// bound must prove it. Its running extrema over 341 lifted rows are one
+/// value each (portcheck_float::affine's order), so a box runs a few paths,
+/// not one per row that can bind.
+#[test]
+fn the_supervised_rust_port_is_proved_without_a_contract() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let mut c = metadata::read(
+        "acc-gap-supervised-rs",
+        &root.join("examples/acc-gap-supervised-rs/Cargo.toml"),
+    )
+    .unwrap();
+    c.target_dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("rust-entry-supervised");
+    let d = driver::build(&c).unwrap_or_else(|e| panic!("{e}"));
+    let f = portcheck::config::vhc::load(&root.join("vhc/vhc1.toml")).unwrap();
+    let v = f.class(ObjectClass::Car).unwrap().clone();
+    let set = portcheck::safeset::SafeSet::load(&root.join("vhc/vhc1.car.safeset.json")).unwrap();
+    let r = run_on(d, &v, set, opts(200));
+    assert_eq!(r.verdict, Verdict::Safe, "{:?}", r.notes);
+}

@@ -49,7 +49,8 @@
 
 use crate::interval::{self, next_down, next_up, Interval};
 use num_traits::{Float, Num, NumCast, One, ToPrimitive, Zero};
-use std::cell::RefCell;
+use order::{Extremum, Known};
+use std::cell::{Cell, RefCell};
 use std::num::FpCategory;
 use std::ops::{Add, Div, Mul, Neg, Rem, Sub};
 
@@ -61,6 +62,8 @@ const EPS: f64 = f64::EPSILON;
 /// Bound on an absolute rounding error below the normal range.
 const TINY: f64 = f64::MIN_POSITIVE;
 
+mod order;
+
 /// `c + Σ a_i δ_i + [-r, r]` (`c` NaN: anything; `c` infinite with `a = 0`,
 /// `r = 0`: that infinite point).
 #[derive(Debug, Clone, Copy)]
@@ -68,6 +71,21 @@ pub struct Affine {
     c: f64,
     a: [f64; MAX_SYMBOLS],
     r: f64,
+    /// The value's number ([`order`]): copies share it, every operation
+    /// makes a new one.
+    id: u64,
+}
+
+thread_local! {
+    static NEXT_ID: Cell<u64> = const { Cell::new(0) };
+}
+
+/// A number no value of this thread has had.
+fn fresh() -> u64 {
+    NEXT_ID.with(|n| {
+        n.set(n.get() + 1);
+        n.get()
+    })
 }
 
 struct Symbols {
@@ -105,6 +123,20 @@ struct Kept {
     region: Option<Region>,
     /// The region of the path was proved empty: no state follows it.
     empty: bool,
+    /// Extrema and order of the path's values.
+    known: Known,
+}
+
+/// A path run with its values kept apart ([`end_path`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Path {
+    /// `c.z <= e` at every state of the box that follows the path.
+    pub constraints: Vec<Constraint>,
+    /// `(l, d)`: on those states the value is at least `l.z + d` (the
+    /// operands of maxima, the values it was decided not to be below).
+    pub lower: Vec<Constraint>,
+    /// `(l, d)`: at most `l.z + d` there.
+    pub upper: Vec<Constraint>,
 }
 
 thread_local! {
@@ -120,6 +152,7 @@ pub fn keep_paths(region: Option<Region>) {
             constraints: Vec::new(),
             region,
             empty: false,
+            known: Known::default(),
         })
     });
 }
@@ -138,17 +171,59 @@ pub fn begin_path() {
         if let Some(k) = p.borrow_mut().as_mut() {
             k.constraints.clear();
             k.empty = false;
+            k.known.clear();
         }
     });
 }
 
-/// The constraints recorded on the path run, or `None` when the region
-/// showed that no state follows it.
-pub fn end_path() -> Option<Vec<Constraint>> {
+/// The constraints recorded on the path run, and the forms its value `v`
+/// is known to be at least or at most there ([`order`]); `None` when the
+/// region showed that no state follows the path.
+pub fn end_path(v: &Affine) -> Option<Path> {
     PATH.with(|p| match p.borrow_mut().as_mut() {
         Some(k) if k.empty => None,
-        Some(k) => Some(std::mem::take(&mut k.constraints)),
-        None => Some(Vec::new()),
+        Some(k) => Some(Path {
+            constraints: std::mem::take(&mut k.constraints),
+            lower: k.known.bounds(v, true),
+            upper: k.known.bounds(v, false),
+        }),
+        None => Some(Path {
+            constraints: vec![],
+            lower: vec![],
+            upper: vec![],
+        }),
+    })
+}
+
+/// Change the facts of the path under way (when kept).
+fn with_known(f: impl FnOnce(&mut Known)) {
+    if !keeping() {
+        return;
+    }
+    PATH.with(|p| {
+        if let Some(k) = p.borrow_mut().as_mut() {
+            f(&mut k.known)
+        }
+    })
+}
+
+/// The path's states take outcome `r` of `x < y` (`strict`) or `x <= y`:
+/// its sides are ordered there.
+fn learn(x: &Affine, y: &Affine, r: bool) {
+    with_known(|k| if r { k.learn(x, y) } else { k.learn(y, x) });
+}
+
+/// `x < y` (`strict`) or `x <= y` decided by the path's extrema and order
+/// ([`order::Known::decide`]), with up to `lps` region LPs.
+fn by_order(x: &Affine, y: &Affine, strict: bool, lps: usize) -> Option<bool> {
+    if !keeping() {
+        return None;
+    }
+    PATH.with(|p| {
+        let p = p.borrow();
+        let k = p.as_ref()?;
+        let ask = order::ask(&k.region, &k.constraints);
+        k.known.decide(x, y, strict, lps, &ask)
     })
 }
 
@@ -220,9 +295,16 @@ fn by_region(x: &Affine, y: &Affine, strict: bool) -> Option<bool> {
 /// region where it can, else by the script (`true`: the path is below,
 /// the `x - y <= 0` side), recorded when kept.
 fn decide_order(x: &Affine, y: &Affine, strict: bool) -> bool {
-    if let Some(d) = by_region(x, y, strict) {
+    if let Some(d) =
+        by_region(x, y, strict).or_else(|| by_order(x, y, strict, order::LPS_PER_ORDER))
+    {
         return d;
     }
+    scripted(x, y)
+}
+
+/// The script's decision of an open `x - y <= 0`, recorded.
+fn scripted(x: &Affine, y: &Affine) -> bool {
     let below = interval::decide();
     record(x, y, if below { Sign::Below } else { Sign::Above });
     below
@@ -261,11 +343,7 @@ pub fn inputs(lo: &[f64], hi: &[f64]) -> Vec<Affine> {
             .map(|i| {
                 let mut a = [0.0; MAX_SYMBOLS];
                 a[i] = 1.0;
-                Affine {
-                    c: s.mid[i],
-                    a,
-                    r: 0.0,
-                }
+                Affine::new(s.mid[i], a, 0.0)
             })
             .collect()
     })
@@ -276,18 +354,18 @@ impl Affine {
         if x.is_nan() {
             return Affine::anything();
         }
-        Affine {
-            c: x,
-            a: [0.0; MAX_SYMBOLS],
-            r: 0.0,
-        }
+        Affine::new(x, [0.0; MAX_SYMBOLS], 0.0)
     }
     /// Any value, NaN included.
     pub fn anything() -> Affine {
+        Affine::new(f64::NAN, [0.0; MAX_SYMBOLS], f64::NAN)
+    }
+    fn new(c: f64, a: [f64; MAX_SYMBOLS], r: f64) -> Affine {
         Affine {
-            c: f64::NAN,
-            a: [0.0; MAX_SYMBOLS],
-            r: f64::NAN,
+            c,
+            a,
+            r,
+            id: fresh(),
         }
     }
     pub fn may_be_nan(&self) -> bool {
@@ -356,11 +434,7 @@ impl Affine {
         }
         let c = (i.lo() + (i.hi() - i.lo()) / 2.0).clamp(i.lo(), i.hi());
         let r = next_up((i.hi() - c).max(c - i.lo()));
-        Affine {
-            c,
-            a: [0.0; MAX_SYMBOLS],
-            r,
-        }
+        Affine::new(c, [0.0; MAX_SYMBOLS], r)
     }
     /// In the state coordinates: the value lies in `l.z + [d_lo, d_hi]` for
     /// every `z` of the box (`l` has one entry per input). `None`: anything
@@ -428,7 +502,7 @@ impl Affine {
             a[i] = alpha * x.a[i] + beta * y.a[i];
             r = up_add(r, up_mul(err(x.a[i], y.a[i], 0.0), rad[i]));
         }
-        let out = Affine { c, a, r };
+        let out = Affine::new(c, a, r);
         if out.is_finite_form() {
             out
         } else {
@@ -445,10 +519,11 @@ impl Affine {
             return Affine::anything();
         }
         let mag = up_add(self.c.abs(), self.spread());
-        Affine {
-            r: up_add(self.r, up_add(up_mul(EPS, mag), TINY)),
-            ..self
-        }
+        Affine::new(
+            self.c,
+            self.a,
+            up_add(self.r, up_add(up_mul(EPS, mag), TINY)),
+        )
     }
 
     /// Exact-real product (the rounding of the `f64` run not added).
@@ -459,11 +534,7 @@ impl Affine {
                 return Affine::point(lo);
             }
             let e = up_add(up_mul(EPS, lo.abs()), TINY);
-            return Affine {
-                c: lo.min(hi),
-                a: [0.0; MAX_SYMBOLS],
-                r: e,
-            };
+            return Affine::new(lo.min(hi), [0.0; MAX_SYMBOLS], e);
         }
         if !self.is_finite_form() || !o.is_finite_form() {
             return Affine::from_interval(self.to_interval() * o.to_interval());
@@ -483,11 +554,7 @@ impl Affine {
         }
         if self.is_point() {
             let q = 1.0 / self.c;
-            return Affine {
-                c: q,
-                a: [0.0; MAX_SYMBOLS],
-                r: up_add(up_mul(EPS, q.abs()), TINY),
-            };
+            return Affine::new(q, [0.0; MAX_SYMBOLS], up_add(up_mul(EPS, q.abs()), TINY));
         }
         if hi < 0.0 {
             return -(-self).recip_real();
@@ -591,11 +658,7 @@ impl Affine {
             return Affine::anything();
         }
         // o = self.L + (o - self.L): the second part's range.
-        let lin = Affine {
-            c: 0.0,
-            r: 0.0,
-            ..self
-        };
+        let lin = Affine::new(0.0, self.a, 0.0);
         let (ol, oh) = Affine::combine(1.0, &o, -1.0, &lin, 0.0, 0.0).range();
         // No bound (the difference overflows): f64::min/max would drop the NaN.
         if ol.is_nan() || oh.is_nan() {
@@ -604,41 +667,97 @@ impl Affine {
         let (sl, sh) = (next_down(self.c - self.r), next_up(self.c + self.r));
         let (lo, hi) = (ol.min(sl), oh.max(sh));
         let band = Affine::from_interval(Interval::new(lo, hi));
-        Affine {
-            c: band.c,
-            r: band.r,
-            ..self
-        }
+        Affine::new(band.c, self.a, band.r)
     }
 
-    /// `max` of the two `f64` values (one of them, no rounding): with
-    /// `d = x - y` in `[l, u]`, `max = y + relu(d)` and
-    /// `relu(d) - λ d` lies in `[0, max(-λ l, (1 - λ) u)]` for any `λ` in `[0, 1]`.
-    fn max_real(self, o: Affine) -> Affine {
+    /// `max` (`Extremum::Max`) or `min` of the two `f64` values: one of
+    /// them, no rounding (where they are equal, either). With paths kept
+    /// apart, where the box leaves it open:
+    /// * decided by the region or the path's order: the operand;
+    /// * an operand the result of such an extremum already (a running
+    ///   maximum over rows, `m = m.max(t)`): the relaxation, a new value
+    ///   known to be at least (at most) each operand ([`order`]): one path
+    ///   instead of one per operand that can be the largest;
+    /// * otherwise a decision of the script, each side the operand exactly.
+    ///
+    /// A decided operand is ordered against the other one, so it keeps the
+    /// other as a bound.
+    fn extremum(self, o: Affine, kind: Extremum) -> Affine {
         if self.may_be_nan() || o.may_be_nan() {
             return Affine::anything();
         }
+        let larger = kind == Extremum::Max;
         let (l, u) = self.diff_range(&o);
         if l.is_nan() {
             return Affine::anything();
+        }
+        if l >= 0.0 || u <= 0.0 {
+            return self.pick(o, kind, l >= 0.0);
+        }
+        if !(self.is_finite_form() && o.is_finite_form()) {
+            let (x, y) = (self.to_interval(), o.to_interval());
+            return Affine::from_interval(if larger { x.max(y) } else { x.min(y) });
+        }
+        if !keeping() {
+            return self.relaxed(o, kind);
+        }
+        let running = PATH.with(|p| {
+            p.borrow()
+                .as_ref()
+                .is_some_and(|k| k.known.is(kind, &self) || k.known.is(kind, &o))
+        });
+        // (No LPs on the order: an extremum over a table asks once per row.)
+        let below = by_order(&o, &self, false, 0)
+            .or_else(|| by_order(&self, &o, false, 0).map(|_| false))
+            .or_else(|| {
+                if running {
+                    None
+                } else {
+                    by_region(&o, &self, false)
+                }
+            });
+        if let Some(b) = below {
+            return self.pick(o, kind, b);
+        }
+        if running {
+            let v = self.relaxed(o, kind);
+            with_known(|k| k.extremum(kind, &self, &o, &v));
+            return v;
+        }
+        let b = scripted(&o, &self);
+        self.pick(o, kind, b)
+    }
+
+    /// The operand that `max` (`min`) returns where `o <= self` (`below`)
+    /// or `o > self` on the path's states; the order is remembered.
+    fn pick(self, o: Affine, kind: Extremum, below: bool) -> Affine {
+        learn(&o, &self, below);
+        let v = if below == (kind == Extremum::Max) {
+            self
+        } else {
+            o
+        };
+        with_known(|k| k.result(kind, &v));
+        v
+    }
+
+    /// An enclosure of `max` (`min`) of the two values on the whole box:
+    /// with `d = x - y` in `[l, u]`, `max = y + relu(d)` and `relu(d) - λ d`
+    /// lies in `[0, max(-λ l, (1 - λ) u)]` for any `λ` in `[0, 1]`; `min(x,
+    /// y) = -max(-x, -y)`.
+    fn relaxed(self, o: Affine, kind: Extremum) -> Affine {
+        if kind == Extremum::Min {
+            return -((-self).relaxed(-o, Extremum::Max));
+        }
+        let (l, u) = self.diff_range(&o);
+        if l.is_nan() || !(self.is_finite_form() && o.is_finite_form()) {
+            return Affine::from_interval(self.to_interval().max(o.to_interval()));
         }
         if l >= 0.0 {
             return self;
         }
         if u <= 0.0 {
             return o;
-        }
-        if !(self.is_finite_form() && o.is_finite_form()) {
-            return Affine::from_interval(self.to_interval().max(o.to_interval()));
-        }
-        // Paths kept apart: each side's value is an operand, exactly (f64
-        // `max` returns one of them; where they are equal, either).
-        if keeping() {
-            return if decide_order(&o, &self, false) {
-                self
-            } else {
-                o
-            };
         }
         let lambda = (u / (u - l)).clamp(0.0, 1.0);
         let mu = up_mul(lambda, -l).max(up_mul(next_up(1.0 - lambda), u));
@@ -685,17 +804,22 @@ impl PartialOrd for Affine {
         }
         interval::ambiguous_ordering()
     }
+    // Each outcome orders the two values on the path's states ([`order`]).
     fn lt(&self, o: &Affine) -> bool {
-        self.lt2(o)
+        let r = self.lt2(o);
+        learn(self, o, r);
+        r
     }
     fn le(&self, o: &Affine) -> bool {
-        self.le2(o)
+        let r = self.le2(o);
+        learn(self, o, r);
+        r
     }
     fn gt(&self, o: &Affine) -> bool {
-        o.lt2(self)
+        o.lt(self)
     }
     fn ge(&self, o: &Affine) -> bool {
-        o.le2(self)
+        o.le(self)
     }
 }
 
@@ -757,12 +881,9 @@ impl Div for Affine {
             let rel = up_add(up_mul(4.0 * EPS, q.abs()), TINY);
             let base = Affine::combine(q, &self, 0.0, &Affine::zero(), 0.0, 0.0);
             let extra = up_mul(rel, self.spread().max(self.c.abs()) * 2.0);
-            return Affine {
-                r: up_add(base.r, extra),
-                ..base
-            }
-            .rounded()
-            .check();
+            return Affine::new(base.c, base.a, up_add(base.r, extra))
+                .rounded()
+                .check();
         }
         self.mul_real(o.recip_real()).rounded()
     }
@@ -789,11 +910,7 @@ impl Neg for Affine {
         for x in a.iter_mut() {
             *x = -*x;
         }
-        Affine {
-            c: -self.c,
-            a,
-            r: self.r,
-        }
+        Affine::new(-self.c, a, self.r)
     }
 }
 
@@ -912,7 +1029,7 @@ impl Float for Affine {
         interval::unsupported("fract")
     }
     fn abs(self) -> Affine {
-        self.max_real(-self)
+        self.extremum(-self, Extremum::Max)
     }
     fn signum(self) -> Affine {
         via(self, Interval::signum)
@@ -981,10 +1098,10 @@ impl Float for Affine {
         interval::unsupported("log10")
     }
     fn max(self, o: Affine) -> Affine {
-        self.max_real(o)
+        self.extremum(o, Extremum::Max)
     }
     fn min(self, o: Affine) -> Affine {
-        -((-self).max_real(-o))
+        self.extremum(o, Extremum::Min)
     }
     /// Monotone in `self`: no comparison needed (the default would compare).
     /// `f64::clamp` panics unless `lo <= hi`: so does this, where it may

@@ -14,7 +14,7 @@
 //! | `F z_1 .. z_n` | `F cmd` or `E message` (a panic) |
 //! | `I S|E lo_1 hi_1 .. lo_n hi_n` | `I lo hi paths` (interval enclosure), `A count` (ambiguous), `U op` (no sound version), `E message`, `N` (entry not generic) |
 //! | `X S|E lo_1 hi_1 .. lo_n hi_n` | `L d_lo d_hi paths l_1 .. l_n` (affine enclosure: `cmd` in `l.z + [d_lo, d_hi]` on the box; NaN `d`: none), or `A`/`U`/`E`/`N` as for `I` |
-//! | `Y paths questions lo_1 hi_1 .. lo_n hi_n` | `Y count` then per decision path ([`enclose_apart`]) ` \| d_lo d_hi l_1 .. l_n k` and its `k` constraints `c_1 .. c_n e` (`c.z <= e` on its states); in between, region questions `R ..` to the checker ([`ask_checker`]); `L` with NaN `d` when a path has no finite form; `A count` beyond `paths` paths or `questions` questions; or `U`/`E`/`N` as for `I` |
+//! | `Y paths questions lo_1 hi_1 .. lo_n hi_n` | `Y count` then per decision path ([`enclose_apart`]) ` \| d_lo d_hi l_1 .. l_n k` and its `k` constraints `c_1 .. c_n e` (`c.z <= e` on its states), then `k` lower bounds `l_1 .. l_n d` (the command is at least `l.z + d` there) and `k` upper bounds ([`affine::Path`]); in between, region questions `R ..` to the checker ([`ask_checker`]); `L` with NaN `d` when a path has no finite form; `A count` beyond `paths` paths or `questions` questions; or `U`/`E`/`N` as for `I` |
 //!
 //! `S` evaluates once and answers `A` at the first ambiguous comparison;
 //! `E` runs every path of decisions (see [`crate::interval`]) and answers
@@ -131,14 +131,14 @@ pub fn enclose_apart(
     region: Option<affine::Region>,
     most: usize,
     spent: &dyn Fn() -> bool,
-) -> Eval<Vec<(Affine, Vec<affine::Constraint>)>> {
+) -> Eval<Vec<(Affine, affine::Path)>> {
     let mut pieces = Vec::new();
     affine::keep_paths(region);
     let ran = each_path(
         || {
             affine::begin_path();
             let a = f();
-            Ok::<_, std::convert::Infallible>(affine::end_path().map(|c| (a, c)))
+            Ok::<_, std::convert::Infallible>(affine::end_path(&a).map(|c| (a, c)))
         },
         Mode::Enumerate,
         MAX_APART_DECISIONS,
@@ -234,9 +234,9 @@ pub const MAX_PIECES: usize = 4096;
 pub const MAX_APART_DECISIONS: usize = 64;
 
 /// The `Y` answer for the paths of [`enclose_apart`].
-fn pieces_answer(pieces: &[(Affine, Vec<affine::Constraint>)], paths: usize) -> String {
+fn pieces_answer(pieces: &[(Affine, affine::Path)], paths: usize) -> String {
     let mut out = format!("Y {}", pieces.len());
-    for (a, constraints) in pieces {
+    for (a, path) in pieces {
         let Some((l, d_lo, d_hi)) = a.linear() else {
             return format!("L {} {} {paths}", hex(f64::NAN), hex(f64::NAN));
         };
@@ -244,10 +244,12 @@ fn pieces_answer(pieces: &[(Affine, Vec<affine::Constraint>)], paths: usize) -> 
         for x in &l {
             out.push_str(&format!(" {}", hex(*x)));
         }
-        out.push_str(&format!(" {}", constraints.len()));
-        for (c, e) in constraints {
-            for x in c.iter().chain(std::iter::once(e)) {
-                out.push_str(&format!(" {}", hex(*x)));
+        for list in [&path.constraints, &path.lower, &path.upper] {
+            out.push_str(&format!(" {}", list.len()));
+            for (c, e) in list {
+                for x in c.iter().chain(std::iter::once(e)) {
+                    out.push_str(&format!(" {}", hex(*x)));
+                }
             }
         }
     }
@@ -483,6 +485,100 @@ mod tests {
         z[0].min(T::from(10.0).unwrap() - z[0])
     }
 
+    fn running_max<T: Float>(z: &[T], _: &Params<T>) -> T {
+        let k = |x: f64| T::from(x).unwrap();
+        z[0].max(k(2.0)).max(k(8.0) - z[0]).max(k(0.5) * z[0])
+    }
+
+    /// A running maximum on `v` in [0, 10]: the first `max` is decided per
+    /// path (`v` or 2), the later ones join (the operand is a maximum
+    /// already): two paths, not one per operand that can be the largest.
+    /// Each path's value is at least every operand: `v`, 2, `8 - v` and
+    /// `v / 2` are among its lower bounds, and the enclosure holds the
+    /// `f64` value on the path's states.
+    #[test]
+    fn a_running_maximum_joins_and_keeps_its_operands_as_lower_bounds() {
+        let p = params::<Affine>();
+        let (lo, hi) = ([0.0], [10.0]);
+        let pieces = match enclose_apart(
+            || {
+                let z = affine::inputs(&lo, &hi);
+                running_max(&z, &p)
+            },
+            None,
+            MAX_PIECES,
+            &|| false,
+        ) {
+            Eval::Enclosure(pieces, 2) => pieces,
+            _ => panic!("expected two paths"),
+        };
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-9;
+        for (a, path) in &pieces {
+            let has = |l: f64, d: f64| {
+                path.lower
+                    .iter()
+                    .any(|(x, e)| close(x[0], l) && close(*e, d))
+            };
+            assert!(
+                has(1.0, 0.0) && has(0.0, 2.0) && has(-1.0, 8.0) && has(0.5, 0.0),
+                "{path:?}"
+            );
+            assert!(path.upper.is_empty(), "{path:?}");
+            let (l, d_lo, d_hi) = a.linear().unwrap();
+            for i in 0..=100 {
+                let v = i as f64 / 10.0;
+                let ok = path.constraints.iter().all(|(c, e)| c[0] * v <= *e + 1e-12);
+                let x = running_max(&[v], &params::<f64>());
+                assert!(
+                    !ok || (l[0] * v + d_lo <= x && x <= l[0] * v + d_hi),
+                    "v={v} {x}"
+                );
+            }
+        }
+    }
+
+    /// `0` where `max(v, 2, 8 - v) <= min(v + c, 20)`, else `1`.
+    fn max_against_min<T: Float>(v: T, c: f64) -> T {
+        let k = |x: f64| T::from(x).unwrap();
+        let m = v.max(k(2.0)).max(k(8.0) - v);
+        if m <= (v + k(c)).min(k(20.0)) {
+            k(0.0)
+        } else {
+            k(1.0)
+        }
+    }
+
+    /// The order of a running maximum decides a comparison only where it
+    /// holds at every state. On `v` in [3, 10], `max(v, 2, 8 - v)` is open
+    /// (one value, at least `v` and `8 - v`): it is at most `v + 2.5` (one
+    /// path, 0), but not `v + 2 - 2e-9`, which it exceeds on the sliver
+    /// [3, 3 + 1e-9): there both outcomes must be run.
+    #[test]
+    fn the_order_of_extrema_decides_only_what_holds_on_the_whole_box() {
+        let values = |c: f64| {
+            let (lo, hi) = ([3.0], [10.0]);
+            match enclose_apart(
+                || {
+                    let z = affine::inputs(&lo, &hi);
+                    max_against_min(z[0], c)
+                },
+                None,
+                MAX_PIECES,
+                &|| false,
+            ) {
+                Eval::Enclosure(pieces, _) => {
+                    let mut v: Vec<f64> = pieces.iter().map(|(a, _)| a.range().0).collect();
+                    v.sort_by(f64::total_cmp);
+                    v
+                }
+                _ => panic!("expected an enclosure"),
+            }
+        };
+        assert_eq!(values(2.5), vec![0.0]);
+        assert_eq!(values(2.0 - 2e-9), vec![0.0, 1.0]);
+        assert_eq!(max_against_min(3.0, 2.0 - 2e-9), 1.0);
+    }
+
     /// Known answers, paths apart: on `v` in [5, 15] the branch gives `v`
     /// where `v < 10` and `v - 100` where `v >= 10`; on [0, 10] the `min`
     /// gives `v` where `v <= 5` and `10 - v` where `v >= 5`. Each piece is
@@ -503,7 +599,7 @@ mod tests {
             ) {
                 Eval::Enclosure(pieces, 2) => pieces
                     .into_iter()
-                    .map(|(a, c)| (a.linear().unwrap(), c))
+                    .map(|(a, c)| (a.linear().unwrap(), c.constraints))
                     .collect::<Vec<_>>(),
                 _ => panic!("expected two paths"),
             }
@@ -539,7 +635,10 @@ mod tests {
         let z = affine::inputs(&[0.0], &[10.0]);
         match eval(kink::<Affine>, &z, &p, Mode::Enumerate) {
             Eval::Enclosure(a, 1) => {
-                assert!(affine::end_path() == Some(vec![]) && a.linear().is_some())
+                let path = affine::end_path(&a).unwrap();
+                assert!(
+                    path.constraints.is_empty() && path.lower.is_empty() && a.linear().is_some()
+                )
             }
             _ => panic!("expected one path"),
         }

@@ -677,23 +677,15 @@ pub fn interval<T: Float>(z: &[T; N]) -> Option<(T, T)> {
         }
         for r in b.upper {
             let t = -rest(&r.coef, r.rhs, z) / k(r.cmd);
-            if t < hi {
-                hi = t;
-            }
-            let t = t - k(r.margin);
-            if t < him {
-                him = t;
-            }
+            // `min`/`max`, not a branch: the checker's affine run keeps a
+            // running extremum as one value, at most (least) each row.
+            hi = hi.min(t);
+            him = him.min(t - k(r.margin));
         }
         for r in b.lower {
             let t = -rest(&r.coef, r.rhs, z) / k(r.cmd);
-            if t > lo {
-                lo = t;
-            }
-            let t = t + k(r.margin);
-            if t > lom {
-                lom = t;
-            }
+            lo = lo.max(t);
+            lom = lom.max(t + k(r.margin));
         }
     }
     if !any {
