@@ -37,10 +37,12 @@
 //! difference `x - y < 0`, which lies in the form of `x - y`, so
 //! `l.z <= -d_lo`; the other side `-l.z <= d_hi`), and an open `min` or
 //! `max` is decided like a comparison (its value on each side is the
-//! operand itself, exactly, instead of a relaxation). [`end_path`] gives
-//! the constraints of the path run: every state of the box that follows
-//! the path satisfies them, so the value of the path need only be judged
-//! there. A decision without a finite form records nothing (a weaker
+//! operand itself, exactly, instead of a relaxation), except in a running
+//! extremum, which stays one value with its operands as bounds
+//! ([`order`]). [`end_path`] gives the constraints of the path run (every
+//! state of the box that follows the path satisfies them, so the value of
+//! the path need only be judged there) and the forms the value is known to
+//! be at least or at most there. A decision without a finite form records nothing (a weaker
 //! constraint, never a wrong one). A [`Region`] (the caller's rigorous
 //! bounds over the box, the path's constraints and what else its states
 //! satisfy) decides an open comparison without a branch where the
