@@ -15,7 +15,9 @@
 //!
 //! Generic over the float type: production runs `filter::<f64>`;
 //! `cargo portcheck` runs the same code on `portcheck_float::Interval` and
-//! `portcheck_float::Affine` to prove a controller that calls it.
+//! `portcheck_float::Affine` to prove a controller that calls it. The
+//! running bounds use `min`/`max`, which may give a zero the other sign
+//! than the reference where two bounds are zeros (equal as numbers).
 #![allow(clippy::all)]
 
 use portcheck_float::Float;
