@@ -337,12 +337,6 @@ pub enum SupervisorError {
     Name(String),
     #[error("margin_rel must be finite and >= 0, got {0}")]
     Margin(f64),
-    #[error(
-        "the safe set is a union of {pieces} pieces and the generic Rust supervisor keeps one polytope; generate \
-         the supervisor with `--lang c` or `--lang rust`, or compute the set as one polytope with `cargo portcheck \
-         rcis` (no `--slabs`)"
-    )]
-    UnionLang { pieces: usize },
     #[error("{file}: {reason}")]
     Io { file: PathBuf, reason: String },
     #[error(
@@ -642,9 +636,6 @@ impl Supervisor {
                 (format!("{p}.h"), render("supervisor.h.j2", &ctx)),
                 (format!("{p}.c"), render("supervisor.c.j2", &ctx)),
             ]),
-            Lang::RustGeneric if self.pieces.len() > 1 => Err(SupervisorError::UnionLang {
-                pieces: self.pieces.len(),
-            }),
             Lang::Rust | Lang::RustGeneric => {
                 Ok(vec![(format!("{p}.rs"), render("supervisor.rs.j2", &ctx))])
             }

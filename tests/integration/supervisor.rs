@@ -316,12 +316,81 @@ fn the_filter_into_a_union_keeps_the_next_state_in_it() {
                 assert_eq!(g.to_bits(), sup.filter(z, *p).to_bits(), "z={z:?} p={p}");
             }
         }
-        let err = sup.render(Lang::RustGeneric).unwrap_err().to_string();
-        assert!(
-            err.contains("union of 2 pieces") && err.contains("--lang rust"),
-            "{err}"
-        );
+        // The generic one as `cargo portcheck` builds it, at `f64`: the same
+        // numbers (a zero bound may take the other sign, docs/supervisor.md).
+        for ((z, p), g) in all.iter().zip(generic_rust(&sup, &all)) {
+            assert!(g == sup.filter(z, *p), "z={z:?} p={p}: {g}");
+        }
     }
+}
+
+/// A Rust controller that returns the generic filter into a union of
+/// full acceleration, checked as code (no contract) by the branch and
+/// bound into the union of the hand-made pieces: SAFE, since the filter
+/// is safe by construction there.
+#[test]
+fn a_rust_controller_behind_the_generic_filter_into_a_union_is_proved() {
+    use portcheck::controller::Params;
+    use portcheck::rust::bnb::{self, BnbJob, BnbOptions};
+    use portcheck::safeset::certificate::verify_pieces;
+    use portcheck::safeset::union::SafeUnion;
+    use portcheck_results::verdict::Verdict;
+    let hand = crate::engine::vhc();
+    let mut meta = crate::engine::set(&hand);
+    let pieces = super::union_check::credited(&meta);
+    meta.certificate = verify_pieces(&pieces, &meta, &hand).unwrap();
+    let union = SafeUnion::new(meta, pieces);
+    let model = Model::new(&hand);
+    let sup = Supervisor::reaching(&model, &union.set, &union.reach(), DEFAULT_MARGIN_REL).unwrap();
+    let (_dir, driver) = generic_driver(&sup, 0, "T::from(8.0).unwrap()");
+    let job = BnbJob {
+        driver,
+        model,
+        set: union.set.clone(),
+        reach: union.reach(),
+        params: Params {
+            v_d: 30.0,
+            t_hd: 1.8,
+            class: ObjectClass::Car,
+            extra: Default::default(),
+        },
+    };
+    let opts = BnbOptions {
+        threads: 2,
+        falsify_samples: 200,
+        ..BnbOptions::default()
+    };
+    let r = bnb::check(&job, &opts, &|_| {});
+    assert_eq!(r.verdict, Verdict::Safe, "{:?}", r.notes);
+}
+
+/// The commands of the generic Rust filter at each case, through the
+/// driver `cargo portcheck` builds for a generic entry point (the filter
+/// passed the allow-list, its `f64` instantiation run). The proposal is
+/// read from the state: `z[N]`, beyond the filter's own coordinates.
+fn generic_rust(sup: &Supervisor, cases: &[(Vec<f64>, f64)]) -> Vec<f64> {
+    use portcheck::rust::driver::{self, Client};
+    let n = cases[0].0.len();
+    // `prev` carries the rest of the state and then the proposal.
+    let (_dir, d) = generic_driver(sup, n - 2, "prev[sup::N - 3]");
+    let params = portcheck::controller::Params {
+        v_d: 30.0,
+        t_hd: 1.8,
+        class: ObjectClass::Car,
+        extra: Default::default(),
+    };
+    let mut client = Client::spawn(&d, &params, std::time::Duration::from_secs(30)).unwrap();
+    cases
+        .iter()
+        .map(|(z, p)| {
+            let mut s = z.clone();
+            s.push(*p);
+            match client.command(&s).unwrap() {
+                driver::Point::Command(a) => a,
+                other => panic!("z={z:?} p={p}: {other:?}"),
+            }
+        })
+        .collect()
 }
 
 /// The generic Rust supervisor, instantiated with `f64` (as
@@ -399,4 +468,63 @@ fn cli_writes_the_supervisor_and_explains_errors() {
         err.contains("no VHC file for `nosuch`") && err.contains("--vhc path/to/nosuch.toml"),
         "{err}"
     );
+}
+
+/// A generic Rust entry point that returns `sup`'s generic filter of the
+/// proposal `proposal` (Rust over `v, v_t, h, prev`), reading `previous`
+/// commands; built as `cargo portcheck` builds it. The directory holds
+/// the crate.
+pub fn generic_driver(
+    sup: &Supervisor,
+    previous: usize,
+    proposal: &str,
+) -> (tempfile::TempDir, portcheck::rust::driver::Driver) {
+    use portcheck::controller::metadata;
+    use portcheck::rust::driver;
+    let dir = tempfile::tempdir().unwrap();
+    let src = dir.path().join("src");
+    std::fs::create_dir(&src).unwrap();
+    write_all(&src, &sup.render(Lang::RustGeneric).unwrap());
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let float = root.join("crates/portcheck-float");
+    std::fs::write(
+        dir.path().join("Cargo.toml"),
+        format!(
+            "[package]\nname = \"sup-generic\"\nversion = \"0.1.0\"\nedition = \"2021\"\n\n\
+             [dependencies]\nportcheck-float = {{ path = \"{}\" }}\n\n[workspace]\n\n\
+             [package.metadata.portcheck]\nvhc = [\"{}\"]\n\n\
+             [package.metadata.portcheck.rust]\nfunction = \"sup_generic::control\"\nprevious = {}\n",
+            float.display(),
+            root.join("vhc/vhc1.toml").display(),
+            previous
+        ),
+    )
+    .unwrap();
+    // (The driver passes `prev` only to an entry point that reads commands.)
+    let (prev, rest) = match previous {
+        0 => ("", ""),
+        _ => ("prev: &[T], ", "for i in 3..sup::N { z[i] = prev[i - 3]; }"),
+    };
+    std::fs::write(
+        src.join("lib.rs"),
+        format!(
+            "use portcheck_float::{{Float, Params}};\n\
+             #[rustfmt::skip]\nmod sup;\n\
+             #[allow(unused_mut)]\n\
+             pub fn control<T: Float>(v: T, v_t: T, h: T, {prev}_p: &Params<T>) -> T {{\n\
+                 let mut z = [v; sup::N];\n\
+                 z[1] = v_t;\n\
+                 z[2] = h;\n\
+                 {rest}\n\
+                 sup::filter(&z, {proposal})\n\
+             }}\n",
+        ),
+    )
+    .unwrap();
+    std::fs::rename(src.join(format!("{}.rs", sup.prefix())), src.join("sup.rs")).unwrap();
+    let mut c = metadata::read("sup-generic", &dir.path().join("Cargo.toml")).unwrap();
+    c.target_dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("sup-generic");
+    let d = driver::build(&c).unwrap_or_else(|e| panic!("{e}"));
+    assert!(d.generic && d.refused.is_none(), "{:?}", d.refused);
+    (dir, d)
 }
