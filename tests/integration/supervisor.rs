@@ -473,7 +473,8 @@ fn cli_writes_the_supervisor_and_explains_errors() {
 /// A generic Rust entry point that returns `sup`'s generic filter of the
 /// proposal `proposal` (Rust over `v, v_t, h, prev`), reading `previous`
 /// commands; built as `cargo portcheck` builds it. The directory holds
-/// the crate.
+/// the crate. Each call is a crate of its own name, so tests that run at
+/// once never build or run each other's driver.
 pub fn generic_driver(
     sup: &Supervisor,
     previous: usize,
@@ -481,6 +482,9 @@ pub fn generic_driver(
 ) -> (tempfile::TempDir, portcheck::rust::driver::Driver) {
     use portcheck::controller::metadata;
     use portcheck::rust::driver;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    static NEXT: AtomicUsize = AtomicUsize::new(0);
+    let name = format!("sup_generic_{}", NEXT.fetch_add(1, Ordering::Relaxed));
     let dir = tempfile::tempdir().unwrap();
     let src = dir.path().join("src");
     std::fs::create_dir(&src).unwrap();
@@ -490,10 +494,10 @@ pub fn generic_driver(
     std::fs::write(
         dir.path().join("Cargo.toml"),
         format!(
-            "[package]\nname = \"sup-generic\"\nversion = \"0.1.0\"\nedition = \"2021\"\n\n\
+            "[package]\nname = \"{name}\"\nversion = \"0.1.0\"\nedition = \"2021\"\n\n\
              [dependencies]\nportcheck-float = {{ path = \"{}\" }}\n\n[workspace]\n\n\
              [package.metadata.portcheck]\nvhc = [\"{}\"]\n\n\
-             [package.metadata.portcheck.rust]\nfunction = \"sup_generic::control\"\nprevious = {}\n",
+             [package.metadata.portcheck.rust]\nfunction = \"{name}::control\"\nprevious = {}\n",
             float.display(),
             root.join("vhc/vhc1.toml").display(),
             previous
@@ -522,7 +526,7 @@ pub fn generic_driver(
     )
     .unwrap();
     std::fs::rename(src.join(format!("{}.rs", sup.prefix())), src.join("sup.rs")).unwrap();
-    let mut c = metadata::read("sup-generic", &dir.path().join("Cargo.toml")).unwrap();
+    let mut c = metadata::read(&name, &dir.path().join("Cargo.toml")).unwrap();
     c.target_dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("sup-generic");
     let d = driver::build(&c).unwrap_or_else(|e| panic!("{e}"));
     assert!(d.generic && d.refused.is_none(), "{:?}", d.refused);
