@@ -701,7 +701,7 @@ impl Affine {
             return Affine::from_interval(if larger { x.max(y) } else { x.min(y) });
         }
         if !keeping() {
-            return self.relaxed(o, kind);
+            return self.relaxed(o, kind, (l, u));
         }
         let running = PATH.with(|p| {
             p.borrow()
@@ -722,7 +722,7 @@ impl Affine {
             return self.pick(o, kind, b);
         }
         if running {
-            let v = self.relaxed(o, kind);
+            let v = self.relaxed(o, kind, (l, u));
             with_known(|k| k.extremum(kind, &self, &o, &v));
             return v;
         }
@@ -743,23 +743,13 @@ impl Affine {
         v
     }
 
-    /// An enclosure of `max` (`min`) of the two values on the whole box:
-    /// with `d = x - y` in `[l, u]`, `max = y + relu(d)` and `relu(d) - λ d`
-    /// lies in `[0, max(-λ l, (1 - λ) u)]` for any `λ` in `[0, 1]`; `min(x,
-    /// y) = -max(-x, -y)`.
-    fn relaxed(self, o: Affine, kind: Extremum) -> Affine {
+    /// An enclosure of `max` (`min`) of two finite forms on the whole box
+    /// where it is open (`x - y` in `[l, u]`, `l < 0 < u`): `max = y +
+    /// relu(d)` for `d = x - y`, and `relu(d) - λ d` lies in `[0, max(-λ l,
+    /// (1 - λ) u)]` for any `λ` in `[0, 1]`; `min(x, y) = -max(-x, -y)`.
+    fn relaxed(self, o: Affine, kind: Extremum, (l, u): (f64, f64)) -> Affine {
         if kind == Extremum::Min {
-            return -((-self).relaxed(-o, Extremum::Max));
-        }
-        let (l, u) = self.diff_range(&o);
-        if l.is_nan() || !(self.is_finite_form() && o.is_finite_form()) {
-            return Affine::from_interval(self.to_interval().max(o.to_interval()));
-        }
-        if l >= 0.0 {
-            return self;
-        }
-        if u <= 0.0 {
-            return o;
+            return -((-self).relaxed(-o, Extremum::Max, (-u, -l)));
         }
         let lambda = (u / (u - l)).clamp(0.0, 1.0);
         let mu = up_mul(lambda, -l).max(up_mul(next_up(1.0 - lambda), u));
